@@ -22,10 +22,12 @@ from typing import Any
 
 import numpy as np
 
+from .checks import as_float_array
 from .errors import DimensionError, InputError, InputTypeError, NotInformativeError, SolverError
 from .experiment import Dataset
 from .files import read_json, save_json
-from .structures import PolynomialStructure, as_float_array, structure_from_dict
+from .models import ParametricModel, model_from_dict
+from .structures import PolynomialStructure
 
 __all__ = [
     "Estimate",
@@ -96,9 +98,15 @@ class Prior:
 class Estimate:
     """An identified model with its uncertainty.
 
+    The same result type serves every model of the toolbox: a polynomial
+    structure (seed 6.1) or any other :class:`~casadi_oed.models.ParametricModel`
+    (the CasADi models of :mod:`casadi_oed.nonlinear`).
+
     Attributes
     ----------
-    structure : PolynomialStructure
+    structure : ParametricModel
+        The model structure θ ↦ model (a :class:`PolynomialStructure` for the
+        linear models).
     theta : numpy.ndarray, shape (k,)
         θ̂_N.
     covariance : numpy.ndarray, shape (k, k)
@@ -113,7 +121,7 @@ class Estimate:
         P_θ⁻¹, information of the whole experiment (and the prior, if any).
     """
 
-    structure: PolynomialStructure
+    structure: ParametricModel
     theta: np.ndarray
     covariance: np.ndarray
     noise_variance: float
@@ -123,6 +131,11 @@ class Estimate:
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.structure, ParametricModel):
+            raise InputTypeError(
+                f"structure must be a ParametricModel (a polynomial structure or a "
+                f"casadi_oed.nonlinear model), got {type(self.structure).__name__}"
+            )
         theta = self.structure.check_theta(self.theta)
         covariance = as_float_array(self.covariance, "covariance", ndim=2)
         if covariance.shape != (theta.size, theta.size):
@@ -138,20 +151,34 @@ class Estimate:
 
         return Ellipsoid.from_estimate(self, alpha)
 
+    def _polynomial_structure(self, what: str) -> PolynomialStructure:
+        if not isinstance(self.structure, PolynomialStructure):
+            raise InputTypeError(
+                f"{what} needs a polynomial model structure, this estimate holds a "
+                f"{type(self.structure).__name__}"
+            )
+        return self.structure
+
     def transfer_functions(self) -> tuple[Any, Any]:
-        """G(z, θ̂) and H(z, θ̂) as ``control.TransferFunction``."""
-        return self.structure.transfer_functions(self.theta)
+        """G(z, θ̂) and H(z, θ̂) as ``control.TransferFunction`` (polynomial models)."""
+        return self._polynomial_structure("transfer_functions").transfer_functions(self.theta)
 
     def freqresp(self, omega: Any) -> tuple[np.ndarray, np.ndarray]:
-        """G and H of the identified model at ``omega`` (rad/sample)."""
-        return self.structure.freqresp(self.theta, omega)
+        """G and H of the identified model at ``omega`` (rad/sample; polynomial models)."""
+        return self._polynomial_structure("freqresp").freqresp(self.theta, omega)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (floats round-trip exactly through ``json``)."""
+        describe = getattr(self.structure, "to_dict", None)
+        if describe is None:
+            raise InputTypeError(
+                f"this Estimate holds a {type(self.structure).__name__}, which has no "
+                "to_dict(); only models that describe themselves can be saved"
+            )
         return {
             "kind": "casadi_oed.Estimate",
             "version": 1,
-            "structure": self.structure.to_dict(),
+            "structure": describe(),
             "theta": self.theta.tolist(),
             "covariance": self.covariance.tolist(),
             "information": np.asarray(self.information).tolist(),
@@ -167,7 +194,7 @@ class Estimate:
         if content.get("kind") != "casadi_oed.Estimate":
             raise InputError("content does not describe a casadi_oed Estimate")
         return cls(
-            structure=structure_from_dict(content["structure"]),
+            structure=model_from_dict(content["structure"]),
             theta=np.asarray(content["theta"], dtype=float),
             covariance=np.asarray(content["covariance"], dtype=float),
             noise_variance=float(content["noise_variance"]),

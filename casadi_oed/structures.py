@@ -29,7 +29,9 @@ import control
 import numpy as np
 from scipy.signal import lfilter
 
+from .checks import as_float_array
 from .errors import DimensionError, InputError, InputTypeError
+from .models import ParametricModel, register_model_kind
 
 __all__ = [
     "ARMAX",
@@ -39,29 +41,11 @@ __all__ = [
     "OE",
     "PolynomialStructure",
     "add_polynomials",
-    "as_float_array",
     "structure_from_dict",
     "tf_to_polynomials",
 ]
 
 _POLYNOMIALS = ("a", "b", "c", "d", "f")
-
-
-def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
-    """Convert ``value`` to a finite float array or raise naming ``name``."""
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise InputTypeError(f"{name} must be numeric, got {type(value).__name__}") from error
-    if ndim is not None and array.ndim != ndim:
-        raise DimensionError(f"{name} must be {ndim}-dimensional, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        bad = np.flatnonzero(~np.isfinite(array.ravel()))
-        raise InputError(
-            f"{name} contains {bad.size} NaN or infinite value(s) (first at flat index "
-            f"{bad[0]}); only finite values are allowed"
-        )
-    return array
 
 
 def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np.ndarray]:
@@ -156,7 +140,7 @@ def _max_root_modulus(polynomial: np.ndarray) -> float:
     return float(np.max(np.abs(np.roots(trimmed))))
 
 
-class PolynomialStructure:
+class PolynomialStructure(ParametricModel):
     """A SISO model structure A y = B/F u + C/D e (seed 6.1).
 
     Use the named structures :class:`ARX`, :class:`ARMAX`, :class:`OE`,
@@ -552,3 +536,7 @@ def structure_from_dict(description: dict[str, Any]) -> PolynomialStructure:
         raise InputError(f"structure must be one of {sorted(_STRUCTURES)}, got {kind!r}")
     args = {k: int(v) for k, v in description.items() if k != "structure"}
     return _STRUCTURES[kind](**args)
+
+
+for _name in _STRUCTURES:
+    register_model_kind(_name, structure_from_dict)

@@ -6,11 +6,12 @@ order a, b, c, d, f of :mod:`casadi_oed`. This package imports from
 :mod:`casadi_oed`, never the reverse.
 """
 
+from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, PredictionModel
+
 from .application import ApplicationCost
 from .cases import C5Problem, c5_problem
 from .controller import MPC
 from .information import InformationConstraint, InformationTracker
-from .models import LinearModel, NonlinearModel, PolynomialModel, PredictionModel
 from .settings import (
     InformationSettings,
     MPCSettings,

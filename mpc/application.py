@@ -29,10 +29,10 @@ from typing import Any
 import numpy as np
 
 from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.structures import PolynomialStructure, as_float_array
 
 from .controller import MPC
-from .models import PolynomialModel
 from .settings import MPCSettings
 
 __all__ = ["ApplicationCost"]

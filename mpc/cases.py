@@ -48,12 +48,12 @@ from casadi_oed.cases import case_c5
 from casadi_oed.design_constraints import ApplicationConstraint
 from casadi_oed.errors import InputError
 from casadi_oed.experiment import Plant
+from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.structures import OE
 
 from .application import ApplicationCost
 from .controller import MPC
 from .information import InformationConstraint
-from .models import PolynomialModel
 from .settings import InformationSettings, MPCSettings, PSDFormulation
 
 __all__ = ["C5_WINDOW", "C5Problem", "c5_problem"]

@@ -40,10 +40,10 @@ import casadi as ca
 import numpy as np
 
 from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.nonlinear import PredictionModel, as_model
 from casadi_oed.structures import as_float_array
 
 from .information import InformationConstraint
-from .models import PredictionModel, as_model
 from .settings import MPCSettings, MPCSolution
 
 __all__ = ["MPC"]

@@ -65,9 +65,9 @@ import numpy as np
 
 from casadi_oed.design_constraints import ApplicationConstraint
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
+from casadi_oed.nonlinear import PredictionModel
 from casadi_oed.structures import as_float_array
 
-from .models import PredictionModel
 from .settings import InformationSettings, Pacing, PSDFormulation
 
 __all__ = [

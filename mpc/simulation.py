@@ -29,11 +29,11 @@ import numpy as np
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Dataset, Plant
 from casadi_oed.files import load_arrays, save_arrays
+from casadi_oed.nonlinear import PredictionModel, as_model
 from casadi_oed.structures import as_float_array
 
 from .controller import MPC
 from .information import InformationTracker, whitening
-from .models import PredictionModel, as_model
 from .stealth import DiscreteFilter, Stealth, as_controller
 
 __all__ = [

@@ -68,7 +68,7 @@ def test_control_objects_as_models():
     u = np.random.default_rng(5).standard_normal(50)
     expected = control.forced_response(system, U=u).outputs
     np.testing.assert_allclose(model.simulate(u)[0], expected, atol=1e-12)
-    from_tf = mpc.models.as_model(control.ss2tf(system))
+    from_tf = oed.nonlinear.as_model(control.ss2tf(system))
     np.testing.assert_allclose(from_tf.simulate(u)[0], expected, atol=1e-10)
     controller = mpc.MPC(control.ss2tf(system), mpc.MPCSettings(prediction_horizon=5))
     assert np.isfinite(controller.step(0.0, 1.0))
@@ -128,4 +128,4 @@ def test_model_arguments_are_checked():
     with pytest.raises(InputError, match="no parameters"):
         _ = mpc.LinearModel(np.eye(1), [1.0], [1.0]).sensitivity_function
     with pytest.raises(InputTypeError, match="model must be"):
-        mpc.models.as_model("a model")
+        oed.nonlinear.as_model("a model")

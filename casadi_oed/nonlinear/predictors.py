@@ -1,4 +1,4 @@
-"""Discrete-time prediction models for :class:`mpc.MPC`, in one-step-predictor form.
+"""Discrete-time CasADi models in one-step-predictor form (estimation, design, :mod:`mpc`).
 
 Every model here is written as the *one-step predictor* of its output,
 
@@ -37,7 +37,7 @@ the order a, b, c, d, f of :mod:`casadi_oed.structures`.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from collections.abc import Callable
 from functools import cached_property
 from typing import Any
@@ -45,14 +45,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.errors import DimensionError, InputError, InputTypeError
-from casadi_oed.identification import Estimate
-from casadi_oed.structures import BJ, PolynomialStructure, as_float_array, tf_to_polynomials
+from ..checks import as_float_array
+from ..errors import DimensionError, InputError, InputTypeError
+from ..experiment import Plant
+from ..identification import Estimate
+from ..models import ParametricModel
+from ..structures import BJ, PolynomialStructure, tf_to_polynomials
 
 __all__ = ["LinearModel", "NonlinearModel", "PolynomialModel", "PredictionModel", "as_model"]
 
 
-class PredictionModel(ABC):
+class PredictionModel(ParametricModel):
     """A strictly proper discrete-time model in one-step-predictor form.
 
     Subclasses define :meth:`update` and :meth:`output` with CasADi operations,
@@ -470,8 +473,6 @@ class NonlinearModel(PredictionModel):
 def as_model(model: Any) -> PredictionModel:
     """Accept a :class:`PredictionModel`, an :class:`~casadi_oed.Estimate`, a
     :class:`~casadi_oed.Plant` (its G and H at θ0) or a transfer function G."""
-    from casadi_oed.experiment import Plant
-
     if isinstance(model, PredictionModel):
         return model
     if isinstance(model, Estimate):

@@ -1,0 +1,80 @@
+"""The model base class that estimates, ellipsoids and designs carry.
+
+Every parametrised model of the toolbox — the polynomial structures of seed 6.1
+(:mod:`casadi_oed.structures`), the CasADi predictor and ODE models of
+:mod:`casadi_oed.nonlinear` — derives from :class:`ParametricModel`, so that one
+:class:`~casadi_oed.Estimate` and one :class:`~casadi_oed.Ellipsoid` serve them all
+(seed (6.7)–(6.8) for the linear models, (9.2) for the nonlinear ones). A model
+says how many parameters it has, what they are called and which θ it accepts;
+that is all the result types need.
+
+Saving: a model that can describe itself as JSON implements ``to_dict`` (a dict
+with a ``"model"`` or ``"structure"`` key) and registers its loader with
+:func:`register_model_kind`; :func:`model_from_dict` inverts it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .checks import as_float_array
+from .errors import DimensionError, InputError
+
+__all__ = ["ParametricModel", "model_from_dict", "register_model_kind"]
+
+
+class ParametricModel(ABC):
+    """A model with a parameter vector θ of fixed length.
+
+    Subclasses define :attr:`n_params`; :attr:`parameter_names` and
+    :meth:`check_theta` have generic implementations they may refine.
+    """
+
+    @property
+    @abstractmethod
+    def n_params(self) -> int:
+        """Number k of parameters θ."""
+
+    @property
+    def parameter_names(self) -> list[str]:
+        """Names of the parameters in θ order (``theta1, theta2, ...`` by default)."""
+        return [f"theta{i + 1}" for i in range(self.n_params)]
+
+    def check_theta(self, theta: Any, name: str = "theta") -> np.ndarray:
+        """Return θ as a finite float vector of length :attr:`n_params` or raise."""
+        theta = as_float_array(np.atleast_1d(theta), name)
+        if theta.size != self.n_params:
+            raise DimensionError(
+                f"{name} must have {self.n_params} entries for {self!r} "
+                f"({', '.join(self.parameter_names)}), got {theta.size}"
+            )
+        return theta
+
+
+_LOADERS: dict[str, Callable[[dict[str, Any]], ParametricModel]] = {}
+
+
+def register_model_kind(kind: str, loader: Callable[[dict[str, Any]], ParametricModel]) -> None:
+    """Let :func:`model_from_dict` rebuild models whose ``to_dict()["model"] == kind``."""
+    if not isinstance(kind, str) or not kind:
+        raise InputError(f"kind must be a non-empty string, got {kind!r}")
+    _LOADERS[kind] = loader
+
+
+def model_from_dict(description: dict[str, Any]) -> ParametricModel:
+    """Rebuild a model from its ``to_dict()`` description.
+
+    The kind is ``description["model"]``, or ``description["structure"]`` for the
+    polynomial structures (``"ARX"``, ``"OE"``, ...), which register themselves.
+    """
+    kind = description.get("model", description.get("structure"))
+    if kind not in _LOADERS:
+        raise InputError(
+            f"model description of kind {kind!r} cannot be loaded; known kinds: "
+            f"{sorted(_LOADERS)} and the polynomial structures"
+        )
+    return _LOADERS[kind](description)
