@@ -84,10 +84,11 @@ import numpy as np
 from casadi_oed.cases import landau_controller
 from casadi_oed.demo import landau_plant
 from casadi_oed.design import Design, LeastCostlyProblem
-from casadi_oed.design_constraints import ExcitationCost, RobustPerformanceConstraint
+from casadi_oed.design.constraints import ExcitationCost, RobustPerformanceConstraint
 from casadi_oed.errors import OEDError
 from casadi_oed.information import check_experiment, information_matrix
-from casadi_oed.measures import FourBlock, controller_response
+from casadi_oed.measures import FourBlock
+from casadi_oed.polynomials import controller_response
 from casadi_oed.robustness import worst_case_performance
 from casadi_oed.spectra import MASpectrum
 from casadi_oed.uncertainty import Ellipsoid, chi2_quantile

@@ -51,7 +51,7 @@ _HERE = Path(__file__).resolve().parent
 sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != _HERE]
 
 import mpc  # noqa: E402
-from mpc.cases import c5_problem  # noqa: E402
+from mpc.reference import c5_problem
 
 HORIZONS = (5, 20, 40)
 

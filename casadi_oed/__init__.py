@@ -6,7 +6,7 @@ u = r − C_id y; two-sided spectra; P_θ⁻¹ is the information of all N sampl
 """
 
 from .design import Design, LeastCostlyProblem, least_costly_design
-from .design_constraints import (
+from .design.constraints import (
     ApplicationConstraint,
     ExcitationCost,
     PowerBound,
@@ -41,7 +41,6 @@ from .measures import (
     RelativeModelError,
     Sensitivity,
 )
-from .robust_stability import RobustStability, is_robustly_stable
 from .robustness import (
     ValidationReport,
     WorstCasePerformance,
@@ -49,9 +48,10 @@ from .robustness import (
     validate_controller,
     worst_case_performance,
 )
+from .robustness.stability import RobustStability, is_robustly_stable
+from .robustness.taylor import TaylorWorstCase, taylor_worst_case
 from .spectra import MASpectrum, MultisineSpectrum, WhiteSpectrum
 from .structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure, structure_from_dict
-from .taylor import TaylorWorstCase, taylor_worst_case
 from .uncertainty import Ellipsoid, FrequencyEllipses, UncertaintyRegion, chi2_quantile
 
 __all__ = [

@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import DimensionError, InputError, InputTypeError
 
-__all__ = ["as_float_array"]
+__all__ = ["as_float_array", "as_frequencies"]
 
 
 def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
@@ -26,3 +26,11 @@ def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
             f"{bad[0]}); only finite values are allowed"
         )
     return array
+
+
+def as_frequencies(omega: Any, name: str = "omega") -> np.ndarray:
+    """A non-empty vector of finite frequencies (rad/sample) or an error naming ``name``."""
+    omega = as_float_array(np.atleast_1d(omega), name)
+    if omega.size == 0:
+        raise InputError(f"{name} must contain at least one frequency, got an empty array")
+    return omega

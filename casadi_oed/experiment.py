@@ -16,15 +16,11 @@ from typing import Any
 import numpy as np
 from scipy.signal import lfilter
 
+from .checks import as_float_array
 from .errors import DimensionError, InputError, InputTypeError, UnstableModelError
 from .files import load_arrays, save_arrays
-from .structures import (
-    PolynomialStructure,
-    _max_root_modulus,
-    add_polynomials,
-    as_float_array,
-    tf_to_polynomials,
-)
+from .polynomials import characteristic_polynomial, max_root_modulus, tf_to_polynomials
+from .structures import PolynomialStructure
 
 __all__ = ["Dataset", "Plant", "closed_loop_polynomials", "simulate"]
 
@@ -74,7 +70,7 @@ class Plant:
             "noise model numerator C (H must be inversely stable)": p["c"],
         }
         for what, polynomial in checks.items():
-            radius = _max_root_modulus(polynomial)
+            radius = max_root_modulus(polynomial)
             if radius >= 1.0:
                 raise UnstableModelError(
                     f"theta gives an unstable {what}: largest root modulus {radius:.6g} >= 1"
@@ -103,13 +99,13 @@ def closed_loop_polynomials(
     bg, ag = p["b"], np.convolve(p["a"], p["f"])
     nh, dh = p["c"], np.convolve(p["a"], p["d"])
     nc, dc = tf_to_polynomials(controller, "controller")
-    characteristic = add_polynomials(np.convolve(ag, dc), np.convolve(bg, nc))
+    characteristic = characteristic_polynomial(bg, ag, nc, dc)
     if abs(characteristic[0]) < 1e-12:
         raise UnstableModelError(
             "controller: the loop is ill-posed (1 + G0(inf) C_id(inf) = 0); "
             "a plant with nk = 0 needs a strictly proper controller"
         )
-    radius = _max_root_modulus(characteristic / characteristic[0])
+    radius = max_root_modulus(characteristic / characteristic[0])
     if radius >= 1.0:
         raise UnstableModelError(
             f"controller does not stabilise the plant: closed-loop pole of modulus {radius:.6g}"

@@ -21,10 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
 from .experiment import Dataset, Plant, closed_loop_polynomials
-from .measures import polynomial_on_circle
-from .structures import PolynomialStructure, as_float_array, tf_to_polynomials
+from .polynomials import polynomial_on_circle, tf_to_polynomials
+from .structures import PolynomialStructure
 
 __all__ = [
     "check_experiment",

@@ -57,11 +57,13 @@ from typing import Any
 import numpy as np
 from numpy.polynomial.polynomial import polyadd, polydiv
 
+from .checks import as_float_array
 from .errors import InputError, InputTypeError, NotInformativeError
 from .identification import describe_direction, uninformative_directions
 from .information import check_experiment, excitation_responses, information_matrix
+from .polynomials import tf_to_polynomials
 from .spectra import MultisineSpectrum, Spectrum
-from .structures import PolynomialStructure, as_float_array, tf_to_polynomials
+from .structures import PolynomialStructure
 
 __all__ = [
     "DEFAULT_TOLERANCE",

@@ -13,7 +13,8 @@ import numpy as np
 from scipy.linalg import solve_toeplitz
 from scipy.signal import lfilter
 
-from .structures import PolynomialStructure, _shift
+from .polynomials import shift
+from .structures import PolynomialStructure
 
 __all__ = ["initial_estimate", "stabilise"]
 
@@ -34,7 +35,7 @@ def stabilise(polynomial: np.ndarray, radius: float = 0.99) -> np.ndarray:
 
 def _lagged(signal: np.ndarray, first: int, count: int) -> np.ndarray:
     return (
-        np.column_stack([_shift(signal, first + i) for i in range(count)])
+        np.column_stack([shift(signal, first + i) for i in range(count)])
         if count
         else (np.empty((signal.size, 0)))
     )

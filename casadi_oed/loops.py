@@ -23,105 +23,29 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import control
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 from scipy import optimize
 
 from .errors import InputError, InputTypeError, UnstableModelError
-from .measures import polynomial_on_circle
-from .structures import _to_tf, as_float_array, tf_to_polynomials
+from .polynomials import (
+    characteristic_polynomial,
+    controller_polynomials,
+    plant_polynomials,
+    polynomial_on_circle,
+)
 
 __all__ = [
     "LoopMargins",
     "closed_loop_poles",
-    "controller_polynomials",
     "loop_margins",
     "sensitivity_peak",
-    "transfer_function",
 ]
 
 
 # ---------------------------------------------------------------------------
 # Polynomial plumbing (z⁻¹ ascending everywhere)
 # ---------------------------------------------------------------------------
-
-
-def _plant_polynomials(
-    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray, nk: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Return (A, z^-nk B), both divided by a[0] so that A is monic."""
-    a_arr = as_float_array(a, "a")
-    b_arr = as_float_array(b, "b")
-    for name, arr in (("a", a_arr), ("b", b_arr)):
-        if arr.size == 0:
-            raise InputError(f"{name} must be a non-empty coefficient vector")
-    if isinstance(nk, bool) or not isinstance(nk, int | np.integer):
-        raise InputTypeError(f"nk must be an integer, got {nk!r}")
-    if nk < 0:
-        raise InputError(f"nk must be >= 0, got {nk}")
-    if a_arr[0] == 0.0:
-        raise InputError(f"a[0] must be non-zero (A is monic by convention), got a = {a_arr}")
-    return a_arr / a_arr[0], np.concatenate([np.zeros(int(nk)), b_arr]) / a_arr[0]
-
-
-def transfer_function(
-    numerator: Sequence[float] | np.ndarray,
-    denominator: Sequence[float] | np.ndarray,
-    nk: int = 0,
-) -> control.TransferFunction:
-    """Build z^-nk N(z⁻¹)/D(z⁻¹) as a discrete ``control.TransferFunction``.
-
-    Parameters
-    ----------
-    numerator : sequence of float
-        N in z⁻¹ ascending, *after* the ``nk`` delays (the ``b`` convention).
-    denominator : sequence of float
-        D in z⁻¹ ascending, ``denominator[0] != 0``.
-    nk : int, optional
-        Pure delay in samples.
-
-    Returns
-    -------
-    control.TransferFunction
-        The same system as a ratio of polynomials in z (``dt=True``): both
-        z⁻¹ polynomials are divided by ``denominator[0]`` and multiplied by
-        z^n, n the larger of their degrees.
-    """
-    den, num = _plant_polynomials(denominator, numerator, nk)
-    return _to_tf(num, den)
-
-
-def controller_polynomials(controller: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Numerator and denominator of a discrete SISO controller in z⁻¹ form.
-
-    :func:`casadi_oed.structures.tf_to_polynomials`, with the shorter of the
-    two vectors padded with trailing zeros: for a proper num(z)/den(z) both are
-    divided by z^deg(den), which turns the descending z coefficients of ``den``
-    into ascending z⁻¹ coefficients and left-pads ``num`` with
-    deg(den) − deg(num) zeros (pure delays).
-
-    Parameters
-    ----------
-    controller : control.TransferFunction, (numerator, denominator) or float
-        Discrete-time (``dt`` not 0/None), SISO, proper; or a pair already in
-        z⁻¹ ascending powers; or a static gain.
-
-    Returns
-    -------
-    numerator, denominator : numpy.ndarray
-        Equal-length ascending z⁻¹ coefficient vectors, ``denominator[0] == 1``.
-
-    Raises
-    ------
-    InputTypeError
-        If ``controller`` is none of the accepted types.
-    InputError
-        If it is continuous-time, not SISO or improper.
-    """
-    num, den = tf_to_polynomials(controller, "controller")
-    size = max(num.size, den.size)
-    return np.pad(num, (0, size - num.size)), np.pad(den, (0, size - den.size))
 
 
 @dataclass(frozen=True)
@@ -142,12 +66,13 @@ class _Loop:
         controller: Any,
     ) -> _Loop:
         """Validate the plant and the controller and form the loop polynomials."""
-        a_arr, b_full = _plant_polynomials(a, b, nk)
+        a_arr, b_full = plant_polynomials(a, b, nk)
         num_c, den_c = controller_polynomials(controller)
         numerator, denominator = np.convolve(b_full, num_c), np.convolve(a_arr, den_c)
-        # polyadd drops trailing zeros of the sum (a pole at z = 0 cancelled in
-        # both terms is then not counted).
-        return cls(numerator, denominator, npoly.polyadd(denominator, numerator), den_c)
+        # Trailing zeros of the sum are dropped (a pole at z = 0 cancelled in
+        # both terms is then not counted); one coefficient always remains.
+        characteristic = npoly.polytrim(characteristic_polynomial(b_full, a_arr, num_c, den_c))
+        return cls(numerator, denominator, characteristic, den_c)
 
     def poles(self) -> np.ndarray:
         """Roots in z of P(z⁻¹) = 0.
@@ -192,7 +117,7 @@ def closed_loop_poles(
     return _Loop.of(a, b, nk, controller).poles()
 
 
-def _check_grid(n_grid: int) -> int:
+def check_grid(n_grid: int) -> int:
     if isinstance(n_grid, bool) or not isinstance(n_grid, int | np.integer):
         raise InputTypeError(f"n_grid must be an integer, got {n_grid!r}")
     if n_grid < 16:
@@ -256,7 +181,7 @@ def sensitivity_peak(
         The peak of |S|.
     """
     loop = _Loop.of(a, b, nk, controller)
-    return _sensitivity_peak(loop, np.linspace(0.0, np.pi, _check_grid(n_grid)))[0]
+    return _sensitivity_peak(loop, np.linspace(0.0, np.pi, check_grid(n_grid)))[0]
 
 
 @dataclass(frozen=True)
@@ -406,7 +331,7 @@ def loop_margins(
     UnstableModelError
         If the closed loop is not stable (margins would be meaningless).
     """
-    n_grid = _check_grid(n_grid)
+    n_grid = check_grid(n_grid)
     if not (isinstance(sampling_time, int | float) and sampling_time > 0):
         raise InputError(f"sampling_time must be a positive number, got {sampling_time!r}")
     loop = _Loop.of(a, b, nk, controller)

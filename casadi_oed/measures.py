@@ -40,8 +40,9 @@ from typing import Any, ClassVar
 import control
 import numpy as np
 
+from .checks import as_frequencies
 from .errors import DimensionError, InputError, InputTypeError
-from .structures import as_float_array, tf_to_polynomials
+from .polynomials import controller_response, polynomial_on_circle, tf_to_polynomials
 
 __all__ = [
     "ComplementarySensitivity",
@@ -52,44 +53,8 @@ __all__ = [
     "QuadraticRatio",
     "RelativeModelError",
     "Sensitivity",
-    "controller_response",
-    "polynomial_on_circle",
     "weight_response",
 ]
-
-
-def polynomial_on_circle(coefficients: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """Σ_k p_k e^{-jkω}: a polynomial in z⁻¹ (ascending) evaluated on the unit circle."""
-    return np.polynomial.polynomial.polyval(np.exp(-1j * omega), coefficients)
-
-
-def _omega(omega: Any) -> np.ndarray:
-    omega = as_float_array(np.atleast_1d(omega), "omega")
-    if omega.size == 0:
-        raise InputError("omega must contain at least one frequency, got an empty array")
-    return omega
-
-
-def controller_response(controller: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Numerator and denominator responses C_num(e^{jω}), C_den(e^{jω}) of a controller.
-
-    Parameters
-    ----------
-    controller : control.TransferFunction, (num, den) in z⁻¹, number, or tuple of arrays
-        A discrete SISO controller (``dt=True``), a static gain, or already
-        evaluated responses ``("response", C_num, C_den)`` on ``omega``.
-    omega : array_like, shape (n,)
-        Frequencies in rad/sample.
-
-    Returns
-    -------
-    c_num, c_den : numpy.ndarray, complex, shape (n,)
-        With C(e^{jω}) = c_num / c_den and the denominator normalised monic, so
-        c_den may vanish (integrators) while the pair stays finite.
-    """
-    omega = _omega(omega)
-    numerator, denominator = tf_to_polynomials(controller, "controller")
-    return polynomial_on_circle(numerator, omega), polynomial_on_circle(denominator, omega)
 
 
 def weight_response(weight: Any, omega: Any, name: str = "weight") -> np.ndarray:
@@ -109,7 +74,7 @@ def weight_response(weight: Any, omega: Any, name: str = "weight") -> np.ndarray
     -------
     numpy.ndarray, complex, shape (n,)
     """
-    omega = _omega(omega)
+    omega = as_frequencies(omega)
     if isinstance(weight, bool):
         raise InputTypeError(f"{name} must be a number, a TransferFunction or values, got bool")
     if isinstance(weight, int | float | complex | np.number):
@@ -242,7 +207,7 @@ class Measure(ABC):
         -------
         QuadraticRatio
         """
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         z_num, z_den = (np.asarray(part, dtype=complex) for part in fraction)
         if z_num.ndim != 2 or z_num.shape != z_den.shape or z_num.shape[0] != omega.size:
             raise DimensionError(
@@ -335,7 +300,7 @@ class Sensitivity(Measure):
 
     def evaluate(self, plant: Any, controller: Any, omega: Any) -> np.ndarray:
         """|W / (1 + G C)| from G(e^{jω})."""
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         c = _plain_controller(controller, omega)
         return np.abs(weight_response(self.weight, omega) / (1.0 + np.asarray(plant) * c))
 
@@ -358,7 +323,7 @@ class ComplementarySensitivity(Measure):
 
     def evaluate(self, plant: Any, controller: Any, omega: Any) -> np.ndarray:
         """|W G C / (1 + G C)| from G(e^{jω})."""
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         gc = np.asarray(plant) * _plain_controller(controller, omega)
         return np.abs(weight_response(self.weight, omega) * gc / (1.0 + gc))
 
@@ -381,7 +346,7 @@ class ProcessSensitivity(Measure):
 
     def evaluate(self, plant: Any, controller: Any, omega: Any) -> np.ndarray:
         """|W G / (1 + G C)| from G(e^{jω})."""
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         g = np.asarray(plant)
         c = _plain_controller(controller, omega)
         return np.abs(weight_response(self.weight, omega) * g / (1.0 + g * c))
@@ -405,7 +370,7 @@ class ControlSensitivity(Measure):
 
     def evaluate(self, plant: Any, controller: Any, omega: Any) -> np.ndarray:
         """|W C / (1 + G C)| from G(e^{jω})."""
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         c = _plain_controller(controller, omega)
         return np.abs(weight_response(self.weight, omega) * c / (1.0 + np.asarray(plant) * c))
 
@@ -456,7 +421,7 @@ class FourBlock(Measure):
 
     def evaluate(self, plant: Any, controller: Any, omega: Any) -> np.ndarray:
         """σ_max of the full 2 × 2 matrix (6.11) by an SVD (independent of the rank-one form)."""
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         g = np.asarray(plant, dtype=complex)
         c = _plain_controller(controller, omega)
         wl1, wl2, wr1, wr2 = self._responses(omega)
@@ -506,7 +471,7 @@ class RelativeModelError(Measure):
         self, plant: Any, controller: Any, omega: Any, nominal: np.ndarray | None = None
     ) -> np.ndarray:
         """|W (G − G0) / G| from G(e^{jω}) (``controller`` is not used)."""
-        omega = _omega(omega)
+        omega = as_frequencies(omega)
         g = np.asarray(plant, dtype=complex)
         g0 = self._reference(omega, nominal)
         return np.abs(weight_response(self.weight, omega) * (g - g0) / g)

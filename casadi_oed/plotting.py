@@ -2,11 +2,13 @@
 residual tests, excitation spectra and signal traces.
 
 Every function draws into a given matplotlib ``Axes`` (or makes a new figure)
-and returns the axes, so users compose them; nothing is shown or saved here.
+and returns the axes, so users compose them; nothing is shown, and only
+:func:`save_figure` writes a file.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,6 +23,7 @@ __all__ = [
     "plot_residual_tests",
     "plot_signals",
     "plot_spectra",
+    "save_figure",
 ]
 
 
@@ -258,3 +261,14 @@ def plot_signals(
         axis.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]" if sampling_time != 1.0 else "t [samples]")
     return axes
+
+
+def save_figure(figure: Any, path: str | Path, *, dpi: int = 110) -> str:
+    """Lay out, write and close ``figure``; return the file name (for reports)."""
+    figure.tight_layout()
+    path = Path(path)
+    figure.savefig(path, dpi=dpi)
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
+    return path.name

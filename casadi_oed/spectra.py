@@ -23,9 +23,9 @@ import cvxpy as cp
 import numpy as np
 from scipy.signal import lfilter
 
+from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
 from .information import periodic_mean
-from .structures import as_float_array
 
 __all__ = ["MASpectrum", "MultisineSpectrum", "Spectrum", "WhiteSpectrum"]
 

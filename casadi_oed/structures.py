@@ -32,6 +32,13 @@ from scipy.signal import lfilter
 from .checks import as_float_array
 from .errors import DimensionError, InputError, InputTypeError
 from .models import ParametricModel, register_model_kind
+from .polynomials import (
+    max_root_modulus,
+    shift,
+    tf_to_polynomials,
+    to_transfer_function,
+    trim_polynomial,
+)
 
 __all__ = [
     "ARMAX",
@@ -40,61 +47,10 @@ __all__ = [
     "FIR",
     "OE",
     "PolynomialStructure",
-    "add_polynomials",
     "structure_from_dict",
-    "tf_to_polynomials",
 ]
 
 _POLYNOMIALS = ("a", "b", "c", "d", "f")
-
-
-def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np.ndarray]:
-    """Numerator and denominator of a proper discrete SISO system in z⁻¹, ascending.
-
-    Parameters
-    ----------
-    system : control.TransferFunction, control.StateSpace, tuple or float
-        A discrete-time system (``dt=True`` or a sampling time), a
-        ``(numerator, denominator)`` pair already in z⁻¹ ascending powers, or a
-        static gain.
-    name : str
-        Argument name used in error messages.
-
-    Returns
-    -------
-    numerator, denominator : numpy.ndarray
-        Coefficients in ascending powers of z⁻¹, denominator normalised so that
-        its first coefficient is 1.
-    """
-    if isinstance(system, int | float | np.floating | np.integer):
-        return np.array([float(system)]), np.array([1.0])
-    if isinstance(system, tuple) and len(system) == 2:
-        numerator = as_float_array(system[0], f"{name} numerator")
-        denominator = as_float_array(system[1], f"{name} denominator")
-    else:
-        if isinstance(system, control.StateSpace):
-            system = control.ss2tf(system)
-        if not isinstance(system, control.TransferFunction):
-            raise InputTypeError(
-                f"{name} must be a control.TransferFunction (dt=True), a (num, den) pair in "
-                f"z^-1 or a number, got {type(system).__name__}"
-            )
-        if system.ninputs != 1 or system.noutputs != 1:
-            raise DimensionError(f"{name} must be SISO, got {system.noutputs}x{system.ninputs}")
-        if not system.isdtime(strict=True):
-            raise InputError(f"{name} must be a discrete-time system (dt=True or dt>0)")
-        num_z = np.trim_zeros(np.atleast_1d(np.asarray(system.num[0][0], dtype=float)), "f")
-        den_z = np.trim_zeros(np.atleast_1d(np.asarray(system.den[0][0], dtype=float)), "f")
-        if num_z.size == 0:
-            num_z = np.array([0.0])
-        if num_z.size > den_z.size:
-            raise InputError(f"{name} is not proper (numerator degree > denominator degree)")
-        # num(z)/den(z) with deg den = n equals (z^-n num(z))/(z^-n den(z)): pad the front.
-        numerator = np.concatenate([np.zeros(den_z.size - num_z.size), num_z])
-        denominator = den_z
-    if denominator[0] == 0.0:
-        raise InputError(f"{name} denominator must have a nonzero leading coefficient")
-    return numerator / denominator[0], denominator / denominator[0]
 
 
 def _poly_on_circle(coefficients: list[Any], omega: ca.SX) -> tuple[Any, Any]:
@@ -108,12 +64,6 @@ def _poly_on_circle(coefficients: list[Any], omega: ca.SX) -> tuple[Any, Any]:
     return real, imag
 
 
-def add_polynomials(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Sum of two polynomials in z⁻¹ (ascending) of possibly different lengths."""
-    size = max(x.size, y.size)
-    return np.pad(x, (0, size - x.size)) + np.pad(y, (0, size - y.size))
-
-
 def _complex_product(x: tuple[Any, Any], y: tuple[Any, Any]) -> tuple[Any, Any]:
     return x[0] * y[0] - x[1] * y[1], x[0] * y[1] + x[1] * y[0]
 
@@ -121,23 +71,6 @@ def _complex_product(x: tuple[Any, Any], y: tuple[Any, Any]) -> tuple[Any, Any]:
 def _complex_ratio(x: tuple[Any, Any], y: tuple[Any, Any]) -> tuple[Any, Any]:
     norm = y[0] ** 2 + y[1] ** 2
     return (x[0] * y[0] + x[1] * y[1]) / norm, (x[1] * y[0] - x[0] * y[1]) / norm
-
-
-def _shift(signal: np.ndarray, lag: int) -> np.ndarray:
-    """q^{-lag} signal with zero initial conditions."""
-    if lag == 0:
-        return signal
-    out = np.zeros_like(signal)
-    out[lag:] = signal[: signal.size - lag]
-    return out
-
-
-def _max_root_modulus(polynomial: np.ndarray) -> float:
-    """Largest |root| of the monic polynomial 1 + p1 z⁻¹ + ... (0 if constant)."""
-    trimmed = np.trim_zeros(np.asarray(polynomial, dtype=float), "b")
-    if trimmed.size <= 1:
-        return 0.0
-    return float(np.max(np.abs(np.roots(trimmed))))
 
 
 class PolynomialStructure(ParametricModel):
@@ -359,7 +292,7 @@ class PolynomialStructure(ParametricModel):
     def predictor_is_stable(self, theta: Any, margin: float = 0.0) -> bool:
         """True when the one-step predictor filters 1/C and 1/F are stable."""
         p = self.polynomials(theta)
-        return max(_max_root_modulus(p["c"]), _max_root_modulus(p["f"])) < 1.0 - margin
+        return max(max_root_modulus(p["c"]), max_root_modulus(p["f"])) < 1.0 - margin
 
     def prediction_error(self, theta: Any, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         """ε(t, θ) = H(θ)⁻¹ (y − G(θ) u) = (D/C)(A y − (B/F) u), zero initial conditions."""
@@ -388,22 +321,22 @@ class PolynomialStructure(ParametricModel):
         if self.na:
             y_filtered = lfilter(d, c, y) if (self.nc or self.nd) else y
             for i in range(self.na):
-                psi[:, offsets["a"] + i] = -_shift(y_filtered, i + 1)
+                psi[:, offsets["a"] + i] = -shift(y_filtered, i + 1)
         u_filtered = lfilter(d, cf, u)
         for i in range(self.nb):
-            psi[:, offsets["b"] + i] = _shift(u_filtered, self.nk + i)
+            psi[:, offsets["b"] + i] = shift(u_filtered, self.nk + i)
         if self.nc:
             eps_filtered = lfilter([1.0], c, eps)
             for i in range(self.nc):
-                psi[:, offsets["c"] + i] = _shift(eps_filtered, i + 1)
+                psi[:, offsets["c"] + i] = shift(eps_filtered, i + 1)
         if self.nd:
             v_filtered = lfilter([1.0], c, v)
             for i in range(self.nd):
-                psi[:, offsets["d"] + i] = -_shift(v_filtered, i + 1)
+                psi[:, offsets["d"] + i] = -shift(v_filtered, i + 1)
         if self.nf:
             w_filtered = lfilter(d, cf, w)
             for i in range(self.nf):
-                psi[:, offsets["f"] + i] = -_shift(w_filtered, i + 1)
+                psi[:, offsets["f"] + i] = -shift(w_filtered, i + 1)
         return eps, psi
 
     # -- interchange -------------------------------------------------------------
@@ -411,8 +344,8 @@ class PolynomialStructure(ParametricModel):
         """G(z, θ) and H(z, θ) as ``control.TransferFunction`` with ``dt=True``."""
         p = self.polynomials(theta)
         return (
-            _to_tf(p["b"], np.convolve(p["a"], p["f"])),
-            _to_tf(p["c"], np.convolve(p["a"], p["d"])),
+            to_transfer_function(p["b"], np.convolve(p["a"], p["f"])),
+            to_transfer_function(p["c"], np.convolve(p["a"], p["d"])),
         )
 
     def theta_from_transfer_functions(self, plant: Any, noise: Any = None) -> np.ndarray:
@@ -428,42 +361,27 @@ class PolynomialStructure(ParametricModel):
         h_num, h_den = (
             tf_to_polynomials(noise, "noise") if noise is not None else (np.ones(1), None)
         )
-        g_num, g_den = _trim(g_num), _trim(g_den)
+        g_num, g_den = trim_polynomial(g_num), trim_polynomial(g_den)
         if self.na and not self.nf:
             a, b = g_den, g_num
             if h_den is not None:
-                a_noise = _trim(h_den)
+                a_noise = trim_polynomial(h_den)
                 if a_noise.size != a.size or not np.allclose(a_noise, a, atol=1e-10):
                     # H = C/(A D): the extra denominator factor is D.
                     d, rem = _deconvolve(a_noise, a)
                     if self.nd == 0 or rem > 1e-8:
                         raise InputError(f"noise denominator does not contain A for {self!r}")
-                    return self.theta_from_polynomials(a=a, b=b, c=_trim(h_num), d=d)
-            return self.theta_from_polynomials(a=a, b=b, c=_trim(h_num))
+                    return self.theta_from_polynomials(a=a, b=b, c=trim_polynomial(h_num), d=d)
+            return self.theta_from_polynomials(a=a, b=b, c=trim_polynomial(h_num))
         theta = {"b": g_num, "f": g_den}
         if h_den is not None:
-            theta.update(c=_trim(h_num), d=_trim(h_den))
+            theta.update(c=trim_polynomial(h_num), d=trim_polynomial(h_den))
         return self.theta_from_polynomials(**theta)
-
-
-def _trim(polynomial: np.ndarray) -> np.ndarray:
-    trimmed = np.trim_zeros(polynomial, "b")
-    return trimmed if trimmed.size else np.zeros(1)
 
 
 def _deconvolve(numerator: np.ndarray, divisor: np.ndarray) -> tuple[np.ndarray, float]:
     quotient, remainder = np.polydiv(numerator[::-1], divisor[::-1])
     return quotient[::-1], float(np.max(np.abs(remainder))) if remainder.size else 0.0
-
-
-def _to_tf(numerator: np.ndarray, denominator: np.ndarray) -> control.TransferFunction:
-    """z⁻¹-ascending polynomials to a TransferFunction in z (multiply by z^n)."""
-    size = max(numerator.size, denominator.size)
-    return control.tf(
-        np.pad(numerator, (0, size - numerator.size)),
-        np.pad(denominator, (0, size - denominator.size)),
-        True,
-    )
 
 
 class ARX(PolynomialStructure):

@@ -17,11 +17,20 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2 as chi2_distribution
 
+from .checks import as_float_array
 from .errors import DimensionError, InputError, InputTypeError
 from .files import read_json, save_json
-from .structures import PolynomialStructure, as_float_array, tf_to_polynomials
+from .polynomials import tf_to_polynomials
+from .structures import PolynomialStructure
 
-__all__ = ["Ellipsoid", "FrequencyEllipses", "UncertaintyRegion", "chi2_quantile"]
+__all__ = [
+    "Ellipsoid",
+    "FrequencyEllipses",
+    "UncertaintyRegion",
+    "Whitening",
+    "chi2_quantile",
+    "inverse_square_root",
+]
 
 
 def chi2_quantile(alpha: float, dof: int) -> float:
@@ -29,6 +38,43 @@ def chi2_quantile(alpha: float, dof: int) -> float:
     if not 0.0 < alpha < 1.0:
         raise InputError(f"alpha must be in (0, 1), got {alpha}")
     return float(chi2_distribution.ppf(alpha, dof))
+
+
+def inverse_square_root(matrix: np.ndarray, regularisation: float = 1e-6) -> np.ndarray:
+    """T = (R + ε λ_max(R) I)^{-1/2} (symmetric), so that T R Tᵀ ≈ I on range(R).
+
+    The whitening of a required information R (which may be singular): the
+    information constraints P⁻¹ ⪰ R of (7.7) are imposed and reported as
+    λ_min(T (P⁻¹ − R) Tᵀ) ≥ 0, a number of order one whatever the scale of R.
+    """
+    values, vectors = np.linalg.eigh(matrix)
+    floor = regularisation * max(float(values.max()), 1e-300)
+    return (vectors / np.sqrt(np.maximum(values, 0.0) + floor)) @ vectors.T
+
+
+@dataclass(frozen=True)
+class Whitening:
+    """θ = center + L x with L Lᵀ = χ P_θ: the ellipsoid U becomes the unit ball ‖x‖ ≤ 1.
+
+    The worst-case, stability and Taylor computations all work in these
+    coordinates (:meth:`Ellipsoid.whitening`), where the S-lemma problems are
+    well scaled however lightly damped the plant is (DESIGN.md §5).
+    """
+
+    center: np.ndarray
+    factor: np.ndarray
+
+    @property
+    def transform(self) -> np.ndarray:
+        """T with θ̃ = T x̃, θ̃ = [θ; 1], x̃ = [x; 1]."""
+        k = self.center.size
+        out = np.zeros((k + 1, k + 1))
+        out[:k, :k], out[:k, k], out[k, k] = self.factor, self.center, 1.0
+        return out
+
+    def theta(self, x: np.ndarray) -> np.ndarray:
+        """θ of the whitened coordinates ``x`` (shape (k,) or (p, k))."""
+        return self.center + x @ self.factor.T
 
 
 @dataclass(frozen=True)
@@ -81,6 +127,11 @@ class Ellipsoid:
         """U of an :class:`~casadi_oed.identification.Estimate` (6.8)."""
         k = estimate.theta.size
         return cls(estimate.theta, estimate.information, chi2_quantile(alpha, k), alpha)
+
+    def whitening(self) -> Whitening:
+        """θ = center + L x with L Lᵀ = χ P_θ, mapping U onto the unit ball."""
+        values, vectors = np.linalg.eigh(self.information)
+        return Whitening(self.center, vectors * np.sqrt(self.chi2 / values))
 
     @property
     def dimension(self) -> int:

@@ -9,9 +9,9 @@ order a, b, c, d, f of :mod:`casadi_oed`. This package imports from
 from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, PredictionModel
 
 from .application import ApplicationCost
-from .cases import C5Problem, c5_problem
 from .controller import MPC
 from .information import InformationConstraint, InformationTracker
+from .reference import C5Problem, c5_problem
 from .settings import (
     InformationSettings,
     MPCSettings,

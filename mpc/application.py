@@ -28,9 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_float_array
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.nonlinear import PolynomialModel
-from casadi_oed.structures import PolynomialStructure, as_float_array
+from casadi_oed.structures import PolynomialStructure
 
 from .controller import MPC
 from .settings import MPCSettings

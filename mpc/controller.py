@@ -39,9 +39,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from casadi_oed.checks import as_float_array
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.nonlinear import PredictionModel, as_model
-from casadi_oed.structures import as_float_array
 
 from .information import InformationConstraint
 from .settings import MPCSettings, MPCSolution

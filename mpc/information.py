@@ -63,25 +63,18 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.design_constraints import ApplicationConstraint
+from casadi_oed.checks import as_float_array
+from casadi_oed.design.constraints import ApplicationConstraint
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.nonlinear import PredictionModel
-from casadi_oed.structures import as_float_array
+from casadi_oed.uncertainty import inverse_square_root
 
 from .settings import InformationSettings, Pacing, PSDFormulation
 
 __all__ = [
     "InformationConstraint",
     "InformationTracker",
-    "whitening",
 ]
-
-
-def whitening(requirement: np.ndarray, regularisation: float = 1e-6) -> np.ndarray:
-    """T = (R + ε λ_max(R) I)^{-1/2} (symmetric), so that T R Tᵀ ≈ I on range(R)."""
-    values, vectors = np.linalg.eigh(requirement)
-    floor = regularisation * max(float(values.max()), 1e-300)
-    return (vectors / np.sqrt(np.maximum(values, 0.0) + floor)) @ vectors.T
 
 
 class InformationTracker:
@@ -266,7 +259,7 @@ class InformationConstraint:
             shape = None if self.requirement is None else self.requirement.shape
             raise DimensionError(f"requirement must be {k}x{k} for this model, got {shape}")
         self.k = k
-        self.transform = whitening(self.requirement, self.settings.regularisation)
+        self.transform = inverse_square_root(self.requirement, self.settings.regularisation)
         # The NLP aims at (1 + backoff) R, so that the slack's trade-off at the end
         # of the window does not leave the achieved information just short of R.
         whitened = self.transform @ self.requirement @ self.transform.T

@@ -26,14 +26,15 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Dataset, Plant
 from casadi_oed.files import load_arrays, save_arrays
 from casadi_oed.nonlinear import PredictionModel, as_model
-from casadi_oed.structures import as_float_array
+from casadi_oed.uncertainty import inverse_square_root
 
 from .controller import MPC
-from .information import InformationTracker, whitening
+from .information import InformationTracker
 from .stealth import DiscreteFilter, Stealth, as_controller
 
 __all__ = [
@@ -45,7 +46,7 @@ __all__ = [
     "simulate_closed_loop",
 ]
 
-_ARRAYS = (
+LOG_ARRAYS = (
     "y",
     "u",
     "r",
@@ -122,7 +123,7 @@ class ClosedLoopLog:
         """λ_min(T (I(t) − R) Tᵀ) per step (≥ 0: requirement met; needs both arrays)."""
         if self.information is None or self.requirement is None:
             raise InputError("the log holds no information and requirement to compare")
-        transform = whitening(self.requirement)
+        transform = inverse_square_root(self.requirement)
         scaled = transform @ (self.information - self.requirement) @ transform.T
         return np.linalg.eigvalsh(0.5 * (scaled + np.swapaxes(scaled, 1, 2)))[:, 0]
 
@@ -163,7 +164,7 @@ class ClosedLoopLog:
         }
 
     def _arrays(self) -> dict[str, np.ndarray]:
-        arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
+        arrays = {name: np.asarray(getattr(self, name)) for name in LOG_ARRAYS}
         for name in ("information", "requirement"):
             if getattr(self, name) is not None:
                 arrays[name] = np.asarray(getattr(self, name))
@@ -295,7 +296,7 @@ def simulate_closed_loop(
     requirement = None
     if isinstance(inner, MPC) and inner.information is not None:
         requirement = inner.information.requirement
-    record = {name: np.zeros(n) for name in _ARRAYS}
+    record = {name: np.zeros(n) for name in LOG_ARRAYS}
     record["success"] = np.ones(n, dtype=bool)
     record["iterations"] = np.zeros(n, dtype=int)
     record["information_slack"] = np.full(n, np.nan)

@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_float_array
 from casadi_oed.design import Design
 from casadi_oed.errors import InputError, InputTypeError
-from casadi_oed.structures import as_float_array, tf_to_polynomials
+from casadi_oed.polynomials import tf_to_polynomials
 
 __all__ = ["DiscreteFilter", "LinearController", "Stealth", "as_controller"]
 

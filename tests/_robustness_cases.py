@@ -24,10 +24,10 @@ from casadi_oed.measures import (
     ProcessSensitivity,
     RelativeModelError,
     Sensitivity,
-    controller_response,
     weight_response,
 )
-from casadi_oed.robustness import closed_loop_poles, is_robustly_stable, worst_case_performance
+from casadi_oed.polynomials import controller_response
+from casadi_oed.robustness import parametric_closed_loop_poles, is_robustly_stable, worst_case_performance
 from casadi_oed.structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure
 from casadi_oed.uncertainty import Ellipsoid, chi2_quantile
 
@@ -93,7 +93,7 @@ def random_controller(
             denominator = np.convolve(_stable_monic(rng, order - 1, 0.9), [1.0, -1.0])
         numerator = rng.standard_normal(order + 1) * rng.uniform(0.05, 1.0)
         controller = control.tf(numerator, denominator, True)
-        poles = closed_loop_poles(structure, controller, theta)
+        poles = parametric_closed_loop_poles(structure, controller, theta)
         if poles.size == 0 or np.max(np.abs(poles)) < 0.97:
             return controller
     raise RuntimeError("no stabilising controller found")
@@ -254,7 +254,7 @@ def brute_force_worst_case(
 
 def max_pole_modulus(case: Case, thetas: np.ndarray) -> np.ndarray:
     """Largest closed-loop pole modulus for each θ (rows)."""
-    poles = closed_loop_poles(case.structure, case.controller, thetas)
+    poles = parametric_closed_loop_poles(case.structure, case.controller, thetas)
     return np.max(np.abs(poles), axis=-1)
 
 

@@ -64,7 +64,7 @@ def test_c1_static_gain():
     c1 = cases.landau()
     gain = sum(c1.b) / sum(c1.a)
     assert round(gain, 4) == c1.static_gain
-    assert float(control.dcgain(c1.plant())) == pytest.approx(gain, rel=1e-12)
+    assert float(control.dcgain(c1.transfer_function())) == pytest.approx(gain, rel=1e-12)
 
 
 def test_c1_plant_frequency_response_and_theta():
@@ -72,7 +72,7 @@ def test_c1_plant_frequency_response_and_theta():
     c1 = cases.landau()
     w = np.linspace(0.01, 3.1, 50)
     expected = _zinv_eval(_landau_full_b(), w) / _zinv_eval(c1.a, w)
-    got = c1.plant()(np.exp(1j * w))
+    got = c1.transfer_function()(np.exp(1j * w))
     np.testing.assert_allclose(got, expected, rtol=1e-12)
     np.testing.assert_array_equal(c1.theta0, [*c1.a[1:], *c1.b])
 
@@ -102,7 +102,7 @@ def test_landau_controller_stabilises_two_ways():
     c1 = cases.landau()
     ctrl = cases.landau_controller()
     from_polys = cases.closed_loop_poles(c1.a, c1.b, c1.nk, ctrl)
-    loop = control.feedback(control.ss(c1.plant()) * control.ss(ctrl))  # u = r − C y
+    loop = control.feedback(control.ss(c1.transfer_function()) * control.ss(ctrl))  # u = r − C y
     from_ss = np.linalg.eigvals(loop.A)
     assert from_polys.size == from_ss.size == 6
     assert np.abs(from_polys).max() < 1.0
@@ -125,7 +125,7 @@ def test_landau_modulus_margin_dense_grid_and_control():
     bn = _zinv_eval(np.convolve(_landau_full_b(), num_c), w)
     grid_margin = 1.0 / np.abs(ad / (ad + bn)).max()
     assert grid_margin >= 0.5
-    _, _, sm, _, _, _ = control.stability_margins(c1.plant() * ctrl, method="poly")
+    _, _, sm, _, _, _ = control.stability_margins(c1.transfer_function() * ctrl, method="poly")
     margins = cases.landau_controller_margins()
     assert margins.modulus_margin == pytest.approx(grid_margin, rel=1e-6)
     assert margins.modulus_margin == pytest.approx(sm, rel=1e-6)
@@ -136,7 +136,7 @@ def test_landau_gain_and_phase_margins_match_control():
     """C1: gain margin >= 2 and phase margin equal to control's; gm is exact."""
     c1 = cases.landau()
     ctrl = cases.landau_controller()
-    gm, pm, _, wpc, wgc, _ = control.stability_margins(c1.plant() * ctrl, method="poly")
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(c1.transfer_function() * ctrl, method="poly")
     margins = cases.landau_controller_margins()
     assert margins.gain_margin >= 2.0
     assert margins.gain_margin == pytest.approx(gm, rel=1e-6)
@@ -269,7 +269,7 @@ def test_c2_nominal_complementary_sensitivity():
     t = np.abs(c2.controller_gain * g / (1 + c2.controller_gain * g))
     np.testing.assert_allclose(t, c2.nominal, atol=1e-6)
     # Same through control's TransferFunction objects.
-    loop = c2.plant() * c2.controller()
+    loop = c2.transfer_function() * c2.controller()
     t_ctrl = np.abs(control.feedback(loop)(np.exp(1j * w)))
     np.testing.assert_allclose(t_ctrl, c2.nominal, atol=1e-6)
 
@@ -384,7 +384,7 @@ def test_c5_oe_form_matches_state_space():
     """C5: c z⁻¹/(1 − a z⁻¹) has the impulse response c aᵏ⁻¹ of the state space."""
     c5 = cases.case_c5()
     assert c5.theta0 == (c5.output_gain, c5.state_pole)
-    _, h = control.impulse_response(c5.plant(), T=np.arange(8))
+    _, h = control.impulse_response(c5.transfer_function(), T=np.arange(8))
     expected = np.concatenate([[0.0], c5.output_gain * c5.state_pole ** np.arange(7)])
     np.testing.assert_allclose(np.squeeze(h), expected, atol=1e-12)
     assert len(c5.reference) == 7

@@ -6,7 +6,7 @@ import pytest
 import casadi_oed as oed
 from casadi_oed.cases import case_c3, case_c4
 from casadi_oed.design import LeastCostlyProblem, least_costly_design
-from casadi_oed.design_constraints import (
+from casadi_oed.design.constraints import (
     ApplicationConstraint,
     ExcitationCost,
     PowerBound,

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import casadi_oed as oed
-from casadi_oed.design_constraints import ApplicationConstraint, ExcitationCost
-from casadi_oed.duration import cost_versus_duration, costless_duration, duration_to_match
+from casadi_oed.design.constraints import ApplicationConstraint, ExcitationCost
+from casadi_oed.design.duration import cost_versus_duration, costless_duration, duration_to_match
 from casadi_oed.information import information_matrix
 from casadi_oed.spectra import MASpectrum, WhiteSpectrum
 

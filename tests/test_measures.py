@@ -22,9 +22,9 @@ from casadi_oed.measures import (
     QuadraticRatio,
     RelativeModelError,
     Sensitivity,
-    controller_response,
     weight_response,
 )
+from casadi_oed.polynomials import controller_response
 from casadi_oed.structures import ARX, BJ, OE
 
 OMEGA = np.linspace(0.01, 3.1, 23)

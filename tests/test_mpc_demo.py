@@ -7,7 +7,7 @@ import numpy as np
 import casadi_oed as oed
 from casadi_oed.cases import landau_controller
 from casadi_oed.demo import landau_plant
-from casadi_oed.demo_mpc import MPC_LENGTH, mpc_step
+from mpc.demo import MPC_LENGTH, mpc_step
 
 
 def test_mpc_step_reidentifies_and_validates(tmp_path):

@@ -31,8 +31,8 @@ import mpc
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.information import information_from_data
 from casadi_oed.montecarlo import run_monte_carlo
-from mpc.cases import c5_problem
 from mpc.information import whitening
+from mpc.reference import c5_problem
 
 STRUCTURE = oed.OE(1, 1, 1)
 THETA0 = np.array([0.6, -0.9])

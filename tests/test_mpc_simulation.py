@@ -23,9 +23,9 @@ def information_run(n=40):
 
 
 def assert_same(a, b):
-    from mpc.simulation import _ARRAYS  # every array the log stores
+    from mpc.simulation import LOG_ARRAYS  # every array the log stores
 
-    for name in _ARRAYS:
+    for name in LOG_ARRAYS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     np.testing.assert_array_equal(a.information, b.information)
     np.testing.assert_array_equal(a.requirement, b.requirement)

@@ -64,7 +64,7 @@ def test_residual_plot_reports_the_verdict():
 
 def test_spectra_and_signal_plots():
     from casadi_oed.design import least_costly_design
-    from casadi_oed.design_constraints import ApplicationConstraint
+    from casadi_oed.design.constraints import ApplicationConstraint
     from casadi_oed.plotting import plot_signals, plot_spectra
     from casadi_oed.spectra import MASpectrum, MultisineSpectrum
 

@@ -24,7 +24,6 @@ from _robustness_cases import (
     whitening,
 )
 
-from casadi_oed import robust_lmi
 from casadi_oed.cases import case_c2, landau, landau_controller
 from casadi_oed.errors import (
     DimensionError,
@@ -34,17 +33,18 @@ from casadi_oed.errors import (
     UnstableModelError,
 )
 from casadi_oed.measures import ComplementarySensitivity, FourBlock, Sensitivity
-from casadi_oed.robust_lmi import WorstCaseLMI
 from casadi_oed.robustness import (
-    closed_loop_poles,
+    parametric_closed_loop_poles,
     ellipsoid_form,
     is_robustly_stable,
     taylor_worst_case,
     validate_controller,
     worst_case_performance,
 )
+from casadi_oed.robustness import lmi as robust_lmi
+from casadi_oed.robustness.lmi import WorstCaseLMI
+from casadi_oed.robustness.trust_region import maximize_quadratic_on_ball, maximize_ratio_on_ball
 from casadi_oed.structures import ARX, FIR, OE
-from casadi_oed.trust_region import maximize_quadratic_on_ball, maximize_ratio_on_ball
 from casadi_oed.uncertainty import Ellipsoid
 
 OMEGA0 = np.array([0.1, 1.0])
@@ -280,7 +280,7 @@ def test_closed_loop_poles_match_control_feedback():
     rng = np.random.default_rng(9)
     case = random_case(rng)
     thetas = case.ellipsoid.sample(3, rng)
-    poles = closed_loop_poles(case.structure, case.controller, thetas)
+    poles = parametric_closed_loop_poles(case.structure, case.controller, thetas)
     for theta, mine in zip(thetas, poles, strict=True):
         g, _ = case.structure.transfer_functions(theta)
         reference = control.feedback(g * case.controller, 1).poles()
@@ -324,7 +324,7 @@ def test_critical_plant_has_a_pole_on_the_unit_circle(stability_cases):
     """At scaling = margin the returned θ is on that boundary with a pole at e^{jω*}."""
     for _, case, result in stability_cases:
         assert case.ellipsoid.distance(result.theta)[0] == pytest.approx(result.margin**2, rel=1e-9)
-        poles = closed_loop_poles(case.structure, case.controller, result.theta)
+        poles = parametric_closed_loop_poles(case.structure, case.controller, result.theta)
         if np.isfinite(result.frequency):
             target = np.exp(1j * result.frequency)
             distance = min(np.min(np.abs(poles - target)), np.min(np.abs(poles - target.conj())))
@@ -365,7 +365,7 @@ def test_no_crossing_missed_between_grid_points():
     assert coarse.frequency == pytest.approx(fine.frequency, abs=1e-7)
     assert abs(coarse.frequency - angle) < 1e-3  # at the lightly damped pole pair
     # Independent check: the critical plant has a pole on the unit circle at ω*.
-    critical = closed_loop_poles(structure, 1.0, coarse.theta)
+    critical = parametric_closed_loop_poles(structure, 1.0, coarse.theta)
     assert np.min(np.abs(critical - np.exp(1j * coarse.frequency))) < 1e-8
     # Brute force: the ellipsoid scaled to 0.999·margin stays stable.
     scaled = Case(ellipsoid.scaled(0.999 * coarse.margin), structure, 1.0, FourBlock(), OMEGA0)

@@ -146,7 +146,7 @@ def test_bad_orders_and_theta_are_rejected():
 
 def test_controller_conversion_from_z_to_z_inverse():
     # C(z) = (2z - 1)/(z - 0.5) = (2 - z⁻¹)/(1 - 0.5 z⁻¹)
-    from casadi_oed.structures import tf_to_polynomials
+    from casadi_oed.polynomials import tf_to_polynomials
 
     numerator, denominator = tf_to_polynomials(control.tf([2, -1], [1, -0.5], True))
     np.testing.assert_allclose(numerator, [2, -1])

@@ -50,7 +50,8 @@ from ..errors import DimensionError, InputError, InputTypeError
 from ..experiment import Plant
 from ..identification import Estimate
 from ..models import ParametricModel
-from ..structures import BJ, PolynomialStructure, tf_to_polynomials
+from ..polynomials import tf_to_polynomials
+from ..structures import BJ, PolynomialStructure
 
 __all__ = ["LinearModel", "NonlinearModel", "PolynomialModel", "PredictionModel", "as_model"]
 

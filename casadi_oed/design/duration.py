@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from .design import Design, DesignContext, information_terms, least_costly_design
-from .design_constraints import DesignConstraint, ExcitationCost
-from .errors import InfeasibleDesignError, InputError
-from .identification import uninformative_directions
-from .information import check_experiment
-from .spectra import MASpectrum, Spectrum
+from ..errors import InfeasibleDesignError, InputError
+from ..identification import uninformative_directions
+from ..information import check_experiment
+from ..spectra import MASpectrum, Spectrum
+from .constraints import DesignConstraint, ExcitationCost
+from .problem import Design, DesignContext, information_terms, least_costly_design
 
 __all__ = ["DurationStudy", "cost_versus_duration", "costless_duration", "duration_to_match"]
 

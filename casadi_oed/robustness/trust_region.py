@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .errors import SolverError
+from ..errors import SolverError
 
 __all__ = ["maximize_quadratic_on_ball", "maximize_ratio_on_ball"]
 

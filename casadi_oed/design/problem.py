@@ -25,20 +25,20 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from .design_constraints import ConstraintCheck, DesignConstraint, ExcitationCost
-from .errors import (
+from ..errors import (
     InfeasibleDesignError,
     InputError,
     InputTypeError,
     NotInformativeError,
     SolverError,
 )
-from .files import read_json, save_json
-from .identification import describe_direction, uninformative_directions
-from .information import check_experiment, excitation_responses, periodic_mean
-from .spectra import MASpectrum, MultisineSpectrum, Spectrum, check_spectrum
-from .structures import PolynomialStructure, structure_from_dict
-from .uncertainty import Ellipsoid, chi2_quantile
+from ..files import read_json, save_json
+from ..identification import describe_direction, uninformative_directions
+from ..information import check_experiment, excitation_responses, periodic_mean
+from ..spectra import MASpectrum, MultisineSpectrum, Spectrum, check_spectrum
+from ..structures import PolynomialStructure, structure_from_dict
+from ..uncertainty import Ellipsoid, chi2_quantile
+from .constraints import ConstraintCheck, DesignConstraint, ExcitationCost
 
 __all__ = ["Design", "LeastCostlyProblem", "least_costly_design"]
 
@@ -407,7 +407,7 @@ class Design:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (controller as z⁻¹ polynomials)."""
-        from .structures import tf_to_polynomials
+        from ..polynomials import tf_to_polynomials
 
         controller = None
         if self.controller_id is not None:

@@ -20,26 +20,23 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DimensionError, InputError, InputTypeError, UnstableModelError
-from .structures import (
-    PolynomialStructure,
-    add_polynomials,
-    as_float_array,
-    tf_to_polynomials,
-)
-from .uncertainty import Ellipsoid
+from ..checks import as_float_array
+from ..errors import DimensionError, InputError, InputTypeError, UnstableModelError
+from ..polynomials import characteristic_polynomial, tf_to_polynomials
+from ..structures import PolynomialStructure
+from ..uncertainty import Ellipsoid
 
 __all__ = [
     "RobustStability",
-    "closed_loop_poles",
-    "closed_loop_polynomial",
     "ellipsoid_form",
     "is_robustly_stable",
+    "parametric_closed_loop_poles",
+    "parametric_closed_loop_polynomial",
 ]
 
 
 # -- inputs and coordinates ---------------------------------------------------------
-def _check_structure(structure: Any) -> PolynomialStructure:
+def check_structure(structure: Any) -> PolynomialStructure:
     if not isinstance(structure, PolynomialStructure):
         raise InputTypeError(
             f"structure must be a PolynomialStructure (ARX, ARMAX, OE, BJ, FIR), got "
@@ -53,7 +50,7 @@ def _check_structure(structure: Any) -> PolynomialStructure:
     return structure
 
 
-def _check_ellipsoid(ellipsoid: Any, structure: PolynomialStructure) -> Ellipsoid:
+def check_ellipsoid(ellipsoid: Any, structure: PolynomialStructure) -> Ellipsoid:
     if not isinstance(ellipsoid, Ellipsoid):
         raise InputTypeError(f"U must be an Ellipsoid, got {type(ellipsoid).__name__}")
     if ellipsoid.dimension != structure.n_params:
@@ -62,30 +59,6 @@ def _check_ellipsoid(ellipsoid: Any, structure: PolynomialStructure) -> Ellipsoi
             f"{structure.n_params} parameters ({', '.join(structure.parameter_names)})"
         )
     return ellipsoid
-
-
-@dataclass(frozen=True)
-class _Whitening:
-    """θ = center + L x with L Lᵀ = χ P_θ: U becomes the unit ball ‖x‖ ≤ 1."""
-
-    center: np.ndarray
-    factor: np.ndarray
-
-    @classmethod
-    def of(cls, ellipsoid: Ellipsoid) -> _Whitening:
-        values, vectors = np.linalg.eigh(ellipsoid.information)
-        return cls(ellipsoid.center, vectors * np.sqrt(ellipsoid.chi2 / values))
-
-    @property
-    def transform(self) -> np.ndarray:
-        """T with θ̃ = T x̃, θ̃ = [θ; 1], x̃ = [x; 1]."""
-        k = self.center.size
-        out = np.zeros((k + 1, k + 1))
-        out[:k, :k], out[:k, k], out[k, k] = self.factor, self.center, 1.0
-        return out
-
-    def theta(self, x: np.ndarray) -> np.ndarray:
-        return self.center + x @ self.factor.T
 
 
 def ellipsoid_form(ellipsoid: Ellipsoid) -> np.ndarray:
@@ -105,7 +78,7 @@ def ellipsoid_form(ellipsoid: Ellipsoid) -> np.ndarray:
 
 
 # -- the closed-loop characteristic polynomial ---------------------------------------
-def closed_loop_polynomial(
+def parametric_closed_loop_polynomial(
     structure: PolynomialStructure, controller: Any
 ) -> tuple[np.ndarray, np.ndarray]:
     """P(z⁻¹, θ) = A F C_den + B C_num = p_0 + Σ_j θ_j p_j (affine in θ, z⁻¹ ascending).
@@ -123,13 +96,12 @@ def closed_loop_polynomial(
     rows : numpy.ndarray, shape (k, d + 1)
         p_j, one row per parameter.
     """
-    structure = _check_structure(structure)
+    structure = check_structure(structure)
     c_num, c_den = tf_to_polynomials(controller, "controller")
 
     def polynomial(theta: np.ndarray) -> np.ndarray:
         p = structure.polynomials(theta)
-        first = np.convolve(np.convolve(p["a"], p["f"]), c_den)
-        return add_polynomials(first, np.convolve(p["b"], c_num))
+        return characteristic_polynomial(p["b"], np.convolve(p["a"], p["f"]), c_num, c_den)
 
     k = structure.n_params
     constant = polynomial(np.zeros(k))
@@ -137,7 +109,9 @@ def closed_loop_polynomial(
     return constant, rows
 
 
-def closed_loop_poles(structure: PolynomialStructure, controller: Any, theta: Any) -> np.ndarray:
+def parametric_closed_loop_poles(
+    structure: PolynomialStructure, controller: Any, theta: Any
+) -> np.ndarray:
     """Closed-loop poles (roots in z of P(z⁻¹, θ)) for one θ (k,) or many (p, k).
 
     Returns
@@ -146,7 +120,7 @@ def closed_loop_poles(structure: PolynomialStructure, controller: Any, theta: An
         ``inf`` entries where the leading coefficient vanishes (a pole escaping
         to infinity, an ill-posed loop).
     """
-    constant, rows = closed_loop_polynomial(structure, controller)
+    constant, rows = parametric_closed_loop_polynomial(structure, controller)
     theta = as_float_array(theta, "theta", ndim=None)
     single = theta.ndim == 1
     theta = np.atleast_2d(theta)
@@ -170,8 +144,10 @@ def closed_loop_poles(structure: PolynomialStructure, controller: Any, theta: An
     return poles[0] if single else poles
 
 
-def _check_nominal(structure: PolynomialStructure, controller: Any, center: np.ndarray) -> None:
-    poles = closed_loop_poles(structure, controller, center)
+def check_nominal_stability(
+    structure: PolynomialStructure, controller: Any, center: np.ndarray
+) -> None:
+    poles = parametric_closed_loop_poles(structure, controller, center)
     radius = float(np.max(np.abs(poles))) if poles.size else 0.0
     if not radius < 1.0:
         raise UnstableModelError(
@@ -181,23 +157,23 @@ def _check_nominal(structure: PolynomialStructure, controller: Any, center: np.n
         )
 
 
-def _two_equations(rows: np.ndarray) -> tuple[np.ndarray, ...]:
+def two_equations(rows: np.ndarray) -> tuple[np.ndarray, ...]:
     """r x̃ = b + A x for complex rows r (n, k+1): b (n, 2), and the SVD u, σ, vᵀ of A (n, 2, k)."""
     matrix = np.stack([rows[:, :-1].real, rows[:, :-1].imag], axis=1)  # (n, 2, k)
     offset = np.stack([rows[:, -1].real, rows[:, -1].imag], axis=1)  # (n, 2)
     return (offset, *np.linalg.svd(matrix, full_matrices=False))
 
 
-def _min_norm_root(
+def min_norm_root(
     rows: np.ndarray, system: tuple[np.ndarray, ...] | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """min ‖x‖ s.t. r x̃ = 0 (x̃ = [x; 1], r complex (n, k+1)): two real affine equations.
 
     Returns ρ² = ‖x*‖² (``inf`` when no real solution exists), x* (n, k) and the
     conditioning σ_min/σ_max of the 2 × k system. ``system`` is
-    ``_two_equations(rows)`` when already computed.
+    ``two_equations(rows)`` when already computed.
     """
-    offset, u, sigma, vt = _two_equations(rows) if system is None else system
+    offset, u, sigma, vt = two_equations(rows) if system is None else system
     rhs = -offset
     coefficients = np.einsum("nji,nj->ni", u, rhs)
     # Singular values below 1e-11 σ_max are rank deficiency (rounding), not data: the
@@ -249,13 +225,13 @@ class RobustStability:
         """JSON-ready dict (non-finite numbers as ``None``)."""
         return {
             "stable": self.stable,
-            "margin": _finite_or_none(self.margin),
-            "frequency": _finite_or_none(self.frequency),
+            "margin": finite_or_none(self.margin),
+            "frequency": finite_or_none(self.frequency),
             "theta": None if self.theta is None else self.theta.tolist(),
         }
 
 
-def _finite_or_none(value: float) -> float | None:
+def finite_or_none(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
@@ -298,18 +274,18 @@ def is_robustly_stable(
     DimensionError
         If U does not match the structure.
     """
-    structure = _check_structure(structure)
-    U = _check_ellipsoid(U, structure)
+    structure = check_structure(structure)
+    U = check_ellipsoid(U, structure)
     if isinstance(n_grid, bool) or not isinstance(n_grid, int | np.integer) or n_grid < 16:
         raise InputError(f"n_grid must be an integer >= 16, got {n_grid!r}")
-    _check_nominal(structure, controller, U.center)
-    whitening = _Whitening.of(U)
-    constant, rows = closed_loop_polynomial(structure, controller)
+    check_nominal_stability(structure, controller, U.center)
+    whitening = U.whitening()
+    constant, rows = parametric_closed_loop_polynomial(structure, controller)
     polynomials = whitening.transform.T @ np.vstack([rows, constant])  # (k+1, d+1)
 
     def evaluate(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = np.polynomial.polynomial.polyval(points, polynomials.T)  # (k+1, n)
-        return _min_norm_root(values.T.astype(complex))
+        return min_norm_root(values.T.astype(complex))
 
     # Real points: z = ∞ (z⁻¹ = 0), ω = 0 (z⁻¹ = 1) and ω = π (z⁻¹ = −1), exactly.
     # z = ∞ first: if P does not depend on z at all, ties go to the ill-posed loop.
@@ -320,7 +296,7 @@ def is_robustly_stable(
     grid = _stability_grid(structure, controller, U.center, n_grid)
     rho2, _, conditioning = evaluate(np.exp(-1j * grid))
     # Local minima of ρ², and of the conditioning where the system is nearly (not
-    # numerically exactly, see _min_norm_root) rank deficient: there ρ may dip
+    # numerically exactly, see min_norm_root) rank deficient: there ρ may dip
     # between grid points.
     ill = np.where((conditioning > 1e-9) & (conditioning < 1e-2), conditioning, np.inf)
     candidates = np.union1d(_local_minima(rho2), _local_minima(ill))
@@ -356,7 +332,7 @@ def _stability_grid(
 ) -> np.ndarray:
     """Uniform grid on (0, π), plus 65 points within ±5 (1 − |p|) of each nominal pole angle."""
     parts = [np.linspace(0.0, np.pi, n_grid + 1)[1:-1]]
-    for pole in closed_loop_poles(structure, controller, center):
+    for pole in parametric_closed_loop_poles(structure, controller, center):
         angle, width = abs(float(np.angle(pole))), 5.0 * max(1.0 - abs(pole), 1e-9)
         if abs(pole) > 0.5 and width < np.pi / n_grid * 8:
             parts.append(np.linspace(angle - width, angle + width, 65))

@@ -1,15 +1,14 @@
-"""Reference problems with known answers (cases C1–C5 of ``cases/README.md``).
+"""Reference problems with known answers (cases C2–C5 of ``cases/README.md``).
 
 Each case is a frozen dataclass holding the numbers of the project's reference
 case list *exactly as tabulated there*, so that tests in every module quote the
 same numbers and the same case name. The cases were computed independently of
 this toolbox (closed forms, or an independent solver checked by brute force);
-``tests/test_cases.py`` recomputes the ones that have a cheap closed form.
+``tests/casadi_oed/test_cases.py`` recomputes the ones that have a cheap closed form.
 
-The module also provides the identification controller C_id of the Landau
-flexible transmission (case C1), which the README leaves to the project,
-designed and documented with the loop analysis of :mod:`casadi_oed.loops`
-(:func:`~casadi_oed.loops.loop_margins`; its public names are re-exported here).
+Case C1, the Landau benchmark, lives in :mod:`casadi_oed.cases.landau` with its
+identification controller. Library modules never import this package: it is
+data for tests, examples, benchmarks and the demo (an import-linter contract).
 
 Conventions (DESIGN.md §3)
 --------------------------
@@ -31,93 +30,23 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .loops import (
-    LoopMargins,
-    closed_loop_poles,
-    controller_polynomials,
-    loop_margins,
-    sensitivity_peak,
-    transfer_function,
-)
+from ..polynomials import transfer_function
 
 __all__ = [
-    "LANDAU_CONTROLLER_DENOMINATOR",
-    "LANDAU_CONTROLLER_NUMERATOR",
-    "LANDAU_CONTROLLER_POLE_RADIUS",
     "ApplicationConstraintCase",
-    "LandauCase",
     "LeastCostlyCase",
-    "LoopMargins",
     "MPCInformationCase",
     "WorstCaseCase",
     "case_c2",
     "case_c3",
     "case_c4",
     "case_c5",
-    "closed_loop_poles",
-    "controller_polynomials",
-    "landau",
-    "landau_controller",
-    "landau_controller_margins",
-    "loop_margins",
-    "sensitivity_peak",
-    "transfer_function",
-    "tune_landau_controller",
-    "tune_pid",
 ]
 
 
 # ---------------------------------------------------------------------------
 # The cases as data
 # ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class LandauCase:
-    """Case C1: the Landau flexible transmission (default benchmark plant).
-
-    ARX plant y = B0/A0 u + 1/A0 e sampled at Ts = 0.05 s (20 Hz).
-
-    Attributes
-    ----------
-    name : str
-        The case name, ``"C1"``.
-    structure : str
-        The model structure, ``"ARX"`` (noise model 1/A0).
-    a : tuple of float
-        A0 in z⁻¹ ascending, monic.
-    b : tuple of float
-        B0 after its ``nk`` delays.
-    nk : int
-        Input delay of B0 in samples.
-    sampling_time : float
-        Ts in seconds.
-    pole_moduli : tuple of float
-        The README's |p| of the two resonant pole pairs (3 digits).
-    pole_frequencies : tuple of float
-        Their arguments in rad/sample (4 decimals), in the order of ``pole_moduli``.
-    static_gain : float
-        B0(1)/A0(1) (4 decimals).
-    """
-
-    name: str
-    structure: str
-    a: tuple[float, ...]
-    b: tuple[float, ...]
-    nk: int
-    sampling_time: float
-    pole_moduli: tuple[float, ...]
-    pole_frequencies: tuple[float, ...]
-    static_gain: float
-
-    @property
-    def theta0(self) -> np.ndarray:
-        """True parameter vector [a1..a4, b0, b1] (ARX order [a; b])."""
-        return np.array(self.a[1:] + self.b, dtype=float)
-
-    def plant(self) -> control.TransferFunction:
-        """G0 = B0/A0 as a ``control.TransferFunction`` (``dt=True``)."""
-        return transfer_function(self.b, self.a, self.nk)
 
 
 @dataclass(frozen=True)
@@ -181,7 +110,7 @@ class WorstCaseCase:
         """P⁻¹ = N·I_F, the information of the whole experiment."""
         return self.n_samples * np.array(self.information_per_sample, dtype=float)
 
-    def plant(self) -> control.TransferFunction:
+    def transfer_function(self) -> control.TransferFunction:
         """G0 = B/F as a ``control.TransferFunction`` (``dt=True``)."""
         return transfer_function(self.b, self.f, self.nk)
 
@@ -237,7 +166,7 @@ class LeastCostlyCase:
     equality_lags: int
     equality_ratio: float
 
-    def plant(self) -> control.TransferFunction:
+    def transfer_function(self) -> control.TransferFunction:
         """G0 = B/F as a ``control.TransferFunction`` (``dt=True``)."""
         return transfer_function(self.b, self.f, self.nk)
 
@@ -382,33 +311,9 @@ class MPCInformationCase:
         """Input delay of the equivalent OE model (1)."""
         return 1
 
-    def plant(self) -> control.TransferFunction:
+    def transfer_function(self) -> control.TransferFunction:
         """G0 = c z⁻¹/(1 − a z⁻¹) as a ``control.TransferFunction``."""
         return transfer_function(self.b, self.f, self.nk)
-
-
-def landau() -> LandauCase:
-    """Case C1, the Landau flexible transmission, with the README's numbers.
-
-    Returns
-    -------
-    LandauCase
-        A0 = 1 − 1.99185 z⁻¹ + 2.20265 z⁻² − 1.84083 z⁻³ + 0.89413 z⁻⁴,
-        B0 = z⁻³(0.10276 + 0.18123 z⁻¹), Ts = 0.05 s; resonant poles
-        |p| = 0.986 at 0.3936 rad/sample and 0.959 at 1.4817 rad/sample;
-        static gain 1.0753 (source: ``cases/README.md``, case C1).
-    """
-    return LandauCase(
-        name="C1",
-        structure="ARX",
-        a=(1.0, -1.99185, 2.20265, -1.84083, 0.89413),
-        b=(0.10276, 0.18123),
-        nk=3,
-        sampling_time=0.05,
-        pole_moduli=(0.986, 0.959),
-        pole_frequencies=(0.3936, 1.4817),
-        static_gain=1.0753,
-    )
 
 
 def case_c2() -> WorstCaseCase:
@@ -525,16 +430,3 @@ def case_c5() -> MPCInformationCase:
         alpha=0.99,
         convention="MOOSE2",
     )
-
-
-# The Landau controller design lives in casadi_oed.landau; re-exported here because
-# it completes case C1 (imported last: casadi_oed.landau imports landau() from here).
-from .landau import (  # noqa: E402
-    LANDAU_CONTROLLER_DENOMINATOR,
-    LANDAU_CONTROLLER_NUMERATOR,
-    LANDAU_CONTROLLER_POLE_RADIUS,
-    landau_controller,
-    landau_controller_margins,
-    tune_landau_controller,
-    tune_pid,
-)

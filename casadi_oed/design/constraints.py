@@ -25,12 +25,12 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from .errors import InfeasibleDesignError, InputError, InputTypeError
-from .information import excitation_responses, loop_responses, periodic_mean
-from .measures import Measure, weight_response
-from .measures import controller_response as controller_pair
-from .structures import as_float_array
-from .uncertainty import Ellipsoid, chi2_quantile
+from ..checks import as_float_array
+from ..errors import InfeasibleDesignError, InputError, InputTypeError
+from ..information import excitation_responses, loop_responses, periodic_mean
+from ..measures import Measure, weight_response
+from ..polynomials import controller_response as controller_pair
+from ..uncertainty import Ellipsoid, chi2_quantile
 
 __all__ = [
     "ApplicationConstraint",
@@ -264,7 +264,7 @@ class RobustPerformanceConstraint(DesignConstraint):
             parameter.value = 0.5 * (value + value.T)
 
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
-        from .robustness import worst_case_performance
+        from ..robustness.worst_case import worst_case_performance
 
         dense = _dense_grid(self.omega)
         ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))

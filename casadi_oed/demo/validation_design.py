@@ -1,8 +1,9 @@
-"""Steps 3–4 of ``casadi-oed demo``: controller validation and least costly design.
+"""Steps ``validation`` and ``design`` of ``casadi-oed demo``: controller validation
+and least costly design on the identified Landau model.
 
-Both start from the identified Landau model of step 2 (θ_init = θ̂, as in
-seed 7.2) and the controller C(θ̂) given by the fixed design method
-:func:`casadi_oed.cases.tune_pid`.
+Both start from the identified model of the ``identification`` step (θ_init = θ̂,
+as in seed 7.2) and the controller C(θ̂) of the fixed design rule
+:func:`casadi_oed.control_design.pid_for_model`.
 """
 
 from __future__ import annotations
@@ -13,24 +14,34 @@ from typing import Any
 import numpy as np
 from scipy.signal import lfilter
 
-from .cases import (
+from ..cases.landau import (
     LANDAU_CONTROLLER_DENOMINATOR,
     LANDAU_CONTROLLER_NUMERATOR,
+    LANDAU_SAMPLING_TIME,
     landau_controller,
-    transfer_function,
-    tune_pid,
 )
-from .demo import LANDAU_SAMPLING_TIME, save_figure
-from .design import Design, least_costly_design
-from .design_constraints import ExcitationCost, RobustPerformanceConstraint
-from .duration import cost_versus_duration, duration_to_match
-from .experiment import Plant, closed_loop_polynomials
-from .identification import Estimate
-from .measures import ComplementarySensitivity
-from .robustness import validate_controller
-from .spectra import MASpectrum, WhiteSpectrum
+from ..control_design import pid_for_model
+from ..design import Design, least_costly_design
+from ..design.constraints import ExcitationCost, RobustPerformanceConstraint
+from ..design.duration import cost_versus_duration, duration_to_match
+from ..experiment import Plant, closed_loop_polynomials
+from ..identification import Estimate
+from ..measures import ComplementarySensitivity
+from ..plotting import plot_signals, plot_spectra, save_figure
+from ..polynomials import tf_to_polynomials
+from ..robustness import validate_controller
+from ..spectra import MASpectrum, WhiteSpectrum
+from .run import DemoRun, DemoStep
 
-__all__ = ["DESIGN_LENGTH", "PERFORMANCE_MARGIN", "design_step", "validation_step"]
+__all__ = [
+    "DESIGN",
+    "DESIGN_LENGTH",
+    "PERFORMANCE_MARGIN",
+    "VALIDATION",
+    "design_step",
+    "landau_requirement",
+    "validation_step",
+]
 
 DESIGN_LENGTH = 500
 # γ = 1.1 max_ω |T(θ_init)|: the designed loop may lose 10 % of its nominal peak.
@@ -38,7 +49,17 @@ PERFORMANCE_MARGIN = 1.1
 SHAPED_LAGS = 20
 
 
-def _performance(estimate: Estimate, controller: Any) -> tuple[np.ndarray, float]:
+def designed_controller(estimate: Estimate) -> Any:
+    """C(θ̂): the fixed design rule on the identified model, started from C_id.
+
+    The search is local and the identified model is close to the plant the
+    identification controller was tuned on.
+    """
+    return pid_for_model(estimate.structure, estimate.theta, start=LANDAU_CONTROLLER_NUMERATOR)
+
+
+def landau_requirement(estimate: Estimate, controller: Any) -> tuple[np.ndarray, float]:
+    """The demo's requirement: ω (100 points) and γ = 1.1 max_ω |T(θ̂, C)|."""
     omega = np.linspace(1e-3, np.pi, 100)
     plant, _ = estimate.structure.freqresp(estimate.theta, omega)
     response = controller(np.exp(1j * omega))
@@ -46,17 +67,14 @@ def _performance(estimate: Estimate, controller: Any) -> tuple[np.ndarray, float
     return omega, PERFORMANCE_MARGIN * float(nominal.max())
 
 
-def validation_step(output: Path, estimate: Estimate) -> dict[str, Any]:
+def validation_step(run: DemoRun) -> dict[str, Any]:
     """Design C(θ̂) on the identified model and validate it over the identified D."""
     import matplotlib.pyplot as plt
 
-    p = estimate.structure.polynomials(estimate.theta)
-    nk = estimate.structure.nk
-    # Start from the identification controller: the search is local and the
-    # identified model is close to the plant that controller was tuned on.
-    gains = tune_pid(p["a"], p["b"][nk:], nk, start=LANDAU_CONTROLLER_NUMERATOR)
-    controller = transfer_function(np.round(gains, 6), LANDAU_CONTROLLER_DENOMINATOR)
-    omega, gamma = _performance(estimate, controller)
+    output = run.output
+    estimate: Estimate = run.require("estimate", "identification")
+    controller = designed_controller(estimate)
+    omega, gamma = landau_requirement(estimate, controller)
     report = validate_controller(
         estimate.ellipsoid(0.95),
         estimate.structure,
@@ -68,19 +86,19 @@ def validation_step(output: Path, estimate: Estimate) -> dict[str, Any]:
     figure, axis = plt.subplots(figsize=(7, 4))
     report.plot(ax=axis)
     axis.set_title("Validation of C(θ̂) over D: |T| nominal and worst case vs γ")
+    run.controller = controller
     return {
         "summary": (
             f"C(θ̂) robustly stable: {report.stable}; worst-case |T| / γ = "
             f"{report.worst_ratio:.3f} at ω = {report.worst_frequency:.3f} rad/sample"
         ),
         "controller": {
-            "numerator_z_inverse": np.round(gains, 6).tolist(),
+            "numerator_z_inverse": tf_to_polynomials(controller)[0].tolist(),
             "denominator_z_inverse": list(LANDAU_CONTROLLER_DENOMINATOR),
         },
         "gamma": gamma,
         "report": report.to_dict(),
         "files": [save_figure(figure, output / "validation.png")],
-        "_controller": controller,
     }
 
 
@@ -89,15 +107,16 @@ def _output_perturbation(plant: Plant, controller_id: Any, r: np.ndarray) -> np.
     return lfilter(*closed_loop_polynomials(plant, controller_id)["y_r"], r)
 
 
-def design_step(
-    output: Path, estimate: Estimate, controller: Any, rng: np.random.Generator
-) -> dict[str, Any]:
+def design_step(run: DemoRun) -> dict[str, Any]:
     """Shaped versus white least costly excitation on the Landau closed loop."""
     import matplotlib.pyplot as plt
 
+    output, rng = run.output, run.rng
+    estimate: Estimate = run.require("estimate", "identification")
+    controller = run.require("controller", "validation")
     structure, theta = estimate.structure, estimate.theta
     controller_id = landau_controller()
-    omega, gamma = _performance(estimate, controller)
+    omega, gamma = landau_requirement(estimate, controller)
     constraints = [
         RobustPerformanceConstraint(ComplementarySensitivity(), controller, gamma, omega)
     ]
@@ -175,8 +194,6 @@ def _summary(design: Design) -> dict[str, Any]:
 def _plot_spectra(output: Path, shaped: Design, white: Design) -> str:
     import matplotlib.pyplot as plt
 
-    from .plotting import plot_spectra
-
     figure, axis = plt.subplots(figsize=(7, 4))
     plot_spectra(
         {"shaped (MA, 20 lags)": shaped, "white": white},
@@ -192,11 +209,25 @@ def _plot_traces(
 ) -> str:
     import matplotlib.pyplot as plt
 
-    from .plotting import plot_signals
-
     figure, axes = plt.subplots(2, 1, sharey=True, figsize=(8, 5))
     plot_signals({key: traces[key] for key in keys}, sampling_time=LANDAU_SAMPLING_TIME, ax=axes)
     figure.suptitle(
         f"Output perturbation induced by the excitation (cf. seed Figure {figure_number})"
     )
     return save_figure(figure, output / name)
+
+
+VALIDATION = DemoStep(
+    "validation",
+    validation_step,
+    "C(θ̂) from the identified model, validated over D (robust stability, worst-case |T|)",
+    requires=("identification",),
+    order=30,
+)
+DESIGN = DemoStep(
+    "design",
+    design_step,
+    "least costly shaped vs white excitation, duration trade-off (seed Figures 7.1/7.2)",
+    requires=("validation",),
+    order=40,
+)

@@ -45,7 +45,7 @@ from functools import cached_property
 import numpy as np
 
 from casadi_oed.cases import case_c5
-from casadi_oed.design_constraints import ApplicationConstraint
+from casadi_oed.design.constraints import ApplicationConstraint
 from casadi_oed.errors import InputError
 from casadi_oed.experiment import Plant
 from casadi_oed.nonlinear import PolynomialModel

@@ -31,38 +31,28 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DimensionError, InputError, InputTypeError
-from .measures import FourBlock, Measure, QuadraticRatio, controller_response
-from .robust_stability import (
+from ..checks import as_float_array
+from ..errors import DimensionError, InputError, InputTypeError
+from ..measures import FourBlock, Measure, QuadraticRatio
+from ..polynomials import controller_response
+from ..structures import PolynomialStructure
+from ..uncertainty import Ellipsoid
+from .stability import (
     RobustStability,
-    _check_ellipsoid,
-    _check_nominal,
-    _check_structure,
-    _finite_or_none,
-    _min_norm_root,
-    _two_equations,
-    _Whitening,
-    closed_loop_poles,
-    closed_loop_polynomial,
-    ellipsoid_form,
+    check_ellipsoid,
+    check_nominal_stability,
+    check_structure,
+    finite_or_none,
     is_robustly_stable,
+    min_norm_root,
+    two_equations,
 )
-from .structures import PolynomialStructure, as_float_array
-from .taylor import TaylorWorstCase, taylor_worst_case
 from .trust_region import maximize_quadratic_on_ball, maximize_ratio_on_ball
-from .uncertainty import Ellipsoid
 
 __all__ = [
-    "RobustStability",
-    "TaylorWorstCase",
     "ValidationReport",
     "WorstCasePerformance",
-    "closed_loop_poles",
-    "closed_loop_polynomial",
-    "ellipsoid_form",
-    "is_robustly_stable",
     "measure_ratio",
-    "taylor_worst_case",
     "validate_controller",
     "worst_case_performance",
 ]
@@ -118,12 +108,12 @@ class WorstCasePerformance:
         """JSON-ready dict (``inf`` values as ``None``)."""
         return {
             "omega": self.omega.tolist(),
-            "value": [_finite_or_none(v) for v in self.value],
+            "value": [finite_or_none(v) for v in self.value],
             "theta": self.theta.tolist(),
-            "nominal": [_finite_or_none(v) for v in self.nominal],
+            "nominal": [finite_or_none(v) for v in self.nominal],
             "method": self.method,
             "measure": self.measure.to_dict(),
-            "upper": None if self.upper is None else [_finite_or_none(v) for v in self.upper],
+            "upper": None if self.upper is None else [finite_or_none(v) for v in self.upper],
         }
 
 
@@ -139,8 +129,8 @@ def measure_ratio(
     Checks the inputs as :func:`worst_case_performance` does (without the
     stability check); used by it and by the experiment-design constraint (7.6).
     """
-    structure = _check_structure(structure)
-    U = _check_ellipsoid(U, structure)
+    structure = check_structure(structure)
+    U = check_ellipsoid(U, structure)
     measure = FourBlock() if measure is None else measure
     if not isinstance(measure, Measure):
         raise InputTypeError(
@@ -207,8 +197,8 @@ def worst_case_performance(
         raise InputError(f"method must be one of {_METHODS}, got {method!r}")
     measure = FourBlock() if measure is None else measure
     ratio = measure_ratio(U, structure, controller, omega, measure)
-    _check_nominal(structure, controller, U.center)
-    whitening = _Whitening.of(U)
+    check_nominal_stability(structure, controller, U.center)
+    whitening = U.whitening()
     nominal = ratio.evaluate(U.center)
     white = ratio.congruence(whitening.transform)
     scale = np.linalg.norm(white.denominator, axis=1)
@@ -220,8 +210,8 @@ def worst_case_performance(
     white = QuadraticRatio(
         white.omega, white.numerator / scale[:, None, None], white.denominator / scale[:, None]
     )
-    system = _two_equations(white.denominator)
-    rho2, x_root, _ = _min_norm_root(white.denominator, system)
+    system = two_equations(white.denominator)
+    rho2, x_root, _ = min_norm_root(white.denominator, system)
     unbounded = rho2 <= 1.0
     value = np.full(ratio.omega.size, np.inf)
     upper = np.full(ratio.omega.size, np.inf)
@@ -261,7 +251,7 @@ def _denominator_floor(system: tuple[np.ndarray, ...]) -> np.ndarray:
     """min over ‖x‖ ≤ 1 of |r x̃|² = ‖b + A x‖², a TRS in the ≤ 2-D row space of A.
 
     With A = U Σ Vᵀ and y = Vᵀ x it is min_{‖y‖≤1} ‖Uᵀ b + Σ y‖² plus the part of b
-    outside the range of U (``system`` from ``_two_equations``). Slightly lowered
+    outside the range of U (``system`` from ``two_equations``). Slightly lowered
     (1e-12 relative) so that it stays a lower bound after rounding.
     """
     offset, u, sigma, _ = system
@@ -273,7 +263,7 @@ def _denominator_floor(system: tuple[np.ndarray, ...]) -> np.ndarray:
 
 
 def _lmi_worst_case(ratio: QuadraticRatio) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from .robust_lmi import WorstCaseLMI
+    from .lmi import WorstCaseLMI
 
     numerator, denominator = ratio.forms()
     solver = WorstCaseLMI(ratio.n_params)
@@ -355,15 +345,15 @@ class ValidationReport:
             "performance_ok": self.performance_ok,
             "stability": self.stability.to_dict(),
             "worst_frequency": self.worst_frequency,
-            "worst_ratio": _finite_or_none(self.worst_ratio),
+            "worst_ratio": finite_or_none(self.worst_ratio),
             "worst_plant": self.worst_plant.tolist(),
             "measure": self.measure,
             "method": self.method,
             "structure": self.structure.to_dict(),
             "omega": self.omega.tolist(),
             "gamma": self.gamma.tolist(),
-            "nominal": [_finite_or_none(v) for v in self.nominal],
-            "worst_case": [_finite_or_none(v) for v in self.worst_case],
+            "nominal": [finite_or_none(v) for v in self.nominal],
+            "worst_case": [finite_or_none(v) for v in self.worst_case],
         }
 
     def plot(self, ax: Any = None) -> Any:

@@ -16,10 +16,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .errors import DimensionError, InputError, InputTypeError
-from .robust_stability import _Whitening
+from ..errors import DimensionError, InputError, InputTypeError
+from ..uncertainty import Ellipsoid
 from .trust_region import maximize_quadratic_on_ball
-from .uncertainty import Ellipsoid
 
 __all__ = ["TaylorWorstCase", "taylor_worst_case"]
 
@@ -99,7 +98,7 @@ def taylor_worst_case(
     evaluate = ca.Function("taylor", [theta], [expression, gradient_expr, hessian_expr])
     value0, gradient, hessian = (np.asarray(v, dtype=float) for v in evaluate(U.center))
     gradient, hessian = gradient.ravel(), 0.5 * (hessian + hessian.T)
-    whitening = _Whitening.of(U)
+    whitening = U.whitening()
     L = whitening.factor
     quadratic = 0.5 * L.T @ hessian @ L
     if model == "hessian":

@@ -1,7 +1,7 @@
 """Step ``mpc`` of ``casadi-oed demo``: the Landau benchmark under MPC (seed 7.4).
 
 Starting from the identified Landau model θ̂ (step 2) and the controller C(θ̂)
-of the fixed design method (:func:`casadi_oed.cases.tune_pid`, as in step 3),
+of the fixed design rule (:func:`casadi_oed.control_design.pid_for_model`, as in step 3),
 the plant is regulated by an MPC (:class:`mpc.MPC`) on the identified ARX
 model, and re-identified with two excitations that a nonlinear controller
 allows:
@@ -24,8 +24,9 @@ reports the leakage (G0 − G(θ̂)) r into the loop (:func:`mpc.leakage`). Unde
 stealth excitation r is added outside the MPC, so |u| ≤ u_max holds for the
 MPC's own output only; the MPC-produced excitation respects the input bound.
 
-``mpc`` imports from ``casadi_oed``; this file imports ``mpc`` inside the
-function only, so ``casadi_oed`` itself never depends on it.
+The step registers itself with ``casadi-oed demo`` through the entry-point
+group ``casadi_oed.demo_steps`` (``pyproject.toml``): ``mpc`` imports
+``casadi_oed``, never the reverse.
 """
 
 from __future__ import annotations
@@ -35,23 +36,27 @@ from typing import Any
 
 import numpy as np
 
-from .cases import (
-    LANDAU_CONTROLLER_DENOMINATOR,
-    LANDAU_CONTROLLER_NUMERATOR,
-    transfer_function,
-    tune_pid,
-)
-from .demo import LANDAU_SAMPLING_TIME, landau_plant, save_figure
-from .demo_design import PERFORMANCE_MARGIN
-from .design import least_costly_design
-from .design_constraints import ExcitationCost, RobustPerformanceConstraint
-from .identification import Estimate, identify
-from .information import information_from_data
-from .measures import ComplementarySensitivity
-from .robustness import validate_controller
-from .spectra import MASpectrum
+from casadi_oed.cases.landau import LANDAU_SAMPLING_TIME, landau_plant
+from casadi_oed.demo import DemoRun, DemoStep
+from casadi_oed.demo.validation_design import designed_controller, landau_requirement
+from casadi_oed.design import least_costly_design
+from casadi_oed.design.constraints import ExcitationCost, RobustPerformanceConstraint
+from casadi_oed.identification import Estimate, identify
+from casadi_oed.information import information_from_data
+from casadi_oed.measures import ComplementarySensitivity
+from casadi_oed.nonlinear import PolynomialModel
+from casadi_oed.plotting import save_figure
+from casadi_oed.robustness import validate_controller
+from casadi_oed.spectra import MASpectrum
+from casadi_oed.uncertainty import inverse_square_root
 
-__all__ = ["MPC_LENGTH", "mpc_step"]
+from .controller import MPC
+from .information import InformationConstraint, InformationTracker
+from .settings import MPCSettings
+from .simulation import leakage, plot_closed_loop, plot_solver, simulate_closed_loop
+from .stealth import Stealth
+
+__all__ = ["MPC_LENGTH", "MPC_STEP", "mpc_step"]
 
 #: Identification window N of both excitations.
 MPC_LENGTH = 1000
@@ -60,39 +65,21 @@ PREDICTION_HORIZON, CONTROL_HORIZON, RATE_WEIGHT, INPUT_BOUND = 20, 10, 0.1, 1.5
 STEALTH_LAGS = 20
 
 
-def _controller_and_gamma(estimate: Estimate) -> tuple[Any, np.ndarray, float]:
-    """C(θ̂) of the fixed design method and γ = 1.1 max|T(θ̂)| on 100 frequencies."""
-    p = estimate.structure.polynomials(estimate.theta)
-    nk = estimate.structure.nk
-    gains = tune_pid(p["a"], p["b"][nk:], nk, start=LANDAU_CONTROLLER_NUMERATOR)
-    controller = transfer_function(np.round(gains, 6), LANDAU_CONTROLLER_DENOMINATOR)
-    omega = np.linspace(1e-3, np.pi, 100)
-    plant, _ = estimate.structure.freqresp(estimate.theta, omega)
-    response = controller(np.exp(1j * omega))
-    nominal = np.abs(plant * response / (1 + plant * response))
-    return controller, omega, PERFORMANCE_MARGIN * float(nominal.max())
-
-
 def _margin(information: np.ndarray, requirement: np.ndarray) -> float:
     """λ_min(T (P⁻¹ − R) Tᵀ), T = R^{-1/2}: ≥ 0 when P⁻¹ ⪰ R."""
-    from mpc.information import whitening
-
-    transform = whitening(requirement)
+    transform = inverse_square_root(requirement)
     scaled = transform @ (information - requirement) @ transform.T
     return float(np.linalg.eigvalsh(0.5 * (scaled + scaled.T)).min())
 
 
-def mpc_step(output: Path, estimate: Estimate, rng: np.random.Generator) -> dict[str, Any]:
+def mpc_step(run: DemoRun) -> dict[str, Any]:
     """Landau under MPC, re-identified with stealth and with MPC-produced excitation.
 
     Parameters
     ----------
-    output : Path
-        Folder for the figures and files.
-    estimate : Estimate
-        The identified Landau model of step 2 (θ_init = θ̂).
-    rng : numpy.random.Generator
-        Source of the noise and of the realisation of r.
+    run : casadi_oed.demo.DemoRun
+        The demo run: its folder, its random generator (the noise and the
+        realisation of r) and the identified Landau model (θ_init = θ̂).
 
     Returns
     -------
@@ -101,11 +88,12 @@ def mpc_step(output: Path, estimate: Estimate, rng: np.random.Generator) -> dict
     """
     import matplotlib.pyplot as plt
 
-    import mpc
-
+    output, rng = run.output, run.rng
+    estimate: Estimate = run.require("estimate", "identification")
     structure, theta = estimate.structure, estimate.theta
     plant = landau_plant()
-    controller, omega, gamma = _controller_and_gamma(estimate)
+    controller = designed_controller(estimate)
+    omega, gamma = landau_requirement(estimate, controller)
     constraint = RobustPerformanceConstraint(ComplementarySensitivity(), controller, gamma, omega)
     design = least_costly_design(
         structure,
@@ -120,35 +108,31 @@ def mpc_step(output: Path, estimate: Estimate, rng: np.random.Generator) -> dict
     )
     design.save(output / "mpc_stealth_design.json")
     requirement = design.information
-    settings = mpc.MPCSettings(
+    settings = MPCSettings(
         prediction_horizon=PREDICTION_HORIZON,
         control_horizon=CONTROL_HORIZON,
         rate_weight=RATE_WEIGHT,
         input_bounds=(-INPUT_BOUND, INPUT_BOUND),
     )
-    model = mpc.PolynomialModel.from_estimate(estimate)
+    model = PolynomialModel.from_estimate(estimate)
     noise = np.sqrt(plant.noise_variance) * rng.standard_normal(MPC_LENGTH)
     g_init = structure.transfer_functions(theta)[0]
 
     def tracker() -> Any:
-        return mpc.InformationTracker(
-            mpc.PolynomialModel(structure, theta), estimate.noise_variance
-        )
+        return InformationTracker(PolynomialModel(structure, theta), estimate.noise_variance)
 
-    plain = mpc.simulate_closed_loop(
-        plant, mpc.MPC(model, settings), MPC_LENGTH, noise=noise, information=tracker()
+    plain = simulate_closed_loop(
+        plant, MPC(model, settings), MPC_LENGTH, noise=noise, information=tracker()
     )
     # One period of a random-phase multisine with the designed spectrum (periodic
     # realisation: its periodogram equals Φ_r at the N DFT frequencies).
-    stealth = mpc.Stealth.from_design(
-        mpc.MPC(model, settings), design, rng=rng, g_init=g_init, periodic=True
+    stealth = Stealth.from_design(
+        MPC(model, settings), design, rng=rng, g_init=g_init, periodic=True
     )
-    stealthy = mpc.simulate_closed_loop(
-        plant, stealth, MPC_LENGTH, noise=noise, information=tracker()
-    )
-    information = mpc.InformationConstraint(requirement, estimate.noise_variance, MPC_LENGTH)
-    produced = mpc.simulate_closed_loop(
-        plant, mpc.MPC(model, settings, information), MPC_LENGTH, noise=noise
+    stealthy = simulate_closed_loop(plant, stealth, MPC_LENGTH, noise=noise, information=tracker())
+    information = InformationConstraint(requirement, estimate.noise_variance, MPC_LENGTH)
+    produced = simulate_closed_loop(
+        plant, MPC(model, settings, information), MPC_LENGTH, noise=noise
     )
     stealthy.requirement = plain.requirement = requirement
     runs = {"stealth": stealthy, "mpc_excitation": produced}
@@ -183,7 +167,7 @@ def mpc_step(output: Path, estimate: Estimate, rng: np.random.Generator) -> dict
             "theta": new.theta.tolist(),
             "solver": log.summary(),
         }
-    leak = mpc.leakage(stealthy, plain, plant.transfer_functions()[0])
+    leak = leakage(stealthy, plain, plant.transfer_functions()[0])
     results["stealth"]["leakage"] = leak
     results["stealth"]["excitation_power"] = float(np.mean(stealthy.r**2))
     files += _figures(output, plain, runs, reports, settings)
@@ -218,12 +202,10 @@ def mpc_step(output: Path, estimate: Estimate, rng: np.random.Generator) -> dict
 def _figures(output: Path, plain: Any, runs: dict, reports: dict, settings: Any) -> list[str]:
     import matplotlib.pyplot as plt
 
-    import mpc
-
     files = []
     figure, axes = plt.subplots(3, 2, sharex=True, figsize=(10, 7))
     for column, (name, log) in enumerate(runs.items()):
-        mpc.plot_closed_loop(
+        plot_closed_loop(
             log,
             input_bounds=settings.input_bounds,
             sampling_time=LANDAU_SAMPLING_TIME,
@@ -255,7 +237,16 @@ def _figures(output: Path, plain: Any, runs: dict, reports: dict, settings: Any)
         axis.set_title(f"{name.replace('_', ' ')}: " + axis.get_title(), fontsize=8)
     files.append(save_figure(figure, output / "mpc_validation.png"))
     figure, axis = plt.subplots(figsize=(7, 3.5))
-    mpc.plot_solver(runs["mpc_excitation"], ax=axis)
+    plot_solver(runs["mpc_excitation"], ax=axis)
     axis.set_title("MPC with the information constraint: " + axis.get_title())
     files.append(save_figure(figure, output / "mpc_solver.png"))
     return files
+
+
+MPC_STEP = DemoStep(
+    "mpc",
+    mpc_step,
+    "Landau under MPC, re-identified with stealth and with MPC-produced excitation",
+    requires=("identification",),
+    order=50,
+)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 
-from .errors import SolverError
+from ..errors import SolverError
 
 __all__ = ["WorstCaseLMI"]
 

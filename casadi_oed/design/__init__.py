@@ -1,0 +1,39 @@
+"""Least costly experiment design (seed chapter 7).
+
+- :mod:`~casadi_oed.design.problem` — :func:`least_costly_design`: the spectrum Φ_r
+  as decision variable, the cost J_r (7.3), the constraints affine in Φ_r (7.6),
+  solved with cvxpy/Clarabel, checked a posteriori on a denser grid and refined;
+- :mod:`~casadi_oed.design.constraints` — the constraint and cost objects passed in
+  (:class:`DesignConstraint` is the base class to extend);
+- :mod:`~casadi_oed.design.duration` — the trade-off with the length N: cost
+  versus N, costless identification, the N a given spectrum needs.
+"""
+
+from .constraints import (
+    ApplicationConstraint,
+    ConstraintCheck,
+    DesignConstraint,
+    ExcitationCost,
+    PowerBound,
+    RobustPerformanceConstraint,
+    WeightedVarianceConstraint,
+)
+from .duration import DurationStudy, cost_versus_duration, costless_duration, duration_to_match
+from .problem import Design, LeastCostlyProblem, least_costly_design
+
+__all__ = [
+    "ApplicationConstraint",
+    "ConstraintCheck",
+    "Design",
+    "DesignConstraint",
+    "DurationStudy",
+    "ExcitationCost",
+    "LeastCostlyProblem",
+    "PowerBound",
+    "RobustPerformanceConstraint",
+    "WeightedVarianceConstraint",
+    "cost_versus_duration",
+    "costless_duration",
+    "duration_to_match",
+    "least_costly_design",
+]

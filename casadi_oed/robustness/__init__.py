@@ -1,0 +1,44 @@
+"""Controller validation over the uncertainty region D (seed 6.2–6.3).
+
+- :mod:`~casadi_oed.robustness.worst_case` — the exact worst-case performance
+  J_WC(ω) of (6.13)–(6.17) per frequency (fast trust-region path by default,
+  the cvxpy LMI of :mod:`~casadi_oed.robustness.lmi` as the reference) and
+  :func:`validate_controller`;
+- :mod:`~casadi_oed.robustness.stability` — robust stability over U;
+- :mod:`~casadi_oed.robustness.taylor` — the Taylor (first-order) measure (6.18);
+- :mod:`~casadi_oed.robustness.trust_region` — the ball-constrained quadratic and
+  ratio maximisations they share.
+
+All of them work in the whitened coordinates of :meth:`Ellipsoid.whitening`.
+"""
+
+from .stability import (
+    RobustStability,
+    ellipsoid_form,
+    is_robustly_stable,
+    parametric_closed_loop_poles,
+    parametric_closed_loop_polynomial,
+)
+from .taylor import TaylorWorstCase, taylor_worst_case
+from .worst_case import (
+    ValidationReport,
+    WorstCasePerformance,
+    measure_ratio,
+    validate_controller,
+    worst_case_performance,
+)
+
+__all__ = [
+    "RobustStability",
+    "TaylorWorstCase",
+    "ValidationReport",
+    "WorstCasePerformance",
+    "ellipsoid_form",
+    "is_robustly_stable",
+    "measure_ratio",
+    "parametric_closed_loop_poles",
+    "parametric_closed_loop_polynomial",
+    "taylor_worst_case",
+    "validate_controller",
+    "worst_case_performance",
+]
