@@ -3,27 +3,46 @@
 Conventions (seed Part II; DESIGN.md §3): discrete time, ω in rad/sample;
 polynomials in z⁻¹ ascending; θ stacks a, b, c, d, f; closed loop
 u = r − C_id y; two-sided spectra; P_θ⁻¹ is the information of all N samples.
+``controller_id`` always names the controller running the identification loop
+(C_id), ``controller`` the one being validated or designed.
+
+The names below are the public API; the subpackages ``robustness``, ``design``,
+``nonlinear`` hold more, and the base classes users extend are exported here:
+:class:`ParametricModel` (models), :class:`Measure` (performance measures),
+:class:`Spectrum` (excitation spectra), :class:`DesignConstraint` (design
+constraints). ``casadi_oed.cases`` (reference problems, the Landau benchmark)
+and ``casadi_oed.demo`` (the main job) are data and scripts, imported by name.
 """
 
-from .design import Design, LeastCostlyProblem, least_costly_design
-from .design.constraints import (
+from importlib.metadata import PackageNotFoundError, version
+
+from .design import (
     ApplicationConstraint,
+    Design,
+    DesignConstraint,
+    DurationStudy,
     ExcitationCost,
+    LeastCostlyProblem,
     PowerBound,
     RobustPerformanceConstraint,
     WeightedVarianceConstraint,
+    cost_versus_duration,
+    costless_duration,
+    duration_to_match,
+    least_costly_design,
 )
 from .errors import (
     DimensionError,
     InfeasibleDesignError,
     InputError,
     InputTypeError,
+    MonteCarloError,
     NotInformativeError,
     OEDError,
     SolverError,
     UnstableModelError,
 )
-from .experiment import Dataset, Plant, simulate
+from .experiment import Dataset, Experiment, Plant, simulate
 from .identification import Estimate, IdentificationSettings, Prior, identify
 from .information import information_matrix
 from .informativity import (
@@ -36,23 +55,41 @@ from .measures import (
     ComplementarySensitivity,
     ControlSensitivity,
     FourBlock,
+    Measure,
     ProcessSensitivity,
-    QuadraticRatio,
     RelativeModelError,
     Sensitivity,
 )
+from .models import ParametricModel
+from .montecarlo import MonteCarloResult, run_monte_carlo
+from .plotting import (
+    plot_bode_uncertainty,
+    plot_ellipsoid,
+    plot_nyquist_uncertainty,
+    plot_residual_tests,
+    plot_signals,
+    plot_spectra,
+    save_figure,
+)
+from .residuals import ResidualAnalysis, residual_tests
 from .robustness import (
+    RobustStability,
+    TaylorWorstCase,
     ValidationReport,
     WorstCasePerformance,
-    measure_ratio,
+    is_robustly_stable,
+    taylor_worst_case,
     validate_controller,
     worst_case_performance,
 )
-from .robustness.stability import RobustStability, is_robustly_stable
-from .robustness.taylor import TaylorWorstCase, taylor_worst_case
-from .spectra import MASpectrum, MultisineSpectrum, WhiteSpectrum
+from .spectra import DesignedSpectrum, MASpectrum, MultisineSpectrum, Spectrum, WhiteSpectrum
 from .structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure, structure_from_dict
-from .uncertainty import Ellipsoid, FrequencyEllipses, UncertaintyRegion, chi2_quantile
+from .uncertainty import Ellipsoid, FrequencyEllipses, UncertaintyRegion
+
+try:
+    __version__ = version("casadi-oed")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "ARMAX",
@@ -65,10 +102,14 @@ __all__ = [
     "ControlSensitivity",
     "Dataset",
     "Design",
+    "DesignConstraint",
+    "DesignedSpectrum",
     "DimensionError",
+    "DurationStudy",
     "Ellipsoid",
     "Estimate",
     "ExcitationCost",
+    "Experiment",
     "FourBlock",
     "FrequencyEllipses",
     "IdentificationSettings",
@@ -78,20 +119,25 @@ __all__ = [
     "InputTypeError",
     "LeastCostlyProblem",
     "MASpectrum",
+    "Measure",
+    "MonteCarloError",
+    "MonteCarloResult",
     "MultisineSpectrum",
     "NotInformativeError",
     "OEDError",
+    "ParametricModel",
     "Plant",
     "PolynomialStructure",
     "PowerBound",
     "Prior",
     "ProcessSensitivity",
-    "QuadraticRatio",
     "RelativeModelError",
+    "ResidualAnalysis",
     "RobustPerformanceConstraint",
     "RobustStability",
     "Sensitivity",
     "SolverError",
+    "Spectrum",
     "TaylorWorstCase",
     "UncertaintyRegion",
     "UnstableModelError",
@@ -99,15 +145,26 @@ __all__ = [
     "WeightedVarianceConstraint",
     "WhiteSpectrum",
     "WorstCasePerformance",
-    "chi2_quantile",
+    "__version__",
+    "cost_versus_duration",
+    "costless_duration",
+    "duration_to_match",
     "identify",
     "information_matrix",
     "informative_without_excitation",
     "is_informative",
     "is_robustly_stable",
     "least_costly_design",
-    "measure_ratio",
     "minimum_sinusoids",
+    "plot_bode_uncertainty",
+    "plot_ellipsoid",
+    "plot_nyquist_uncertainty",
+    "plot_residual_tests",
+    "plot_signals",
+    "plot_spectra",
+    "residual_tests",
+    "run_monte_carlo",
+    "save_figure",
     "simulate",
     "structure_from_dict",
     "taylor_worst_case",

@@ -1,4 +1,9 @@
-"""Command line: ``casadi-oed demo`` runs the whole chain on the Landau benchmark."""
+"""Command line: ``casadi-oed demo`` runs the whole chain on the Landau benchmark.
+
+``casadi-oed demo --list`` shows the registered steps (``casadi_oed``'s own and
+those other packages add through the ``casadi_oed.demo_steps`` entry points);
+``--steps a,b`` runs a subset (with the steps they need).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+from . import __version__
 
 __all__ = ["main"]
 
@@ -15,16 +22,30 @@ def _parser() -> argparse.ArgumentParser:
         prog="casadi-oed",
         description="Identification for control and least costly experiment design.",
     )
+    parser.add_argument("--version", action="version", version=f"casadi-oed {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     demo = commands.add_parser(
         "demo",
-        help="closed-loop identification of the Landau benchmark, with plots and a JSON report",
+        help="the whole chain on the Landau benchmark, with plots and a JSON report",
+        description=(
+            "Closed-loop identification of the Landau benchmark with its uncertainty, "
+            "validation of a controller designed from the model, least costly experiment "
+            "design, and the steps other installed packages register (mpc, ...). Writes "
+            "PNG figures and report.json into --output."
+        ),
     )
     demo.add_argument(
         "--output", type=Path, default=Path("demo-output"), help="folder for PNGs and report.json"
     )
     demo.add_argument("--samples", type=int, default=2000, help="experiment length N")
     demo.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    demo.add_argument(
+        "--steps",
+        type=lambda text: [name.strip() for name in text.split(",") if name.strip()],
+        default=None,
+        help="comma-separated steps to run (default all; required steps are added)",
+    )
+    demo.add_argument("--list", action="store_true", help="list the demo steps and exit")
     return parser
 
 
@@ -32,9 +53,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``casadi-oed`` console script; returns the exit status."""
     arguments = _parser().parse_args(argv)
     if arguments.command == "demo":
-        from .demo import run_demo
+        from .demo import available_steps, run_demo
 
-        report = run_demo(arguments.output, n_samples=arguments.samples, seed=arguments.seed)
+        steps = available_steps()
+        if arguments.list:
+            for name, step in steps.items():
+                needs = f" (needs {', '.join(step.requires)})" if step.requires else ""
+                print(f"{name:16s} {step.description}{needs}")
+            return 0
+        unknown = [name for name in arguments.steps or () if name not in steps]
+        if unknown:
+            print(
+                f"casadi-oed demo: unknown step(s) {', '.join(unknown)}; "
+                f"available: {', '.join(steps)}",
+                file=sys.stderr,
+            )
+            return 2
+        if arguments.samples < 100:
+            print(
+                f"casadi-oed demo: --samples must be >= 100, got {arguments.samples}",
+                file=sys.stderr,
+            )
+            return 2
+        report = run_demo(
+            arguments.output,
+            n_samples=arguments.samples,
+            seed=arguments.seed,
+            steps=arguments.steps,
+            progress=lambda line: print(line, flush=True),
+        )
         print(f"casadi-oed demo: report and figures written to {arguments.output.resolve()}")
         for step in report["steps"]:
             print(f"  {step}: {report['steps'][step]['summary']}")

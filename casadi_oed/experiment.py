@@ -22,7 +22,15 @@ from .files import load_arrays, save_arrays
 from .polynomials import characteristic_polynomial, max_root_modulus, tf_to_polynomials
 from .structures import PolynomialStructure
 
-__all__ = ["Dataset", "Plant", "closed_loop_polynomials", "simulate"]
+__all__ = [
+    "SETTINGS",
+    "Dataset",
+    "Experiment",
+    "Plant",
+    "closed_loop_polynomials",
+    "resolve_experiment",
+    "simulate",
+]
 
 _FORMAT_VERSION = 1
 
@@ -117,6 +125,158 @@ def closed_loop_polynomials(
         "u_r": (np.convolve(ag, dc), characteristic),
         "u_e": (-np.convolve(np.convolve(ag, nc), nh), noise_den),
     }
+
+
+#: The identification settings of (6.6): closed loop (Fig. 6.1), open loop, and
+#: the stealth excitation of seed 7.4.
+SETTINGS = ("closed", "open", "stealth")
+
+
+def _check_setting(setting: Any, controller_id: Any) -> None:
+    if setting not in SETTINGS:
+        raise InputError(f"setting must be one of {SETTINGS}, got {setting!r}")
+    if setting == "open" and controller_id is not None:
+        raise InputError("setting='open' takes no controller; pass controller_id=None")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An identification experiment to evaluate or design (seed 6.1, 7.1).
+
+    The arguments that :func:`~casadi_oed.information_matrix`,
+    :func:`~casadi_oed.least_costly_design`, the duration functions of
+    :mod:`casadi_oed.design.duration` and the informativity checks share, validated
+    once: the system (θ0, or θ_init in a design, with its noise variance), the
+    length N, the controller C_id running the loop and the setting. Pass it as
+    ``experiment=`` instead of the loose arguments.
+
+    Parameters
+    ----------
+    plant : Plant
+        Structure, θ and σ_e² (> 0 here: the information is σ_e²-weighted).
+    n_samples : int or None
+        N; ``None`` for the duration functions, which vary N themselves.
+    controller_id : control.TransferFunction, (num, den) in z⁻¹, float or None
+        C_id of the loop u = r − C_id y; ``None`` is no controller.
+    setting : {"closed", "open", "stealth"}
+        ``"open"`` forbids a controller; ``"closed"`` with ``controller_id=None``
+        is the open loop (C_id = 0), as in the seed; ``"stealth"`` is Sec. 7.4.
+
+    Raises
+    ------
+    InputError, InputTypeError
+        Bad setting, N, noise variance, or a controller with ``setting="open"``.
+    UnstableModelError
+        If C_id does not stabilise G(θ) (or the loop is ill-posed).
+    """
+
+    plant: Plant
+    n_samples: int | None = None
+    controller_id: Any = None
+    setting: str = "closed"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.plant, Plant):
+            raise InputTypeError(f"plant must be a Plant, got {type(self.plant).__name__}")
+        _check_setting(self.setting, self.controller_id)
+        if not self.plant.noise_variance > 0:
+            raise InputError(
+                f"noise_variance must be finite and > 0, got {self.plant.noise_variance}"
+            )
+        N = self.n_samples
+        if N is not None and (isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1):
+            raise InputError(f"N must be a positive integer, got {N!r}")
+        if self.controller_id is not None:
+            closed_loop_polynomials(self.plant, self.controller_id)
+
+    @classmethod
+    def from_estimate(
+        cls,
+        estimate: Any,
+        n_samples: int | None = None,
+        controller_id: Any = None,
+        setting: str = "closed",
+    ) -> Experiment:
+        """The experiment designed around an identified model: θ_init = θ̂, σ_e² = σ̂_e²."""
+        plant = Plant(estimate.structure, estimate.theta, estimate.noise_variance)
+        return cls(plant, n_samples, controller_id, setting)
+
+    @property
+    def structure(self) -> PolynomialStructure:
+        """The model structure."""
+        return self.plant.structure
+
+    @property
+    def theta(self) -> np.ndarray:
+        """θ at which the experiment is evaluated (θ0 or θ_init)."""
+        return self.plant.theta
+
+    @property
+    def noise_variance(self) -> float:
+        """σ_e²."""
+        return self.plant.noise_variance
+
+
+def resolve_experiment(
+    experiment: Experiment | None,
+    structure: Any,
+    theta: Any,
+    noise_variance: Any,
+    N: Any,
+    controller_id: Any,
+    setting: str,
+    *,
+    needs_length: bool = True,
+) -> Experiment:
+    """One validated :class:`Experiment` from either ``experiment=`` or the loose arguments.
+
+    Raises
+    ------
+    InputError
+        If both or neither are given, or a loose argument is missing.
+    """
+    loose = {"structure": structure, "theta": theta, "noise_variance": noise_variance}
+    if needs_length:
+        loose["N"] = N
+    if experiment is not None:
+        given = [
+            name
+            for name, value in {**loose, "controller_id": controller_id}.items()
+            if value is not None
+        ]
+        if given or setting != "closed":
+            raise InputError(
+                f"pass either experiment= or the loose arguments, not both (also given: "
+                f"{', '.join(given + (['setting'] if setting != 'closed' else []))})"
+            )
+        if not isinstance(experiment, Experiment):
+            raise InputTypeError(
+                f"experiment must be a casadi_oed.Experiment, got {type(experiment).__name__}"
+            )
+        if needs_length and experiment.n_samples is None:
+            raise InputError("experiment.n_samples is needed here (N of the experiment)")
+        return experiment
+    _check_setting(setting, controller_id)
+    missing = [name for name, value in loose.items() if value is None]
+    if missing:
+        raise InputError(f"missing {', '.join(missing)} (or pass experiment=)")
+    if not isinstance(structure, PolynomialStructure):
+        raise InputTypeError(
+            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
+        )
+    try:
+        variance = float(noise_variance)
+    except (TypeError, ValueError) as error:
+        raise InputTypeError(
+            f"noise_variance must be a number, got {type(noise_variance).__name__}"
+        ) from error
+    if not (np.isfinite(variance) and variance > 0):
+        raise InputError(f"noise_variance must be finite and > 0, got {noise_variance}")
+    if needs_length and (isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1):
+        raise InputError(f"N must be a positive integer, got {N!r}")
+    # Plant() checks the noise model, Experiment the setting and the loop.
+    plant = Plant(structure, theta, variance)
+    return Experiment(plant, int(N) if needs_length else None, controller_id, setting)
 
 
 def simulate(

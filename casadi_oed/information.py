@@ -23,12 +23,11 @@ import numpy as np
 
 from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
-from .experiment import Dataset, Plant, closed_loop_polynomials
+from .experiment import Dataset, Experiment, resolve_experiment
 from .polynomials import polynomial_on_circle, tf_to_polynomials
 from .structures import PolynomialStructure
 
 __all__ = [
-    "check_experiment",
     "evaluate_spectrum",
     "excitation_responses",
     "information_from_data",
@@ -37,21 +36,20 @@ __all__ = [
     "periodic_mean",
 ]
 
-_SETTINGS = ("closed", "open", "stealth")
 _MIN_GRID = 512
 _MAX_GRID = 2**20
 
 
 def loop_responses(
-    plant_response: np.ndarray, controller: Any, omega: np.ndarray
+    plant_response: np.ndarray, controller_id: Any, omega: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """S = 1/(1 + C G) and C S on a grid, finite even where C has a pole (integrators).
 
     Evaluated as Dc/(Dc + G Nc) and Nc/(Dc + G Nc) with C = Nc/Dc.
     """
-    if controller is None:
+    if controller_id is None:
         return np.ones_like(plant_response), np.zeros_like(plant_response)
-    numerator, denominator = tf_to_polynomials(controller, "controller")
+    numerator, denominator = tf_to_polynomials(controller_id, "controller_id")
     nc, dc = polynomial_on_circle(numerator, omega), polynomial_on_circle(denominator, omega)
     characteristic = dc + plant_response * nc
     return dc / characteristic, nc / characteristic
@@ -78,7 +76,7 @@ def evaluate_spectrum(spectrum: Any, omega: np.ndarray) -> np.ndarray:
 def excitation_responses(
     structure: PolynomialStructure,
     theta: np.ndarray,
-    controller: Any,
+    controller_id: Any,
     omega: np.ndarray,
     setting: str = "closed",
 ) -> dict[str, np.ndarray]:
@@ -95,11 +93,11 @@ def excitation_responses(
     """
     plant, noise = structure.freqresp(theta, omega)
     plant_gradient, noise_gradient = structure.gradients(theta, omega)
-    sensitivity, controller_sensitivity = loop_responses(plant, controller, omega)
+    sensitivity, controller_sensitivity = loop_responses(plant, controller_id, omega)
     disturbance = noise_gradient / noise[:, None] - controller_sensitivity[:, None] * plant_gradient
     if setting == "stealth":
         sensitivity = np.ones_like(plant)
-        if controller is None:
+        if controller_id is None:
             disturbance = np.zeros_like(disturbance)
     return {
         "excitation": (sensitivity / noise)[:, None] * plant_gradient,
@@ -137,43 +135,16 @@ def periodic_mean(
     )
 
 
-def check_experiment(
-    structure: PolynomialStructure,
-    theta: Any,
-    noise_variance: float,
-    N: int,
-    controller: Any,
-    setting: str,
-) -> Plant:
-    """Validate the arguments shared by (6.6) and the designs; returns the Plant."""
-    if setting not in _SETTINGS:
-        raise InputError(f"setting must be one of {_SETTINGS}, got {setting!r}")
-    if setting == "open" and controller is not None:
-        raise InputError("setting='open' takes no controller; pass controller=None")
-    if not isinstance(structure, PolynomialStructure):
-        raise InputTypeError(
-            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
-        )
-    if not (np.isfinite(noise_variance) and noise_variance > 0):
-        raise InputError(f"noise_variance must be finite and > 0, got {noise_variance}")
-    if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
-        raise InputError(f"N must be a positive integer, got {N!r}")
-    # Plant() checks the noise model; closed_loop_polynomials() the loop.
-    plant = Plant(structure, theta, noise_variance)
-    if controller is not None:
-        closed_loop_polynomials(plant, controller)
-    return plant
-
-
 def information_matrix(
-    structure: PolynomialStructure,
-    theta: Any,
-    noise_variance: float,
-    N: int,
-    spectrum: float | Callable[[np.ndarray], np.ndarray],
-    controller: Any = None,
+    structure: PolynomialStructure | None = None,
+    theta: Any = None,
+    noise_variance: float | None = None,
+    N: int | None = None,
+    spectrum: float | Callable[[np.ndarray], np.ndarray] | None = None,
+    controller_id: Any = None,
     setting: str = "closed",
     *,
+    experiment: Experiment | None = None,
     rtol: float = 1e-11,
 ) -> np.ndarray:
     """P_θ⁻¹ of an N-sample experiment with excitation spectrum Φ_r, (6.6).
@@ -190,12 +161,15 @@ def information_matrix(
     spectrum : float or callable
         Φ_r(ω) (two-sided, ω in rad/sample, evaluated on [−π, π)); a number is
         white noise of that variance.
-    controller : control.TransferFunction, (num, den) or float, optional
+    controller_id : control.TransferFunction, (num, den) or float, optional
         C_id. ``None`` (or 0) is the open loop.
     setting : {"closed", "open", "stealth"}
-        ``"open"`` forbids a controller; ``"closed"`` with ``controller=None``
+        ``"open"`` forbids C_id; ``"closed"`` with ``controller_id=None``
         is the open loop (C_id = 0), as in the seed; ``"stealth"`` is the
         stealth excitation of seed 7.4 (P⁻¹ = N/σ² ∫ F̄_r F̄_rᴴ Φ_r + M_e).
+    experiment : Experiment, optional
+        Structure, θ, σ_e², N, C_id and setting in one validated value, instead
+        of the loose arguments (then pass ``spectrum=`` by keyword).
     rtol : float
         Relative accuracy of the quadrature (grid doubled until met).
 
@@ -211,18 +185,25 @@ def information_matrix(
     SolverError
         If the quadrature does not reach ``rtol`` on 2²⁰ points.
     """
-    plant = check_experiment(structure, theta, noise_variance, N, controller, setting)
+    experiment = resolve_experiment(
+        experiment, structure, theta, noise_variance, N, controller_id, setting
+    )
+    if spectrum is None:
+        raise InputError("spectrum is required: Φ_r as a number (white) or a callable of ω")
+    structure, variance = experiment.structure, experiment.noise_variance
 
     def integrand(omega: np.ndarray) -> np.ndarray:
-        responses = excitation_responses(structure, plant.theta, controller, omega, setting)
+        responses = excitation_responses(
+            structure, experiment.theta, experiment.controller_id, omega, experiment.setting
+        )
         excitation, disturbance = responses["excitation"], responses["noise"]
-        weights = evaluate_spectrum(spectrum, omega) / noise_variance
+        weights = evaluate_spectrum(spectrum, omega) / variance
         return np.einsum("w,wi,wj->wij", weights, excitation, excitation.conj()) + np.einsum(
             "wi,wj->wij", disturbance, disturbance.conj()
         )
 
     per_sample = periodic_mean(integrand, rtol)
-    return N * 0.5 * (per_sample + per_sample.T)
+    return experiment.n_samples * 0.5 * (per_sample + per_sample.T)
 
 
 def information_from_data(

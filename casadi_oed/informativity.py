@@ -59,8 +59,9 @@ from numpy.polynomial.polynomial import polyadd, polydiv
 
 from .checks import as_float_array
 from .errors import InputError, InputTypeError, NotInformativeError
+from .experiment import Experiment, resolve_experiment
 from .identification import describe_direction, uninformative_directions
-from .information import check_experiment, excitation_responses, information_matrix
+from .information import excitation_responses, information_matrix
 from .polynomials import tf_to_polynomials
 from .spectra import MultisineSpectrum, Spectrum
 from .structures import PolynomialStructure
@@ -154,7 +155,7 @@ def multisine_information(
     noise_variance: float,
     spectrum: Any,
     powers: Any = None,
-    controller: Any = None,
+    controller_id: Any = None,
     setting: str = "closed",
     N: int = 1,
     *,
@@ -170,16 +171,16 @@ def multisine_information(
     ``powers`` the variances p_i ≥ 0 of the sinusoids (default 1 each); the
     other arguments are those of :func:`is_informative`. Returns a (k, k) array.
     """
-    plant = check_experiment(structure, theta, noise_variance, N, controller, setting)
+    plant = resolve_experiment(None, structure, theta, noise_variance, N, controller_id, setting)
     omega = _multisine(spectrum).frequencies
     powers = np.ones(omega.size) if powers is None else np.atleast_1d(powers)
     powers = as_float_array(powers, "powers", None)
     if powers.shape != omega.shape or np.any(powers < 0):
         raise InputError(f"powers must be {omega.size} line variances >= 0, got {powers}")
     noise = information_matrix(
-        structure, plant.theta, noise_variance, N, 0.0, controller, setting, rtol=rtol
+        structure, plant.theta, noise_variance, N, 0.0, controller_id, setting, rtol=rtol
     )
-    rows = excitation_responses(structure, plant.theta, controller, omega, setting)["excitation"]
+    rows = excitation_responses(structure, plant.theta, controller_id, omega, setting)["excitation"]
     excitation = np.einsum("w,wi,wj->ij", powers, rows, rows.conj()).real
     return noise + N * excitation / noise_variance
 
@@ -205,13 +206,14 @@ def _result(
 
 
 def is_informative(
-    structure: PolynomialStructure,
-    theta: Any,
-    noise_variance: float,
-    spectrum: Any,
-    controller: Any = None,
+    structure: PolynomialStructure | None = None,
+    theta: Any = None,
+    noise_variance: float | None = None,
+    spectrum: Any = None,
+    controller_id: Any = None,
     setting: str = "closed",
     *,
+    experiment: Experiment | None = None,
     powers: Any = None,
     tolerance: float = DEFAULT_TOLERANCE,
     rtol: float = 1e-12,
@@ -225,12 +227,15 @@ def is_informative(
     spectrum : float, callable or MultisineSpectrum
         A number is white noise of that variance (0: r = 0), a callable a density
         Φ_r(ω); a MultisineSpectrum goes through :func:`multisine_information`.
-    controller : control.TransferFunction, (num, den) or float, optional
+    controller_id : control.TransferFunction, (num, den) or float, optional
         C_id; ``None`` is the open loop.
     setting : {"closed", "open", "stealth"}
         As in :func:`~casadi_oed.information.information_matrix`.
     powers : array_like, optional
         Variances of the sinusoids (default 1 each); only with a MultisineSpectrum.
+    experiment : Experiment, optional
+        Structure, θ0, σ_e², C_id and setting in one value, instead of the
+        loose arguments (pass ``spectrum=`` by keyword).
     tolerance, rtol : float
         Relative eigenvalue threshold (:data:`DEFAULT_TOLERANCE`), quadrature accuracy.
 
@@ -238,16 +243,37 @@ def is_informative(
     -------
     InformativityResult
     """
+    experiment = resolve_experiment(
+        experiment,
+        structure,
+        theta,
+        noise_variance,
+        None,
+        controller_id,
+        setting,
+        needs_length=False,
+    )
+    structure, theta, noise_variance = (
+        experiment.structure,
+        experiment.theta,
+        experiment.noise_variance,
+    )
+    controller_id, setting = experiment.controller_id, experiment.setting
+    if spectrum is None:
+        raise InputError(
+            "spectrum is required: a number (white, 0 for r = 0), a callable "
+            "density or a MultisineSpectrum"
+        )
     tolerance = _check_tolerance(tolerance)
     if isinstance(spectrum, Spectrum):
         information = multisine_information(
-            structure, theta, noise_variance, spectrum, powers, controller, setting, rtol=rtol
+            structure, theta, noise_variance, spectrum, powers, controller_id, setting, rtol=rtol
         )
     elif powers is not None:
         raise InputError(f"powers needs a MultisineSpectrum, got {type(spectrum).__name__}")
     else:
         information = information_matrix(
-            structure, theta, noise_variance, 1, spectrum, controller, setting, rtol=rtol
+            structure, theta, noise_variance, 1, spectrum, controller_id, setting, rtol=rtol
         )
     return _result(structure, information, tolerance)
 
@@ -256,7 +282,7 @@ def informative_without_excitation(
     structure: PolynomialStructure,
     theta: Any,
     noise_variance: float,
-    controller: Any,
+    controller_id: Any,
     *,
     tolerance: float = DEFAULT_TOLERANCE,
 ) -> InformativityResult:
@@ -265,9 +291,9 @@ def informative_without_excitation(
     The noise alone, fed back through C_id, must excite every direction; the
     theoretical condition is :func:`costless_identification_possible`.
     """
-    if controller is None:
-        raise InputError("controller must be given (r = 0 needs a closed loop), got None")
-    return is_informative(structure, theta, noise_variance, 0.0, controller, tolerance=tolerance)
+    if controller_id is None:
+        raise InputError("controller_id must be given (r = 0 needs a closed loop), got None")
+    return is_informative(structure, theta, noise_variance, 0.0, controller_id, tolerance=tolerance)
 
 
 # -- theory ------------------------------------------------------------------------------
@@ -291,11 +317,11 @@ def _common_roots(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.array(shared)
 
 
-def _reduced_controller(controller: Any) -> tuple[np.ndarray, np.ndarray] | None:
+def _reduced_controller(controller_id: Any) -> tuple[np.ndarray, np.ndarray] | None:
     """(X, Y) of C_id, common roots cancelled, trailing zeros dropped; None if X ≡ 0."""
-    if controller is None:
+    if controller_id is None:
         return None
-    x, y = (np.trim_zeros(v, "b") for v in tf_to_polynomials(controller, "controller"))
+    x, y = (np.trim_zeros(v, "b") for v in tf_to_polynomials(controller_id, "controller"))
     if x.size == 0:
         return None
     common = _common_roots(x, y)
@@ -346,7 +372,7 @@ def _richness_at(structure: PolynomialStructure, theta: Any, loop: Any) -> int:
 def required_richness(
     structure: PolynomialStructure,
     theta: Any = None,
-    controller: Any = None,
+    controller_id: Any = None,
     setting: str = "closed",
 ) -> int:
     """Order ν of sufficient richness r needs for P_θ⁻¹ ≻ 0 (J.12; table in the module doc).
@@ -360,7 +386,7 @@ def required_richness(
         ARX, ARMAX, OE, BJ, FIR (any structure with na = 0, or with nd = nf = 0).
     theta : array_like, optional
         θ0, where genericity is checked (and ℓ counted); ``None`` assumes it.
-    controller : control.TransferFunction, (num, den) or float, optional
+    controller_id : control.TransferFunction, (num, den) or float, optional
         C_id = X/Y; ``None`` or 0 is the open loop.
     setting : {"closed", "open"}
 
@@ -375,15 +401,15 @@ def required_richness(
         )
     if setting not in ("closed", "open"):
         raise InputError(f"setting must be 'closed' or 'open' for the theory, got {setting!r}")
-    if setting == "open" and controller is not None:
-        raise InputError("setting='open' takes no controller; pass controller=None")
+    if setting == "open" and controller_id is not None:
+        raise InputError("setting='open' takes no controller; pass controller_id=None")
     family = _family(structure)
     if family is None:
         raise InputError(
             f"no closed form for {structure!r} (na > 0 together with nd or nf); "
             "use minimum_sinusoids(..., method='rank')"
         )
-    loop = _reduced_controller(controller)
+    loop = _reduced_controller(controller_id)
     shared = 0 if theta is None else _richness_at(structure, theta, loop)
     if loop is None:
         return structure.nb + (structure.nf if family == "output-error" else shared)
@@ -394,18 +420,18 @@ def required_richness(
 
 
 def costless_identification_possible(
-    structure: PolynomialStructure, controller: Any, theta: Any = None
+    structure: PolynomialStructure, controller_id: Any, theta: Any = None
 ) -> bool:
     """J.12's condition that C_id = X/Y alone (r = 0) gives P_θ⁻¹ ≻ 0: ν = 0, i.e.
 
     ARX/ARMAX: n_x ≥ na − nk + 1 or n_y ≥ nb; OE/BJ/FIR: C_id ≠ 0.
     """
-    if controller is None:
-        raise InputError("controller must be given (r = 0 needs a closed loop), got None")
-    return required_richness(structure, theta, controller) == 0
+    if controller_id is None:
+        raise InputError("controller_id must be given (r = 0 needs a closed loop), got None")
+    return required_richness(structure, theta, controller_id) == 0
 
 
-def excitation_points(frequencies: Any, controller: Any = None) -> int:
+def excitation_points(frequencies: Any, controller_id: Any = None) -> int:
     """Order of richness of a multisine: the real conditions it imposes on ΔG.
 
     2 per line in (0, π), 1 per line at 0 or π, 0 per line at a pole of C_id on
@@ -413,8 +439,8 @@ def excitation_points(frequencies: Any, controller: Any = None) -> int:
     """
     omega = _multisine(frequencies).frequencies
     weights = np.where((omega == 0.0) | (omega == np.pi), 1, 2)
-    if controller is not None:
-        _, y = tf_to_polynomials(controller, "controller")
+    if controller_id is not None:
+        _, y = tf_to_polynomials(controller_id, "controller")
         at_pole = np.abs(np.polyval(y[::-1], np.exp(-1j * omega))) <= 1e-10 * np.abs(y).sum()
         weights = np.where(at_pole, 0, weights)
     return int(weights.sum())
@@ -424,7 +450,7 @@ def predicted_rank(
     structure: PolynomialStructure,
     theta: Any,
     frequencies: Any,
-    controller: Any = None,
+    controller_id: Any = None,
     setting: str = "closed",
 ) -> int:
     """Rank of (6.6) under a multisine by the theory: k − max(0, ν − n_points).
@@ -432,20 +458,21 @@ def predicted_rank(
     ν from :func:`required_richness`, n_points from :func:`excitation_points`;
     empty ``frequencies`` is r = 0. Raises InputError where the theory does not apply.
     """
-    richness = required_richness(structure, theta, controller, setting)
+    richness = required_richness(structure, theta, controller_id, setting)
     omega = as_float_array(np.atleast_1d(frequencies), "frequencies")
-    points = excitation_points(omega, controller) if omega.size else 0
+    points = excitation_points(omega, controller_id) if omega.size else 0
     return structure.n_params - max(0, richness - points)
 
 
 def minimum_sinusoids(
-    structure: PolynomialStructure,
-    theta: Any,
-    controller: Any = None,
+    structure: PolynomialStructure | None = None,
+    theta: Any = None,
+    controller_id: Any = None,
     setting: str = "closed",
     *,
+    experiment: Experiment | None = None,
     method: str = "theory",
-    noise_variance: float = 1.0,
+    noise_variance: float | None = None,
     rng: np.random.Generator | int | None = 0,
     tolerance: float = DEFAULT_TOLERANCE,
 ) -> int:
@@ -464,15 +491,34 @@ def minimum_sinusoids(
     ------
     NotInformativeError
         (rank) If k + 1 sinusoids still leave directions unidentified (e.g. noise
-        parameters in the stealth setting without controller).
+        parameters in the stealth setting without controller_id).
     """
+    if experiment is None and noise_variance is None:
+        noise_variance = 1.0  # the rank does not depend on σ_e²
+    experiment = resolve_experiment(
+        experiment,
+        structure,
+        theta,
+        noise_variance,
+        None,
+        controller_id,
+        setting,
+        needs_length=False,
+    )
+    structure, theta, noise_variance = (
+        experiment.structure,
+        experiment.theta,
+        experiment.noise_variance,
+    )
+    controller_id, setting = experiment.controller_id, experiment.setting
     if method not in ("theory", "rank"):
         raise InputError(f"method must be 'theory' or 'rank', got {method!r}")
     tolerance = _check_tolerance(tolerance)
-    plant = check_experiment(structure, theta, noise_variance, 1, controller, setting)
     if method == "theory":
         try:
-            return math.ceil(required_richness(structure, plant.theta, controller, setting) / 2)
+            return math.ceil(
+                required_richness(structure, experiment.theta, controller_id, setting) / 2
+            )
         except InputError as error:
             warnings.warn(
                 f"closed-form theory not applicable ({error}); counting with the rank of (6.6)",
@@ -482,12 +528,14 @@ def minimum_sinusoids(
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     k = structure.n_params
     information = information_matrix(
-        structure, plant.theta, noise_variance, 1, 0.0, controller, setting, rtol=1e-12
+        structure, experiment.theta, noise_variance, 1, 0.0, controller_id, setting, rtol=1e-12
     )
     # One generic frequency inside each of k + 1 equal bands of (0, π), in random order.
     bands = np.arange(k + 1) + generator.uniform(0.2, 0.8, k + 1)
     omega = generator.permutation(np.pi * bands / (k + 1))
-    rows = excitation_responses(structure, plant.theta, controller, omega, setting)["excitation"]
+    rows = excitation_responses(structure, experiment.theta, controller_id, omega, setting)[
+        "excitation"
+    ]
     for count in range(k + 2):
         result = _result(structure, information, tolerance)
         if result.informative:

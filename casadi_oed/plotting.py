@@ -232,8 +232,8 @@ def plot_spectra(
     scale = 1.0 / (2 * np.pi * sampling_time) if sampling_time else 1.0
     peak = max(float(np.max(d.spectrum(omega))) for d in designs.values())
     for label, design in designs.items():
-        if isinstance(design.parametrization, MultisineSpectrum):
-            frequencies = design.parametrization.frequencies
+        if isinstance(design.spectrum.parametrization, MultisineSpectrum):
+            frequencies = design.spectrum.parametrization.frequencies
             axis.vlines(frequencies * scale, 1e-8 * peak, design.spectrum(None), label=label)
         else:
             values = np.maximum(design.spectrum(omega), 1e-8 * peak)

@@ -27,7 +27,7 @@ from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
 from .information import periodic_mean
 
-__all__ = ["MASpectrum", "MultisineSpectrum", "Spectrum", "WhiteSpectrum"]
+__all__ = ["DesignedSpectrum", "MASpectrum", "MultisineSpectrum", "Spectrum", "WhiteSpectrum"]
 
 
 def _generator(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -294,6 +294,47 @@ class MultisineSpectrum(Spectrum):
             if crest < best_crest:
                 best, best_crest = phases, crest
         return signal(best)
+
+
+@dataclass(frozen=True)
+class DesignedSpectrum:
+    """A spectrum with its coefficients: Φ_r(ω) = Σ_m c_m b_m(ω), ready to use.
+
+    What a :class:`~casadi_oed.Design` holds as ``design.spectrum``: call it on
+    frequencies, ask its power, realise a signal with it.
+
+    Parameters
+    ----------
+    parametrization : Spectrum
+        The family (MA, white, multisine) the coefficients belong to.
+    coefficients : array_like
+        c, of length ``parametrization.n_coefficients``.
+    """
+
+    parametrization: Spectrum
+    coefficients: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.parametrization, Spectrum):
+            raise InputTypeError(
+                f"parametrization must be a Spectrum, got {type(self.parametrization).__name__}"
+            )
+        object.__setattr__(self, "coefficients", self.parametrization._check(self.coefficients))
+
+    def __call__(self, omega: Any = None) -> np.ndarray:
+        """Φ_r(ω) (a density for MA spectra, the line powers for a multisine)."""
+        return self.parametrization.values(self.coefficients, omega)
+
+    @property
+    def power(self) -> float:
+        """(1/2π)∫ Φ_r dω, the power (variance) of r."""
+        return self.parametrization.power(self.coefficients)
+
+    def realize(
+        self, N: int, rng: np.random.Generator | int | None = None, **options: Any
+    ) -> np.ndarray:
+        """A signal r(t), t = 0..N−1, with this spectrum."""
+        return self.parametrization.realize(self.coefficients, N, rng, **options)
 
 
 def _crest(x: np.ndarray) -> float:

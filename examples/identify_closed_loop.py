@@ -18,10 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import casadi_oed as oed
-from casadi_oed.cases import landau_controller
-from casadi_oed.demo import landau_plant
-from casadi_oed.plotting import plot_bode_uncertainty
-from casadi_oed.residuals import residual_tests
+from casadi_oed.cases import landau_controller, landau_plant
 
 output = Path(sys.argv[1] if len(sys.argv) > 1 else "example-output")
 output.mkdir(parents=True, exist_ok=True)
@@ -35,13 +32,13 @@ data.save(output / "landau_experiment.npz")
 estimate = oed.identify(plant.structure, data)
 ellipsoid = estimate.ellipsoid(alpha=0.95)
 region = oed.UncertaintyRegion(ellipsoid, plant.structure)
-residuals = residual_tests(estimate, data)
+residuals = oed.residual_tests(estimate, data)
 print("θ̂ =", np.round(estimate.theta, 5))
 print("σ(θ̂) =", np.round(np.sqrt(np.diag(estimate.covariance)), 5))
 print("θ0 in U:", ellipsoid.contains(plant.theta), "| residuals white:", residuals.white)
 
 figure, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-plot_bode_uncertainty(
+oed.plot_bode_uncertainty(
     region, np.geomspace(1e-3, np.pi, 600), true_theta=plant.theta, sampling_time=0.05, ax=axes
 )
 figure.tight_layout()

@@ -21,7 +21,6 @@ import numpy as np
 
 import casadi_oed as oed
 from casadi_oed.cases import case_c3
-from casadi_oed.plotting import plot_spectra
 
 output = Path(sys.argv[1] if len(sys.argv) > 1 else "example-output")
 output.mkdir(parents=True, exist_ok=True)
@@ -51,7 +50,7 @@ for label, design in designs.items():
 best = designs[f"MA, {case.lags[-1]} lag(s)"]
 best.save(output / "c3_design.json")
 figure, axis = plt.subplots(figsize=(7, 4))
-plot_spectra(designs, ax=axis)
+oed.plot_spectra(designs, ax=axis)
 figure.tight_layout()
 figure.savefig(output / "c3_spectra.png", dpi=110)
 

@@ -3,7 +3,9 @@ excitation and closed-loop simulation (seed 7.4).
 
 Conventions (DESIGN.md §3): discrete time, polynomials in z⁻¹ ascending, θ in the
 order a, b, c, d, f of :mod:`casadi_oed`. This package imports from
-:mod:`casadi_oed`, never the reverse.
+:mod:`casadi_oed`, never the reverse. The prediction models are the CasADi
+model family of :mod:`casadi_oed.nonlinear`, re-exported here; the case C5
+problem lives in :mod:`mpc.reference` and the demo step in :mod:`mpc.demo`.
 """
 
 from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, PredictionModel
@@ -11,7 +13,7 @@ from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, P
 from .application import ApplicationCost
 from .controller import MPC
 from .information import InformationConstraint, InformationTracker
-from .reference import C5Problem, c5_problem
+from .linear import DiscreteFilter, LinearController
 from .settings import (
     InformationSettings,
     MPCSettings,
@@ -28,12 +30,11 @@ from .simulation import (
     plot_solver,
     simulate_closed_loop,
 )
-from .stealth import DiscreteFilter, LinearController, Stealth
+from .stealth import Stealth
 
 __all__ = [
     "MPC",
     "ApplicationCost",
-    "C5Problem",
     "ClosedLoopLog",
     "DiscreteFilter",
     "InformationConstraint",
@@ -50,7 +51,6 @@ __all__ = [
     "PredictionModel",
     "SolverSettings",
     "Stealth",
-    "c5_problem",
     "leakage",
     "plot_closed_loop",
     "plot_information",

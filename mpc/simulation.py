@@ -35,7 +35,8 @@ from casadi_oed.uncertainty import inverse_square_root
 
 from .controller import MPC
 from .information import InformationTracker
-from .stealth import DiscreteFilter, Stealth, as_controller
+from .linear import DiscreteFilter, as_controller
+from .stealth import Stealth
 
 __all__ = [
     "ClosedLoopLog",

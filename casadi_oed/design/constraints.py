@@ -451,10 +451,10 @@ def _signal_responses(context: Any, signal: str, omega: np.ndarray) -> tuple[np.
     if signal == "r":
         return np.ones_like(omega), np.zeros_like(omega)
     responses = excitation_responses(
-        context.structure, context.theta, context.controller, omega, context.setting
+        context.structure, context.theta, context.controller_id, omega, context.setting
     )
     plant, noise = context.structure.freqresp(context.theta, omega)
-    sensitivity, controller_sensitivity = loop_responses(plant, context.controller, omega)
+    sensitivity, controller_sensitivity = loop_responses(plant, context.controller_id, omega)
     if signal == "u":
         excitation, disturbance = responses["u_r"], controller_sensitivity * noise
     else:
@@ -553,7 +553,7 @@ class ExcitationCost:
     def weights(self, context: Any, omega: np.ndarray) -> np.ndarray:
         """β_y|y_r/r|² + β_u|u_r/r|² + β_r on a grid."""
         responses = excitation_responses(
-            context.structure, context.theta, context.controller, omega, context.setting
+            context.structure, context.theta, context.controller_id, omega, context.setting
         )
         return (
             self.beta_y * np.abs(responses["y_r"]) ** 2

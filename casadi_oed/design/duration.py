@@ -12,14 +12,14 @@ shaped one, Figure 7.2).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from ..errors import InfeasibleDesignError, InputError
+from ..experiment import Experiment, resolve_experiment
 from ..identification import uninformative_directions
-from ..information import check_experiment
 from ..spectra import MASpectrum, Spectrum
 from .constraints import DesignConstraint, ExcitationCost
 from .problem import Design, DesignContext, information_terms, least_costly_design
@@ -71,14 +71,35 @@ def _noise_only_passes(
     return all(c.check(context, context.N * noise_information).passed for c in constraints)
 
 
-def costless_duration(
+def _experiment(
+    experiment: Experiment | None,
     structure: Any,
     theta_init: Any,
-    noise_variance: float,
-    constraints: list[DesignConstraint],
+    noise_variance: Any,
     controller_id: Any,
+    setting: str,
+) -> Experiment:
+    return resolve_experiment(
+        experiment,
+        structure,
+        theta_init,
+        noise_variance,
+        None,
+        controller_id,
+        setting,
+        needs_length=False,
+    )
+
+
+def costless_duration(
+    structure: Any = None,
+    theta_init: Any = None,
+    noise_variance: float | None = None,
+    constraints: list[DesignConstraint] | None = None,
+    controller_id: Any = None,
     *,
     setting: str = "closed",
+    experiment: Experiment | None = None,
     N_max: int = 10**7,
 ) -> int | None:
     """Smallest N for which Φ_r = 0 satisfies every constraint (costless identification).
@@ -86,6 +107,9 @@ def costless_duration(
     With r = 0, P⁻¹ = N · I_v, I_v = (1/2π)∫ F_v F_vᴴ, grows linearly in N, and
     each constraint is monotone in P⁻¹, so the smallest N is found by bisection
     on the constraints' own exact checks.
+
+    The experiment is given by the loose arguments or by ``experiment=`` (its
+    ``n_samples`` is not used: N is what is searched).
 
     Returns
     -------
@@ -95,9 +119,18 @@ def costless_duration(
     """
     if isinstance(N_max, bool) or not isinstance(N_max, int | np.integer) or N_max < 2:
         raise InputError(f"N_max must be an integer >= 2, got {N_max!r}")
-    plant = check_experiment(structure, theta_init, noise_variance, 1, controller_id, setting)
+    experiment = _experiment(
+        experiment, structure, theta_init, noise_variance, controller_id, setting
+    )
+    structure = experiment.structure
     context = DesignContext(
-        structure, plant.theta, float(noise_variance), 1, controller_id, setting, MASpectrum(1)
+        structure,
+        experiment.theta,
+        experiment.noise_variance,
+        1,
+        experiment.controller_id,
+        experiment.setting,
+        MASpectrum(1),
     )
     noise_information, _ = information_terms(context)
     if uninformative_directions(noise_information, 1e-10).shape[1]:
@@ -106,7 +139,7 @@ def costless_duration(
 
     def passes(n: int) -> bool:
         context.N = n
-        return _noise_only_passes(context, constraints, noise_information)
+        return _noise_only_passes(context, list(constraints or ()), noise_information)
 
     if not passes(N_max):
         return None
@@ -120,51 +153,46 @@ def costless_duration(
 
 
 def cost_versus_duration(
-    structure: Any,
-    theta_init: Any,
-    noise_variance: float,
-    N_values: Any,
-    constraints: list[DesignConstraint],
+    structure: Any = None,
+    theta_init: Any = None,
+    noise_variance: float | None = None,
+    N_values: Any = None,
+    constraints: list[DesignConstraint] | None = None,
     spectrum: Spectrum | None = None,
     cost: ExcitationCost | None = None,
     controller_id: Any = None,
     setting: str = "closed",
     *,
+    experiment: Experiment | None = None,
     N_max: int = 10**7,
 ) -> DurationStudy:
     """Least costly designs for each N in ``N_values`` and the costless length.
 
-    Lengths at or beyond the costless one get cost 0 without solving.
+    Lengths at or beyond the costless one get cost 0 without solving. The
+    experiment is given by the loose arguments or by ``experiment=`` (its
+    ``n_samples`` is not used).
     """
+    experiment = _experiment(
+        experiment, structure, theta_init, noise_variance, controller_id, setting
+    )
+    if N_values is None:
+        raise InputError("N_values is required: the experiment lengths to design for")
     lengths = np.asarray(N_values, dtype=int)
     if lengths.ndim != 1 or lengths.size == 0 or np.any(lengths < 1):
         raise InputError(f"N_values must be a non-empty list of positive integers, got {N_values}")
     costless = None
-    if controller_id is not None or setting == "stealth":
-        costless = costless_duration(
-            structure,
-            theta_init,
-            noise_variance,
-            constraints,
-            controller_id,
-            setting=setting,
-            N_max=N_max,
-        )
+    if experiment.controller_id is not None or experiment.setting == "stealth":
+        costless = costless_duration(constraints=constraints, experiment=experiment, N_max=N_max)
     designs, costs = [], []
     for n in lengths:
         if costless is not None and n >= costless:
             costs.append(0.0)
             continue
         design = least_costly_design(
-            structure,
-            theta_init,
-            noise_variance,
-            int(n),
-            constraints,
-            spectrum,
-            cost,
-            controller_id,
-            setting,
+            constraints=constraints,
+            spectrum=spectrum,
+            cost=cost,
+            experiment=replace(experiment, n_samples=int(n)),
         )
         designs.append(design)
         costs.append(design.cost)
@@ -173,15 +201,16 @@ def cost_versus_duration(
 
 def duration_to_match(
     target_cost: float,
-    structure: Any,
-    theta_init: Any,
-    noise_variance: float,
-    constraints: list[DesignConstraint],
-    spectrum: Spectrum,
+    structure: Any = None,
+    theta_init: Any = None,
+    noise_variance: float | None = None,
+    constraints: list[DesignConstraint] | None = None,
+    spectrum: Spectrum | None = None,
     cost: ExcitationCost | None = None,
     controller_id: Any = None,
     setting: str = "closed",
     *,
+    experiment: Experiment | None = None,
     N_start: int,
     N_max: int = 10**6,
     rtol: float = 1e-6,
@@ -191,6 +220,9 @@ def duration_to_match(
     The optimal cost decreases with N (more samples, same spectrum, more
     information), so N is found by doubling then bisection.
 
+    The experiment is given by the loose arguments or by ``experiment=`` (its
+    ``n_samples`` is not used; the search starts at ``N_start``).
+
     Raises
     ------
     InfeasibleDesignError
@@ -198,18 +230,16 @@ def duration_to_match(
     """
     if not (np.isfinite(target_cost) and target_cost >= 0):
         raise InputError(f"target_cost must be finite and >= 0, got {target_cost}")
+    experiment = _experiment(
+        experiment, structure, theta_init, noise_variance, controller_id, setting
+    )
 
     def solve(n: int) -> Design:
         return least_costly_design(
-            structure,
-            theta_init,
-            noise_variance,
-            n,
-            constraints,
-            spectrum,
-            cost,
-            controller_id,
-            setting,
+            constraints=constraints,
+            spectrum=spectrum,
+            cost=cost,
+            experiment=replace(experiment, n_samples=int(n)),
         )
 
     target = target_cost * (1.0 + rtol)

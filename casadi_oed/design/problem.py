@@ -32,10 +32,11 @@ from ..errors import (
     NotInformativeError,
     SolverError,
 )
+from ..experiment import Experiment, resolve_experiment
 from ..files import read_json, save_json
 from ..identification import describe_direction, uninformative_directions
-from ..information import check_experiment, excitation_responses, periodic_mean
-from ..spectra import MASpectrum, MultisineSpectrum, Spectrum, check_spectrum
+from ..information import excitation_responses, periodic_mean
+from ..spectra import DesignedSpectrum, MASpectrum, MultisineSpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure, structure_from_dict
 from ..uncertainty import Ellipsoid, chi2_quantile
 from .constraints import ConstraintCheck, DesignConstraint, ExcitationCost
@@ -53,7 +54,7 @@ class DesignContext:
     theta: np.ndarray
     noise_variance: float
     N: int
-    controller: Any
+    controller_id: Any
     setting: str
     spectrum: Spectrum
     transform: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
@@ -79,12 +80,12 @@ def information_terms(context: DesignContext) -> tuple[np.ndarray, np.ndarray]:
     structure, theta = context.structure, context.theta
 
     def excitation(omega: np.ndarray) -> np.ndarray:
-        f = excitation_responses(structure, theta, context.controller, omega, context.setting)
+        f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
         f = f["excitation"]
         return np.einsum("wi,wj->wij", f, f.conj())
 
     def noise(omega: np.ndarray) -> np.ndarray:
-        f = excitation_responses(structure, theta, context.controller, omega, context.setting)
+        f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
         return np.einsum("wi,wj->wij", f["noise"], f["noise"].conj())
 
     scale = context.N / context.noise_variance
@@ -106,7 +107,8 @@ def _reference_coefficients(spectrum: Spectrum) -> np.ndarray:
 class LeastCostlyProblem:
     """The design problem compiled once; :meth:`solve` re-solves it for any θ_init.
 
-    Parameters are those of :func:`least_costly_design`. The whitening transform
+    Parameters are those of :func:`least_costly_design` (``cost`` and ``spectrum``
+    required), plus ``parametric``. The whitening transform
     T (θ = θ_init + T δ with Tᵀ I_ref T = I, I_ref the information of a unit
     reference spectrum) and the cost normalisation are computed from the θ_init
     given here and kept for later solves, so only Parameter values change.
@@ -116,32 +118,42 @@ class LeastCostlyProblem:
 
     def __init__(
         self,
-        structure: PolynomialStructure,
-        theta_init: Any,
-        noise_variance: float,
-        N: int,
-        constraints: list[DesignConstraint],
-        spectrum: Spectrum,
-        cost: ExcitationCost,
+        structure: PolynomialStructure | None = None,
+        theta_init: Any = None,
+        noise_variance: float | None = None,
+        N: int | None = None,
+        constraints: list[DesignConstraint] | None = None,
+        spectrum: Spectrum | None = None,
+        cost: ExcitationCost | None = None,
         controller_id: Any = None,
         setting: str = "closed",
         *,
+        experiment: Experiment | None = None,
         parametric: bool = True,
     ) -> None:
+        experiment = resolve_experiment(
+            experiment, structure, theta_init, noise_variance, N, controller_id, setting
+        )
+        structure, setting = experiment.structure, experiment.setting
         spectrum = check_spectrum(spectrum)
         if not isinstance(cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(cost).__name__}")
-        constraints = list(constraints)
+        constraints = list(constraints or ())
         if not constraints or not all(isinstance(c, DesignConstraint) for c in constraints):
             raise InputTypeError(
                 "constraints must be a non-empty list of design constraints "
                 "(RobustPerformanceConstraint, ApplicationConstraint, ...)"
             )
-        plant = check_experiment(structure, theta_init, noise_variance, N, controller_id, setting)
         self.constraints = constraints
         self.cost = cost
         self.context = DesignContext(
-            structure, plant.theta, float(noise_variance), int(N), controller_id, setting, spectrum
+            structure,
+            experiment.theta,
+            experiment.noise_variance,
+            int(experiment.n_samples),
+            experiment.controller_id,
+            setting,
+            spectrum,
         )
         self.context.parametric = parametric
         noise_part, basis = information_terms(self.context)
@@ -209,15 +221,16 @@ class LeastCostlyProblem:
         context = self.context
         if not context.parametric:
             raise InputError("this problem was built with parametric=False and cannot be updated")
-        plant = check_experiment(
+        experiment = resolve_experiment(
+            None,
             context.structure,
             theta_init,
             context.noise_variance,
             context.N,
-            context.controller,
+            context.controller_id,
             context.setting,
         )
-        context.theta = plant.theta
+        context.theta = experiment.theta
         noise_part, basis = information_terms(context)
         self._information = (noise_part, basis)
         noise_white, basis_white = self._whiten(noise_part, basis)
@@ -273,9 +286,8 @@ class LeastCostlyProblem:
             noise_variance=self.context.noise_variance,
             N=self.context.N,
             setting=self.context.setting,
-            controller_id=self.context.controller,
-            parametrization=self.context.spectrum,
-            coefficients=coefficients,
+            controller_id=self.context.controller_id,
+            spectrum=DesignedSpectrum(self.context.spectrum, coefficients),
             cost=float(self._cost_linear @ coefficients),
             information=information,
             checks=checks,
@@ -287,7 +299,7 @@ class LeastCostlyProblem:
 
         Near-zero-excitation optima (costs ~1e-4 of the reference) sometimes stop
         Clarabel with a numerical error; a small static regularisation solves them
-        in about a second, where SCS needed 10⁴–10⁵ iterations (benchmarks/design.py).
+        in about a second, where SCS needed 10⁴–10⁵ iterations (benchmarks/bench_design.py).
         "optimal_inaccurate" is accepted and recorded in Design.solver["status"]:
         the a-posteriori check, not the solver's tolerance, decides whether a
         design holds. SCS gets its own Problem object so that falling back does
@@ -325,10 +337,10 @@ class Design:
 
     Attributes
     ----------
-    parametrization : Spectrum
-        The spectrum object (MA, multisine, white).
-    coefficients : numpy.ndarray
-        Its optimal coefficients.
+    spectrum : DesignedSpectrum
+        The optimal spectrum: ``design.spectrum(omega)`` is Φ_r(ω),
+        ``design.spectrum.parametrization`` its family (MA, multisine, white),
+        ``design.coefficients`` its coefficients.
     cost : float
         J_r at the optimum (in the units of :class:`ExcitationCost`).
     information : numpy.ndarray
@@ -345,8 +357,7 @@ class Design:
     N: int
     setting: str
     controller_id: Any
-    parametrization: Spectrum
-    coefficients: np.ndarray
+    spectrum: DesignedSpectrum
     cost: float
     information: np.ndarray
     checks: list[ConstraintCheck]
@@ -362,14 +373,15 @@ class Design:
         """Check margin per constraint (≤ 1 is satisfied)."""
         return {check.name: check.margin for check in self.checks}
 
-    def spectrum(self, omega: Any) -> np.ndarray:
-        """Φ_r(ω) of the design (line powers for a multisine)."""
-        return self.parametrization.values(self.coefficients, omega)
+    @property
+    def coefficients(self) -> np.ndarray:
+        """The optimal coefficients c of :attr:`spectrum`."""
+        return self.spectrum.coefficients
 
     @property
     def power(self) -> float:
         """Power of r."""
-        return self.parametrization.power(self.coefficients)
+        return self.spectrum.power
 
     def ellipsoid(self, alpha: float = 0.95) -> Ellipsoid:
         """The ellipsoid the design guarantees, centred at θ_init."""
@@ -380,7 +392,7 @@ class Design:
         self, N: int | None = None, rng: np.random.Generator | int | None = None, **options: Any
     ) -> np.ndarray:
         """An excitation r(t) of length N (default the design's N) with this spectrum."""
-        return self.parametrization.realize(self.coefficients, N or self.N, rng, **options)
+        return self.spectrum.realize(N or self.N, rng, **options)
 
     def induced_power(self, signal: str = "y") -> float:
         """Power of the excitation-induced y_r or u_r ((7.2) with one β)."""
@@ -394,16 +406,16 @@ class Design:
             self.N,
             self.controller_id,
             self.setting,
-            self.parametrization,
+            self.spectrum.parametrization,
         )
 
         def weight(omega: np.ndarray) -> np.ndarray:
             responses = excitation_responses(
-                context.structure, context.theta, context.controller, omega, context.setting
+                context.structure, context.theta, context.controller_id, omega, context.setting
             )
             return np.abs(responses[key]) ** 2
 
-        return float(self.parametrization.linear_map(weight) @ self.coefficients)
+        return float(self.spectrum.parametrization.linear_map(weight) @ self.coefficients)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (controller as z⁻¹ polynomials)."""
@@ -412,7 +424,7 @@ class Design:
         controller = None
         if self.controller_id is not None:
             controller = [p.tolist() for p in tf_to_polynomials(self.controller_id, "controller")]
-        spectrum = self.parametrization
+        spectrum = self.spectrum.parametrization
         return {
             "kind": "casadi_oed.Design",
             "structure": self.structure.to_dict(),
@@ -470,8 +482,7 @@ class Design:
             N=content["N"],
             setting=content["setting"],
             controller_id=None if controller is None else tuple(np.asarray(p) for p in controller),
-            parametrization=spectrum,
-            coefficients=np.asarray(content["coefficients"]),
+            spectrum=DesignedSpectrum(spectrum, np.asarray(content["coefficients"])),
             cost=content["cost"],
             information=np.asarray(content["information"]),
             checks=checks,
@@ -480,16 +491,17 @@ class Design:
 
 
 def least_costly_design(
-    structure: PolynomialStructure,
-    theta_init: Any,
-    noise_variance: float,
-    N: int,
-    constraints: list[DesignConstraint],
+    structure: PolynomialStructure | None = None,
+    theta_init: Any = None,
+    noise_variance: float | None = None,
+    N: int | None = None,
+    constraints: list[DesignConstraint] | None = None,
     spectrum: Spectrum | None = None,
     cost: ExcitationCost | None = None,
     controller_id: Any = None,
     setting: str = "closed",
     *,
+    experiment: Experiment | None = None,
     max_refinements: int = 10,
 ) -> Design:
     """The least costly experiment (7.4)–(7.5), verified and refined on a dense grid.
@@ -513,6 +525,10 @@ def least_costly_design(
     controller_id : control.TransferFunction, (num, den) or number, optional
         C_id of the identification loop.
     setting : {"closed", "open", "stealth"}
+    experiment : Experiment, optional
+        Structure, θ_init, σ_e², N, C_id and setting in one value
+        (:meth:`Experiment.from_estimate` builds it around an identified model),
+        instead of the loose arguments.
     max_refinements : int
         How many times failing frequencies of the dense check may be added.
 
@@ -525,21 +541,16 @@ def least_costly_design(
     ------
     InfeasibleDesignError, NotInformativeError, SolverError
     """
+    experiment = resolve_experiment(
+        experiment, structure, theta_init, noise_variance, N, controller_id, setting
+    )
     spectrum = MASpectrum(20) if spectrum is None else spectrum
     cost = ExcitationCost() if cost is None else cost
-    constraints = list(constraints)
+    constraints = list(constraints or ())
     history: list[list[float]] = []
     for _ in range(max_refinements + 1):
         problem = LeastCostlyProblem(
-            structure,
-            theta_init,
-            noise_variance,
-            N,
-            constraints,
-            spectrum,
-            cost,
-            controller_id,
-            setting,
+            constraints=constraints, spectrum=spectrum, cost=cost, experiment=experiment
         )
         design = problem.solve()
         failing = [check.failing_omega for check in design.checks if not check.passed]

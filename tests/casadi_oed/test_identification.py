@@ -3,11 +3,11 @@
 import control
 import numpy as np
 import pytest
-from _structure_examples import EXAMPLES
 
 import casadi_oed as oed
 from casadi_oed.errors import DimensionError, InputError, NotInformativeError, UnstableModelError
 from casadi_oed.residuals import residual_tests
+from tests.structure_examples import EXAMPLES
 
 PLANT_PARAMETERS = {"a", "b", "f"}
 

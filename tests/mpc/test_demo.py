@@ -1,12 +1,12 @@
-"""The ``mpc`` step of ``casadi-oed demo`` (casadi_oed.demo_mpc), on its own."""
+"""The ``mpc`` step of ``casadi-oed demo`` (mpc.demo), on its own."""
 
 import json
 
 import numpy as np
 
 import casadi_oed as oed
-from casadi_oed.cases import landau_controller
-from casadi_oed.demo import landau_plant
+from casadi_oed.cases import landau_controller, landau_plant
+from casadi_oed.demo import DemoRun
 from mpc.demo import MPC_LENGTH, mpc_step
 
 
@@ -18,7 +18,7 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     plant = landau_plant()
     data = oed.simulate(plant, rng.standard_normal(2000), controller=landau_controller(), rng=rng)
     estimate = oed.identify(plant.structure, data)
-    report = mpc_step(tmp_path, estimate, rng)
+    report = mpc_step(DemoRun(tmp_path, 0, 2000, rng, estimate=estimate))
     json.dumps({k: v for k, v in report.items()})  # JSON-ready
     for name in report["files"]:
         assert (tmp_path / name).exists(), name
@@ -26,18 +26,6 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
         result = report[name]
         assert result["robustly_stable"]
         assert result["solver"]["failures"] == 0
-        print(
-            name,
-            {
-                k: result[k]
-                for k in (
-                    "validated",
-                    "worst_case_over_gamma",
-                    "information_margin_at_theta_init",
-                    "excitation_cost",
-                )
-            },
-        )
     produced = report["mpc_excitation"]
     assert produced["information_margin_at_theta_init"] >= 0.0
     assert produced["max_abs_input"] <= report["mpc"]["input_bound"]

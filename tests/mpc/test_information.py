@@ -1,7 +1,7 @@
 """mpc.InformationConstraint: the MPC that produces its own excitation (seed 7.4, C.58),
 and reference case C5 (cases/README.md).
 
-C5 runs (mpc.cases): OE G0 = 0.6 z⁻¹/(1 − 0.9 z⁻¹), λ = 1, N_p = N_c = 5,
+C5 runs (mpc.reference): OE G0 = 0.6 z⁻¹/(1 − 0.9 z⁻¹), λ = 1, N_p = N_c = 5,
 |u| ≤ 1, |y| ≤ 1 soft, requirement R = γ χ²_0.99(2)/2 · V'' (MOOSE2, γ = 200),
 window N = 3000, reference 0, θ = θ0 in the MPC.
 
@@ -31,7 +31,7 @@ import mpc
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.information import information_from_data
 from casadi_oed.montecarlo import run_monte_carlo
-from mpc.information import whitening
+from casadi_oed.uncertainty import inverse_square_root
 from mpc.reference import c5_problem
 
 STRUCTURE = oed.OE(1, 1, 1)
@@ -224,7 +224,7 @@ def c5_trial(rng, index, u, problem):
     data = oed.simulate(oed.Plant(structure, theta0, 1.0), u, rng=rng)
     estimate = oed.identify(structure, data)
     ellipsoid = estimate.ellipsoid(problem.alpha)
-    transform = whitening(problem.requirement)
+    transform = inverse_square_root(problem.requirement)
     scaled = transform @ (estimate.information - problem.requirement) @ transform.T
     # Literal containment of the whole identified U(θ̂) in the (Taylor) application set:
     # the largest (γ/2)(θ − θ0)ᵀ V'' (θ − θ0) over the boundary of U (k = 2: a circle).
@@ -273,7 +273,7 @@ def test_c5_monte_carlo_identified_model_inside_the_application_set(c5):
 
 @pytest.mark.slow
 def test_c5_monte_carlo_whole_identified_ellipsoid_inside_with_twice_the_radius():
-    # Asking the MPC for 4R (twice the radius, mpc.cases.C5Problem.requirement_scale)
+    # Asking the MPC for 4R (twice the radius, mpc.reference.C5Problem.requirement_scale)
     # puts the whole identified U(θ̂) inside the unchanged application set whenever
     # θ0 ∈ U(θ̂), i.e. with probability α: literal containment, at α − 3 SE.
     from functools import partial

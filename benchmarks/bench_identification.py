@@ -61,10 +61,10 @@ How to run
 ----------
 ::
 
-    python benchmarks/identification.py            # full run, 7-11 min with SIPPY
-    python benchmarks/identification.py --quick    # N up to 10⁴, no SIPPY, seconds
-    python benchmarks/identification.py --profile  # also cProfile ours at the largest N
-    OPENBLAS_NUM_THREADS=1 python benchmarks/identification.py   # one BLAS thread
+    python benchmarks/bench_identification.py            # full run, 7-11 min with SIPPY
+    python benchmarks/bench_identification.py --quick    # N up to 10⁴, no SIPPY, seconds
+    python benchmarks/bench_identification.py --profile  # also cProfile ours at the largest N
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_identification.py   # one BLAS thread
 
 SIPPY is optional (``pip install casadi-oed[bench]``); without it the SIPPY rows
 are skipped and the script says so.

@@ -24,8 +24,7 @@ import numpy as np
 import pytest
 
 import casadi_oed as oed
-from casadi_oed.cases import landau_controller
-from casadi_oed.demo import landau_plant
+from casadi_oed.cases import landau_controller, landau_plant
 from casadi_oed.information import information_matrix
 from casadi_oed.montecarlo import run_monte_carlo
 
@@ -74,7 +73,7 @@ def test_monte_carlo_agrees_with_asymptotic_covariance(study):
             plant.noise_variance,
             study.n_samples,
             1.0,
-            controller=study.controller(),
+            controller_id=study.controller(),
         )
     )
     norm = np.linalg.norm(asymptotic)

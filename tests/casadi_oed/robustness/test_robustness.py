@@ -14,15 +14,6 @@ import casadi as ca
 import control
 import numpy as np
 import pytest
-from _robustness_cases import (
-    Case,
-    ball_points,
-    brute_force_stability,
-    brute_force_worst_case,
-    measure_at,
-    random_case,
-    whitening,
-)
 
 from casadi_oed.cases import case_c2, landau, landau_controller
 from casadi_oed.errors import (
@@ -34,9 +25,9 @@ from casadi_oed.errors import (
 )
 from casadi_oed.measures import ComplementarySensitivity, FourBlock, Sensitivity
 from casadi_oed.robustness import (
-    parametric_closed_loop_poles,
     ellipsoid_form,
     is_robustly_stable,
+    parametric_closed_loop_poles,
     taylor_worst_case,
     validate_controller,
     worst_case_performance,
@@ -46,6 +37,15 @@ from casadi_oed.robustness.lmi import WorstCaseLMI
 from casadi_oed.robustness.trust_region import maximize_quadratic_on_ball, maximize_ratio_on_ball
 from casadi_oed.structures import ARX, FIR, OE
 from casadi_oed.uncertainty import Ellipsoid
+from tests.random_problems import (
+    Case,
+    ball_points,
+    brute_force_stability,
+    brute_force_worst_case,
+    measure_at,
+    random_case,
+    whitening,
+)
 
 OMEGA0 = np.array([0.1, 1.0])
 

@@ -2,7 +2,7 @@
 
 What is measured
 ----------------
-Case C5's loop (:mod:`mpc.cases`): plant G0 = 0.6 z⁻¹/(1 − 0.9 z⁻¹), OE, λ = 1,
+Case C5's loop (:mod:`mpc.reference`): plant G0 = 0.6 z⁻¹/(1 − 0.9 z⁻¹), OE, λ = 1,
 an MPC on the OE model at θ0 with |u| ≤ 1 (hard), |y| ≤ 1 (soft, σ₁ = σ₂ = 10⁵),
 output weight 1, tracking a square reference of amplitude 0.5 and period 40
 samples, with N_p = N_c ∈ {5, 20, 40}:
@@ -30,27 +30,20 @@ How to run
 ----------
 ::
 
-    python benchmarks/mpc.py                 # 400 steps per controller; ~1 min
-    python benchmarks/mpc.py --steps 100     # quick look
+    python benchmarks/bench_mpc.py                 # 400 steps per controller; ~1 min
+    python benchmarks/bench_mpc.py --steps 100     # quick look
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-# This script is called mpc.py: drop its folder from the import path, or
-# ``import mpc`` would import the script instead of the package.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != _HERE]
-
-import mpc  # noqa: E402
+import mpc
 from mpc.reference import c5_problem
 
 HORIZONS = (5, 20, 40)

@@ -14,7 +14,7 @@ import control
 import numpy as np
 import pytest
 
-from casadi_oed import cases, loops
+from casadi_oed import loops, polynomials
 from casadi_oed.errors import InputError, InputTypeError, UnstableModelError
 
 A_POLE, B_GAIN = 0.7, 0.36  # case C2: G0 = 0.36 z⁻¹/(1 − 0.7 z⁻¹)
@@ -26,30 +26,25 @@ def _loop_gain(k, w):
     return k * B_GAIN * z_inv / (1.0 - A_POLE * z_inv)
 
 
-@pytest.mark.parametrize("name", loops.__all__)
-def test_public_names_are_reexported_by_cases(name):
-    """The loop analysis stays importable from casadi_oed.cases (same objects)."""
-    assert getattr(cases, name) is getattr(loops, name)
-    assert name in cases.__all__
-
-
 def test_controller_forms_agree():
     """A TransferFunction, its (num, den) pair in z⁻¹ and a gain give the same polynomials."""
-    tf_num, tf_den = loops.controller_polynomials(loops.transfer_function([0.5, 0.2], [2.0, -1.0]))
+    tf_num, tf_den = polynomials.controller_polynomials(
+        polynomials.transfer_function([0.5, 0.2], [2.0, -1.0])
+    )
     np.testing.assert_allclose(tf_num, [0.25, 0.1])
     np.testing.assert_allclose(tf_den, [1.0, -0.5])
-    pair_num, pair_den = loops.controller_polynomials(([0.5, 0.2], [2.0, -1.0]))
+    pair_num, pair_den = polynomials.controller_polynomials(([0.5, 0.2], [2.0, -1.0]))
     np.testing.assert_array_equal(pair_num, tf_num)
     np.testing.assert_array_equal(pair_den, tf_den)
     # Pairs of unequal length are padded to equal length (FIR: poles at z = 0).
-    num, den = loops.controller_polynomials(([1.0, 0.5, 0.25], [1.0]))
+    num, den = polynomials.controller_polynomials(([1.0, 0.5, 0.25], [1.0]))
     np.testing.assert_array_equal(den, [1.0, 0.0, 0.0])
     np.testing.assert_array_equal(num, [1.0, 0.5, 0.25])
-    num, den = loops.controller_polynomials(2.5)
+    num, den = polynomials.controller_polynomials(2.5)
     np.testing.assert_array_equal(num, [2.5])
     np.testing.assert_array_equal(den, [1.0])
     with pytest.raises(InputTypeError):
-        loops.controller_polynomials("pid")
+        polynomials.controller_polynomials("pid")
 
 
 def test_first_order_loop_poles_and_sensitivity_peak():
@@ -85,14 +80,16 @@ def test_first_order_loop_margins_closed_form():
     for factor, stable in ((1.0 - 1e-9, True), (1.0 + 1e-9, False)):
         pole = loops.closed_loop_poles(F, B, NK, m.gain_margin * factor)
         assert bool(np.abs(pole).max() < 1.0) is stable
-    _, pm_ctrl, sm, *_ = control.stability_margins(loops.transfer_function(B, F, NK), method="poly")
+    _, pm_ctrl, sm, *_ = control.stability_margins(
+        polynomials.transfer_function(B, F, NK), method="poly"
+    )
     assert m.phase_margin == pytest.approx(pm_ctrl, rel=1e-8)
     assert m.modulus_margin == pytest.approx(sm, rel=1e-6)
 
 
 def test_transfer_function_normalises_and_delays():
     """transfer_function divides by D[0] and puts the nk delays in front of N."""
-    tf = loops.transfer_function([2.0], [2.0, -1.0], nk=2)
+    tf = polynomials.transfer_function([2.0], [2.0, -1.0], nk=2)
     np.testing.assert_allclose(tf.num[0][0], [1.0])  # z⁻²/(1 − 0.5 z⁻¹) = 1/(z² − 0.5 z)
     np.testing.assert_allclose(tf.den[0][0], [1.0, -0.5, 0.0])
     assert tf.dt is True

@@ -27,7 +27,7 @@ exact path is many tiny batched LAPACK/BLAS calls (k = 6), for which BLAS
 threads only add contention (measured 2.3× slower CPU time with 2 threads on a
 loaded 2-core machine); cvxpy/Clarabel are single-threaded anyway.
 
-Usage: ``python benchmarks/robustness.py [--n-omega 1000] [--repeats 10]``
+Usage: ``python benchmarks/bench_robustness.py [--n-omega 1000] [--repeats 10]``
 """
 
 from __future__ import annotations

@@ -56,9 +56,9 @@ How to run
 ----------
 ::
 
-    python benchmarks/design.py             # k = 6, M = 30, 200 freq.; 1-6 min
-    python benchmarks/design.py --quick     # M = 10, 50 freq., 2 re-solves; 5 s
-    python benchmarks/design.py --profile   # also cProfile one build and one re-solve
+    python benchmarks/bench_design.py             # k = 6, M = 30, 200 freq.; 1-6 min
+    python benchmarks/bench_design.py --quick     # M = 10, 50 freq., 2 re-solves; 5 s
+    python benchmarks/bench_design.py --profile   # also cProfile one build and one re-solve
 
 ``--repeats``, ``--scale`` (perturbation in units of σ) and ``--seed`` change the
 re-solves.

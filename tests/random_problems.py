@@ -27,7 +27,11 @@ from casadi_oed.measures import (
     weight_response,
 )
 from casadi_oed.polynomials import controller_response
-from casadi_oed.robustness import parametric_closed_loop_poles, is_robustly_stable, worst_case_performance
+from casadi_oed.robustness import (
+    is_robustly_stable,
+    parametric_closed_loop_poles,
+    worst_case_performance,
+)
 from casadi_oed.structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure
 from casadi_oed.uncertainty import Ellipsoid, chi2_quantile
 

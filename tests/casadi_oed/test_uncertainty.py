@@ -5,6 +5,7 @@ import pytest
 
 import casadi_oed as oed
 from casadi_oed.errors import DimensionError, InputError
+from casadi_oed.uncertainty import chi2_quantile
 
 
 def make_region():
@@ -14,7 +15,7 @@ def make_region():
 
 
 def test_chi2_quantile():
-    assert oed.chi2_quantile(0.95, 2) == pytest.approx(5.991465, abs=1e-6)  # case C2
+    assert chi2_quantile(0.95, 2) == pytest.approx(5.991465, abs=1e-6)  # case C2
 
 
 def test_samples_lie_inside_and_surface_samples_on_the_boundary():
@@ -69,4 +70,4 @@ def test_bad_ellipsoids():
     with pytest.raises(DimensionError, match="3 parameters"):
         oed.UncertaintyRegion(oed.Ellipsoid([0.0, 0.0], np.eye(2), 1.0), oed.OE(2, 1))
     with pytest.raises(InputError, match="alpha"):
-        oed.chi2_quantile(1.5, 2)
+        chi2_quantile(1.5, 2)

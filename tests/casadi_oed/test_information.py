@@ -78,7 +78,7 @@ def test_bad_arguments():
     with pytest.raises(InputError, match="noise_variance"):
         information_matrix(structure, theta, -1.0, 10, 1.0)
     with pytest.raises(UnstableModelError):
-        information_matrix(structure, theta, 0.1, 10, 1.0, controller=50.0)
+        information_matrix(structure, theta, 0.1, 10, 1.0, controller_id=50.0)
 
 
 def test_stealth_information_matches_a_simulated_stealth_loop():

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import linalg, stats
 
-from casadi_oed import cases
+from casadi_oed import cases, loops, polynomials
 from casadi_oed.errors import InputError, InputTypeError, UnstableModelError
 
 
@@ -92,7 +92,7 @@ def test_landau_controller_structure():
     assert np.min(np.abs(poles - 1.0)) < 1e-12
     others = poles[np.abs(poles - 1.0) > 1e-9]
     assert np.all(np.abs(others) < 1.0)
-    num, den_zinv = cases.controller_polynomials(ctrl)
+    num, den_zinv = polynomials.controller_polynomials(ctrl)
     np.testing.assert_allclose(num, cases.LANDAU_CONTROLLER_NUMERATOR)
     np.testing.assert_allclose(den_zinv, [*cases.LANDAU_CONTROLLER_DENOMINATOR, 0.0])
 
@@ -101,7 +101,7 @@ def test_landau_controller_stabilises_two_ways():
     """C1: closed-loop poles inside |z| < 1 by A·Dc + B·Nc and by control.feedback."""
     c1 = cases.landau()
     ctrl = cases.landau_controller()
-    from_polys = cases.closed_loop_poles(c1.a, c1.b, c1.nk, ctrl)
+    from_polys = loops.closed_loop_poles(c1.a, c1.b, c1.nk, ctrl)
     loop = control.feedback(control.ss(c1.transfer_function()) * control.ss(ctrl))  # u = r − C y
     from_ss = np.linalg.eigvals(loop.A)
     assert from_polys.size == from_ss.size == 6
@@ -119,7 +119,7 @@ def test_landau_modulus_margin_dense_grid_and_control():
     """C1: 1/‖S‖∞ >= 0.5 on a 2^17 grid, equal to control.stability_margins' sm."""
     c1 = cases.landau()
     ctrl = cases.landau_controller()
-    num_c, den_c = cases.controller_polynomials(ctrl)
+    num_c, den_c = polynomials.controller_polynomials(ctrl)
     w = np.linspace(0.0, np.pi, 2**17)
     ad = _zinv_eval(np.convolve(c1.a, den_c), w)
     bn = _zinv_eval(np.convolve(_landau_full_b(), num_c), w)
@@ -129,7 +129,7 @@ def test_landau_modulus_margin_dense_grid_and_control():
     margins = cases.landau_controller_margins()
     assert margins.modulus_margin == pytest.approx(grid_margin, rel=1e-6)
     assert margins.modulus_margin == pytest.approx(sm, rel=1e-6)
-    assert 1.0 / cases.sensitivity_peak(c1.a, c1.b, c1.nk, ctrl) == pytest.approx(sm, rel=1e-6)
+    assert 1.0 / loops.sensitivity_peak(c1.a, c1.b, c1.nk, ctrl) == pytest.approx(sm, rel=1e-6)
 
 
 def test_landau_gain_and_phase_margins_match_control():
@@ -145,7 +145,7 @@ def test_landau_gain_and_phase_margins_match_control():
     assert margins.phase_margin_frequency == pytest.approx(wgc, rel=1e-6)
     assert margins.lower_gain_margin == 0.0
     # The gain margin is where stability is lost.
-    num_c, den_c = cases.controller_polynomials(ctrl)
+    num_c, den_c = polynomials.controller_polynomials(ctrl)
     assert _spectral_radius_char(num_c * margins.gain_margin * (1 - 1e-4), den_c) < 1.0
     assert _spectral_radius_char(num_c * margins.gain_margin * (1 + 1e-4), den_c) > 1.0
     # No lower gain margin: stable all the way down to a tiny gain.
@@ -157,7 +157,7 @@ def test_landau_delay_margin():
     """C1: L e^{-jωτ} = −1 at the delay margin; 1 extra sample is tolerated, 2 are not."""
     c1 = cases.landau()
     margins = cases.landau_controller_margins()
-    num_c, den_c = cases.controller_polynomials(cases.landau_controller())
+    num_c, den_c = polynomials.controller_polynomials(cases.landau_controller())
     w, tau = margins.delay_margin_frequency, margins.delay_margin
     loop = _zinv_eval(np.convolve(_landau_full_b(), num_c), w) / _zinv_eval(
         np.convolve(c1.a, den_c), w
@@ -204,7 +204,7 @@ def test_pure_integral_controller_barely_stabilises():
     c1 = cases.landau()
     k0 = 0.005
     integral = control.tf([k0, 0.0], [1.0, -1.0], True)  # k0 z/(z − 1) = k0/(1 − z⁻¹)
-    k_max_nyquist = k0 * cases.loop_margins(c1.a, c1.b, c1.nk, integral).gain_margin
+    k_max_nyquist = k0 * loops.loop_margins(c1.a, c1.b, c1.nk, integral).gain_margin
 
     def stable(k):
         return _spectral_radius_char(np.array([k]), np.array([1.0, -1.0])) < 1.0
@@ -416,11 +416,11 @@ def test_cases_are_frozen_and_hashable(factory):
 
 def test_controller_polynomials_conversion():
     """1/(z² − 0.5 z) is z⁻²/(1 − 0.5 z⁻¹): the numerator gets the delays."""
-    num, den = cases.controller_polynomials(control.tf([1.0], [1.0, -0.5, 0.0], True))
+    num, den = polynomials.controller_polynomials(control.tf([1.0], [1.0, -0.5, 0.0], True))
     np.testing.assert_allclose(num, [0.0, 0.0, 1.0])
     np.testing.assert_allclose(den, [1.0, -0.5, 0.0])
-    tf = cases.transfer_function([2.0], [1.0, -0.5], nk=2)
-    num, den = cases.controller_polynomials(tf)
+    tf = polynomials.transfer_function([2.0], [1.0, -0.5], nk=2)
+    num, den = polynomials.controller_polynomials(tf)
     np.testing.assert_allclose(num, [0.0, 0.0, 2.0])
     np.testing.assert_allclose(den, [1.0, -0.5, 0.0])
 
@@ -429,16 +429,16 @@ def test_validation_errors():
     """Bad controllers and unstable loops raise the toolbox's errors."""
     c1 = cases.landau()
     with pytest.raises(InputTypeError):
-        cases.controller_polynomials([1.0, 2.0])
+        polynomials.controller_polynomials([1.0, 2.0])
     with pytest.raises(InputError):
-        cases.controller_polynomials(control.tf([1.0], [1.0, 1.0]))  # continuous time
+        polynomials.controller_polynomials(control.tf([1.0], [1.0, 1.0]))  # continuous time
     with pytest.raises(InputError):
-        cases.controller_polynomials(control.tf([1.0, 0.0, 0.0], [1.0, -1.0], True))
+        polynomials.controller_polynomials(control.tf([1.0, 0.0, 0.0], [1.0, -1.0], True))
     with pytest.raises(InputError):
-        cases.closed_loop_poles(c1.a, c1.b, -1, cases.landau_controller())
+        loops.closed_loop_poles(c1.a, c1.b, -1, cases.landau_controller())
     with pytest.raises(InputError):
-        cases.closed_loop_poles([0.0, 1.0], c1.b, c1.nk, cases.landau_controller())
+        loops.closed_loop_poles([0.0, 1.0], c1.b, c1.nk, cases.landau_controller())
     with pytest.raises(UnstableModelError):
-        cases.loop_margins(c1.a, c1.b, c1.nk, control.tf([0.05, 0.0], [1.0, -1.0], True))
+        loops.loop_margins(c1.a, c1.b, c1.nk, control.tf([0.05, 0.0], [1.0, -1.0], True))
     with pytest.raises(InputError):
         cases.tune_landau_controller(pole_radius=1.5)

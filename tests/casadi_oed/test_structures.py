@@ -3,10 +3,10 @@
 import control
 import numpy as np
 import pytest
-from _structure_examples import EXAMPLES
 
 import casadi_oed as oed
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
+from tests.structure_examples import EXAMPLES
 
 OMEGA = np.linspace(0.0, np.pi, 37)
 

@@ -1,0 +1,122 @@
+"""Linear controllers and filters for the closed loops of :mod:`mpc`, and the
+controller protocol every loop element follows.
+
+Controller protocol
+-------------------
+``controller.step(y, reference) -> u`` (or ``controller(y, reference)``), with
+``reference`` the future references r(t+1), ... (an array); an optional
+``preview`` attribute says how many are used, ``last_solution`` holds solver
+details (:class:`mpc.MPCSolution`), and ``set_applied_input(u)`` is called by
+:func:`mpc.simulate_closed_loop` when an excitation is added outside the
+controller. :func:`as_controller` gives a plain callable that protocol.
+
+Conventions (DESIGN.md §3): polynomials in z⁻¹ ascending, the loop u = r − C y.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.polynomials import tf_to_polynomials
+
+__all__ = ["DiscreteFilter", "LinearController", "as_controller"]
+
+
+class DiscreteFilter:
+    """y = (num/den)(q⁻¹) x, one sample at a time (transposed direct form II).
+
+    Parameters
+    ----------
+    system : control.TransferFunction (dt=True), (num, den) in z⁻¹, or a number
+        Gives exactly ``scipy.signal.lfilter(num, den, x)`` from rest.
+    """
+
+    def __init__(self, system: Any) -> None:
+        numerator, denominator = tf_to_polynomials(system, "system")
+        size = max(numerator.size, denominator.size)
+        self.numerator = np.pad(numerator, (0, size - numerator.size))
+        self.denominator = np.pad(denominator, (0, size - denominator.size))
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to rest."""
+        self._state = np.zeros(self.numerator.size - 1)
+
+    @property
+    def strictly_proper(self) -> bool:
+        """No direct feedthrough (the output at t depends on inputs before t only)."""
+        return self.numerator[0] == 0.0
+
+    def step(self, x: float) -> float:
+        """Feed x(t), return y(t)."""
+        b, a, state = self.numerator, self.denominator, self._state
+        y = b[0] * x + (state[0] if state.size else 0.0)
+        if state.size:
+            state[:-1] = state[1:] + b[1:-1] * x - a[1:-1] * y
+            state[-1] = b[-1] * x - a[-1] * y
+        return float(y)
+
+
+class LinearController:
+    """A discrete linear controller with a saturated output: u = sat(C (r − y)).
+
+    With reference 0 this is the loop u = −C y of DESIGN.md §3 (u = r − C_id y
+    there, r the excitation). The saturation makes it a nonlinear controller;
+    the controller state is driven by the error (no anti-windup).
+
+    Parameters
+    ----------
+    controller : control.TransferFunction (dt=True), (num, den) in z⁻¹ or a gain
+    input_bounds : (float, float)
+        Saturation limits (±inf: none).
+    """
+
+    preview = 1
+
+    def __init__(self, controller: Any, input_bounds: tuple[float, float] = (-np.inf, np.inf)):
+        self.filter = DiscreteFilter(controller)
+        low, high = (float(v) for v in input_bounds)
+        if np.isnan(low) or np.isnan(high) or not low < high:
+            raise InputError(
+                f"input_bounds must be (lower, upper) with lower < upper, got {input_bounds!r}"
+            )
+        self.input_bounds = (low, high)
+        self.last_solution = None
+
+    def reset(self) -> None:
+        """Back to rest."""
+        self.filter.reset()
+
+    def step(self, y: float, reference: Any = 0.0) -> float:
+        """u(t) = sat(C (r(t+1) − y(t))) — the first reference value is the set point."""
+        target = float(np.atleast_1d(reference)[0])
+        return float(np.clip(self.filter.step(target - float(y)), *self.input_bounds))
+
+    __call__ = step
+
+
+class _Callable:
+    """Adapter giving a plain callable ``f(y, reference)`` the controller protocol."""
+
+    def __init__(self, function: Any) -> None:
+        self.function = function
+        self.preview = int(getattr(function, "preview", 1))
+        self.last_solution = None
+
+    def step(self, y: float, reference: Any = 0.0) -> float:
+        return float(self.function(y, reference))
+
+
+def as_controller(controller: Any) -> Any:
+    """An object with ``step(y, reference)`` (controllers pass through, callables wrap)."""
+    if callable(getattr(controller, "step", None)):
+        return controller
+    if callable(controller):
+        return _Callable(controller)
+    raise InputTypeError(
+        f"controller must have a step(y, reference) method or be callable (y, reference) -> u, "
+        f"got {type(controller).__name__}"
+    )
