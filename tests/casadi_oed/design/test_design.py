@@ -18,16 +18,7 @@ from casadi_oed.information import information_matrix
 from casadi_oed.measures import ComplementarySensitivity
 from casadi_oed.robustness import worst_case_performance
 from casadi_oed.spectra import MASpectrum, MultisineSpectrum, WhiteSpectrum
-
-C2_STRUCTURE = oed.OE(1, 1)
-C2_THETA = np.array([0.36, -0.7])
-
-
-def c3_constraint(omega=None, factor=1.05):
-    omega = np.linspace(1e-3, np.pi, 40) if omega is None else omega
-    g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
-    bound = factor * np.abs(g / (1 + g))
-    return RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, bound, omega)
+from tests.reference_problems import C2_STRUCTURE, C2_THETA, c3_constraint
 
 
 @pytest.mark.parametrize("lags", [1, 2, 5, 10])

@@ -15,7 +15,7 @@ import control
 import numpy as np
 import pytest
 
-from casadi_oed.cases import case_c2, landau, landau_controller
+from casadi_oed.cases import landau, landau_controller
 from casadi_oed.errors import (
     DimensionError,
     InputError,
@@ -35,7 +35,7 @@ from casadi_oed.robustness import (
 from casadi_oed.robustness import lmi as robust_lmi
 from casadi_oed.robustness.lmi import WorstCaseLMI
 from casadi_oed.robustness.trust_region import maximize_quadratic_on_ball, maximize_ratio_on_ball
-from casadi_oed.structures import ARX, FIR, OE
+from casadi_oed.structures import ARX, FIR
 from casadi_oed.uncertainty import Ellipsoid
 from tests.random_problems import (
     Case,
@@ -46,16 +46,14 @@ from tests.random_problems import (
     random_case,
     whitening,
 )
+from tests.reference_problems import C2, C2_STRUCTURE, c2_ellipsoid
 
 OMEGA0 = np.array([0.1, 1.0])
 
 
 # -- case C2 ---------------------------------------------------------------------------
 def _c2():
-    case = case_c2()
-    structure = OE(nb=1, nf=1, nk=case.nk)
-    ellipsoid = Ellipsoid(case.theta0, case.inverse_covariance, case.chi2_quantile, case.alpha)
-    return case, structure, ellipsoid
+    return C2, C2_STRUCTURE, c2_ellipsoid()
 
 
 @pytest.mark.parametrize("method", ["exact", "lmi"])

@@ -1,0 +1,34 @@
+"""The README's Python snippets run, in order, as one script (a newcomer copies them)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _snippets() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_readme_snippets_run_and_their_results_hold(capsys):
+    snippets = _snippets()
+    assert len(snippets) >= 2
+    namespace: dict = {}
+    for snippet in snippets:
+        exec(compile(snippet, str(README), "exec"), namespace)
+    estimate, plant, design = namespace["estimate"], namespace["plant"], namespace["design"]
+    # θ0 of case C1 inside the identified 95 % ellipsoid, the validation and the design hold.
+    assert namespace["U"].contains(plant.theta)
+    assert namespace["report"].stable and namespace["report"].worst_ratio <= 1.0
+    assert design.passed and design.cost > 0
+    assert namespace["r"].shape == (500,)
+    np.testing.assert_allclose(
+        namespace["Phi"],
+        design.spectrum.parametrization.values(design.coefficients, namespace["omega"]),
+    )
+    assert estimate.theta.shape == (6,)
+    assert capsys.readouterr().out.count("\n") >= 3
