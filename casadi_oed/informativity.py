@@ -185,6 +185,34 @@ def multisine_information(
     return noise + N * excitation / noise_variance
 
 
+def _arguments(
+    experiment: Experiment | None,
+    structure: Any,
+    theta: Any,
+    noise_variance: Any,
+    controller_id: Any,
+    setting: str,
+) -> tuple[PolynomialStructure, np.ndarray, float, Any, str]:
+    """The validated loose arguments, from ``experiment=`` or from themselves."""
+    experiment = resolve_experiment(
+        experiment,
+        structure,
+        theta,
+        noise_variance,
+        None,
+        controller_id,
+        setting,
+        needs_length=False,
+    )
+    return (
+        experiment.structure,
+        experiment.theta,
+        experiment.noise_variance,
+        experiment.controller_id,
+        experiment.setting,
+    )
+
+
 def _result(
     structure: PolynomialStructure, information: np.ndarray, tolerance: float
 ) -> InformativityResult:
@@ -243,22 +271,9 @@ def is_informative(
     -------
     InformativityResult
     """
-    experiment = resolve_experiment(
-        experiment,
-        structure,
-        theta,
-        noise_variance,
-        None,
-        controller_id,
-        setting,
-        needs_length=False,
+    structure, theta, noise_variance, controller_id, setting = _arguments(
+        experiment, structure, theta, noise_variance, controller_id, setting
     )
-    structure, theta, noise_variance = (
-        experiment.structure,
-        experiment.theta,
-        experiment.noise_variance,
-    )
-    controller_id, setting = experiment.controller_id, experiment.setting
     if spectrum is None:
         raise InputError(
             "spectrum is required: a number (white, 0 for r = 0), a callable "
@@ -495,22 +510,9 @@ def minimum_sinusoids(
     """
     if experiment is None and noise_variance is None:
         noise_variance = 1.0  # the rank does not depend on σ_e²
-    experiment = resolve_experiment(
-        experiment,
-        structure,
-        theta,
-        noise_variance,
-        None,
-        controller_id,
-        setting,
-        needs_length=False,
+    structure, theta, noise_variance, controller_id, setting = _arguments(
+        experiment, structure, theta, noise_variance, controller_id, setting
     )
-    structure, theta, noise_variance = (
-        experiment.structure,
-        experiment.theta,
-        experiment.noise_variance,
-    )
-    controller_id, setting = experiment.controller_id, experiment.setting
     if method not in ("theory", "rank"):
         raise InputError(f"method must be 'theory' or 'rank', got {method!r}")
     tolerance = _check_tolerance(tolerance)

@@ -100,7 +100,7 @@ def closed_loop_poles(
     nk : int
         Plant input delay.
     controller : control.TransferFunction, (numerator, denominator) or float
-        Discrete SISO proper controller (see :func:`controller_polynomials`).
+        Discrete SISO proper controller (see :func:`casadi_oed.polynomials.controller_polynomials`).
 
     Returns
     -------
@@ -171,7 +171,7 @@ def sensitivity_peak(
     a, b, nk
         Plant, z⁻¹ ascending, ``b`` after the ``nk`` delays.
     controller : control.TransferFunction, (numerator, denominator) or float
-        Discrete SISO proper controller (see :func:`controller_polynomials`).
+        Discrete SISO proper controller (see :func:`casadi_oed.polynomials.controller_polynomials`).
     n_grid : int, optional
         Number of grid frequencies on [0, π].
 
@@ -316,7 +316,7 @@ def loop_margins(
     a, b, nk
         Plant, z⁻¹ ascending, ``b`` after the ``nk`` delays.
     controller : control.TransferFunction, (numerator, denominator) or float
-        Discrete SISO proper controller (see :func:`controller_polynomials`).
+        Discrete SISO proper controller (see :func:`casadi_oed.polynomials.controller_polynomials`).
     sampling_time : float, optional
         Ts in seconds, only to express the delay margin and bandwidth in s, Hz.
     n_grid : int, optional
