@@ -1,0 +1,479 @@
+"""Identification of G_d and G_c and the DoD model set D_DoD (seed Sec. 10.2).
+
+Per DoD frequency f, channel n of a three-channel head jets a periodic train of
+standard pulses (a periodic input, informative at the harmonics of f, seed
+footnote 2). The PAINT signals y_n and y_{n+1}, with white measurement noise,
+give Z_d = {u_n, y_n} and Z_c = {u_n, y_{n+1}}; order-6 output-error models
+(OE(6, 6, 1), eq. (6.4) with covariance (6.7)) of G_d and G_c are identified
+with :func:`casadi_oed.identify`, keeping Ts = 0.1 µs in the metadata, and
+checked on a fresh validation experiment (fit as MATLAB ``compare``,
+100 (1 − ‖y − ŷ‖/‖y − ȳ‖)). Eq. (10.1): y_n = G_c u_{n−1} + G_d u_n + G_c u_{n+1}.
+
+The first resonance of each G_d (the lowest-frequency lightly damped pole pair
+of F) is mapped to continuous time, s = ln z / Ts, frequency |s|/2π and damping
+−Re s/|s|, with its covariance by the delta method. D_DoD is the polytope (a
+box) on (frequency, damping) spanned by the identified points, widened by
+their 99 % confidence half-widths: it contains every first resonance between
+the identified ones as long as frequency and damping move monotonically with
+f (the refill mechanism). Grid models replace the first pole pair of the
+nominal G_d by one from the box, keeping its static gain.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.stats import norm
+
+import casadi_oed as oed
+from casadi_oed.errors import InputError, NotInformativeError, SolverError
+
+from .model import SAMPLING_TIME_US, Printhead
+from .pulse import STANDARD_PULSE, pulse_train
+
+__all__ = [
+    "ChannelModels",
+    "ModelSet",
+    "Resonance",
+    "fit_percent",
+    "first_resonance",
+    "identify_at",
+    "identify_sweep",
+    "periodic_experiment",
+]
+
+MODEL_ORDER = 6
+DECIMATION = 8
+"""Identification runs on every 8th sample (Ts_id = 0.8 µs), see the module docstring."""
+_SETTINGS = oed.IdentificationSettings(informativity_tolerance=1e-13)
+
+
+def fit_percent(measured: np.ndarray, predicted: np.ndarray) -> float:
+    """NRMSE fit [%], as MATLAB ``compare``: 100 (1 − ‖y − ŷ‖ / ‖y − mean y‖)."""
+    measured, predicted = np.asarray(measured, float), np.asarray(predicted, float)
+    return float(100 * (1 - np.linalg.norm(measured - predicted)
+                        / np.linalg.norm(measured - measured.mean())))
+
+
+def simulate_model(numerator: np.ndarray, denominator: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """ŷ = B/F u (polynomials in z⁻¹), zero initial conditions."""
+    from scipy.signal import lfilter
+
+    return lfilter(numerator, denominator, u)
+
+
+@dataclass(frozen=True)
+class Resonance:
+    """A pole pair as continuous-time frequency [kHz] and damping, with covariance."""
+
+    frequency: float
+    damping: float
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+
+    @property
+    def std(self) -> np.ndarray:
+        """Standard deviations of (frequency, damping)."""
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+
+def _pole_to_resonance(pole: complex, sampling_time: float = SAMPLING_TIME_US) -> tuple:
+    s = np.log(pole) / (sampling_time * 1e-6)
+    return float(abs(s) / (2e3 * np.pi)), float(-s.real / abs(s))
+
+
+def _first_pair(denominator: np.ndarray, sampling_time: float = SAMPLING_TIME_US) -> complex:
+    return _first_pole(np.roots(denominator), sampling_time)
+
+
+def _first_pole(poles: np.ndarray, sampling_time: float = SAMPLING_TIME_US) -> complex:
+    """The lowest-frequency pole (upper half plane) with damping below 0.6."""
+    pairs = [p for p in poles if p.imag > 1e-9]
+    if not pairs:
+        raise InputError("the model has no complex pole pair: no resonance to describe")
+    resonances = [(_pole_to_resonance(p, sampling_time), p) for p in pairs]
+    lightly = [item for item in resonances if item[0][1] < 0.6] or resonances
+    return min(lightly, key=lambda item: item[0][0])[1]
+
+
+def first_resonance(estimate: oed.Estimate) -> Resonance:
+    """First resonance of an identified G (OE structure) with its covariance.
+
+    The covariance is J P_θ Jᵀ, J the finite-difference Jacobian of
+    (frequency, damping) with respect to θ (delta method on (6.7)).
+    """
+    structure = estimate.structure
+    theta = estimate.theta
+    ts = float(estimate.metadata.get("sampling_time_us", SAMPLING_TIME_US))
+
+    def resonance_of(values: np.ndarray) -> tuple[float, float]:
+        return _pole_to_resonance(_first_pair(structure.polynomials(values)["f"], ts), ts)
+
+    frequency, damping = resonance_of(theta)
+    jacobian = np.zeros((2, theta.size))
+    offset = structure.nb
+    for index in range(offset, theta.size):
+        step = 1e-7 * max(1.0, abs(theta[index]))
+        shifted = theta.copy()
+        shifted[index] += step
+        f_shift, d_shift = resonance_of(shifted)
+        jacobian[:, index] = [(f_shift - frequency) / step, (d_shift - damping) / step]
+    covariance = jacobian @ estimate.covariance @ jacobian.T
+    return Resonance(frequency, damping, covariance)
+
+
+def periodic_experiment(
+    head: Printhead,
+    dod_frequency: float,
+    rng: np.random.Generator,
+    *,
+    duration: float = 1500.0,
+    warm_up: float = 400.0,
+    noise_std: float = 0.001,
+    zeta: np.ndarray = STANDARD_PULSE,
+    amplitude_spread: float = 0.1,
+) -> tuple[oed.Dataset, oed.Dataset, float]:
+    """One periodic-train experiment on the middle channel of a 3-channel head.
+
+    Parameters
+    ----------
+    head : Printhead
+        With ``n_channels == 3``; channel 1 jets, channel 2 records the cross-talk.
+    dod_frequency : float
+        f [kHz].
+    rng : numpy.random.Generator
+        For the measurement noise.
+    duration, warm_up : float
+        Recorded length and discarded warm-up [µs] (the refill state settles
+        with τ_f = 150 µs).
+    noise_std : float
+        Standard deviation of the PAINT noise [bar/µs] (ASSUMED: ≈ 0.15 % of the peak, "small", seed Sec. 10.2).
+    zeta : array_like
+        Pulse parameters.
+    amplitude_spread : float
+        Pulse amplitudes are 1 ± this (uniform), drawn from ``rng``.
+
+    Returns
+    -------
+    (Z_d, Z_c, mean refill φ̄ [pL] of the jetting channel over the record)
+    """
+    if head.n_channels != 3:
+        raise InputError(f"head must have 3 channels for Z_d and Z_c, got {head.n_channels}")
+    if not 1.0 <= dod_frequency <= 200.0:
+        raise InputError(f"dod_frequency must be in [1, 200] kHz, got {dod_frequency}")
+    period = 1e3 / dod_frequency
+    total = warm_up + duration
+    n = int(round(total / SAMPLING_TIME_US))
+    starts = np.arange(0.0, total, period)
+    u = np.zeros((3, n))
+    # Random ±10 % pulse amplitudes keep the operating point (same timing, same mean
+    # refill) but fill the spectrum between the harmonics of f, which at 50–70 kHz
+    # are too sparse to locate a resonance near f.
+    amplitudes = 1 + amplitude_spread * rng.uniform(-1, 1, starts.size)
+    u[1] = pulse_train(zeta, starts, n, amplitudes=amplitudes)
+    simulation = head.simulate(u)
+    keep = slice(int(round(warm_up / SAMPLING_TIME_US)), n)
+    metadata = {"sampling_time_us": SAMPLING_TIME_US, "dod_frequency_khz": dod_frequency,
+                "noise_std": noise_std}
+    direct = oed.Dataset(
+        u=u[1, keep],
+        y=simulation.y[1, keep] + noise_std * rng.standard_normal(n - keep.start),
+        metadata={**metadata, "output": "y_n (direct)"},
+    )
+    cross = oed.Dataset(
+        u=u[1, keep],
+        y=simulation.y[2, keep] + noise_std * rng.standard_normal(n - keep.start),
+        metadata={**metadata, "output": "y_n+1 (cross-talk)"},
+    )
+    return direct, cross, float(np.mean(simulation.refill[1, keep]))
+
+
+def decimate(data: oed.Dataset, factor: int = DECIMATION) -> oed.Dataset:
+    """Z^N at Ts_id = factor · 0.1 µs: u averaged over each block, y sampled at its start.
+
+    The block mean is the held input a zero-order-hold model at Ts_id sees, and
+    y(t_k) depends on the input before t_k only, so nk = 1 is kept.
+    """
+    n = (data.n_samples // factor) * factor
+    u = data.u[:n].reshape(-1, factor).mean(axis=1)
+    y = data.y[:n:factor]
+    return oed.Dataset(u=u, y=y, metadata={**data.metadata, "decimation": factor,
+                                           "sampling_time_us": factor * SAMPLING_TIME_US})
+
+
+def to_fast_rate(b: np.ndarray, f: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """B/F identified at Ts_id = factor · Ts mapped to Ts = 0.1 µs.
+
+    Both are zero-order-hold samplings of one continuous system. Mode by mode
+    (B/F = Σ r_i/(z − λ_i)), λ_i = e^{s_i Ts_id} becomes μ_i = λ_i^(1/factor),
+    and the residue r_i (μ_i − 1)/(λ_i − 1), the ratio of the hold integrals
+    ∫ e^{s_i t} dt over the two sample times. A pole on the negative real axis
+    has no continuous equivalent: it models content near the slow Nyquist
+    frequency, and is mapped to |λ|^(1/factor).
+    """
+    from scipy.signal import residuez
+
+    numerator = np.trim_zeros(np.asarray(b, float), "b")
+    if numerator.size == 0 or numerator[0] != 0.0:
+        raise InputError("B/F must be strictly proper (b[0] = 0, nk >= 1) for the fast rate")
+    residues, poles, _ = residuez(numerator, np.asarray(f, float))
+    if len(set(np.round(poles, 10))) < len(poles):
+        raise InputError("B/F has repeated poles: the modal map needs distinct ones")
+    negative = (np.abs(poles.imag) < 1e-12) & (poles.real < 0)
+    fast_poles = np.where(negative, np.abs(poles) ** (1.0 / factor),
+                          poles.astype(complex) ** (1.0 / factor))
+    # residuez: r/(1 − λ z⁻¹) = z⁻¹ · (r λ)/(1 − λ z⁻¹) + r; the strictly proper form
+    # B/F = Σ ρ_i z⁻¹/(1 − λ_i z⁻¹) has ρ_i = r_i λ_i (the constant terms sum to 0).
+    rho = residues * poles * (fast_poles - 1) / (poles - 1)
+    den = np.real(np.poly(fast_poles))
+    num = np.zeros(len(fast_poles) + 1, dtype=complex)
+    for index, weight in enumerate(rho):
+        num[1:] += weight * np.poly(np.delete(fast_poles, index))
+    return np.real(num), den
+
+
+def fast_estimate(estimate: oed.Estimate) -> oed.Estimate:
+    """The Estimate at Ts = 0.1 µs, covariance propagated by the delta method."""
+    factor = int(estimate.metadata.get("decimation", 1))
+    structure = estimate.structure
+
+    def theta_fast(theta: np.ndarray) -> np.ndarray:
+        poly = structure.polynomials(theta)
+        b, f = to_fast_rate(poly["b"], poly["f"], factor)
+        return np.concatenate([b[structure.nk : structure.nk + structure.nb],
+                               f[1 : 1 + structure.nf]])
+
+    center = theta_fast(estimate.theta)
+    jacobian = np.zeros((center.size, estimate.theta.size))
+    for index in range(estimate.theta.size):
+        step = 1e-7 * max(1.0, abs(estimate.theta[index]))
+        shifted = estimate.theta.copy()
+        shifted[index] += step
+        jacobian[:, index] = (theta_fast(shifted) - center) / step
+    covariance = jacobian @ estimate.covariance @ jacobian.T
+    return oed.Estimate(
+        structure=structure,
+        theta=center,
+        covariance=0.5 * (covariance + covariance.T),
+        noise_variance=estimate.noise_variance,
+        n_samples=estimate.n_samples * factor,
+        iterations=estimate.iterations,
+        # At 10 MHz this covariance is numerically singular; its pseudo-inverse is stored.
+        information=np.linalg.pinv(covariance, rcond=1e-15, hermitian=True),
+        metadata={**estimate.metadata, "sampling_time_us": SAMPLING_TIME_US,
+                  "identified_at_us": factor * SAMPLING_TIME_US},
+    )
+
+
+def _least_squares_start(structure: oed.OE, data: oed.Dataset) -> np.ndarray:
+    """Minimise Σ ε² (6.4) by trust-region least squares from an ARX(6, 6) start.
+
+    It uses the structure's own ε and ψ; it exists because the Gauss–Newton
+    iteration of :func:`casadi_oed.identify` from its IV start stops with "no
+    decrease" on many of these lightly damped, periodically excited data sets.
+    """
+    from scipy.optimize import least_squares
+
+    arx = oed.identify(oed.ARX(na=structure.nf, nb=structure.nb, nk=structure.nk), data,
+                       settings=_SETTINGS)
+    start = np.concatenate([arx.theta[structure.nf :], arx.theta[: structure.nf]])
+    huge = 1e3 * float(np.linalg.norm(data.y))
+
+    def residual(theta: np.ndarray) -> np.ndarray:
+        if not structure.predictor_is_stable(theta):
+            return np.full(data.n_samples, huge / np.sqrt(data.n_samples))
+        return structure.prediction_error(theta, data.u, data.y)
+
+    def jacobian(theta: np.ndarray) -> np.ndarray:
+        return -structure.prediction_error_and_gradient(theta, data.u, data.y)[1]
+
+    result = least_squares(residual, start, jac=jacobian, method="trf", x_scale="jac",
+                           xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=80)
+    return result.x
+
+
+def _identify(data: oed.Dataset, factor: int = DECIMATION) -> oed.Estimate:
+    structure = oed.OE(nb=MODEL_ORDER, nf=MODEL_ORDER, nk=1)
+    data = decimate(data, factor)
+    start = _least_squares_start(structure, data)
+    estimate = oed.identify(structure, data, settings=_SETTINGS, theta_init=start)
+    # The PAINT signal is in bar/µs and u in V; the models live on the 10 MHz grid.
+    return dataclasses.replace(
+        estimate, metadata={**estimate.metadata, **data.metadata, "input": "u_n [V]"}
+    )
+
+
+@dataclass(frozen=True)
+class ChannelModels:
+    """G_d and G_c identified at one DoD frequency, with their validation.
+
+    Attributes
+    ----------
+    dod_frequency : float
+        [kHz].
+    direct, cross : casadi_oed.Estimate
+        OE(6, 6, 1) models of G_d and G_c at Ts = 0.1 µs (``metadata``), covariance
+        propagated from the identified ones.
+    direct_fit, cross_fit : float
+        Fit [%] on a fresh validation experiment.
+    resonance : Resonance
+        First resonance of G_d.
+    mean_refill : float
+        φ̄ [pL] during the identification experiment.
+    direct_identified, cross_identified : casadi_oed.Estimate
+        The estimates :func:`casadi_oed.identify` returned, at Ts_id = 0.5 µs.
+    """
+
+    dod_frequency: float
+    direct: oed.Estimate
+    cross: oed.Estimate
+    direct_fit: float
+    cross_fit: float
+    resonance: Resonance
+    mean_refill: float
+    direct_identified: oed.Estimate
+    cross_identified: oed.Estimate
+
+
+def identify_at(
+    head: Printhead, dod_frequency: float, rng: np.random.Generator, **experiment: Any
+) -> ChannelModels:
+    """Identify G_d and G_c at one DoD frequency and validate them on fresh data."""
+    direct, cross, refill = periodic_experiment(head, dod_frequency, rng, **experiment)
+    identified, fast = [], []
+    for data in (direct, cross):
+        for factor in (DECIMATION, DECIMATION + 2, DECIMATION + 4):
+            # A spurious negative real pole has no fast-rate equivalent; another
+            # decimation of the same record usually avoids it.
+            try:
+                estimate = _identify(data, factor)
+                fast.append(fast_estimate(estimate))
+            except (InputError, NotInformativeError, SolverError):
+                continue
+            identified.append(estimate)
+            break
+        else:
+            raise InputError(
+                f"no decimation of the {data.metadata['output']} data at {dod_frequency:g} kHz "
+                "gave a model with a fast-rate equivalent"
+            )
+    fits = []
+    validation = periodic_experiment(head, dod_frequency, rng, **experiment)[:2]
+    for model, data in zip(fast, validation, strict=True):
+        poly = model.structure.polynomials(model.theta)
+        fits.append(fit_percent(data.y, simulate_model(poly["b"], poly["f"], data.u)))
+    return ChannelModels(dod_frequency, fast[0], fast[1], fits[0], fits[1],
+                         first_resonance(identified[0]), refill, identified[0], identified[1])
+
+
+@dataclass(frozen=True)
+class ModelSet:
+    """D_DoD: a box on the first resonance (frequency [kHz], damping) of G_d.
+
+    Attributes
+    ----------
+    frequency_bounds, damping_bounds : tuple of float
+    dod_range : tuple of float
+        The identified DoD frequencies [kHz], first and last.
+    nominal : casadi_oed.Estimate
+        The G_d whose first pole pair the grid replaces (the one identified
+        closest to the middle of the DoD range).
+    cross : casadi_oed.Estimate
+        G_c (it does not depend on the DoD frequency, seed Sec. 10.2).
+    points : list of Resonance
+        The identified first resonances.
+    """
+
+    frequency_bounds: tuple[float, float]
+    damping_bounds: tuple[float, float]
+    dod_range: tuple[float, float]
+    nominal: oed.Estimate
+    cross: oed.Estimate
+    points: list[Resonance]
+
+    @classmethod
+    def from_models(cls, models: list[ChannelModels], confidence: float = 0.99) -> ModelSet:
+        """The box around the identified resonances, widened by ``confidence`` half-widths."""
+        if len(models) < 2:
+            raise InputError(f"need models at >= 2 DoD frequencies, got {len(models)}")
+        z = float(norm.ppf(0.5 + confidence / 2))
+        points = [m.resonance for m in models]
+        freq = np.array([p.frequency for p in points])
+        damp = np.array([p.damping for p in points])
+        widths = np.array([z * p.std for p in points])
+        dods = np.array([m.dod_frequency for m in models])
+        middle = int(np.argmin(np.abs(dods - dods.mean())))
+        return cls(
+            (float(np.min(freq - widths[:, 0])), float(np.max(freq + widths[:, 0]))),
+            (float(np.min(damp - widths[:, 1])), float(np.max(damp + widths[:, 1]))),
+            (float(dods.min()), float(dods.max())),
+            models[middle].direct,
+            models[middle].cross,
+            points,
+        )
+
+    def contains(self, frequency: float, damping: float) -> bool:
+        """Whether a first resonance (kHz, damping) lies in D_DoD."""
+        return bool(self.frequency_bounds[0] <= frequency <= self.frequency_bounds[1]
+                    and self.damping_bounds[0] <= damping <= self.damping_bounds[1])
+
+    def check_dod(self, dod_frequency: float) -> float:
+        """Return f, or raise InputError when it is outside the identified range."""
+        low, high = self.dod_range
+        if not (np.isfinite(dod_frequency) and low <= dod_frequency <= high):
+            raise InputError(
+                f"dod_frequency = {dod_frequency:g} kHz is outside the identified range "
+                f"[{low:g}, {high:g}] kHz of D_DoD"
+            )
+        return float(dod_frequency)
+
+    def model(self, frequency: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+        """(b, f) of the nominal G_d with its first resonance moved to (frequency, damping)."""
+        poly = self.nominal.structure.polynomials(self.nominal.theta)
+        b, f = poly["b"], poly["f"]
+        old = _first_pair(f)
+        s = 2e3 * np.pi * frequency * (-damping + 1j * np.sqrt(max(1 - damping**2, 0.0)))
+        new = np.exp(s * SAMPLING_TIME_US * 1e-6)
+        old_factor = np.real(np.poly([old, np.conj(old)]))
+        new_factor = np.real(np.poly([new, np.conj(new)]))
+        rest, remainder = np.polydiv(f, old_factor)
+        f_new = np.real(np.convolve(rest, new_factor))
+        # Scaling B with the factor keeps B/F unchanged at low frequency (z = 1).
+        b_new = b * new_factor.sum() / old_factor.sum()
+        return b_new, f_new
+
+    def grid(self, n_frequency: int, n_damping: int) -> list[tuple[float, float]]:
+        """(frequency, damping) points of a regular grid of the box (Remark 1)."""
+        if n_frequency < 1 or n_damping < 1:
+            raise InputError(
+                f"grid sizes must be >= 1, got n_frequency={n_frequency}, n_damping={n_damping}"
+            )
+        freq = np.linspace(*self.frequency_bounds, n_frequency) if n_frequency > 1 else [
+            float(np.mean(self.frequency_bounds))]
+        damp = np.linspace(*self.damping_bounds, n_damping) if n_damping > 1 else [
+            float(np.mean(self.damping_bounds))]
+        return [(float(a), float(b)) for a in freq for b in damp]
+
+
+def identify_sweep(
+    head: Printhead,
+    dod_frequencies: Any,
+    rng: np.random.Generator,
+    **experiment: Any,
+) -> tuple[list[ChannelModels], ModelSet]:
+    """Identify G_d, G_c at every DoD frequency and build D_DoD (seed Sec. 10.2)."""
+    frequencies = np.asarray(dod_frequencies, dtype=float)
+    if frequencies.ndim != 1 or frequencies.size < 2:
+        raise InputError("dod_frequencies must list at least two frequencies [kHz]")
+    models = [identify_at(head, float(f), rng, **experiment) for f in frequencies]
+    return models, ModelSet.from_models(models)
+
+
+def linearised_resonance(head: Printhead, refill: float) -> Resonance:
+    """First resonance of the simulator's linearisation for one channel at φ = ``refill``."""
+    if head.n_channels != 1:
+        raise InputError(f"head must have one channel, got {head.n_channels}")
+    eigenvalues = np.linalg.eigvals(head.linearise(refill)["A"])
+    return Resonance(*_pole_to_resonance(_first_pole(eigenvalues)))
