@@ -482,6 +482,11 @@ def drops(
             if k + 1 < len(channel_starts):
                 stop = min(stop, channel_starts[k + 1])
             velocity = simulation.velocity[channel, start:stop]
+            if velocity.size == 0:
+                times.append(np.nan)
+                speeds.append(np.nan)
+                volumes.append(0.0)
+                continue
             peak = int(np.argmax(velocity))
             v_peak = float(velocity[peak])
             times.append(simulation.time[start + peak])

@@ -94,14 +94,14 @@ class PulseBounds:
             "t_rR": (0, 3), "t_fR": (2, 3), "t_rQ": (5, 8), "t_fQ": (7, 8)
         }.items():
             rate = abs(zeta[volt_index]) / zeta[time_index]
-            if rate > self.max_slew_rate * (1 + 1e-9):
+            if rate > self.max_slew_rate * (1 + 1e-6):
                 raise InputError(
                     f"pulse flank {flank} = {zeta[time_index]:g} µs with "
                     f"{PULSE_NAMES[volt_index]} = {zeta[volt_index]:g} V has slew rate "
                     f"{rate:.3g} V/µs; allowed at most {self.max_slew_rate:g} V/µs"
                 )
         length = pulse_length(zeta)
-        if length > self.max_length * (1 + 1e-9):
+        if length > self.max_length * (1 + 1e-6):
             raise InputError(
                 f"pulse length {length:g} µs exceeds max_length = {self.max_length:g} µs"
             )

@@ -1,0 +1,217 @@
+"""Robust pulse design, problem (10.4), by IPOPT in epigraph form (seed Sec. 10.3).
+
+min over ζ, t_a of max over G_d in a grid of D_DoD of J_siso + λ J_wc, with
+
+    J_siso = Σ_t (y_ref(t) − G_d u(t, ζ))²,
+    J_wc   = Σ_t (y_ref(t) − G_d u(t, ζ) − 2 G_c u(t − t_a, ζ))²     (10.2)–(10.4),
+
+K = 100 µs (1000 samples at 10 MHz), written as min s subject to
+J_i(ζ, t_a) ≤ s for every grid model i, the box, slew-rate and length bounds of
+:class:`inkjet.pulse.PulseBounds`. Costs are divided by ‖y_ref‖². The NLP is
+built once per number of grid models: the models (b, f of each G_d, G_c),
+y_ref and λ are parameters, so new grids and weights re-solve the same NLP.
+
+y_ref (Fig. 10.8) is the standard pulse's response on the nominal model, kept
+up to the jetting time (part A) and brought to zero after it (part B) with a
+cosine taper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from casadi_oed.errors import DimensionError, InputError, SolverError
+
+from .estimation import simulate_model
+from .model import SAMPLING_TIME_US
+from .pulse import STANDARD_PULSE, PulseBounds, pulse_signal
+
+__all__ = ["DesignResult", "PulseDesign", "reference_output"]
+
+HORIZON_US = 100.0
+ORDER = 6
+
+
+def reference_output(
+    b: np.ndarray, f: np.ndarray, part_a_end: float = 15.0, taper: float = 3.0
+) -> np.ndarray:
+    """y_ref: the standard pulse's response on B/F, zeroed after ``part_a_end`` µs."""
+    time = SAMPLING_TIME_US * np.arange(int(round(HORIZON_US / SAMPLING_TIME_US)))
+    response = simulate_model(b, f, pulse_signal(STANDARD_PULSE, time))
+    window = np.clip((time - part_a_end) / taper, 0.0, 1.0)
+    return response * 0.5 * (1 + np.cos(np.pi * window))
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """A designed pulse.
+
+    Attributes
+    ----------
+    zeta : numpy.ndarray, shape (9,)
+    delay : float
+        t_a [µs].
+    worst_case : float
+        max_i J_i (normalised by ‖y_ref‖²).
+    costs : numpy.ndarray
+        J_i per grid model.
+    status : str
+        IPOPT's return status.
+    """
+
+    zeta: np.ndarray
+    delay: float
+    worst_case: float
+    costs: np.ndarray
+    status: str
+
+
+def _filter_function(n_steps: int) -> ca.Function:
+    """y = B/F u over n_steps samples (observer canonical form), b and f as inputs."""
+    x = ca.SX.sym("x", ORDER)
+    u = ca.SX.sym("u")
+    b = ca.SX.sym("b", ORDER)
+    f = ca.SX.sym("f", ORDER)
+    y = x[0]
+    shifted = ca.vertcat(x[1:], 0)
+    step = ca.Function("filter_step", [x, u, b, f], [shifted - f * y + b * u, y])
+    return step.mapaccum("filter", n_steps, [0], [0])
+
+
+class PulseDesign:
+    """The NLP (10.4) for ``n_models`` grid models, built once.
+
+    Parameters
+    ----------
+    n_models : int
+        Number of G_d in the grid of D_DoD (1: nominal design).
+    bounds : PulseBounds, optional
+    """
+
+    def __init__(self, n_models: int, bounds: PulseBounds | None = None) -> None:
+        if int(n_models) != n_models or n_models < 1:
+            raise InputError(f"n_models must be an integer >= 1, got {n_models}")
+        self.n_models = int(n_models)
+        self.bounds = bounds or PulseBounds()
+        self.n_steps = int(round(HORIZON_US / SAMPLING_TIME_US))
+        time = ca.DM(SAMPLING_TIME_US * np.arange(self.n_steps))
+        filt = _filter_function(self.n_steps)
+        zeta = ca.MX.sym("zeta", 9)
+        delay = ca.MX.sym("delay")
+        level = ca.MX.sym("s")
+        b = ca.MX.sym("b", ORDER, self.n_models)
+        f = ca.MX.sym("f", ORDER, self.n_models)
+        b_cross = ca.MX.sym("b_cross", ORDER)
+        f_cross = ca.MX.sym("f_cross", ORDER)
+        reference = ca.MX.sym("reference", self.n_steps)
+        weight = ca.MX.sym("weight")
+        u = pulse_signal(zeta, time)
+        u_delayed = pulse_signal(zeta, time, delay)
+        cross = 2 * filt(ca.DM.zeros(ORDER), u_delayed.T, b_cross, f_cross)[1].T
+        scale = ca.sumsqr(reference)
+        costs = []
+        for i in range(self.n_models):
+            direct = filt(ca.DM.zeros(ORDER), u.T, b[:, i], f[:, i])[1].T
+            j_siso = ca.sumsqr(reference - direct)
+            j_wc = ca.sumsqr(reference - direct - cross)
+            costs.append((j_siso + weight * j_wc) / scale)
+        costs = ca.vertcat(*costs)
+        slew = []
+        for time_index, volt_index in ((0, 3), (2, 3), (5, 8), (7, 8)):
+            rate_limit = self.bounds.max_slew_rate * zeta[time_index]
+            slew += [zeta[volt_index] - rate_limit, -zeta[volt_index] - rate_limit]
+        length = zeta[0] + zeta[1] + zeta[2] + zeta[4] + zeta[5] + zeta[6] + zeta[7]
+        constraints = ca.vertcat(costs - level, *slew, length)
+        parameters = ca.vertcat(ca.vec(b), ca.vec(f), b_cross, f_cross, reference, weight)
+        self._costs = ca.Function("costs", [zeta, delay, parameters], [costs])
+        nlp = {"x": ca.vertcat(zeta, delay, level), "f": level, "g": constraints,
+               "p": parameters}
+        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                   "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 300,
+                   "ipopt.tol": 1e-8}
+        self._solver = ca.nlpsol("pulse_design", "ipopt", nlp, options)
+        n_g = constraints.numel()
+        self._lbg = -np.inf * np.ones(n_g)
+        self._ubg = np.zeros(n_g)
+        self._ubg[-1] = self.bounds.max_length
+        self._lbx = np.concatenate([self.bounds.lower, [0.0, 0.0]])
+        self._ubx = np.concatenate([self.bounds.upper, [self.bounds.max_delay, np.inf]])
+
+    def _parameters(self, models: list, cross: tuple, reference: np.ndarray,
+                    weight: float) -> np.ndarray:
+        if len(models) != self.n_models:
+            raise DimensionError(f"need {self.n_models} grid models, got {len(models)}")
+        reference = np.asarray(reference, float)
+        if reference.shape != (self.n_steps,):
+            raise DimensionError(f"reference must have {self.n_steps} samples")
+        if not (np.isfinite(weight) and weight >= 0):
+            raise InputError(f"weight λ must be finite and >= 0, got {weight}")
+
+        def coefficients(model: tuple) -> tuple[np.ndarray, np.ndarray]:
+            b, f = (np.asarray(item, float) for item in model)
+            if b.size != ORDER + 1 or f.size != ORDER + 1:
+                raise DimensionError(f"models must be order {ORDER} (b, f with 7 entries)")
+            return b[1:], f[1:]
+
+        pairs = [coefficients(m) for m in models]
+        b = np.column_stack([p[0] for p in pairs])
+        f = np.column_stack([p[1] for p in pairs])
+        b_cross, f_cross = coefficients(cross)
+        return np.concatenate([b.ravel("F"), f.ravel("F"), b_cross, f_cross, reference,
+                               [weight]])
+
+    def costs(self, zeta: Any, delay: float, models: list, cross: tuple,
+              reference: np.ndarray, weight: float = 1.0) -> np.ndarray:
+        """J_i(ζ, t_a) of (10.4) for every grid model (normalised)."""
+        p = self._parameters(models, cross, reference, weight)
+        return np.asarray(self._costs(np.asarray(zeta, float), delay, p)).ravel()
+
+    def solve(
+        self,
+        models: list,
+        cross: tuple,
+        reference: np.ndarray,
+        *,
+        weight: float = 1.0,
+        zeta_init: Any = STANDARD_PULSE,
+        delay_init: float = 4.0,
+    ) -> DesignResult:
+        """Solve (10.4) for these grid models; raise SolverError if IPOPT fails.
+
+        Parameters
+        ----------
+        models : list of (b, f)
+            The grid of G_d (polynomials in z⁻¹, b[0] = 0, order 6, Ts = 0.1 µs).
+        cross : (b, f)
+            G_c.
+        reference : numpy.ndarray, shape (1000,)
+            y_ref.
+        weight : float
+            λ.
+        zeta_init, delay_init
+            Starting point (checked against the bounds).
+        """
+        zeta_init = self.bounds.check(zeta_init, delay_init)
+        p = self._parameters(models, cross, reference, weight)
+        start_costs = np.asarray(self._costs(zeta_init, delay_init, p)).ravel()
+        x0 = np.concatenate([zeta_init, [delay_init, start_costs.max()]])
+        solution = self._solver(x0=x0, p=p, lbx=self._lbx, ubx=self._ubx,
+                                lbg=self._lbg, ubg=self._ubg)
+        stats = self._solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        if not stats.get("success", False):
+            raise SolverError(
+                f"the worst case of (10.4) over {self.n_models} grid model(s) did not "
+                f"converge: IPOPT returned {status}",
+                solver="ipopt",
+                status=status,
+            )
+        x = np.asarray(solution["x"]).ravel()
+        zeta = np.clip(x[:9], self.bounds.lower, self.bounds.upper)
+        delay = float(np.clip(x[9], 0.0, self.bounds.max_delay))
+        costs = np.asarray(self._costs(zeta, delay, p)).ravel()
+        return DesignResult(zeta, delay, float(costs.max()), costs, status)

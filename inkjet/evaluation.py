@@ -1,0 +1,140 @@
+"""Evaluation on the simulator, not on the identified models (seed Sec. 10.4).
+
+* DoD curve (Figs. 10.3, 10.10): one channel jets ten drops from rest at each
+  DoD frequency; the speed of every drop against the frequency. The spread is
+  the fastest minus the slowest drop over the whole DoD range.
+* Printed bitmap (Figs. 10.11–10.13): a 9-channel head prints a pattern, even
+  channels delayed by t_a; a drop's landing error on a substrate moving at
+  ``substrate_speed`` at ``gap`` from the nozzles is
+  substrate_speed · gap · (1/v − 1/v_ref), v_ref the speed of a lone drop
+  from rest (the printer compensates t_a itself).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from casadi_oed.errors import InputError
+
+from .model import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
+from .pulse import pulse_length, pulse_train
+
+__all__ = ["DoDCurve", "dod_curve", "placement_errors", "test_bitmap"]
+
+
+@dataclass(frozen=True)
+class DoDCurve:
+    """Drop speeds [m/s], shape (n_frequencies, n_drops); NaN where no drop."""
+
+    frequencies: np.ndarray
+    speeds: np.ndarray
+
+    @property
+    def spread(self) -> float:
+        """Fastest minus slowest drop over the DoD range [m/s] (missing drops count as 0)."""
+        speeds = np.nan_to_num(self.speeds, nan=0.0)
+        return float(speeds.max() - speeds.min())
+
+
+def dod_curve(
+    head: Printhead,
+    zeta: np.ndarray,
+    frequencies: np.ndarray,
+    n_drops: int = 10,
+    parameters: HeadParameters | None = None,
+) -> DoDCurve:
+    """Ten drops from rest at each DoD frequency on a one-channel head."""
+    if head.n_channels != 1:
+        raise InputError(f"head must have one channel for a DoD curve, got {head.n_channels}")
+    frequencies = np.asarray(frequencies, dtype=float)
+    parameters = parameters or head.parameters
+    period_min = 1e3 / frequencies.max()
+    if float(pulse_length(zeta)) > period_min:
+        raise InputError(
+            f"the pulse ({float(pulse_length(zeta)):.3g} µs) is longer than the period "
+            f"{period_min:.3g} µs at {frequencies.max():g} kHz"
+        )
+    speeds = np.zeros((frequencies.size, n_drops))
+    for row, frequency in enumerate(frequencies):
+        starts = np.arange(n_drops) * 1e3 / frequency
+        n = int(round((starts[-1] + 40.0) / SAMPLING_TIME_US))
+        u = pulse_train(zeta, starts, n)
+        simulation = head.simulate(u, parameters=parameters)
+        record = drops(simulation, np.ceil(starts / SAMPLING_TIME_US).astype(int), parameters)
+        speeds[row] = record[0].speed
+    return DoDCurve(frequencies, speeds)
+
+
+def test_bitmap() -> np.ndarray:
+    """The bitmap printed by nine channels (rows: channels, columns: pixel lines).
+
+    Solid blocks, single lines and a checkerboard, so a channel jets with none,
+    one or both neighbours jetting at the same time.
+    """
+    bitmap = np.zeros((9, 24), dtype=bool)
+    bitmap[:, 0:6] = True
+    bitmap[4, 6:12] = True
+    bitmap[:, 12:18] = (np.add.outer(np.arange(9), np.arange(6)) % 2) == 0
+    bitmap[2:7, 18:24] = True
+    return bitmap
+
+
+def placement_errors(
+    head: Printhead,
+    zeta: np.ndarray,
+    delay: float,
+    bitmap: np.ndarray,
+    line_frequency: float = 20.0,
+    substrate_speed: float = 1.0,
+    gap: float = 1.0e-3,
+) -> dict[str, np.ndarray]:
+    """Landing error of every printed drop [µm] and the RMS per channel.
+
+    Parameters
+    ----------
+    head : Printhead
+        With as many channels as ``bitmap`` has rows.
+    zeta, delay : pulse and even-channel delay t_a [µs]
+    bitmap : bool array, shape (n_channels, n_lines)
+    line_frequency : float
+        Pixel lines per ms [kHz] (ASSUMED 20 kHz).
+    substrate_speed, gap : float
+        [m/s] and [m] (ASSUMED 1 m/s, 1 mm).
+    """
+    bitmap = np.asarray(bitmap, dtype=bool)
+    if bitmap.shape[0] != head.n_channels:
+        raise InputError(f"bitmap has {bitmap.shape[0]} rows, the head {head.n_channels} channels")
+    period = 1e3 / line_frequency
+    n = int(round((bitmap.shape[1] * period + delay + 40.0) / SAMPLING_TIME_US))
+    u = np.zeros((head.n_channels, n))
+    starts = []
+    for channel in range(head.n_channels):
+        shift = delay if channel % 2 == 1 else 0.0
+        times = np.flatnonzero(bitmap[channel]) * period + shift
+        u[channel] = pulse_train(zeta, times, n)
+        starts.append(times)
+    simulation = head.simulate(u)
+    middle = head.n_channels // 2
+    lone_input = np.zeros((head.n_channels, 400))
+    lone_input[middle] = pulse_train(zeta, [0.0], 400)
+    v_ref = _channel_drops(head.simulate(lone_input), middle, np.zeros(1), head.parameters)[0]
+    errors = np.full(bitmap.shape, np.nan)
+    for channel, times in enumerate(starts):
+        if times.size == 0:
+            continue
+        record = _channel_drops(simulation, channel, times, head.parameters)
+        columns = np.flatnonzero(bitmap[channel])
+        speed = np.where(np.isnan(record), np.inf, record)
+        errors[channel, columns] = 1e6 * substrate_speed * gap * (1 / speed - 1 / v_ref)
+    rms = np.sqrt(np.nanmean(errors**2, axis=1))
+    return {"errors_um": errors, "rms_um": rms, "reference_speed": float(v_ref)}
+
+
+def _channel_drops(
+    simulation: Simulation, channel: int, times: np.ndarray, parameters: HeadParameters
+) -> np.ndarray:
+    starts = np.full((simulation.u.shape[0], times.size), 0, dtype=int)
+    starts[channel] = np.ceil(times / SAMPLING_TIME_US).astype(int)
+    return drops(simulation, starts, parameters)[channel].speed

@@ -1,0 +1,151 @@
+"""Chapter 10 reproduction: identification, robust pulse, evaluation on the simulator.
+
+``demo_step(run)`` is the reduced run for ``casadi-oed demo`` (DoD sweep at
+20, 30, 40, 60 kHz, a 3 × 3 grid of D_DoD); ``python -m inkjet.main --output DIR``
+runs the full sweep (20–70 kHz in 10 kHz steps, 4 × 4 grid).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .design import PulseDesign, reference_output
+from .estimation import identify_sweep, linearised_resonance
+from .evaluation import dod_curve, placement_errors, test_bitmap
+from .model import HeadParameters, Printhead, perturbed
+from .plots import plot_bode, plot_dod_curves, plot_placement, plot_pulses
+from .pulse import STANDARD_PULSE
+
+__all__ = ["demo_step", "main", "run_chapter"]
+
+
+def _save(figure: Any, path: Path) -> str:
+    import matplotlib.pyplot as plt
+
+    figure.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(figure)
+    return path.name
+
+
+def run_chapter(
+    output: Path, rng: np.random.Generator, dod_frequencies: list[float], grid: tuple[int, int]
+) -> dict[str, Any]:
+    """The whole chain; returns the measured numbers and a one-line summary."""
+    parameters = HeadParameters()
+    head3, head1, head9 = (Printhead(parameters, n) for n in (3, 1, 9))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        models, model_set = identify_sweep(head3, dod_frequencies, rng)
+    direct_fits = [m.direct_fit for m in models]
+    cross_fits = [m.cross_fit for m in models]
+    linear = [linearised_resonance(head1, m.mean_refill) for m in models]
+    contained = [model_set.contains(r.frequency, r.damping) for r in linear]
+    nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
+    cross_poly = model_set.cross.structure.polynomials(model_set.cross.theta)
+    cross = (cross_poly["b"], cross_poly["f"])
+    reference = reference_output(nominal["b"], nominal["f"])
+    nominal_design = PulseDesign(1).solve([(nominal["b"], nominal["f"])], cross, reference)
+    grid_models = [model_set.model(*point) for point in model_set.grid(*grid)]
+    robust_problem = PulseDesign(len(grid_models))
+    robust = robust_problem.solve(grid_models, cross, reference,
+                                  zeta_init=nominal_design.zeta, delay_init=nominal_design.delay)
+    nominal_worst = float(robust_problem.costs(nominal_design.zeta, nominal_design.delay,
+                                               grid_models, cross, reference).max())
+    pulses = {"standard": STANDARD_PULSE, "nominal": nominal_design.zeta,
+              "robust": robust.zeta}
+    frequencies = np.arange(20.0, 70.1, 2.5)
+    curves = {name: dod_curve(head1, zeta, frequencies) for name, zeta in pulses.items()}
+    spreads = {name: curve.spread for name, curve in curves.items()}
+    perturbations = {}
+    for name in ("speed_of_sound", "viscosity", "nozzle_radius"):
+        for factor in (0.9, 1.1):
+            head = perturbed(parameters, **{name: factor})
+            standard = dod_curve(head1, STANDARD_PULSE, frequencies, parameters=head).spread
+            designed = dod_curve(head1, robust.zeta, frequencies, parameters=head).spread
+            perturbations[f"{name}x{factor}"] = {"standard": standard, "robust": designed,
+                                                 "ratio": standard / designed}
+    bitmap = test_bitmap()
+    placements = {
+        "standard, t_a = 0": placement_errors(head9, STANDARD_PULSE, 0.0, bitmap),
+        "robust, t_a = 0": placement_errors(head9, robust.zeta, 0.0, bitmap),
+        f"robust, t_a = {robust.delay:.2f} µs": placement_errors(head9, robust.zeta,
+                                                                 robust.delay, bitmap),
+    }
+    figures = [
+        _save(plot_dod_curves(curves), output / "inkjet_dod_curves.png"),
+        _save(plot_pulses(pulses), output / "inkjet_pulses.png"),
+        _save(plot_bode([(f"G_d {m.dod_frequency:g} kHz",
+                            m.direct.structure.polynomials(m.direct.theta)["b"],
+                            m.direct.structure.polynomials(m.direct.theta)["f"])
+                           for m in models]
+                        + [("G_c", *cross)]), output / "inkjet_bode.png"),
+        _save(plot_placement(placements), output / "inkjet_bitmap.png"),
+    ]
+    ratio = spreads["standard"] / spreads["robust"]
+    checks = [
+        ("fit G_d >= 95%", min(direct_fits) >= 95, f"min {min(direct_fits):.1f}%"),
+        ("fit G_c >= 95%", min(cross_fits) >= 95, f"min {min(cross_fits):.1f}%"),
+        ("D_DoD contains linearised", all(contained), f"{sum(contained)}/{len(contained)}"),
+        ("spread ratio >= 4", ratio >= 4, f"{spreads['standard']:.2f}->"
+         f"{spreads['robust']:.2f} m/s, x{ratio:.2f}"),
+        ("robust wc <= nominal wc", robust.worst_case <= nominal_worst + 1e-9,
+         f"{robust.worst_case:.3f} vs {nominal_worst:.3f}"),
+        ("robust spread < nominal", spreads["robust"] < spreads["nominal"],
+         f"{spreads['robust']:.2f} vs {spreads['nominal']:.2f} m/s"),
+        ("perturbed heads keep advantage",
+         all(v["ratio"] > 1 for v in perturbations.values()),
+         f"ratios {min(v['ratio'] for v in perturbations.values()):.2f}-"
+         f"{max(v['ratio'] for v in perturbations.values()):.2f}"),
+    ]
+    summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
+    summary += f"; t_a = {robust.delay:.2f} µs (nominal design {nominal_design.delay:.2f} µs)"
+    return {
+        "summary": summary,
+        "dod_frequencies_khz": list(map(float, dod_frequencies)),
+        "direct_fits_percent": direct_fits,
+        "cross_fits_percent": cross_fits,
+        "identified_resonances": [[r.resonance.frequency, r.resonance.damping] for r in models],
+        "linearised_resonances": [[r.frequency, r.damping] for r in linear],
+        "model_set": {"frequency_khz": list(model_set.frequency_bounds),
+                      "damping": list(model_set.damping_bounds)},
+        "spreads_m_per_s": spreads,
+        "spread_ratio": ratio,
+        "worst_case": {"robust": robust.worst_case, "nominal": nominal_worst},
+        "delay_us": {"robust": robust.delay, "nominal": nominal_design.delay},
+        "robust_zeta": robust.zeta.tolist(),
+        "nominal_zeta": nominal_design.zeta.tolist(),
+        "perturbed_heads": perturbations,
+        "placement_rms_um": {k: v["rms_um"].tolist() for k, v in placements.items()},
+        "figures": figures,
+        "checks_passed": int(sum(ok for _, ok, _ in checks)),
+        "checks_total": len(checks),
+    }
+
+
+def demo_step(run: Any) -> dict[str, Any]:
+    """Reduced chapter 10 run for ``casadi-oed demo`` (4 DoD frequencies, 3 × 3 grid)."""
+    return run_chapter(Path(run.output), run.rng, [20.0, 30.0, 40.0, 60.0], (3, 3))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m inkjet.main --output DIR [--seed S]``: the full reproduction."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--output", type=Path, required=True)
+    parser.add_argument("--seed", type=int, default=0)
+    arguments = parser.parse_args(argv)
+    arguments.output.mkdir(parents=True, exist_ok=True)
+    result = run_chapter(arguments.output, np.random.default_rng(arguments.seed),
+                         [20.0, 30.0, 40.0, 50.0, 60.0, 70.0], (4, 4))
+    (arguments.output / "inkjet_report.json").write_text(json.dumps(result, indent=2))
+    print(result["summary"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
