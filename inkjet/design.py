@@ -40,7 +40,7 @@ def reference_output(
     b: np.ndarray, f: np.ndarray, part_a_end: float = 15.0, taper: float = 3.0
 ) -> np.ndarray:
     """y_ref: the standard pulse's response on B/F, zeroed after ``part_a_end`` µs."""
-    time = SAMPLING_TIME_US * np.arange(int(round(HORIZON_US / SAMPLING_TIME_US)))
+    time = SAMPLING_TIME_US * np.arange(round(HORIZON_US / SAMPLING_TIME_US))
     response = simulate_model(b, f, pulse_signal(STANDARD_PULSE, time))
     window = np.clip((time - part_a_end) / taper, 0.0, 1.0)
     return response * 0.5 * (1 + np.cos(np.pi * window))
@@ -92,12 +92,14 @@ class PulseDesign:
     bounds : PulseBounds, optional
     """
 
-    def __init__(self, n_models: int, bounds: PulseBounds | None = None) -> None:
+    def __init__(
+        self, n_models: int, bounds: PulseBounds | None = None, max_iterations: int = 300
+    ) -> None:
         if int(n_models) != n_models or n_models < 1:
             raise InputError(f"n_models must be an integer >= 1, got {n_models}")
         self.n_models = int(n_models)
         self.bounds = bounds or PulseBounds()
-        self.n_steps = int(round(HORIZON_US / SAMPLING_TIME_US))
+        self.n_steps = round(HORIZON_US / SAMPLING_TIME_US)
         time = ca.DM(SAMPLING_TIME_US * np.arange(self.n_steps))
         filt = _filter_function(self.n_steps)
         zeta = ca.MX.sym("zeta", 9)
@@ -128,11 +130,15 @@ class PulseDesign:
         constraints = ca.vertcat(costs - level, *slew, length)
         parameters = ca.vertcat(ca.vec(b), ca.vec(f), b_cross, f_cross, reference, weight)
         self._costs = ca.Function("costs", [zeta, delay, parameters], [costs])
-        nlp = {"x": ca.vertcat(zeta, delay, level), "f": level, "g": constraints,
-               "p": parameters}
-        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                   "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 300,
-                   "ipopt.tol": 1e-8}
+        nlp = {"x": ca.vertcat(zeta, delay, level), "f": level, "g": constraints, "p": parameters}
+        options = {
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.max_iter": int(max_iterations),
+            "ipopt.tol": 1e-8,
+        }
         self._solver = ca.nlpsol("pulse_design", "ipopt", nlp, options)
         n_g = constraints.numel()
         self._lbg = -np.inf * np.ones(n_g)
@@ -141,8 +147,9 @@ class PulseDesign:
         self._lbx = np.concatenate([self.bounds.lower, [0.0, 0.0]])
         self._ubx = np.concatenate([self.bounds.upper, [self.bounds.max_delay, np.inf]])
 
-    def _parameters(self, models: list, cross: tuple, reference: np.ndarray,
-                    weight: float) -> np.ndarray:
+    def _parameters(
+        self, models: list, cross: tuple, reference: np.ndarray, weight: float
+    ) -> np.ndarray:
         if len(models) != self.n_models:
             raise DimensionError(f"need {self.n_models} grid models, got {len(models)}")
         reference = np.asarray(reference, float)
@@ -161,11 +168,17 @@ class PulseDesign:
         b = np.column_stack([p[0] for p in pairs])
         f = np.column_stack([p[1] for p in pairs])
         b_cross, f_cross = coefficients(cross)
-        return np.concatenate([b.ravel("F"), f.ravel("F"), b_cross, f_cross, reference,
-                               [weight]])
+        return np.concatenate([b.ravel("F"), f.ravel("F"), b_cross, f_cross, reference, [weight]])
 
-    def costs(self, zeta: Any, delay: float, models: list, cross: tuple,
-              reference: np.ndarray, weight: float = 1.0) -> np.ndarray:
+    def costs(
+        self,
+        zeta: Any,
+        delay: float,
+        models: list,
+        cross: tuple,
+        reference: np.ndarray,
+        weight: float = 1.0,
+    ) -> np.ndarray:
         """J_i(ζ, t_a) of (10.4) for every grid model (normalised)."""
         p = self._parameters(models, cross, reference, weight)
         return np.asarray(self._costs(np.asarray(zeta, float), delay, p)).ravel()
@@ -199,8 +212,9 @@ class PulseDesign:
         p = self._parameters(models, cross, reference, weight)
         start_costs = np.asarray(self._costs(zeta_init, delay_init, p)).ravel()
         x0 = np.concatenate([zeta_init, [delay_init, start_costs.max()]])
-        solution = self._solver(x0=x0, p=p, lbx=self._lbx, ubx=self._ubx,
-                                lbg=self._lbg, ubg=self._ubg)
+        solution = self._solver(
+            x0=x0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg
+        )
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
         if not stats.get("success", False):

@@ -17,6 +17,17 @@ their 99 % confidence half-widths: it contains every first resonance between
 the identified ones as long as frequency and damping move monotonically with
 f (the refill mechanism). Grid models replace the first pole pair of the
 nominal G_d by one from the box, keeping its static gain.
+
+Workarounds (core limitations met here). At 10 MHz the poles of a 20–150 kHz
+channel sit near z = 1 and the OE(6, 6) information matrix is numerically
+singular (Jacobi-scaled eigenvalues below 1e-15): :func:`casadi_oed.identify`
+raises NotInformativeError, and its Gauss–Newton from the IV start stops with
+"no decrease" on many of these records. We therefore identify on every 8th
+sample (Ts_id = 0.8 µs, input averaged over the block), start from a
+trust-region least-squares fit of the same criterion, let ``identify``
+finish (covariance (6.7)), and map the model to Ts = 0.1 µs through its
+zero-order-hold equivalent (:func:`to_fast_rate`), the covariance by the delta
+method. The validation fit is computed at 10 MHz on the fast model.
 """
 
 from __future__ import annotations
@@ -38,8 +49,8 @@ __all__ = [
     "ChannelModels",
     "ModelSet",
     "Resonance",
-    "fit_percent",
     "first_resonance",
+    "fit_percent",
     "identify_at",
     "identify_sweep",
     "periodic_experiment",
@@ -54,8 +65,10 @@ _SETTINGS = oed.IdentificationSettings(informativity_tolerance=1e-13)
 def fit_percent(measured: np.ndarray, predicted: np.ndarray) -> float:
     """NRMSE fit [%], as MATLAB ``compare``: 100 (1 − ‖y − ŷ‖ / ‖y − mean y‖)."""
     measured, predicted = np.asarray(measured, float), np.asarray(predicted, float)
-    return float(100 * (1 - np.linalg.norm(measured - predicted)
-                        / np.linalg.norm(measured - measured.mean())))
+    return float(
+        100
+        * (1 - np.linalg.norm(measured - predicted) / np.linalg.norm(measured - measured.mean()))
+    )
 
 
 def simulate_model(numerator: np.ndarray, denominator: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -149,7 +162,8 @@ def periodic_experiment(
         Recorded length and discarded warm-up [µs] (the refill state settles
         with τ_f = 150 µs).
     noise_std : float
-        Standard deviation of the PAINT noise [bar/µs] (ASSUMED: ≈ 0.15 % of the peak, "small", seed Sec. 10.2).
+        Standard deviation of the PAINT noise [bar/µs] (ASSUMED: ≈ 0.15 % of the
+        peak, "small" as in seed Sec. 10.2).
     zeta : array_like
         Pulse parameters.
     amplitude_spread : float
@@ -165,7 +179,7 @@ def periodic_experiment(
         raise InputError(f"dod_frequency must be in [1, 200] kHz, got {dod_frequency}")
     period = 1e3 / dod_frequency
     total = warm_up + duration
-    n = int(round(total / SAMPLING_TIME_US))
+    n = round(total / SAMPLING_TIME_US)
     starts = np.arange(0.0, total, period)
     u = np.zeros((3, n))
     # Random ±10 % pulse amplitudes keep the operating point (same timing, same mean
@@ -174,9 +188,12 @@ def periodic_experiment(
     amplitudes = 1 + amplitude_spread * rng.uniform(-1, 1, starts.size)
     u[1] = pulse_train(zeta, starts, n, amplitudes=amplitudes)
     simulation = head.simulate(u)
-    keep = slice(int(round(warm_up / SAMPLING_TIME_US)), n)
-    metadata = {"sampling_time_us": SAMPLING_TIME_US, "dod_frequency_khz": dod_frequency,
-                "noise_std": noise_std}
+    keep = slice(round(warm_up / SAMPLING_TIME_US), n)
+    metadata = {
+        "sampling_time_us": SAMPLING_TIME_US,
+        "dod_frequency_khz": dod_frequency,
+        "noise_std": noise_std,
+    }
     direct = oed.Dataset(
         u=u[1, keep],
         y=simulation.y[1, keep] + noise_std * rng.standard_normal(n - keep.start),
@@ -199,8 +216,15 @@ def decimate(data: oed.Dataset, factor: int = DECIMATION) -> oed.Dataset:
     n = (data.n_samples // factor) * factor
     u = data.u[:n].reshape(-1, factor).mean(axis=1)
     y = data.y[:n:factor]
-    return oed.Dataset(u=u, y=y, metadata={**data.metadata, "decimation": factor,
-                                           "sampling_time_us": factor * SAMPLING_TIME_US})
+    return oed.Dataset(
+        u=u,
+        y=y,
+        metadata={
+            **data.metadata,
+            "decimation": factor,
+            "sampling_time_us": factor * SAMPLING_TIME_US,
+        },
+    )
 
 
 def to_fast_rate(b: np.ndarray, f: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
@@ -222,8 +246,9 @@ def to_fast_rate(b: np.ndarray, f: np.ndarray, factor: int) -> tuple[np.ndarray,
     if len(set(np.round(poles, 10))) < len(poles):
         raise InputError("B/F has repeated poles: the modal map needs distinct ones")
     negative = (np.abs(poles.imag) < 1e-12) & (poles.real < 0)
-    fast_poles = np.where(negative, np.abs(poles) ** (1.0 / factor),
-                          poles.astype(complex) ** (1.0 / factor))
+    fast_poles = np.where(
+        negative, np.abs(poles) ** (1.0 / factor), poles.astype(complex) ** (1.0 / factor)
+    )
     # residuez: r/(1 − λ z⁻¹) = z⁻¹ · (r λ)/(1 − λ z⁻¹) + r; the strictly proper form
     # B/F = Σ ρ_i z⁻¹/(1 − λ_i z⁻¹) has ρ_i = r_i λ_i (the constant terms sum to 0).
     rho = residues * poles * (fast_poles - 1) / (poles - 1)
@@ -242,8 +267,9 @@ def fast_estimate(estimate: oed.Estimate) -> oed.Estimate:
     def theta_fast(theta: np.ndarray) -> np.ndarray:
         poly = structure.polynomials(theta)
         b, f = to_fast_rate(poly["b"], poly["f"], factor)
-        return np.concatenate([b[structure.nk : structure.nk + structure.nb],
-                               f[1 : 1 + structure.nf]])
+        return np.concatenate(
+            [b[structure.nk : structure.nk + structure.nb], f[1 : 1 + structure.nf]]
+        )
 
     center = theta_fast(estimate.theta)
     jacobian = np.zeros((center.size, estimate.theta.size))
@@ -262,8 +288,11 @@ def fast_estimate(estimate: oed.Estimate) -> oed.Estimate:
         iterations=estimate.iterations,
         # At 10 MHz this covariance is numerically singular; its pseudo-inverse is stored.
         information=np.linalg.pinv(covariance, rcond=1e-15, hermitian=True),
-        metadata={**estimate.metadata, "sampling_time_us": SAMPLING_TIME_US,
-                  "identified_at_us": factor * SAMPLING_TIME_US},
+        metadata={
+            **estimate.metadata,
+            "sampling_time_us": SAMPLING_TIME_US,
+            "identified_at_us": factor * SAMPLING_TIME_US,
+        },
     )
 
 
@@ -276,8 +305,9 @@ def _least_squares_start(structure: oed.OE, data: oed.Dataset) -> np.ndarray:
     """
     from scipy.optimize import least_squares
 
-    arx = oed.identify(oed.ARX(na=structure.nf, nb=structure.nb, nk=structure.nk), data,
-                       settings=_SETTINGS)
+    arx = oed.identify(
+        oed.ARX(na=structure.nf, nb=structure.nb, nk=structure.nk), data, settings=_SETTINGS
+    )
     start = np.concatenate([arx.theta[structure.nf :], arx.theta[: structure.nf]])
     huge = 1e3 * float(np.linalg.norm(data.y))
 
@@ -289,8 +319,17 @@ def _least_squares_start(structure: oed.OE, data: oed.Dataset) -> np.ndarray:
     def jacobian(theta: np.ndarray) -> np.ndarray:
         return -structure.prediction_error_and_gradient(theta, data.u, data.y)[1]
 
-    result = least_squares(residual, start, jac=jacobian, method="trf", x_scale="jac",
-                           xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=80)
+    result = least_squares(
+        residual,
+        start,
+        jac=jacobian,
+        method="trf",
+        x_scale="jac",
+        xtol=1e-10,
+        ftol=1e-10,
+        gtol=1e-10,
+        max_nfev=80,
+    )
     return result.x
 
 
@@ -364,8 +403,17 @@ def identify_at(
     for model, data in zip(fast, validation, strict=True):
         poly = model.structure.polynomials(model.theta)
         fits.append(fit_percent(data.y, simulate_model(poly["b"], poly["f"], data.u)))
-    return ChannelModels(dod_frequency, fast[0], fast[1], fits[0], fits[1],
-                         first_resonance(identified[0]), refill, identified[0], identified[1])
+    return ChannelModels(
+        dod_frequency,
+        fast[0],
+        fast[1],
+        fits[0],
+        fits[1],
+        first_resonance(identified[0]),
+        refill,
+        identified[0],
+        identified[1],
+    )
 
 
 @dataclass(frozen=True)
@@ -416,8 +464,10 @@ class ModelSet:
 
     def contains(self, frequency: float, damping: float) -> bool:
         """Whether a first resonance (kHz, damping) lies in D_DoD."""
-        return bool(self.frequency_bounds[0] <= frequency <= self.frequency_bounds[1]
-                    and self.damping_bounds[0] <= damping <= self.damping_bounds[1])
+        return bool(
+            self.frequency_bounds[0] <= frequency <= self.frequency_bounds[1]
+            and self.damping_bounds[0] <= damping <= self.damping_bounds[1]
+        )
 
     def check_dod(self, dod_frequency: float) -> float:
         """Return f, or raise InputError when it is outside the identified range."""
@@ -438,7 +488,7 @@ class ModelSet:
         new = np.exp(s * SAMPLING_TIME_US * 1e-6)
         old_factor = np.real(np.poly([old, np.conj(old)]))
         new_factor = np.real(np.poly([new, np.conj(new)]))
-        rest, remainder = np.polydiv(f, old_factor)
+        rest, _remainder = np.polydiv(f, old_factor)
         f_new = np.real(np.convolve(rest, new_factor))
         # Scaling B with the factor keeps B/F unchanged at low frequency (z = 1).
         b_new = b * new_factor.sum() / old_factor.sum()
@@ -450,10 +500,16 @@ class ModelSet:
             raise InputError(
                 f"grid sizes must be >= 1, got n_frequency={n_frequency}, n_damping={n_damping}"
             )
-        freq = np.linspace(*self.frequency_bounds, n_frequency) if n_frequency > 1 else [
-            float(np.mean(self.frequency_bounds))]
-        damp = np.linspace(*self.damping_bounds, n_damping) if n_damping > 1 else [
-            float(np.mean(self.damping_bounds))]
+        freq = (
+            np.linspace(*self.frequency_bounds, n_frequency)
+            if n_frequency > 1
+            else [float(np.mean(self.frequency_bounds))]
+        )
+        damp = (
+            np.linspace(*self.damping_bounds, n_damping)
+            if n_damping > 1
+            else [float(np.mean(self.damping_bounds))]
+        )
         return [(float(a), float(b)) for a in freq for b in damp]
 
 

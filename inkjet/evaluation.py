@@ -59,7 +59,7 @@ def dod_curve(
     speeds = np.zeros((frequencies.size, n_drops))
     for row, frequency in enumerate(frequencies):
         starts = np.arange(n_drops) * 1e3 / frequency
-        n = int(round((starts[-1] + 40.0) / SAMPLING_TIME_US))
+        n = round((starts[-1] + 40.0) / SAMPLING_TIME_US)
         u = pulse_train(zeta, starts, n)
         simulation = head.simulate(u, parameters=parameters)
         record = drops(simulation, np.ceil(starts / SAMPLING_TIME_US).astype(int), parameters)
@@ -107,7 +107,7 @@ def placement_errors(
     if bitmap.shape[0] != head.n_channels:
         raise InputError(f"bitmap has {bitmap.shape[0]} rows, the head {head.n_channels} channels")
     period = 1e3 / line_frequency
-    n = int(round((bitmap.shape[1] * period + delay + 40.0) / SAMPLING_TIME_US))
+    n = round((bitmap.shape[1] * period + delay + 40.0) / SAMPLING_TIME_US)
     u = np.zeros((head.n_channels, n))
     starts = []
     for channel in range(head.n_channels):

@@ -53,12 +53,19 @@ def run_chapter(
     nominal_design = PulseDesign(1).solve([(nominal["b"], nominal["f"])], cross, reference)
     grid_models = [model_set.model(*point) for point in model_set.grid(*grid)]
     robust_problem = PulseDesign(len(grid_models))
-    robust = robust_problem.solve(grid_models, cross, reference,
-                                  zeta_init=nominal_design.zeta, delay_init=nominal_design.delay)
-    nominal_worst = float(robust_problem.costs(nominal_design.zeta, nominal_design.delay,
-                                               grid_models, cross, reference).max())
-    pulses = {"standard": STANDARD_PULSE, "nominal": nominal_design.zeta,
-              "robust": robust.zeta}
+    robust = robust_problem.solve(
+        grid_models,
+        cross,
+        reference,
+        zeta_init=nominal_design.zeta,
+        delay_init=nominal_design.delay,
+    )
+    nominal_worst = float(
+        robust_problem.costs(
+            nominal_design.zeta, nominal_design.delay, grid_models, cross, reference
+        ).max()
+    )
+    pulses = {"standard": STANDARD_PULSE, "nominal": nominal_design.zeta, "robust": robust.zeta}
     frequencies = np.arange(20.0, 70.1, 2.5)
     curves = {name: dod_curve(head1, zeta, frequencies) for name, zeta in pulses.items()}
     spreads = {name: curve.spread for name, curve in curves.items()}
@@ -68,23 +75,36 @@ def run_chapter(
             head = perturbed(parameters, **{name: factor})
             standard = dod_curve(head1, STANDARD_PULSE, frequencies, parameters=head).spread
             designed = dod_curve(head1, robust.zeta, frequencies, parameters=head).spread
-            perturbations[f"{name}x{factor}"] = {"standard": standard, "robust": designed,
-                                                 "ratio": standard / designed}
+            perturbations[f"{name}x{factor}"] = {
+                "standard": standard,
+                "robust": designed,
+                "ratio": standard / designed,
+            }
     bitmap = test_bitmap()
     placements = {
         "standard, t_a = 0": placement_errors(head9, STANDARD_PULSE, 0.0, bitmap),
         "robust, t_a = 0": placement_errors(head9, robust.zeta, 0.0, bitmap),
-        f"robust, t_a = {robust.delay:.2f} µs": placement_errors(head9, robust.zeta,
-                                                                 robust.delay, bitmap),
+        f"robust, t_a = {robust.delay:.2f} µs": placement_errors(
+            head9, robust.zeta, robust.delay, bitmap
+        ),
     }
     figures = [
         _save(plot_dod_curves(curves), output / "inkjet_dod_curves.png"),
         _save(plot_pulses(pulses), output / "inkjet_pulses.png"),
-        _save(plot_bode([(f"G_d {m.dod_frequency:g} kHz",
-                            m.direct.structure.polynomials(m.direct.theta)["b"],
-                            m.direct.structure.polynomials(m.direct.theta)["f"])
-                           for m in models]
-                        + [("G_c", *cross)]), output / "inkjet_bode.png"),
+        _save(
+            plot_bode(
+                [
+                    (
+                        f"G_d {m.dod_frequency:g} kHz",
+                        m.direct.structure.polynomials(m.direct.theta)["b"],
+                        m.direct.structure.polynomials(m.direct.theta)["f"],
+                    )
+                    for m in models
+                ]
+                + [("G_c", *cross)]
+            ),
+            output / "inkjet_bode.png",
+        ),
         _save(plot_placement(placements), output / "inkjet_bitmap.png"),
     ]
     ratio = spreads["standard"] / spreads["robust"]
@@ -92,16 +112,27 @@ def run_chapter(
         ("fit G_d >= 95%", min(direct_fits) >= 95, f"min {min(direct_fits):.1f}%"),
         ("fit G_c >= 95%", min(cross_fits) >= 95, f"min {min(cross_fits):.1f}%"),
         ("D_DoD contains linearised", all(contained), f"{sum(contained)}/{len(contained)}"),
-        ("spread ratio >= 4", ratio >= 4, f"{spreads['standard']:.2f}->"
-         f"{spreads['robust']:.2f} m/s, x{ratio:.2f}"),
-        ("robust wc <= nominal wc", robust.worst_case <= nominal_worst + 1e-9,
-         f"{robust.worst_case:.3f} vs {nominal_worst:.3f}"),
-        ("robust spread < nominal", spreads["robust"] < spreads["nominal"],
-         f"{spreads['robust']:.2f} vs {spreads['nominal']:.2f} m/s"),
-        ("perturbed heads keep advantage",
-         all(v["ratio"] > 1 for v in perturbations.values()),
-         f"ratios {min(v['ratio'] for v in perturbations.values()):.2f}-"
-         f"{max(v['ratio'] for v in perturbations.values()):.2f}"),
+        (
+            "spread ratio >= 4",
+            ratio >= 4,
+            f"{spreads['standard']:.2f}->{spreads['robust']:.2f} m/s, x{ratio:.2f}",
+        ),
+        (
+            "robust wc <= nominal wc",
+            robust.worst_case <= nominal_worst + 1e-9,
+            f"{robust.worst_case:.3f} vs {nominal_worst:.3f}",
+        ),
+        (
+            "robust spread < nominal",
+            spreads["robust"] < spreads["nominal"],
+            f"{spreads['robust']:.2f} vs {spreads['nominal']:.2f} m/s",
+        ),
+        (
+            "perturbed heads keep advantage",
+            all(v["ratio"] > 1 for v in perturbations.values()),
+            f"ratios {min(v['ratio'] for v in perturbations.values()):.2f}-"
+            f"{max(v['ratio'] for v in perturbations.values()):.2f}",
+        ),
     ]
     summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
     summary += f"; t_a = {robust.delay:.2f} µs (nominal design {nominal_design.delay:.2f} µs)"
@@ -112,8 +143,10 @@ def run_chapter(
         "cross_fits_percent": cross_fits,
         "identified_resonances": [[r.resonance.frequency, r.resonance.damping] for r in models],
         "linearised_resonances": [[r.frequency, r.damping] for r in linear],
-        "model_set": {"frequency_khz": list(model_set.frequency_bounds),
-                      "damping": list(model_set.damping_bounds)},
+        "model_set": {
+            "frequency_khz": list(model_set.frequency_bounds),
+            "damping": list(model_set.damping_bounds),
+        },
         "spreads_m_per_s": spreads,
         "spread_ratio": ratio,
         "worst_case": {"robust": robust.worst_case, "nominal": nominal_worst},
@@ -140,8 +173,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     arguments = parser.parse_args(argv)
     arguments.output.mkdir(parents=True, exist_ok=True)
-    result = run_chapter(arguments.output, np.random.default_rng(arguments.seed),
-                         [20.0, 30.0, 40.0, 50.0, 60.0, 70.0], (4, 4))
+    result = run_chapter(
+        arguments.output,
+        np.random.default_rng(arguments.seed),
+        [20.0, 30.0, 40.0, 50.0, 60.0, 70.0],
+        (4, 4),
+    )
     (arguments.output / "inkjet_report.json").write_text(json.dumps(result, indent=2))
     print(result["summary"])
     return 0

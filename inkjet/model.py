@@ -132,9 +132,7 @@ class HeadParameters:
         if not self.crosstalk < 0.5:
             raise InputError(f"crosstalk must be in (0, 0.5), got {self.crosstalk}")
         if not self.refill_shortening < 0.9:
-            raise InputError(
-                f"refill_shortening must be in (0, 0.9), got {self.refill_shortening}"
-            )
+            raise InputError(f"refill_shortening must be in (0, 0.9), got {self.refill_shortening}")
 
     _VECTOR_FIELDS = (
         "speed_of_sound",
@@ -180,16 +178,36 @@ def perturbed(parameters: HeadParameters, **factors: float) -> HeadParameters:
     changes = {}
     for name, factor in factors.items():
         if name not in HeadParameters._VECTOR_FIELDS:
-            raise InputError(f"{name} is not a HeadParameters field; allowed: "
-                             f"{', '.join(HeadParameters._VECTOR_FIELDS)}")
+            raise InputError(
+                f"{name} is not a HeadParameters field; allowed: "
+                f"{', '.join(HeadParameters._VECTOR_FIELDS)}"
+            )
         changes[name] = getattr(parameters, name) * float(factor)
     return dataclasses.replace(parameters, **changes)
 
 
 def _lumped(p: Any, n_segments: int) -> dict[str, Any]:
     """Lumped elements (pL, µs, bar) from the physical numbers (symbolic or numeric)."""
-    (c, rho, mu, sigma, length, area, loss, l_r, a_r, r_n, l_n, k_p, tau_p, eps, tau_f, kappa, phi_s,
-     sharp) = (p[i] for i in range(len(HeadParameters._VECTOR_FIELDS)))
+    (
+        c,
+        rho,
+        mu,
+        sigma,
+        length,
+        area,
+        loss,
+        l_r,
+        a_r,
+        r_n,
+        l_n,
+        k_p,
+        tau_p,
+        eps,
+        tau_f,
+        kappa,
+        phi_s,
+        sharp,
+    ) = (p[i] for i in range(len(HeadParameters._VECTOR_FIELDS)))
     delta = length / n_segments
     # SI → (pL, µs, bar): C·1e20, L·1e-8, R·1e-14.
     nozzle_area = np.pi * r_n**2
@@ -293,8 +311,9 @@ class Printhead:
         )
         dq = [(-pressure[0] - e["R_r"] * q[0]) / e["L_r"]]
         dq += [(pressure[i - 1] - pressure[i] - e["R"] * q[i]) / e["L"] for i in range(1, m)]
-        dq.append((pressure[m - 1] - meniscus / e["C_m"] - nozzle_resistance * q[m])
-                  / nozzle_inertance)
+        dq.append(
+            (pressure[m - 1] - meniscus / e["C_m"] - nozzle_resistance * q[m]) / nozzle_inertance
+        )
         dnu = [q[i] - q[i + 1] for i in range(m)]
         derivative = ca.vertcat(
             (e["k_p"] * u - w) / e["tau_p"],
@@ -333,8 +352,7 @@ class Printhead:
             [x, u, p],
             [ca.jacobian(f, x), ca.jacobian(f, u), ca.jacobian(out[0, :].T, x)],
         )
-        self.rhs = ca.Function("printhead_rhs", [x, u, p], [f, out], ["x", "u", "p"],
-                               ["dx", "out"])
+        self.rhs = ca.Function("printhead_rhs", [x, u, p], [f, out], ["x", "u", "p"], ["dx", "out"])
         h = SAMPLING_TIME_US
         k1 = f
         k2 = ca.substitute(f, x, x + h / 2 * k1)
@@ -342,8 +360,9 @@ class Printhead:
         k4 = ca.substitute(f, x, x + h * k3)
         x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         # Outputs at the start of the step: y(t) depends on x(t) only (nk = 1 after sampling).
-        self.step = ca.Function("printhead_step", [x, u, p], [x_next, ca.vec(out)],
-                                ["x", "u", "p"], ["x_next", "out"])
+        self.step = ca.Function(
+            "printhead_step", [x, u, p], [x_next, ca.vec(out)], ["x", "u", "p"], ["x_next", "out"]
+        )
         self._chunk = self.step.mapaccum("printhead_chunk", _CHUNK, [0], [0])
 
     # ------------------------------------------------------------- simulation
@@ -472,7 +491,7 @@ def drops(
     if starts.shape[0] == 1 and simulation.u.shape[0] > 1:
         starts = np.repeat(starts, simulation.u.shape[0], axis=0)
     v_cap = parameters.capillary_speed
-    width = int(round(window / SAMPLING_TIME_US))
+    width = round(window / SAMPLING_TIME_US)
     n = simulation.velocity.shape[1]
     records = []
     for channel, channel_starts in enumerate(starts):
@@ -491,7 +510,8 @@ def drops(
             v_peak = float(velocity[peak])
             times.append(simulation.time[start + peak])
             speeds.append(np.sqrt(v_peak**2 - v_cap**2) if v_peak > v_cap else np.nan)
-            volumes.append(float(np.sum(simulation.drop_flux[channel, start:stop]))
-                           * SAMPLING_TIME_US)
+            volumes.append(
+                float(np.sum(simulation.drop_flux[channel, start:stop])) * SAMPLING_TIME_US
+            )
         records.append(DropRecord(np.array(times), np.array(speeds), np.array(volumes)))
     return records

@@ -59,8 +59,7 @@ def plot_placement(results: dict[str, dict[str, np.ndarray]]) -> Any:
     """Landing error of every printed drop per channel (Figs. 10.12, 10.13)."""
     figure, axes = plt.subplots(1, len(results), figsize=(4 * len(results), 3.4), sharey=True)
     for axis, (name, result) in zip(np.atleast_1d(axes), results.items(), strict=True):
-        image = axis.imshow(result["errors_um"], aspect="auto", cmap="coolwarm",
-                            vmin=-60, vmax=60)
+        image = axis.imshow(result["errors_um"], aspect="auto", cmap="coolwarm", vmin=-60, vmax=60)
         axis.set_title(name, fontsize=9)
         axis.set_xlabel("pixel line")
     np.atleast_1d(axes)[0].set_ylabel("channel")

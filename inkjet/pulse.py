@@ -91,7 +91,10 @@ class PulseBounds:
                     f"range [{low:g}, {high:g}] {unit}"
                 )
         for flank, (time_index, volt_index) in {
-            "t_rR": (0, 3), "t_fR": (2, 3), "t_rQ": (5, 8), "t_fQ": (7, 8)
+            "t_rR": (0, 3),
+            "t_fR": (2, 3),
+            "t_rQ": (5, 8),
+            "t_fQ": (7, 8),
         }.items():
             rate = abs(zeta[volt_index]) / zeta[time_index]
             if rate > self.max_slew_rate * (1 + 1e-6):

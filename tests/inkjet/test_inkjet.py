@@ -1,0 +1,141 @@
+"""Tests of the inkjet case study: physics, identification, pulse bounds, design."""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.signal import cont2discrete, ss2tf
+
+from casadi_oed.errors import InputError, SolverError
+from inkjet.design import PulseDesign, reference_output
+from inkjet.estimation import identify_sweep, linearised_resonance, to_fast_rate
+from inkjet.evaluation import dod_curve
+from inkjet.model import HeadParameters, Printhead
+from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_signal, pulse_train
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    head = Printhead(HeadParameters(), 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return identify_sweep(head, [20.0, 40.0], np.random.default_rng(1))
+
+
+def test_linearisation_matches_simulated_small_pulse_in_time_and_frequency():
+    head = Printhead(HeadParameters(), 1)
+    linear = head.linearise(0.0)
+    u = 0.5 * pulse_train(STANDARD_PULSE, [0.0], 2000)  # 12.5 V: far below jetting
+    simulated = head.simulate(u).y[0]
+    state = np.zeros(linear["A"].shape[0])
+    predicted = np.zeros(u.size)
+    for t in range(u.size):
+        predicted[t] = (linear["C"] @ state)[0]
+        state = linear["A"] @ state + linear["B"][:, 0] * u[t]
+    # RK4 at h = 0.1 µs against the exact ZOH map: the piezo lag (h/τ_p = 0.5) dominates.
+    assert np.max(np.abs(simulated - predicted)) < 5e-3 * np.max(np.abs(simulated))
+    # Frequency response of (A, B, C) against the FFT ratio of the simulated record.
+    spectrum_y, spectrum_u = np.fft.rfft(simulated), np.fft.rfft(u)
+    bins = np.array([4, 8, 12])  # 20, 40, 60 kHz at 2000 samples of 0.1 µs
+    z = np.exp(1j * 2 * np.pi * bins / u.size)
+    model = [
+        (linear["C"] @ np.linalg.solve(zk * np.eye(len(state)) - linear["A"], linear["B"]))[0, 0]
+        for zk in z
+    ]
+    np.testing.assert_allclose(spectrum_y[bins] / spectrum_u[bins], model, rtol=0.02)
+
+
+def test_refill_moves_first_resonance_up_and_damping_down():
+    head = Printhead(HeadParameters(), 1)
+    rest, refilled = linearised_resonance(head, 0.0), linearised_resonance(head, 150.0)
+    assert refilled.frequency > rest.frequency + 2.0
+    assert refilled.damping < rest.damping
+
+
+def test_fast_rate_map_matches_zero_order_hold_of_the_continuous_system():
+    a = np.array([[0.0, 1.0], [-0.4, -0.1]])
+    b, c, d = np.array([[0.0], [1.0]]), np.array([[1.0, 0.3]]), np.zeros((1, 1))
+    slow = ss2tf(*cont2discrete((a, b, c, d), 0.8, "zoh")[:4])
+    fast = ss2tf(*cont2discrete((a, b, c, d), 0.1, "zoh")[:4])
+    numerator, denominator = to_fast_rate(slow[0][0], slow[1], 8)
+    np.testing.assert_allclose(denominator, fast[1], atol=1e-10)
+    np.testing.assert_allclose(numerator, fast[0][0], atol=1e-10)
+
+
+def test_identified_models_fit_fresh_data_and_locate_the_resonance(sweep):
+    models, model_set = sweep
+    head = Printhead(HeadParameters(), 1)
+    low = models[0]
+    assert low.direct_fit >= 95.0
+    linear = linearised_resonance(head, low.mean_refill)
+    assert abs(low.resonance.frequency - linear.frequency) < 1.0
+    assert low.direct.metadata["sampling_time_us"] == pytest.approx(0.1)
+    assert np.all(np.isfinite(low.direct_identified.covariance))
+    with pytest.raises(InputError, match="dod_frequency = 80 kHz is outside"):
+        model_set.check_dod(80.0)
+
+
+@pytest.mark.parametrize(
+    ("zeta", "message"),
+    [
+        (np.r_[0.2, STANDARD_PULSE[1:]], "t_rR = 0.2 µs is outside"),
+        (np.r_[STANDARD_PULSE[:3], 40.0, STANDARD_PULSE[4:]], "V_R = 40 V is outside"),
+        (np.r_[1.0, 7.0, 2.0, 25.0, STANDARD_PULSE[4:]], "t_rR = 1 µs .* slew rate 25"),
+        (np.r_[2.0, 11.0, 2.0, 25.0, STANDARD_PULSE[4:]], "pulse length 16 µs exceeds"),
+    ],
+)
+def test_pulses_outside_physical_bounds_raise_naming_the_argument(zeta, message):
+    with pytest.raises(InputError, match=message):
+        PulseBounds().check(zeta)
+
+
+def test_delay_outside_bounds_raises():
+    with pytest.raises(InputError, match="delay t_a = 13 µs"):
+        PulseBounds().check(STANDARD_PULSE, 13.0)
+
+
+def test_smoothed_pulse_is_the_trapezoid_away_from_corners():
+    time = np.array([1.0, 5.0, 10.0, 20.0])
+    np.testing.assert_allclose(
+        pulse_signal(STANDARD_PULSE, time), [12.5, 25.0, 12.5, 0.0], atol=1e-6
+    )
+
+
+def test_design_beats_a_brute_force_grid_over_the_delay(sweep):
+    _, model_set = sweep
+    nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
+    cross = model_set.cross.structure.polynomials(model_set.cross.theta)
+    models = [(nominal["b"], nominal["f"])]
+    reference = reference_output(nominal["b"], nominal["f"])
+    problem = PulseDesign(1)
+    result = problem.solve(models, (cross["b"], cross["f"]), reference)
+    grid = [
+        problem.costs(result.zeta, delay, models, (cross["b"], cross["f"]), reference)[0]
+        for delay in np.linspace(0.0, 12.0, 61)
+    ]
+    assert result.worst_case <= min(grid) + 1e-6
+    standard = problem.costs(STANDARD_PULSE, 0.0, models, (cross["b"], cross["f"]), reference)
+    assert result.worst_case < 0.8 * standard[0]
+
+
+def test_design_that_does_not_converge_raises_solver_error(sweep):
+    _, model_set = sweep
+    nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
+    cross = model_set.cross.structure.polynomials(model_set.cross.theta)
+    reference = reference_output(nominal["b"], nominal["f"])
+    with pytest.raises(SolverError, match="did not converge") as error:
+        PulseDesign(1, max_iterations=2).solve(
+            [(nominal["b"], nominal["f"])], (cross["b"], cross["f"]), reference
+        )
+    assert error.value.status == "Maximum_Iterations_Exceeded"
+
+
+def test_dod_curve_drop_speeds_and_threshold():
+    head = Printhead(HeadParameters(), 1)
+    curve = dod_curve(head, STANDARD_PULSE, np.array([20.0, 70.0]), n_drops=4)
+    # The first drop starts from rest: the same speed at every DoD frequency.
+    assert curve.speeds[0, 0] == pytest.approx(curve.speeds[1, 0], rel=1e-9)
+    assert 5.0 < curve.speeds[0, 0] < 12.0
+    weak = STANDARD_PULSE.copy()
+    weak[3] = 5.0
+    assert np.all(np.isnan(dod_curve(head, weak, np.array([20.0]), n_drops=2).speeds))
