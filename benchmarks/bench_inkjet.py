@@ -10,6 +10,8 @@ import warnings
 
 import numpy as np
 
+from casadi_oed.errors import SolverError
+
 from inkjet.design import PulseDesign, reference_output
 from inkjet.estimation import identify_sweep
 from inkjet.model import HeadParameters, Printhead
@@ -20,7 +22,7 @@ def main() -> None:
     parameters = HeadParameters()
     head1, head3 = Printhead(parameters, 1), Printhead(parameters, 3)
     starts = np.arange(1000) * 20.0
-    u = pulse_train(STANDARD_PULSE, starts, int(round((starts[-1] + 40) / 0.1)))
+    u = pulse_train(STANDARD_PULSE, starts, round((starts[-1] + 40) / 0.1))
     begin = time.perf_counter()
     head1.simulate(u)
     simulation = time.perf_counter() - begin
@@ -36,7 +38,10 @@ def main() -> None:
     for size in sizes:
         grid = [model_set.model(*p) for p in model_set.grid(size, size)]
         begin = time.perf_counter()
-        PulseDesign(len(grid)).solve(grid, (cross["b"], cross["f"]), reference)
+        try:
+            PulseDesign(len(grid)).solve(grid, (cross["b"], cross["f"]), reference)
+        except SolverError as error:
+            print(f"{len(grid)} grid models: {error} (time still reported)")
         times.append(time.perf_counter() - begin)
     print(f"1000-drop simulation (200 000 samples): {simulation:.2f} s")
     print(f"identification sweep (4 DoD frequencies): {sweep:.2f} s")
