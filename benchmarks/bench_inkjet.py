@@ -11,7 +11,6 @@ import warnings
 import numpy as np
 
 from casadi_oed.errors import SolverError
-
 from inkjet.design import PulseDesign, reference_output
 from inkjet.estimation import identify_sweep
 from inkjet.model import HeadParameters, Printhead
