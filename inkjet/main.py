@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.demo import DemoStep
+
 from .design import PulseDesign, reference_output
 from .estimation import identify_sweep, linearised_resonance
 from .evaluation import dod_curve, placement_errors, test_bitmap
@@ -22,7 +24,7 @@ from .model import HeadParameters, Printhead, perturbed
 from .plots import plot_bode, plot_dod_curves, plot_placement, plot_pulses
 from .pulse import STANDARD_PULSE
 
-__all__ = ["demo_step", "main", "run_chapter"]
+__all__ = ["INKJET_STEP", "demo_step", "main", "run_chapter"]
 
 
 def _save(figure: Any, path: Path) -> str:
@@ -155,7 +157,7 @@ def run_chapter(
         "nominal_zeta": nominal_design.zeta.tolist(),
         "perturbed_heads": perturbations,
         "placement_rms_um": {k: v["rms_um"].tolist() for k, v in placements.items()},
-        "figures": figures,
+        "files": figures,
         "checks_passed": int(sum(ok for _, ok, _ in checks)),
         "checks_total": len(checks),
     }
@@ -164,6 +166,14 @@ def run_chapter(
 def demo_step(run: Any) -> dict[str, Any]:
     """Reduced chapter 10 run for ``casadi-oed demo`` (4 DoD frequencies, 3 × 3 grid)."""
     return run_chapter(Path(run.output), run.rng, [20.0, 30.0, 40.0, 60.0], (3, 3))
+
+
+INKJET_STEP = DemoStep(
+    "inkjet",
+    demo_step,
+    "printhead (seed ch. 10): G_d/G_c identified over DoD, robust vs standard pulse",
+    order=70,
+)
 
 
 def main(argv: list[str] | None = None) -> int:

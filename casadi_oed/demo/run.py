@@ -68,7 +68,8 @@ class DemoStep:
     run : callable
         ``run(demo_run) -> dict``: writes its figures into ``demo_run.output`` and
         returns its JSON-ready report, with a one-line ``"summary"`` that states
-        every criterion checked, each pass or fail.
+        every criterion checked, each pass or fail, and ``"files"``, the names of
+        the files it wrote into ``demo_run.output``.
     description : str
         One line for ``casadi-oed demo --list``.
     requires : tuple of str
