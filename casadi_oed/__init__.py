@@ -71,6 +71,7 @@ from .plotting import (
     plot_spectra,
     save_figure,
 )
+from .prediction import Comparison, compare, fit_percent, predict
 from .residuals import ResidualAnalysis, residual_tests
 from .robustness import (
     RobustStability,
@@ -98,6 +99,7 @@ __all__ = [
     "FIR",
     "OE",
     "ApplicationConstraint",
+    "Comparison",
     "ComplementarySensitivity",
     "ControlSensitivity",
     "Dataset",
@@ -146,9 +148,11 @@ __all__ = [
     "WhiteSpectrum",
     "WorstCasePerformance",
     "__version__",
+    "compare",
     "cost_versus_duration",
     "costless_duration",
     "duration_to_match",
+    "fit_percent",
     "identify",
     "information_matrix",
     "informative_without_excitation",
@@ -162,6 +166,7 @@ __all__ = [
     "plot_residual_tests",
     "plot_signals",
     "plot_spectra",
+    "predict",
     "residual_tests",
     "run_monte_carlo",
     "save_figure",

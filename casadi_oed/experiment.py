@@ -9,11 +9,12 @@ initial conditions), which is what the predictor of
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.signal import detrend as remove_trend
 from scipy.signal import lfilter
 
 from .checks import as_float_array
@@ -286,6 +287,7 @@ def simulate(
     controller: Any = None,
     rng: np.random.Generator | int | None = None,
     noise: Any = None,
+    sampling_time: float | None = None,
 ) -> Dataset:
     """Run an identification experiment on the true system.
 
@@ -303,6 +305,8 @@ def simulate(
         given or σ_e² = 0.
     noise : array_like, shape (N,), optional
         The noise realisation e itself (for reproducing a run exactly).
+    sampling_time : float, optional
+        Ts in seconds, recorded in the Dataset (models identified from it carry it).
 
     Returns
     -------
@@ -338,7 +342,7 @@ def simulate(
         y = lfilter(*loop["y_r"], r) + lfilter(*loop["y_e"], e)
         u = lfilter(*loop["u_r"], r) + lfilter(*loop["u_e"], e)
     controller_polys = None if controller is None else tf_to_polynomials(controller, "controller")
-    return Dataset(u=u, y=y, r=r, noise=e, controller=controller_polys)
+    return Dataset(u=u, y=y, r=r, noise=e, controller=controller_polys, sampling_time=sampling_time)
 
 
 @dataclass(frozen=True)
@@ -356,7 +360,12 @@ class Dataset:
     controller : (numerator, denominator) in z⁻¹, optional
         C_id of a closed-loop experiment.
     metadata : dict
-        Free JSON-serialisable description (units, sampling time, ...).
+        Free JSON-serialisable description.
+    sampling_time : float, optional
+        Ts in seconds; models identified from the data then carry ``dt = Ts``
+        and plots use Hz. ``None``: frequencies stay in rad/sample.
+    names, units : tuple of 2 str
+        Name and unit of the input and of the output, for labels.
     """
 
     u: np.ndarray
@@ -365,6 +374,9 @@ class Dataset:
     noise: np.ndarray | None = None
     controller: tuple[np.ndarray, np.ndarray] | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
+    sampling_time: float | None = None
+    names: tuple[str, str] = ("u", "y")
+    units: tuple[str, str] = ("", "")
 
     def __post_init__(self) -> None:
         u = as_float_array(self.u, "u")
@@ -382,6 +394,59 @@ class Dataset:
                 object.__setattr__(self, name, value)
         if self.controller is not None:
             object.__setattr__(self, "controller", tf_to_polynomials(self.controller, "controller"))
+        if self.sampling_time is not None:
+            try:
+                ts = float(self.sampling_time)
+            except (TypeError, ValueError) as error:
+                raise InputTypeError(
+                    f"sampling_time must be a number of seconds, got {self.sampling_time!r}"
+                ) from error
+            if not (np.isfinite(ts) and ts > 0):
+                raise InputError(f"sampling_time must be finite and > 0 s, got {ts}")
+            object.__setattr__(self, "sampling_time", ts)
+        for name in ("names", "units"):
+            value = getattr(self, name)
+            if not (isinstance(value, tuple | list) and len(value) == 2):
+                raise InputError(f"{name} must be (input, output), two strings; got {value!r}")
+            object.__setattr__(self, name, tuple(str(v) for v in value))
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times t·Ts in s (t, the sample index, when Ts is unknown)."""
+        return np.arange(self.n_samples) * (self.sampling_time or 1.0)
+
+    def detrend(self, kind: str = "constant") -> Dataset:
+        """u and y with their mean (``"constant"``) or best line (``"linear"``) removed.
+
+        Identification assumes signals about an operating point; r, the noise
+        record and everything else are kept as they are.
+        """
+        if kind not in ("constant", "linear"):
+            raise InputError(f"kind must be 'constant' or 'linear', got {kind!r}")
+        return replace(self, u=remove_trend(self.u, type=kind), y=remove_trend(self.y, type=kind))
+
+    def split(self, at: float | int = 0.5) -> tuple[Dataset, Dataset]:
+        """(estimation, validation) parts: the first ``at`` samples (an int) or fraction.
+
+        Both parts keep the controller, the sampling time, names and metadata.
+        """
+        if isinstance(at, bool) or not isinstance(at, int | float | np.integer | np.floating):
+            raise InputTypeError(f"at must be a sample index or a fraction, got {at!r}")
+        index = round(at * self.n_samples) if isinstance(at, float | np.floating) else int(at)
+        if not 1 <= index < self.n_samples:
+            raise InputError(
+                f"at must leave samples on both sides (1 <= index < N = {self.n_samples}), "
+                f"got {at!r} (index {index})"
+            )
+
+        def part(sl: slice) -> Dataset:
+            arrays = {name: getattr(self, name) for name in ("u", "y", "r", "noise")}
+            return replace(
+                self,
+                **{name: None if value is None else value[sl] for name, value in arrays.items()},
+            )
+
+        return part(slice(0, index)), part(slice(index, None))
 
     @property
     def n_samples(self) -> int:
@@ -411,6 +476,9 @@ class Dataset:
             "kind": "casadi_oed.Dataset",
             "version": _FORMAT_VERSION,
             "metadata": self.metadata,
+            "sampling_time": self.sampling_time,
+            "names": list(self.names),
+            "units": list(self.units),
         }
         return save_arrays(path, header, self._arrays())
 
@@ -421,4 +489,11 @@ class Dataset:
         controller = None
         if "controller_numerator" in arrays:
             controller = (arrays.pop("controller_numerator"), arrays.pop("controller_denominator"))
-        return cls(controller=controller, metadata=header.get("metadata", {}), **arrays)
+        return cls(
+            controller=controller,
+            metadata=header.get("metadata", {}),
+            sampling_time=header.get("sampling_time"),
+            names=tuple(header.get("names", ("u", "y"))),
+            units=tuple(header.get("units", ("", ""))),
+            **arrays,
+        )

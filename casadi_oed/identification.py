@@ -119,6 +119,8 @@ class Estimate:
         Gauss–Newton iterations used.
     information : numpy.ndarray, shape (k, k)
         P_θ⁻¹, information of the whole experiment (and the prior, if any).
+    sampling_time : float or None
+        Ts of the data (s); transfer functions then carry ``dt = Ts``.
     """
 
     structure: ParametricModel
@@ -129,6 +131,7 @@ class Estimate:
     iterations: int = 0
     information: np.ndarray | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
+    sampling_time: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.structure, ParametricModel):
@@ -151,6 +154,44 @@ class Estimate:
 
         return Ellipsoid.from_estimate(self, alpha)
 
+    @property
+    def fpe(self) -> float:
+        """Akaike's final prediction error σ̂² (1 + k/N)/(1 − k/N)."""
+        k, n = self.structure.n_params, self.n_samples
+        return float(self.noise_variance * (1 + k / n) / (1 - k / n)) if n > k else np.inf
+
+    @property
+    def aic(self) -> float:
+        """Akaike's information criterion N ln σ̂² + 2k + N (ln 2π + 1) (MATLAB's ``aic``)."""
+        k, n = self.structure.n_params, self.n_samples
+        return float(n * np.log(self.noise_variance) + 2 * k + n * (np.log(2 * np.pi) + 1))
+
+    def summary(self) -> str:
+        """θ̂ ± one standard deviation per parameter, σ̂², fit, FPE, AIC, iterations."""
+        sd = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+        names = self.structure.parameter_names
+        width = max(len(name) for name in names) if names else 1
+        lines = [f"{self.structure!r} identified from N = {self.n_samples} samples"]
+        if self.sampling_time is not None:
+            lines[0] += f" (Ts = {self.sampling_time:g} s)"
+        lines += [
+            f"  {name:>{width}} = {value: .6g} ± {spread:.3g}"
+            for name, value, spread in zip(names, self.theta, sd, strict=True)
+        ]
+        fit = self.metadata.get("fit_percent")
+        lines.append(f"  noise variance σ̂² = {self.noise_variance:.6g}")
+        if fit is not None:
+            lines.append(f"  fit to estimation data (1-step prediction) = {fit:.2f} %")
+        lines.append(f"  FPE = {self.fpe:.6g}, AIC = {self.aic:.6g}")
+        lines.append(f"  Gauss–Newton iterations: {self.iterations}")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return (
+            f"Estimate({self.structure!r}, theta={np.array2string(self.theta, precision=4)}, "
+            f"noise_variance={self.noise_variance:.4g}, n_samples={self.n_samples})"
+        )
+
     def _polynomial_structure(self, what: str) -> PolynomialStructure:
         if not isinstance(self.structure, PolynomialStructure):
             raise InputTypeError(
@@ -160,8 +201,9 @@ class Estimate:
         return self.structure
 
     def transfer_functions(self) -> tuple[Any, Any]:
-        """G(z, θ̂) and H(z, θ̂) as ``control.TransferFunction`` (polynomial models)."""
-        return self._polynomial_structure("transfer_functions").transfer_functions(self.theta)
+        """G(z, θ̂) and H(z, θ̂) as ``control.TransferFunction`` (``dt = Ts`` when known)."""
+        structure = self._polynomial_structure("transfer_functions")
+        return structure.transfer_functions(self.theta, sampling_time=self.sampling_time)
 
     def freqresp(self, omega: Any) -> tuple[np.ndarray, np.ndarray]:
         """G and H of the identified model at ``omega`` (rad/sample; polynomial models)."""
@@ -186,6 +228,7 @@ class Estimate:
             "n_samples": self.n_samples,
             "iterations": self.iterations,
             "metadata": self.metadata,
+            "sampling_time": self.sampling_time,
         }
 
     @classmethod
@@ -202,6 +245,7 @@ class Estimate:
             iterations=int(content["iterations"]),
             information=np.asarray(content["information"], dtype=float),
             metadata=content.get("metadata", {}),
+            sampling_time=content.get("sampling_time"),
         )
 
     def save(self, path: str | Path) -> Path:
@@ -304,8 +348,19 @@ def identify(
         n_samples=n,
         iterations=iterations,
         information=0.5 * (information + information.T),
-        metadata={"criterion": sigma2, "prior": prior is not None},
+        metadata={
+            "criterion": sigma2,
+            "prior": prior is not None,
+            # MATLAB's "fit to estimation data (prediction focus)": 1-step NRMSE fit.
+            "fit_percent": _prediction_fit(y, eps),
+        },
+        sampling_time=data.sampling_time,
     )
+
+
+def _prediction_fit(y: np.ndarray, eps: np.ndarray) -> float | None:
+    spread = float(np.linalg.norm(y - y.mean()))
+    return None if spread == 0.0 else float(100.0 * (1.0 - np.linalg.norm(eps) / spread))
 
 
 def _criterion(eps: np.ndarray, theta: np.ndarray, prior: Prior | None, variance: float) -> float:

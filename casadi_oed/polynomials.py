@@ -114,14 +114,17 @@ def trim_polynomial(polynomial: np.ndarray) -> np.ndarray:
 
 
 def to_transfer_function(
-    numerator: np.ndarray, denominator: np.ndarray
+    numerator: np.ndarray, denominator: np.ndarray, dt: float | bool = True
 ) -> control.TransferFunction:
-    """z⁻¹-ascending polynomials to a TransferFunction in z (multiply by z^n)."""
+    """z⁻¹-ascending polynomials to a TransferFunction in z (multiply by z^n).
+
+    ``dt``: the sampling time in s, or ``True`` (discrete, unspecified).
+    """
     size = max(numerator.size, denominator.size)
     return control.tf(
         np.pad(numerator, (0, size - numerator.size)),
         np.pad(denominator, (0, size - denominator.size)),
-        True,
+        dt,
     )
 
 

@@ -340,12 +340,18 @@ class PolynomialStructure(ParametricModel):
         return eps, psi
 
     # -- interchange -------------------------------------------------------------
-    def transfer_functions(self, theta: Any) -> tuple[control.TransferFunction, ...]:
-        """G(z, θ) and H(z, θ) as ``control.TransferFunction`` with ``dt=True``."""
+    def transfer_functions(
+        self, theta: Any, sampling_time: float | None = None
+    ) -> tuple[control.TransferFunction, ...]:
+        """G(z, θ) and H(z, θ) as ``control.TransferFunction``.
+
+        ``dt = sampling_time`` when given (s), ``dt=True`` (unspecified) otherwise.
+        """
         p = self.polynomials(theta)
+        dt = True if sampling_time is None else float(sampling_time)
         return (
-            to_transfer_function(p["b"], np.convolve(p["a"], p["f"])),
-            to_transfer_function(p["c"], np.convolve(p["a"], p["d"])),
+            to_transfer_function(p["b"], np.convolve(p["a"], p["f"]), dt),
+            to_transfer_function(p["c"], np.convolve(p["a"], p["d"]), dt),
         )
 
     def theta_from_transfer_functions(self, plant: Any, noise: Any = None) -> np.ndarray:

@@ -49,7 +49,9 @@ def experiment_step(run: DemoRun) -> dict[str, Any]:
         data.r,
         data.noise,
         data.controller,
-        {"case": "C1 Landau", "sampling_time": LANDAU_SAMPLING_TIME},
+        {"case": "C1 Landau"},
+        sampling_time=LANDAU_SAMPLING_TIME,
+        names=("motor voltage u", "position y"),
     )
     data.save(output / "experiment.npz")
     figure, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 6))
