@@ -83,6 +83,7 @@ from .robustness import (
     validate_controller,
     worst_case_performance,
 )
+from .signals import crest_factor, multisine, prbs, random_binary, random_gaussian
 from .spectra import DesignedSpectrum, MASpectrum, MultisineSpectrum, Spectrum, WhiteSpectrum
 from .structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure, structure_from_dict
 from .uncertainty import Ellipsoid, FrequencyEllipses, UncertaintyRegion
@@ -151,6 +152,7 @@ __all__ = [
     "compare",
     "cost_versus_duration",
     "costless_duration",
+    "crest_factor",
     "duration_to_match",
     "fit_percent",
     "identify",
@@ -160,13 +162,17 @@ __all__ = [
     "is_robustly_stable",
     "least_costly_design",
     "minimum_sinusoids",
+    "multisine",
     "plot_bode_uncertainty",
     "plot_ellipsoid",
     "plot_nyquist_uncertainty",
     "plot_residual_tests",
     "plot_signals",
     "plot_spectra",
+    "prbs",
     "predict",
+    "random_binary",
+    "random_gaussian",
     "residual_tests",
     "run_monte_carlo",
     "save_figure",

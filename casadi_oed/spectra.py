@@ -26,6 +26,7 @@ from scipy.signal import lfilter
 from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
 from .information import periodic_mean
+from .signals import multisine
 
 __all__ = ["DesignedSpectrum", "MASpectrum", "MultisineSpectrum", "Spectrum", "WhiteSpectrum"]
 
@@ -261,39 +262,18 @@ class MultisineSpectrum(Spectrum):
         coefficients: Any,
         N: int,
         rng: np.random.Generator | int | None = None,
-        iterations: int = 50,
+        iterations: int = 300,
     ) -> np.ndarray:
         """Σ A_i cos(ω_i t + φ_i) with phases chosen for a low crest factor.
 
-        Starts from Schroeder's phases (amplitude-weighted) and improves them by
-        alternating clipping and least-squares re-projection onto the prescribed
-        amplitudes (a Van der Ouderaa-type iteration); the powers of the lines
-        are kept exactly. ``rng`` is unused (the signal is deterministic) and is
+        :func:`casadi_oed.signals.multisine` with low-crest phases: Schroeder's
+        phases (amplitude-weighted) improved by alternating clipping and
+        least-squares re-projection onto the prescribed amplitudes (a Van der
+        Ouderaa-type iteration); the powers of the lines are kept exactly.
+        ``rng`` is unused (the signal is deterministic) and is
         accepted for a uniform interface.
         """
-        if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
-            raise InputError(f"N must be a positive integer, got {N!r}")
-        amplitudes = self.amplitudes(coefficients)
-        t = np.arange(N)[:, None]
-        cosines, sines = np.cos(self.frequencies * t), np.sin(self.frequencies * t)
-        weights = amplitudes**2 / max(np.sum(amplitudes**2), 1e-300)
-        index = np.arange(amplitudes.size)
-        phases = -2.0 * np.pi * np.array([np.sum((i - index[:i]) * weights[:i]) for i in index])
-
-        def signal(phi: np.ndarray) -> np.ndarray:
-            return cosines @ (amplitudes * np.cos(phi)) - sines @ (amplitudes * np.sin(phi))
-
-        best, best_crest = phases, _crest(signal(phases))
-        basis = np.hstack([cosines, -sines])
-        for _ in range(iterations):
-            x = signal(phases)
-            level = 0.9 * np.max(np.abs(x))
-            fit = np.linalg.lstsq(basis, np.clip(x, -level, level), rcond=None)[0]
-            phases = np.arctan2(fit[amplitudes.size :], fit[: amplitudes.size])
-            crest = _crest(signal(phases))
-            if crest < best_crest:
-                best, best_crest = phases, crest
-        return signal(best)
+        return multisine(N, self.frequencies, self.amplitudes(coefficients), iterations=iterations)
 
 
 @dataclass(frozen=True)
@@ -335,16 +315,6 @@ class DesignedSpectrum:
     ) -> np.ndarray:
         """A signal r(t), t = 0..N−1, with this spectrum."""
         return self.parametrization.realize(self.coefficients, N, rng, **options)
-
-
-def _crest(x: np.ndarray) -> float:
-    rms = np.sqrt(np.mean(x**2))
-    return float(np.max(np.abs(x)) / rms) if rms > 0 else 0.0
-
-
-def crest_factor(signal: Any) -> float:
-    """max |r| / rms(r)."""
-    return _crest(as_float_array(signal, "signal"))
 
 
 def check_spectrum(spectrum: Any) -> Spectrum:

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from casadi_oed.errors import InputError
-from casadi_oed.spectra import MASpectrum, MultisineSpectrum, WhiteSpectrum, crest_factor
+from casadi_oed.signals import crest_factor
+from casadi_oed.spectra import MASpectrum, MultisineSpectrum, WhiteSpectrum
 
 
 def autocorrelation(factor):
