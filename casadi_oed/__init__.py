@@ -62,6 +62,12 @@ from .measures import (
 )
 from .models import ParametricModel
 from .montecarlo import MonteCarloResult, run_monte_carlo
+from .nonparametric import (
+    FrequencyResponseEstimate,
+    empirical_transfer_function,
+    spectral_analysis,
+)
+from .order_selection import OrderSearch, arx_order_search, estimate_delay
 from .plotting import (
     plot_bode_uncertainty,
     plot_ellipsoid,
@@ -115,6 +121,7 @@ __all__ = [
     "Experiment",
     "FourBlock",
     "FrequencyEllipses",
+    "FrequencyResponseEstimate",
     "IdentificationSettings",
     "InfeasibleDesignError",
     "InformativityResult",
@@ -128,6 +135,7 @@ __all__ = [
     "MultisineSpectrum",
     "NotInformativeError",
     "OEDError",
+    "OrderSearch",
     "ParametricModel",
     "Plant",
     "PolynomialStructure",
@@ -149,11 +157,14 @@ __all__ = [
     "WhiteSpectrum",
     "WorstCasePerformance",
     "__version__",
+    "arx_order_search",
     "compare",
     "cost_versus_duration",
     "costless_duration",
     "crest_factor",
     "duration_to_match",
+    "empirical_transfer_function",
+    "estimate_delay",
     "fit_percent",
     "identify",
     "information_matrix",
@@ -177,6 +188,7 @@ __all__ = [
     "run_monte_carlo",
     "save_figure",
     "simulate",
+    "spectral_analysis",
     "structure_from_dict",
     "taylor_worst_case",
     "validate_controller",
