@@ -26,6 +26,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     demo = commands.add_parser(
         "demo",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         help="the whole chain on the Landau benchmark, with plots and a JSON report",
         description=(
             "Closed-loop identification of the Landau benchmark with its uncertainty, "
@@ -46,7 +47,14 @@ def _parser() -> argparse.ArgumentParser:
         help="comma-separated steps to run (default all; required steps are added)",
     )
     demo.add_argument("--list", action="store_true", help="list the demo steps and exit")
+    demo.add_argument(
+        "--quiet", action="store_true", help="no progress lines on stderr (the summary stays)"
+    )
     return parser
+
+
+def _progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -80,7 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             n_samples=arguments.samples,
             seed=arguments.seed,
             steps=arguments.steps,
-            progress=lambda line: print(line, flush=True),
+            progress=None if arguments.quiet else _progress,
         )
         print(f"casadi-oed demo: report and figures written to {arguments.output.resolve()}")
         for step in report["steps"]:

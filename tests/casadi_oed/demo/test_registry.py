@@ -63,8 +63,11 @@ def test_cli_runs_a_subset_and_reports_progress(tmp_path, capsys):
     report = json.loads((tmp_path / "report.json").read_text())
     assert list(report["steps"]) == ["experiment", "identification"]
     assert report["identified_structure"]["structure"] == "ARX"
-    out = capsys.readouterr().out
-    assert "[1/2] experiment:" in out and "[2/2] identification:" in out
+    captured = capsys.readouterr()
+    assert "[1/2] experiment:" in captured.err and "[2/2] identification:" in captured.err
+    assert "identification: theta0 in U" in captured.out
+    assert main(["demo", "--output", str(tmp_path), "--steps", "experiment", "--quiet"]) == 0
+    assert "[1/1]" not in capsys.readouterr().err
 
 
 def test_cli_rejects_unknown_steps_and_short_experiments(tmp_path, capsys):
@@ -73,6 +76,13 @@ def test_cli_rejects_unknown_steps_and_short_experiments(tmp_path, capsys):
     assert main(["demo", "--output", str(tmp_path), "--samples", "10"]) == 2
     assert "--samples must be >= 100, got 10" in capsys.readouterr().err
     assert not (tmp_path / "report.json").exists()
+
+
+def test_cli_help_shows_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    text = capsys.readouterr().out
+    assert "(default: 2000)" in text and "(default: demo-output)" in text
 
 
 def test_cli_lists_steps_and_prints_its_version(capsys):
