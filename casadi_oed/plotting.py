@@ -44,27 +44,31 @@ def plot_bode_uncertainty(
     samples: int = 0,
     rng: np.random.Generator | int | None = None,
     sampling_time: float | None = None,
+    envelope_samples: int = 1000,
     ax: Any = None,
 ) -> Any:
-    """Bode magnitude and phase of G(θ̂) with the band of the region D.
+    """Bode magnitude and phase of G(θ̂) with the band of the region D (6.9).
 
-    The magnitude band is the range of |G| over the first-order Nyquist ellipse
-    at each ω (:meth:`UncertaintyRegion.frequency_ellipses`); ``samples`` > 0
-    overlays |G(θ)| of that many θ drawn in U (exact, not linearised).
+    The bands are the range of |G| and of its phase over U
+    (:meth:`UncertaintyRegion.frequency_envelope`: exact evaluations on the
+    boundary of U, no linearisation); ``samples`` > 0 overlays G(θ) of that many
+    θ drawn inside U, which the band then contains.
 
     Parameters
     ----------
     region : UncertaintyRegion
     omega : array_like
-        Frequencies in rad/sample.
+        Frequencies in rad/sample (log-spaced reads best on the log axis).
     true_theta : array_like, optional
         θ0, drawn for comparison when known (simulations).
     samples : int
         Number of sampled plants to overlay.
     rng : numpy.random.Generator or int, optional
-        For the samples.
+        For the samples and the envelope.
     sampling_time : float, optional
         Label the axis in Hz instead of rad/sample.
+    envelope_samples : int
+        Boundary points of U evaluated for the bands.
     ax : sequence of two Axes, optional
         Magnitude and phase axes.
 
@@ -73,40 +77,51 @@ def plot_bode_uncertainty(
     numpy.ndarray of Axes (magnitude, phase)
     """
     omega = np.asarray(omega, dtype=float)
-    axes = _axes(ax, 2, sharex=True, figsize=(7, 6))
+    axes = _axes(ax, 2, sharex=True, figsize=(8, 6), layout="constrained")
     x = omega / (2 * np.pi * sampling_time) if sampling_time else omega
     unit = "frequency [Hz]" if sampling_time else "ω [rad/sample]"
-    ellipses = region.frequency_ellipses(omega)
-    lower, upper = ellipses.magnitude_bounds()
-    nominal = ellipses.center
-    floor = 1e-3 * np.abs(nominal).min()
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    envelope = region.frequency_envelope(omega, envelope_samples, generator)
     magnitude, phase = axes
+    drawn = [envelope.nominal]
     if samples:
-        responses = region.sample_frequency_responses(omega, samples, rng)
+        responses = region.sample_frequency_responses(omega, samples, generator)
         for i, response in enumerate(responses):
-            label = "G(θ), θ sampled in U" if i == 0 else None
-            magnitude.semilogx(
-                x, 20 * np.log10(np.abs(response)), color="0.75", lw=0.6, label=label
-            )
-            phase.semilogx(x, np.degrees(np.unwrap(np.angle(response))), color="0.75", lw=0.6)
+            label = f"G(θ), {samples} θ drawn in U" if i == 0 else None
+            magnitude.semilogx(x, 20 * np.log10(np.abs(response)), color="0.6", lw=0.5, label=label)
+            relative = np.angle(response * np.conj(envelope.nominal))
+            phase.semilogx(
+                x, np.degrees(np.unwrap(np.angle(envelope.nominal)) + relative), color="0.6",
+                lw=0.5,
+            )  # fmt: skip
+        drawn += list(responses)
+    stacked = np.abs(np.vstack(drawn))
+    low = np.minimum(envelope.magnitude_low, stacked.min(axis=0))
+    high = np.maximum(envelope.magnitude_high, stacked.max(axis=0))
+    alpha = region.ellipsoid.alpha
+    level = f"{100 * alpha:g} %" if alpha is not None else "U"
     magnitude.fill_between(
-        x,
-        20 * np.log10(np.maximum(lower, floor)),
-        20 * np.log10(upper),
-        color="C0",
-        alpha=0.3,
-        label=f"D, first-order band (α = {region.ellipsoid.alpha})",
-    )
-    magnitude.semilogx(x, 20 * np.log10(np.abs(nominal)), color="C0", label="G(θ̂)")
-    phase.semilogx(x, np.degrees(np.unwrap(np.angle(nominal))), color="C0")
+        x, 20 * np.log10(low), 20 * np.log10(high), color="C0", alpha=0.25, lw=0,
+        label=f"D: range of G(θ) over the {level} ellipsoid U",
+    )  # fmt: skip
+    phase.fill_between(
+        x, np.degrees(envelope.phase_low), np.degrees(envelope.phase_high), color="C0",
+        alpha=0.25, lw=0,
+    )  # fmt: skip
+    nominal_phase = np.degrees(np.unwrap(np.angle(envelope.nominal)))
+    magnitude.semilogx(x, 20 * np.log10(np.abs(envelope.nominal)), color="C0", lw=2.2,
+                       label="G(θ̂)")  # fmt: skip
+    phase.semilogx(x, nominal_phase, color="C0", lw=2.2)
     if true_theta is not None:
         g0, _ = region.structure.freqresp(true_theta, omega)
-        magnitude.semilogx(x, 20 * np.log10(np.abs(g0)), "k--", label="G0")
-        phase.semilogx(x, np.degrees(np.unwrap(np.angle(g0))), "k--")
+        style = {"color": "k", "lw": 1.0, "dashes": (4, 3)}
+        magnitude.semilogx(x, 20 * np.log10(np.abs(g0)), label="G0", **style)
+        relative = np.angle(g0 * np.conj(envelope.nominal))
+        phase.semilogx(x, nominal_phase + np.degrees(relative), **style)
     magnitude.set_ylabel("|G| [dB]")
     phase.set_ylabel("phase [deg]")
     phase.set_xlabel(unit)
-    magnitude.legend(loc="best", fontsize="small")
+    magnitude.legend(loc="lower left", fontsize="small")
     magnitude.set_title("Identified model with its uncertainty region D")
     for axis in axes:
         axis.grid(True, which="both", alpha=0.3)
@@ -119,6 +134,7 @@ def plot_nyquist_uncertainty(
     *,
     ellipse_omega: Any = None,
     true_theta: Any = None,
+    sampling_time: float | None = None,
     ax: Any = None,
 ) -> Any:
     """Nyquist curve of G(θ̂) with the uncertainty ellipses at selected ω.
@@ -132,27 +148,35 @@ def plot_nyquist_uncertainty(
         Frequencies at which to draw ellipses (default: 12 log-spaced in ``omega``).
     true_theta : array_like, optional
         θ0: its G0(e^{jω}) points are marked, which should lie in the ellipses.
+    sampling_time : float, optional
+        Label the ellipses with their frequency in Hz instead of rad/sample.
     ax : Axes, optional
     """
     omega = np.asarray(omega, dtype=float)
-    axis = _axes(ax, figsize=(6, 6))
+    axis = _axes(ax, figsize=(6, 6), layout="constrained")
     if ellipse_omega is None:
         positive = omega[omega > 0]
         ellipse_omega = np.geomspace(positive.min(), positive.max(), 12)
     nominal, _ = region.structure.freqresp(region.ellipsoid.center, omega)
-    axis.plot(nominal.real, nominal.imag, color="C0", label="G(e^{jω}, θ̂)")
+    axis.plot(nominal.real, nominal.imag, color="C0", label="G(θ̂) along ω")
     ellipses = region.frequency_ellipses(ellipse_omega)
     for i, boundary in enumerate(ellipses.boundary()):
         axis.plot(
-            boundary.real, boundary.imag, color="C1", lw=1.0, label="ellipses" if i == 0 else None
-        )
+            boundary.real, boundary.imag, color="C1", lw=1.0,
+            label="first-order ellipse of D at ω" if i == 0 else None,
+        )  # fmt: skip
+        w = float(np.atleast_1d(ellipse_omega)[i])
+        text = f"{w / (2 * np.pi * sampling_time):.2g} Hz" if sampling_time else f"ω={w:.2g}"
+        edge = boundary[np.argmax(boundary.real)]
+        axis.annotate(text, (edge.real, edge.imag), xytext=(3, 0), textcoords="offset points",
+                      fontsize="x-small", color="C1", va="center")  # fmt: skip
     if true_theta is not None:
         g0, _ = region.structure.freqresp(true_theta, ellipse_omega)
         axis.plot(g0.real, g0.imag, "k+", label="G0 at the same ω")
     axis.axhline(0, color="0.6", lw=0.5)
     axis.axvline(0, color="0.6", lw=0.5)
-    axis.set_xlabel("Re G")
-    axis.set_ylabel("Im G")
+    axis.set_xlabel("Re G(e^jω)")
+    axis.set_ylabel("Im G(e^jω)")
     axis.set_aspect("equal", adjustable="datalim")
     axis.legend(loc="best", fontsize="small")
     axis.set_title("Nyquist plot with first-order uncertainty ellipses")
@@ -197,21 +221,32 @@ def plot_ellipsoid(
 
 
 def plot_residual_tests(analysis: ResidualAnalysis, ax: Any = None) -> Any:
-    """Residual autocorrelation and input cross-correlation with their bands."""
-    axes = _axes(ax, 2, figsize=(7, 5))
+    """Residual autocorrelation and input cross-correlation with their bands.
+
+    The shaded band is ±z_α/√N (the per-lag confidence band at level α). In
+    closed loop only τ > 0 is tested: u(t) depends on past ε through C_id.
+    """
+    axes = _axes(ax, 2, figsize=(7, 5.5), layout="constrained")
     top, bottom = axes
+    band = f"±z/√N band ({analysis.alpha:.0%})"
     top.stem(analysis.lags, analysis.autocorrelation, basefmt=" ")
     top.axhspan(
-        -analysis.autocorrelation_bound, analysis.autocorrelation_bound, color="C1", alpha=0.2
-    )
+        -analysis.autocorrelation_bound, analysis.autocorrelation_bound, color="C1", alpha=0.2,
+        label=band,
+    )  # fmt: skip
     verdict = "white" if analysis.white else "NOT white"
-    top.set_title(f"Residual autocorrelation ({verdict} at {analysis.alpha:.0%})")
-    top.set_xlabel("lag τ")
+    top.set_title(f"Residual autocorrelation: {verdict} (portmanteau test at {analysis.alpha:.0%})")
+    top.set_xlabel("lag τ [samples]")
+    top.set_ylabel("R_ε(τ) / R_ε(0)")
+    top.legend(loc="upper right", fontsize="small")
     bottom.stem(analysis.cross_lags, analysis.cross_correlation, basefmt=" ")
     bottom.axhspan(-analysis.cross_bound, analysis.cross_bound, color="C1", alpha=0.2)
     verdict = "independent" if analysis.independent else "NOT independent"
-    bottom.set_title(f"Cross-correlation of ε with u ({verdict})")
-    bottom.set_xlabel("lag τ")
+    one_sided = analysis.cross_lags.min() > 0
+    tested = "τ > 0 only (closed loop)" if one_sided else "τ of both signs"
+    bottom.set_title(f"Cross-correlation of ε(t + τ) with u(t): {verdict}, {tested}")
+    bottom.set_xlabel("lag τ [samples]")
+    bottom.set_ylabel("R_εu(τ), normalised")
     for axis in axes:
         axis.grid(True, alpha=0.3)
     return axes
@@ -264,10 +299,15 @@ def plot_signals(
 
 
 def save_figure(figure: Any, path: str | Path, *, dpi: int = 110) -> str:
-    """Lay out, write and close ``figure``; return the file name (for reports)."""
-    figure.tight_layout()
+    """Lay out, write and close ``figure``; return the file name (for reports).
+
+    A figure without a layout engine gets ``tight_layout``; the bounding box is
+    fitted to everything drawn, so no label is clipped either way.
+    """
+    if figure.get_layout_engine() is None:
+        figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=dpi)
+    figure.savefig(path, dpi=dpi, bbox_inches="tight")
     import matplotlib.pyplot as plt
 
     plt.close(figure)

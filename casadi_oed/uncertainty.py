@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.polynomial import polynomial as npoly
 from scipy.stats import chi2 as chi2_distribution
 
 from .checks import as_float_array
@@ -26,6 +27,7 @@ from .structures import PolynomialStructure
 __all__ = [
     "Ellipsoid",
     "FrequencyEllipses",
+    "FrequencyEnvelope",
     "UncertaintyRegion",
     "Whitening",
     "chi2_quantile",
@@ -314,3 +316,94 @@ class UncertaintyRegion:
         covariance = self.ellipsoid.covariance * self.ellipsoid.chi2
         shape = mapping @ covariance @ mapping.transpose(0, 2, 1)
         return FrequencyEllipses(omega, center, 0.5 * (shape + shape.transpose(0, 2, 1)))
+
+    def frequency_envelope(
+        self, omega: Any, n_samples: int = 1000, rng: np.random.Generator | int | None = 0
+    ) -> FrequencyEnvelope:
+        """Range of |G(e^{jω}, θ)| and of its phase over θ ∈ U, per frequency.
+
+        Evaluated exactly (no linearisation) at ``n_samples`` points uniform on
+        the boundary of U, plus, at each ω, the two boundary points along the
+        first-order gradient of |G| and the two along that of arg G (where the
+        linearised extremes lie). The envelope is an inner approximation of the
+        exact range that tightens with ``n_samples``; unlike the first-order
+        ellipses it has no notch where the ellipse is large.
+        """
+        omega = as_float_array(np.atleast_1d(omega), "omega")
+        if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
+            raise InputError(f"n_samples must be a positive integer, got {n_samples!r}")
+        center, _ = self.structure.freqresp(self.ellipsoid.center, omega)
+        gradient, _ = self.structure.gradients(self.ellipsoid.center, omega)
+        factor = self.ellipsoid.whitening().factor  # θ = center + L x, ‖x‖ ≤ 1
+        responses = [_plant_responses(self.structure, self.sample(n_samples, rng, True), omega)]
+        safe = np.where(np.abs(center) > 0, center, 1.0)
+        for direction in (
+            np.real(np.conj(safe)[:, None] * gradient) / np.abs(safe)[:, None],  # ∇|G|
+            np.imag(np.conj(safe)[:, None] * gradient) / np.abs(safe)[:, None] ** 2,  # ∇ arg G
+        ):
+            white = direction @ factor  # gradient in x
+            norm = np.linalg.norm(white, axis=1, keepdims=True)
+            unit = np.where(norm > 0, white / np.where(norm > 0, norm, 1.0), 0.0)
+            for sign in (1.0, -1.0):
+                thetas = self.ellipsoid.center + sign * unit @ factor.T  # one θ per ω
+                responses.append(_plant_responses_diagonal(self.structure, thetas, omega))
+        values = np.vstack([center[None, :], *responses])
+        magnitude = np.abs(values)
+        # Phases relative to the nominal, wrapped to (−π, π], so the band follows G(θ̂).
+        nominal_phase = np.unwrap(np.angle(center))
+        relative = np.angle(values * np.conj(center)[None, :])
+        return FrequencyEnvelope(
+            omega,
+            center,
+            magnitude.min(axis=0),
+            magnitude.max(axis=0),
+            nominal_phase + relative.min(axis=0),
+            nominal_phase + relative.max(axis=0),
+        )
+
+
+@dataclass(frozen=True)
+class FrequencyEnvelope:
+    """Per-frequency range of the plants of D (:meth:`UncertaintyRegion.frequency_envelope`).
+
+    Attributes
+    ----------
+    omega : numpy.ndarray
+        Frequencies, rad/sample.
+    nominal : numpy.ndarray, complex
+        G(e^{jω}, θ̂) at the centre of U.
+    magnitude_low, magnitude_high : numpy.ndarray
+        min and max of |G| over the evaluated θ.
+    phase_low, phase_high : numpy.ndarray
+        min and max of the phase (rad), continuous along ω with the nominal's.
+    """
+
+    omega: np.ndarray
+    nominal: np.ndarray
+    magnitude_low: np.ndarray
+    magnitude_high: np.ndarray
+    phase_low: np.ndarray
+    phase_high: np.ndarray
+
+
+def _plant_responses(structure: PolynomialStructure, thetas: np.ndarray, omega: np.ndarray):
+    """G(e^{jω}, θ) for each θ (rows) at every ω: shape (len(thetas), len(omega))."""
+    z = np.exp(-1j * omega)
+    out = np.empty((thetas.shape[0], omega.size), dtype=complex)
+    for row, theta in enumerate(thetas):
+        p = structure.polynomials(theta)
+        denominator = np.convolve(p["a"], p["f"])
+        out[row] = npoly.polyval(z, p["b"]) / npoly.polyval(z, denominator)
+    return out
+
+
+def _plant_responses_diagonal(
+    structure: PolynomialStructure, thetas: np.ndarray, omega: np.ndarray
+) -> np.ndarray:
+    """G(e^{jω_i}, θ_i): one θ per frequency."""
+    z = np.exp(-1j * omega)
+    out = np.empty(omega.size, dtype=complex)
+    for i, theta in enumerate(thetas):
+        p = structure.polynomials(theta)
+        out[i] = npoly.polyval(z[i], p["b"]) / npoly.polyval(z[i], np.convolve(p["a"], p["f"]))
+    return out

@@ -97,9 +97,10 @@ def identification_step(run: DemoRun) -> dict[str, Any]:
     asymptotic = information_matrix(
         structure, plant.theta, plant.noise_variance, data.n_samples, 1.0, data.controller
     )
-    omega = np.geomspace(1e-3, np.pi, 600)
+    # 0.1–10 Hz: the decades below are flat (|G| = static gain) and say nothing.
+    omega = np.geomspace(0.03, np.pi, 800)
     files = ["estimate.json"]
-    figure, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    figure, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6), layout="constrained")
     plot_bode_uncertainty(
         region,
         omega,
@@ -110,12 +111,13 @@ def identification_step(run: DemoRun) -> dict[str, Any]:
         ax=axes,
     )
     files.append(save_figure(figure, output / "bode_uncertainty.png"))
-    figure, axis = plt.subplots(figsize=(6, 6))
+    figure, axis = plt.subplots(figsize=(6, 6), layout="constrained")
     plot_nyquist_uncertainty(
         region,
         np.linspace(1e-3, np.pi, 4000),
         ellipse_omega=np.linspace(0.3, 0.5, 9),
         true_theta=plant.theta,
+        sampling_time=LANDAU_SAMPLING_TIME,
         ax=axis,
     )
     axis.set_title("Nyquist plot near the first resonance, with uncertainty ellipses")
