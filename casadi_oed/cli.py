@@ -93,6 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"casadi-oed demo: report and figures written to {arguments.output.resolve()}")
         for step in report["steps"]:
             print(f"  {step}: {report['steps'][step]['summary']}")
+        if report["failed_steps"]:
+            print(f"casadi-oed demo: failed steps: {', '.join(report['failed_steps'])}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
     return 0
 
 

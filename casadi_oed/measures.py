@@ -180,7 +180,15 @@ class Measure(ABC):
     formula (:meth:`evaluate`) used to cross-check them.
     """
 
-    label: ClassVar[str] = "J"
+    symbol: ClassVar[str] = "J"
+
+    @property
+    def label(self) -> str:
+        """The measure's symbol for plots; an unweighted measure (W = 1) drops its W."""
+        weight = getattr(self, "weight", None)
+        if isinstance(weight, int | float) and not isinstance(weight, bool) and weight == 1:
+            return self.symbol.replace("W ", "")
+        return self.symbol
 
     def ratio(
         self,
@@ -292,7 +300,7 @@ class Sensitivity(Measure):
     """
 
     weight: Any = 1.0
-    label: ClassVar[str] = "|W S|"
+    symbol: ClassVar[str] = "|W S|"
 
     def _rows(self, omega, c_num, c_den, plant_num, plant_den, nominal):
         w = weight_response(self.weight, omega, "weight")
@@ -315,7 +323,7 @@ class ComplementarySensitivity(Measure):
     """
 
     weight: Any = 1.0
-    label: ClassVar[str] = "|W T|"
+    symbol: ClassVar[str] = "|W T|"
 
     def _rows(self, omega, c_num, c_den, plant_num, plant_den, nominal):
         w = weight_response(self.weight, omega, "weight")
@@ -338,7 +346,7 @@ class ProcessSensitivity(Measure):
     """
 
     weight: Any = 1.0
-    label: ClassVar[str] = "|W G S|"
+    symbol: ClassVar[str] = "|W G S|"
 
     def _rows(self, omega, c_num, c_den, plant_num, plant_den, nominal):
         w = weight_response(self.weight, omega, "weight")
@@ -362,7 +370,7 @@ class ControlSensitivity(Measure):
     """
 
     weight: Any = 1.0
-    label: ClassVar[str] = "|W C S|"
+    symbol: ClassVar[str] = "|W C S|"
 
     def _rows(self, omega, c_num, c_den, plant_num, plant_den, nominal):
         w = weight_response(self.weight, omega, "weight")
@@ -400,7 +408,7 @@ class FourBlock(Measure):
 
     left: tuple[Any, Any] = (1.0, 1.0)
     right: tuple[Any, Any] = (1.0, 1.0)
-    label: ClassVar[str] = "σ_max(T)"
+    symbol: ClassVar[str] = "σ_max(T)"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "left", _weight_pair(self.left, "left"))
@@ -446,7 +454,7 @@ class RelativeModelError(Measure):
 
     weight: Any = 1.0
     reference: Any = None
-    label: ClassVar[str] = "|W (G − G0)/G|"
+    symbol: ClassVar[str] = "|W (G − G0)/G|"
 
     def _reference(self, omega: np.ndarray, nominal: np.ndarray | None) -> np.ndarray:
         if self.reference is not None:

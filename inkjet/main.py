@@ -165,7 +165,7 @@ def run_chapter(
 
 def demo_step(run: Any) -> dict[str, Any]:
     """Reduced chapter 10 run for ``casadi-oed demo`` (4 DoD frequencies, 3 × 3 grid)."""
-    return run_chapter(Path(run.output), run.rng, [20.0, 30.0, 40.0, 60.0], (3, 3))
+    return run_chapter(Path(run.output), run.step_rng("inkjet"), [20.0, 30.0, 40.0, 60.0], (3, 3))
 
 
 INKJET_STEP = DemoStep(

@@ -9,7 +9,7 @@ allows:
 * **stealth** (Figure 7.3): Φ_r is the least costly spectrum of the stealth
   setting (``least_costly_design(..., setting="stealth")``, cost
   P_{y_r} + P_{u_r}) for the robust-performance requirement
-  |T(θ, C(θ̂))| ≤ γ on U (γ = 1.1 max_ω |T(θ̂)|, as in step 3), realised and
+  |S(θ, C(θ̂))| ≤ γ on U (γ = 1.1 max_ω |S(θ̂)|, as in step 3), realised and
   added to the MPC output while the MPC is fed y − G(θ̂) r;
 * **MPC-produced** (C.58): the MPC itself must collect, over the same N
   samples, at least the information P⁻¹_design that this design guarantees
@@ -38,12 +38,15 @@ import numpy as np
 
 from casadi_oed.cases.landau import LANDAU_SAMPLING_TIME, landau_plant
 from casadi_oed.demo import DemoRun, DemoStep
-from casadi_oed.demo.validation_design import designed_controller, landau_requirement
+from casadi_oed.demo.validation_design import (
+    designed_controller,
+    landau_requirement,
+    requirement_measure,
+)
 from casadi_oed.design import least_costly_design
 from casadi_oed.design.constraints import ExcitationCost, RobustPerformanceConstraint
 from casadi_oed.identification import Estimate, identify
 from casadi_oed.information import information_from_data
-from casadi_oed.measures import ComplementarySensitivity
 from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.plotting import save_figure
 from casadi_oed.robustness import validate_controller
@@ -94,7 +97,7 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     plant = landau_plant()
     controller = designed_controller(estimate)
     omega, gamma = landau_requirement(estimate, controller)
-    constraint = RobustPerformanceConstraint(ComplementarySensitivity(), controller, gamma, omega)
+    constraint = RobustPerformanceConstraint(requirement_measure(), controller, gamma, omega)
     design = least_costly_design(
         structure,
         theta,
@@ -151,7 +154,7 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
             controller,
             omega,
             gamma,
-            measure=ComplementarySensitivity(),
+            measure=requirement_measure(),
         )
         achieved = information_from_data(structure, theta, log.dataset(), estimate.noise_variance)
         reports[name] = report

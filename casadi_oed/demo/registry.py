@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, InputTypeError
+from ..errors import InputError, InputTypeError, OEDError
 from .identification import EXPERIMENT, IDENTIFICATION
 from .run import DemoRun, DemoStep
 from .validation_design import DESIGN, VALIDATION
@@ -90,7 +90,11 @@ def run_demo(
     Returns
     -------
     dict
-        The report (also written to ``output/report.json``).
+        The report (also written to ``output/report.json``). A step that raises
+        a :class:`~casadi_oed.errors.OEDError` (a solver that does not converge,
+        data that cannot be used) is reported as failed, with the error, in its
+        summary and in ``report["failed_steps"]``; the steps that need it are
+        skipped, the others still run.
     """
     import matplotlib
 
@@ -102,10 +106,20 @@ def run_demo(
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     run = DemoRun(output, seed, n_samples, np.random.default_rng(seed))
+    failed: list[str] = []
     for index, name in enumerate(plan, start=1):
+        missing = [need for need in registry[name].requires if need in failed]
+        if missing:
+            failed.append(name)
+            run.reports[name] = _failure(f"not run: it needs {', '.join(missing)}, which failed")
+            continue
         if progress is not None:
             progress(f"[{index}/{len(plan)}] {name}: {registry[name].description}")
-        run.reports[name] = registry[name].run(run)
+        try:
+            run.reports[name] = registry[name].run(run)
+        except OEDError as error:  # a solver or data failure: say so, run the others
+            failed.append(name)
+            run.reports[name] = _failure(f"{type(error).__name__}: {error}")
     report: dict[str, Any] = {
         "case": "C1 Landau flexible transmission",
         "seed": seed,
@@ -114,5 +128,10 @@ def run_demo(
     if run.estimate is not None:
         report["identified_structure"] = run.estimate.structure.to_dict()
     report["steps"] = run.reports
+    report["failed_steps"] = failed
     (output / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _failure(reason: str) -> dict[str, Any]:
+    return {"summary": f"FAILED — {reason}", "failed": True, "files": []}

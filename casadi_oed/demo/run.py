@@ -49,6 +49,15 @@ class DemoRun:
     controller: Any = None
     reports: dict[str, dict[str, Any]] = field(default_factory=dict)
 
+    def step_rng(self, name: str) -> np.random.Generator:
+        """A generator of its own for step ``name``, from the run's seed and the name.
+
+        Steps of other packages draw from it, so their numbers do not depend on
+        which steps ran before them (the Landau chain shares :attr:`rng`).
+        """
+        key = int.from_bytes(name.encode(), "little") % (2**63)
+        return np.random.default_rng(np.random.SeedSequence([self.seed, key]))
+
     def require(self, attribute: str, step: str) -> Any:
         """The value of ``attribute``, or an error naming the step that sets it."""
         value = getattr(self, attribute)

@@ -24,9 +24,9 @@ from ..control_design import pid_for_model
 from ..design import Design, least_costly_design
 from ..design.constraints import ExcitationCost, RobustPerformanceConstraint
 from ..design.duration import cost_versus_duration, duration_to_match
-from ..experiment import Plant, closed_loop_polynomials
+from ..experiment import Experiment, Plant, closed_loop_polynomials
 from ..identification import Estimate
-from ..measures import ComplementarySensitivity
+from ..measures import Sensitivity
 from ..plotting import plot_signals, plot_spectra, save_figure
 from ..polynomials import tf_to_polynomials
 from ..robustness import validate_controller
@@ -44,9 +44,21 @@ __all__ = [
 ]
 
 DESIGN_LENGTH = 500
-# γ = 1.1 max_ω |T(θ_init)|: the designed loop may lose 10 % of its nominal peak.
+# γ = 1.1 max_ω |S(θ_init)|: the loop may lose 10 % of its nominal modulus margin.
+# The sensitivity binds where the loop is fragile (below the first resonance); |T|
+# would bind at ω → 0, where |T(1)| = 1 for any integrating controller.
 PERFORMANCE_MARGIN = 1.1
 SHAPED_LAGS = 20
+#: The excitation cost (7.3) with the input counted: β_y = β_u = 1 (the power the
+#: excitation adds to y and to u), so a design cannot buy a small y_r with a huge u.
+DESIGN_COST = ExcitationCost(beta_y=1.0, beta_u=1.0)
+#: Frequencies of the requirement: log-spaced, as the figures' axes.
+REQUIREMENT_FREQUENCIES = np.geomspace(1e-3, np.pi, 100)
+
+
+def requirement_measure() -> Sensitivity:
+    """The performance measure of the demo's requirement: |S| (6.10), unweighted."""
+    return Sensitivity()
 
 
 def designed_controller(estimate: Estimate) -> Any:
@@ -59,12 +71,10 @@ def designed_controller(estimate: Estimate) -> Any:
 
 
 def landau_requirement(estimate: Estimate, controller: Any) -> tuple[np.ndarray, float]:
-    """The demo's requirement: ω (100 points) and γ = 1.1 max_ω |T(θ̂, C)|."""
-    omega = np.linspace(1e-3, np.pi, 100)
-    plant, _ = estimate.structure.freqresp(estimate.theta, omega)
-    response = controller(np.exp(1j * omega))
-    nominal = np.abs(plant * response / (1 + plant * response))
-    return omega, PERFORMANCE_MARGIN * float(nominal.max())
+    """The demo's requirement: ω (100 log-spaced points) and γ = 1.1 max_ω |S(θ̂, C)|."""
+    omega = REQUIREMENT_FREQUENCIES
+    nominal = requirement_measure().evaluate(estimate.freqresp(omega)[0], controller, omega)
+    return omega, PERFORMANCE_MARGIN * float(np.max(nominal))
 
 
 def validation_step(run: DemoRun) -> dict[str, Any]:
@@ -75,22 +85,32 @@ def validation_step(run: DemoRun) -> dict[str, Any]:
     estimate: Estimate = run.require("estimate", "identification")
     controller = designed_controller(estimate)
     omega, gamma = landau_requirement(estimate, controller)
+    # Validated on a grid four times denser than the requirement's, so the plot
+    # shows the resonances without kinks; γ is the same scalar.
     report = validate_controller(
         estimate.ellipsoid(0.95),
         estimate.structure,
         controller,
-        omega,
+        np.geomspace(omega[0], omega[-1], 4 * omega.size),
         gamma,
-        measure=ComplementarySensitivity(),
+        measure=requirement_measure(),
     )
-    figure, axis = plt.subplots(figsize=(7, 4))
-    report.plot(ax=axis)
-    axis.set_title("Validation of C(θ̂) over D: |T| nominal and worst case vs γ")
+    figure, axis = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+    report.plot(ax=axis, sampling_time=LANDAU_SAMPLING_TIME)
+    axis.set_title(
+        f"C(θ̂) over D: worst-case |S| / γ = {report.worst_ratio:.3f} (≤ 1: "
+        f"{'pass' if report.worst_ratio <= 1 else 'FAIL'}), robustly stable: "
+        f"{'pass' if report.stable else 'FAIL'}",
+        fontsize=9,
+    )
     run.controller = controller
+    hz = report.worst_frequency / (2 * np.pi * LANDAU_SAMPLING_TIME)
     return {
         "summary": (
-            f"C(θ̂) robustly stable: {report.stable}; worst-case |T| / γ = "
-            f"{report.worst_ratio:.3f} at ω = {report.worst_frequency:.3f} rad/sample"
+            f"C(θ̂) robustly stable over D: {'pass' if report.stable else 'FAIL'}; "
+            f"worst-case |S| ≤ γ = 1.1·max|S(θ̂)|: "
+            f"{'pass' if report.worst_ratio <= 1 else 'FAIL'} (J_WC/γ = {report.worst_ratio:.3f} "
+            f"at {hz:.2f} Hz)"
         ),
         "controller": {
             "numerator_z_inverse": tf_to_polynomials(controller)[0].tolist(),
@@ -102,9 +122,10 @@ def validation_step(run: DemoRun) -> dict[str, Any]:
     }
 
 
-def _output_perturbation(plant: Plant, controller_id: Any, r: np.ndarray) -> np.ndarray:
-    """y_r = G S_id r (6.2), the part of y caused by the excitation."""
-    return lfilter(*closed_loop_polynomials(plant, controller_id)["y_r"], r)
+def _induced(plant: Plant, controller_id: Any, r: np.ndarray) -> dict[str, np.ndarray]:
+    """y_r = G S_id r and u_r = S_id r (6.2): the parts of y and u caused by r."""
+    loop = closed_loop_polynomials(plant, controller_id)
+    return {"y": lfilter(*loop["y_r"], r), "u": lfilter(*loop["u_r"], r)}
 
 
 def design_step(run: DemoRun) -> dict[str, Any]:
@@ -114,68 +135,72 @@ def design_step(run: DemoRun) -> dict[str, Any]:
     output, rng = run.output, run.rng
     estimate: Estimate = run.require("estimate", "identification")
     controller = run.require("controller", "validation")
-    structure, theta = estimate.structure, estimate.theta
     controller_id = landau_controller()
     omega, gamma = landau_requirement(estimate, controller)
-    constraints = [
-        RobustPerformanceConstraint(ComplementarySensitivity(), controller, gamma, omega)
-    ]
-    arguments = (structure, theta, estimate.noise_variance)
-    cost = ExcitationCost(beta_y=1.0)
-    shaped = least_costly_design(
-        *arguments, DESIGN_LENGTH, constraints, MASpectrum(SHAPED_LAGS), cost, controller_id
-    )
-    white = least_costly_design(
-        *arguments, DESIGN_LENGTH, constraints, WhiteSpectrum(), cost, controller_id
-    )
-    matching_N, white_matching = duration_to_match(
-        shaped.cost,
-        *arguments,
-        constraints,
-        WhiteSpectrum(),
-        cost,
-        controller_id,
-        N_start=DESIGN_LENGTH,
-    )
+    constraints = [RobustPerformanceConstraint(requirement_measure(), controller, gamma, omega)]
+    experiment = Experiment.from_estimate(estimate, DESIGN_LENGTH, controller_id=controller_id)
+    common = {"constraints": constraints, "cost": DESIGN_COST}
+    shaped = least_costly_design(experiment=experiment, spectrum=MASpectrum(SHAPED_LAGS), **common)
+    white = least_costly_design(experiment=experiment, spectrum=WhiteSpectrum(), **common)
+    matching_n, white_matching = duration_to_match(
+        shaped.cost, experiment=experiment, spectrum=WhiteSpectrum(), N_start=DESIGN_LENGTH,
+        **common,
+    )  # fmt: skip
     study = cost_versus_duration(
-        *arguments,
-        [125, 250, 500, 1000, 2000, 4000],
-        constraints,
-        MASpectrum(SHAPED_LAGS),
-        cost,
-        controller_id,
+        experiment=experiment,
+        N_values=[125, 250, 500, 1000, 2000, 4000],
+        spectrum=MASpectrum(SHAPED_LAGS),
+        **common,
     )
     shaped.save(output / "design_shaped.json")
-    plant = Plant(structure, theta, estimate.noise_variance)
-    traces = {
-        "shaped, N = 500": _output_perturbation(plant, controller_id, shaped.realize(rng=rng)),
-        "white, N = 500": _output_perturbation(plant, controller_id, white.realize(rng=rng)),
-        f"white, N = {matching_N}": _output_perturbation(
-            plant, controller_id, white_matching.realize(rng=rng)
-        ),
+    plant = experiment.plant
+    realised = {
+        "shaped, N = 500": shaped.realize(rng=rng),
+        "white, N = 500": white.realize(rng=rng),
+        f"white, N = {matching_n}": white_matching.realize(rng=rng),
     }
+    induced = {name: _induced(plant, controller_id, r) for name, r in realised.items()}
+    traces = {name: signals["y"] for name, signals in induced.items()}
     files = ["design_shaped.json", _plot_spectra(output, shaped, white)]
     names = list(traces)
     files.append(_plot_traces(output, traces, "design_yr_n500.png", names[:2], "7.1"))
     files.append(
         _plot_traces(output, traces, "design_yr_matching.png", [names[0], names[2]], "7.2")
     )
-    figure, axis = plt.subplots(figsize=(6, 4))
+    figure, axis = plt.subplots(figsize=(6, 4), layout="constrained")
     study.plot(ax=axis)
     files.append(save_figure(figure, output / "design_cost_vs_N.png"))
     ratio = white.cost / shaped.cost
+    both_hold = shaped.passed and white.passed
+    length_ratio = matching_n / DESIGN_LENGTH
     return {
         "summary": (
-            f"N=500: white noise perturbs y {ratio:.2f}x more than the shaped spectrum; "
-            f"white noise needs N={matching_N} ({matching_N / DESIGN_LENGTH:.2f}x) to be as cheap"
+            f"N=500, cost = power of y_r + u_r: both designs hold |S| ≤ γ on the dense check: "
+            f"{'pass' if both_hold else 'FAIL'}; white costs {ratio:.2f}x the shaped spectrum "
+            f"(r power {white.power:.2f} vs {shaped.power:.2f}); white needs N={matching_n} "
+            f"({length_ratio:.2f}x) to be as cheap (seed Fig. 7.2: about 2x)"
         ),
         "gamma": gamma,
+        "measure": requirement_measure().to_dict(),
+        "cost": {"beta_y": DESIGN_COST.beta_y, "beta_u": DESIGN_COST.beta_u},
         "shaped": _summary(shaped),
         "white": _summary(white),
-        "output_perturbation_ratio_white_over_shaped": ratio,
-        "white_noise_length_to_match": matching_N,
-        "length_ratio": matching_N / DESIGN_LENGTH,
-        "realised_output_power": {name: float(np.mean(y**2)) for name, y in traces.items()},
+        "cost_ratio_white_over_shaped": ratio,
+        "white_noise_length_to_match": matching_n,
+        "length_ratio": length_ratio,
+        "powers": {
+            name: {
+                "r": float(design.power),
+                "u_r": float(design.induced_power("u")),
+                "y_r": float(design.induced_power("y")),
+            }
+            for name, design in (("shaped", shaped), ("white", white))
+        },
+        "realised_power": {
+            name: {"r": float(np.mean(realised[name] ** 2))}
+            | {f"{key}_r": float(np.mean(value**2)) for key, value in signals.items()}
+            for name, signals in induced.items()
+        },
         "cost_versus_N": study.to_dict(),
         "files": files,
     }

@@ -356,31 +356,39 @@ class ValidationReport:
             "worst_case": [finite_or_none(v) for v in self.worst_case],
         }
 
-    def plot(self, ax: Any = None) -> Any:
-        """Nominal J, worst case J_WC and γ against ω (log-log); returns the axes.
+    def plot(self, ax: Any = None, *, sampling_time: float | None = None) -> Any:
+        """Nominal J, worst case J_WC and γ against frequency (log-log); returns the axes.
 
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
             Axes to draw on (a new figure otherwise).
+        sampling_time : float, optional
+            Frequency axis in Hz instead of rad/sample.
         """
         import matplotlib.pyplot as plt
 
         if ax is None:
-            _, ax = plt.subplots(figsize=(6.0, 4.0))
-        ax.loglog(self.omega, self.nominal, label=f"nominal {self.measure}")
-        ax.loglog(self.omega, self.worst_case, label="worst case over U")
-        ax.loglog(self.omega, self.gamma, "k--", label="γ")
-        ax.axvline(self.worst_frequency, color="0.6", linewidth=0.8)
-        verdict = "validated" if self.passed else "not validated"
+            _, ax = plt.subplots(figsize=(7.0, 4.0), layout="constrained")
+        x = self.omega / (2 * np.pi * sampling_time) if sampling_time else self.omega
+        ax.loglog(x, self.nominal, label=f"nominal {self.measure} at θ̂")
+        ax.loglog(x, self.worst_case, label=f"worst case {self.measure} over U")
+        ax.loglog(x, self.gamma, "k--", label="bound γ")
+        worst = (
+            self.worst_frequency / (2 * np.pi * sampling_time)
+            if sampling_time
+            else (self.worst_frequency)
+        )
+        ax.axvline(worst, color="0.6", linewidth=0.8, label="largest J_WC/γ")
+        verdict = "validated" if self.passed else "NOT validated"
         ax.set_title(
-            f"{verdict}: stable={self.stable} (margin {self.stability.margin:.3g}), "
-            f"max J_WC/γ = {self.worst_ratio:.3g}",
+            f"{verdict}: max J_WC/γ = {self.worst_ratio:.3g} (≤ 1 passes); robustly stable: "
+            f"{self.stable} (stability radius factor {self.stability.margin:.3g}, > 1 passes)",
             fontsize=9,
         )
-        ax.set_xlabel("ω (rad/sample)")
+        ax.set_xlabel("frequency [Hz]" if sampling_time else "ω [rad/sample]")
         ax.set_ylabel(self.measure)
-        ax.legend()
+        ax.legend(fontsize="small")
         return ax
 
 

@@ -99,3 +99,36 @@ def test_cli_lists_steps_and_prints_its_version(capsys):
 def test_demo_step_is_a_small_value():
     step = DemoStep("x", lambda run: {"summary": "", "files": []}, "a step")
     assert step.requires == () and step.order == 100
+
+
+def test_a_failing_step_is_reported_and_the_others_still_run(tmp_path, monkeypatch, capsys):
+    from casadi_oed.errors import SolverError
+
+    def broken(run):
+        raise SolverError("did not converge", solver="IPOPT", status="Maximum_Iterations_Exceeded")
+
+    steps = dict(available_steps())
+    steps["validation"] = DemoStep("validation", broken, "broken", ("identification",), 30)
+    monkeypatch.setattr(registry, "available_steps", lambda: steps)
+    report = registry.run_demo(tmp_path, steps=["design", "identification"])
+    assert report["failed_steps"] == ["validation", "design"]
+    assert report["steps"]["validation"]["summary"].startswith("FAILED — SolverError")
+    assert "needs validation, which failed" in report["steps"]["design"]["summary"]
+    assert "theta0 in U" in report["steps"]["identification"]["summary"]
+    monkeypatch.setattr("casadi_oed.demo.available_steps", lambda: steps)
+    assert main(["demo", "--output", str(tmp_path), "--steps", "validation", "--quiet"]) == 1
+    assert "failed steps: validation" in capsys.readouterr().err
+
+
+def test_step_generators_depend_on_the_seed_and_the_name_only(tmp_path):
+    import numpy as np
+
+    first = DemoRun(tmp_path, 7, 200, np.random.default_rng(7))
+    second = DemoRun(tmp_path, 7, 200, np.random.default_rng(7))
+    second.rng.standard_normal(1000)  # other steps drew from the shared generator
+    assert first.step_rng("inkjet").random() == second.step_rng("inkjet").random()
+    assert first.step_rng("inkjet").random() != first.step_rng("crystallization").random()
+    assert (
+        first.step_rng("inkjet").random()
+        != DemoRun(tmp_path, 8, 200, None).step_rng("inkjet").random()
+    )

@@ -477,7 +477,13 @@ def test_validation_report_pass_fail_plot_and_json():
     assert not unstable.stable and not unstable.passed
     ax = good.plot()
     labels = [line.get_label() for line in ax.get_lines() if not line.get_label().startswith("_")]
-    assert labels == [f"nominal {measure.label}", "worst case over U", "γ"]
+    assert labels == [
+        f"nominal {measure.label} at θ̂",
+        f"worst case {measure.label} over U",
+        "bound γ",
+        "largest J_WC/γ",
+    ]
+    assert measure.label == "|T|"  # unweighted: no undefined W in the labels
     np.testing.assert_allclose(ax.get_lines()[1].get_ydata(), good.worst_case)
     content = json.loads(json.dumps(good.to_dict()))
     assert content["passed"] is True and len(content["worst_case"]) == omega.size
