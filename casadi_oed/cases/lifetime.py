@@ -10,7 +10,9 @@ D1 — Landau loop (C1 plant, C1 controller ``landau_controller()``), Box–Jenk
      H to G, which the two-scenario initialisation of footnote 7 cannot separate).
      D_adm: four-block measure (6.11) with weights W_l = (0.24, 0.24), W_r = (1, 1):
      J(G_com, C_com) = 0.880.
-     * plant change (H1 true): B ×1.4 (actuator gain up 40 %): J = 1.053;
+     * plant change (H1 true): the first resonance moves from 0.3936 to 0.365
+       rad/sample at the same pole radius (a heavier load): J = 1.06; the PID
+       that ``pid_for_model`` designs on the changed plant restores J < 1;
      * disturbance change (H0 true): B ×1.2 (J = 0.941, still admissible, near the
        boundary), d1 = −0.9, σ_e² = 0.2.
 D2 — first-order plant G = 0.36 z⁻¹/(1 − 0.7 z⁻¹) (the plant of C2), H =
@@ -79,6 +81,18 @@ def _bj_theta(b: Any, d1: float, f: Any) -> np.ndarray:
     return np.concatenate([np.asarray(b, float), [d1], np.asarray(f, float)[1:]])
 
 
+def _moved_resonance(a: np.ndarray, old: float, new: float) -> np.ndarray:
+    """A with its pole pair at angle ``old`` moved to angle ``new`` (same modulus)."""
+    roots = np.roots(a)
+    moved = [
+        abs(z) * np.exp(1j * np.sign(np.angle(z)) * new)
+        if abs(abs(np.angle(z)) - old) < 0.01
+        else z
+        for z in roots
+    ]
+    return np.real(np.poly(moved))
+
+
 def lifetime_case_d1() -> DiagnosisCase:
     """Case D1: the Landau loop with an AR(1) disturbance (see the module docstring)."""
     c1 = landau()
@@ -92,7 +106,7 @@ def lifetime_case_d1() -> DiagnosisCase:
         noise_variance=0.1,
         controller=landau_controller(),
         measure=FourBlock(left=(0.24, 0.24), right=(1.0, 1.0)),
-        plant_change=Plant(structure, _bj_theta(1.4 * b, -0.7, f), 0.1),
+        plant_change=Plant(structure, _bj_theta(b, -0.7, _moved_resonance(f, 0.3936, 0.365)), 0.1),
         disturbance_change=Plant(structure, _bj_theta(1.2 * b, -0.9, f), 0.2),
     )
 

@@ -30,7 +30,12 @@ from ..robustness.trust_region import maximize_ratio_on_ball
 from ..structures import PolynomialStructure
 from ..uncertainty import Ellipsoid
 
-__all__ = ["AdmissibleSet", "DecisionReliability", "EmptyAdmissibleSetError", "best_case_performance"]
+__all__ = [
+    "AdmissibleSet",
+    "DecisionReliability",
+    "EmptyAdmissibleSetError",
+    "best_case_performance",
+]
 
 #: Default frequency grid size on (0, π]: dense enough for the |p| = 0.986 resonance
 #: of the Landau plant (half-power width ≈ 2(1 − |p|) = 0.028 rad/sample ≈ 9 points).
@@ -175,21 +180,36 @@ class AdmissibleSet:
         return value[0] if single else value
 
     def is_stabilised(self, theta: Any) -> np.ndarray | bool:
-        """Whether C stabilises G(θ) (closed-loop poles strictly inside the unit circle)."""
+        """Whether C stabilises G(θ) (closed-loop poles strictly inside the unit circle).
+
+        Vectorised over rows of θ: the roots of every characteristic polynomial
+        A F S + B R are the eigenvalues of its companion matrix, all in one call.
+        """
         theta = np.asarray(theta, dtype=float)
         rows = np.atleast_2d(theta)
         numerator, denominator = tf_to_polynomials(self.controller, "controller")
-        stable = np.empty(rows.shape[0], dtype=bool)
-        for index, row in enumerate(rows):
+        polynomials = []
+        for row in rows:
             p = self.structure.polynomials(row)
-            characteristic = characteristic_polynomial(
-                p["b"], np.convolve(p["a"], p["f"]), numerator, denominator
+            polynomials.append(
+                characteristic_polynomial(
+                    p["b"], np.convolve(p["a"], p["f"]), numerator, denominator
+                )
             )
-            characteristic = np.trim_zeros(characteristic, "b")
-            roots = np.roots(characteristic) if characteristic.size > 1 else np.zeros(0)
-            stable[index] = abs(characteristic[0]) > 1e-12 and bool(
-                np.all(np.abs(roots) < 1.0)
-            )
+        width = max(len(p) for p in polynomials)
+        stacked = np.array([np.pad(p, (0, width - len(p))) for p in polynomials])
+        leading = stacked[:, 0]
+        proper = np.abs(leading) > 1e-12
+        monic = stacked[:, 1:] / np.where(proper, leading, 1.0)[:, None]
+        degree = monic.shape[1]
+        if degree == 0:
+            stable = proper
+        else:
+            companion = np.zeros((rows.shape[0], degree, degree))
+            companion[:, 0, :] = -monic
+            companion[:, np.arange(1, degree), np.arange(degree - 1)] = 1.0
+            radius = np.abs(np.linalg.eigvals(companion)).max(axis=1)
+            stable = proper & (radius < 1.0)
         return bool(stable[0]) if theta.ndim == 1 else stable
 
     def performance(self, theta: Any) -> float:

@@ -239,5 +239,5 @@ def predicted_rate(
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     samples = generator.multivariate_normal(theta, np.linalg.inv(information), size=n_samples)
     curve = admissible.performance_curve(samples).max(axis=1)
-    outside = ~(admissible.contains_many(samples))
+    outside = ~((curve < admissible.threshold) & admissible.is_stabilised(samples))
     return _rate(outside, curve)

@@ -1,0 +1,655 @@
+"""Joint design of the diagnosis and re-identification experiments, problem (8.16).
+
+    min_{Φ_det, Φ_id}  J_r(Φ_det, θ_H1) + J_r(Φ_id, θ_H1)                (8.16)
+    s.t.  J_r(Φ_det, θ_H0) ≤ β                                        (H0 cost bound)
+          J(G(θ), C_com, ω) ≤ 1   ∀θ ∈ Ū(θ_H0, I_0, α0), ω on a grid       (8.13)
+          J(G(θ), C_com, ω*) ≥ 1  ∀θ ∈ Ū(θ_H1, I_1, α1)                    (8.17)
+          J(G(θ), C(θ_H1), ω) ≤ 1 ∀θ ∈ U(θ_H1, I_id, α_id), ω on a grid    (8.15)
+
+with I_0 = I(θ_H0, Φ_det), I_1 = I(θ_H1, Φ_det) and I_id = I_1 + I(θ_H1, Φ_id):
+the re-identification uses the diagnosis data as its prior, (8.6)–(8.7). θ_H0
+and θ_H1 come from the two-scenario initialisation
+(:func:`~casadi_oed.diagnosis.two_scenario_initialisation`). Both experiments
+run in the loop [C_com G0] (C_id = C_com) and last N samples each.
+
+(8.13) and (8.15) are the LMI (7.6) of :class:`~casadi_oed.RobustPerformanceConstraint`.
+(8.17) is its mirror, :class:`DetectionConstraint`: J² ≥ 1 ⇔ θ̃ᵀ(N − D)θ̃ ≥ 0,
+and by the (lossless) S-lemma this holds on the ellipsoid iff
+∃ s ≥ 0 : s (N − D) + E(I_1) ⪰ 0, E = blockdiag(I_1, −χ_α1), affine in Φ_det.
+ω* is searched over the frequencies where J(θ_H1, ω) > 1 (footnote 9). Every
+block works in coordinates whitened at its own θ (DESIGN.md §5), and every
+solution is checked a posteriori: (8.13), (8.15) with the exact worst case on
+a 10× denser grid (failing frequencies are added and the problem re-solved),
+(8.17) with the exact best case over Ū.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..design import ExcitationCost, RobustPerformanceConstraint
+from ..design.constraints import ConstraintCheck, DesignConstraint
+from ..design.problem import DesignContext, information_terms
+from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
+from ..measures import Measure
+from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
+from ..structures import PolynomialStructure
+from ..uncertainty import Ellipsoid, chi2_quantile
+from .admissible import AdmissibleSet, best_case_performance
+
+__all__ = ["DetectionConstraint", "JointDesign", "joint_design", "separate_designs"]
+
+_ACCEPTED = ("optimal", "optimal_inaccurate")
+
+
+@dataclass
+class DetectionConstraint(DesignConstraint):
+    """J(G(θ), C, ω*) ≥ 1 for all θ in the designed ellipsoid, (8.17).
+
+    S-lemma: ∃ s ≥ 0 with s (N − D) + blockdiag(X̃, −χ) ⪰ 0 in whitened
+    coordinates (the multiplier sits on the constant form, so the LMI is affine
+    in the spectrum).
+
+    Parameters
+    ----------
+    measure : Measure
+    controller : control.TransferFunction, (num, den) or number
+        C(θ_com), the controller whose performance must fail on every plant of Ū.
+    omega_star : float
+        ω* in [0, π] rad/sample.
+    alpha : float
+        α1, the probability level of Ū.
+    threshold : float
+        The performance level (1 in the seed).
+    """
+
+    measure: Measure
+    controller: Any
+    omega_star: float
+    alpha: float = 0.9
+    threshold: float = 1.0
+    name: str = "detection (8.17)"
+
+    def _form(self, context: Any) -> np.ndarray:
+        omega = np.array([float(self.omega_star)])
+        fraction = context.structure.plant_fraction(omega)
+        from ..polynomials import controller_response
+
+        ratio = self.measure.ratio(omega, controller_response(self.controller, omega), fraction)
+        nominal = float(ratio.evaluate(context.theta)[0])
+        if nominal <= self.threshold:
+            raise InfeasibleDesignError(
+                f"omega_star = {self.omega_star:.4g}: the H1 model has J = {nominal:.6g} <= "
+                f"{self.threshold:g} there, so no experiment can guarantee detection at this "
+                "frequency; choose omega_star where J(θ_H1, ω) > 1",
+                constraint=self.name,
+                best_gamma=nominal,
+            )
+        k = context.structure.n_params
+        shift = np.zeros((k + 1, k + 1))
+        shift[:k, :k], shift[:k, k], shift[k, k] = context.transform, context.theta, 1.0
+        numerator, denominator = ratio.congruence(shift).forms()
+        form = numerator[0] - self.threshold**2 * denominator[0]
+        return form / np.linalg.norm(form)
+
+    def build(self, context: Any) -> list[cp.Constraint]:
+        k = context.structure.n_params
+        chi2 = chi2_quantile(self.alpha, k)
+        form = context.data(self._form(context), symmetric=True)
+        multiplier = cp.Variable(nonneg=True)
+        ellipsoid = cp.bmat(
+            [[context.information, np.zeros((k, 1))], [np.zeros((1, k)), -chi2 * np.ones((1, 1))]]
+        )
+        return [multiplier * form + ellipsoid >> 0]
+
+    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+        k = len(information)
+        ellipsoid = Ellipsoid(context.theta, information, chi2_quantile(self.alpha, k))
+        best = best_case_performance(
+            ellipsoid, context.structure, self.controller, [self.omega_star], self.measure
+        )[0]
+        margin = self.threshold / best
+        return ConstraintCheck(
+            self.name, float(margin), bool(margin <= 1.0 + 1e-6), details={"best_case": float(best)}
+        )
+
+
+@dataclass(frozen=True)
+class JointDesign:
+    """Solution of (8.16) (or of the two-stage baseline of :func:`separate_designs`).
+
+    Attributes
+    ----------
+    omega_star : float
+        The chosen ω* of (8.17).
+    diagnosis, reidentification : DesignedSpectrum
+        Φ_r,det and Φ_r,id.
+    cost_diagnosis, cost_reidentification : float
+        J_r(Φ_det, θ_H1) and J_r(Φ_id, θ_H1), (7.3).
+    cost_diagnosis_h0 : float
+        J_r(Φ_det, θ_H0), bounded by β.
+    information_h0, information_h1, information_id : numpy.ndarray
+        I_0, I_1 and I_id of (8.13)–(8.15).
+    checks : list of ConstraintCheck
+        A-posteriori checks (all pass).
+    candidates : dict
+        ω* tried → objective (``inf`` when infeasible).
+    """
+
+    omega_star: float
+    diagnosis: DesignedSpectrum
+    reidentification: DesignedSpectrum
+    cost_diagnosis: float
+    cost_reidentification: float
+    cost_diagnosis_h0: float
+    information_h0: np.ndarray
+    information_h1: np.ndarray
+    information_id: np.ndarray
+    checks: list[ConstraintCheck]
+    candidates: dict[float, float] = field(default_factory=dict)
+
+    @property
+    def total_cost(self) -> float:
+        """J_r(Φ_det, θ_H1) + J_r(Φ_id, θ_H1), the objective of (8.16)."""
+        return self.cost_diagnosis + self.cost_reidentification
+
+    @property
+    def passed(self) -> bool:
+        """Every a-posteriori check holds."""
+        return all(check.passed for check in self.checks)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {
+            "omega_star": self.omega_star,
+            "diagnosis_coefficients": self.diagnosis.coefficients.tolist(),
+            "reidentification_coefficients": self.reidentification.coefficients.tolist(),
+            "cost_diagnosis": self.cost_diagnosis,
+            "cost_reidentification": self.cost_reidentification,
+            "cost_diagnosis_h0": self.cost_diagnosis_h0,
+            "total_cost": self.total_cost,
+            "information_h0": self.information_h0.tolist(),
+            "information_h1": self.information_h1.tolist(),
+            "information_id": self.information_id.tolist(),
+            "checks": [check.to_dict() for check in self.checks],
+            "candidates": {str(k): v for k, v in self.candidates.items()},
+        }
+
+
+@dataclass(frozen=True)
+class _Scenario:
+    """Numbers of one scenario θ: information terms, whitening and cost vector."""
+
+    context: DesignContext
+    noise: np.ndarray
+    basis: np.ndarray
+    cost: np.ndarray
+
+    def information(self, coefficients: Any, experiments: int = 1) -> Any:
+        """Whitened I(θ, Φ) of ``experiments`` N-sample experiments (cvxpy or numpy)."""
+        transform = self.context.transform
+        k = transform.shape[0]
+        noise = transform.T @ self.noise @ transform
+        basis = np.einsum("ji,mjk,kl->mil", transform, self.basis, transform)
+        if isinstance(coefficients, cp.Expression):
+            flat = basis.reshape(basis.shape[0], k * k).T
+            stacked = cp.reshape(flat @ coefficients, (k, k), order="F")
+            return experiments * 0.5 * (noise + noise.T) + 0.5 * (stacked + stacked.T)
+        return experiments * noise + np.tensordot(coefficients, basis, axes=1)
+
+    def raw_information(self, coefficients: np.ndarray) -> np.ndarray:
+        value = self.noise + np.tensordot(coefficients, self.basis, axes=1)
+        return 0.5 * (value + value.T)
+
+
+def _scenario(
+    structure: PolynomialStructure,
+    theta: np.ndarray,
+    noise_variance: float,
+    N: int,
+    controller: Any,
+    spectrum: Spectrum,
+    cost: ExcitationCost,
+) -> _Scenario:
+    context = DesignContext(structure, theta, noise_variance, N, controller, "closed", spectrum)
+    context.parametric = False
+    noise, basis = information_terms(context)
+    reference = noise + basis[0] if isinstance(spectrum, MASpectrum) else noise + basis.mean(0)
+    context.transform = np.linalg.inv(np.linalg.cholesky(reference)).T
+    return _Scenario(context, noise, basis, cost.linear(context))
+
+
+def _copy_context(scenario: _Scenario, information: Any) -> DesignContext:
+    base = scenario.context
+    context = DesignContext(
+        base.structure,
+        base.theta,
+        base.noise_variance,
+        base.N,
+        base.controller_id,
+        base.setting,
+        base.spectrum,
+        transform=base.transform,
+    )
+    context.parametric = False
+    context.information = information
+    return context
+
+
+def _solve(problem: cp.Problem) -> str:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+        for options in ({}, {"static_regularization_constant": 1e-7}):
+            try:
+                problem.solve(solver=cp.CLARABEL, **options)
+            except cp.error.SolverError:
+                continue
+            if problem.status in _ACCEPTED or problem.status.startswith("infeasible"):
+                return problem.status
+    return str(problem.status)
+
+
+class _Problem:
+    """One instance of (8.16) at a fixed ω* (or one stage of the separate baseline)."""
+
+    def __init__(self, setup: dict[str, Any], omega_star: float | None, stage: str) -> None:
+        self.setup, self.stage = setup, stage
+        self.omega_star = omega_star
+
+    def solve(self, grids: dict[str, np.ndarray], fixed_diagnosis: np.ndarray | None) -> dict:
+        s = self.setup
+        h0, h1, spectrum = s["h0"], s["h1"], s["spectrum"]
+        n = spectrum.n_coefficients
+        c_det = cp.Variable(n) if fixed_diagnosis is None else fixed_diagnosis
+        c_id = cp.Variable(n) if self.stage != "diagnosis" else np.zeros(n)
+        constraints: list[cp.Constraint] = []
+        blocks: list[tuple[DesignConstraint, DesignContext, Any]] = []
+        scale = s["cost_scale"]
+        if fixed_diagnosis is None:
+            constraints += spectrum.positivity(c_det)
+            constraints.append(h0.cost @ c_det <= s["beta"])
+            ctx0 = _copy_context(h0, h0.information(c_det))
+            ctx1 = _copy_context(h1, h1.information(c_det))
+            performance = RobustPerformanceConstraint(
+                s["measure"],
+                s["controller"],
+                s["threshold"],
+                grids["h0"],
+                alpha=s["alpha0"],
+                name="no false alarm (8.13)",
+            )
+            detection = DetectionConstraint(
+                s["measure"], s["controller"], self.omega_star, s["alpha1"], s["threshold"]
+            )
+            blocks += [(performance, ctx0, "h0"), (detection, ctx1, "h1")]
+        if self.stage != "diagnosis":
+            constraints += spectrum.positivity(c_id)
+            prior = h1.information(c_det) if s["use_prior"] else 0.0
+            ctx_id = _copy_context(h1, prior + h1.information(c_id))
+            accuracy = RobustPerformanceConstraint(
+                s["measure"],
+                s["new_controller"],
+                s["threshold"],
+                grids["id"],
+                alpha=s["alpha_id"],
+                name="re-identification accuracy (8.15)",
+            )
+            blocks.append((accuracy, ctx_id, "id"))
+        for constraint, context, _ in blocks:
+            constraints += constraint.build(context)
+        objective = (h1.cost @ c_det + h1.cost @ c_id) / scale
+        problem = cp.Problem(cp.Minimize(objective), constraints)
+        status = _solve(problem)
+        if status.startswith("infeasible"):
+            return {"status": "infeasible"}
+        if status not in _ACCEPTED:
+            raise SolverError(
+                f"the joint design (8.16) was not solved: CLARABEL returned {status!r}",
+                solver="CLARABEL",
+                status=status,
+            )
+        det = np.asarray(fixed_diagnosis if fixed_diagnosis is not None else c_det.value, float)
+        ident = np.zeros(n) if self.stage == "diagnosis" else np.asarray(c_id.value, float)
+        informations = {
+            "h0": h0.raw_information(det),
+            "h1": h1.raw_information(det),
+            "id": (h1.raw_information(det) if s["use_prior"] else 0.0) + h1.raw_information(ident),
+        }
+        checks = []
+        for constraint, context, key in blocks:
+            context.solution = det if key != "id" else ident
+            checks.append((key, constraint.check(context, informations[key])))
+        return {
+            "status": "optimal",
+            "det": det,
+            "id": ident,
+            "informations": informations,
+            "checks": checks,
+            "objective": float(h1.cost @ det + h1.cost @ ident),
+        }
+
+
+def _refined(problem: _Problem, setup: dict, fixed: np.ndarray | None, rounds: int) -> dict:
+    grids = {"h0": setup["omega"], "id": setup["omega"]}
+    for _ in range(rounds + 1):
+        result = problem.solve(grids, fixed)
+        if result["status"] != "optimal":
+            return result
+        failing = {key: check.failing_omega for key, check in result["checks"] if not check.passed}
+        if not failing:
+            return result
+        if "h1" in failing:
+            raise SolverError(
+                "the detection constraint (8.17) fails its a-posteriori best-case check",
+                solver="CLARABEL",
+                status="check_failed",
+            )
+        for key, omega in failing.items():
+            grids[key] = np.unique(np.concatenate([grids[key], omega]))
+    raise SolverError(
+        f"the joint design still fails its dense-grid check after {rounds} refinements",
+        solver="refinement",
+        status="not_converged",
+    )
+
+
+def _setup(
+    admissible: AdmissibleSet,
+    theta_h0: Any,
+    theta_h1: Any,
+    noise_variance_h0: float,
+    noise_variance_h1: float,
+    N: int,
+    beta: float,
+    new_controller: Any,
+    spectrum: Spectrum | None,
+    cost: ExcitationCost | None,
+    alpha0: float,
+    alpha1: float,
+    alpha_id: float,
+    omega: Any,
+    use_prior: bool = True,
+) -> dict[str, Any]:
+    if not isinstance(admissible, AdmissibleSet):
+        raise InputTypeError(
+            f"admissible must be an AdmissibleSet, got {type(admissible).__name__}"
+        )
+    if not (np.isfinite(beta) and beta > 0):
+        raise InputError(f"beta must be finite and > 0, got {beta}")
+    if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
+        raise InputError(f"N must be a positive integer, got {N!r}")
+    for value in (alpha0, alpha1, alpha_id):
+        chi2_quantile(value, 1)
+    structure = admissible.structure
+    theta_h0 = structure.check_theta(theta_h0, "theta_h0")
+    theta_h1 = structure.check_theta(theta_h1, "theta_h1")
+    spectrum = check_spectrum(MASpectrum(10) if spectrum is None else spectrum)
+    cost = ExcitationCost() if cost is None else cost
+    controller = admissible.controller
+    h0 = _scenario(structure, theta_h0, noise_variance_h0, int(N), controller, spectrum, cost)
+    h1 = _scenario(structure, theta_h1, noise_variance_h1, int(N), controller, spectrum, cost)
+    omega = np.linspace(1e-3, np.pi, 60) if omega is None else np.atleast_1d(omega)
+    reference = float(h1.cost[0]) if isinstance(spectrum, MASpectrum) else float(h1.cost.mean())
+    return {
+        "h0": h0,
+        "h1": h1,
+        "spectrum": spectrum,
+        "measure": admissible.measure,
+        "controller": controller,
+        "new_controller": new_controller,
+        "threshold": admissible.threshold,
+        "beta": float(beta),
+        "alpha0": alpha0,
+        "alpha1": alpha1,
+        "alpha_id": alpha_id,
+        "omega": np.asarray(omega, float),
+        "use_prior": use_prior,
+        "cost_scale": reference if reference > 0 else 1.0,
+    }
+
+
+def candidate_frequencies(
+    admissible: AdmissibleSet, theta_h1: Any, n_candidates: int = 8
+) -> np.ndarray:
+    """Frequencies where J(θ_H1, ω) exceeds the threshold: the ω* of (8.17) worth trying.
+
+    The peak of J(θ_H1, ·) and up to ``n_candidates − 1`` others spread over the
+    set (footnote 9 solves (8.16) at each and keeps the cheapest).
+    """
+    curve = admissible.performance_curve(theta_h1)
+    above = np.flatnonzero(curve > admissible.threshold)
+    if above.size == 0:
+        return np.zeros(0)
+    spread = above[np.linspace(0, above.size - 1, min(n_candidates - 1, above.size)).astype(int)]
+    return np.unique(admissible.omega[np.concatenate([[np.argmax(curve)], spread])])
+
+
+def _result(result: dict, omega_star: float, setup: dict, candidates: dict) -> JointDesign:
+    spectrum, h0 = setup["spectrum"], setup["h0"]
+    return JointDesign(
+        omega_star=float(omega_star),
+        diagnosis=DesignedSpectrum(spectrum, result["det"]),
+        reidentification=DesignedSpectrum(spectrum, result["id"]),
+        cost_diagnosis=float(setup["h1"].cost @ result["det"]),
+        cost_reidentification=float(setup["h1"].cost @ result["id"]),
+        cost_diagnosis_h0=float(h0.cost @ result["det"]),
+        information_h0=result["informations"]["h0"],
+        information_h1=result["informations"]["h1"],
+        information_id=np.asarray(result["informations"]["id"]),
+        checks=[check for _, check in result["checks"]],
+        candidates=candidates,
+    )
+
+
+def _best_over_candidates(
+    setup: dict,
+    admissible: AdmissibleSet,
+    theta_h1: np.ndarray,
+    stage: str,
+    rounds: int,
+    n_candidates: int,
+    omega_star: float | None,
+) -> tuple[dict, float, dict]:
+    if omega_star is None:
+        candidates = candidate_frequencies(admissible, theta_h1, n_candidates)
+        if candidates.size == 0:
+            raise InfeasibleDesignError(
+                "theta_h1 is itself inside D_adm (J(θ_H1, ω) <= 1 at every ω): the two "
+                "scenarios cannot be told apart, no diagnosis experiment exists",
+                constraint="detection (8.17)",
+            )
+    else:
+        candidates = np.array([float(omega_star)])
+    tried: dict[float, float] = {}
+    best: tuple[dict, float] | None = None
+    for w in candidates:
+        result = _refined(_Problem(setup, float(w), stage), setup, None, rounds)
+        tried[float(w)] = result["objective"] if result["status"] == "optimal" else float("inf")
+        if result["status"] == "optimal" and (
+            best is None or result["objective"] < best[0]["objective"]
+        ):
+            best = (result, float(w))
+    if best is None:
+        _raise_infeasible(setup, admissible, theta_h1, candidates, rounds)
+    return best[0], best[1], tried
+
+
+def _raise_infeasible(
+    setup: dict,
+    admissible: AdmissibleSet,
+    theta_h1: np.ndarray,
+    candidates: np.ndarray,
+    rounds: int,
+) -> None:
+    """Tell a too small β apart from constraints incompatible at any cost."""
+    relaxed = {**setup, "beta": 1e12}
+    costs = []
+    for w in candidates:
+        result = _refined(_Problem(relaxed, float(w), "diagnosis"), relaxed, None, rounds)
+        if result["status"] == "optimal":
+            costs.append(float(setup["h0"].cost @ result["det"]))
+    if costs:
+        smallest = min(costs)
+        raise InfeasibleDesignError(
+            f"beta = {setup['beta']:.6g} is below the H0 cost of any informative diagnosis: "
+            f"meeting (8.13) and (8.17) needs J_r(Φ_det, θ_H0) >= {smallest:.6g}; raise beta "
+            f"above that (or lower alpha0/alpha1, lengthen N)",
+            constraint="H0 cost bound beta",
+            best_gamma=smallest,
+        )
+    raise InfeasibleDesignError(
+        "no diagnosis/re-identification experiment meets (8.13), (8.17) and (8.15) at any "
+        f"candidate omega* {np.round(candidates, 4).tolist()} for N = {setup['h0'].context.N}",
+        constraint="(8.13), (8.17), (8.15)",
+    )
+
+
+def joint_design(
+    admissible: AdmissibleSet,
+    theta_h0: Any,
+    theta_h1: Any,
+    noise_variance_h0: float,
+    noise_variance_h1: float,
+    N: int,
+    beta: float,
+    new_controller: Any,
+    *,
+    spectrum: Spectrum | None = None,
+    cost: ExcitationCost | None = None,
+    alpha0: float = 0.9,
+    alpha1: float = 0.9,
+    alpha_id: float = 0.9,
+    omega: Any = None,
+    omega_star: float | None = None,
+    n_candidates: int = 8,
+    max_refinements: int = 5,
+) -> JointDesign:
+    """Solve (8.16): the cheapest diagnosis + re-identification pair (module docstring).
+
+    Parameters
+    ----------
+    admissible : AdmissibleSet
+        D_adm(C_com); its controller runs both experiments (C_id = C_com).
+    theta_h0, theta_h1 : array_like
+        θ_0,H0^init and θ_0,H1^init (two-scenario initialisation).
+    noise_variance_h0, noise_variance_h1 : float
+        σ_e² of each scenario.
+    N : int
+        Length of each experiment.
+    beta : float
+        Bound on J_r(Φ_det, θ_H0), the cost if H0 turns out true.
+    new_controller : control.TransferFunction
+        C(θ̂_id), the controller the re-identified model will get, approximated by
+        the fixed design rule applied to θ_H1 (e.g. ``pid_for_model(s, theta_h1)``).
+    spectrum : Spectrum, optional
+        Parametrisation of both spectra (default ``MASpectrum(10)``).
+    cost : ExcitationCost, optional
+        (7.3); default the output power β_y = 1.
+    alpha0, alpha1, alpha_id : float
+        Levels of (8.13), (8.17) and (8.15).
+    omega : array_like, optional
+        Grid of (8.13) and (8.15) (default 60 points on [0.001, π]), refined a posteriori.
+    omega_star : float, optional
+        Fix ω* instead of searching it.
+    n_candidates : int
+        ω* tried in the search.
+    max_refinements : int
+        Rounds of the dense-grid refinement.
+
+    Returns
+    -------
+    JointDesign
+
+    Raises
+    ------
+    InfeasibleDesignError
+        β below the H0 cost of any informative diagnosis (``best_gamma`` holds the
+        smallest β that works), or constraints incompatible at any cost.
+    SolverError
+        Solver failure (status attached).
+    """
+    setup = _setup(
+        admissible,
+        theta_h0,
+        theta_h1,
+        noise_variance_h0,
+        noise_variance_h1,
+        N,
+        beta,
+        new_controller,
+        spectrum,
+        cost,
+        alpha0,
+        alpha1,
+        alpha_id,
+        omega,
+    )
+    theta_h1 = setup["h1"].context.theta
+    result, w, tried = _best_over_candidates(
+        setup, admissible, theta_h1, "joint", max_refinements, n_candidates, omega_star
+    )
+    return _result(result, w, setup, tried)
+
+
+def separate_designs(
+    admissible: AdmissibleSet,
+    theta_h0: Any,
+    theta_h1: Any,
+    noise_variance_h0: float,
+    noise_variance_h1: float,
+    N: int,
+    beta: float,
+    new_controller: Any,
+    *,
+    use_prior: bool = True,
+    spectrum: Spectrum | None = None,
+    cost: ExcitationCost | None = None,
+    alpha0: float = 0.9,
+    alpha1: float = 0.9,
+    alpha_id: float = 0.9,
+    omega: Any = None,
+    n_candidates: int = 8,
+    max_refinements: int = 5,
+) -> JointDesign:
+    """The baseline of (8.16): the two experiments designed one after the other.
+
+    Stage 1 is the cheapest diagnosis alone (min J_r(Φ_det, θ_H1) s.t. β,
+    (8.13), (8.17), ω* searched); stage 2 the cheapest re-identification meeting
+    (8.15) with Φ_det fixed, using the diagnosis data as prior (``use_prior``) or
+    not. The arguments are those of :func:`joint_design`. Stage 1's solution with
+    stage 2's is feasible for (8.16), so the joint optimum can only be cheaper.
+    """
+    setup = _setup(
+        admissible,
+        theta_h0,
+        theta_h1,
+        noise_variance_h0,
+        noise_variance_h1,
+        N,
+        beta,
+        new_controller,
+        spectrum,
+        cost,
+        alpha0,
+        alpha1,
+        alpha_id,
+        omega,
+        use_prior,
+    )
+    theta_h1 = setup["h1"].context.theta
+    first, w, tried = _best_over_candidates(
+        setup, admissible, theta_h1, "diagnosis", max_refinements, n_candidates, None
+    )
+    second = _refined(_Problem(setup, w, "reidentification"), setup, first["det"], max_refinements)
+    if second["status"] != "optimal":
+        raise InfeasibleDesignError(
+            "no re-identification experiment meets (8.15) after this diagnosis",
+            constraint="re-identification accuracy (8.15)",
+        )
+    second["checks"] = first["checks"] + second["checks"]
+    return _result(second, w, setup, tried)
