@@ -6,6 +6,9 @@
   detection / false-alarm rates (Monte Carlo and asymptotic);
 - :mod:`~casadi_oed.diagnosis.scenarios` — the two-scenario initialisation
   (8.3, footnote 7) from routine closed-loop data;
+- :mod:`~casadi_oed.diagnosis.joint` — the joint diagnosis/re-identification
+  design (8.16) with the detection constraint (8.17);
+- :mod:`~casadi_oed.diagnosis.monitoring` — variance monitoring and the Harris index.
 """
 
 from .admissible import (
@@ -15,6 +18,15 @@ from .admissible import (
     best_case_performance,
 )
 from .decision import Diagnosis, RateEstimate, diagnose, diagnosis_rate, predicted_rate
+from .joint import DetectionConstraint, JointDesign, joint_design, separate_designs
+from .monitoring import (
+    ARFit,
+    HarrisIndex,
+    VarianceCheck,
+    fit_ar,
+    harris_index,
+    monitor_variances,
+)
 from .scenarios import (
     PartialEstimate,
     TwoScenarios,
@@ -23,17 +35,27 @@ from .scenarios import (
 )
 
 __all__ = [
+    "ARFit",
     "AdmissibleSet",
     "DecisionReliability",
+    "DetectionConstraint",
     "Diagnosis",
     "EmptyAdmissibleSetError",
+    "HarrisIndex",
+    "JointDesign",
     "PartialEstimate",
     "RateEstimate",
     "TwoScenarios",
+    "VarianceCheck",
     "best_case_performance",
     "diagnose",
     "diagnosis_rate",
+    "fit_ar",
     "fixed_part_estimate",
+    "harris_index",
+    "joint_design",
+    "monitor_variances",
     "predicted_rate",
+    "separate_designs",
     "two_scenario_initialisation",
 ]

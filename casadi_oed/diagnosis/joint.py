@@ -302,7 +302,10 @@ class _Problem:
             blocks.append((accuracy, ctx_id, "id"))
         for constraint, context, _ in blocks:
             constraints += constraint.build(context)
-        objective = (h1.cost @ c_det + h1.cost @ c_id) / scale
+        if s.get("minimise_h0_cost"):  # the smallest β of an informative diagnosis
+            objective = (h0.cost @ c_det) / scale
+        else:
+            objective = (h1.cost @ c_det + h1.cost @ c_id) / scale
         problem = cp.Problem(cp.Minimize(objective), constraints)
         status = _solve(problem)
         if status.startswith("infeasible"):
@@ -487,7 +490,7 @@ def _raise_infeasible(
     rounds: int,
 ) -> None:
     """Tell a too small β apart from constraints incompatible at any cost."""
-    relaxed = {**setup, "beta": 1e12}
+    relaxed = {**setup, "beta": 1e12, "minimise_h0_cost": True}
     costs = []
     for w in candidates:
         result = _refined(_Problem(relaxed, float(w), "diagnosis"), relaxed, None, rounds)

@@ -1,0 +1,125 @@
+"""Joint diagnosis + re-identification design (8.16) on p.case D1 (the Landau loop).
+
+The two-scenario initialisation (footnote 7) from routine data of the changed
+plant gives θ_H0, θ_H1; the design is compared with the two experiments designed
+one after the other, and its r_det is checked by Monte Carlo on the true systems.
+"""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import casadi_oed as oed
+from casadi_oed.cases.lifetime import lifetime_case_d1
+from casadi_oed.control_design import pid_for_model
+from casadi_oed.diagnosis import (
+    AdmissibleSet,
+    diagnosis_rate,
+    joint_design,
+    predicted_rate,
+    separate_designs,
+    two_scenario_initialisation,
+)
+
+N = 2000
+BETA = 10.0
+ALPHA = 0.9
+N_RUNS = 200
+
+
+@pytest.fixture(scope="module")
+def problem():
+    p = SimpleNamespace()
+    p.case = lifetime_case_d1()
+    p.admissible = AdmissibleSet(p.case.structure, p.case.controller, p.case.measure)
+    routine = oed.simulate(
+        p.case.plant_change,
+        np.zeros(4000),
+        controller=p.case.controller,
+        rng=np.random.default_rng(3),
+    )
+    p.scenarios = two_scenario_initialisation(p.case.structure, routine, p.case.theta_com)
+    p.new_controller = pid_for_model(p.case.structure, p.scenarios.theta_h1)
+    p.arguments = (
+        p.admissible,
+        p.scenarios.theta_h0,
+        p.scenarios.theta_h1,
+        p.scenarios.h0.noise_variance,
+        p.scenarios.h1.noise_variance,
+        N,
+    )
+    p.joint = joint_design(*p.arguments, BETA, p.new_controller, n_candidates=5)
+    p.separate = separate_designs(*p.arguments, BETA, p.new_controller, n_candidates=5)
+    return p
+
+
+@pytest.mark.slow
+def test_joint_design_is_not_worse_than_separate_designs(problem):
+    p = problem
+    assert p.joint.passed and p.separate.passed
+    # The two-stage solution is feasible for (8.16): the p.joint optimum cannot cost more.
+    assert p.joint.total_cost <= p.separate.total_cost * (1 + 1e-6)
+    assert p.joint.cost_diagnosis_h0 <= BETA * (1 + 1e-6)
+    # Recomputed independently: the costs are the output powers of y_r = G S r at θ_H1.
+    for spectrum, cost in (
+        (p.joint.diagnosis, p.joint.cost_diagnosis),
+        (p.joint.reidentification, p.joint.cost_reidentification),
+    ):
+        omega = np.linspace(-np.pi, np.pi, 1 << 14, endpoint=False)
+        plant, _ = p.case.structure.freqresp(p.scenarios.theta_h1, np.abs(omega))
+        from casadi_oed.information import loop_responses
+
+        sensitivity, _ = loop_responses(plant, p.case.controller, np.abs(omega))
+        power = np.mean(np.abs(plant * sensitivity) ** 2 * spectrum(np.abs(omega)))
+        assert power == pytest.approx(cost, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.slow
+def test_joint_design_information_matches_6_6_and_meets_alpha(problem):
+    p = problem
+    # I_0 and I_1 by the quadrature of information_matrix (6.6), an independent path.
+    for theta, variance, information in (
+        (p.scenarios.theta_h0, p.scenarios.h0.noise_variance, p.joint.information_h0),
+        (p.scenarios.theta_h1, p.scenarios.h1.noise_variance, p.joint.information_h1),
+    ):
+        direct = oed.information_matrix(
+            p.case.structure, theta, variance, N, p.joint.diagnosis, controller_id=p.case.controller
+        )
+        assert np.allclose(direct, information, rtol=1e-6)
+    # (8.10)–(8.11) by sampling: the sufficient conditions (8.13), (8.17) imply them.
+    h1 = predicted_rate(p.admissible, p.scenarios.theta_h1, p.joint.information_h1, 5000, rng=0)
+    h0 = predicted_rate(p.admissible, p.scenarios.theta_h0, p.joint.information_h0, 5000, rng=1)
+    assert h1.rate >= ALPHA and 1 - h0.rate >= ALPHA
+
+
+@pytest.mark.slow
+def test_designed_r_det_detects_the_true_change_by_monte_carlo(problem):
+    p = problem
+    bound = 3 * np.sqrt(ALPHA * (1 - ALPHA) / N_RUNS)
+
+    def excitation(rng):
+        return p.joint.diagnosis.realize(N, rng)
+
+    detection = diagnosis_rate(p.case.plant_change, p.admissible, excitation, N_RUNS, seed=21)
+    false_alarm = diagnosis_rate(
+        p.case.disturbance_change, p.admissible, excitation, N_RUNS, seed=22
+    )
+    assert detection.rate >= ALPHA - bound
+    assert false_alarm.rate <= 1 - ALPHA + bound
+
+
+@pytest.mark.slow
+def test_beta_below_any_informative_diagnosis_is_reported_with_the_smallest_beta(problem):
+    p = problem
+    tiny = 1e-3 * p.joint.cost_diagnosis_h0
+    with pytest.raises(oed.InfeasibleDesignError, match=r"beta = .* is below the H0 cost") as info:
+        joint_design(*p.arguments, tiny, p.new_controller, omega_star=p.joint.omega_star)
+    smallest = info.value.best_gamma
+    assert info.value.constraint == "H0 cost bound beta"
+    assert tiny < smallest <= p.joint.cost_diagnosis_h0 * (1 + 1e-6)
+    # The reported β is achievable: slightly above it the design exists.
+    again = joint_design(
+        *p.arguments, 1.01 * smallest, p.new_controller, omega_star=p.joint.omega_star
+    )
+    assert again.cost_diagnosis_h0 <= 1.01 * smallest * (1 + 1e-6)

@@ -1,0 +1,114 @@
+"""Monitoring (seed 8.1): the Harris index against its closed form, variance checks.
+
+Plant y = b z⁻ᵈ u + v with an AR(2) disturbance v = e/A, d = 3 (declared here):
+under minimum-variance control y = F e (F the first d terms of 1/A), so η = 1;
+under a detuned controller η = Σ_{i<d} h_i² / Σ h_i² with h the impulse response
+of the closed loop S/A, computed here from the loop polynomials (closed form).
+"""
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+import casadi_oed as oed
+from casadi_oed.diagnosis import harris_index, monitor_variances
+
+A = np.array([1.0, -1.2, 0.5])  # AR(2) disturbance, poles at 0.71 ∠ ±0.55 rad
+B, DELAY, SIGMA2 = 0.8, 3, 0.1
+N, N_RUNS = 3000, 200
+
+
+def _minimum_variance_parts():
+    unit = np.zeros(40)
+    unit[0] = 1.0
+    impulse = lfilter([1.0], A, unit)
+    f = impulse[:DELAY]  # 1/A = F + z^-d L/A
+    remainder = np.convolve(A, f)
+    remainder = np.pad(remainder, (0, 8))
+    remainder[0] -= 1.0
+    assert np.allclose(remainder[:DELAY], 0.0)
+    l_poly = -np.trim_zeros(remainder[DELAY:], "b")
+    return f, l_poly
+
+
+def _loop(detune):
+    """Plant as ARX (A y = b A z^-d u + e) and the controller k L/(b F)."""
+    f, l_poly = _minimum_variance_parts()
+    structure = oed.ARX(na=2, nb=3, nk=DELAY)
+    plant = oed.Plant(structure, np.concatenate([A[1:], B * A]), SIGMA2)
+    controller = (detune * l_poly / B, f)
+    return plant, controller, f, l_poly
+
+
+def _closed_form(detune):
+    _, _, f, l_poly = _loop(detune)
+    # y = F / (A (F + k z^-d L)) e
+    characteristic = np.pad(f, (0, DELAY + l_poly.size))
+    characteristic[DELAY : DELAY + l_poly.size] += detune * l_poly
+    unit = np.zeros(20000)
+    unit[0] = 1.0
+    h = lfilter(f, np.convolve(A, np.trim_zeros(characteristic, "b")), unit)
+    return float(h[:DELAY] @ h[:DELAY] / (h @ h)), SIGMA2 * float(h @ h)
+
+
+def test_minimum_variance_control_gives_index_one_and_the_closed_form_variance():
+    plant, controller, f, _ = _loop(1.0)
+    index, variance = _closed_form(1.0)
+    assert index == pytest.approx(1.0, abs=1e-12)
+    assert variance == pytest.approx(SIGMA2 * (f @ f), rel=1e-12)  # σ²(1 + f1² + f2²)
+    data = oed.simulate(plant, np.zeros(N), controller=controller, rng=0)
+    result = harris_index(data.y, DELAY)
+    assert result.lower <= 1.0 <= result.upper + 1e-12
+    assert result.index == pytest.approx(1.0, abs=0.03)
+    assert result.minimum_variance == pytest.approx(SIGMA2 * (f @ f), rel=0.1)
+
+
+@pytest.mark.parametrize("detune", [0.3, 0.6])
+def test_harris_index_interval_covers_the_closed_form_at_its_level(detune):
+    plant, controller, _, _ = _loop(detune)
+    exact, _ = _closed_form(detune)
+    assert 0.2 < exact < 0.95
+    children = np.random.SeedSequence(7).spawn(N_RUNS)
+    estimates, covered = [], []
+    for child in children:
+        data = oed.simulate(
+            plant, np.zeros(N), controller=controller, rng=np.random.default_rng(child)
+        )
+        result = harris_index(data.y, DELAY, alpha=0.95)
+        estimates.append(result.index)
+        covered.append(result.lower <= exact <= result.upper)
+    estimates = np.array(estimates)
+    # Monte Carlo mean vs closed form, within 4 standard errors of the mean.
+    assert abs(estimates.mean() - exact) <= 4 * estimates.std() / np.sqrt(N_RUNS)
+    # Coverage of the delta-method interval vs its nominal 95 %, three binomial errors.
+    assert abs(np.mean(covered) - 0.95) <= 3 * np.sqrt(0.95 * 0.05 / N_RUNS)
+
+
+def test_variance_monitoring_interval_and_alarm():
+    plant, controller, _, _ = _loop(0.6)
+    _, variance = _closed_form(0.6)
+    children = np.random.SeedSequence(8).spawn(N_RUNS)
+    covered, alarms = [], []
+    for child in children:
+        data = oed.simulate(
+            plant, np.zeros(N), controller=controller, rng=np.random.default_rng(child)
+        )
+        checks = monitor_variances(data.u, data.y, {"y": variance})
+        covered.append(checks["y"].lower <= variance <= checks["y"].upper)
+        alarms.append(checks["y"].alarm)
+    assert abs(np.mean(covered) - 0.95) <= 3 * np.sqrt(0.95 * 0.05 / N_RUNS)
+    # At the requirement the alarm fires only when the interval misses from above: ≈ 2.5 %.
+    assert np.mean(alarms) <= 0.025 + 3 * np.sqrt(0.025 * 0.975 / N_RUNS)
+    # A doubled disturbance variance is flagged.
+    louder = oed.Plant(plant.structure, plant.theta, 2 * SIGMA2)
+    data = oed.simulate(louder, np.zeros(N), controller=controller, rng=1)
+    assert monitor_variances(data.u, data.y, {"y": variance})["y"].alarm
+
+
+def test_monitoring_refuses_bad_arguments():
+    with pytest.raises(oed.InputError, match="delay must be a positive integer"):
+        harris_index(np.random.default_rng(0).standard_normal(500), 0)
+    with pytest.raises(oed.InputError, match="requirements keys must be 'u' or 'y'"):
+        monitor_variances(np.zeros(500), np.ones(500), {"r": 1.0})
+    with pytest.raises(oed.InputError, match="not stationary"):
+        harris_index(np.cumsum(np.random.default_rng(1).standard_normal(2000)), 2, order=2)
