@@ -18,7 +18,8 @@ from .admissible import (
     best_case_performance,
 )
 from .decision import Diagnosis, RateEstimate, diagnose, diagnosis_rate, predicted_rate
-from .joint import DetectionConstraint, JointDesign, joint_design, separate_designs
+from .detection import DetectionConstraint
+from .joint import JointDesign, joint_design, separate_designs
 from .monitoring import (
     ARFit,
     HarrisIndex,
