@@ -202,44 +202,58 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     }
 
 
+#: The 10 s shown of the 50 s runs: whole, 1000 samples per trace are unreadable.
+TRACE_WINDOW = (20.0, 30.0)
+
+
 def _figures(output: Path, plain: Any, runs: dict, reports: dict, settings: Any) -> list[str]:
     import matplotlib.pyplot as plt
 
     files = []
-    figure, axes = plt.subplots(3, 2, sharex=True, figsize=(10, 7))
-    for column, (name, log) in enumerate(runs.items()):
+    figure, axes = plt.subplots(3, 2, sharex=True, figsize=(11, 7.5), layout="constrained")
+    for column, log in enumerate(runs.values()):
         plot_closed_loop(
             log,
             input_bounds=settings.input_bounds,
             sampling_time=LANDAU_SAMPLING_TIME,
+            window=TRACE_WINDOW,
             ax=axes[:, column],
         )
         axes[0, column].plot(
-            np.arange(plain.n_steps) * LANDAU_SAMPLING_TIME,
-            plain.y,
-            lw=0.5,
-            alpha=0.6,
-            label="y without excitation",
+            np.arange(plain.n_steps) * LANDAU_SAMPLING_TIME, plain.y, lw=0.6, alpha=0.7,
+            label="y of the unexcited MPC loop (same noise)",
+        )  # fmt: skip
+        axes[0, column].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=7,
+                               frameon=False)  # fmt: skip
+        share = max(abs(b) for b in settings.input_bounds)
+        outside = int(np.sum(np.abs(log.u) > share + 1e-9))
+        axes[1, column].set_title(
+            f"|u| > bound {share:g} at {outside} of {log.n_steps} steps", fontsize=8, loc="right"
         )
-        axes[0, column].legend(loc="upper right", fontsize=7)
-        axes[0, column].set_title(f"Landau under MPC, excitation: {name.replace('_', ' ')}")
+    figure.suptitle(
+        f"Landau under MPC: stealth excitation (left), MPC-produced excitation (right); "
+        f"{TRACE_WINDOW[0]:g}–{TRACE_WINDOW[1]:g} s of {plain.n_steps * LANDAU_SAMPLING_TIME:g} s"
+    )
     files.append(save_figure(figure, output / "mpc_loops.png"))
-    figure, axis = plt.subplots(figsize=(7, 4))
+    figure, axis = plt.subplots(figsize=(7.5, 4), layout="constrained")
     for name, log in runs.items():
         axis.plot(log.information_margin(), label=name.replace("_", " "))
-    axis.axhline(0.0, color="k", lw=0.8, ls="--")
-    axis.set_xlabel("sample")
-    axis.set_ylabel("λ_min(T (P⁻¹ − R) Tᵀ)")
-    axis.set_title("Information collected vs the stealth design's P⁻¹ (R)")
+    axis.axhline(0.0, color="k", lw=0.8, ls="--", label="requirement met above 0")
+    axis.set_xlabel("sample t")
+    axis.set_ylabel("λ_min(T (P⁻¹(t) − R) Tᵀ)")
+    axis.set_title(
+        "Information collected P⁻¹(t) vs the stealth design's R; T = R^(-1/2) whitens R",
+        fontsize=9,
+    )
     axis.grid(True, alpha=0.3)
-    axis.legend()
+    axis.legend(fontsize=8)
     files.append(save_figure(figure, output / "mpc_information.png"))
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.2), layout="constrained")
     for axis, (name, report) in zip(axes, reports.items(), strict=True):
-        report.plot(ax=axis)
-        axis.set_title(f"{name.replace('_', ' ')}: " + axis.get_title(), fontsize=8)
+        report.plot(ax=axis, sampling_time=LANDAU_SAMPLING_TIME)
+        axis.set_title(f"{name.replace('_', ' ')}: " + axis.get_title(), fontsize=7)
     files.append(save_figure(figure, output / "mpc_validation.png"))
-    figure, axis = plt.subplots(figsize=(7, 3.5))
+    figure, axis = plt.subplots(figsize=(7, 3.5), layout="constrained")
     plot_solver(runs["mpc_excitation"], ax=axis)
     axis.set_title("MPC with the information constraint: " + axis.get_title())
     files.append(save_figure(figure, output / "mpc_solver.png"))

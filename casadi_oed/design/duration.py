@@ -47,6 +47,13 @@ class DurationStudy:
         axis = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
         positive = self.cost > 0
         axis.loglog(self.N[positive], self.cost[positive], "o-", label="optimal cost J_r(N)")
+        if not positive.all():
+            # Cost 0 has no place on a log axis: mark those lengths on the bottom edge.
+            axis.plot(
+                self.N[~positive], np.zeros((~positive).sum()), "v", color="C2", ms=9,
+                clip_on=False, transform=axis.get_xaxis_transform(),
+                label="J_r = 0: no excitation needed",
+            )  # fmt: skip
         if self.costless_N is not None:
             axis.axvline(
                 self.costless_N, color="C3", ls="--", label=f"costless for N ≥ {self.costless_N}"

@@ -100,10 +100,17 @@ def test_plots(tmp_path):
     import matplotlib.pyplot as plt
 
     log = information_run()
-    axes = mpc.plot_closed_loop(log, input_bounds=(-1, 1), output_bounds=(-1, 1))
-    assert len(axes) == 3
-    assert mpc.plot_information(log) is not None
-    assert mpc.plot_solver(log) is not None
+    axes = mpc.plot_closed_loop(
+        log, input_bounds=(-1, 1), output_bounds=(-1, 1), sampling_time=0.1, window=(1.0, 3.0)
+    )
+    assert [axis.get_ylabel() for axis in axes] == ["output y", "input u", "r, controller"]
+    assert axes[-1].get_xlabel() == "time [s]" and axes[0].get_xlim() == (1.0, 3.0)
+    np.testing.assert_allclose(axes[1].get_lines()[0].get_ydata(), log.u)
+    information = mpc.plot_information(log)
+    np.testing.assert_allclose(information.get_lines()[0].get_ydata(), log.information_margin())
+    assert information.get_ylabel() == "information margin"
+    solver = mpc.plot_solver(log)
+    np.testing.assert_allclose(solver.get_lines()[0].get_ydata(), 1e3 * log.solve_time)
     plt.close("all")
 
 

@@ -81,3 +81,18 @@ def test_duration_to_match_finds_the_smallest_length():
     assert white.cost <= shaped.cost * (1 + 1e-6)
     with pytest.raises(oed.InputError, match="N_max"):
         costless_duration(ARX, THETA, 1.0, [constraint], RICH_CONTROLLER, N_max=1)
+
+
+def test_plot_keeps_lengths_that_cost_nothing():
+    import matplotlib.pyplot as plt
+
+    from casadi_oed.design import DurationStudy
+
+    study = DurationStudy(np.array([100, 200, 400]), np.array([3.0, 1.0, 0.0]), [], 300)
+    axis = study.plot()
+    labels = [line.get_label() for line in axis.get_lines()]
+    assert "J_r = 0: no excitation needed" in labels
+    marker = axis.get_lines()[labels.index("J_r = 0: no excitation needed")]
+    assert list(marker.get_xdata()) == [400]
+    assert list(axis.get_lines()[0].get_xdata()) == [100, 200]
+    plt.close("all")
