@@ -31,6 +31,7 @@ group ``casadi_oed.demo_steps`` (``pyproject.toml``): ``mpc`` imports
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -124,18 +125,21 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     def tracker() -> Any:
         return InformationTracker(PolynomialModel(structure, theta), estimate.noise_variance)
 
+    bar = sys.stderr.isatty()  # progress bars for a person, not for CI logs
     plain = simulate_closed_loop(
-        plant, MPC(model, settings), MPC_LENGTH, noise=noise, information=tracker()
+        plant, MPC(model, settings), MPC_LENGTH, noise=noise, information=tracker(), progress=bar
     )
     # One period of a random-phase multisine with the designed spectrum (periodic
     # realisation: its periodogram equals Φ_r at the N DFT frequencies).
     stealth = Stealth.from_design(
         MPC(model, settings), design, rng=rng, g_init=g_init, periodic=True
     )
-    stealthy = simulate_closed_loop(plant, stealth, MPC_LENGTH, noise=noise, information=tracker())
+    stealthy = simulate_closed_loop(
+        plant, stealth, MPC_LENGTH, noise=noise, information=tracker(), progress=bar
+    )
     information = InformationConstraint(requirement, estimate.noise_variance, MPC_LENGTH)
     produced = simulate_closed_loop(
-        plant, MPC(model, settings, information), MPC_LENGTH, noise=noise
+        plant, MPC(model, settings, information), MPC_LENGTH, noise=noise, progress=bar
     )
     stealthy.requirement = plain.requirement = requirement
     runs = {"stealth": stealthy, "mpc_excitation": produced}

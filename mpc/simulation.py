@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
@@ -197,10 +198,14 @@ def _as_plant(plant: Any) -> tuple[PredictionModel, float | None]:
         return as_model(plant), plant.noise_variance
     if isinstance(plant, PredictionModel):
         return plant, None
-    raise InputTypeError(
-        f"plant must be a casadi_oed.Plant or an mpc PredictionModel (LinearModel, "
-        f"PolynomialModel, NonlinearModel), got {type(plant).__name__}"
-    )
+    try:  # a transfer function G (output error: y = G u + e), as mpc.MPC accepts
+        return as_model(plant), None
+    except InputTypeError as error:
+        raise InputTypeError(
+            f"plant must be a casadi_oed.Plant, an mpc PredictionModel (LinearModel, "
+            f"PolynomialModel, NonlinearModel) or a strictly proper discrete transfer "
+            f"function, got {type(plant).__name__}"
+        ) from error
 
 
 def _series(value: Any, n: int, name: str, extra: int = 0) -> np.ndarray:
@@ -228,14 +233,16 @@ def simulate_closed_loop(
     stealth: Any = None,
     information: InformationTracker | None = None,
     metadata: dict[str, Any] | None = None,
+    progress: bool = False,
 ) -> ClosedLoopLog:
     """Run ``controller`` on ``plant`` for ``n_steps`` samples.
 
     Parameters
     ----------
-    plant : casadi_oed.Plant or PredictionModel
-        The true system (LTI polynomial, state space, or CasADi nonlinear).
-        It must be strictly proper.
+    plant : casadi_oed.Plant, PredictionModel or control.TransferFunction
+        The true system (LTI polynomial, state space, CasADi nonlinear, or a
+        discrete transfer function G with white output noise). It must be
+        strictly proper.
     controller : MPC, Stealth, LinearController, or any ``(y, reference) -> u``
     n_steps : int
     reference : float or array_like
@@ -256,6 +263,8 @@ def simulate_closed_loop(
         information constraint, if any).
     metadata : dict, optional
         Stored in the log.
+    progress : bool
+        Show a progress bar (tqdm, on stderr).
 
     Returns
     -------
@@ -306,7 +315,7 @@ def simulate_closed_loop(
     if tracker is not None:
         stored = np.zeros((n, tracker.model.n_params, tracker.model.n_params))
     z, theta, step = model.initial_state(), model.theta, model.step_function
-    for t in range(n):
+    for t in tqdm(range(n), desc="closed loop", unit="step", disable=not progress):
         y = float(step(z, 0.0, 0.0, theta)[1]) + e[t]
         clock = time.perf_counter()
         output = float(loop.step(y, ref[t + 1 : t + 1 + preview]))

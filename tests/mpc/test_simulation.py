@@ -131,3 +131,17 @@ def test_simulation_arguments_are_checked():
         mpc.simulate_closed_loop(plant, lambda y, r: np.nan, 10, rng=0)
     with pytest.raises(InputError, match="no information"):
         mpc.simulate_closed_loop(plant, controller, 5, rng=0).information_margin()
+
+
+def test_a_transfer_function_is_a_plant_too():
+    import control
+
+    g = control.tf([0.6], [1.0, -0.9], True)  # 0.6 z⁻¹/(1 − 0.9 z⁻¹), output error
+    controller = mpc.LinearController(0.5)
+    from_tf = mpc.simulate_closed_loop(g, controller, 40, reference=1.0)
+    plant = oed.Plant(oed.OE(nb=1, nf=1, nk=1), [0.6, -0.9], 0.0)
+    from_plant = mpc.simulate_closed_loop(plant, mpc.LinearController(0.5), 40, reference=1.0)
+    np.testing.assert_allclose(from_tf.y, from_plant.y, atol=1e-12)
+    np.testing.assert_allclose(from_tf.u, from_plant.u, atol=1e-12)
+    with pytest.raises(InputTypeError, match="strictly proper discrete transfer function"):
+        mpc.simulate_closed_loop("plant", controller, 10)
