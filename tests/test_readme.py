@@ -31,4 +31,11 @@ def test_readme_snippets_run_and_their_results_hold(capsys):
         design.spectrum.parametrization.values(design.coefficients, namespace["omega"]),
     )
     assert estimate.theta.shape == (6,)
+    # The workflow snippet: the Landau ARX orders are found and the model predicts well.
+    best = namespace["search"].best
+    assert (best.na, best.nb, best.nk) == (4, 2, 3)
+    assert namespace["G_hat"].dt == 0.05
+    compare, validation = namespace["oed"].compare, namespace["validation"]
+    truth = compare((plant.structure, plant.theta), validation, 1).fit
+    assert abs(compare(namespace["model"], validation, 1).fit - truth) < 1.0
     assert capsys.readouterr().out.count("\n") >= 3
