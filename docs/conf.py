@@ -11,11 +11,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "_ext"))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import casadi_oed  # noqa: E402
+import casadi_oed
 
 project = "casadi-oed"
 author = "casadi-oed developers"
-copyright = "casadi-oed developers, MIT licence"  # noqa: A001
+copyright = "casadi-oed developers, MIT licence"
 release = casadi_oed.__version__
 version = release
 
