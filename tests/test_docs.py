@@ -186,10 +186,30 @@ def test_theory_page_covers_every_cited_label():
     missing = sorted(label for label in equations | papers if label not in theory)
     missing += sorted(f"Figure {n}" for n in figures if n not in theory)
     assert not missing, f"cited in the code but not on docs/theory.rst: {missing}"
-    # Each equation entry carries a formula: a math directive follows its heading.
-    for label in sorted(equations - {"(6.72)"}):
-        start = theory.index(label)
-        assert ".. math::" in theory[start : start + 4000], label
+    # Each cited equation has an entry (a "~~~" heading naming it, ranges included)
+    # whose body holds its formula in a math directive.
+    with_formula = {
+        label
+        for heading, body in _entries(theory)
+        if ".. math::" in body
+        for label in _labels_of(heading)
+    }
+    without = sorted(equations - {"(6.72)"} - with_formula)  # (6.72) is Ljung's, not the seed's
+    assert not without, f"no entry with a formula on docs/theory.rst for: {without}"
+
+
+def _entries(text: str) -> list[tuple[str, str]]:
+    """(heading, body) of the ``~~~``-underlined entries of an .rst page."""
+    parts = re.split(r"^(.+)\n~{3,}\n", text, flags=re.M)
+    return list(zip(parts[1::2], parts[2::2], strict=True))
+
+
+def _labels_of(heading: str) -> set[str]:
+    """Equation labels a heading names, "(6.10)–(6.12)" standing for (6.10), (6.11), (6.12)."""
+    labels = set(SEED_LABEL.findall(heading))
+    for chapter, first, last in re.findall(r"\((\d+)\.(\d+)\)–\(\1\.(\d+)\)", heading):
+        labels |= {f"({chapter}.{n})" for n in range(int(first), int(last) + 1)}
+    return labels
 
 
 def test_plaintext_math_adapter():
