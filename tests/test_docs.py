@@ -99,6 +99,7 @@ def test_tutorial_runs_and_its_results_hold(build, capsys):
     assert np.all(ns["lower"] <= ns["upper"]) and ns["upper"].shape == ns["omega_plot"].shape
     # 3: C(θ̂) validated over D; both exact worst-case paths agree.
     assert ns["report"].stable and ns["report"].worst_ratio <= 1.0
+    assert ns["report"].worst_frequency == ns["omega"][0]  # |T| → 1 at ω → 0 (integrator)
     assert ns["stability"].stable and ns["agreement"] < 1e-5
     # 4: shaped design passes and is cheaper than white noise; costless beyond N > 500.
     design, white = ns["design"], ns["white"]
