@@ -110,7 +110,7 @@ def plot_bode_uncertainty(
     )  # fmt: skip
     nominal_phase = np.degrees(np.unwrap(np.angle(envelope.nominal)))
     magnitude.semilogx(x, 20 * np.log10(np.abs(envelope.nominal)), color="C0", lw=2.2,
-                       label="G(θ̂)")  # fmt: skip
+                       label=r"G($\hat\theta$)")  # fmt: skip
     phase.semilogx(x, nominal_phase, color="C0", lw=2.2)
     if true_theta is not None:
         g0, _ = region.structure.freqresp(true_theta, omega)
@@ -158,7 +158,7 @@ def plot_nyquist_uncertainty(
         positive = omega[omega > 0]
         ellipse_omega = np.geomspace(positive.min(), positive.max(), 12)
     nominal, _ = region.structure.freqresp(region.ellipsoid.center, omega)
-    axis.plot(nominal.real, nominal.imag, color="C0", label="G(θ̂) along ω")
+    axis.plot(nominal.real, nominal.imag, color="C0", label=r"G($\hat\theta$) along ω")
     ellipses = region.frequency_ellipses(ellipse_omega)
     for i, boundary in enumerate(ellipses.boundary()):
         axis.plot(
@@ -205,7 +205,7 @@ def plot_ellipsoid(
     boundary = vectors @ (np.sqrt(values)[:, None] * np.stack([np.cos(angle), np.sin(angle)]))
     center = ellipsoid.center[[i, j]]
     axis.plot(center[0] + boundary[0], center[1] + boundary[1], color="C0", label="U projected")
-    axis.plot(*center, "o", color="C0", label="θ̂")
+    axis.plot(*center, "o", color="C0", label=r"$\hat\theta$")
     if points is not None:
         points = np.asarray(points)
         axis.plot(points[:, i], points[:, j], ".", color="0.5", ms=3, label="estimates")

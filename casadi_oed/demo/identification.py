@@ -21,6 +21,7 @@ from ..cases.landau import (
 from ..experiment import Dataset, Plant, simulate
 from ..identification import identify
 from ..information import information_matrix
+from ..nonparametric import spectral_analysis
 from ..plotting import (
     plot_bode_uncertainty,
     plot_ellipsoid,
@@ -110,6 +111,9 @@ def identification_step(run: DemoRun) -> dict[str, Any]:
         sampling_time=LANDAU_SAMPLING_TIME,
         ax=axes,
     )
+    # The non-parametric estimate from the same data, r as the instrument (closed loop).
+    nonparametric = spectral_analysis(data, np.geomspace(0.03, np.pi, 80), lag_window=60)
+    nonparametric.plot(ax=axes, label="spectral analysis (non-parametric, M = 60)")
     files.append(save_figure(figure, output / "bode_uncertainty.png"))
     figure, axis = plt.subplots(figsize=(6, 6), layout="constrained")
     plot_nyquist_uncertainty(

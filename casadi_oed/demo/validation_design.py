@@ -98,7 +98,7 @@ def validation_step(run: DemoRun) -> dict[str, Any]:
     figure, axis = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
     report.plot(ax=axis, sampling_time=LANDAU_SAMPLING_TIME)
     axis.set_title(
-        f"C(θ̂) over D: worst-case |S| / γ = {report.worst_ratio:.3f} (≤ 1: "
+        f"C($\\hat\\theta$) over D: worst-case |S| / γ = {report.worst_ratio:.3f} (≤ 1: "
         f"{'pass' if report.worst_ratio <= 1 else 'FAIL'}), robustly stable: "
         f"{'pass' if report.stable else 'FAIL'}",
         fontsize=9,
@@ -245,7 +245,7 @@ def _plot_traces(
 VALIDATION = DemoStep(
     "validation",
     validation_step,
-    "C(θ̂) from the identified model, validated over D (robust stability, worst-case |T|)",
+    "C(θ̂) from the identified model, validated over D (robust stability, worst-case |S|)",
     requires=("identification",),
     order=30,
 )

@@ -371,7 +371,7 @@ class ValidationReport:
         if ax is None:
             _, ax = plt.subplots(figsize=(7.0, 4.0), layout="constrained")
         x = self.omega / (2 * np.pi * sampling_time) if sampling_time else self.omega
-        ax.loglog(x, self.nominal, label=f"nominal {self.measure} at θ̂")
+        ax.loglog(x, self.nominal, label=f"nominal {self.measure} at $\\hat\\theta$")
         ax.loglog(x, self.worst_case, label=f"worst case {self.measure} over U")
         ax.loglog(x, self.gamma, "k--", label="bound γ")
         worst = (

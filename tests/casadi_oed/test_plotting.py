@@ -30,7 +30,7 @@ def test_bode_band_brackets_the_nominal_and_the_samples_stay_near_it():
     nominal = 20 * np.log10(np.abs(region.structure.freqresp([0.36, -0.7], omega)[0]))
     assert band.min() < nominal.min() and band.max() > nominal.max()
     labels = [line.get_label() for line in magnitude.get_lines()]
-    assert "G(θ̂)" in labels and "G0" in labels
+    assert r"G($\hat\theta$)" in labels and "G0" in labels
     assert len(magnitude.get_lines()) == 5 + 2  # samples, nominal, true system
     plt.close("all")
 

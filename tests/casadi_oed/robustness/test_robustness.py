@@ -478,7 +478,7 @@ def test_validation_report_pass_fail_plot_and_json():
     ax = good.plot()
     labels = [line.get_label() for line in ax.get_lines() if not line.get_label().startswith("_")]
     assert labels == [
-        f"nominal {measure.label} at θ̂",
+        f"nominal {measure.label} at $\\hat\\theta$",
         f"worst case {measure.label} over U",
         "bound γ",
         "largest J_WC/γ",
