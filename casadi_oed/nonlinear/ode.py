@@ -1,0 +1,737 @@
+"""Continuous-time CasADi ODE models with parameters θ and exact output sensitivities.
+
+The model is
+
+    dx/dt = f(x, u, p),    y = h(x, u, p),    x(t0) = x0(p),
+
+with physical parameters p (named), inputs u(t) given as a
+:class:`~casadi_oed.nonlinear.profiles.InputProfile` and outputs sampled at
+chosen times. The parameter vector θ that estimation, information and design
+work with is derived from p: some parameters may be *fixed* (known, left out
+of θ) and positive ones may be estimated as ``log p`` (then the parameter is
+named ``"log p"``, the information and covariance are relative, and estimates
+stay positive). This is the continuous-time counterpart of the discrete-time
+predictors of :mod:`casadi_oed.nonlinear.predictors` and follows their style:
+CasADi Functions compiled once per model (cached properties) and re-called with
+numbers.
+
+Integration runs on a grid (profile knots ∪ sampling times, see
+:func:`~casadi_oed.nonlinear.profiles.merged_grid`). Each grid step [a, b] is
+one call of the *same* integrator over a normalised time τ ∈ [0, 1] with the
+step length h = b − a and the input's end values u(a⁺), u(b⁻) as parameters:
+dz/dτ = h · f(σ z, u(a⁺) + τ (u(b⁻) − u(a⁺)), p) / σ, where z = x / σ is the
+state scaled by ``state_scale`` σ so that CVODES' tolerances mean the same for
+every state. The steps are chained by ``mapaccum``: one Function call simulates
+the whole experiment.
+
+Sensitivities ∂y/∂θ come from the forward sensitivity equations integrated with
+the state (S = ∂z/∂θ, dS/dτ = g_z S + g_θ, S(0) = ∂z0/∂θ), so CVODES' error
+control covers them too; ∂y/∂θ = h_x σ S + h_θ. They are exact up to the
+integration tolerance (checked against central differences in the tests).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..checks import as_float_array
+from ..errors import DimensionError, InputError, InputTypeError, SolverError
+from ..models import ParametricModel, register_model_kind
+from .profiles import InputProfile, PiecewiseLinear, merged_grid
+
+__all__ = ["IntegrationError", "IntegratorSettings", "ODEModel", "Trajectory"]
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """Settings of the CasADi integrator used for every simulation of a model.
+
+    Parameters
+    ----------
+    method : str
+        CasADi integrator plugin (``"cvodes"``; ``"idas"`` also works).
+    abstol, reltol : float
+        Absolute tolerance (on the scaled states z = x/σ, and their
+        sensitivities) and relative tolerance.
+    max_steps : int
+        Maximum number of internal steps per grid step.
+    """
+
+    method: str = "cvodes"
+    abstol: float = 1e-9
+    reltol: float = 1e-9
+    max_steps: int = 20000
+
+    def __post_init__(self) -> None:
+        if self.method not in ("cvodes", "idas"):
+            raise InputError(f"method must be 'cvodes' or 'idas', got {self.method!r}")
+        for name in ("abstol", "reltol"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and 0 < value < 1):
+                raise InputError(f"{name} must be in (0, 1), got {value}")
+        if self.max_steps < 1:
+            raise InputError(f"max_steps must be >= 1, got {self.max_steps}")
+
+    def options(self) -> dict[str, Any]:
+        """Options dict for ``casadi.integrator``."""
+        return {"abstol": self.abstol, "reltol": self.reltol, "max_num_steps": self.max_steps}
+
+
+class IntegrationError(SolverError):
+    """The integrator failed: says on which time span and at which parameter values.
+
+    Attributes
+    ----------
+    time_span : tuple of float
+        The grid step (a, b) on which the integration failed.
+    parameters : dict
+        The physical parameter values used.
+    """
+
+    def __init__(
+        self, message: str, time_span: tuple[float, float], parameters: dict[str, float]
+    ) -> None:
+        super().__init__(message, solver="cvodes", status="integration_failed")
+        self.time_span = time_span
+        self.parameters = parameters
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated experiment at its sampling times.
+
+    Attributes
+    ----------
+    times : numpy.ndarray, shape (n,)
+        Sampling times.
+    states : numpy.ndarray, shape (n, n_x)
+        x at the sampling times (physical units).
+    outputs : numpy.ndarray, shape (n, n_y)
+        y at the sampling times.
+    inputs : numpy.ndarray, shape (n, n_u)
+        u at the sampling times (the value just before the sample).
+    sensitivities : numpy.ndarray, shape (n, n_y, k), or None
+        ∂y/∂θ at the sampling times, when asked for.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    outputs: np.ndarray
+    inputs: np.ndarray
+    sensitivities: np.ndarray | None = None
+
+
+def _column(value: Any) -> ca.SX:
+    """A CasADi column from an expression, a list of expressions or numbers."""
+    if isinstance(value, (list, tuple)):
+        return ca.vertcat(*[ca.SX(item) if not isinstance(item, ca.SX) else item for item in value])
+    if isinstance(value, (ca.SX, ca.DM)):
+        return ca.vec(ca.SX(value))
+    return ca.vec(ca.SX(ca.DM(np.asarray(value, dtype=float))))
+
+
+def _names(values: Sequence[str], what: str) -> tuple[str, ...]:
+    if isinstance(values, str) or not all(isinstance(v, str) and v for v in values):
+        raise InputTypeError(f"{what} must be a sequence of non-empty strings, got {values!r}")
+    names = tuple(values)
+    if len(set(names)) != len(names):
+        raise InputError(f"{what} must be distinct, got {list(names)}")
+    return names
+
+
+class ODEModel(ParametricModel):
+    """dx/dt = f(x, u, p), y = h(x, u, p), x(t0) = x0(p), with θ derived from p.
+
+    Parameters
+    ----------
+    rhs : callable or casadi.Function
+        f(x, u, p) → dx/dt: a Python function of CasADi column symbols (x, u, p)
+        returning an expression or a list of expressions, or a Function with
+        these three inputs.
+    output : callable or casadi.Function
+        h(x, u, p) → y, same conventions.
+    initial_state : callable, casadi.Function or array_like
+        x0(p) (the initial state may depend on the parameters) or fixed numbers.
+    states, inputs, parameters, outputs : sequence of str
+        Names, in vector order.
+    nominal : mapping or array_like
+        Nominal values of every parameter p (physical units); fixed parameters
+        keep them.
+    log_parameters : sequence of str
+        Parameters estimated as log p (must be positive).
+    fixed : sequence of str
+        Parameters held at their nominal value (not in θ).
+    state_scale : array_like, optional
+        Typical magnitude σ of each state (default 1); the integrator works on x/σ.
+    input_bounds : tuple of array_like, optional
+        (lower, upper) per input; profiles outside raise :class:`InputError`.
+    settings : IntegratorSettings, optional
+    name : str
+        Used in CasADi Function names and messages.
+    """
+
+    def __init__(
+        self,
+        rhs: Callable[..., Any] | ca.Function,
+        output: Callable[..., Any] | ca.Function,
+        initial_state: Callable[..., Any] | ca.Function | Any,
+        *,
+        states: Sequence[str],
+        inputs: Sequence[str],
+        parameters: Sequence[str],
+        outputs: Sequence[str],
+        nominal: Mapping[str, float] | Any,
+        log_parameters: Sequence[str] = (),
+        fixed: Sequence[str] = (),
+        state_scale: Any = None,
+        input_bounds: tuple[Any, Any] | None = None,
+        settings: IntegratorSettings | None = None,
+        name: str = "ode",
+    ) -> None:
+        self.state_names = _names(states, "states")
+        self.input_names = _names(inputs, "inputs")
+        self.all_parameter_names = _names(parameters, "parameters")
+        self.output_names = _names(outputs, "outputs")
+        self.name = str(name)
+        self.settings = settings or IntegratorSettings()
+        if not isinstance(self.settings, IntegratorSettings):
+            raise InputTypeError("settings must be an IntegratorSettings")
+        n_all = len(self.all_parameter_names)
+        if isinstance(nominal, Mapping):
+            missing = set(self.all_parameter_names) - set(nominal)
+            if missing:
+                raise InputError(f"nominal lacks values for {sorted(missing)}")
+            nominal = [nominal[n] for n in self.all_parameter_names]
+        self.nominal = as_float_array(nominal, "nominal")
+        if self.nominal.size != n_all:
+            raise DimensionError(f"nominal must have {n_all} entries, got {self.nominal.size}")
+        for what, group in (("log_parameters", log_parameters), ("fixed", fixed)):
+            unknown = set(group) - set(self.all_parameter_names)
+            if unknown:
+                raise InputError(f"{what} names unknown parameters {sorted(unknown)}")
+        self.log_parameters = tuple(n for n in self.all_parameter_names if n in set(log_parameters))
+        self.fixed = tuple(n for n in self.all_parameter_names if n in set(fixed))
+        for index, label in enumerate(self.all_parameter_names):
+            if label in self.log_parameters and self.nominal[index] <= 0:
+                raise InputError(
+                    f"parameter {label} is estimated as a logarithm but its nominal value "
+                    f"{self.nominal[index]} is not positive"
+                )
+        self.free_names = tuple(n for n in self.all_parameter_names if n not in self.fixed)
+        n_x = len(self.state_names)
+        self.state_scale = (
+            np.ones(n_x) if state_scale is None else as_float_array(state_scale, "state_scale")
+        )
+        if self.state_scale.size != n_x or np.any(self.state_scale <= 0):
+            raise InputError(f"state_scale must have {n_x} positive entries")
+        self.input_bounds = self._check_bounds(input_bounds)
+        self._base_functions = self._build_base(rhs, output, initial_state)
+        self._function_cache: dict[tuple[Any, ...], ca.Function] = {}
+
+    # -- construction -----------------------------------------------------------------
+    def _check_bounds(self, bounds: tuple[Any, Any] | None) -> tuple[np.ndarray, np.ndarray]:
+        n_u = len(self.input_names)
+        if bounds is None:
+            return np.full(n_u, -np.inf), np.full(n_u, np.inf)
+        lower = np.broadcast_to(np.asarray(bounds[0], dtype=float), (n_u,)).copy()
+        upper = np.broadcast_to(np.asarray(bounds[1], dtype=float), (n_u,)).copy()
+        if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
+            raise InputError(f"input_bounds must satisfy lower <= upper, got {lower}, {upper}")
+        return lower, upper
+
+    def _build_base(self, rhs: Any, output: Any, initial_state: Any) -> dict[str, ca.Function]:
+        x = ca.SX.sym("x", len(self.state_names))
+        u = ca.SX.sym("u", len(self.input_names))
+        p = ca.SX.sym("p", len(self.all_parameter_names))
+        if isinstance(initial_state, ca.Function) or callable(initial_state):
+            x0 = _column(initial_state(p))
+        else:
+            x0 = _column(as_float_array(initial_state, "initial_state"))
+        functions = {
+            "rhs": ca.Function("rhs", [x, u, p], [_column(rhs(x, u, p))], ["x", "u", "p"], ["dx"]),
+            "output": ca.Function(
+                "output", [x, u, p], [_column(output(x, u, p))], ["x", "u", "p"], ["y"]
+            ),
+            "initial_state": ca.Function("initial_state", [p], [x0], ["p"], ["x0"]),
+        }
+        for label, function, size in (
+            ("rhs", functions["rhs"], x.numel()),
+            ("output", functions["output"], len(self.output_names)),
+            ("initial_state", functions["initial_state"], x.numel()),
+        ):
+            if function.numel_out(0) != size:
+                raise DimensionError(
+                    f"{label} returns {function.numel_out(0)} entries, expected {size}"
+                )
+        return functions
+
+    def with_fixed(
+        self, fixed: Sequence[str], values: Mapping[str, float] | None = None
+    ) -> ODEModel:
+        """The same model with (more) parameters fixed, optionally at new nominal values."""
+        nominal = dict(zip(self.all_parameter_names, self.nominal, strict=True))
+        nominal.update(values or {})
+        return self._rebuild(nominal=nominal, fixed=tuple(set(self.fixed) | set(fixed)))
+
+    def with_nominal(self, values: Mapping[str, float]) -> ODEModel:
+        """The same model with new nominal values (e.g. a mis-specified plant)."""
+        nominal = dict(zip(self.all_parameter_names, self.nominal, strict=True))
+        unknown = set(values) - set(nominal)
+        if unknown:
+            raise InputError(f"values names unknown parameters {sorted(unknown)}")
+        nominal.update(values)
+        return self._rebuild(nominal=nominal)
+
+    def _rebuild(self, **changes: Any) -> ODEModel:
+        arguments = {
+            "states": self.state_names,
+            "inputs": self.input_names,
+            "parameters": self.all_parameter_names,
+            "outputs": self.output_names,
+            "nominal": self.nominal,
+            "log_parameters": self.log_parameters,
+            "fixed": self.fixed,
+            "state_scale": self.state_scale,
+            "input_bounds": self.input_bounds,
+            "settings": self.settings,
+            "name": self.name,
+        }
+        arguments.update(changes)
+        base = self._base_functions
+        return ODEModel(base["rhs"], base["output"], base["initial_state"], **arguments)
+
+    # -- parameters ---------------------------------------------------------------------
+    @property
+    def n_params(self) -> int:
+        """Number k of free parameters θ."""
+        return len(self.free_names)
+
+    @property
+    def parameter_names(self) -> list[str]:
+        """Names of θ: ``"log kg"`` for a log-parameter, the plain name otherwise."""
+        return [f"log {n}" if n in self.log_parameters else n for n in self.free_names]
+
+    @property
+    def n_states(self) -> int:
+        """Number of states x."""
+        return len(self.state_names)
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs u."""
+        return len(self.input_names)
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs y."""
+        return len(self.output_names)
+
+    def theta_from(self, values: Mapping[str, float] | None = None) -> np.ndarray:
+        """θ from physical values (a mapping of some parameters; the rest nominal)."""
+        physical = dict(zip(self.all_parameter_names, self.nominal, strict=True))
+        physical.update(values or {})
+        theta = []
+        for label in self.free_names:
+            value = float(physical[label])
+            if label in self.log_parameters:
+                if value <= 0:
+                    raise InputError(f"log-parameter {label} must be positive, got {value}")
+                value = float(np.log(value))
+            theta.append(value)
+        return np.asarray(theta)
+
+    @property
+    def nominal_theta(self) -> np.ndarray:
+        """θ at the nominal parameter values."""
+        return self.theta_from()
+
+    def physical(self, theta: Any = None) -> dict[str, float]:
+        """Every physical parameter value at θ (the nominal θ if None)."""
+        theta = self.check_theta(theta)
+        values = np.asarray(self.parameter_function(theta)).ravel()
+        return dict(zip(self.all_parameter_names, values.tolist(), strict=True))
+
+    def check_theta(self, theta: Any = None, name: str = "theta") -> np.ndarray:
+        """θ as a finite vector of length :attr:`n_params` (the nominal θ if None)."""
+        if theta is None:
+            return self.nominal_theta
+        return super().check_theta(theta, name)
+
+    @cached_property
+    def parameter_function(self) -> ca.Function:
+        """CasADi Function θ ↦ p (all physical parameters)."""
+        theta = ca.SX.sym("theta", self.n_params)
+        entries = []
+        for index, label in enumerate(self.all_parameter_names):
+            if label in self.fixed:
+                entries.append(ca.SX(float(self.nominal[index])))
+            else:
+                j = self.free_names.index(label)
+                entries.append(ca.exp(theta[j]) if label in self.log_parameters else theta[j])
+        return ca.Function("parameters", [theta], [ca.vertcat(*entries)], ["theta"], ["p"])
+
+    # -- compiled functions ----------------------------------------------------------------
+    def _scaled_symbols(self, sensitivities: bool) -> dict[str, Any]:
+        """Symbols of the scaled dynamics on one step, in normalised and in absolute time.
+
+        The input on the step is u = u(a⁺) + (t − a) · slope: in normalised time
+        τ = (t − a)/h it is u(a⁺) + τ (u(b⁻) − u(a⁺)).
+        """
+        n_x, n_u, k = self.n_states, self.n_inputs, self.n_params
+        z = ca.SX.sym("z", n_x)
+        theta = ca.SX.sym("theta", k)
+        start, end = ca.SX.sym("u_start", n_u), ca.SX.sym("u_end", n_u)
+        slope, left = ca.SX.sym("slope", n_u), ca.SX.sym("a")
+        length, tau, time = ca.SX.sym("h"), ca.SX.sym("tau"), ca.SX.sym("t")
+        scale = ca.DM(self.state_scale)
+        p = self.parameter_function(theta)
+        rhs = self._base_functions["rhs"]
+        in_tau = length * rhs(scale * z, start + tau * (end - start), p) / scale
+        in_time = rhs(scale * z, start + (time - left) * slope, p) / scale
+        state = z
+        if sensitivities:
+            sens = ca.SX.sym("S", n_x, k)
+            state = ca.vertcat(z, ca.vec(sens))
+            in_tau = ca.vertcat(
+                in_tau,
+                ca.vec(ca.jacobian(in_tau, z) @ sens + ca.jacobian(in_tau, theta)),
+            )
+            in_time = ca.vertcat(
+                in_time,
+                ca.vec(ca.jacobian(in_time, z) @ sens + ca.jacobian(in_time, theta)),
+            )
+        return {
+            "state": state,
+            "theta": theta,
+            "tau": tau,
+            "time": time,
+            "in_tau": in_tau,
+            "in_time": in_time,
+            "step_parameters": ca.vertcat(theta, start, end, length),
+            "controls": ca.vertcat(start, slope, left),
+        }
+
+    def step_integrator(self, sensitivities: bool = False) -> ca.Function:
+        """CasADi integrator of one grid step in normalised time τ ∈ [0, 1].
+
+        Parameters p = (θ, u(a⁺), u(b⁻), h); with ``sensitivities`` the state is
+        (z, vec S), S = ∂z/∂θ column-major. Restarting the integrator at every
+        step is what a piecewise constant input needs (its jumps are exact).
+        """
+        key = ("step", sensitivities)
+        if key not in self._function_cache:
+            s = self._scaled_symbols(sensitivities)
+            dae = {"x": s["state"], "t": s["tau"], "p": s["step_parameters"], "ode": s["in_tau"]}
+            self._function_cache[key] = ca.integrator(
+                f"{self.name}_step", self.settings.method, dae, 0.0, 1.0, self.settings.options()
+            )
+        return self._function_cache[key]
+
+    @cached_property
+    def initial_function(self) -> ca.Function:
+        """CasADi Function θ ↦ (z0, vec S0) with z0 = x0/σ and S0 = ∂z0/∂θ."""
+        theta = ca.SX.sym("theta", self.n_params)
+        z0 = self._base_functions["initial_state"](self.parameter_function(theta))
+        z0 = z0 / ca.DM(self.state_scale)
+        return ca.Function(
+            "initial", [theta], [z0, ca.vec(ca.jacobian(z0, theta))], ["theta"], ["z0", "S0"]
+        )
+
+    @cached_property
+    def output_function(self) -> ca.Function:
+        """CasADi Function (z, vec S, u, θ) ↦ (y, vec ∂y/∂θ) at one sample."""
+        z = ca.SX.sym("z", self.n_states)
+        sens = ca.SX.sym("S", self.n_states * self.n_params)
+        u = ca.SX.sym("u", self.n_inputs)
+        theta = ca.SX.sym("theta", self.n_params)
+        x = ca.DM(self.state_scale) * z
+        y = self._base_functions["output"](x, u, self.parameter_function(theta))
+        dy = ca.jacobian(y, z) @ ca.reshape(sens, self.n_states, self.n_params)
+        dy = dy + ca.jacobian(y, theta)
+        return ca.Function(
+            "output", [z, sens, u, theta], [y, ca.vec(dy)], ["z", "S", "u", "theta"], ["y", "dy"]
+        )
+
+    def trajectory_function(
+        self, grid: np.ndarray, continuous: bool, sensitivities: bool = False
+    ) -> ca.Function:
+        """Function (initial, θ, U_start, U_end) ↦ Z over the steps of ``grid``.
+
+        U_start, U_end (n_u × steps) are the inputs at both ends of each step;
+        Z has one column of scaled states (and sensitivities, when asked) per
+        step end. A ``continuous`` input (piecewise linear) is integrated in
+        one integrator call with the step ends as output times, the input a
+        piecewise linear control (no restart: the solution is smooth enough);
+        otherwise the steps are chained by ``mapaccum`` and the integrator
+        restarts at every step, where the input may jump. Built once per grid.
+        """
+        grid = np.asarray(grid, dtype=float)
+        key = ("trajectory", grid.tobytes(), bool(continuous), bool(sensitivities))
+        if key in self._function_cache:
+            return self._function_cache[key]
+        n_steps, n_u = grid.size - 1, self.n_inputs
+        lengths = ca.DM(np.diff(grid)).T
+        initial = ca.MX.sym("initial", self.n_states * (1 + self.n_params * sensitivities))
+        theta = ca.MX.sym("theta", self.n_params)
+        start, end = ca.MX.sym("U_start", n_u, n_steps), ca.MX.sym("U_end", n_u, n_steps)
+        if continuous:
+            s = self._scaled_symbols(sensitivities)
+            dae = {
+                "x": s["state"],
+                "t": s["time"],
+                "p": s["theta"],
+                "u": s["controls"],
+                "ode": s["in_time"],
+            }
+            integrator = ca.integrator(
+                f"{self.name}_grid",
+                self.settings.method,
+                dae,
+                float(grid[0]),
+                grid[1:].tolist(),
+                self.settings.options(),
+            )
+            slopes = (end - start) / ca.repmat(lengths, n_u, 1)
+            controls = ca.vertcat(start, slopes, ca.DM(grid[:-1]).T)
+            states = integrator(x0=initial, p=theta, u=controls)["xf"]
+        else:
+            step = self.step_integrator(sensitivities)
+            state = ca.MX.sym("state", initial.numel())
+            parameters = ca.MX.sym("P", step.numel_in("p"))
+            one = ca.Function("one_step", [state, parameters], [step(x0=state, p=parameters)["xf"]])
+            chained = one.mapaccum(f"{self.name}_chain", n_steps)
+            columns = ca.vertcat(ca.repmat(theta, 1, n_steps), start, end, lengths)
+            states = chained(initial, columns)
+        function = ca.Function(
+            f"{self.name}_trajectory",
+            [initial, theta, start, end],
+            [states],
+            ["initial", "theta", "U_start", "U_end"],
+            ["Z"],
+        )
+        self._function_cache[key] = function
+        return function
+
+    def input_ends(self, profile: InputProfile, grid: np.ndarray, values: Any = None) -> tuple:
+        """Inputs at both ends of each grid step, (n_u × steps) each.
+
+        ``values`` replaces ``profile.values`` (e.g. by CasADi symbols in a design).
+        """
+        values = profile.values if values is None else values
+        start, end = profile.end_weights(grid)
+        if isinstance(values, (ca.MX, ca.SX)):
+            return (ca.DM(start) @ values).T, (ca.DM(end) @ values).T
+        return (start @ values).T, (end @ values).T
+
+    # -- simulation ----------------------------------------------------------------------
+    def check_profile(self, profile: InputProfile) -> None:
+        """Raise :class:`InputError` if the profile does not fit the model or its bounds."""
+        if not isinstance(profile, InputProfile):
+            raise InputTypeError(f"profile must be an InputProfile, got {type(profile).__name__}")
+        if profile.n_inputs != self.n_inputs:
+            raise DimensionError(
+                f"profile has {profile.n_inputs} input column(s), {self.name} has "
+                f"{self.n_inputs} ({', '.join(self.input_names)})"
+            )
+        lower, upper = self.input_bounds
+        for column, label in enumerate(self.input_names):
+            values = profile.values[:, column]
+            bad = np.flatnonzero((values < lower[column]) | (values > upper[column]))
+            if bad.size:
+                row = bad[0]
+                time = profile.times[row]
+                raise InputError(
+                    f"input {label} = {values[row]:.6g} at t = {time:.6g} lies outside the "
+                    f"input bounds [{lower[column]:.6g}, {upper[column]:.6g}] "
+                    f"({bad.size} value(s) outside)"
+                )
+
+    def simulate(
+        self,
+        profile: InputProfile,
+        sampling_times: Any,
+        theta: Any = None,
+        sensitivities: bool = False,
+    ) -> Trajectory:
+        """Simulate the model under ``profile`` and sample it.
+
+        Parameters
+        ----------
+        profile : InputProfile
+        sampling_times : array_like
+            Strictly increasing times in the profile's span.
+        theta : array_like, optional
+            Parameter vector θ (nominal by default).
+        sensitivities : bool
+            Also return ∂y/∂θ (forward sensitivity equations).
+
+        Raises
+        ------
+        InputError
+            A profile outside the input bounds, or sampling times outside it.
+        IntegrationError
+            The integrator failed (the message names the time span and p).
+        """
+        self.check_profile(profile)
+        theta = self.check_theta(theta)
+        grid, positions = merged_grid(profile, sampling_times)
+        start, end = self.input_ends(profile, grid)
+        z0, s0 = (np.asarray(v).ravel() for v in self.initial_function(theta))
+        initial = np.concatenate([z0, s0]) if sensitivities else z0
+        continuous = isinstance(profile, PiecewiseLinear)
+        function = self.trajectory_function(grid, continuous, sensitivities)
+        try:
+            columns = np.asarray(function(initial, theta, start, end))
+        except RuntimeError as error:
+            raise self._locate_failure(grid, theta, start, end, initial, sensitivities) from error
+        if not np.all(np.isfinite(columns)):
+            raise self._locate_failure(grid, theta, start, end, initial, sensitivities)
+        return self._sample(
+            np.asarray(sampling_times, dtype=float),
+            np.column_stack([initial, columns]),
+            np.column_stack([start[:, :1], end]),
+            positions,
+            theta,
+            sensitivities,
+        )
+
+    def _sample(
+        self,
+        times: np.ndarray,
+        everything: np.ndarray,
+        inputs: np.ndarray,
+        positions: np.ndarray,
+        theta: np.ndarray,
+        sensitivities: bool,
+    ) -> Trajectory:
+        """Outputs (and their sensitivities) at the grid points ``positions``."""
+        everything, inputs = everything[:, positions], inputs[:, positions]
+        n_x, k = self.n_states, self.n_params
+        sens = everything[n_x:] if sensitivities else np.zeros((n_x * k, positions.size))
+        evaluate = self.output_function.map(positions.size)
+        y, dy = (np.asarray(v) for v in evaluate(everything[:n_x], sens, inputs, theta))
+        derivative = None
+        if sensitivities:
+            derivative = dy.T.reshape(positions.size, k, self.n_outputs).transpose(0, 2, 1)
+        return Trajectory(
+            times=times,
+            states=(everything[:n_x] * self.state_scale[:, None]).T,
+            outputs=y.T,
+            inputs=inputs.T,
+            sensitivities=derivative,
+        )
+
+    def _locate_failure(
+        self,
+        grid: np.ndarray,
+        theta: np.ndarray,
+        start: np.ndarray,
+        end: np.ndarray,
+        initial: np.ndarray,
+        sensitivities: bool,
+    ) -> IntegrationError:
+        """Re-run step by step (restarting at each) to name the step where integration fails."""
+        step = self.step_integrator(sensitivities)
+        physical = self.physical(theta)
+        described = ", ".join(f"{n}={v:.6g}" for n, v in physical.items())
+        state = initial
+        for index in range(grid.size - 1):
+            parameters = np.concatenate(
+                [theta, start[:, index], end[:, index], [grid[index + 1] - grid[index]]]
+            )
+            try:
+                state = np.asarray(step(x0=state, p=parameters)["xf"]).ravel()
+                failed = not np.all(np.isfinite(state))
+            except RuntimeError:
+                failed = True
+            if failed:
+                span = (float(grid[index]), float(grid[index + 1]))
+                return IntegrationError(
+                    f"{self.method_name} failed to integrate {self.name} on t in "
+                    f"[{span[0]:.6g}, {span[1]:.6g}] at parameters {described}",
+                    time_span=span,
+                    parameters=physical,
+                )
+        return IntegrationError(
+            f"{self.method_name} failed to integrate {self.name} over "
+            f"[{grid[0]:.6g}, {grid[-1]:.6g}] at parameters {described} (in one call; "
+            "restarting at every step it succeeds: try tighter tolerances)",
+            time_span=(float(grid[0]), float(grid[-1])),
+            parameters=physical,
+        )
+
+    @property
+    def method_name(self) -> str:
+        """Name of the integrator plugin, upper case (for messages)."""
+        return self.settings.method.upper()
+
+    # -- saving -------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (CasADi Functions as ``serialize()`` strings)."""
+        lower, upper = self.input_bounds
+        return {
+            "model": "ode",
+            "version": 1,
+            "name": self.name,
+            "functions": {k: f.serialize() for k, f in self._base_functions.items()},
+            "states": list(self.state_names),
+            "inputs": list(self.input_names),
+            "parameters": list(self.all_parameter_names),
+            "outputs": list(self.output_names),
+            "nominal": self.nominal.tolist(),
+            "log_parameters": list(self.log_parameters),
+            "fixed": list(self.fixed),
+            "state_scale": self.state_scale.tolist(),
+            "input_bounds": [
+                [None if not np.isfinite(v) else float(v) for v in lower],
+                [None if not np.isfinite(v) else float(v) for v in upper],
+            ],
+            "settings": {
+                "method": self.settings.method,
+                "abstol": self.settings.abstol,
+                "reltol": self.settings.reltol,
+                "max_steps": self.settings.max_steps,
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, description: dict[str, Any]) -> ODEModel:
+        """Inverse of :meth:`to_dict`."""
+        if description.get("model") != "ode":
+            raise InputError("description is not an ODE model (model != 'ode')")
+        functions = {k: ca.Function.deserialize(v) for k, v in description["functions"].items()}
+        lower, upper = description["input_bounds"]
+        return cls(
+            functions["rhs"],
+            functions["output"],
+            functions["initial_state"],
+            states=description["states"],
+            inputs=description["inputs"],
+            parameters=description["parameters"],
+            outputs=description["outputs"],
+            nominal=description["nominal"],
+            log_parameters=description["log_parameters"],
+            fixed=description["fixed"],
+            state_scale=description["state_scale"],
+            input_bounds=(
+                [-np.inf if v is None else v for v in lower],
+                [np.inf if v is None else v for v in upper],
+            ),
+            settings=IntegratorSettings(**description["settings"]),
+            name=description["name"],
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"ODEModel({self.name!r}: states {list(self.state_names)}, "
+            f"theta {self.parameter_names})"
+        )
+
+
+register_model_kind("ode", ODEModel.from_dict)
