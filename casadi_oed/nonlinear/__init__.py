@@ -11,11 +11,28 @@ ellipsoids of these models are the same :class:`~casadi_oed.Estimate` /
 :class:`~casadi_oed.Ellipsoid` as for the linear core.
 """
 
-from .ode import IntegrationError, IntegratorSettings, ODEModel, Trajectory
+from .estimation import Batch, EstimationSettings, Estimator, estimate, simulate_batch
+from .fisher import (
+    Experiment,
+    IdentifiabilityReport,
+    InformationResult,
+    check_identifiable,
+    describe_combination,
+    fisher_information,
+    identifiability,
+)
+from .integration import IntegrationError, IntegratorSettings, Trajectory
+from .ode import ODEModel
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
 
 __all__ = [
+    "Batch",
+    "EstimationSettings",
+    "Estimator",
+    "Experiment",
+    "IdentifiabilityReport",
+    "InformationResult",
     "InputProfile",
     "IntegrationError",
     "IntegratorSettings",
@@ -28,5 +45,11 @@ __all__ = [
     "PredictionModel",
     "Trajectory",
     "as_model",
+    "check_identifiable",
+    "describe_combination",
+    "estimate",
+    "fisher_information",
+    "identifiability",
     "merged_grid",
+    "simulate_batch",
 ]

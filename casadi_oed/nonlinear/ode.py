@@ -32,8 +32,8 @@ integration tolerance (checked against central differences in the tests).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
@@ -41,90 +41,12 @@ import casadi as ca
 import numpy as np
 
 from ..checks import as_float_array
-from ..errors import DimensionError, InputError, InputTypeError, SolverError
+from ..errors import DimensionError, InputError, InputTypeError
 from ..models import ParametricModel, register_model_kind
+from .integration import IntegrationError, IntegratorSettings, Trajectory
 from .profiles import InputProfile, PiecewiseLinear, merged_grid
 
-__all__ = ["IntegrationError", "IntegratorSettings", "ODEModel", "Trajectory"]
-
-
-@dataclass(frozen=True)
-class IntegratorSettings:
-    """Settings of the CasADi integrator used for every simulation of a model.
-
-    Parameters
-    ----------
-    method : str
-        CasADi integrator plugin (``"cvodes"``; ``"idas"`` also works).
-    abstol, reltol : float
-        Absolute tolerance (on the scaled states z = x/σ, and their
-        sensitivities) and relative tolerance.
-    max_steps : int
-        Maximum number of internal steps per grid step.
-    """
-
-    method: str = "cvodes"
-    abstol: float = 1e-9
-    reltol: float = 1e-9
-    max_steps: int = 20000
-
-    def __post_init__(self) -> None:
-        if self.method not in ("cvodes", "idas"):
-            raise InputError(f"method must be 'cvodes' or 'idas', got {self.method!r}")
-        for name in ("abstol", "reltol"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and 0 < value < 1):
-                raise InputError(f"{name} must be in (0, 1), got {value}")
-        if self.max_steps < 1:
-            raise InputError(f"max_steps must be >= 1, got {self.max_steps}")
-
-    def options(self) -> dict[str, Any]:
-        """Options dict for ``casadi.integrator``."""
-        return {"abstol": self.abstol, "reltol": self.reltol, "max_num_steps": self.max_steps}
-
-
-class IntegrationError(SolverError):
-    """The integrator failed: says on which time span and at which parameter values.
-
-    Attributes
-    ----------
-    time_span : tuple of float
-        The grid step (a, b) on which the integration failed.
-    parameters : dict
-        The physical parameter values used.
-    """
-
-    def __init__(
-        self, message: str, time_span: tuple[float, float], parameters: dict[str, float]
-    ) -> None:
-        super().__init__(message, solver="cvodes", status="integration_failed")
-        self.time_span = time_span
-        self.parameters = parameters
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A simulated experiment at its sampling times.
-
-    Attributes
-    ----------
-    times : numpy.ndarray, shape (n,)
-        Sampling times.
-    states : numpy.ndarray, shape (n, n_x)
-        x at the sampling times (physical units).
-    outputs : numpy.ndarray, shape (n, n_y)
-        y at the sampling times.
-    inputs : numpy.ndarray, shape (n, n_u)
-        u at the sampling times (the value just before the sample).
-    sensitivities : numpy.ndarray, shape (n, n_y, k), or None
-        ∂y/∂θ at the sampling times, when asked for.
-    """
-
-    times: np.ndarray
-    states: np.ndarray
-    outputs: np.ndarray
-    inputs: np.ndarray
-    sensitivities: np.ndarray | None = None
+__all__ = ["ODEModel"]
 
 
 def _column(value: Any) -> ca.SX:
@@ -459,20 +381,23 @@ class ODEModel(ParametricModel):
         )
 
     def trajectory_function(
-        self, grid: np.ndarray, continuous: bool, sensitivities: bool = False
+        self, profile: InputProfile, grid: np.ndarray, sensitivities: bool = False
     ) -> ca.Function:
         """Function (initial, θ, U_start, U_end) ↦ Z over the steps of ``grid``.
 
         U_start, U_end (n_u × steps) are the inputs at both ends of each step;
         Z has one column of scaled states (and sensitivities, when asked) per
-        step end. A ``continuous`` input (piecewise linear) is integrated in
-        one integrator call with the step ends as output times, the input a
-        piecewise linear control (no restart: the solution is smooth enough);
-        otherwise the steps are chained by ``mapaccum`` and the integrator
-        restarts at every step, where the input may jump. Built once per grid.
+        step end. A piecewise linear (continuous) input is integrated in one
+        integrator call with the step ends as output times and the input as a
+        piecewise linear control: no restart, the solution is smooth enough. A
+        piecewise constant input restarts the integrator at its knots, where it
+        jumps (CVODES does not cross a jump of the right-hand side reliably),
+        with one call per hold and the samples inside it as output times.
+        Built once per grid and profile knots.
         """
         grid = np.asarray(grid, dtype=float)
-        key = ("trajectory", grid.tobytes(), bool(continuous), bool(sensitivities))
+        continuous = isinstance(profile, PiecewiseLinear)
+        key = ("trajectory", grid.tobytes(), profile.times.tobytes(), continuous, sensitivities)
         if key in self._function_cache:
             return self._function_cache[key]
         n_steps, n_u = grid.size - 1, self.n_inputs
@@ -501,13 +426,17 @@ class ODEModel(ParametricModel):
             controls = ca.vertcat(start, slopes, ca.DM(grid[:-1]).T)
             states = integrator(x0=initial, p=theta, u=controls)["xf"]
         else:
-            step = self.step_integrator(sensitivities)
-            state = ca.MX.sym("state", initial.numel())
-            parameters = ca.MX.sym("P", step.numel_in("p"))
-            one = ca.Function("one_step", [state, parameters], [step(x0=state, p=parameters)["xf"]])
-            chained = one.mapaccum(f"{self.name}_chain", n_steps)
-            columns = ca.vertcat(ca.repmat(theta, 1, n_steps), start, end, lengths)
-            states = chained(initial, columns)
+            state, pieces = initial, []
+            knots = np.searchsorted(grid, profile.times)
+            for first, last in itertools.pairwise(knots):
+                length = float(grid[last] - grid[first])
+                fractions = (grid[first + 1 : last + 1] - grid[first]) / length
+                hold = self._hold_integrator(fractions, sensitivities)
+                parameters = ca.vertcat(theta, start[:, first], end[:, first], length)
+                block = hold(x0=state, p=parameters)["xf"]
+                pieces.append(block)
+                state = block[:, -1]
+            states = ca.horzcat(*pieces)
         function = ca.Function(
             f"{self.name}_trajectory",
             [initial, theta, start, end],
@@ -517,6 +446,24 @@ class ODEModel(ParametricModel):
         )
         self._function_cache[key] = function
         return function
+
+    def _hold_integrator(self, fractions: np.ndarray, sensitivities: bool) -> ca.Function:
+        """Integrator over one hold in τ ∈ [0, 1] with outputs at ``fractions`` (last = 1)."""
+        fractions = np.round(fractions, 12)
+        fractions[-1] = 1.0
+        key = ("hold", fractions.tobytes(), sensitivities)
+        if key not in self._function_cache:
+            s = self._scaled_symbols(sensitivities)
+            dae = {"x": s["state"], "t": s["tau"], "p": s["step_parameters"], "ode": s["in_tau"]}
+            self._function_cache[key] = ca.integrator(
+                f"{self.name}_hold",
+                self.settings.method,
+                dae,
+                0.0,
+                fractions.tolist(),
+                self.settings.options(),
+            )
+        return self._function_cache[key]
 
     def input_ends(self, profile: InputProfile, grid: np.ndarray, values: Any = None) -> tuple:
         """Inputs at both ends of each grid step, (n_u × steps) each.
@@ -584,8 +531,7 @@ class ODEModel(ParametricModel):
         start, end = self.input_ends(profile, grid)
         z0, s0 = (np.asarray(v).ravel() for v in self.initial_function(theta))
         initial = np.concatenate([z0, s0]) if sensitivities else z0
-        continuous = isinstance(profile, PiecewiseLinear)
-        function = self.trajectory_function(grid, continuous, sensitivities)
+        function = self.trajectory_function(profile, grid, sensitivities)
         try:
             columns = np.asarray(function(initial, theta, start, end))
         except RuntimeError as error:
@@ -600,6 +546,37 @@ class ODEModel(ParametricModel):
             theta,
             sensitivities,
         )
+
+    def symbolic_samples(
+        self,
+        profile: InputProfile,
+        sampling_times: Any,
+        theta: Any,
+        values: Any = None,
+        sensitivities: bool = False,
+    ) -> tuple[ca.MX, ca.MX | None]:
+        """Outputs (n_y × samples) and, if asked, vec ∂y/∂θ ((n_y·k) × samples) as CasADi MX.
+
+        θ and/or the profile ``values`` may be MX symbols (estimation: θ;
+        design: the values); the integrators are the cached ones of
+        :meth:`trajectory_function`, so NLPs built on this are built once.
+        """
+        self.check_profile(profile)
+        grid, positions = merged_grid(profile, sampling_times)
+        theta = ca.MX(theta) if not isinstance(theta, ca.MX) else theta
+        values = profile.values if values is None else values
+        start, end = self.input_ends(profile, grid, ca.MX(values))
+        z0, s0 = self.initial_function(theta)
+        initial = ca.vertcat(z0, s0) if sensitivities else z0
+        function = self.trajectory_function(profile, grid, sensitivities)
+        everything = ca.horzcat(initial, function(initial, theta, start, end))
+        inputs = ca.horzcat(start[:, 0], end)
+        n_x, k = self.n_states, self.n_params
+        picked = [int(i) for i in positions]
+        sampled, sampled_inputs = everything[:, picked], inputs[:, picked]
+        sens = sampled[n_x:, :] if sensitivities else ca.MX.zeros(n_x * k, len(picked))
+        y, dy = self.output_function.map(len(picked))(sampled[:n_x, :], sens, sampled_inputs, theta)
+        return y, (dy if sensitivities else None)
 
     def _sample(
         self,

@@ -1,0 +1,309 @@
+"""Weighted least-squares estimation of ODE model parameters by IPOPT (seed 9.2, (9.1)–(9.2)).
+
+Several batches (experiments with their measurements) are fitted at once by
+
+    θ̂ = argmin  ½ Σ_batches Σ_i Σ_j (y_ij − y_j(t_i, θ))² / σ_j²  +  ½ ‖θ − θ_p‖²_{P_p⁻¹},
+
+the criterion (9.1) with the noise variances written out and an optional
+Gaussian prior θ ~ N(θ_p, P_p) from earlier batches. The covariance is (9.2):
+P = (I(θ̂) + P_p⁻¹)⁻¹ with I the Fisher information of the batches
+(:func:`~casadi_oed.nonlinear.fisher.fisher_information`).
+
+The NLP is solved by IPOPT in *single shooting*: the decision variables are
+the parameters and the model is simulated by the cached CVODES integrators
+(multiple shooting is not provided yet). Its Hessian is the Gauss–Newton JᵀJ from the exact forward
+sensitivities, and the parameters are scaled δ = D⁻¹ (θ − θ_init) with
+D = diag(I(θ_init))^-½, so that the Hessian starts near unit diagonal. The NLP
+is built once per :class:`Estimator` (the measurements, scaling and prior are
+NLP parameters) and re-solved for each data set — a Monte Carlo of estimates
+re-uses it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..checks import as_float_array
+from ..errors import DimensionError, InputError, InputTypeError, SolverError
+from ..identification import Estimate, Prior
+from .fisher import Experiment, check_identifiable, fisher_information
+from .ode import ODEModel
+
+__all__ = ["Batch", "EstimationSettings", "Estimator", "estimate", "simulate_batch"]
+
+
+@dataclass(frozen=True)
+class Batch:
+    """An experiment and its measurements, one row per sampling time, one column per output."""
+
+    experiment: Experiment
+    measurements: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.experiment, Experiment):
+            raise InputTypeError(f"experiment must be an Experiment, got {type(self.experiment)}")
+        measurements = as_float_array(self.measurements, "measurements", ndim=None)
+        if measurements.ndim == 1:
+            measurements = measurements[:, None]
+        if measurements.ndim != 2 or measurements.shape[0] != self.experiment.sampling_times.size:
+            raise DimensionError(
+                f"measurements must have one row per sampling time "
+                f"({self.experiment.sampling_times.size}), got shape {np.shape(self.measurements)}"
+            )
+        object.__setattr__(self, "measurements", measurements)
+
+
+def simulate_batch(
+    model: ODEModel, experiment: Experiment, theta: Any = None, *, rng: np.random.Generator
+) -> Batch:
+    """Measurements of ``experiment`` on the model at θ with Gaussian noise of its variances."""
+    if not isinstance(rng, np.random.Generator):
+        raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    indices, variance = experiment.measured(model)
+    clean = model.simulate(experiment.profile, experiment.sampling_times, theta).outputs[:, indices]
+    noise = rng.standard_normal(clean.shape) * np.sqrt(variance)[None, :]
+    return Batch(experiment, clean + noise)
+
+
+@dataclass(frozen=True)
+class EstimationSettings:
+    """Settings of :class:`Estimator`.
+
+    Parameters
+    ----------
+    max_iterations : int
+        IPOPT iteration limit.
+    tolerance : float
+        IPOPT convergence tolerance on the scaled problem, where one unit of δ
+        is one standard deviation: 1e-8 is far below the statistical error and
+        above the integration noise of the criterion.
+    identifiability_tolerance : float
+        Relative eigenvalue threshold of :func:`~casadi_oed.nonlinear.fisher.identifiability`.
+    """
+
+    max_iterations: int = 200
+    tolerance: float = 1e-8
+    identifiability_tolerance: float = 1e-10
+
+    def __post_init__(self) -> None:
+        if self.max_iterations < 1:
+            raise InputError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if not 0 < self.tolerance < 1:
+            raise InputError(f"tolerance must be in (0, 1), got {self.tolerance}")
+
+
+class Estimator:
+    """The estimation NLP of a model and a set of experiments, built once, solved per data set.
+
+    Parameters
+    ----------
+    model : ODEModel
+    experiments : sequence of Experiment
+        The batches' experiments (profiles, sampling, noise), in the order the
+        measurements will be given to :meth:`fit`.
+    settings : EstimationSettings, optional
+    """
+
+    def __init__(
+        self,
+        model: ODEModel,
+        experiments: Sequence[Experiment],
+        settings: EstimationSettings | None = None,
+    ) -> None:
+        if not isinstance(model, ODEModel):
+            raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
+        experiments = [experiments] if isinstance(experiments, Experiment) else list(experiments)
+        if not experiments:
+            raise InputError("experiments must contain at least one Experiment")
+        self.model = model
+        self.experiments = experiments
+        self.settings = settings or EstimationSettings()
+        self._measured = [experiment.measured(model) for experiment in experiments]
+        self.n_data = sum(
+            e.sampling_times.size * m[0].size
+            for e, m in zip(experiments, self._measured, strict=True)
+        )
+        self._build()
+
+    def _build(self) -> None:
+        model, k = self.model, self.model.n_params
+        delta = ca.MX.sym("delta", k)
+        center, scale = ca.MX.sym("center", k), ca.MX.sym("scale", k)
+        prior_theta, prior_root = ca.MX.sym("prior_theta", k), ca.MX.sym("prior_root", k, k)
+        theta = center + scale * delta
+        data, residuals, jacobians = [], [], []
+        for experiment, (indices, variance) in zip(self.experiments, self._measured, strict=True):
+            weight = ca.DM(1.0 / np.sqrt(variance))
+            measured = ca.MX.sym("y", indices.size, experiment.sampling_times.size)
+            data.append(measured)
+            picked = [int(i) for i in indices]
+            times = experiment.sampling_times
+            # Objective, gradient and Gauss–Newton Hessian all come from the one
+            # sensitivity simulation: exact derivatives, no adjoint, and a criterion
+            # consistent with its gradient to the last digit (a separate plain
+            # simulation differs by the integration error and stalls IPOPT's line
+            # search near the optimum).
+            y, dy = model.symbolic_samples(experiment.profile, times, theta, sensitivities=True)
+            weights = ca.repmat(weight, 1, y.shape[1])
+            residuals.append(ca.vec((measured - y[picked, :]) * weights))
+            sens = ca.reshape(dy, model.n_outputs, -1)  # rows: outputs; columns: (sample, θ_j)
+            for sample in range(times.size):
+                block = sens[picked, sample * k : (sample + 1) * k]
+                jacobians.append(-ca.diag(weight) @ block)
+        prior_residual = prior_root @ (theta - prior_theta)
+        residual = ca.vertcat(*residuals, prior_residual)
+        jacobian = ca.vertcat(*jacobians, prior_root) @ ca.diag(scale)
+        parameters = ca.vertcat(
+            *[ca.vec(d) for d in data], center, scale, prior_theta, ca.vec(prior_root)
+        )
+        objective = 0.5 * ca.sumsqr(residual)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", 0)
+        gradient = ca.Function(
+            "nlp_grad_f",
+            [delta, parameters],
+            [0.5 * ca.sumsqr(residual), jacobian.T @ residual],
+            ["x", "p"],
+            ["f", "grad_f_x"],
+        )
+        hessian = ca.Function(
+            "nlp_hess_l",
+            [delta, parameters, lam_f, lam_g],
+            [ca.triu(lam_f * (jacobian.T @ jacobian))],
+            ["x", "p", "lam_f", "lam_g"],
+            ["triu_hess_gamma_x_x"],
+        )
+        options = {
+            "hess_lag": hessian,
+            "grad_f": gradient,
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": self.settings.max_iterations,
+            "ipopt.tol": self.settings.tolerance,
+        }
+        problem = {"x": delta, "p": parameters, "f": objective}
+        self._solver = ca.nlpsol(f"{model.name}_estimation", "ipopt", problem, options)
+
+    def fit(
+        self,
+        measurements: Sequence[Any],
+        theta_init: Any = None,
+        prior: Prior | Estimate | None = None,
+    ) -> Estimate:
+        """Estimate θ from one measurement matrix per experiment.
+
+        Parameters
+        ----------
+        measurements : sequence of array_like
+            Rows per sampling time, columns per measured output, in the order
+            of the experiments.
+        theta_init : array_like, optional
+            Starting point (the model's nominal θ by default).
+        prior : Prior or Estimate, optional
+            Gaussian prior (9.1), e.g. the previous batches' estimate.
+
+        Returns
+        -------
+        Estimate
+            θ̂, the covariance (9.2), the information; ``noise_variance`` is the
+            weighted residual mean square (≈ 1 when the stated σ² are right).
+
+        Raises
+        ------
+        NotInformativeError
+            Before solving (at θ_init) or after (at θ̂), naming the parameter
+            combinations the batches cannot separate.
+        SolverError
+            IPOPT did not succeed (its status is attached).
+        IntegrationError
+            The model cannot be integrated at θ_init.
+        """
+        model, k = self.model, self.model.n_params
+        if len(measurements) != len(self.experiments):
+            raise DimensionError(
+                f"{len(measurements)} measurement sets for {len(self.experiments)} experiments"
+            )
+        data = []
+        for experiment, values, (indices, _) in zip(
+            self.experiments, measurements, self._measured, strict=True
+        ):
+            values = Batch(experiment, values).measurements
+            if values.shape[1] != indices.size:
+                raise DimensionError(
+                    f"measurements have {values.shape[1]} columns, the experiment measures "
+                    f"{indices.size} outputs"
+                )
+            data.append(values.T.ravel(order="F"))
+        if isinstance(prior, Estimate):
+            prior = Prior(prior.theta, prior.information)
+        if prior is not None and not isinstance(prior, Prior):
+            raise InputTypeError(f"prior must be a Prior or an Estimate, got {type(prior)}")
+        theta_init = model.check_theta(theta_init, "theta_init")
+        initial = fisher_information(model, self.experiments, theta_init, prior)
+        tolerance = self.settings.identifiability_tolerance
+        check_identifiable(initial, model.parameter_names, tolerance, theta_init)
+        scale = 1.0 / np.sqrt(np.diag(initial.information))
+        prior_theta = np.zeros(k) if prior is None else prior.theta
+        prior_root = np.zeros((k, k))
+        if prior is not None:
+            values, vectors = np.linalg.eigh(prior.information)
+            prior_root = (vectors * np.sqrt(np.clip(values, 0.0, None))).T
+        parameters = np.concatenate(
+            [*data, theta_init, scale, prior_theta, prior_root.ravel(order="F")]
+        )
+        result = self._solver(x0=np.zeros(k), p=parameters)
+        stats = self._solver.stats()
+        if not stats["success"]:
+            raise SolverError(
+                f"IPOPT did not converge estimating {model.parameter_names} of {model.name}: "
+                f"{stats['return_status']} after {stats.get('iter_count', '?')} iterations",
+                solver="ipopt",
+                status=str(stats["return_status"]),
+            )
+        delta = np.asarray(result["x"]).ravel()[:k]
+        theta = theta_init + scale * delta
+        information = fisher_information(model, self.experiments, theta, prior)
+        check_identifiable(information, model.parameter_names, tolerance, theta)
+        criterion = float(result["f"])
+        data_criterion = criterion
+        if prior is not None:
+            offset = prior_root @ (theta - prior_theta)
+            data_criterion -= 0.5 * float(offset @ offset)
+        return Estimate(
+            structure=model,
+            theta=theta,
+            covariance=information.covariance,
+            noise_variance=2.0 * data_criterion / self.n_data,
+            n_samples=self.n_data,
+            iterations=int(stats.get("iter_count", 0)),
+            information=information.information,
+            metadata={
+                "criterion": criterion,
+                "solver_status": str(stats["return_status"]),
+                "shooting": "single",
+                "prior": prior is not None,
+                "parameter_names": model.parameter_names,
+            },
+        )
+
+
+def estimate(
+    model: ODEModel,
+    batches: Batch | Sequence[Batch],
+    *,
+    theta_init: Any = None,
+    prior: Prior | Estimate | None = None,
+    settings: EstimationSettings | None = None,
+) -> Estimate:
+    """Estimate θ from one or several batches at once (see :class:`Estimator`)."""
+    batches = [batches] if isinstance(batches, Batch) else list(batches)
+    if not all(isinstance(b, Batch) for b in batches):
+        raise InputTypeError("batches must be Batch objects")
+    estimator = Estimator(model, [b.experiment for b in batches], settings)
+    return estimator.fit([b.measurements for b in batches], theta_init=theta_init, prior=prior)
