@@ -22,7 +22,7 @@ re-uses it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -32,6 +32,7 @@ from ..checks import as_float_array
 from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..identification import Estimate, Prior
 from .fisher import Experiment, check_identifiable, fisher_information
+from .integration import IntegratorSettings
 from .ode import ODEModel
 
 __all__ = ["Batch", "EstimationSettings", "Estimator", "estimate", "simulate_batch"]
@@ -84,13 +85,23 @@ class EstimationSettings:
         above the integration noise of the criterion.
     identifiability_tolerance : float
         Relative eigenvalue threshold of :func:`~casadi_oed.nonlinear.fisher.identifiability`.
+    integrator : IntegratorSettings
+        Integrator used while estimating (tighter than a simulation needs: the
+        criterion is only as smooth in θ as the integration is accurate, and a
+        criterion noisier than its decrease near the optimum stalls the line
+        search).
     """
 
     max_iterations: int = 200
     tolerance: float = 1e-8
     identifiability_tolerance: float = 1e-10
+    integrator: IntegratorSettings = field(
+        default_factory=lambda: IntegratorSettings(abstol=1e-11, reltol=1e-11)
+    )
 
     def __post_init__(self) -> None:
+        if not isinstance(self.integrator, IntegratorSettings):
+            raise InputTypeError("integrator must be an IntegratorSettings")
         if self.max_iterations < 1:
             raise InputError(f"max_iterations must be >= 1, got {self.max_iterations}")
         if not 0 < self.tolerance < 1:
@@ -123,6 +134,7 @@ class Estimator:
         self.model = model
         self.experiments = experiments
         self.settings = settings or EstimationSettings()
+        self._model = model.with_settings(self.settings.integrator)
         self._measured = [experiment.measured(model) for experiment in experiments]
         self.n_data = sum(
             e.sampling_times.size * m[0].size
@@ -131,7 +143,7 @@ class Estimator:
         self._build()
 
     def _build(self) -> None:
-        model, k = self.model, self.model.n_params
+        model, k = self._model, self.model.n_params
         delta = ca.MX.sym("delta", k)
         center, scale = ca.MX.sym("center", k), ca.MX.sym("scale", k)
         prior_theta, prior_root = ca.MX.sym("prior_theta", k), ca.MX.sym("prior_root", k, k)
@@ -181,6 +193,9 @@ class Estimator:
         options = {
             "hess_lag": hessian,
             "grad_f": gradient,
+            # The multipliers of the parameters (the data) would need an adjoint
+            # integration that nothing uses.
+            "calc_lam_p": False,
             "ipopt.print_level": 0,
             "print_time": False,
             "ipopt.sb": "yes",
@@ -224,7 +239,7 @@ class Estimator:
         IntegrationError
             The model cannot be integrated at θ_init.
         """
-        model, k = self.model, self.model.n_params
+        model, k = self._model, self.model.n_params
         if len(measurements) != len(self.experiments):
             raise DimensionError(
                 f"{len(measurements)} measurement sets for {len(self.experiments)} experiments"
@@ -276,7 +291,7 @@ class Estimator:
             offset = prior_root @ (theta - prior_theta)
             data_criterion -= 0.5 * float(offset @ offset)
         return Estimate(
-            structure=model,
+            structure=self.model,
             theta=theta,
             covariance=information.covariance,
             noise_variance=2.0 * data_criterion / self.n_data,

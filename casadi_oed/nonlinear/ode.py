@@ -210,6 +210,12 @@ class ODEModel(ParametricModel):
         nominal.update(values)
         return self._rebuild(nominal=nominal)
 
+    def with_settings(self, settings: IntegratorSettings) -> ODEModel:
+        """The same model integrated with other settings (tolerances, method)."""
+        if not isinstance(settings, IntegratorSettings):
+            raise InputTypeError("settings must be an IntegratorSettings")
+        return self._rebuild(settings=settings)
+
     def _rebuild(self, **changes: Any) -> ODEModel:
         arguments = {
             "states": self.state_names,
