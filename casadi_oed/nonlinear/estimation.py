@@ -81,8 +81,10 @@ class EstimationSettings:
         IPOPT iteration limit.
     tolerance : float
         IPOPT convergence tolerance on the scaled problem, where one unit of δ
-        is one standard deviation: 1e-8 is far below the statistical error and
-        above the integration noise of the criterion.
+        is about one standard deviation: 1e-6 is far below the statistical
+        error and above the integration noise of the criterion's gradient.
+        IPOPT also stops at an "acceptable" point (100 × tolerance for three
+        iterations) that the integration noise keeps from improving.
     identifiability_tolerance : float
         Relative eigenvalue threshold of :func:`~casadi_oed.nonlinear.fisher.identifiability`.
     integrator : IntegratorSettings
@@ -93,7 +95,7 @@ class EstimationSettings:
     """
 
     max_iterations: int = 200
-    tolerance: float = 1e-8
+    tolerance: float = 1e-6
     identifiability_tolerance: float = 1e-10
     integrator: IntegratorSettings = field(
         default_factory=lambda: IntegratorSettings(abstol=1e-11, reltol=1e-11)
@@ -201,6 +203,8 @@ class Estimator:
             "ipopt.sb": "yes",
             "ipopt.max_iter": self.settings.max_iterations,
             "ipopt.tol": self.settings.tolerance,
+            "ipopt.acceptable_tol": 100 * self.settings.tolerance,
+            "ipopt.acceptable_iter": 3,
         }
         problem = {"x": delta, "p": parameters, "f": objective}
         self._solver = ca.nlpsol(f"{model.name}_estimation", "ipopt", problem, options)
