@@ -5,12 +5,26 @@ one-step-predictor form (linear state space, polynomial structures, nonlinear
 state update) with their CasADi sensitivities ψ = ∂ŷ/∂θ; :mod:`mpc` controls
 them and re-exports them. :mod:`casadi_oed.nonlinear.ode` holds the
 continuous-time ODE models dx/dt = f(x, u, p) with input profiles
-(:mod:`~casadi_oed.nonlinear.profiles`) and exact forward sensitivities. Every
+(:mod:`~casadi_oed.nonlinear.profiles`) and exact forward sensitivities, with
+their Fisher information and identifiability (:mod:`~casadi_oed.nonlinear.fisher`),
+IPOPT estimation (:mod:`~casadi_oed.nonlinear.estimation`) and experiment design,
+criterion-optimal and least costly (:mod:`~casadi_oed.nonlinear.design`). Every
 model derives from :class:`casadi_oed.models.ParametricModel`, so estimates and
 ellipsoids of these models are the same :class:`~casadi_oed.Estimate` /
 :class:`~casadi_oed.Ellipsoid` as for the linear core.
 """
 
+from .design import (
+    DesignSettings,
+    ExcitationCost,
+    ExperimentDesign,
+    PathConstraints,
+    RequiredInformation,
+    design_experiment,
+    excitation_cost,
+    least_costly_experiment,
+    scaled_to_requirement,
+)
 from .estimation import Batch, EstimationSettings, Estimator, estimate, simulate_batch
 from .fisher import (
     Experiment,
@@ -28,9 +42,12 @@ from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_g
 
 __all__ = [
     "Batch",
+    "DesignSettings",
     "EstimationSettings",
     "Estimator",
+    "ExcitationCost",
     "Experiment",
+    "ExperimentDesign",
     "IdentifiabilityReport",
     "InformationResult",
     "InputProfile",
@@ -39,17 +56,23 @@ __all__ = [
     "LinearModel",
     "NonlinearModel",
     "ODEModel",
+    "PathConstraints",
     "PiecewiseConstant",
     "PiecewiseLinear",
     "PolynomialModel",
     "PredictionModel",
+    "RequiredInformation",
     "Trajectory",
     "as_model",
     "check_identifiable",
     "describe_combination",
+    "design_experiment",
     "estimate",
+    "excitation_cost",
     "fisher_information",
     "identifiability",
+    "least_costly_experiment",
     "merged_grid",
+    "scaled_to_requirement",
     "simulate_batch",
 ]

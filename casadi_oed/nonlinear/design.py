@@ -1,0 +1,734 @@
+"""Experiment design over input profiles: D/A/E criteria and the least costly form (seed 7, 9).
+
+The decision variables are the values of an input profile (the knots of a
+:class:`~casadi_oed.nonlinear.profiles.PiecewiseConstant` or
+:class:`~casadi_oed.nonlinear.profiles.PiecewiseLinear` profile). The Fisher
+information of the experiment at the nominal θ,
+
+    P_θ⁻¹(u) = Σ_i ψ(t_i, u)ᵀ Σ⁻¹ ψ(t_i, u) + P_prior⁻¹,
+
+is a CasADi expression of those values through the sensitivity integrator of
+the model (exact forward sensitivities, integrated with the states), and IPOPT
+optimises it with a limited-memory Hessian.
+
+* :func:`design_experiment` — maximise log det P⁻¹ (D), minimise tr P (A) or
+  maximise λ_min(P⁻¹) (E) within the input bounds, path constraints and an
+  optional cost budget.
+* :func:`least_costly_experiment` — the least costly form of seed chapter 7
+  ((7.4)–(7.7)) for a nonlinear model: minimise the excitation cost subject to
+  P⁻¹ ⪰ R, a required information — an application bound
+  R = χ²_α(k)/(2γ) · V'' (seed (9.8)–(9.9), the convention of DESIGN.md §3;
+  (7.7) writes it γ² P⁻¹ ⪰ R) — and/or per-parameter variance bounds
+  [P]_ii ≤ v_i.
+
+The matrix inequality P⁻¹ − R ⪰ 0 is imposed through a Cholesky slack,
+D⁻¹(P⁻¹ − R)D⁻¹ = L Lᵀ with L lower triangular and diag(L) ≥ 0, in coordinates
+scaled by the information of the initial profile (D = diag^½), which keeps
+the ill-conditioned informations of process models (1e13 for the C6
+crystalliser) tractable. The information is zero at zero excitation, a saddle
+of these problems: the initial profile must excite the system, and the slack
+starts from the Cholesky factor at that profile. Every design is checked a
+posteriori on an independent, tighter simulation (DESIGN.md §5).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..checks import as_float_array
+from ..errors import DimensionError, InfeasibleDesignError, InputError, InputTypeError, SolverError
+from ..uncertainty import chi2_quantile
+from .fisher import Experiment, fisher_information
+from .integration import IntegratorSettings
+from .ode import ODEModel
+from .profiles import InputProfile, PiecewiseLinear, merged_grid
+
+__all__ = [
+    "DesignSettings",
+    "ExcitationCost",
+    "ExperimentDesign",
+    "PathConstraints",
+    "RequiredInformation",
+    "design_experiment",
+    "excitation_cost",
+    "least_costly_experiment",
+    "scaled_to_requirement",
+]
+
+
+@dataclass(frozen=True)
+class RequiredInformation:
+    """What the experiment must deliver: P⁻¹ ⪰ ``matrix`` and/or [P]_ii ≤ ``variances[i]``.
+
+    Parameters
+    ----------
+    matrix : array_like, shape (k, k), optional
+        Required information R (symmetric positive semidefinite).
+    variances : array_like, shape (k,), optional
+        Upper bounds on the variance of each parameter (``inf`` for none).
+    """
+
+    matrix: np.ndarray | None = None
+    variances: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.matrix is None and self.variances is None:
+            raise InputError("RequiredInformation needs a matrix, variances or both")
+        if self.matrix is not None:
+            matrix = as_float_array(self.matrix, "matrix", ndim=2)
+            if matrix.shape[0] != matrix.shape[1]:
+                raise DimensionError(f"matrix must be square, got {matrix.shape}")
+            matrix = 0.5 * (matrix + matrix.T)
+            if np.linalg.eigvalsh(matrix).min() < -1e-12 * max(1.0, np.abs(matrix).max()):
+                raise InputError("the required information matrix must be positive semidefinite")
+            object.__setattr__(self, "matrix", matrix)
+        if self.variances is not None:
+            variances = np.asarray(self.variances, dtype=float)
+            if variances.ndim != 1 or np.any(np.isnan(variances)) or np.any(variances <= 0):
+                raise InputError("variances must be a vector of positive bounds (inf for none)")
+            object.__setattr__(self, "variances", variances)
+
+    @classmethod
+    def application(cls, hessian: Any, gamma: float, alpha: float = 0.95) -> RequiredInformation:
+        """R = χ²_α(k)/(2γ) · V'' — the application bound of seed (9.8)–(9.9).
+
+        V(θ) ≈ ½ (θ − θ̂)ᵀ V'' (θ − θ̂) stays below γ over the α-ellipsoid iff
+        P⁻¹ ⪰ χ²_α(k)/(2γ) V'' (DESIGN.md §3; the seed's (7.7) writes the same
+        constraint as γ² P⁻¹ ⪰ R with the factors inside R).
+        """
+        hessian = as_float_array(hessian, "hessian", ndim=2)
+        if not (np.isfinite(gamma) and gamma > 0):
+            raise InputError(f"gamma must be finite and > 0, got {gamma}")
+        return cls(matrix=chi2_quantile(alpha, hessian.shape[0]) / (2 * gamma) * hessian)
+
+    def size(self) -> int:
+        """Number of parameters k the requirement is written for."""
+        return self.matrix.shape[0] if self.matrix is not None else self.variances.size
+
+    def margin(self, information: np.ndarray) -> float:
+        """Smallest relative slack: ≥ 0 iff the information meets the requirement.
+
+        min of λ_min(D⁻¹(P⁻¹ − R)D⁻¹) and 1 − [P]_ii / v_i, with D = diag(P⁻¹)^½.
+        """
+        margins = []
+        scale = np.sqrt(np.diag(information))
+        if self.matrix is not None:
+            excess = (information - self.matrix) / np.outer(scale, scale)
+            margins.append(float(np.linalg.eigvalsh(0.5 * (excess + excess.T)).min()))
+        if self.variances is not None:
+            covariance = np.linalg.inv(information)
+            margins.append(float(np.min(1.0 - np.diag(covariance) / self.variances)))
+        return min(margins)
+
+
+@dataclass(frozen=True)
+class ExcitationCost:
+    """Cost of an experiment: input deviation energy plus output deviation (cf. (7.3)).
+
+    J = Σ_u w_u ∫ (u(t) − u_ref(t))² dt + Σ_j w_j Σ_i (y_j(t_i) − y_ref,j(t_i))²,
+
+    with u_ref the ``reference`` profile (the nominal recipe; the same knots as
+    the designed profile) and y_ref the model's outputs under it.
+
+    Parameters
+    ----------
+    reference : InputProfile
+    input_weight : float or array_like
+        w_u per input.
+    output_weight : mapping of str to float, optional
+        w_j per model output.
+    """
+
+    reference: InputProfile
+    input_weight: Any = 1.0
+    output_weight: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PathConstraints:
+    """Constraints along the experiment (the input bounds come from the model).
+
+    Parameters
+    ----------
+    rate_limit : float or array_like, optional
+        |du/dt| ≤ rate_limit per input (piecewise linear: the slopes; piecewise
+        constant: each jump divided by the hold length).
+    output_bounds : mapping of str to (lower, upper), optional
+        Bounds on model outputs (e.g. the supersaturation), imposed at ``times``.
+    times : array_like, optional
+        Where the output bounds are imposed (default: the sampling times).
+    monotone : {None, "decreasing", "increasing"}
+        A monotone input (e.g. monotone cooling).
+    """
+
+    rate_limit: Any = None
+    output_bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    times: Any = None
+    monotone: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.monotone not in (None, "decreasing", "increasing"):
+            raise InputError(
+                f"monotone must be None, 'decreasing' or 'increasing', got {self.monotone!r}"
+            )
+
+
+@dataclass(frozen=True)
+class DesignSettings:
+    """Settings of the design NLPs.
+
+    Parameters
+    ----------
+    max_iterations : int
+    tolerance : float
+        IPOPT tolerance.
+    check_settings : IntegratorSettings
+        Integrator of the a-posteriori check (independent of the design's).
+    safety : float
+        Relative back-off of the required information in the least costly NLP
+        (R·(1 + safety), v_i·(1 − safety)), so that the design meets the
+        requirement on the independent check despite IPOPT's tolerance.
+    """
+
+    max_iterations: int = 300
+    tolerance: float = 1e-7
+    safety: float = 1e-4
+    check_settings: IntegratorSettings = field(
+        default_factory=lambda: IntegratorSettings(abstol=1e-12, reltol=1e-12)
+    )
+
+
+@dataclass(frozen=True)
+class ExperimentDesign:
+    """A designed experiment with its a-posteriori check.
+
+    Attributes
+    ----------
+    experiment : Experiment
+        The template experiment with the designed profile.
+    information : numpy.ndarray
+        P⁻¹ of the designed experiment (plus prior) from the independent check.
+    cost : float
+        The excitation cost of the designed profile.
+    criterion : str
+        ``"D"``, ``"A"``, ``"E"`` or ``"least costly"``.
+    margin : float or None
+        :meth:`RequiredInformation.margin` on the check (least costly designs).
+    status : str
+        IPOPT's return status.
+    iterations : int
+    """
+
+    experiment: Experiment
+    information: np.ndarray
+    cost: float
+    criterion: str
+    margin: float | None
+    status: str
+    iterations: int
+
+    @property
+    def profile(self) -> InputProfile:
+        """The designed input profile."""
+        return self.experiment.profile
+
+
+def excitation_cost(model: ODEModel, experiment: Experiment, cost: ExcitationCost) -> float:
+    """J of :class:`ExcitationCost` for the experiment's profile (numbers)."""
+    return float(_cost_expression(model, experiment, cost, experiment.profile.values, True))
+
+
+def _input_energy(profile: InputProfile, deviation: Any) -> Any:
+    """∫ deviation(t)² dt per input column, exact for both profile kinds."""
+    lengths = np.diff(profile.times)
+    if isinstance(profile, PiecewiseLinear):
+        first, second = deviation[:-1, :], deviation[1:, :]
+        per_interval = (first**2 + first * second + second**2) / 3.0
+    else:
+        per_interval = deviation**2
+    if isinstance(deviation, ca.MX):
+        return ca.DM(lengths).T @ per_interval
+    return lengths @ per_interval
+
+
+def _cost_expression(
+    model: ODEModel, experiment: Experiment, cost: ExcitationCost, values: Any, numeric: bool
+) -> Any:
+    profile = experiment.profile
+    reference = cost.reference
+    if type(reference) is not type(profile) or not np.array_equal(reference.times, profile.times):
+        raise InputError(
+            "the cost's reference profile must have the designed profile's kind and knots"
+        )
+    weights = np.broadcast_to(np.asarray(cost.input_weight, dtype=float), (model.n_inputs,))
+    deviation = values - reference.values
+    energy = _input_energy(profile, deviation)
+    total = energy @ weights if numeric else ca.dot(ca.vec(energy), ca.DM(weights))
+    if cost.output_weight:
+        times = experiment.sampling_times
+        unknown = set(cost.output_weight) - set(model.output_names)
+        if unknown:
+            raise InputError(f"output_weight names unknown outputs {sorted(unknown)}")
+        nominal = model.simulate(reference, times).outputs.T
+        if numeric:
+            outputs = model.simulate(profile.with_values(values), times).outputs.T
+        else:
+            outputs, _ = model.symbolic_samples(profile, times, model.nominal_theta, values)
+        for name, weight in cost.output_weight.items():
+            row = model.output_names.index(name)
+            difference = outputs[row, :] - nominal[row, :]
+            total = total + weight * (
+                float(difference @ difference) if numeric else ca.sumsqr(difference)
+            )
+    return total
+
+
+def _information_expression(
+    model: ODEModel, experiment: Experiment, values: ca.MX, theta: np.ndarray
+):
+    indices, variance = experiment.measured(model)
+    times = experiment.sampling_times
+    outputs, dy = model.symbolic_samples(
+        experiment.profile, times, theta, values, sensitivities=True
+    )
+    k = model.n_params
+    sens = ca.reshape(dy, model.n_outputs, -1)
+    blocks = []
+    weight = ca.DM(1.0 / np.sqrt(variance))
+    for sample in range(times.size):
+        block = sens[[int(i) for i in indices], sample * k : (sample + 1) * k]
+        blocks.append(ca.diag(weight) @ block)
+    root = ca.vertcat(*blocks)
+    return root.T @ root, outputs
+
+
+class _DesignProblem:
+    """Shared NLP pieces: variables, bounds, path constraints, the scaled information."""
+
+    def __init__(
+        self,
+        model: ODEModel,
+        experiment: Experiment,
+        constraints: PathConstraints | None,
+        prior_information: Any,
+        theta: Any,
+    ) -> None:
+        if not isinstance(model, ODEModel):
+            raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
+        if not isinstance(experiment, Experiment):
+            raise InputTypeError(
+                f"experiment must be an Experiment, got {type(experiment).__name__}"
+            )
+        model.check_profile(experiment.profile)
+        self.model, self.experiment = model, experiment
+        self.theta = model.check_theta(theta)
+        self.constraints = constraints or PathConstraints()
+        k = model.n_params
+        self.prior = (
+            np.zeros((k, k))
+            if prior_information is None
+            else as_float_array(prior_information, "prior_information", ndim=2)
+        )
+        if self.prior.shape != (k, k):
+            raise DimensionError(f"prior_information must be {k}x{k}, got {self.prior.shape}")
+        initial = fisher_information(model, experiment, self.theta).information + self.prior
+        diagonal = np.diag(initial)
+        if np.any(diagonal <= 0):
+            bad = [model.parameter_names[i] for i in np.flatnonzero(diagonal <= 0)]
+            raise InputError(
+                f"the initial profile gives no information on {bad}: start the design from an "
+                "exciting profile (zero excitation is a saddle of the design problem)"
+            )
+        self.scale = np.sqrt(diagonal)
+        self.initial_information = initial
+        profile = experiment.profile
+        self.values = ca.MX.sym("values", profile.n_values, profile.n_inputs)
+        information, self.outputs = _information_expression(
+            model, experiment, self.values, self.theta
+        )
+        self.information = information + ca.DM(self.prior)
+        self.scaled = self.information / ca.DM(np.outer(self.scale, self.scale))
+        self.groups: list[tuple[str, ca.MX, np.ndarray, np.ndarray]] = []
+        self._path_constraints()
+
+    def _path_constraints(self) -> None:
+        model, profile, limits = self.model, self.experiment.profile, self.constraints
+        values = self.values
+        if limits.rate_limit is not None:
+            rate = np.broadcast_to(np.asarray(limits.rate_limit, dtype=float), (model.n_inputs,))
+            lengths = np.diff(profile.times)
+            if isinstance(profile, PiecewiseLinear):
+                slopes = (values[1:, :] - values[:-1, :]) / ca.repmat(
+                    ca.DM(lengths), 1, model.n_inputs
+                )
+            else:
+                slopes = (values[1:, :] - values[:-1, :]) / ca.repmat(
+                    ca.DM(lengths[:-1]), 1, model.n_inputs
+                )
+            bound = np.tile(rate, (slopes.shape[0], 1))
+            self.groups.append(("rate limit", ca.vec(slopes), -bound.ravel("F"), bound.ravel("F")))
+        if limits.monotone is not None:
+            steps = ca.vec(values[1:, :] - values[:-1, :])
+            infinite = np.full(steps.numel(), np.inf)
+            if limits.monotone == "decreasing":
+                self.groups.append(("monotone input", steps, -infinite, np.zeros(steps.numel())))
+            else:
+                self.groups.append(("monotone input", steps, np.zeros(steps.numel()), infinite))
+        if limits.output_bounds:
+            times = self.experiment.sampling_times if limits.times is None else limits.times
+            merged_grid(profile, times)
+            outputs, _ = model.symbolic_samples(profile, times, self.theta, values)
+            for name, (lower, upper) in limits.output_bounds.items():
+                if name not in model.output_names:
+                    raise InputError(f"output_bounds names unknown output {name!r}")
+                row = outputs[model.output_names.index(name), :].T
+                n = row.numel()
+                self.groups.append(
+                    (f"output {name} bounds", row, np.full(n, lower), np.full(n, upper))
+                )
+
+    def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lower, upper = self.model.input_bounds
+        profile = self.experiment.profile
+        return (
+            np.tile(lower, (profile.n_values, 1)).ravel("F"),
+            np.tile(upper, (profile.n_values, 1)).ravel("F"),
+        )
+
+    def solve(
+        self,
+        objective: ca.MX,
+        extra: list[tuple[str, ca.MX, np.ndarray, np.ndarray]],
+        slack: ca.MX,
+        slack_start: np.ndarray,
+        slack_bounds: tuple[np.ndarray, np.ndarray],
+        settings: DesignSettings,
+        criterion: str,
+    ) -> tuple[np.ndarray, str, int]:
+        groups = self.groups + extra
+        variables = ca.vertcat(ca.vec(self.values), slack)
+        constraint = ca.vertcat(*[g[1] for g in groups]) if groups else ca.MX(0, 1)
+        lower = np.concatenate([g[2] for g in groups]) if groups else np.zeros(0)
+        upper = np.concatenate([g[3] for g in groups]) if groups else np.zeros(0)
+        solver = ca.nlpsol(
+            f"{self.model.name}_design",
+            "ipopt",
+            {"x": variables, "f": objective, "g": constraint},
+            {
+                "ipopt.print_level": 0,
+                "print_time": False,
+                "ipopt.sb": "yes",
+                "ipopt.hessian_approximation": "limited-memory",
+                "ipopt.max_iter": settings.max_iterations,
+                "ipopt.tol": settings.tolerance,
+                "calc_lam_p": False,
+            },
+        )
+        input_lower, input_upper = self.input_bounds()
+        start = np.concatenate([self.experiment.profile.values.ravel("F"), slack_start])
+        result = solver(
+            x0=start,
+            lbx=np.concatenate([input_lower, slack_bounds[0]]),
+            ubx=np.concatenate([input_upper, slack_bounds[1]]),
+            lbg=lower,
+            ubg=upper,
+        )
+        stats = solver.stats()
+        solution = np.asarray(result["x"]).ravel()
+        status = str(stats["return_status"])
+        if not stats["success"]:
+            values = np.asarray(result["g"]).ravel()
+            violation, offset, worst = 0.0, 0, "none"
+            for name, expression, low, high in groups:
+                size = expression.numel()
+                part = values[offset : offset + size]
+                excess = float(np.max(np.concatenate([low - part, part - high, [0.0]])))
+                if excess > violation:
+                    violation, worst = excess, name
+                offset += size
+            if violation > 1e-6:
+                raise InfeasibleDesignError(
+                    f"the {criterion} design of {self.model.name} cannot meet its constraints: "
+                    f"'{worst}' is violated by {violation:.3g} at IPOPT's last point "
+                    f"(status {status}); relax it, widen the input bounds or lengthen the "
+                    "experiment",
+                    constraint=worst,
+                )
+            raise SolverError(
+                f"IPOPT did not solve the {criterion} design of {self.model.name}: {status}",
+                solver="ipopt",
+                status=status,
+            )
+        n_values = self.values.numel()
+        profile = self.experiment.profile
+        designed = solution[:n_values].reshape(profile.n_values, profile.n_inputs, order="F")
+        return designed, status, int(stats.get("iter_count", 0))
+
+    def result(
+        self,
+        values: np.ndarray,
+        cost: ExcitationCost | None,
+        criterion: str,
+        required: RequiredInformation | None,
+        status: str,
+        iterations: int,
+        settings: DesignSettings,
+    ) -> ExperimentDesign:
+        lower, upper = self.model.input_bounds
+        values = np.clip(values, lower, upper)  # IPOPT may overstep a bound by its tolerance
+        experiment = self.experiment.with_profile(self.experiment.profile.with_values(values))
+        checker = self.model.with_settings(settings.check_settings)
+        information = fisher_information(checker, experiment, self.theta).information + self.prior
+        return ExperimentDesign(
+            experiment=experiment,
+            information=information,
+            cost=excitation_cost(self.model, experiment, cost)
+            if cost is not None
+            else float("nan"),
+            criterion=criterion,
+            margin=None if required is None else required.margin(information),
+            status=status,
+            iterations=iterations,
+        )
+
+
+def _cholesky_slack(scaled: ca.MX, target: np.ndarray, start: np.ndarray, name: str):
+    """Equalities scaled − target = L Lᵀ (lower triangle) with diag(L) ≥ 0, and L's start."""
+    k = target.shape[0]
+    rows, columns = np.tril_indices(k)
+    slack = ca.MX.sym(f"{name}_cholesky", rows.size)
+    factor = ca.MX(k, k)
+    for index, (i, j) in enumerate(zip(rows, columns, strict=True)):
+        factor[i, j] = slack[index]
+    difference = scaled - ca.DM(target) - factor @ factor.T
+    equations = ca.vertcat(*[difference[i, j] for i, j in zip(rows, columns, strict=True)])
+    lower = np.where(rows == columns, 0.0, -np.inf)
+    upper = np.full(rows.size, np.inf)
+    shifted = 0.5 * (start + start.T) - target
+    smallest = np.linalg.eigvalsh(shifted).min()
+    shifted = shifted + max(0.0, 1e-3 - smallest) * np.eye(k)
+    initial = np.linalg.cholesky(shifted)[rows, columns]
+    zeros = np.zeros(rows.size)
+    return slack, (name, equations, zeros, zeros), initial, (lower, upper)
+
+
+def design_experiment(
+    model: ODEModel,
+    experiment: Experiment,
+    *,
+    criterion: str = "D",
+    cost: ExcitationCost | None = None,
+    budget: float | None = None,
+    constraints: PathConstraints | None = None,
+    prior_information: Any = None,
+    theta: Any = None,
+    settings: DesignSettings | None = None,
+) -> ExperimentDesign:
+    """The D-, A- or E-optimal input profile of an experiment.
+
+    Parameters
+    ----------
+    model : ODEModel
+    experiment : Experiment
+        Template: sampling, noise and the profile to optimise (its knots are
+        kept, its values are the starting point and must excite the system).
+    criterion : {"D", "A", "E"}
+        max log det P⁻¹, min tr P, max λ_min(P⁻¹), in θ coordinates (log-
+        parameters where the model has them).
+    cost, budget : ExcitationCost, float, optional
+        J ≤ budget.
+    constraints : PathConstraints, optional
+    prior_information : array_like, optional
+        Information already available (earlier batches, (9.2)).
+    theta : array_like, optional
+        Where the information is evaluated (nominal θ by default).
+    settings : DesignSettings, optional
+    """
+    settings = settings or DesignSettings()
+    if criterion not in ("D", "A", "E"):
+        raise InputError(f"criterion must be 'D', 'A' or 'E', got {criterion!r}")
+    if (cost is None) != (budget is None):
+        raise InputError("cost and budget go together: give both or neither")
+    problem = _DesignProblem(model, experiment, constraints, prior_information, theta)
+    k = model.n_params
+    scaled_start = problem.initial_information / np.outer(problem.scale, problem.scale)
+    extra = []
+    if budget is not None:
+        expression = _cost_expression(model, experiment, cost, problem.values, False)
+        extra.append(("cost budget", expression, np.array([-np.inf]), np.array([float(budget)])))
+    if criterion == "D":
+        slack, equations, start, bounds = _cholesky_slack(
+            problem.scaled, np.zeros((k, k)), scaled_start, "D"
+        )
+        diagonal = [slack[i * (i + 1) // 2 + i] for i in range(k)]
+        objective = -2.0 * ca.sum1(ca.log(ca.vertcat(*diagonal)))
+        extra.append(equations)
+        bounds = (np.where(bounds[0] == 0.0, 1e-8, bounds[0]), bounds[1])
+    elif criterion == "A":
+        # tr P = Σ [P̃]_ii / D_i², normalised by its value at the start.
+        slack, start, bounds = ca.MX.sym("none", 0), np.zeros(0), (np.zeros(0), np.zeros(0))
+        weights = ca.DM(1.0 / problem.scale**2)
+        trace = ca.dot(ca.diag(ca.solve(problem.scaled, ca.DM.eye(k))), weights)
+        objective = trace / float(np.trace(np.linalg.inv(problem.initial_information)))
+    else:
+        # λ_min(P⁻¹) ≥ t ⇔ D⁻¹(P⁻¹ − t I)D⁻¹ = P̃ − t D⁻² ⪰ 0; t in units of its start value.
+        smallest = float(np.linalg.eigvalsh(problem.initial_information).min())
+        level = ca.MX.sym("lambda_min")
+        shift = ca.DM(np.diag(smallest / problem.scale**2))
+        cholesky, equations, start, bounds = _cholesky_slack(
+            problem.scaled - level * shift,
+            np.zeros((k, k)),
+            scaled_start - 0.5 * np.diag(smallest / problem.scale**2),
+            "E",
+        )
+        slack = ca.vertcat(level, cholesky)
+        start = np.concatenate([[0.5], start])
+        bounds = (np.concatenate([[-np.inf], bounds[0]]), np.concatenate([[np.inf], bounds[1]]))
+        objective = -level
+        extra.append(equations)
+    values, status, iterations = problem.solve(
+        objective, extra, slack, start, bounds, settings, criterion
+    )
+    return problem.result(values, cost, criterion, None, status, iterations, settings)
+
+
+def least_costly_experiment(
+    model: ODEModel,
+    experiment: Experiment,
+    required: RequiredInformation,
+    cost: ExcitationCost,
+    *,
+    constraints: PathConstraints | None = None,
+    prior_information: Any = None,
+    theta: Any = None,
+    settings: DesignSettings | None = None,
+) -> ExperimentDesign:
+    """The cheapest input profile whose information meets ``required`` (seed (7.4)–(7.7), (9.9)).
+
+    min J(u) subject to P⁻¹(u) ⪰ R and/or [P(u)]_ii ≤ v_i, the input bounds of
+    the model and the path constraints.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        The requirement (or a path constraint) cannot be met: names it.
+    SolverError
+        IPOPT failed otherwise.
+    """
+    settings = settings or DesignSettings()
+    if not isinstance(required, RequiredInformation):
+        raise InputTypeError("required must be a RequiredInformation")
+    if required.size() != model.n_params:
+        raise DimensionError(
+            f"required information is for {required.size()} parameters, the model has "
+            f"{model.n_params}"
+        )
+    problem = _DesignProblem(model, experiment, constraints, prior_information, theta)
+    scale = np.outer(problem.scale, problem.scale)
+    extra, slack, start, lower, upper = [], [], [], [], []
+    scaled_start = problem.initial_information / scale
+    if required.matrix is not None:
+        variable, equations, initial, bounds = _cholesky_slack(
+            problem.scaled,
+            (1 + settings.safety) * required.matrix / scale,
+            scaled_start,
+            "required information",
+        )
+        extra.append(equations)
+        slack.append(variable)
+        start.append(initial)
+        lower.append(bounds[0])
+        upper.append(bounds[1])
+    if required.variances is not None:
+        finite = np.flatnonzero(np.isfinite(required.variances))
+        covariance = ca.solve(problem.scaled, ca.DM.eye(model.n_params))
+        # [P]_ii = [P̃]_ii / D_i² in the scaled coordinates.
+        variances = ca.vertcat(*[covariance[i, i] / problem.scale[i] ** 2 for i in finite])
+        extra.append(
+            (
+                "parameter variance bounds",
+                variances,
+                np.full(finite.size, -np.inf),
+                (1 - settings.safety) * required.variances[finite],
+            )
+        )
+    objective = _cost_expression(model, experiment, cost, problem.values, False)
+    reference_cost = max(abs(excitation_cost(model, experiment, cost)), 1e-12)
+    values, status, iterations = problem.solve(
+        objective / reference_cost,
+        extra,
+        ca.vertcat(*slack) if slack else ca.MX.sym("none", 0),
+        np.concatenate(start) if start else np.zeros(0),
+        (
+            np.concatenate(lower) if lower else np.zeros(0),
+            np.concatenate(upper) if upper else np.zeros(0),
+        ),
+        settings,
+        "least costly",
+    )
+    return problem.result(values, cost, "least costly", required, status, iterations, settings)
+
+
+def scaled_to_requirement(
+    model: ODEModel,
+    experiment: Experiment,
+    reference: InputProfile,
+    required: RequiredInformation,
+    *,
+    prior_information: Any = None,
+    theta: Any = None,
+    settings: IntegratorSettings | None = None,
+    tolerance: float = 1e-6,
+) -> tuple[InputProfile, float]:
+    """The smallest scaling s of the excitation, u_ref + s (u − u_ref), that meets ``required``.
+
+    Bisection on s with the numerical information; how a criterion-optimal
+    design is made comparable with a least costly one ("scaled to meet the
+    same bound"). Returns the scaled profile and s.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        If even the largest scaling within the input bounds does not meet it.
+    """
+    checker = model if settings is None else model.with_settings(settings)
+    prior = (
+        0.0
+        if prior_information is None
+        else as_float_array(prior_information, "prior_information", ndim=2)
+    )
+    lower, upper = model.input_bounds
+    direction = experiment.profile.values - reference.values
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(direction > 0, (upper - reference.values) / direction, np.inf)
+        room = np.minimum(
+            room, np.where(direction < 0, (lower - reference.values) / direction, np.inf)
+        )
+    largest = float(np.min(room)) if np.isfinite(np.min(room)) else 1e6
+
+    def margin(s: float) -> float:
+        profile = reference.with_values(reference.values + s * direction)
+        information = fisher_information(
+            checker, experiment.with_profile(profile), theta
+        ).information
+        return required.margin(information + prior)
+
+    if margin(largest) < 0:
+        raise InfeasibleDesignError(
+            f"scaling the profile up to the input bounds (s = {largest:.3g}) does not meet the "
+            "required information",
+            constraint="required information",
+        )
+    low, high = 0.0, largest
+    while high - low > tolerance * high:
+        middle = 0.5 * (low + high)
+        if margin(middle) >= 0:
+            high = middle
+        else:
+            low = middle
+    return reference.with_values(reference.values + high * direction), high
