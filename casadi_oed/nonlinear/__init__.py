@@ -16,12 +16,8 @@ ellipsoids of these models are the same :class:`~casadi_oed.Estimate` /
 
 from .design import (
     DesignSettings,
-    ExcitationCost,
     ExperimentDesign,
-    PathConstraints,
-    RequiredInformation,
     design_experiment,
-    excitation_cost,
     least_costly_experiment,
     scaled_to_requirement,
 )
@@ -39,6 +35,7 @@ from .integration import IntegrationError, IntegratorSettings, Trajectory
 from .ode import ODEModel
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
+from .requirements import ExcitationCost, PathConstraints, RequiredInformation, excitation_cost
 
 __all__ = [
     "Batch",

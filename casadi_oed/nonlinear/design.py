@@ -33,7 +33,6 @@ posteriori on an independent, tighter simulation (DESIGN.md §5).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,140 +41,25 @@ import numpy as np
 
 from ..checks import as_float_array
 from ..errors import DimensionError, InfeasibleDesignError, InputError, InputTypeError, SolverError
-from ..uncertainty import chi2_quantile
 from .fisher import Experiment, fisher_information
 from .integration import IntegratorSettings
 from .ode import ODEModel
 from .profiles import InputProfile, PiecewiseLinear, merged_grid
+from .requirements import (
+    ExcitationCost,
+    PathConstraints,
+    RequiredInformation,
+    cost_expression,
+    excitation_cost,
+)
 
 __all__ = [
     "DesignSettings",
-    "ExcitationCost",
     "ExperimentDesign",
-    "PathConstraints",
-    "RequiredInformation",
     "design_experiment",
-    "excitation_cost",
     "least_costly_experiment",
     "scaled_to_requirement",
 ]
-
-
-@dataclass(frozen=True)
-class RequiredInformation:
-    """What the experiment must deliver: P⁻¹ ⪰ ``matrix`` and/or [P]_ii ≤ ``variances[i]``.
-
-    Parameters
-    ----------
-    matrix : array_like, shape (k, k), optional
-        Required information R (symmetric positive semidefinite).
-    variances : array_like, shape (k,), optional
-        Upper bounds on the variance of each parameter (``inf`` for none).
-    """
-
-    matrix: np.ndarray | None = None
-    variances: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.matrix is None and self.variances is None:
-            raise InputError("RequiredInformation needs a matrix, variances or both")
-        if self.matrix is not None:
-            matrix = as_float_array(self.matrix, "matrix", ndim=2)
-            if matrix.shape[0] != matrix.shape[1]:
-                raise DimensionError(f"matrix must be square, got {matrix.shape}")
-            matrix = 0.5 * (matrix + matrix.T)
-            if np.linalg.eigvalsh(matrix).min() < -1e-12 * max(1.0, np.abs(matrix).max()):
-                raise InputError("the required information matrix must be positive semidefinite")
-            object.__setattr__(self, "matrix", matrix)
-        if self.variances is not None:
-            variances = np.asarray(self.variances, dtype=float)
-            if variances.ndim != 1 or np.any(np.isnan(variances)) or np.any(variances <= 0):
-                raise InputError("variances must be a vector of positive bounds (inf for none)")
-            object.__setattr__(self, "variances", variances)
-
-    @classmethod
-    def application(cls, hessian: Any, gamma: float, alpha: float = 0.95) -> RequiredInformation:
-        """R = χ²_α(k)/(2γ) · V'' — the application bound of seed (9.8)–(9.9).
-
-        V(θ) ≈ ½ (θ − θ̂)ᵀ V'' (θ − θ̂) stays below γ over the α-ellipsoid iff
-        P⁻¹ ⪰ χ²_α(k)/(2γ) V'' (DESIGN.md §3; the seed's (7.7) writes the same
-        constraint as γ² P⁻¹ ⪰ R with the factors inside R).
-        """
-        hessian = as_float_array(hessian, "hessian", ndim=2)
-        if not (np.isfinite(gamma) and gamma > 0):
-            raise InputError(f"gamma must be finite and > 0, got {gamma}")
-        return cls(matrix=chi2_quantile(alpha, hessian.shape[0]) / (2 * gamma) * hessian)
-
-    def size(self) -> int:
-        """Number of parameters k the requirement is written for."""
-        return self.matrix.shape[0] if self.matrix is not None else self.variances.size
-
-    def margin(self, information: np.ndarray) -> float:
-        """Smallest relative slack: ≥ 0 iff the information meets the requirement.
-
-        min of λ_min(D⁻¹(P⁻¹ − R)D⁻¹) and 1 − [P]_ii / v_i, with D = diag(P⁻¹)^½.
-        """
-        margins = []
-        scale = np.sqrt(np.diag(information))
-        if self.matrix is not None:
-            excess = (information - self.matrix) / np.outer(scale, scale)
-            margins.append(float(np.linalg.eigvalsh(0.5 * (excess + excess.T)).min()))
-        if self.variances is not None:
-            covariance = np.linalg.inv(information)
-            margins.append(float(np.min(1.0 - np.diag(covariance) / self.variances)))
-        return min(margins)
-
-
-@dataclass(frozen=True)
-class ExcitationCost:
-    """Cost of an experiment: input deviation energy plus output deviation (cf. (7.3)).
-
-    J = Σ_u w_u ∫ (u(t) − u_ref(t))² dt + Σ_j w_j Σ_i (y_j(t_i) − y_ref,j(t_i))²,
-
-    with u_ref the ``reference`` profile (the nominal recipe; the same knots as
-    the designed profile) and y_ref the model's outputs under it.
-
-    Parameters
-    ----------
-    reference : InputProfile
-    input_weight : float or array_like
-        w_u per input.
-    output_weight : mapping of str to float, optional
-        w_j per model output.
-    """
-
-    reference: InputProfile
-    input_weight: Any = 1.0
-    output_weight: Mapping[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class PathConstraints:
-    """Constraints along the experiment (the input bounds come from the model).
-
-    Parameters
-    ----------
-    rate_limit : float or array_like, optional
-        |du/dt| ≤ rate_limit per input (piecewise linear: the slopes; piecewise
-        constant: each jump divided by the hold length).
-    output_bounds : mapping of str to (lower, upper), optional
-        Bounds on model outputs (e.g. the supersaturation), imposed at ``times``.
-    times : array_like, optional
-        Where the output bounds are imposed (default: the sampling times).
-    monotone : {None, "decreasing", "increasing"}
-        A monotone input (e.g. monotone cooling).
-    """
-
-    rate_limit: Any = None
-    output_bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-    times: Any = None
-    monotone: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.monotone not in (None, "decreasing", "increasing"):
-            raise InputError(
-                f"monotone must be None, 'decreasing' or 'increasing', got {self.monotone!r}"
-            )
 
 
 @dataclass(frozen=True)
@@ -236,56 +120,6 @@ class ExperimentDesign:
     def profile(self) -> InputProfile:
         """The designed input profile."""
         return self.experiment.profile
-
-
-def excitation_cost(model: ODEModel, experiment: Experiment, cost: ExcitationCost) -> float:
-    """J of :class:`ExcitationCost` for the experiment's profile (numbers)."""
-    return float(_cost_expression(model, experiment, cost, experiment.profile.values, True))
-
-
-def _input_energy(profile: InputProfile, deviation: Any) -> Any:
-    """∫ deviation(t)² dt per input column, exact for both profile kinds."""
-    lengths = np.diff(profile.times)
-    if isinstance(profile, PiecewiseLinear):
-        first, second = deviation[:-1, :], deviation[1:, :]
-        per_interval = (first**2 + first * second + second**2) / 3.0
-    else:
-        per_interval = deviation**2
-    if isinstance(deviation, ca.MX):
-        return ca.DM(lengths).T @ per_interval
-    return lengths @ per_interval
-
-
-def _cost_expression(
-    model: ODEModel, experiment: Experiment, cost: ExcitationCost, values: Any, numeric: bool
-) -> Any:
-    profile = experiment.profile
-    reference = cost.reference
-    if type(reference) is not type(profile) or not np.array_equal(reference.times, profile.times):
-        raise InputError(
-            "the cost's reference profile must have the designed profile's kind and knots"
-        )
-    weights = np.broadcast_to(np.asarray(cost.input_weight, dtype=float), (model.n_inputs,))
-    deviation = values - reference.values
-    energy = _input_energy(profile, deviation)
-    total = energy @ weights if numeric else ca.dot(ca.vec(energy), ca.DM(weights))
-    if cost.output_weight:
-        times = experiment.sampling_times
-        unknown = set(cost.output_weight) - set(model.output_names)
-        if unknown:
-            raise InputError(f"output_weight names unknown outputs {sorted(unknown)}")
-        nominal = model.simulate(reference, times).outputs.T
-        if numeric:
-            outputs = model.simulate(profile.with_values(values), times).outputs.T
-        else:
-            outputs, _ = model.symbolic_samples(profile, times, model.nominal_theta, values)
-        for name, weight in cost.output_weight.items():
-            row = model.output_names.index(name)
-            difference = outputs[row, :] - nominal[row, :]
-            total = total + weight * (
-                float(difference @ difference) if numeric else ca.sumsqr(difference)
-            )
-    return total
 
 
 def _information_expression(
@@ -559,7 +393,7 @@ def design_experiment(
     scaled_start = problem.initial_information / np.outer(problem.scale, problem.scale)
     extra = []
     if budget is not None:
-        expression = _cost_expression(model, experiment, cost, problem.values, False)
+        expression = cost_expression(model, experiment, cost, problem.values, False)
         extra.append(("cost budget", expression, np.array([-np.inf]), np.array([float(budget)])))
     if criterion == "D":
         slack, equations, start, bounds = _cholesky_slack(
@@ -657,7 +491,7 @@ def least_costly_experiment(
                 (1 - settings.safety) * required.variances[finite],
             )
         )
-    objective = _cost_expression(model, experiment, cost, problem.values, False)
+    objective = cost_expression(model, experiment, cost, problem.values, False)
     reference_cost = max(abs(excitation_cost(model, experiment, cost)), 1e-12)
     values, status, iterations = problem.solve(
         objective / reference_cost,

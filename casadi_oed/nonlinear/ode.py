@@ -44,27 +44,10 @@ from ..checks import as_float_array
 from ..errors import DimensionError, InputError, InputTypeError
 from ..models import ParametricModel, register_model_kind
 from .integration import IntegrationError, IntegratorSettings, Trajectory
+from .ode_description import column, describe, distinct_names, rebuild_arguments
 from .profiles import InputProfile, PiecewiseLinear, merged_grid
 
 __all__ = ["ODEModel"]
-
-
-def _column(value: Any) -> ca.SX:
-    """A CasADi column from an expression, a list of expressions or numbers."""
-    if isinstance(value, (list, tuple)):
-        return ca.vertcat(*[ca.SX(item) if not isinstance(item, ca.SX) else item for item in value])
-    if isinstance(value, (ca.SX, ca.DM)):
-        return ca.vec(ca.SX(value))
-    return ca.vec(ca.SX(ca.DM(np.asarray(value, dtype=float))))
-
-
-def _names(values: Sequence[str], what: str) -> tuple[str, ...]:
-    if isinstance(values, str) or not all(isinstance(v, str) and v for v in values):
-        raise InputTypeError(f"{what} must be a sequence of non-empty strings, got {values!r}")
-    names = tuple(values)
-    if len(set(names)) != len(names):
-        raise InputError(f"{what} must be distinct, got {list(names)}")
-    return names
 
 
 class ODEModel(ParametricModel):
@@ -116,10 +99,10 @@ class ODEModel(ParametricModel):
         settings: IntegratorSettings | None = None,
         name: str = "ode",
     ) -> None:
-        self.state_names = _names(states, "states")
-        self.input_names = _names(inputs, "inputs")
-        self.all_parameter_names = _names(parameters, "parameters")
-        self.output_names = _names(outputs, "outputs")
+        self.state_names = distinct_names(states, "states")
+        self.input_names = distinct_names(inputs, "inputs")
+        self.all_parameter_names = distinct_names(parameters, "parameters")
+        self.output_names = distinct_names(outputs, "outputs")
         self.name = str(name)
         self.settings = settings or IntegratorSettings()
         if not isinstance(self.settings, IntegratorSettings):
@@ -153,7 +136,8 @@ class ODEModel(ParametricModel):
         if self.state_scale.size != n_x or np.any(self.state_scale <= 0):
             raise InputError(f"state_scale must have {n_x} positive entries")
         self.input_bounds = self._check_bounds(input_bounds)
-        self._base_functions = self._build_base(rhs, output, initial_state)
+        #: The CasADi Functions f(x, u, p), h(x, u, p), x0(p) in the physical parameters.
+        self.base_functions = self._build_base(rhs, output, initial_state)
         self._function_cache: dict[tuple[Any, ...], ca.Function] = {}
 
     # -- construction -----------------------------------------------------------------
@@ -172,13 +156,13 @@ class ODEModel(ParametricModel):
         u = ca.SX.sym("u", len(self.input_names))
         p = ca.SX.sym("p", len(self.all_parameter_names))
         if isinstance(initial_state, ca.Function) or callable(initial_state):
-            x0 = _column(initial_state(p))
+            x0 = column(initial_state(p))
         else:
-            x0 = _column(as_float_array(initial_state, "initial_state"))
+            x0 = column(as_float_array(initial_state, "initial_state"))
         functions = {
-            "rhs": ca.Function("rhs", [x, u, p], [_column(rhs(x, u, p))], ["x", "u", "p"], ["dx"]),
+            "rhs": ca.Function("rhs", [x, u, p], [column(rhs(x, u, p))], ["x", "u", "p"], ["dx"]),
             "output": ca.Function(
-                "output", [x, u, p], [_column(output(x, u, p))], ["x", "u", "p"], ["y"]
+                "output", [x, u, p], [column(output(x, u, p))], ["x", "u", "p"], ["y"]
             ),
             "initial_state": ca.Function("initial_state", [p], [x0], ["p"], ["x0"]),
         }
@@ -231,7 +215,7 @@ class ODEModel(ParametricModel):
             "name": self.name,
         }
         arguments.update(changes)
-        base = self._base_functions
+        base = self.base_functions
         return ODEModel(base["rhs"], base["output"], base["initial_state"], **arguments)
 
     # -- parameters ---------------------------------------------------------------------
@@ -319,7 +303,7 @@ class ODEModel(ParametricModel):
         length, tau, time = ca.SX.sym("h"), ca.SX.sym("tau"), ca.SX.sym("t")
         scale = ca.DM(self.state_scale)
         p = self.parameter_function(theta)
-        rhs = self._base_functions["rhs"]
+        rhs = self.base_functions["rhs"]
         in_tau = length * rhs(scale * z, start + tau * (end - start), p) / scale
         in_time = rhs(scale * z, start + (time - left) * slope, p) / scale
         state = z
@@ -365,7 +349,7 @@ class ODEModel(ParametricModel):
     def initial_function(self) -> ca.Function:
         """CasADi Function θ ↦ (z0, vec S0) with z0 = x0/σ and S0 = ∂z0/∂θ."""
         theta = ca.SX.sym("theta", self.n_params)
-        z0 = self._base_functions["initial_state"](self.parameter_function(theta))
+        z0 = self.base_functions["initial_state"](self.parameter_function(theta))
         z0 = z0 / ca.DM(self.state_scale)
         return ca.Function(
             "initial", [theta], [z0, ca.vec(ca.jacobian(z0, theta))], ["theta"], ["z0", "S0"]
@@ -379,7 +363,7 @@ class ODEModel(ParametricModel):
         u = ca.SX.sym("u", self.n_inputs)
         theta = ca.SX.sym("theta", self.n_params)
         x = ca.DM(self.state_scale) * z
-        y = self._base_functions["output"](x, u, self.parameter_function(theta))
+        y = self.base_functions["output"](x, u, self.parameter_function(theta))
         dy = ca.jacobian(y, z) @ ca.reshape(sens, self.n_states, self.n_params)
         dy = dy + ca.jacobian(y, theta)
         return ca.Function(
@@ -493,15 +477,15 @@ class ODEModel(ParametricModel):
                 f"{self.n_inputs} ({', '.join(self.input_names)})"
             )
         lower, upper = self.input_bounds
-        for column, label in enumerate(self.input_names):
-            values = profile.values[:, column]
-            bad = np.flatnonzero((values < lower[column]) | (values > upper[column]))
+        for position, label in enumerate(self.input_names):
+            values = profile.values[:, position]
+            bad = np.flatnonzero((values < lower[position]) | (values > upper[position]))
             if bad.size:
                 row = bad[0]
                 time = profile.times[row]
                 raise InputError(
                     f"input {label} = {values[row]:.6g} at t = {time:.6g} lies outside the "
-                    f"input bounds [{lower[column]:.6g}, {upper[column]:.6g}] "
+                    f"input bounds [{lower[position]:.6g}, {upper[position]:.6g}] "
                     f"({bad.size} value(s) outside)"
                 )
 
@@ -657,58 +641,13 @@ class ODEModel(ParametricModel):
     # -- saving -------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (CasADi Functions as ``serialize()`` strings)."""
-        lower, upper = self.input_bounds
-        return {
-            "model": "ode",
-            "version": 1,
-            "name": self.name,
-            "functions": {k: f.serialize() for k, f in self._base_functions.items()},
-            "states": list(self.state_names),
-            "inputs": list(self.input_names),
-            "parameters": list(self.all_parameter_names),
-            "outputs": list(self.output_names),
-            "nominal": self.nominal.tolist(),
-            "log_parameters": list(self.log_parameters),
-            "fixed": list(self.fixed),
-            "state_scale": self.state_scale.tolist(),
-            "input_bounds": [
-                [None if not np.isfinite(v) else float(v) for v in lower],
-                [None if not np.isfinite(v) else float(v) for v in upper],
-            ],
-            "settings": {
-                "method": self.settings.method,
-                "abstol": self.settings.abstol,
-                "reltol": self.settings.reltol,
-                "max_steps": self.settings.max_steps,
-            },
-        }
+        return describe(self)
 
     @classmethod
     def from_dict(cls, description: dict[str, Any]) -> ODEModel:
         """Inverse of :meth:`to_dict`."""
-        if description.get("model") != "ode":
-            raise InputError("description is not an ODE model (model != 'ode')")
-        functions = {k: ca.Function.deserialize(v) for k, v in description["functions"].items()}
-        lower, upper = description["input_bounds"]
-        return cls(
-            functions["rhs"],
-            functions["output"],
-            functions["initial_state"],
-            states=description["states"],
-            inputs=description["inputs"],
-            parameters=description["parameters"],
-            outputs=description["outputs"],
-            nominal=description["nominal"],
-            log_parameters=description["log_parameters"],
-            fixed=description["fixed"],
-            state_scale=description["state_scale"],
-            input_bounds=(
-                [-np.inf if v is None else v for v in lower],
-                [np.inf if v is None else v for v in upper],
-            ),
-            settings=IntegratorSettings(**description["settings"]),
-            name=description["name"],
-        )
+        functions, keywords = rebuild_arguments(description)
+        return cls(*functions, **keywords)
 
     def __repr__(self) -> str:
         return (

@@ -5,10 +5,11 @@ import pytest
 from scipy.stats import chi2
 
 from casadi_oed.errors import InfeasibleDesignError, InputError
-from casadi_oed.nonlinear import Experiment, PiecewiseConstant
-from casadi_oed.nonlinear.design import (
+from casadi_oed.nonlinear import (
     ExcitationCost,
+    Experiment,
     PathConstraints,
+    PiecewiseConstant,
     RequiredInformation,
     design_experiment,
     excitation_cost,

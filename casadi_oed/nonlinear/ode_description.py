@@ -1,0 +1,94 @@
+"""JSON description of :class:`~casadi_oed.nonlinear.ODEModel` and its argument helpers.
+
+The model's three CasADi Functions (f, h, x0 in the physical parameters) are
+stored as ``casadi.Function.serialize()`` strings, the rest as plain JSON, so
+that an :class:`~casadi_oed.Estimate` of an ODE model saves and loads losslessly
+without pickle (DESIGN.md §7).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError, InputTypeError
+from .integration import IntegratorSettings
+
+__all__ = ["column", "describe", "distinct_names", "rebuild_arguments"]
+
+
+def column(value: Any) -> ca.SX:
+    """A CasADi column from an expression, a list of expressions or numbers."""
+    if isinstance(value, (list, tuple)):
+        return ca.vertcat(*[ca.SX(item) if not isinstance(item, ca.SX) else item for item in value])
+    if isinstance(value, (ca.SX, ca.DM)):
+        return ca.vec(ca.SX(value))
+    return ca.vec(ca.SX(ca.DM(np.asarray(value, dtype=float))))
+
+
+def distinct_names(values: Sequence[str], what: str) -> tuple[str, ...]:
+    """The names as a tuple, or an error if they are not distinct non-empty strings."""
+    if isinstance(values, str) or not all(isinstance(v, str) and v for v in values):
+        raise InputTypeError(f"{what} must be a sequence of non-empty strings, got {values!r}")
+    names = tuple(values)
+    if len(set(names)) != len(names):
+        raise InputError(f"{what} must be distinct, got {list(names)}")
+    return names
+
+
+def describe(model: Any) -> dict[str, Any]:
+    """The ``to_dict`` description of an ODE model."""
+    lower, upper = model.input_bounds
+    settings = model.settings
+    return {
+        "model": "ode",
+        "version": 1,
+        "name": model.name,
+        "functions": {k: f.serialize() for k, f in model.base_functions.items()},
+        "states": list(model.state_names),
+        "inputs": list(model.input_names),
+        "parameters": list(model.all_parameter_names),
+        "outputs": list(model.output_names),
+        "nominal": model.nominal.tolist(),
+        "log_parameters": list(model.log_parameters),
+        "fixed": list(model.fixed),
+        "state_scale": model.state_scale.tolist(),
+        "input_bounds": [
+            [None if not np.isfinite(v) else float(v) for v in lower],
+            [None if not np.isfinite(v) else float(v) for v in upper],
+        ],
+        "settings": {
+            "method": settings.method,
+            "abstol": settings.abstol,
+            "reltol": settings.reltol,
+            "max_steps": settings.max_steps,
+        },
+    }
+
+
+def rebuild_arguments(description: dict[str, Any]) -> tuple[list[Any], dict[str, Any]]:
+    """Positional and keyword arguments of ``ODEModel`` from a :func:`describe` dict."""
+    if description.get("model") != "ode":
+        raise InputError("description is not an ODE model (model != 'ode')")
+    functions = {k: ca.Function.deserialize(v) for k, v in description["functions"].items()}
+    lower, upper = description["input_bounds"]
+    keywords = {
+        "states": description["states"],
+        "inputs": description["inputs"],
+        "parameters": description["parameters"],
+        "outputs": description["outputs"],
+        "nominal": description["nominal"],
+        "log_parameters": description["log_parameters"],
+        "fixed": description["fixed"],
+        "state_scale": description["state_scale"],
+        "input_bounds": (
+            [-np.inf if v is None else v for v in lower],
+            [np.inf if v is None else v for v in upper],
+        ),
+        "settings": IntegratorSettings(**description["settings"]),
+        "name": description["name"],
+    }
+    return [functions["rhs"], functions["output"], functions["initial_state"]], keywords
