@@ -175,8 +175,7 @@ def _c6b_rhs(x: Any, u: Any, p: Any) -> list[Any]:
     mu0, mu1, mu2, mu3, concentration = (x[i] for i in range(5))
     kelvin = u[0] + 273.15
     ka, kb, kc, kd, kg, k1, k2, a, b = (p[i] for i in range(9))
-    equilibrium = -686.2686 + 3.579165 * kelvin - 0.00292874 * kelvin**2
-    supersaturation = ca.fabs(1000 * concentration - equilibrium)
+    supersaturation = ca.fabs(1000 * concentration - _c6b_equilibrium(u[0]))
     birth = ka * ca.exp(kb / kelvin) * supersaturation**kc * mu3**kd
     growth = kg * ca.exp(k1 / kelvin) * supersaturation**k2
     return [
@@ -188,9 +187,15 @@ def _c6b_rhs(x: Any, u: Any, p: Any) -> list[Any]:
     ]
 
 
+def _c6b_equilibrium(celsius: Any) -> Any:
+    kelvin = celsius + 273.15
+    return -686.2686 + 3.579165 * kelvin - 0.00292874 * kelvin**2
+
+
 def _c6b_output(x: Any, u: Any, p: Any) -> list[Any]:
     mu0, mu1, mu2 = x[0], x[1], x[2]
-    return [mu1 / mu0, ca.sqrt(mu2 * mu0 / mu1**2 - 1), x[4]]
+    supersaturation = 1000 * x[4] - _c6b_equilibrium(u[0])
+    return [mu1 / mu0, ca.sqrt(mu2 * mu0 / mu1**2 - 1), x[4], supersaturation]
 
 
 def c6b_model(
@@ -202,7 +207,8 @@ def c6b_model(
     """The C6b crystalliser (cases/README.md, C6b) as an :class:`ODEModel`.
 
     States μ0..μ3 and C (g/cm³); input T (°C, bounded to [10, 40]); time in
-    minutes; outputs Ln = μ1/μ0 (µm), CV and C.
+    minutes; outputs Ln = μ1/μ0 (µm), CV, C and the supersaturation
+    S = 1000 C − C_eq(T) (g/L; the kinetics use |S|, so keep S > 0 in designs).
 
     Parameters
     ----------
@@ -227,7 +233,7 @@ def c6b_model(
         states=["mu0", "mu1", "mu2", "mu3", "C"],
         inputs=["T"],
         parameters=list(C6B_NOMINAL),
-        outputs=["Ln", "CV", "C"],
+        outputs=["Ln", "CV", "C", "S"],
         nominal=values,
         log_parameters=log_parameters,
         fixed=fixed,

@@ -261,6 +261,8 @@ class _DesignProblem:
                 "ipopt.max_iter": settings.max_iterations,
                 "ipopt.tol": settings.tolerance,
                 "calc_lam_p": False,
+                # A failed integration at a trial point makes IPOPT backtrack.
+                "show_eval_warnings": False,
             },
         )
         input_lower, input_upper = self.input_bounds()

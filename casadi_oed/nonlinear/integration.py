@@ -44,7 +44,14 @@ class IntegratorSettings:
 
     def options(self) -> dict[str, Any]:
         """Options dict for ``casadi.integrator``."""
-        return {"abstol": self.abstol, "reltol": self.reltol, "max_num_steps": self.max_steps}
+        # Failures are reported by IntegrationError (or handled by IPOPT's
+        # backtracking), so SUNDIALS' own warnings would only flood stderr.
+        return {
+            "abstol": self.abstol,
+            "reltol": self.reltol,
+            "max_num_steps": self.max_steps,
+            "disable_internal_warnings": True,
+        }
 
 
 class IntegrationError(SolverError):

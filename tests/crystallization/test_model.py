@@ -22,6 +22,7 @@ TIGHT = IntegratorSettings(abstol=1e-12, reltol=1e-12)
 TIGHTER = IntegratorSettings(abstol=1e-14, reltol=1e-12)
 MINUTES = np.arange(1.0, 30.01, 1.0)
 C6B_NOISE = [0.05**2, 0.01**2, 1e-4**2]  # Ln (µm), CV, C (g/cm³)
+MEASURED = ("Ln", "CV", "C")
 
 
 def test_c6_linear_cooling_reproduces_the_documented_trajectory():
@@ -44,7 +45,7 @@ def test_c6_linear_cooling_reproduces_the_documented_trajectory():
 def test_c6b_four_holds_reach_the_published_answer():
     # cases/README.md, C6b: Ln = 15.117 µm, CV = 1.0131, C = 0.12021 g/cm³ at 30 min.
     trajectory = c6b_model().simulate(c6b_hold_profile(), [0.0, 30.0])
-    (ln0, cv0, _), (ln, cv, concentration) = trajectory.outputs
+    (ln0, cv0, _, _), (ln, cv, concentration, _) = trajectory.outputs
     assert ln0 == pytest.approx(15.559, abs=1e-3)
     assert cv0 == pytest.approx(2.008, abs=1e-3)
     assert ln == pytest.approx(15.117, abs=1e-3)
@@ -81,7 +82,7 @@ def test_crystalliser_sensitivities_match_central_differences(model, profile, ti
 
 
 def test_c6b_growth_collinearity_is_detected_and_named():
-    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE)
+    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     report = identifiability(fisher_information(c6b_model(), experiment))
     assert (report.rank, report.n_params) == (8, 9)
     assert report.combinations == ["0.58·log kg − 0.58·log a − 0.58·log b"]
@@ -95,7 +96,7 @@ def test_c6b_growth_collinearity_is_detected_and_named():
 def test_c6b_estimation_with_kg_fixed_recovers_a_mismatched_plant():
     model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
     truth = model.theta_from({"k2": 1.9, "a": 0.52, "b": 7.0})
-    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE)
+    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     batch = simulate_batch(model, experiment, truth, rng=np.random.default_rng(8))
     result = estimate(model, batch)
     assert identifiability(result.information).identifiable
@@ -108,7 +109,7 @@ def test_c6b_estimation_with_kg_fixed_recovers_a_mismatched_plant():
 def test_c6b_monte_carlo_matches_the_information():
     runs = 200
     model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
-    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE)
+    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     information = fisher_information(model, experiment).information
     estimator = Estimator(model, [experiment])
     rng = np.random.default_rng(31)
