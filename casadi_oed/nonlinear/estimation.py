@@ -9,18 +9,20 @@ Gaussian prior θ ~ N(θ_p, P_p) from earlier batches. The covariance is (9.2):
 P = (I(θ̂) + P_p⁻¹)⁻¹ with I the Fisher information of the batches
 (:func:`~casadi_oed.nonlinear.fisher.fisher_information`).
 
-The NLP is solved by IPOPT in *single shooting*: the decision variables are
-the parameters and the model is simulated by the cached CVODES integrators
-(multiple shooting is not provided yet). Its Hessian is the Gauss–Newton JᵀJ from the exact forward
-sensitivities, and the parameters are scaled δ = D⁻¹ (θ − θ_init) with
-D = diag(I(θ_init))^-½, so that the Hessian starts near unit diagonal. The NLP
-is built once per :class:`Estimator` (the measurements, scaling and prior are
-NLP parameters) and re-solved for each data set — a Monte Carlo of estimates
-re-uses it.
+The NLP is solved by IPOPT in *single shooting* (the decision variables are
+the parameters; the model is simulated by the cached CVODES integrators) or in
+*multiple shooting* (the scaled states at nodes on the profile's knots are
+decision variables too, matched by continuity constraints). Its Hessian is the
+Gauss–Newton JᵀJ from the exact forward sensitivities, and the parameters are
+scaled δ = D⁻¹ (θ − θ_init) with D = diag(I(θ_init))^-½, so that the Hessian
+starts near unit diagonal. The NLP is built once per :class:`Estimator` (the
+measurements, scaling and prior are NLP parameters) and re-solved for each data
+set — a Monte Carlo of estimates re-uses it.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -77,6 +79,13 @@ class EstimationSettings:
 
     Parameters
     ----------
+    shooting : {"single", "multiple"}
+        Single shooting (decision variables θ only, exact sensitivities of the
+        model) or multiple shooting (also the scaled states at nodes on the
+        profile's knots, with continuity constraints; more robust from a poor
+        start, at the price of a larger NLP).
+    knots_per_segment : int
+        Multiple shooting: profile intervals per shooting segment.
     max_iterations : int
         IPOPT iteration limit.
     tolerance : float
@@ -94,6 +103,8 @@ class EstimationSettings:
         search).
     """
 
+    shooting: str = "single"
+    knots_per_segment: int = 1
     max_iterations: int = 200
     tolerance: float = 1e-6
     identifiability_tolerance: float = 1e-10
@@ -104,8 +115,10 @@ class EstimationSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.integrator, IntegratorSettings):
             raise InputTypeError("integrator must be an IntegratorSettings")
-        if self.max_iterations < 1:
-            raise InputError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if self.shooting not in ("single", "multiple"):
+            raise InputError(f"shooting must be 'single' or 'multiple', got {self.shooting!r}")
+        if self.max_iterations < 1 or self.knots_per_segment < 1:
+            raise InputError("max_iterations and knots_per_segment must be >= 1")
         if not 0 < self.tolerance < 1:
             raise InputError(f"tolerance must be in (0, 1), got {self.tolerance}")
 
@@ -150,20 +163,27 @@ class Estimator:
         center, scale = ca.MX.sym("center", k), ca.MX.sym("scale", k)
         prior_theta, prior_root = ca.MX.sym("prior_theta", k), ca.MX.sym("prior_root", k, k)
         theta = center + scale * delta
-        data, residuals, jacobians = [], [], []
+        data, residuals, jacobians, nodes, gaps = [], [], [], [], []
+        self._node_times: list[np.ndarray] = []
         for experiment, (indices, variance) in zip(self.experiments, self._measured, strict=True):
             weight = ca.DM(1.0 / np.sqrt(variance))
             measured = ca.MX.sym("y", indices.size, experiment.sampling_times.size)
             data.append(measured)
             picked = [int(i) for i in indices]
             times = experiment.sampling_times
+            weights = ca.repmat(weight, 1, times.size)
+            if self.settings.shooting == "multiple":
+                y, experiment_nodes, experiment_gaps = self._shooting(experiment, theta)
+                nodes.extend(experiment_nodes)
+                gaps.extend(experiment_gaps)
+                residuals.append(ca.vec((measured - y[picked, :]) * weights))
+                continue
             # Objective, gradient and Gauss–Newton Hessian all come from the one
             # sensitivity simulation: exact derivatives, no adjoint, and a criterion
             # consistent with its gradient to the last digit (a separate plain
             # simulation differs by the integration error and stalls IPOPT's line
             # search near the optimum).
             y, dy = model.symbolic_samples(experiment.profile, times, theta, sensitivities=True)
-            weights = ca.repmat(weight, 1, y.shape[1])
             residuals.append(ca.vec((measured - y[picked, :]) * weights))
             sens = ca.reshape(dy, model.n_outputs, -1)  # rows: outputs; columns: (sample, θ_j)
             for sample in range(times.size):
@@ -171,23 +191,32 @@ class Estimator:
                 jacobians.append(-ca.diag(weight) @ block)
         prior_residual = prior_root @ (theta - prior_theta)
         residual = ca.vertcat(*residuals, prior_residual)
-        jacobian = ca.vertcat(*jacobians, prior_root) @ ca.diag(scale)
+        variables = ca.vertcat(delta, *nodes)
+        constraints = ca.vertcat(*gaps) if gaps else ca.MX(0, 1)
+        if self.settings.shooting == "multiple":
+            # Derivatives through CasADi's forward sensitivities of the integrators
+            # (with respect to θ and the node states alike).
+            jacobian = ca.jacobian(residual, variables)
+        else:
+            jacobian = ca.vertcat(*jacobians, prior_root) @ ca.diag(scale)
         parameters = ca.vertcat(
             *[ca.vec(d) for d in data], center, scale, prior_theta, ca.vec(prior_root)
         )
         objective = 0.5 * ca.sumsqr(residual)
         lam_f = ca.MX.sym("lam_f")
-        lam_g = ca.MX.sym("lam_g", 0)
+        lam_g = ca.MX.sym("lam_g", constraints.numel())
         gradient = ca.Function(
             "nlp_grad_f",
-            [delta, parameters],
-            [0.5 * ca.sumsqr(residual), jacobian.T @ residual],
+            [variables, parameters],
+            [objective, jacobian.T @ residual],
             ["x", "p"],
             ["f", "grad_f_x"],
         )
+        # Gauss–Newton: JᵀJ of the residuals; the continuity constraints'
+        # curvature is left out (their linearisation carries the coupling).
         hessian = ca.Function(
             "nlp_hess_l",
-            [delta, parameters, lam_f, lam_g],
+            [variables, parameters, lam_f, lam_g],
             [ca.triu(lam_f * (jacobian.T @ jacobian))],
             ["x", "p", "lam_f", "lam_g"],
             ["triu_hess_gamma_x_x"],
@@ -206,8 +235,40 @@ class Estimator:
             "ipopt.acceptable_tol": 100 * self.settings.tolerance,
             "ipopt.acceptable_iter": 3,
         }
-        problem = {"x": delta, "p": parameters, "f": objective}
+        problem = {"x": variables, "p": parameters, "f": objective, "g": constraints}
         self._solver = ca.nlpsol(f"{model.name}_estimation", "ipopt", problem, options)
+        self._n_constraints = constraints.numel()
+
+    def _shooting(self, experiment: Experiment, theta: ca.MX) -> tuple[ca.MX, list, list]:
+        """Outputs at the samples, node variables and continuity gaps of one batch.
+
+        Nodes sit at every ``knots_per_segment``-th knot of the profile; each
+        segment is integrated from its node's (scaled) state.
+        """
+        model, profile = self._model, experiment.profile
+        knots = list(range(0, profile.times.size - 1, self.settings.knots_per_segment))
+        knots.append(profile.times.size - 1)
+        times = experiment.sampling_times
+        self._node_times.append(profile.times[knots[1:-1]])
+        z0, _ = model.initial_function(theta)
+        state, outputs, nodes, gaps = z0, [], [], []
+        at_start = times <= profile.times[0]
+        if np.any(at_start):
+            y0, _ = model.output_function(
+                z0, ca.MX.zeros(model.n_states * model.n_params), ca.DM(profile.values[0]), theta
+            )
+            outputs.append(ca.repmat(y0, 1, int(at_start.sum())))
+        for number, (first, last) in enumerate(itertools.pairwise(knots)):
+            piece = profile.piece(first, last)
+            inside = (times > piece.start) & (times <= piece.end)
+            y, end = model.symbolic_segment(piece, times[inside], theta, state)
+            outputs.append(y)
+            if number < len(knots) - 2:
+                node = ca.MX.sym(f"node_{number + 1}", model.n_states)
+                nodes.append(node)
+                gaps.append(end - node)
+                state = node
+        return ca.horzcat(*outputs), nodes, gaps
 
     def fit(
         self,
@@ -276,7 +337,15 @@ class Estimator:
         parameters = np.concatenate(
             [*data, theta_init, scale, prior_theta, prior_root.ravel(order="F")]
         )
-        result = self._solver(x0=np.zeros(k), p=parameters)
+        start = [np.zeros(k)]
+        if self.settings.shooting == "multiple":
+            # Nodes start on the simulation at θ_init (scaled states).
+            for experiment, node_times in zip(self.experiments, self._node_times, strict=True):
+                if node_times.size:
+                    states = model.simulate(experiment.profile, node_times, theta_init).states
+                    start.append((states / model.state_scale).ravel())
+        zeros = np.zeros(self._n_constraints)
+        result = self._solver(x0=np.concatenate(start), p=parameters, lbg=zeros, ubg=zeros)
         stats = self._solver.stats()
         if not stats["success"]:
             raise SolverError(
@@ -305,7 +374,7 @@ class Estimator:
             metadata={
                 "criterion": criterion,
                 "solver_status": str(stats["return_status"]),
-                "shooting": "single",
+                "shooting": self.settings.shooting,
                 "prior": prior is not None,
                 "parameter_names": model.parameter_names,
             },

@@ -568,6 +568,31 @@ class ODEModel(ParametricModel):
         y, dy = self.output_function.map(len(picked))(sampled[:n_x, :], sens, sampled_inputs, theta)
         return y, (dy if sensitivities else None)
 
+    def symbolic_segment(
+        self, profile: InputProfile, sampling_times: Any, theta: Any, initial: ca.MX
+    ) -> tuple[ca.MX, ca.MX]:
+        """Outputs at ``sampling_times`` (n_y × samples) and the scaled end state, from ``initial``.
+
+        For multiple shooting: ``initial`` is the scaled state z = x/σ at
+        ``profile.start`` (a decision variable), the samples lie in
+        (start, end] and may be none.
+        """
+        times = np.asarray(sampling_times, dtype=float).ravel()
+        extended = np.union1d(times, [profile.end])
+        grid, positions = merged_grid(profile, extended)
+        start, end = self.input_ends(profile, grid, ca.MX(profile.values))
+        function = self.trajectory_function(profile, grid, False)
+        everything = ca.horzcat(initial, function(initial, theta, start, end))
+        inputs = ca.horzcat(start[:, 0], end)
+        picked = [int(positions[np.searchsorted(extended, t)]) for t in times]
+        zeros = ca.MX.zeros(self.n_states * self.n_params, len(picked))
+        y = ca.MX(self.n_outputs, 0)
+        if picked:
+            y, _ = self.output_function.map(len(picked))(
+                everything[: self.n_states, picked], zeros, inputs[:, picked], theta
+            )
+        return y, everything[:, -1]
+
     def _sample(
         self,
         times: np.ndarray,

@@ -83,6 +83,10 @@ class InputProfile(ABC):
         return type(self)(self.times, values)
 
     @abstractmethod
+    def piece(self, first: int, last: int) -> InputProfile:
+        """The profile restricted to the knots ``times[first..last]`` (same kind)."""
+
+    @abstractmethod
     def weights_at(self, t: np.ndarray) -> np.ndarray:
         """Matrix W (len(t) × n_values) with u(t⁺) = W · values (right-continuous)."""
 
@@ -123,6 +127,10 @@ class PiecewiseConstant(InputProfile):
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
 
+    def piece(self, first: int, last: int) -> PiecewiseConstant:
+        """See :meth:`InputProfile.piece`."""
+        return PiecewiseConstant(self.times[first : last + 1], self.values[first:last])
+
     def weights_at(self, t: np.ndarray) -> np.ndarray:
         """See :meth:`InputProfile.weights_at`: the value of the interval holding t."""
         interval = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.n_values - 1)
@@ -161,6 +169,10 @@ class PiecewiseLinear(InputProfile):
         values = _values_matrix(self.values, times.size, "one per knot")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
+
+    def piece(self, first: int, last: int) -> PiecewiseLinear:
+        """See :meth:`InputProfile.piece`."""
+        return PiecewiseLinear(self.times[first : last + 1], self.values[first : last + 1])
 
     def weights_at(self, t: np.ndarray) -> np.ndarray:
         """See :meth:`InputProfile.weights_at`: linear interpolation of the knot values."""

@@ -38,6 +38,20 @@ def test_noise_free_data_give_the_true_parameters_from_a_poor_start():
     assert result.noise_variance < 1e-10
 
 
+@pytest.mark.parametrize("knots_per_segment", [1, 2])
+def test_multiple_shooting_finds_the_single_shooting_estimate(knots_per_segment):
+    model = first_order(log=True)
+    experiment = Experiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
+    batch = simulate_batch(model, experiment, rng=np.random.default_rng(3))
+    start = model.theta_from({"a": 0.2, "b": 6.0})
+    single = estimate(model, batch, theta_init=start)
+    settings = EstimationSettings(shooting="multiple", knots_per_segment=knots_per_segment)
+    multiple = estimate(model, batch, theta_init=start, settings=settings)
+    np.testing.assert_allclose(multiple.theta, single.theta, atol=1e-6)
+    np.testing.assert_allclose(multiple.covariance, single.covariance, rtol=1e-6)
+    assert multiple.metadata["shooting"] == "multiple"
+
+
 def two_decays(**options) -> ODEModel:
     """y = c1 exp(−t) + c2 exp(−3 t): linear in θ = (c1, c2)."""
     return ODEModel(
