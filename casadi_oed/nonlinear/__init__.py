@@ -8,7 +8,8 @@ continuous-time ODE models dx/dt = f(x, u, p) with input profiles
 (:mod:`~casadi_oed.nonlinear.profiles`) and exact forward sensitivities, with
 their Fisher information and identifiability (:mod:`~casadi_oed.nonlinear.fisher`),
 IPOPT estimation (:mod:`~casadi_oed.nonlinear.estimation`) and experiment design,
-criterion-optimal and least costly (:mod:`~casadi_oed.nonlinear.design`). Every
+criterion-optimal and least costly (:mod:`~casadi_oed.nonlinear.design`) or
+multilevel (:mod:`~casadi_oed.nonlinear.multilevel`). Every
 model derives from :class:`casadi_oed.models.ParametricModel`, so estimates and
 ellipsoids of these models are the same :class:`~casadi_oed.Estimate` /
 :class:`~casadi_oed.Ellipsoid` as for the linear core.
@@ -32,6 +33,7 @@ from .fisher import (
     identifiability,
 )
 from .integration import IntegrationError, IntegratorSettings, Trajectory
+from .multilevel import MultilevelDesign, multilevel_design, subsequence_information
 from .ode import ODEModel
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
@@ -51,6 +53,7 @@ __all__ = [
     "IntegrationError",
     "IntegratorSettings",
     "LinearModel",
+    "MultilevelDesign",
     "NonlinearModel",
     "ODEModel",
     "PathConstraints",
@@ -70,6 +73,8 @@ __all__ = [
     "identifiability",
     "least_costly_experiment",
     "merged_grid",
+    "multilevel_design",
     "scaled_to_requirement",
     "simulate_batch",
+    "subsequence_information",
 ]

@@ -416,16 +416,30 @@ class ODEModel(ParametricModel):
             controls = ca.vertcat(start, slopes, ca.DM(grid[:-1]).T)
             states = integrator(x0=initial, p=theta, u=controls)["xf"]
         else:
-            state, pieces = initial, []
             knots = np.searchsorted(grid, profile.times)
+            holds = []
             for first, last in itertools.pairwise(knots):
                 length = float(grid[last] - grid[first])
-                fractions = (grid[first + 1 : last + 1] - grid[first]) / length
-                hold = self._hold_integrator(fractions, sensitivities)
-                parameters = ca.vertcat(theta, start[:, first], end[:, first], length)
-                block = hold(x0=state, p=parameters)["xf"]
-                pieces.append(block)
-                state = block[:, -1]
+                fractions = np.round((grid[first + 1 : last + 1] - grid[first]) / length, 12)
+                holds.append((int(first), length, fractions))
+            # Consecutive holds with the same sample pattern share one integrator,
+            # chained by mapaccum (one CasADi node, its memory reused: several
+            # times faster than one integrator call per hold).
+            state, pieces = initial, []
+            for _, group in itertools.groupby(holds, key=lambda hold: hold[2].tobytes()):
+                group = list(group)
+                integrator = self._hold_integrator(group[0][2], sensitivities)
+                one = self._hold_step(integrator, group[0][2], sensitivities)
+                firsts = [hold[0] for hold in group]
+                columns = ca.vertcat(
+                    ca.repmat(theta, 1, len(group)),
+                    start[:, firsts],
+                    end[:, firsts],
+                    ca.DM([hold[1] for hold in group]).T,
+                )
+                _, blocks = one.mapaccum(len(group))(state, columns)
+                pieces.append(blocks)
+                state = blocks[:, -1]
             states = ca.horzcat(*pieces)
         function = ca.Function(
             f"{self.name}_trajectory",
@@ -436,6 +450,20 @@ class ODEModel(ParametricModel):
         )
         self._function_cache[key] = function
         return function
+
+    def _hold_step(
+        self, integrator: ca.Function, fractions: np.ndarray, sensitivities: bool
+    ) -> ca.Function:
+        """Function (state, p) ↦ (end state, states at ``fractions``) of one hold."""
+        key = ("hold_step", fractions.tobytes(), sensitivities)
+        if key not in self._function_cache:
+            state = ca.MX.sym("state", integrator.numel_in("x0"))
+            parameters = ca.MX.sym("p", integrator.numel_in("p"))
+            block = integrator(x0=state, p=parameters)["xf"]
+            self._function_cache[key] = ca.Function(
+                f"{self.name}_hold_step", [state, parameters], [block[:, -1], block]
+            )
+        return self._function_cache[key]
 
     def _hold_integrator(self, fractions: np.ndarray, sensitivities: bool) -> ca.Function:
         """Integrator over one hold in τ ∈ [0, 1] with outputs at ``fractions`` (last = 1)."""

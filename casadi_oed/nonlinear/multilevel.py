@@ -1,0 +1,232 @@
+"""Multilevel excitation for nonlinear models (Forgione, Bombois, Van den Hof, Hjalmarsson 2014).
+
+The input takes one of m levels and is held for a time T (a "hold"). It is
+modelled as a stationary Markov chain of order n − 1 over the levels, so the
+design variables are the probabilities p(s) of the mⁿ length-n level
+subsequences s, constrained to a stationary distribution:
+
+    p(s) ≥ 0,   Σ_s p(s) = 1,   Σ_l p(r, l) = Σ_l p(l, r)  for every (n − 1)-prefix r.
+
+For a model whose memory is (about) n holds, a hold preceded by the levels s
+contributes the information I(s) — the information of the samples in the last
+hold of a simulation of s from the model's initial state — and N holds carry
+N Σ_s p(s) I(s). This is linear in p, so maximising log det of it over the
+polytope above is a convex problem, solved here with cvxpy and Clarabel (in
+coordinates whitened by the information of the uniform distribution, i.e. an
+independent random multilevel sequence, to keep the cone program well scaled).
+The design is realised as an input sequence by drawing the chain: the next
+level given the last n − 1 ones has probability p(r, l) / Σ_l' p(r, l').
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..checks import as_float_array
+from ..errors import InputError, InputTypeError, SolverError
+from .fisher import Experiment, fisher_information
+from .ode import ODEModel
+from .profiles import PiecewiseConstant
+
+__all__ = ["MultilevelDesign", "multilevel_design", "subsequence_information"]
+
+
+def _subsequences(n_levels: int, order: int) -> np.ndarray:
+    return np.array(list(itertools.product(range(n_levels), repeat=order)), dtype=int)
+
+
+def subsequence_information(
+    model: ODEModel,
+    levels: Any,
+    order: int,
+    hold: float,
+    sampling_interval: float,
+    noise_variance: Any,
+    *,
+    outputs: Sequence[str] | None = None,
+    theta: Any = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """I(s) for every length-``order`` subsequence s of the levels.
+
+    Each subsequence is simulated from the model's initial state, one hold per
+    level; I(s) is the information of the samples (every ``sampling_interval``)
+    inside the last hold.
+
+    Returns
+    -------
+    subsequences : numpy.ndarray of int, shape (mⁿ, n)
+        Level indices, in lexicographic order.
+    informations : numpy.ndarray, shape (mⁿ, k, k)
+    """
+    if not isinstance(model, ODEModel):
+        raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
+    levels = as_float_array(levels, "levels")
+    if levels.size < 2 or order < 1:
+        raise InputError("a multilevel design needs at least 2 levels and order >= 1")
+    if not (0 < sampling_interval <= hold):
+        raise InputError(
+            f"sampling_interval must be in (0, hold = {hold}], got {sampling_interval}"
+        )
+    subsequences = _subsequences(levels.size, order)
+    edges = np.arange(order + 1) * float(hold)
+    samples = np.arange(edges[-2] + sampling_interval, edges[-1] + 1e-9 * hold, sampling_interval)
+    informations = []
+    for sequence in subsequences:
+        profile = PiecewiseConstant(edges, levels[sequence])
+        experiment = Experiment(profile, samples, noise_variance, outputs)
+        informations.append(fisher_information(model, experiment, theta).information)
+    return subsequences, np.array(informations)
+
+
+@dataclass(frozen=True)
+class MultilevelDesign:
+    """The optimal stationary distribution of level subsequences and how to realise it.
+
+    Attributes
+    ----------
+    levels : numpy.ndarray, shape (m,)
+    order : int
+        n, the subsequence length (Markov chain of order n − 1).
+    hold : float
+        T, how long each level is held.
+    subsequences : numpy.ndarray of int, shape (mⁿ, n)
+    probabilities : numpy.ndarray, shape (mⁿ,)
+        p(s).
+    information_per_hold : numpy.ndarray, shape (k, k)
+        Σ_s p(s) I(s).
+    uniform_information_per_hold : numpy.ndarray, shape (k, k)
+        The same for the uniform distribution (an i.i.d. random multilevel
+        sequence), for comparison.
+    """
+
+    levels: np.ndarray
+    order: int
+    hold: float
+    subsequences: np.ndarray
+    probabilities: np.ndarray
+    information_per_hold: np.ndarray
+    uniform_information_per_hold: np.ndarray
+
+    def transition_probabilities(self) -> np.ndarray:
+        """P(next level | last n − 1 levels), shape (m^(n−1), m), rows in lexicographic order.
+
+        Prefixes the chain never visits get the uniform row.
+        """
+        m = self.levels.size
+        joint = self.probabilities.reshape(m ** (self.order - 1), m)
+        totals = joint.sum(axis=1, keepdims=True)
+        uniform = np.full_like(joint, 1.0 / m)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rows = np.where(totals > 1e-12, joint / np.where(totals > 0, totals, 1.0), uniform)
+        return rows / rows.sum(axis=1, keepdims=True)
+
+    def realize(
+        self, n_holds: int, *, rng: np.random.Generator, start: float = 0.0
+    ) -> PiecewiseConstant:
+        """A piecewise constant input of ``n_holds`` holds drawn from the designed chain."""
+        if not isinstance(rng, np.random.Generator):
+            raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        if n_holds < self.order:
+            raise InputError(f"n_holds must be >= order = {self.order}, got {n_holds}")
+        m, n = self.levels.size, self.order
+        indices = list(self.subsequences[rng.choice(self.probabilities.size, p=self.probabilities)])
+        transitions = self.transition_probabilities()
+        while len(indices) < n_holds:
+            prefix = 0
+            for level in indices[len(indices) - (n - 1) :] if n > 1 else []:
+                prefix = prefix * m + level
+            indices.append(int(rng.choice(m, p=transitions[prefix])))
+        edges = start + np.arange(n_holds + 1) * self.hold
+        return PiecewiseConstant(edges, self.levels[np.array(indices)])
+
+
+def multilevel_design(
+    model: ODEModel,
+    levels: Any,
+    order: int,
+    hold: float,
+    sampling_interval: float,
+    noise_variance: Any,
+    *,
+    outputs: Sequence[str] | None = None,
+    theta: Any = None,
+) -> MultilevelDesign:
+    """The D-optimal stationary distribution of length-``order`` level subsequences.
+
+    Parameters
+    ----------
+    model : ODEModel
+        Its initial state should be the operating point the excitation starts
+        from; its memory should be about ``order`` holds.
+    levels : array_like
+        The m input levels.
+    order : int
+        n: subsequences of n holds (a Markov chain of order n − 1).
+    hold : float
+        T, the hold length (model time units).
+    sampling_interval : float
+        Time between samples.
+    noise_variance : float or array_like
+        Of the measured outputs.
+    outputs : sequence of str, optional
+        Measured outputs (all by default).
+    theta : array_like, optional
+        Nominal θ.
+
+    Raises
+    ------
+    SolverError
+        Clarabel did not solve the convex program.
+    """
+    levels = as_float_array(levels, "levels")
+    subsequences, informations = subsequence_information(
+        model, levels, order, hold, sampling_interval, noise_variance, outputs=outputs, theta=theta
+    )
+    uniform = informations.mean(axis=0)
+    values, vectors = np.linalg.eigh(0.5 * (uniform + uniform.T))
+    if values.min() <= 1e-12 * values.max():
+        raise InputError(
+            "the levels do not excite every parameter even at random (the uniform "
+            "distribution's information is singular); add levels or lengthen the hold"
+        )
+    whitening = vectors / np.sqrt(values)
+    whitened = np.einsum("ji,sjk,kl->sil", whitening, informations, whitening)
+    m, n = levels.size, order
+    probability = cp.Variable(m**n, nonneg=True)
+    constraints = [cp.sum(probability) == 1]
+    if n > 1:
+        joint = cp.reshape(probability, (m ** (n - 1), m), order="C")
+        # Stationarity: the first n − 1 levels and the last n − 1 are equally distributed.
+        last = cp.reshape(probability, (m, m ** (n - 1)), order="C")
+        constraints.append(cp.sum(joint, axis=1) == cp.sum(last, axis=0))
+    information = sum(probability[i] * whitened[i] for i in range(m**n))
+    problem = cp.Problem(cp.Maximize(cp.log_det(0.5 * (information + information.T))), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.SolverError as error:
+        raise SolverError(
+            f"Clarabel failed on the multilevel design: {error}", "clarabel", "error"
+        ) from error
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or probability.value is None:
+        raise SolverError(
+            f"Clarabel did not solve the multilevel design: {problem.status}",
+            "clarabel",
+            str(problem.status),
+        )
+    p = np.clip(probability.value, 0.0, None)
+    p = p / p.sum()
+    return MultilevelDesign(
+        levels=levels,
+        order=int(order),
+        hold=float(hold),
+        subsequences=subsequences,
+        probabilities=p,
+        information_per_hold=np.einsum("s,sjk->jk", p, informations),
+        uniform_information_per_hold=uniform,
+    )

@@ -1,0 +1,131 @@
+"""Multilevel excitation (Forgione et al. 2014): stationary design, realisation, Monte Carlo."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from casadi_oed.errors import InputError
+from casadi_oed.nonlinear import (
+    EstimationSettings,
+    Estimator,
+    Experiment,
+    IntegratorSettings,
+    ODEModel,
+    PiecewiseConstant,
+    fisher_information,
+    multilevel_design,
+    simulate_batch,
+)
+
+LEVELS = [-1.0, 0.0, 1.0]
+VARIANCE = 0.01
+# This criterion is smooth enough at 1e-9 for the acceptable-level stop of IPOPT.
+FAST = EstimationSettings(integrator=IntegratorSettings(abstol=1e-9, reltol=1e-9))
+
+
+def hammerstein() -> ODEModel:
+    """dx/dt = −a x + b u + c u², y = x: the u² term needs more than two levels."""
+    return ODEModel(
+        lambda x, u, p: -p[0] * x[0] + p[1] * u[0] + p[2] * u[0] ** 2,
+        lambda x, u, p: x[0],
+        [0.0],
+        states=["x"],
+        inputs=["u"],
+        parameters=["a", "b", "c"],
+        outputs=["y"],
+        nominal=[1.0, 1.0, 0.5],
+        input_bounds=(-1.0, 1.0),
+    )
+
+
+@pytest.fixture(scope="module")
+def design():
+    return multilevel_design(
+        hammerstein(), LEVELS, order=2, hold=1.0, sampling_interval=0.25, noise_variance=VARIANCE
+    )
+
+
+def test_design_is_a_stationary_distribution(design):
+    p = design.probabilities.reshape(3, 3)
+    assert np.all(p >= 0)
+    assert p.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(p.sum(axis=1), p.sum(axis=0), atol=1e-7)
+
+
+def test_design_beats_every_other_stationary_distribution_tried(design):
+    # Independent levels (q ⊗ q) and reversible two-state-like chains are stationary too.
+    rng = np.random.default_rng(0)
+    best = np.linalg.slogdet(design.information_per_hold)[1]
+    subsequence_information = np.array(
+        [
+            fisher_information(
+                hammerstein(),
+                Experiment(
+                    PiecewiseConstant([0.0, 1.0, 2.0], [LEVELS[i], LEVELS[j]]),
+                    np.arange(1.25, 2.0 + 1e-9, 0.25),
+                    VARIANCE,
+                ),
+            ).information
+            for i, j in itertools.product(range(3), repeat=2)
+        ]
+    )
+    for _ in range(30):
+        q = rng.dirichlet(np.ones(3))
+        symmetric = rng.random((3, 3))
+        symmetric = (symmetric + symmetric.T) / (symmetric + symmetric.T).sum()
+        for p in (np.outer(q, q).ravel(), symmetric.ravel()):
+            other = np.einsum("s,sjk->jk", p, subsequence_information)
+            assert np.linalg.slogdet(other)[1] <= best + 1e-6
+    np.testing.assert_allclose(
+        design.uniform_information_per_hold, subsequence_information.mean(axis=0), rtol=1e-9
+    )
+
+
+def test_realisation_has_the_designed_subsequence_frequencies(design):
+    holds = 20000
+    levels = design.realize(holds, rng=np.random.default_rng(1)).values[:, 0]
+    index = np.searchsorted(LEVELS, levels)
+    pairs = index[:-1] * 3 + index[1:]
+    frequencies = np.bincount(pairs, minlength=9) / pairs.size
+    # Markov-chain samples are correlated: allow 5 binomial standard errors.
+    error = 5 * np.sqrt(design.probabilities * (1 - design.probabilities) / pairs.size) + 1e-12
+    assert np.all(np.abs(frequencies - design.probabilities) <= error)
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(InputError, match="at least 2 levels"):
+        multilevel_design(hammerstein(), [1.0], 2, 1.0, 0.25, VARIANCE)
+    with pytest.raises(InputError, match="do not excite every parameter"):
+        multilevel_design(hammerstein(), [0.0, 1.0], 1, 1.0, 0.25, VARIANCE)
+
+
+@pytest.mark.slow
+def test_monte_carlo_covariance_of_multilevel_design_is_smaller_than_random(design):
+    holds, runs = 16, 150
+    model = hammerstein()
+    times = np.arange(0.25, holds + 1e-9, 0.25)
+    rng = np.random.default_rng(7)
+    profiles = {
+        "multilevel": design.realize(holds, rng=rng),
+        "random": PiecewiseConstant(np.arange(holds + 1.0), rng.choice(LEVELS, holds)),
+    }
+    covariances = {}
+    for label, profile in profiles.items():
+        experiment = Experiment(profile, times, VARIANCE)
+        estimator = Estimator(model, [experiment], FAST)
+        errors = []
+        for _ in range(runs):
+            batch = simulate_batch(model, experiment, rng=rng)
+            errors.append(estimator.fit([batch.measurements]).theta - model.nominal_theta)
+        covariances[label] = np.cov(np.array(errors).T)
+    det = {k: np.linalg.det(c) for k, c in covariances.items()}
+    trace = {k: np.trace(c) for k, c in covariances.items()}
+    # log det of a 3x3 sample covariance from n runs has a standard error of about
+    # sqrt(2·3/n) = 0.2: the designed reduction must exceed three of them.
+    assert np.log(det["random"] / det["multilevel"]) > 3 * np.sqrt(6 / runs)
+    assert trace["multilevel"] < trace["random"]
+    print(
+        f"MC det ratio random/multilevel {det['random'] / det['multilevel']:.2f}, "
+        f"trace ratio {trace['random'] / trace['multilevel']:.2f}"
+    )
