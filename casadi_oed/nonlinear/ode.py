@@ -371,7 +371,11 @@ class ODEModel(ParametricModel):
         )
 
     def trajectory_function(
-        self, profile: InputProfile, grid: np.ndarray, sensitivities: bool = False
+        self,
+        profile: InputProfile,
+        grid: np.ndarray,
+        sensitivities: bool = False,
+        restart: bool = False,
     ) -> ca.Function:
         """Function (initial, θ, U_start, U_end) ↦ Z over the steps of ``grid``.
 
@@ -383,11 +387,23 @@ class ODEModel(ParametricModel):
         piecewise constant input restarts the integrator at its knots, where it
         jumps (CVODES does not cross a jump of the right-hand side reliably),
         with one call per hold and the samples inside it as output times.
-        Built once per grid and profile knots.
+        ``restart`` makes a piecewise linear input restart at every grid step
+        too, with the input's end values as integrator *parameters*: NLPs that
+        differentiate with respect to the profile or the initial state use it,
+        because CasADi's derivatives of an integrator with piecewise controls
+        crash (segfault, CasADi 3.7) when re-evaluated. Built once per grid and
+        profile knots.
         """
         grid = np.asarray(grid, dtype=float)
         continuous = isinstance(profile, PiecewiseLinear)
-        key = ("trajectory", grid.tobytes(), profile.times.tobytes(), continuous, sensitivities)
+        key = (
+            "trajectory",
+            grid.tobytes(),
+            profile.times.tobytes(),
+            continuous,
+            sensitivities,
+            restart,
+        )
         if key in self._function_cache:
             return self._function_cache[key]
         n_steps, n_u = grid.size - 1, self.n_inputs
@@ -395,7 +411,14 @@ class ODEModel(ParametricModel):
         initial = ca.MX.sym("initial", self.n_states * (1 + self.n_params * sensitivities))
         theta = ca.MX.sym("theta", self.n_params)
         start, end = ca.MX.sym("U_start", n_u, n_steps), ca.MX.sym("U_end", n_u, n_steps)
-        if continuous:
+        if continuous and restart:
+            step = self.step_integrator(sensitivities)
+            state = ca.MX.sym("state", initial.numel())
+            parameters = ca.MX.sym("P", step.numel_in("p"))
+            one = ca.Function("one_step", [state, parameters], [step(x0=state, p=parameters)["xf"]])
+            columns = ca.vertcat(ca.repmat(theta, 1, n_steps), start, end, lengths)
+            states = one.mapaccum(f"{self.name}_chain", n_steps)(initial, columns)
+        elif continuous:
             s = self._scaled_symbols(sensitivities)
             dae = {
                 "x": s["state"],
@@ -578,15 +601,18 @@ class ODEModel(ParametricModel):
         θ and/or the profile ``values`` may be MX symbols (estimation: θ;
         design: the values); the integrators are the cached ones of
         :meth:`trajectory_function`, so NLPs built on this are built once.
+        Symbolic values use the ``restart`` trajectory (derivatives with
+        respect to the profile).
         """
         self.check_profile(profile)
         grid, positions = merged_grid(profile, sampling_times)
         theta = ca.MX(theta) if not isinstance(theta, ca.MX) else theta
+        symbolic = values is not None and isinstance(values, (ca.MX, ca.SX))
         values = profile.values if values is None else values
         start, end = self.input_ends(profile, grid, ca.MX(values))
         z0, s0 = self.initial_function(theta)
         initial = ca.vertcat(z0, s0) if sensitivities else z0
-        function = self.trajectory_function(profile, grid, sensitivities)
+        function = self.trajectory_function(profile, grid, sensitivities, restart=symbolic)
         everything = ca.horzcat(initial, function(initial, theta, start, end))
         inputs = ca.horzcat(start[:, 0], end)
         n_x, k = self.n_states, self.n_params
@@ -609,7 +635,7 @@ class ODEModel(ParametricModel):
         extended = np.union1d(times, [profile.end])
         grid, positions = merged_grid(profile, extended)
         start, end = self.input_ends(profile, grid, ca.MX(profile.values))
-        function = self.trajectory_function(profile, grid, False)
+        function = self.trajectory_function(profile, grid, False, restart=True)
         everything = ca.horzcat(initial, function(initial, theta, start, end))
         inputs = ca.horzcat(start[:, 0], end)
         picked = [int(positions[np.searchsorted(extended, t)]) for t in times]
