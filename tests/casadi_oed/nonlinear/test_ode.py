@@ -1,5 +1,6 @@
 """ODEModel: simulation and sensitivities against closed forms and central differences."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -163,3 +164,26 @@ def test_profiles_evaluate_and_give_end_values_linear_in_the_values():
     np.testing.assert_allclose(start @ linear.values[:, 0], [0.0, 1.0, 2.0, 0.0])
     np.testing.assert_allclose(end @ linear.values[:, 0], [1.0, 2.0, 0.0, -2.0])
     np.testing.assert_allclose(linear.rates()[:, 0], [2.0, -2.0])
+
+
+def test_derivatives_with_respect_to_a_linear_profile_match_central_differences():
+    # Guards the restart path: CasADi's own derivatives of an integrator with
+    # piecewise controls are wrong (and crash on re-evaluation).
+    model = first_order(settings=TIGHT)
+    profile = PiecewiseLinear(np.linspace(0.0, 10.0, 6), [0.0, 1.0, -1.0, 2.0, 0.5, 0.0])
+    values = ca.MX.sym("values", 6, 1)
+    outputs, _ = model.symbolic_samples(profile, TIMES, model.nominal_theta, values)
+    total = ca.sum2(outputs)
+    function = ca.Function("total", [values], [total, ca.gradient(total, values)])
+    base = profile.values[:, 0]
+    gradient = np.asarray(function(base)[1]).ravel()
+    for _ in range(2):  # evaluated twice: the crash happened on the second call
+        gradient_again = np.asarray(function(base + 0.1)[1]).ravel()
+    step = 1e-5
+    central = [
+        (float(function(base + step * e)[0]) - float(function(base - step * e)[0])) / (2 * step)
+        for e in np.eye(6)
+    ]
+    np.testing.assert_allclose(gradient, central, rtol=1e-6, atol=1e-9)
+    # y is linear in u for this model: the gradient does not depend on the profile.
+    np.testing.assert_allclose(gradient_again, gradient, rtol=1e-7)
