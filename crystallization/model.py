@@ -117,8 +117,10 @@ def _c6_rhs(x: Any, u: Any, p: Any) -> list[Any]:
 
 
 def _c6_output(x: Any, u: Any, p: Any) -> list[Any]:
-    cs = solubility(u[0] - 273.15)
-    return [x[8], x[1] / x[0], (x[8] - cs) / cs]
+    celsius = u[0] - 273.15
+    cs = solubility(celsius)
+    nucleated = x[7] / (x[3] + x[7])
+    return [x[8], x[1] / x[0], (x[8] - cs) / cs, metastable_limit(celsius) - x[8], nucleated]
 
 
 def c6_model(
@@ -131,7 +133,8 @@ def c6_model(
 
     States μ0..μ3 of the seeds and the nuclei and C; input T (K, bounded to the
     batch's 303.15–323.15 K); outputs C (g/g), the seed mean size L10 = μ1,s/μ0,s
-    (µm) and the supersaturation S.
+    (µm), the supersaturation S, the distance to the metastable limit Cm(T) − C
+    (g/g) and the nucleated volume fraction μ3,n/(μ3,s + μ3,n).
 
     Parameters
     ----------
@@ -154,7 +157,7 @@ def c6_model(
         states=["mu0_s", "mu1_s", "mu2_s", "mu3_s", "mu0_n", "mu1_n", "mu2_n", "mu3_n", "C"],
         inputs=["T"],
         parameters=list(C6_NOMINAL),
-        outputs=["C", "L10", "S"],
+        outputs=["C", "L10", "S", "metastable_margin", "nucleated_fraction"],
         nominal=values,
         log_parameters=list(C6_NOMINAL) if log_parameters is None else log_parameters,
         fixed=fixed,

@@ -30,7 +30,7 @@ def test_c6_linear_cooling_reproduces_the_documented_trajectory():
     model = c6_model()
     times = np.arange(0.0, 1800.1, 30.0)
     trajectory = model.simulate(c6_linear_cooling(), times)
-    concentration, l10, supersaturation = trajectory.outputs.T
+    concentration, l10, supersaturation = trajectory.outputs.T[:3]
     assert supersaturation[0] == pytest.approx(0.037, abs=5e-4)
     assert supersaturation[-1] == pytest.approx(0.025, abs=1.5e-3)
     assert np.all((supersaturation > 0.024) & (supersaturation < 0.038))
