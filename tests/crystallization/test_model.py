@@ -14,7 +14,14 @@ from casadi_oed.nonlinear import (
     identifiability,
     simulate_batch,
 )
-from crystallization import c6_linear_cooling, c6_model, c6b_hold_profile, c6b_model
+from crystallization import (
+    c6_linear_cooling,
+    c6_model,
+    c6b_experiment,
+    c6b_hold_profile,
+    c6b_model,
+    estimate_kinetics,
+)
 from crystallization.model import C6_CRYSTAL_DENSITY, C6_SHAPE_FACTOR
 
 TIGHT = IntegratorSettings(abstol=1e-12, reltol=1e-12)
@@ -125,3 +132,25 @@ def test_c6b_monte_carlo_matches_the_information():
     assert np.all(np.abs(eigenvalues - 1) < 3 * np.sqrt(2 / (runs - 1))), eigenvalues
     inside = np.einsum("ij,jk,ik->i", errors, information, errors) <= chi2.ppf(0.95, 3)
     assert abs(inside.mean() - 0.95) < 3 * np.sqrt(0.95 * 0.05 / runs)
+
+
+def test_estimate_kinetics_records_identifiability_and_uses_the_prior():
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    truth = model.theta_from({"k2": 1.9, "a": 0.52, "b": 7.0})
+    rng = np.random.default_rng(12)
+    first = simulate_batch(model, c6b_experiment(c6b_hold_profile()), truth, rng=rng)
+    second = simulate_batch(
+        model, c6b_experiment(c6b_hold_profile([32.0, 26.0, 30.0, 18.0])), truth, rng=rng
+    )
+    earlier = estimate_kinetics(model, first)
+    later = estimate_kinetics(model, second, prior=earlier)
+    assert "rank 3 of 3" in later.metadata["identifiability"]
+    # (9.2): the information of the second batch adds to the prior's.
+    second_information = fisher_information(model, second.experiment, later.theta).information
+    np.testing.assert_allclose(
+        later.information, second_information + earlier.information, rtol=1e-6
+    )
+    error = later.theta - truth
+    assert float(error @ later.information @ error) < chi2.ppf(0.999, 3)
+    with pytest.raises(NotInformativeError, match=r"0\.58·log kg − 0\.58·log a − 0\.58·log b"):
+        estimate_kinetics(c6b_model(fixed=["ka", "kb", "kc", "kd", "k1"]), first)
