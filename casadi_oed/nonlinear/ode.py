@@ -16,13 +16,16 @@ CasADi Functions compiled once per model (cached properties) and re-called with
 numbers.
 
 Integration runs on a grid (profile knots ∪ sampling times, see
-:func:`~casadi_oed.nonlinear.profiles.merged_grid`). Each grid step [a, b] is
-one call of the *same* integrator over a normalised time τ ∈ [0, 1] with the
-step length h = b − a and the input's end values u(a⁺), u(b⁻) as parameters:
-dz/dτ = h · f(σ z, u(a⁺) + τ (u(b⁻) − u(a⁺)), p) / σ, where z = x / σ is the
-state scaled by ``state_scale`` σ so that CVODES' tolerances mean the same for
-every state. The steps are chained by ``mapaccum``: one Function call simulates
-the whole experiment.
+:func:`~casadi_oed.nonlinear.profiles.merged_grid`) on the state z = x / σ,
+scaled by ``state_scale`` σ so that CVODES' tolerances mean the same for every
+state. A piecewise constant input restarts CVODES at its jumps, one call per
+hold with the samples inside as output times (holds with one sample pattern
+chained by ``mapaccum``); a piecewise linear input is integrated in a single
+call with the input as a piecewise linear control. When an NLP differentiates
+with respect to the profile, every grid step is one call of the same
+integrator in normalised time τ ∈ [0, 1], with h = b − a and the input's end
+values as parameters (:mod:`~casadi_oed.nonlinear.trajectories`). One Function
+call simulates the whole experiment; the integrators are built once per grid.
 
 Sensitivities ∂y/∂θ come from the forward sensitivity equations integrated with
 the state (S = ∂z/∂θ, dS/dτ = g_z S + g_θ, S(0) = ∂z0/∂θ), so CVODES' error
