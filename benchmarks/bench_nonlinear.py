@@ -19,8 +19,9 @@ of the weighted sensitivity matrix, so the small ones are not lost to the
 It also times one batch simulation, one sensitivity simulation and one
 estimation of the three growth parameters (kg, Eg/R, g) with IPOPT.
 
-    python benchmarks/bench_nonlinear.py            # about 30 s
-    python benchmarks/bench_nonlinear.py --quick    # fewer repeats and steps
+    python benchmarks/bench_nonlinear.py             # about 10 s
+    python benchmarks/bench_nonlinear.py --quick     # fewer repeats and steps
+    python benchmarks/bench_nonlinear.py --designs   # adds the C6b excitation study (~1 min)
 """
 
 from __future__ import annotations
@@ -34,10 +35,11 @@ from casadi_oed.nonlinear import (
     Estimator,
     Experiment,
     IntegratorSettings,
+    PiecewiseConstant,
     fisher_information,
     simulate_batch,
 )
-from crystallization import c6_linear_cooling, c6_model
+from crystallization import c6_linear_cooling, c6_model, c6b_model, excitation_study
 
 TIMES = np.arange(0.0, 1800.1, 60.0)
 NOISE = np.array([1e-3, 1.0])  # σ of C (g/g) and L10 (µm)
@@ -82,6 +84,9 @@ def digits(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and steps")
+    parser.add_argument(
+        "--designs", action="store_true", help="also time the C6b least costly excitation study"
+    )
     arguments = parser.parse_args()
     repeats = 5 if arguments.quick else 21
     steps = [1e-3, 1e-4, 1e-5] if arguments.quick else [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5]
@@ -162,6 +167,21 @@ def main() -> None:
         f"{1e3 * np.median([f[0] for f in fits]):.0f} ms median, "
         f"{int(np.median([f[1] for f in fits]))} iterations"
     )
+    if arguments.designs:
+        kinetics = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+        recipe = PiecewiseConstant(
+            np.linspace(0.0, 30.0, 7), [28.08, 28.08, 34.88, 32.65, 21.80, 21.80]
+        )
+        start = time.perf_counter()
+        study = excitation_study(kinetics, recipe, rng=np.random.default_rng(1))
+        print(
+            f"C6b excitation study (least costly + D-optimal + scalings): "
+            f"{time.perf_counter() - start:.1f} s; least costly cost {study.least_costly.cost:.4g} "
+            f"({study.least_costly.iterations} IPOPT iterations), D-optimal at "
+            f"{study.d_optimal.cost:.4g} misses the requirement (margin "
+            f"{study.required.margin(study.d_optimal.information):.3g}), binary ±10 K costs "
+            f"{study.binary_cost:.4g}"
+        )
     print("recipe optimisation and NMPC step: not built yet (issue 11, later parts)")
 
 
