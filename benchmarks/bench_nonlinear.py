@@ -32,8 +32,8 @@ import time
 import numpy as np
 
 from casadi_oed.nonlinear import (
+    BatchExperiment,
     Estimator,
-    Experiment,
     IntegratorSettings,
     PiecewiseConstant,
     fisher_information,
@@ -97,7 +97,7 @@ def main() -> None:
     print("C6 information, six log-parameters, C and L10 every 60 s over 1800 s")
     print("reference eigenvalues:", " ".join(f"{v:.6e}" for v in reference))
     print(f"condition number {reference[-1] / reference[0]:.3g}")
-    experiment = Experiment(c6_linear_cooling(), TIMES, NOISE**2, outputs=("C", "L10"))
+    experiment = BatchExperiment(c6_linear_cooling(), TIMES, NOISE**2, outputs=("C", "L10"))
     weakest = fisher_information(reference_model, experiment)
     print("weakest direction:", np.round(np.linalg.svd(weakest.root)[2][-1], 3), "\n")
 
@@ -144,7 +144,9 @@ def main() -> None:
         lambda: default.simulate(c6_linear_cooling(), TIMES, sensitivities=True), repeats
     )
     growth = c6_model(fixed=["kb", "Eb/R", "b"])
-    growth_experiment = Experiment(c6_linear_cooling(), TIMES[1:], NOISE**2, outputs=("C", "L10"))
+    growth_experiment = BatchExperiment(
+        c6_linear_cooling(), TIMES[1:], NOISE**2, outputs=("C", "L10")
+    )
     start = time.perf_counter()
     estimator = Estimator(growth, [growth_experiment])
     build = time.perf_counter() - start

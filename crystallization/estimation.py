@@ -20,8 +20,8 @@ import numpy as np
 from casadi_oed.identification import Estimate, Prior
 from casadi_oed.nonlinear import (
     Batch,
+    BatchExperiment,
     EstimationSettings,
-    Experiment,
     InputProfile,
     ODEModel,
     check_identifiable,
@@ -47,16 +47,16 @@ C6B_MEASURED = ("Ln", "CV", "C")
 C6B_NOISE_VARIANCE = (0.05**2, 0.01**2, 1e-4**2)
 
 
-def c6_experiment(profile: InputProfile, interval: float = 60.0) -> Experiment:
+def c6_experiment(profile: InputProfile, interval: float = 60.0) -> BatchExperiment:
     """A C6 batch: C and L10 measured every ``interval`` s over the 1800 s batch."""
     times = np.arange(interval, C6_DURATION + 1e-9, interval)
-    return Experiment(profile, times, C6_NOISE_VARIANCE, C6_MEASURED)
+    return BatchExperiment(profile, times, C6_NOISE_VARIANCE, C6_MEASURED)
 
 
-def c6b_experiment(profile: InputProfile, interval: float = 1.0) -> Experiment:
+def c6b_experiment(profile: InputProfile, interval: float = 1.0) -> BatchExperiment:
     """A C6b batch: Ln, CV and C measured every ``interval`` min over the 30 min batch."""
     times = np.arange(interval, C6B_DURATION + 1e-9, interval)
-    return Experiment(profile, times, C6B_NOISE_VARIANCE, C6B_MEASURED)
+    return BatchExperiment(profile, times, C6B_NOISE_VARIANCE, C6B_MEASURED)
 
 
 def estimate_kinetics(

@@ -19,12 +19,12 @@ import numpy as np
 
 from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError
 from casadi_oed.nonlinear import (
-    ExcitationCost,
     ExperimentDesign,
     IntegrationError,
     ODEModel,
     PathConstraints,
     PiecewiseConstant,
+    ProfileCost,
     RequiredInformation,
     design_experiment,
     excitation_cost,
@@ -97,7 +97,7 @@ def excitation_study(
         raise InputError("variance_divisor must be > 1 and budget_factor > 0")
     nominal = fisher_information(model, c6b_experiment(recipe)).information
     required = RequiredInformation(variances=np.diag(np.linalg.inv(nominal)) / variance_divisor)
-    cost = ExcitationCost(recipe)
+    cost = ProfileCost(recipe)
     constraints = PathConstraints(output_bounds={"S": (min_supersaturation, np.inf)})
     signs = rng.choice([-1.0, 1.0], recipe.values.shape)
     start = c6b_experiment(recipe.with_values(recipe.values + start_amplitude * signs))

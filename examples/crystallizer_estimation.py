@@ -25,7 +25,7 @@ import numpy as np
 
 from casadi_oed.errors import NotInformativeError
 from casadi_oed.nonlinear import (
-    Experiment,
+    BatchExperiment,
     estimate,
     fisher_information,
     identifiability,
@@ -43,7 +43,7 @@ MEASURED = ("Ln", "CV", "C")
 
 # 1. Before any data: which kinetic combinations can these measurements identify?
 full = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1"])
-nominal_batch = Experiment(c6b_hold_profile(), minutes, noise, MEASURED)
+nominal_batch = BatchExperiment(c6b_hold_profile(), minutes, noise, MEASURED)
 print("identifiability of", full.parameter_names, ":")
 print("  ", identifiability(fisher_information(full, nominal_batch)))
 try:
@@ -56,7 +56,7 @@ except NotInformativeError as error:
 model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
 plant = {"k2": 1.95, "a": 0.53, "b": 6.9}
 truth = model.theta_from(plant)
-second_batch = Experiment(c6b_hold_profile([32.0, 26.0, 30.0, 18.0]), minutes, noise, MEASURED)
+second_batch = BatchExperiment(c6b_hold_profile([32.0, 26.0, 30.0, 18.0]), minutes, noise, MEASURED)
 first = simulate_batch(model, nominal_batch, truth, rng=rng)
 second = simulate_batch(model, second_batch, truth, rng=rng)
 after_one = estimate(model, first)

@@ -24,7 +24,7 @@ from .design import (
 )
 from .estimation import Batch, EstimationSettings, Estimator, estimate, simulate_batch
 from .fisher import (
-    Experiment,
+    BatchExperiment,
     IdentifiabilityReport,
     InformationResult,
     check_identifiable,
@@ -37,15 +37,14 @@ from .multilevel import MultilevelDesign, multilevel_design, subsequence_informa
 from .ode import ODEModel
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
-from .requirements import ExcitationCost, PathConstraints, RequiredInformation, excitation_cost
+from .requirements import PathConstraints, ProfileCost, RequiredInformation, excitation_cost
 
 __all__ = [
     "Batch",
+    "BatchExperiment",
     "DesignSettings",
     "EstimationSettings",
     "Estimator",
-    "ExcitationCost",
-    "Experiment",
     "ExperimentDesign",
     "IdentifiabilityReport",
     "InformationResult",
@@ -61,6 +60,7 @@ __all__ = [
     "PiecewiseLinear",
     "PolynomialModel",
     "PredictionModel",
+    "ProfileCost",
     "RequiredInformation",
     "Trajectory",
     "as_model",

@@ -41,13 +41,13 @@ import numpy as np
 
 from ..checks import as_float_array
 from ..errors import DimensionError, InfeasibleDesignError, InputError, InputTypeError, SolverError
-from .fisher import Experiment, fisher_information
+from .fisher import BatchExperiment, fisher_information
 from .integration import IntegratorSettings
 from .ode import ODEModel
 from .profiles import InputProfile, PiecewiseLinear, merged_grid
 from .requirements import (
-    ExcitationCost,
     PathConstraints,
+    ProfileCost,
     RequiredInformation,
     cost_expression,
     excitation_cost,
@@ -93,7 +93,7 @@ class ExperimentDesign:
 
     Attributes
     ----------
-    experiment : Experiment
+    experiment : BatchExperiment
         The template experiment with the designed profile.
     information : numpy.ndarray
         P⁻¹ of the designed experiment (plus prior) from the independent check.
@@ -108,7 +108,7 @@ class ExperimentDesign:
     iterations : int
     """
 
-    experiment: Experiment
+    experiment: BatchExperiment
     information: np.ndarray
     cost: float
     criterion: str
@@ -123,7 +123,7 @@ class ExperimentDesign:
 
 
 def _information_expression(
-    model: ODEModel, experiment: Experiment, values: ca.MX, theta: np.ndarray
+    model: ODEModel, experiment: BatchExperiment, values: ca.MX, theta: np.ndarray
 ):
     indices, variance = experiment.measured(model)
     times = experiment.sampling_times
@@ -147,16 +147,16 @@ class _DesignProblem:
     def __init__(
         self,
         model: ODEModel,
-        experiment: Experiment,
+        experiment: BatchExperiment,
         constraints: PathConstraints | None,
         prior_information: Any,
         theta: Any,
     ) -> None:
         if not isinstance(model, ODEModel):
             raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
-        if not isinstance(experiment, Experiment):
+        if not isinstance(experiment, BatchExperiment):
             raise InputTypeError(
-                f"experiment must be an Experiment, got {type(experiment).__name__}"
+                f"experiment must be a BatchExperiment, got {type(experiment).__name__}"
             )
         model.check_profile(experiment.profile)
         self.model, self.experiment = model, experiment
@@ -308,7 +308,7 @@ class _DesignProblem:
     def result(
         self,
         values: np.ndarray,
-        cost: ExcitationCost | None,
+        cost: ProfileCost | None,
         criterion: str,
         required: RequiredInformation | None,
         status: str,
@@ -355,10 +355,10 @@ def _cholesky_slack(scaled: ca.MX, target: np.ndarray, start: np.ndarray, name: 
 
 def design_experiment(
     model: ODEModel,
-    experiment: Experiment,
+    experiment: BatchExperiment,
     *,
     criterion: str = "D",
-    cost: ExcitationCost | None = None,
+    cost: ProfileCost | None = None,
     budget: float | None = None,
     constraints: PathConstraints | None = None,
     prior_information: Any = None,
@@ -370,13 +370,13 @@ def design_experiment(
     Parameters
     ----------
     model : ODEModel
-    experiment : Experiment
+    experiment : BatchExperiment
         Template: sampling, noise and the profile to optimise (its knots are
         kept, its values are the starting point and must excite the system).
     criterion : {"D", "A", "E"}
         max log det P⁻¹, min tr P, max λ_min(P⁻¹), in θ coordinates (log-
         parameters where the model has them).
-    cost, budget : ExcitationCost, float, optional
+    cost, budget : ProfileCost, float, optional
         J ≤ budget.
     constraints : PathConstraints, optional
     prior_information : array_like, optional
@@ -435,9 +435,9 @@ def design_experiment(
 
 def least_costly_experiment(
     model: ODEModel,
-    experiment: Experiment,
+    experiment: BatchExperiment,
     required: RequiredInformation,
-    cost: ExcitationCost,
+    cost: ProfileCost,
     *,
     constraints: PathConstraints | None = None,
     prior_information: Any = None,
@@ -512,7 +512,7 @@ def least_costly_experiment(
 
 def scaled_to_requirement(
     model: ODEModel,
-    experiment: Experiment,
+    experiment: BatchExperiment,
     reference: InputProfile,
     required: RequiredInformation,
     *,

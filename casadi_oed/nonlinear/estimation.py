@@ -33,7 +33,7 @@ import numpy as np
 from ..checks import as_float_array
 from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..identification import Estimate, Prior
-from .fisher import Experiment, check_identifiable, fisher_information
+from .fisher import BatchExperiment, check_identifiable, fisher_information
 from .integration import IntegratorSettings
 from .ode import ODEModel
 
@@ -44,12 +44,14 @@ __all__ = ["Batch", "EstimationSettings", "Estimator", "estimate", "simulate_bat
 class Batch:
     """An experiment and its measurements, one row per sampling time, one column per output."""
 
-    experiment: Experiment
+    experiment: BatchExperiment
     measurements: np.ndarray
 
     def __post_init__(self) -> None:
-        if not isinstance(self.experiment, Experiment):
-            raise InputTypeError(f"experiment must be an Experiment, got {type(self.experiment)}")
+        if not isinstance(self.experiment, BatchExperiment):
+            raise InputTypeError(
+                f"experiment must be a BatchExperiment, got {type(self.experiment).__name__}"
+            )
         measurements = as_float_array(self.measurements, "measurements", ndim=None)
         if measurements.ndim == 1:
             measurements = measurements[:, None]
@@ -62,7 +64,7 @@ class Batch:
 
 
 def simulate_batch(
-    model: ODEModel, experiment: Experiment, theta: Any = None, *, rng: np.random.Generator
+    model: ODEModel, experiment: BatchExperiment, theta: Any = None, *, rng: np.random.Generator
 ) -> Batch:
     """Measurements of ``experiment`` on the model at θ with Gaussian noise of its variances."""
     if not isinstance(rng, np.random.Generator):
@@ -129,7 +131,7 @@ class Estimator:
     Parameters
     ----------
     model : ODEModel
-    experiments : sequence of Experiment
+    experiments : sequence of BatchExperiment
         The batches' experiments (profiles, sampling, noise), in the order the
         measurements will be given to :meth:`fit`.
     settings : EstimationSettings, optional
@@ -138,14 +140,16 @@ class Estimator:
     def __init__(
         self,
         model: ODEModel,
-        experiments: Sequence[Experiment],
+        experiments: Sequence[BatchExperiment],
         settings: EstimationSettings | None = None,
     ) -> None:
         if not isinstance(model, ODEModel):
             raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
-        experiments = [experiments] if isinstance(experiments, Experiment) else list(experiments)
+        experiments = (
+            [experiments] if isinstance(experiments, BatchExperiment) else list(experiments)
+        )
         if not experiments:
-            raise InputError("experiments must contain at least one Experiment")
+            raise InputError("experiments must contain at least one BatchExperiment")
         self.model = model
         self.experiments = experiments
         self.settings = settings or EstimationSettings()
@@ -239,7 +243,7 @@ class Estimator:
         self._solver = ca.nlpsol(f"{model.name}_estimation", "ipopt", problem, options)
         self._n_constraints = constraints.numel()
 
-    def _shooting(self, experiment: Experiment, theta: ca.MX) -> tuple[ca.MX, list, list]:
+    def _shooting(self, experiment: BatchExperiment, theta: ca.MX) -> tuple[ca.MX, list, list]:
         """Outputs at the samples, node variables and continuity gaps of one batch.
 
         Nodes sit at every ``knots_per_segment``-th knot of the profile; each

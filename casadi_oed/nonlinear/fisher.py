@@ -33,7 +33,7 @@ from .ode import ODEModel
 from .profiles import InputProfile
 
 __all__ = [
-    "Experiment",
+    "BatchExperiment",
     "IdentifiabilityReport",
     "InformationResult",
     "check_identifiable",
@@ -44,7 +44,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class Experiment:
+class BatchExperiment:
     """One batch experiment: the input profile, when and what is measured, how noisy.
 
     Parameters
@@ -75,9 +75,9 @@ class Experiment:
         if self.outputs is not None:
             object.__setattr__(self, "outputs", tuple(self.outputs))
 
-    def with_profile(self, profile: InputProfile) -> Experiment:
+    def with_profile(self, profile: InputProfile) -> BatchExperiment:
         """The same sampling and noise with another input profile."""
-        return Experiment(profile, self.sampling_times, self.noise_variance, self.outputs)
+        return BatchExperiment(profile, self.sampling_times, self.noise_variance, self.outputs)
 
     def measured(self, model: ODEModel) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the measured outputs in ``model`` and their noise variances."""
@@ -143,7 +143,7 @@ def _prior_root(prior: Prior | None, k: int) -> np.ndarray:
 
 def fisher_information(
     model: ODEModel,
-    experiments: Experiment | Sequence[Experiment],
+    experiments: BatchExperiment | Sequence[BatchExperiment],
     theta: Any = None,
     prior: Prior | None = None,
 ) -> InformationResult:
@@ -152,7 +152,7 @@ def fisher_information(
     Parameters
     ----------
     model : ODEModel
-    experiments : Experiment or sequence of Experiment
+    experiments : BatchExperiment or sequence of BatchExperiment
         Their informations add up (independent batches).
     theta : array_like, optional
         Where the sensitivities are taken (the model's nominal θ by default).
@@ -165,7 +165,7 @@ def fisher_information(
     """
     if not isinstance(model, ODEModel):
         raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
-    if isinstance(experiments, Experiment):
+    if isinstance(experiments, BatchExperiment):
         experiments = [experiments]
     theta = model.check_theta(theta)
     rows = [weighted_sensitivities(model, experiment, theta) for experiment in experiments]
@@ -175,7 +175,7 @@ def fisher_information(
     return InformationResult(0.5 * (information + information.T), root, model.parameter_names)
 
 
-def weighted_sensitivities(model: ODEModel, experiment: Experiment, theta: Any) -> np.ndarray:
+def weighted_sensitivities(model: ODEModel, experiment: BatchExperiment, theta: Any) -> np.ndarray:
     """Rows (∂y_j(t_i)/∂θ)/σ_j of one experiment, samples × measured outputs stacked."""
     indices, variance = experiment.measured(model)
     trajectory = model.simulate(experiment.profile, experiment.sampling_times, theta, True)

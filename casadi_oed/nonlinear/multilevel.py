@@ -30,7 +30,7 @@ import numpy as np
 
 from ..checks import as_float_array
 from ..errors import InputError, InputTypeError, SolverError
-from .fisher import Experiment, fisher_information
+from .fisher import BatchExperiment, fisher_information
 from .ode import ODEModel
 from .profiles import PiecewiseConstant
 
@@ -79,7 +79,7 @@ def subsequence_information(
     informations = []
     for sequence in subsequences:
         profile = PiecewiseConstant(edges, levels[sequence])
-        experiment = Experiment(profile, samples, noise_variance, outputs)
+        experiment = BatchExperiment(profile, samples, noise_variance, outputs)
         informations.append(fisher_information(model, experiment, theta).information)
     return subsequences, np.array(informations)
 

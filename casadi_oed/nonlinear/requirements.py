@@ -3,7 +3,7 @@
 * :class:`RequiredInformation` — P⁻¹ ⪰ R (e.g. the application bound
   R = χ²_α(k)/(2γ) · V'' of seed (9.8)–(9.9), DESIGN.md §3) and/or variance
   bounds per parameter;
-* :class:`ExcitationCost` — the cost of perturbing the process, input deviation
+* :class:`ProfileCost` — the cost of perturbing the process, input deviation
   energy plus output deviation from the nominal recipe (the analogue of (7.3)
   for a batch);
 * :class:`PathConstraints` — rate limits, monotone inputs and output bounds
@@ -22,13 +22,13 @@ import numpy as np
 from ..checks import as_float_array
 from ..errors import DimensionError, InputError
 from ..uncertainty import chi2_quantile
-from .fisher import Experiment
+from .fisher import BatchExperiment
 from .ode import ODEModel
 from .profiles import InputProfile, PiecewiseLinear
 
 __all__ = [
-    "ExcitationCost",
     "PathConstraints",
+    "ProfileCost",
     "RequiredInformation",
     "cost_expression",
     "excitation_cost",
@@ -101,7 +101,7 @@ class RequiredInformation:
 
 
 @dataclass(frozen=True)
-class ExcitationCost:
+class ProfileCost:
     """Cost of an experiment: input deviation energy plus output deviation (cf. (7.3)).
 
     J = Σ_u w_u ∫ (u(t) − u_ref(t))² dt + Σ_j w_j Σ_i (y_j(t_i) − y_ref,j(t_i))²,
@@ -152,8 +152,8 @@ class PathConstraints:
             )
 
 
-def excitation_cost(model: ODEModel, experiment: Experiment, cost: ExcitationCost) -> float:
-    """J of :class:`ExcitationCost` for the experiment's profile (numbers)."""
+def excitation_cost(model: ODEModel, experiment: BatchExperiment, cost: ProfileCost) -> float:
+    """J of :class:`ProfileCost` for the experiment's profile (numbers)."""
     return float(cost_expression(model, experiment, cost, experiment.profile.values, True))
 
 
@@ -171,7 +171,7 @@ def _input_energy(profile: InputProfile, deviation: Any) -> Any:
 
 
 def cost_expression(
-    model: ODEModel, experiment: Experiment, cost: ExcitationCost, values: Any, numeric: bool
+    model: ODEModel, experiment: BatchExperiment, cost: ProfileCost, values: Any, numeric: bool
 ) -> Any:
     """J for numeric profile values or as a CasADi expression of symbolic ones."""
     profile = experiment.profile

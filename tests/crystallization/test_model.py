@@ -6,8 +6,8 @@ from scipy.stats import chi2
 
 from casadi_oed.errors import NotInformativeError
 from casadi_oed.nonlinear import (
+    BatchExperiment,
     Estimator,
-    Experiment,
     IntegratorSettings,
     estimate,
     fisher_information,
@@ -89,7 +89,7 @@ def test_crystalliser_sensitivities_match_central_differences(model, profile, ti
 
 
 def test_c6b_growth_collinearity_is_detected_and_named():
-    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
+    experiment = BatchExperiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     report = identifiability(fisher_information(c6b_model(), experiment))
     assert (report.rank, report.n_params) == (8, 9)
     assert report.combinations == ["0.58·log kg − 0.58·log a − 0.58·log b"]
@@ -103,7 +103,7 @@ def test_c6b_growth_collinearity_is_detected_and_named():
 def test_c6b_estimation_with_kg_fixed_recovers_a_mismatched_plant():
     model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
     truth = model.theta_from({"k2": 1.9, "a": 0.52, "b": 7.0})
-    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
+    experiment = BatchExperiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     batch = simulate_batch(model, experiment, truth, rng=np.random.default_rng(8))
     result = estimate(model, batch)
     assert identifiability(result.information).identifiable
@@ -116,7 +116,7 @@ def test_c6b_estimation_with_kg_fixed_recovers_a_mismatched_plant():
 def test_c6b_monte_carlo_matches_the_information():
     runs = 200
     model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
-    experiment = Experiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
+    experiment = BatchExperiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     information = fisher_information(model, experiment).information
     estimator = Estimator(model, [experiment])
     rng = np.random.default_rng(31)

@@ -6,10 +6,10 @@ from scipy.stats import chi2
 
 from casadi_oed.errors import InfeasibleDesignError, InputError
 from casadi_oed.nonlinear import (
-    ExcitationCost,
-    Experiment,
+    BatchExperiment,
     PathConstraints,
     PiecewiseConstant,
+    ProfileCost,
     RequiredInformation,
     design_experiment,
     excitation_cost,
@@ -24,7 +24,7 @@ TIMES = np.arange(0.5, 20.01, 0.5)
 VARIANCE = 1e-2
 MODEL = first_order(input_bounds=(-1.0, 1.0))
 ZERO = PiecewiseConstant(EDGES, np.zeros(10))
-COST = ExcitationCost(ZERO)  # input energy ∫ u² dt
+COST = ProfileCost(ZERO)  # input energy ∫ u² dt
 REQUIRED = RequiredInformation(variances=np.array([1e-3, 2e-3]))
 
 
@@ -39,13 +39,13 @@ def closed_form_information(profile):
 
 @pytest.fixture(scope="module")
 def least_costly():
-    experiment = Experiment(binary(4), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(4), TIMES, VARIANCE)
     return least_costly_experiment(MODEL, experiment, REQUIRED, COST)
 
 
 @pytest.fixture(scope="module")
 def d_optimal():
-    experiment = Experiment(binary(4), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(4), TIMES, VARIANCE)
     return design_experiment(MODEL, experiment, criterion="D", cost=COST, budget=2.0)
 
 
@@ -61,7 +61,7 @@ def test_least_costly_design_meets_the_requirement_on_an_independent_check(least
 def test_least_costly_design_is_cheaper_than_scaled_d_optimal_and_random_designs(
     least_costly, d_optimal
 ):
-    experiment = Experiment(binary(4), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(4), TIMES, VARIANCE)
     scaled_d, _ = scaled_to_requirement(MODEL, d_optimal.experiment, ZERO, REQUIRED)
     scaled_random, _ = scaled_to_requirement(MODEL, experiment, ZERO, REQUIRED)
     for profile in (scaled_d, scaled_random):
@@ -78,7 +78,7 @@ def test_application_bound_is_chi2_over_two_gamma_times_the_hessian():
     hessian = np.array([[40.0, 10.0], [10.0, 5.0]])
     required = RequiredInformation.application(hessian, gamma=0.05, alpha=0.95)
     np.testing.assert_allclose(required.matrix, chi2.ppf(0.95, 2) / 0.1 * hessian)
-    experiment = Experiment(binary(7), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(7), TIMES, VARIANCE)
     design = least_costly_experiment(MODEL, experiment, required, COST)
     excess = closed_form_information(design.profile) - required.matrix
     assert np.linalg.eigvalsh(excess).min() >= 0
@@ -86,7 +86,7 @@ def test_application_bound_is_chi2_over_two_gamma_times_the_hessian():
 
 
 def test_criterion_designs_respect_budget_and_beat_each_other_on_their_own_criterion(d_optimal):
-    experiment = Experiment(binary(4), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(4), TIMES, VARIANCE)
     designs = {"D": d_optimal}
     for criterion in ("A", "E"):
         designs[criterion] = design_experiment(
@@ -108,7 +108,7 @@ def test_criterion_designs_respect_budget_and_beat_each_other_on_their_own_crite
 
 
 def test_path_constraints_hold_in_the_design():
-    experiment = Experiment(binary(4), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(4), TIMES, VARIANCE)
     constraints = PathConstraints(rate_limit=0.2, output_bounds={"y": (-1.0, 1.0)})
     design = design_experiment(
         MODEL, experiment, criterion="D", cost=COST, budget=2.0, constraints=constraints
@@ -120,7 +120,7 @@ def test_path_constraints_hold_in_the_design():
 
 
 def test_requirement_that_cannot_hold_is_reported_with_the_constraint():
-    experiment = Experiment(binary(4), TIMES, VARIANCE)
+    experiment = BatchExperiment(binary(4), TIMES, VARIANCE)
     impossible = RequiredInformation(variances=np.array([1e-7, 1e-7]))
     with pytest.raises(InfeasibleDesignError, match="parameter variance bounds") as info:
         least_costly_experiment(MODEL, experiment, impossible, COST)
@@ -131,4 +131,4 @@ def test_requirement_that_cannot_hold_is_reported_with_the_constraint():
 
 def test_design_refuses_a_start_without_excitation():
     with pytest.raises(InputError, match="zero excitation is a saddle"):
-        least_costly_experiment(MODEL, Experiment(ZERO, TIMES, VARIANCE), REQUIRED, COST)
+        least_costly_experiment(MODEL, BatchExperiment(ZERO, TIMES, VARIANCE), REQUIRED, COST)

@@ -8,9 +8,9 @@ from casadi_oed.errors import InputTypeError, NotInformativeError, SolverError
 from casadi_oed.identification import Estimate
 from casadi_oed.nonlinear import (
     Batch,
+    BatchExperiment,
     EstimationSettings,
     Estimator,
-    Experiment,
     ODEModel,
     PiecewiseConstant,
     estimate,
@@ -29,7 +29,7 @@ STEPS = PiecewiseConstant(np.arange(0.0, 21.0, 4.0), [1.0, -1.0, 1.0, 0.5, -0.5]
 def test_noise_free_data_give_the_true_parameters_from_a_poor_start():
     model = first_order(log=True, settings=TIGHT)
     truth = model.theta_from({"a": 0.8, "b": 1.5})
-    experiment = Experiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
+    experiment = BatchExperiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
     data = model.simulate(STEPS, experiment.sampling_times, truth).outputs
     result = estimate(model, Batch(experiment, data), theta_init=model.theta_from({"a": 0.3}))
     np.testing.assert_allclose(result.theta, truth, atol=1e-7)
@@ -41,7 +41,7 @@ def test_noise_free_data_give_the_true_parameters_from_a_poor_start():
 @pytest.mark.parametrize("knots_per_segment", [1, 2])
 def test_multiple_shooting_finds_the_single_shooting_estimate(knots_per_segment):
     model = first_order(log=True)
-    experiment = Experiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
+    experiment = BatchExperiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
     batch = simulate_batch(model, experiment, rng=np.random.default_rng(3))
     start = model.theta_from({"a": 0.2, "b": 6.0})
     single = estimate(model, batch, theta_init=start)
@@ -72,8 +72,8 @@ def test_prior_from_a_first_batch_equals_fitting_both_batches_together():
     # For a model linear in θ, the recursion (9.1)–(9.2) is exact Bayesian updating.
     model = two_decays()
     rng = np.random.default_rng(11)
-    first = simulate_batch(model, Experiment(HOLD, TIMES[:10], 0.01), rng=rng)
-    second = simulate_batch(model, Experiment(HOLD, TIMES[10:], 0.04), rng=rng)
+    first = simulate_batch(model, BatchExperiment(HOLD, TIMES[:10], 0.01), rng=rng)
+    second = simulate_batch(model, BatchExperiment(HOLD, TIMES[10:], 0.04), rng=rng)
     earlier = estimate(model, first)
     sequential = estimate(model, second, prior=earlier)
     joint = estimate(model, [first, second])
@@ -89,7 +89,7 @@ def test_prior_from_a_first_batch_equals_fitting_both_batches_together():
 
 def test_estimate_saves_and_loads_with_its_model(tmp_path):
     model = decay()
-    batch = simulate_batch(model, Experiment(HOLD, TIMES, 0.01), rng=np.random.default_rng(2))
+    batch = simulate_batch(model, BatchExperiment(HOLD, TIMES, 0.01), rng=np.random.default_rng(2))
     result = estimate(model, batch)
     loaded = Estimate.load(result.save(tmp_path / "decay.json"))
     np.testing.assert_array_equal(loaded.theta, result.theta)
@@ -101,7 +101,7 @@ def test_estimate_saves_and_loads_with_its_model(tmp_path):
 
 
 def test_non_identifiable_parameters_are_refused_before_solving():
-    experiment = Experiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
+    experiment = BatchExperiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
     model = product_model()
     batch = simulate_batch(model, experiment, rng=np.random.default_rng(0))
     with pytest.raises(NotInformativeError, match=r"0\.71·log b − 0\.71·log c"):
@@ -113,7 +113,7 @@ def test_non_identifiable_parameters_are_refused_before_solving():
 
 def test_failed_ipopt_solve_raises_with_its_status():
     model = first_order(log=True)
-    experiment = Experiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
+    experiment = BatchExperiment(STEPS, np.linspace(0.5, 20.0, 40), noise_variance=1e-4)
     data = model.simulate(STEPS, experiment.sampling_times).outputs
     estimator = Estimator(model, [experiment], EstimationSettings(max_iterations=1))
     with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded") as info:
@@ -125,9 +125,9 @@ def test_failed_ipopt_solve_raises_with_its_status():
 def test_bad_arguments_are_named():
     model = decay()
     with pytest.raises(InputTypeError, match=r"rng must be a numpy\.random\.Generator"):
-        simulate_batch(model, Experiment(HOLD, TIMES), rng=3)
+        simulate_batch(model, BatchExperiment(HOLD, TIMES), rng=3)
     with pytest.raises(ValueError, match="one row per sampling time"):
-        Batch(Experiment(HOLD, TIMES), np.zeros(3))
+        Batch(BatchExperiment(HOLD, TIMES), np.zeros(3))
 
 
 def monte_carlo(estimator, model, experiment, runs, seed):
@@ -149,7 +149,7 @@ def whitened_covariance_eigenvalues(errors, covariance):
 def test_monte_carlo_covariance_and_coverage_match_the_information():
     runs = 1000
     model = decay()
-    experiment = Experiment(HOLD, TIMES, noise_variance=0.05**2)
+    experiment = BatchExperiment(HOLD, TIMES, noise_variance=0.05**2)
     information = decay_information(2.0, 0.3, TIMES, 0.05**2)
     covariance = np.linalg.inv(information)
     estimator = Estimator(model, [experiment])

@@ -6,7 +6,7 @@ import pytest
 from casadi_oed.errors import DimensionError, InputError, NotInformativeError
 from casadi_oed.identification import Prior
 from casadi_oed.nonlinear import (
-    Experiment,
+    BatchExperiment,
     ODEModel,
     PiecewiseConstant,
     check_identifiable,
@@ -22,7 +22,7 @@ HOLD = PiecewiseConstant([0.0, 10.0], [0.0])
 
 
 def test_information_of_exponential_decay_matches_closed_form():
-    experiment = Experiment(HOLD, TIMES, noise_variance=0.01)
+    experiment = BatchExperiment(HOLD, TIMES, noise_variance=0.01)
     result = fisher_information(decay(settings=TIGHT), experiment)
     np.testing.assert_allclose(
         result.information, decay_information(2.0, 0.3, TIMES, 0.01), rtol=1e-8
@@ -33,7 +33,7 @@ def test_information_of_exponential_decay_matches_closed_form():
 
 def test_information_of_first_order_system_under_steps_matches_closed_form():
     edges, values = np.array([0.0, 2.0, 5.0, 10.0]), np.array([1.0, -1.0, 0.5])
-    experiment = Experiment(PiecewiseConstant(edges, values), TIMES, noise_variance=0.04)
+    experiment = BatchExperiment(PiecewiseConstant(edges, values), TIMES, noise_variance=0.04)
     result = fisher_information(first_order(settings=TIGHT), experiment)
     _, gradient = first_order_response(0.5, 2.0, edges, values, TIMES)
     np.testing.assert_allclose(result.information, gradient.T @ gradient / 0.04, rtol=1e-8)
@@ -41,8 +41,8 @@ def test_information_of_first_order_system_under_steps_matches_closed_form():
 
 def test_experiments_add_and_a_prior_adds_its_information():
     model = decay(settings=TIGHT)
-    early = Experiment(HOLD, TIMES[:8], noise_variance=0.01)
-    late = Experiment(HOLD, TIMES[8:], noise_variance=0.04)
+    early = BatchExperiment(HOLD, TIMES[:8], noise_variance=0.01)
+    late = BatchExperiment(HOLD, TIMES[8:], noise_variance=0.04)
     prior = Prior([2.0, 0.3], np.diag([5.0, 50.0]))
     total = fisher_information(model, [early, late], prior=prior).information
     expected = (
@@ -65,8 +65,8 @@ def test_noise_variance_per_measured_output():
         nominal=[2.0, 0.3],
         settings=TIGHT,
     )
-    both = Experiment(HOLD, TIMES, noise_variance=[0.01, 0.09])
-    only_z = Experiment(HOLD, TIMES, noise_variance=0.09, outputs=("z",))
+    both = BatchExperiment(HOLD, TIMES, noise_variance=[0.01, 0.09])
+    only_z = BatchExperiment(HOLD, TIMES, noise_variance=0.09, outputs=("z",))
     single = decay_information(2.0, 0.3, TIMES, 0.01)
     np.testing.assert_allclose(
         fisher_information(two_outputs, both).information, 2 * single, rtol=1e-8
@@ -75,9 +75,9 @@ def test_noise_variance_per_measured_output():
         fisher_information(two_outputs, only_z).information, single, rtol=1e-8
     )
     with pytest.raises(InputError, match="outputs \\['w'\\] are not outputs"):
-        fisher_information(two_outputs, Experiment(HOLD, TIMES, outputs=("w",)))
+        fisher_information(two_outputs, BatchExperiment(HOLD, TIMES, outputs=("w",)))
     with pytest.raises(DimensionError, match="noise_variance has 3 entries for 2"):
-        fisher_information(two_outputs, Experiment(HOLD, TIMES, [1.0, 1.0, 1.0]))
+        fisher_information(two_outputs, BatchExperiment(HOLD, TIMES, [1.0, 1.0, 1.0]))
 
 
 def product_model() -> ODEModel:
@@ -97,7 +97,7 @@ def product_model() -> ODEModel:
 
 def test_collinear_parameters_are_detected_and_named():
     steps = PiecewiseConstant([0.0, 2.0, 5.0, 10.0], [1.0, -1.0, 0.5])
-    experiment = Experiment(steps, TIMES, noise_variance=0.01)
+    experiment = BatchExperiment(steps, TIMES, noise_variance=0.01)
     result = fisher_information(product_model(), experiment)
     report = identifiability(result)
     assert report.rank == 2

@@ -7,9 +7,9 @@ import pytest
 
 from casadi_oed.errors import InputError
 from casadi_oed.nonlinear import (
+    BatchExperiment,
     EstimationSettings,
     Estimator,
-    Experiment,
     IntegratorSettings,
     ODEModel,
     PiecewiseConstant,
@@ -61,7 +61,7 @@ def test_design_beats_every_other_stationary_distribution_tried(design):
         [
             fisher_information(
                 hammerstein(),
-                Experiment(
+                BatchExperiment(
                     PiecewiseConstant([0.0, 1.0, 2.0], [LEVELS[i], LEVELS[j]]),
                     np.arange(1.25, 2.0 + 1e-9, 0.25),
                     VARIANCE,
@@ -112,7 +112,7 @@ def test_monte_carlo_covariance_of_multilevel_design_is_smaller_than_random(desi
     }
     covariances = {}
     for label, profile in profiles.items():
-        experiment = Experiment(profile, times, VARIANCE)
+        experiment = BatchExperiment(profile, times, VARIANCE)
         estimator = Estimator(model, [experiment], FAST)
         errors = []
         for _ in range(runs):
