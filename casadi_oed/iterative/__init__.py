@@ -1,0 +1,30 @@
+"""Iterative model/controller improvement over n intervals (seed chapter 9).
+
+- :mod:`~casadi_oed.iterative.rules` — the fixed design rule C(·) (the PID rule
+  of :mod:`casadi_oed.control_design`, unrounded) and its gain Jacobian;
+- :mod:`~casadi_oed.iterative.cost` — the modelling-error cost V(θ, θ̂) (9.7) and
+  its CasADi Hessian V'' for (9.8)–(9.9);
+- :mod:`~casadi_oed.iterative.problem` — the n-interval design (9.12) with slack
+  variables and T_max, and the "identify once, then control" baseline;
+- :mod:`~casadi_oed.iterative.scheme` — the scheme run on a true system, with or
+  without the receding-horizon redesign.
+"""
+
+from .cost import ModellingErrorCost, modelling_error
+from .problem import IterativePlan, IterativeSettings, iterative_design, smallest_gamma
+from .rules import ControllerRule, PIDRule
+from .scheme import IntervalRecord, IterativeRun, run_iterative
+
+__all__ = [
+    "ControllerRule",
+    "IntervalRecord",
+    "IterativePlan",
+    "IterativeRun",
+    "IterativeSettings",
+    "ModellingErrorCost",
+    "PIDRule",
+    "iterative_design",
+    "modelling_error",
+    "run_iterative",
+    "smallest_gamma",
+]

@@ -1,0 +1,394 @@
+"""The n-interval experiment design of seed 9.4, problem (9.12).
+
+    min_{Φ_ri, γ_i, t_i}  Σ_{i=1}^{n} γ_i + J_ri                                    (9.12)
+    s.t.  P_i⁻¹ ⪰ (χ²_α(k)/2) t_i V''(θ̂_1)              i = 1..n   ((9.9), t_i ≥ 1/γ_i)
+          γ_i + J_ri ≤ T_max,i                                   i = 1..n
+          [[t_i, 1], [1, γ_i]] ⪰ 0                               i = 1..n
+          P_{i+1}⁻¹ = P_i⁻¹ + I(θ̂_1, Φ_ri)                                          (9.2)
+
+The unknowns θ0 (in I and J_r) and θ̂_i (in V'') are replaced by θ̂_1, and every
+interval's loop by [C(M_1) G] (the chicken-and-egg of 9.4; the receding-horizon
+redesign of :func:`~casadi_oed.iterative.run_iterative` refreshes them). I is the
+closed-loop information (6.6) of one N-sample interval, noise part included; J_r
+the excitation cost (7.3) (β_y = 1, β_u = 0 is (9.6)). The convention is the
+seed's (9.8)–(9.9), DESIGN.md §3: V < γ on U ⇔ P⁻¹ ⪰ χ²_α/(2γ) V''.
+
+``updates="once"`` is the baseline "identify once, then control": the model and
+the controller are updated after interval 1 only, so Φ_ri = 0 and V_i = γ_2 for
+i ≥ 2 (one identification experiment, then a fixed controller, on the same
+horizon and T_max). Every (9.12) solution is feasible for the iterative problem,
+so its optimum is never above the baseline's.
+
+Scaling (DESIGN.md §5): θ is whitened with P_1⁻¹ (P_1⁻¹ ↦ I), the costs are
+divided by γ_1* = χ²/2 λ_max(P_1 V''), the smallest modelling-error bound of
+interval 1, and the spectrum coefficients so that a unit reference spectrum
+costs γ_1*.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..checks import as_float_array
+from ..design import ExcitationCost
+from ..design.problem import DesignContext, information_terms
+from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
+from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
+from ..structures import PolynomialStructure
+from ..uncertainty import chi2_quantile
+from .rules import check_structure
+
+__all__ = ["IterativePlan", "IterativeSettings", "iterative_design", "smallest_gamma"]
+
+_ACCEPTED = ("optimal", "optimal_inaccurate")
+_UPDATES = ("every", "once")
+
+
+@dataclass(frozen=True)
+class IterativeSettings:
+    """Settings of the n-interval problem (9.12).
+
+    Parameters
+    ----------
+    n_intervals : int
+        n.
+    n_samples : int
+        N, the length of every interval.
+    t_max : float or tuple of float
+        T_max,i, the largest acceptable cost of an interval (one value for all
+        or one per interval), in the units of V and J_r (output power).
+    alpha : float
+        Probability level of U_i (χ²_α(k) in (9.9)).
+    spectrum : Spectrum
+        Family of every Φ_ri.
+    cost : ExcitationCost
+        J_r, (7.3); the default β_y = 1 is (9.6).
+    """
+
+    n_intervals: int
+    n_samples: int
+    t_max: float | tuple[float, ...]
+    alpha: float = 0.95
+    spectrum: Spectrum = field(default_factory=lambda: MASpectrum(5))
+    cost: ExcitationCost = field(default_factory=ExcitationCost)
+
+    def __post_init__(self) -> None:
+        for name in ("n_intervals", "n_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise InputError(f"{name} must be a positive integer, got {value!r}")
+        values = as_float_array(np.atleast_1d(self.t_max), "t_max")
+        if values.size not in (1, self.n_intervals):
+            raise InputError(
+                f"t_max must be one value or one per interval ({self.n_intervals}), "
+                f"got {values.size} values"
+            )
+        if np.any(values <= 0):
+            raise InputError(f"t_max must be > 0, got {self.t_max!r}")
+        object.__setattr__(
+            self, "t_max", float(values[0]) if values.size == 1 else tuple(values.tolist())
+        )
+        chi2_quantile(self.alpha, 1)
+        check_spectrum(self.spectrum)
+        if not isinstance(self.cost, ExcitationCost):
+            raise InputTypeError(f"cost must be an ExcitationCost, got {type(self.cost).__name__}")
+
+    @property
+    def t_max_values(self) -> np.ndarray:
+        """T_max,i for i = 1..n."""
+        return np.broadcast_to(np.asarray(self.t_max, dtype=float), (self.n_intervals,)).copy()
+
+    def tail(self, start: int) -> IterativeSettings:
+        """The settings of intervals start+1..n (the receding-horizon redesign)."""
+        if not 0 <= start < self.n_intervals:
+            raise InputError(f"start must be in [0, {self.n_intervals}), got {start!r}")
+        values = self.t_max_values[start:]
+        t_max: float | tuple[float, ...] = (
+            float(values[0]) if np.ndim(self.t_max) == 0 else tuple(values.tolist())
+        )
+        return IterativeSettings(
+            self.n_intervals - start, self.n_samples, t_max, self.alpha, self.spectrum, self.cost
+        )
+
+
+@dataclass(frozen=True)
+class IterativePlan:
+    """A solution of (9.12) (or of its "identify once" baseline).
+
+    Attributes
+    ----------
+    spectra : tuple of DesignedSpectrum
+        Φ_r1, ..., Φ_rn.
+    gamma : numpy.ndarray
+        γ_i, the modelling-error bounds (V_i < γ_i with probability α).
+    excitation_cost : numpy.ndarray
+        J_ri at θ̂_1.
+    t_max : numpy.ndarray
+    information : numpy.ndarray, shape (n, k, k)
+        The predicted P_i⁻¹ of every interval (P_1⁻¹ first), (9.2).
+    smallest_gamma : numpy.ndarray
+        χ²/2 λ_max(P_i V''): the smallest γ_i that (9.9) allows for the designed
+        P_i⁻¹ (the a-posteriori check: ≤ γ_i).
+    updates : str
+        "every" (9.12) or "once" (the baseline).
+    solver : dict
+    """
+
+    spectra: tuple[DesignedSpectrum, ...]
+    gamma: np.ndarray
+    excitation_cost: np.ndarray
+    t_max: np.ndarray
+    information: np.ndarray
+    smallest_gamma: np.ndarray
+    updates: str
+    solver: dict[str, Any]
+
+    @property
+    def interval_cost(self) -> np.ndarray:
+        """T_i = γ_i + J_ri."""
+        return self.gamma + self.excitation_cost
+
+    @property
+    def total_cost(self) -> float:
+        """Σ T_i, the objective of (9.12)."""
+        return float(self.interval_cost.sum())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {
+            "updates": self.updates,
+            "total_cost": self.total_cost,
+            "interval_cost": self.interval_cost.tolist(),
+            "gamma": self.gamma.tolist(),
+            "excitation_cost": self.excitation_cost.tolist(),
+            "smallest_gamma": self.smallest_gamma.tolist(),
+            "t_max": self.t_max.tolist(),
+            "excitation_power": [s.power for s in self.spectra],
+            "coefficients": [s.coefficients.tolist() for s in self.spectra],
+            "solver": self.solver,
+        }
+
+
+def smallest_gamma(information: np.ndarray, hessian: np.ndarray, alpha: float) -> float:
+    """χ²_α(k)/2 · λ_max(P V''): the smallest γ with P⁻¹ ⪰ χ²_α/(2γ) V'', (9.9)."""
+    k = hessian.shape[0]
+    root = np.linalg.cholesky(0.5 * (information + information.T))
+    scaled = np.linalg.solve(root, np.linalg.solve(root, hessian).T)
+    largest = float(np.linalg.eigvalsh(0.5 * (scaled + scaled.T)).max())
+    return 0.5 * chi2_quantile(alpha, k) * max(largest, 0.0)
+
+
+def _check_matrix(value: Any, name: str, k: int, definite: bool) -> np.ndarray:
+    matrix = as_float_array(value, name, ndim=2)
+    if matrix.shape != (k, k):
+        raise InputError(f"{name} must be {k}x{k} for this structure, got shape {matrix.shape}")
+    matrix = 0.5 * (matrix + matrix.T)
+    smallest = float(np.linalg.eigvalsh(matrix).min())
+    scale = max(1.0, float(np.abs(matrix).max()))
+    if definite and smallest <= 0:
+        raise InputError(f"{name} must be positive definite, smallest eigenvalue {smallest:.3g}")
+    if not definite and smallest < -1e-9 * scale:
+        raise InputError(
+            f"{name} must be positive semidefinite, smallest eigenvalue {smallest:.3g}"
+        )
+    return matrix
+
+
+def _solve(problem: cp.Problem) -> str:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+        for options in ({}, {"static_regularization_constant": 1e-7}):
+            try:
+                problem.solve(solver=cp.CLARABEL, **options)
+            except cp.error.SolverError:
+                continue
+            if problem.status in _ACCEPTED or problem.status.startswith("infeasible"):
+                return str(problem.status)
+    return str(problem.status)
+
+
+def iterative_design(
+    structure: PolynomialStructure,
+    theta: Any,
+    information: Any,
+    noise_variance: float,
+    controller: Any,
+    hessian: Any,
+    settings: IterativeSettings,
+    *,
+    updates: str = "every",
+) -> IterativePlan:
+    """Solve (9.12) around the current model θ̂_1 with covariance P_1 = ``information``⁻¹.
+
+    Parameters
+    ----------
+    structure : PolynomialStructure
+    theta : array_like
+        θ̂_1 (stands in for θ0 and every θ̂_i).
+    information : array_like, shape (k, k)
+        P_1⁻¹ of the current model (positive definite).
+    noise_variance : float
+        σ_e² (an estimate).
+    controller : control.TransferFunction or (num, den)
+        C(M_1), the controller of the loop in which the intervals run.
+    hessian : array_like, shape (k, k)
+        V''(θ̂_1) of (9.8) (:attr:`ModellingErrorCost.hessian`), not zero.
+    settings : IterativeSettings
+    updates : {"every", "once"}
+        "every": (9.12); "once": the baseline (see the module docstring).
+
+    Returns
+    -------
+    IterativePlan
+
+    Raises
+    ------
+    InfeasibleDesignError
+        If T_max is too small: ``best_gamma`` is the smallest feasible T_max
+        (the given T_max,i scaled by a common factor).
+    SolverError
+        If Clarabel fails, or the solution fails its a-posteriori check.
+    """
+    structure = check_structure(structure)
+    theta = structure.check_theta(theta)
+    if not isinstance(settings, IterativeSettings):
+        raise InputTypeError(f"settings must be IterativeSettings, got {type(settings).__name__}")
+    if updates not in _UPDATES:
+        raise InputError(f"updates must be one of {_UPDATES}, got {updates!r}")
+    k, n = structure.n_params, settings.n_intervals
+    prior = _check_matrix(information, "information", k, definite=True)
+    hessian = _check_matrix(hessian, "hessian", k, definite=False)
+    if not (np.isfinite(noise_variance) and noise_variance > 0):
+        raise InputError(f"noise_variance must be finite and > 0, got {noise_variance!r}")
+    spectrum, alpha = settings.spectrum, settings.alpha
+    chi2 = chi2_quantile(alpha, k)
+    context = DesignContext(
+        structure,
+        theta,
+        float(noise_variance),
+        settings.n_samples,
+        controller,
+        "closed",
+        spectrum,
+    )
+    context.parametric = False
+    noise_part, basis = information_terms(context)
+    cost_vector = settings.cost.linear(context)
+    # Whitening and scales (module docstring).
+    transform = np.linalg.inv(np.linalg.cholesky(prior)).T
+    white_hessian = transform.T @ hessian @ transform
+    gamma_1 = 0.5 * chi2 * float(np.linalg.eigvalsh(0.5 * (white_hessian + white_hessian.T))[-1])
+    if not gamma_1 > 0:
+        raise InputError("hessian must not be zero: the design rule ignores every parameter")
+    reference = np.zeros(spectrum.n_coefficients)
+    reference[0] = 1.0
+    if not isinstance(spectrum, MASpectrum):
+        reference[:] = 1.0 / spectrum.n_coefficients
+    unit_cost = float(cost_vector @ reference)
+    kappa = gamma_1 / unit_cost if unit_cost > 0 else 1.0
+    requirement = chi2 / (2.0 * gamma_1) * white_hessian
+    requirement = 0.5 * (requirement + requirement.T)
+    noise_white = transform.T @ noise_part @ transform
+    noise_white = 0.5 * (noise_white + noise_white.T)
+    basis_white = kappa * np.einsum("ji,mjk,kl->mil", transform, basis, transform)
+    flat = 0.5 * (basis_white + basis_white.transpose(0, 2, 1)).reshape(-1, k * k).T
+    cost_white = kappa * cost_vector / gamma_1
+    bounds = settings.t_max_values / gamma_1
+
+    excited = n if updates == "every" else 1
+    coefficients = [cp.Variable(spectrum.n_coefficients) for _ in range(excited)]
+    levels = n if updates == "every" else min(n, 2)
+    gamma = cp.Variable(levels)
+    slack = cp.Variable(levels)
+    constraints: list[cp.Constraint] = []
+    for c in coefficients:
+        constraints += spectrum.positivity(c)
+    informations: list[Any] = [np.eye(k)]
+    for i in range(levels - 1):
+        stacked = cp.reshape(flat @ coefficients[i], (k, k), order="F")
+        informations.append(informations[-1] + noise_white + stacked)
+    for i in range(levels):
+        constraints.append(informations[i] - slack[i] * requirement >> 0)
+        constraints.append(cp.bmat([[slack[i], 1.0], [1.0, gamma[i]]]) >> 0)
+    excitation = [cost_white @ c for c in coefficients]
+
+    def interval_cost(i: int) -> Any:
+        level = gamma[min(i, levels - 1)]
+        return level + excitation[i] if i < excited else level
+
+    totals = [interval_cost(i) for i in range(n)]
+    scale = cp.Variable(nonneg=True)
+    feasibility = [totals[i] <= scale * bounds[i] for i in range(n)]
+    problem = cp.Problem(
+        cp.Minimize(cp.sum(cp.hstack(totals))),
+        constraints + [totals[i] <= bounds[i] for i in range(n)],
+    )
+    status = _solve(problem)
+    if status.startswith("infeasible"):
+        smallest = cp.Problem(cp.Minimize(scale), constraints + feasibility)
+        found = _solve(smallest)
+        best = float(scale.value) * settings.t_max_values if found in _ACCEPTED else None
+        detail = (
+            f"; the smallest feasible T_max is {np.round(best, 6).tolist()} "
+            f"(interval 1 alone costs at least γ_1* = {gamma_1:.6g})"
+            if best is not None
+            else ""
+        )
+        raise InfeasibleDesignError(
+            f"t_max={settings.t_max!r} is infeasible for (9.12) with n={n} intervals of "
+            f"N={settings.n_samples}: T_max,i must allow the modelling-error cost of the "
+            f"current model{detail}",
+            constraint="T_max (9.12)",
+            best_gamma=None if best is None else float(best.max()),
+        )
+    if status not in _ACCEPTED:
+        raise SolverError(
+            f"(9.12) was not solved: CLARABEL returned {status!r}",
+            solver="CLARABEL",
+            status=status,
+        )
+    values = [kappa * np.asarray(c.value, float) for c in coefficients]
+    values += [np.zeros(spectrum.n_coefficients)] * (n - excited)
+    gammas = gamma_1 * np.asarray(gamma.value, float)
+    gammas = np.concatenate([gammas, np.full(n - levels, gammas[-1])])
+    costs = np.array([float(cost_vector @ c) for c in values])
+    infos = [prior]
+    for i in range(n - 1):
+        if i < levels - 1:
+            step = noise_part + np.tensordot(values[i], basis, axes=1)
+            infos.append(infos[-1] + 0.5 * (step + step.T))
+        else:
+            infos.append(infos[-1])
+    bounds_gamma = np.array([smallest_gamma(p, hessian, alpha) for p in infos])
+    plan = IterativePlan(
+        spectra=tuple(DesignedSpectrum(spectrum, np.asarray(c)) for c in values),
+        gamma=gammas,
+        excitation_cost=costs,
+        t_max=settings.t_max_values,
+        information=np.array(infos),
+        smallest_gamma=bounds_gamma,
+        updates=updates,
+        solver={"solver": "CLARABEL", "status": status, "gamma_1_star": gamma_1},
+    )
+    _check(plan)
+    return plan
+
+
+def _check(plan: IterativePlan, tolerance: float = 1e-5) -> None:
+    """A-posteriori: (9.9) holds for the recomputed P_i⁻¹ and T_i ≤ T_max,i."""
+    scale = float(plan.t_max.max())
+    too_small = plan.smallest_gamma - plan.gamma > tolerance * scale
+    too_costly = plan.interval_cost - plan.t_max > tolerance * scale
+    if np.any(too_small) or np.any(too_costly):
+        raise SolverError(
+            f"the (9.12) solution fails its check: γ_i below χ²/2 λ_max(P_i V'') at intervals "
+            f"{np.flatnonzero(too_small).tolist()}, T_i above T_max at "
+            f"{np.flatnonzero(too_costly).tolist()}",
+            solver="CLARABEL",
+            status="check_failed",
+        )

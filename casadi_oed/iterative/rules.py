@@ -1,0 +1,122 @@
+"""The fixed control-design rule C(·) of the iterative scheme (seed 9.2: "a control
+design method has been fixed a-priori and the controller is thus a direct function
+C(.) of the model").
+
+A rule maps θ to the numerator gains of a controller with a fixed denominator,
+C(θ) = (r0 + r1 z⁻¹ + ...)/D_c(z⁻¹). :class:`PIDRule` is the rule of
+:mod:`casadi_oed.control_design` shared with validation and the demo
+(:func:`~casadi_oed.control_design.tune_pid`, the PID with the largest modulus
+margin under a pole-radius bound), with *unrounded* gains so that its Jacobian
+can be taken by finite differences (``pid_for_model`` rounds to 6 decimals,
+which would break a difference quotient). Conventions (DESIGN.md §3): z⁻¹
+polynomials ascending, ``b`` after the ``nk`` delays, u = r − C y.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import control
+import numpy as np
+
+from ..checks import as_float_array
+from ..control_design import INTEGRATOR, PID_POLE_RADIUS, tune_pid
+from ..errors import InputError, InputTypeError
+from ..polynomials import transfer_function
+from ..structures import PolynomialStructure
+
+__all__ = ["ControllerRule", "PIDRule"]
+
+
+def check_structure(structure: Any) -> PolynomialStructure:
+    """``structure`` if it is a :class:`PolynomialStructure`, else an InputTypeError."""
+    if not isinstance(structure, PolynomialStructure):
+        raise InputTypeError(
+            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
+        )
+    return structure
+
+
+class ControllerRule(ABC):
+    """A design rule θ ↦ C(θ) = N_c(θ)/D_c with a fixed denominator D_c.
+
+    Subclasses implement :meth:`gains`; :meth:`controller` and
+    :meth:`gain_jacobian` (central differences) follow.
+    """
+
+    #: D_c in z⁻¹, ascending (monic).
+    denominator: tuple[float, ...] = INTEGRATOR
+
+    @abstractmethod
+    def gains(self, structure: PolynomialStructure, theta: Any, start: Any = None) -> np.ndarray:
+        """The numerator coefficients of C(θ) (z⁻¹ ascending); ``start`` is a hint."""
+
+    def controller(self, structure: PolynomialStructure, theta: Any) -> control.TransferFunction:
+        """C(θ) as a ``control.TransferFunction`` (``dt=True``)."""
+        return transfer_function(self.gains(structure, theta), self.denominator)
+
+    def gain_jacobian(
+        self, structure: PolynomialStructure, theta: Any, step: float = 1e-3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(c(θ), ∂c/∂θ) with ∂c/∂θ by central differences.
+
+        The step is ``step`` · max(1, |θ_j|) per coordinate; every perturbed
+        design starts from c(θ) (the rules here are local searches), so the
+        difference quotient follows one branch of the rule.
+
+        Returns
+        -------
+        gains : numpy.ndarray, shape (m,)
+        jacobian : numpy.ndarray, shape (m, k)
+        """
+        structure = check_structure(structure)
+        theta = structure.check_theta(theta)
+        if not (np.isfinite(step) and 0.0 < step < 1.0):
+            raise InputError(f"step must be in (0, 1), got {step!r}")
+        centre = self.gains(structure, theta)
+        jacobian = np.empty((centre.size, theta.size))
+        for j in range(theta.size):
+            h = step * max(1.0, abs(theta[j]))
+            delta = np.zeros(theta.size)
+            delta[j] = h
+            up = self.gains(structure, theta + delta, start=centre)
+            down = self.gains(structure, theta - delta, start=centre)
+            jacobian[:, j] = (up - down) / (2.0 * h)
+        return centre, jacobian
+
+
+@dataclass(frozen=True)
+class PIDRule(ControllerRule):
+    """C(θ) = :func:`~casadi_oed.control_design.tune_pid` on G(θ) = z^-nk B/(A F).
+
+    The same rule as :func:`~casadi_oed.control_design.pid_for_model` (validation,
+    demo), without its rounding. C = (r0 + r1 z⁻¹ + r2 z⁻²)/(1 − z⁻¹).
+
+    Parameters
+    ----------
+    pole_radius : float
+        Closed-loop poles of the design model in |z| ≤ ``pole_radius``.
+    start : tuple of 3 floats, optional
+        Starting gains of the (local) search when no better hint is given.
+    """
+
+    pole_radius: float = PID_POLE_RADIUS
+    start: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.pole_radius, int | float) and 0.0 < self.pole_radius < 1.0):
+            raise InputError(f"pole_radius must be in (0, 1), got {self.pole_radius!r}")
+        if self.start is not None:
+            start = as_float_array(self.start, "start")
+            if start.shape != (3,):
+                raise InputError(f"start must hold 3 gains (r0, r1, r2), got {self.start!r}")
+            object.__setattr__(self, "start", tuple(float(v) for v in start))
+
+    def gains(self, structure: PolynomialStructure, theta: Any, start: Any = None) -> np.ndarray:
+        structure = check_structure(structure)
+        p = structure.polynomials(structure.check_theta(theta))
+        nk = structure.nk
+        hint = self.start if start is None else start
+        return tune_pid(np.convolve(p["a"], p["f"]), p["b"][nk:], nk, self.pole_radius, start=hint)
