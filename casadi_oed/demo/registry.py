@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError, InputTypeError, OEDError
 from .identification import EXPERIMENT, IDENTIFICATION
+from .lifetime import LIFETIME
 from .run import DemoRun, DemoStep
 from .validation_design import DESIGN, VALIDATION
 
@@ -31,7 +32,7 @@ ENTRY_POINT_GROUP = "casadi_oed.demo_steps"
 
 def available_steps() -> dict[str, DemoStep]:
     """Every registered step by name, in run order (built-in and entry points)."""
-    steps = {step.name: step for step in (EXPERIMENT, IDENTIFICATION, VALIDATION, DESIGN)}
+    steps = {step.name: step for step in (EXPERIMENT, IDENTIFICATION, VALIDATION, DESIGN, LIFETIME)}
     for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
         step = entry.load()
         if not isinstance(step, DemoStep):

@@ -36,18 +36,26 @@ from .rules import ControllerRule
 __all__ = ["IntervalRecord", "IterativeRun", "run_iterative"]
 
 #: Spectra whose power is below this fraction of σ_e² are solver zeros: r = 0.
-_SILENT = 1e-8
+_SILENT = 1e-6
 
 
 def _realize(spectrum: DesignedSpectrum, n: int, rng: np.random.Generator) -> np.ndarray:
-    """r with the spectrum, its c_0 raised by 10⁻⁶ (relative) when the optimum touches
-    zero on the circle so closely that the spectral factor's check fails."""
-    try:
-        return spectrum.realize(n, rng)
-    except SolverError:
+    """r with the spectrum; when the optimum touches zero on the circle so closely that
+    the spectral factor's check fails, c_0 is raised by 10⁻⁶, 10⁻⁴, then 10⁻² of itself
+    (a white floor: Φ_r > 0 everywhere, the power changes by at most 1 %)."""
+    error: SolverError | None = None
+    for lift in (0.0, 1e-6, 1e-4, 1e-2):
         lifted = spectrum.coefficients.copy()
-        lifted[0] *= 1.0 + 1e-6
-        return DesignedSpectrum(spectrum.parametrization, lifted).realize(n, rng)
+        lifted[0] *= 1.0 + lift
+        try:
+            return DesignedSpectrum(spectrum.parametrization, lifted).realize(n, rng)
+        except SolverError as failure:
+            error = failure
+    raise SolverError(
+        f"no realisation of the designed spectrum (power {spectrum.power:.3g}): {error}",
+        solver="spectral-factor",
+        status="inaccurate",
+    )
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,211 @@
+"""Iterative model/controller improvement, seed chapter 9: cost (9.7)–(9.9), problem (9.12),
+the scheme with and without the receding-horizon redesign."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import eigh
+from scipy.signal import lfilter
+
+import casadi_oed as oed
+from casadi_oed.design import ExcitationCost
+from casadi_oed.errors import InfeasibleDesignError, InputError
+from casadi_oed.iterative import (
+    IterativeSettings,
+    ModellingErrorCost,
+    PIDRule,
+    iterative_design,
+    modelling_error,
+    run_iterative,
+    smallest_gamma,
+)
+from casadi_oed.uncertainty import chi2_quantile
+
+from .rules_for_tests import FIRST_ORDER, THETA0, VARIANCE, PolePlacementPI
+
+RULE = PolePlacementPI()
+
+
+@pytest.fixture(scope="module")
+def initial() -> oed.Estimate:
+    """M_1 from 200 closed-loop samples under C(G0)."""
+    plant = oed.Plant(FIRST_ORDER, THETA0, VARIANCE)
+    rng = np.random.default_rng(3)
+    data = oed.simulate(
+        plant, 0.3 * rng.standard_normal(200), controller=RULE.controller(FIRST_ORDER, THETA0),
+        rng=rng,
+    )
+    return oed.identify(FIRST_ORDER, data)
+
+
+@pytest.fixture(scope="module")
+def cost(initial: oed.Estimate) -> ModellingErrorCost:
+    return ModellingErrorCost(FIRST_ORDER, initial.theta, initial.noise_variance, RULE)
+
+
+def _design(initial, cost, t_max_factor=1.2, n=4, updates="every", beta=1.0):
+    g1 = smallest_gamma(initial.information, cost.hessian, 0.95)
+    settings = IterativeSettings(n, 500, t_max_factor * g1, cost=ExcitationCost(beta_y=beta))
+    controller = RULE.controller(FIRST_ORDER, initial.theta)
+    plan = iterative_design(
+        FIRST_ORDER, initial.theta, initial.information, initial.noise_variance, controller,
+        cost.hessian, settings, updates=updates,
+    )
+    return plan, g1, settings
+
+
+# -- the rule and the cost (9.7)–(9.9) -------------------------------------------------------
+def test_gain_jacobian_by_differences_matches_the_closed_form():
+    _, jacobian = RULE.gain_jacobian(FIRST_ORDER, THETA0)
+    np.testing.assert_allclose(jacobian, RULE.analytic_jacobian(THETA0), rtol=1e-5, atol=1e-9)
+
+
+def test_modelling_error_matches_the_impulse_response_energy():
+    # Two static-gain controllers on G0: S_k = F/(F + k B), V = σ² Σ h_t², h = H0 (S1 − S2).
+    plant = oed.Plant(FIRST_ORDER, THETA0, VARIANCE)
+    f, b, d = np.array([1.0, -0.7]), np.array([0.0, 0.36]), np.array([1.0, -0.5])
+    impulse = np.zeros(4000)
+    impulse[0] = 1.0
+    responses = [lfilter(f, f + gain * b, lfilter([1.0], d, impulse)) for gain in (0.8, 1.5)]
+    expected = VARIANCE * float(np.sum((responses[0] - responses[1]) ** 2))
+    value = modelling_error(plant, ([0.8], [1.0]), ([1.5], [1.0]))
+    assert value == pytest.approx(expected, rel=1e-9)
+    assert modelling_error(plant, ([0.8], [1.0]), ([0.8], [1.0])) == 0.0
+
+
+def test_hessian_matches_central_differences_of_the_cost(cost):
+    theta, k, h = cost.theta_hat, FIRST_ORDER.n_params, 1e-3
+    assert cost.exact(theta) == 0.0
+    np.testing.assert_allclose(np.array(cost.function(theta)[1]).ravel(), 0.0, atol=1e-12)
+    differences = np.zeros((k, k))
+    for i in range(k):
+        for j in range(k):
+            ei, ej = h * np.eye(k)[i], h * np.eye(k)[j]
+            differences[i, j] = (
+                cost.exact(theta + ei + ej) - cost.exact(theta + ei - ej)
+                - cost.exact(theta - ei + ej) + cost.exact(theta - ei - ej)
+            ) / (4 * h * h)
+    hessian = cost.hessian
+    scale = np.abs(hessian).max()
+    np.testing.assert_allclose(hessian, differences, atol=1e-4 * scale)
+    # C(·) ignores the noise model: d1 has a zero row, V'' is PSD and singular.
+    np.testing.assert_allclose(hessian[1], 0.0, atol=1e-12 * scale)
+    assert np.linalg.eigvalsh(hessian).min() > -1e-12 * scale
+
+
+@pytest.mark.slow
+def test_hessian_of_the_pid_rule_on_the_landau_loop():
+    """The PID rule (Nelder–Mead minimax) on case D1: V'' against second differences of
+    V along random directions. The rule has a kink at θ̂ (its one-sided slopes differ by
+    ~10 %, measured), so agreement is to 15 %, not to truncation error."""
+    from casadi_oed.cases.lifetime import lifetime_case_d1
+
+    case = lifetime_case_d1()
+    rule = PIDRule(start=(0.719, -1.535, 0.873))
+    cost = ModellingErrorCost(case.structure, case.theta_com, 0.1, rule)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        v = rng.standard_normal(case.structure.n_params)
+        v /= np.linalg.norm(v)
+        h = 1e-3
+        second = (cost.exact(case.theta_com + h * v) + cost.exact(case.theta_com - h * v)) / h**2
+        assert v @ cost.hessian @ v == pytest.approx(second, rel=0.15)
+
+
+# -- problem (9.12) ---------------------------------------------------------------------------
+def test_one_interval_is_the_smallest_gamma_of_the_current_model(initial, cost):
+    plan, g1, _ = _design(initial, cost, t_max_factor=2.0, n=1)
+    largest = eigh(cost.hessian, initial.information, eigvals_only=True).max()
+    expected = 0.5 * chi2_quantile(0.95, 3) * largest
+    assert g1 == pytest.approx(expected, rel=1e-9)
+    assert plan.gamma[0] == pytest.approx(expected, rel=1e-5)
+    assert plan.spectra[0].power < 1e-6  # no later interval profits from excitation
+
+
+def test_without_binding_t_max_all_excitation_is_in_the_first_interval(initial, cost):
+    plan, _, _ = _design(initial, cost, t_max_factor=10.0)
+    powers = np.array([s.power for s in plan.spectra])
+    assert powers[0] > 0.01
+    assert np.all(powers[1:] < 1e-4 * powers[0])
+
+
+def test_binding_t_max_spreads_the_excitation_and_holds(initial, cost):
+    plan, _, _ = _design(initial, cost, t_max_factor=1.2)
+    powers = np.array([s.power for s in plan.spectra])
+    assert plan.interval_cost[0] == pytest.approx(plan.t_max[0], rel=1e-5)
+    assert powers[1] > 0.1 * powers[0]
+    assert np.all(plan.interval_cost <= plan.t_max * (1 + 1e-6))
+
+
+def test_designed_information_checked_with_the_information_matrix(initial, cost):
+    plan, _, settings = _design(initial, cost)
+    controller = RULE.controller(FIRST_ORDER, initial.theta)
+    information = initial.information.copy()
+    for i in range(settings.n_intervals):
+        np.testing.assert_allclose(plan.information[i], information, rtol=1e-6)
+        assert smallest_gamma(information, cost.hessian, 0.95) <= plan.gamma[i] * (1 + 1e-5)
+        information = information + oed.information_matrix(
+            FIRST_ORDER, initial.theta, initial.noise_variance, settings.n_samples,
+            plan.spectra[i], controller_id=controller,
+        )
+
+
+def test_iterative_design_beats_identify_once(initial, cost):
+    every, _, _ = _design(initial, cost)
+    once, _, _ = _design(initial, cost, updates="once")
+    assert np.all([s.power < 1e-9 for s in once.spectra[1:]])
+    np.testing.assert_allclose(once.gamma[1:], once.gamma[1])
+    assert every.total_cost < 0.97 * once.total_cost
+
+
+def test_infeasible_t_max_names_the_smallest_feasible_one(initial, cost):
+    g1 = smallest_gamma(initial.information, cost.hessian, 0.95)
+    with pytest.raises(InfeasibleDesignError, match="t_max=") as error:
+        _design(initial, cost, t_max_factor=0.5)
+    assert error.value.best_gamma == pytest.approx(g1, rel=1e-4)
+    plan, _, _ = _design(initial, cost, t_max_factor=1.001)
+    assert plan.interval_cost[0] <= 1.001 * g1 * (1 + 1e-6)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"t_max": (1.0, 2.0)}, "one per interval"),
+        ({"t_max": -1.0}, "t_max must be > 0"),
+        ({"n_intervals": 0}, "n_intervals must be a positive integer"),
+    ],
+)
+def test_settings_are_validated(kwargs, match):
+    values = {"n_intervals": 3, "n_samples": 100, "t_max": 1.0, **kwargs}
+    with pytest.raises(InputError, match=match):
+        IterativeSettings(**values)
+
+
+# -- the scheme --------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_scheme_costs_less_than_identify_once_on_the_true_system(initial, cost):
+    """Paired Monte Carlo (same seeds): true Σ T_i of the scheme (with the receding-horizon
+    redesign) below that of one identification followed by a fixed controller.
+
+    With β_y = 0.1 (an output perturbation weighs a tenth of the modelling error; the
+    same as a 10× larger σ_e², module docstring of ``problem``). With β_y = 1 the
+    designed Σ T_i is still lower, but the true one is not: γ_i bounds V_i at
+    probability α over U and is ~50× the true V_i here, so the second excited interval
+    of the scheme buys less than it costs on the true system."""
+    plant = oed.Plant(FIRST_ORDER, THETA0, VARIANCE)
+    g1 = smallest_gamma(initial.information, cost.hessian, 0.95)
+    settings = IterativeSettings(4, 500, 1.2 * g1, cost=ExcitationCost(beta_y=0.1))
+    differences, fixed = [], []
+    for seed in range(8):
+        every = run_iterative(plant, initial, RULE, settings, rng=seed)
+        once = run_iterative(plant, initial, RULE, settings, updates="once", rng=seed)
+        differences.append(once.total_cost - every.total_cost)
+        fixed.append(np.ptp([r.gains for r in once.intervals[1:]], axis=0).max())
+        assert len(every.plans) == 4 and len(once.plans) == 1
+        for record in every.intervals:
+            assert record.cost <= 10 * settings.t_max_values[0]
+    differences = np.array(differences)
+    assert max(fixed) == 0.0  # the baseline's controller never changes after interval 1
+    mean, error = differences.mean(), differences.std(ddof=1) / np.sqrt(differences.size)
+    assert mean > 3 * error
