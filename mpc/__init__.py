@@ -24,6 +24,7 @@ from .settings import (
 )
 from .simulation import (
     ClosedLoopLog,
+    Reidentification,
     leakage,
     plot_closed_loop,
     plot_information,
@@ -49,6 +50,7 @@ __all__ = [
     "Pacing",
     "PolynomialModel",
     "PredictionModel",
+    "Reidentification",
     "SolverSettings",
     "Stealth",
     "leakage",

@@ -30,7 +30,9 @@ from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Dataset, Plant
 from casadi_oed.files import load_arrays, save_arrays
+from casadi_oed.identification import Estimate, identify
 from casadi_oed.nonlinear import PredictionModel, as_model
+from casadi_oed.structures import PolynomialStructure
 from casadi_oed.uncertainty import inverse_square_root
 
 from .controller import MPC
@@ -40,6 +42,7 @@ from .stealth import Stealth
 
 __all__ = [
     "ClosedLoopLog",
+    "Reidentification",
     "leakage",
     "plot_closed_loop",
     "plot_information",
@@ -192,6 +195,45 @@ class ClosedLoopLog:
         )
 
 
+@dataclass(frozen=True)
+class Reidentification:
+    """Re-identify the model every K samples of :func:`simulate_closed_loop` (seed 9.2).
+
+    After samples K, 2K, ... the last K samples (u, y) are identified with the
+    previous estimate as prior, (9.1)–(9.2) (the first with ``prior``, if given),
+    and the controller is told the new θ̂ with ``update_parameters`` (an
+    :class:`mpc.MPC`, also inside :class:`mpc.Stealth`). The estimates are
+    returned in ``log.metadata["reidentifications"]`` (sample, θ̂, P_θ).
+
+    Parameters
+    ----------
+    structure : casadi_oed.PolynomialStructure
+        The model structure of the controller's model.
+    every : int
+        K.
+    prior : casadi_oed.Estimate, optional
+        Prior of the first re-identification (e.g. the model the MPC starts with).
+    noise_variance : float, optional
+        σ_e² weighing data against the prior (default: re-estimated).
+    """
+
+    structure: PolynomialStructure
+    every: int
+    prior: Estimate | None = None
+    noise_variance: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.structure, PolynomialStructure):
+            raise InputTypeError(
+                f"structure must be a PolynomialStructure, got {type(self.structure).__name__}"
+            )
+        every = self.every
+        if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
+            raise InputError(f"every must be a positive integer (K samples), got {every!r}")
+        if self.prior is not None and not isinstance(self.prior, Estimate):
+            raise InputTypeError(f"prior must be an Estimate, got {type(self.prior).__name__}")
+
+
 def _as_plant(plant: Any) -> tuple[PredictionModel, float | None]:
     if isinstance(plant, Plant):
         return as_model(plant), plant.noise_variance
@@ -228,6 +270,7 @@ def simulate_closed_loop(
     stealth: Any = None,
     information: InformationTracker | None = None,
     metadata: dict[str, Any] | None = None,
+    reidentify: Reidentification | None = None,
 ) -> ClosedLoopLog:
     """Run ``controller`` on ``plant`` for ``n_steps`` samples.
 
@@ -256,6 +299,8 @@ def simulate_closed_loop(
         information constraint, if any).
     metadata : dict, optional
         Stored in the log.
+    reidentify : Reidentification, optional
+        Identify every K samples and update the MPC's model (none by default).
 
     Returns
     -------
@@ -305,6 +350,17 @@ def simulate_closed_loop(
     stored = None
     if tracker is not None:
         stored = np.zeros((n, tracker.model.n_params, tracker.model.n_params))
+    if reidentify is not None and not isinstance(reidentify, Reidentification):
+        raise InputTypeError(
+            f"reidentify must be an mpc.Reidentification, got {type(reidentify).__name__}"
+        )
+    if reidentify is not None and not callable(getattr(inner, "update_parameters", None)):
+        raise InputError(
+            f"reidentify needs a controller with update_parameters (an mpc.MPC), "
+            f"got {type(inner).__name__}"
+        )
+    estimates: list[dict[str, Any]] = []
+    current = None if reidentify is None else reidentify.prior
     z, theta, step = model.initial_state(), model.theta, model.step_function
     for t in range(n):
         y = float(step(z, 0.0, 0.0, theta)[1]) + e[t]
@@ -336,13 +392,30 @@ def simulate_closed_loop(
             stored[t] = tracker.current_information()
         record["y"][t], record["u"][t] = y, u
         z = np.asarray(step(z, y, u, theta)[0]).ravel()
+        if reidentify is not None and (t + 1) % reidentify.every == 0:
+            window = slice(t + 1 - reidentify.every, t + 1)
+            current = identify(
+                reidentify.structure,
+                Dataset(record["u"][window].copy(), record["y"][window].copy()),
+                prior=current,
+                noise_variance=reidentify.noise_variance,
+                theta_init=None if current is None else current.theta,
+            )
+            inner.update_parameters(current.theta)
+            estimates.append(
+                {
+                    "sample": t + 1,
+                    "theta": current.theta.tolist(),
+                    "covariance": current.covariance.tolist(),
+                }
+            )
     record.update(r=r, reference=ref[:n], noise=e)
     return ClosedLoopLog(
         status=status,
         fallback=fallback,
         information=stored,
         requirement=None if requirement is None else np.asarray(requirement),
-        metadata=dict(metadata or {}),
+        metadata=dict(metadata or {}, **({"reidentifications": estimates} if estimates else {})),
         **record,
     )
 

@@ -148,9 +148,12 @@ def lifetime_step(run: DemoRun) -> dict[str, Any]:
     )
     return {
         "summary": summary,
-        "checks": checks,
+        "checks": {name: bool(value) for name, value in checks.items()},
         "requirement_y": requirement,
-        "monitoring": {name: check.to_dict() for name, check in monitoring.items()},
+        "monitoring": {
+            name: {k: v.item() if isinstance(v, np.generic) else v for k, v in c.to_dict().items()}
+            for name, c in monitoring.items()
+        },
         "diagnosis": {
             name: {"hypothesis": d.hypothesis, "performance": d.performance}
             for name, d in diagnoses.items()
