@@ -223,7 +223,7 @@ def iterative_design(
     *,
     updates: str = "every",
 ) -> IterativePlan:
-    """Solve (9.12) around the current model θ̂_1 with covariance P_1 = ``information``⁻¹.
+    """Solve (9.12) around the current model θ̂_1 with covariance P_1 = (``information``)⁻¹.
 
     Parameters
     ----------
