@@ -43,7 +43,7 @@ import casadi_oed as oed
 from casadi_oed.errors import InputError, NotInformativeError, SolverError
 
 from .model import SAMPLING_TIME_US, Printhead
-from .pulse import STANDARD_PULSE, pulse_train
+from .pulse import STANDARD_PULSE, pulse_length, pulse_train
 
 __all__ = [
     "ChannelModels",
@@ -60,6 +60,17 @@ MODEL_ORDER = 6
 DECIMATION = 8
 """Identification runs on every 8th sample (Ts_id = 0.8 µs), see the module docstring."""
 _SETTINGS = oed.IdentificationSettings(informativity_tolerance=1e-13)
+MODEL_ERROR_MARGIN = (0.003, 0.02)
+"""Relative widening of D_DoD in (frequency, damping) for the bias of the order-6
+models: the simulator has 9 acoustic states per channel and the models are
+identified at Ts_id = 0.8 µs, so the identified first resonance differs from the
+linearised one by ≈ 0.1 % in frequency and ≈ 1 % in damping, far more than the
+noise-only 99 % confidence half-widths (≈ 0.01 %); ASSUMED ×2–3 of that."""
+NOISE_STD = 3e-4
+"""PAINT noise [bar/µs], both sensors; ASSUMED: 0.03 % of the ≈ 1 bar/µs peak of the
+direct signal, "small" as in seed Sec. 10.2 (model uncertainty negligible). The
+cross-talk signal is ≈ 12 % of the direct one, so at 1e-3 its NRMSE fit on fresh
+data is capped near 92 % by the noise alone; at 3e-4 the cap is ≈ 97 %."""
 
 
 def fit_percent(measured: np.ndarray, predicted: np.ndarray) -> float:
@@ -102,12 +113,16 @@ def _first_pair(denominator: np.ndarray, sampling_time: float = SAMPLING_TIME_US
 
 
 def _first_pole(poles: np.ndarray, sampling_time: float = SAMPLING_TIME_US) -> complex:
-    """The lowest-frequency pole (upper half plane) with damping below 0.6."""
+    """The lowest-frequency pole (upper half plane) with damping below 0.35.
+
+    The meniscus mode near 8 kHz (damping ≈ 0.65 and more) is not a resonance of
+    the channel and is left out.
+    """
     pairs = [p for p in poles if p.imag > 1e-9]
     if not pairs:
         raise InputError("the model has no complex pole pair: no resonance to describe")
     resonances = [(_pole_to_resonance(p, sampling_time), p) for p in pairs]
-    lightly = [item for item in resonances if item[0][1] < 0.6] or resonances
+    lightly = [item for item in resonances if item[0][1] < 0.35] or resonances
     return min(lightly, key=lambda item: item[0][0])[1]
 
 
@@ -144,11 +159,19 @@ def periodic_experiment(
     *,
     duration: float = 1500.0,
     warm_up: float = 400.0,
-    noise_std: float = 0.001,
+    noise_std: float = NOISE_STD,
     zeta: np.ndarray = STANDARD_PULSE,
-    amplitude_spread: float = 0.1,
+    amplitude_spread: float = 0.15,
+    jitter: float = 0.8,
 ) -> tuple[oed.Dataset, oed.Dataset, float]:
-    """One periodic-train experiment on the middle channel of a 3-channel head.
+    """One pulse-train experiment on the middle channel of a 3-channel head.
+
+    Pulse k starts at k/f + δ_k, δ_k uniform in [0, jitter · (1/f − pulse length)],
+    so consecutive pulses never overlap and the mean DoD frequency (hence the
+    mean refill, the operating point) is f; its amplitude is 1 ± ``amplitude_spread``
+    (uniform). A strictly periodic train excites only the harmonics of f, which
+    at 50–70 kHz are too sparse to locate a first resonance near f; the random
+    timing and amplitudes fill the spectrum between them.
 
     Parameters
     ----------
@@ -157,17 +180,16 @@ def periodic_experiment(
     dod_frequency : float
         f [kHz].
     rng : numpy.random.Generator
-        For the measurement noise.
+        For the pulse timing and amplitudes and the measurement noise.
     duration, warm_up : float
-        Recorded length and discarded warm-up [µs] (the refill state settles
-        with τ_f = 150 µs).
+        Recorded length and the warm-up [µs] that finds the mean refill φ̄ (the
+        refill state settles with τ_f = 150 µs).
     noise_std : float
-        Standard deviation of the PAINT noise [bar/µs] (ASSUMED: ≈ 0.15 % of the
-        peak, "small" as in seed Sec. 10.2).
+        Standard deviation of the PAINT noise [bar/µs] on both sensors.
     zeta : array_like
         Pulse parameters.
-    amplitude_spread : float
-        Pulse amplitudes are 1 ± this (uniform), drawn from ``rng``.
+    amplitude_spread, jitter : float
+        Pulse amplitude spread and fraction of the free time used for the timing.
 
     Returns
     -------
@@ -177,18 +199,28 @@ def periodic_experiment(
         raise InputError(f"head must have 3 channels for Z_d and Z_c, got {head.n_channels}")
     if not 1.0 <= dod_frequency <= 200.0:
         raise InputError(f"dod_frequency must be in [1, 200] kHz, got {dod_frequency}")
+    if not 0.0 <= jitter < 1.0:
+        raise InputError(f"jitter must be in [0, 1), got {jitter}")
     period = 1e3 / dod_frequency
-    total = warm_up + duration
-    n = round(total / SAMPLING_TIME_US)
-    starts = np.arange(0.0, total, period)
-    u = np.zeros((3, n))
-    # Random ±10 % pulse amplitudes keep the operating point (same timing, same mean
-    # refill) but fill the spectrum between the harmonics of f, which at 50–70 kHz
-    # are too sparse to locate a resonance near f.
-    amplitudes = 1 + amplitude_spread * rng.uniform(-1, 1, starts.size)
-    u[1] = pulse_train(zeta, starts, n, amplitudes=amplitudes)
-    simulation = head.simulate(u)
-    keep = slice(round(warm_up / SAMPLING_TIME_US), n)
+    slack = max(period - float(pulse_length(zeta)) - 0.5, 0.0)
+
+    def train(length: float) -> np.ndarray:
+        grid = np.arange(0.0, length - period, period)
+        starts = grid + jitter * slack * rng.uniform(0.0, 1.0, grid.size)
+        amplitudes = 1 + amplitude_spread * rng.uniform(-1, 1, starts.size)
+        u = np.zeros((3, round(length / SAMPLING_TIME_US)))
+        u[1] = pulse_train(zeta, starts, u.shape[1], amplitudes=amplitudes)
+        return u
+
+    # The warm-up only finds the operating point φ̄; the record then starts from a
+    # channel at rest with φ = φ̄, so that a model simulated from rest (zero initial
+    # conditions, as compare) is not penalised by the warm-up's ringing.
+    warm = head.simulate(train(warm_up))
+    phi = float(np.mean(warm.refill[1, warm.refill.shape[1] // 2 :]))
+    u = train(duration)
+    n = u.shape[1]
+    simulation = head.simulate(u, x0=head.rest_state(np.array([0.0, phi, 0.0])))
+    keep = slice(0, n)
     metadata = {
         "sampling_time_us": SAMPLING_TIME_US,
         "dod_frequency_khz": dod_frequency,
@@ -333,11 +365,38 @@ def _least_squares_start(structure: oed.OE, data: oed.Dataset) -> np.ndarray:
     return result.x
 
 
+def _estimate_at(structure: oed.OE, data: oed.Dataset, theta: np.ndarray) -> oed.Estimate:
+    """The Estimate at the least-squares minimum, covariance (6.7) σ̂² (Σ ψ ψᵀ)⁻¹.
+
+    Used when the Gauss–Newton iteration of :func:`casadi_oed.identify` finds no
+    decrease from the trust-region minimum (it is already at it to within the
+    line search): the point and covariance are then those identify would return.
+    """
+    eps, psi = structure.prediction_error_and_gradient(theta, data.u, data.y)
+    variance = float(eps @ eps) / data.n_samples
+    information = psi.T @ psi / variance
+    covariance = np.linalg.pinv(information, rcond=1e-15, hermitian=True)
+    return oed.Estimate(
+        structure=structure,
+        theta=theta,
+        covariance=0.5 * (covariance + covariance.T),
+        noise_variance=variance,
+        n_samples=data.n_samples,
+        information=information,
+        metadata={"fallback": "trust-region least squares (identify found no decrease)"},
+    )
+
+
 def _identify(data: oed.Dataset, factor: int = DECIMATION) -> oed.Estimate:
     structure = oed.OE(nb=MODEL_ORDER, nf=MODEL_ORDER, nk=1)
     data = decimate(data, factor)
     start = _least_squares_start(structure, data)
-    estimate = oed.identify(structure, data, settings=_SETTINGS, theta_init=start)
+    try:
+        estimate = oed.identify(structure, data, settings=_SETTINGS, theta_init=start)
+    except SolverError as error:
+        if "no decrease" not in str(error):
+            raise
+        estimate = _estimate_at(structure, data, start)
     # The PAINT signal is in bar/µs and u in V; the models live on the 10 MHz grid.
     return dataclasses.replace(
         estimate, metadata={**estimate.metadata, **data.metadata, "input": "u_n [V]"}
@@ -442,15 +501,24 @@ class ModelSet:
     points: list[Resonance]
 
     @classmethod
-    def from_models(cls, models: list[ChannelModels], confidence: float = 0.99) -> ModelSet:
-        """The box around the identified resonances, widened by ``confidence`` half-widths."""
+    def from_models(
+        cls,
+        models: list[ChannelModels],
+        confidence: float = 0.99,
+        margin: tuple[float, float] = MODEL_ERROR_MARGIN,
+    ) -> ModelSet:
+        """The box around the identified resonances, widened per point by the larger
+        of its ``confidence`` half-width and the relative ``margin`` (frequency,
+        damping) for the order-6 truncation error (:data:`MODEL_ERROR_MARGIN`)."""
         if len(models) < 2:
             raise InputError(f"need models at >= 2 DoD frequencies, got {len(models)}")
         z = float(norm.ppf(0.5 + confidence / 2))
         points = [m.resonance for m in models]
         freq = np.array([p.frequency for p in points])
         damp = np.array([p.damping for p in points])
-        widths = np.array([z * p.std for p in points])
+        widths = np.array(
+            [np.maximum(z * p.std, np.abs([p.frequency, p.damping]) * margin) for p in points]
+        )
         dods = np.array([m.dod_frequency for m in models])
         middle = int(np.argmin(np.abs(dods - dods.mean())))
         return cls(

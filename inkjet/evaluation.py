@@ -44,8 +44,27 @@ def dod_curve(
     frequencies: np.ndarray,
     n_drops: int = 10,
     parameters: HeadParameters | None = None,
+    quiet: bool = False,
 ) -> DoDCurve:
-    """Ten drops from rest at each DoD frequency on a one-channel head."""
+    """Ten drops from rest at each DoD frequency on a one-channel head.
+
+    Parameters
+    ----------
+    head : Printhead
+        One channel.
+    zeta : array_like, shape (9,)
+        The pulse.
+    frequencies : array_like
+        DoD frequencies [kHz].
+    n_drops : int
+        Drops per frequency.
+    parameters : HeadParameters, optional
+        Another head for the same functions.
+    quiet : bool
+        Diagnostic: put the channel artificially at rest before every pulse,
+        keeping only the refill state φ. The spread left is the refill effect
+        alone; the difference to ``quiet=False`` is the residual oscillation's.
+    """
     if head.n_channels != 1:
         raise InputError(f"head must have one channel for a DoD curve, got {head.n_channels}")
     frequencies = np.asarray(frequencies, dtype=float)
@@ -57,6 +76,16 @@ def dod_curve(
             f"{period_min:.3g} µs at {frequencies.max():g} kHz"
         )
     speeds = np.zeros((frequencies.size, n_drops))
+    if quiet:
+        for row, frequency in enumerate(frequencies):
+            samples = round(1e3 / frequency / SAMPLING_TIME_US)
+            single = pulse_train(zeta, [0.0], samples)[None, :]
+            state = head.rest_state()
+            for k in range(n_drops):
+                simulation = head.simulate(single, x0=state, parameters=parameters)
+                speeds[row, k] = drops(simulation, np.zeros(1, dtype=int), parameters)[0].speed[0]
+                state = head.rest_state(simulation.final_state[-1])
+        return DoDCurve(frequencies, speeds)
     for row, frequency in enumerate(frequencies):
         starts = np.arange(n_drops) * 1e3 / frequency
         n = round((starts[-1] + 40.0) / SAMPLING_TIME_US)

@@ -94,16 +94,21 @@ class HeadParameters:
     """A [m²]; ASSUMED: a 200 µm × 200 µm channel."""
     n_segments: int = 3
     """M: lumped transmission-line segments per channel; ASSUMED (model choice)."""
-    acoustic_loss: float = 6.0
+    acoustic_loss: float = 3.0
     """Factor on the Poiseuille resistance of channel and restrictor; ASSUMED from the
-    Womersley correction: at 100 kHz a 200 µm channel has Womersley number ≈ 25,
-    for which the oscillatory wall friction is several times the steady value."""
+    Womersley correction: at 70 kHz a 200 µm channel has Womersley number ≈ 20,
+    for which the oscillatory wall friction is a few times the steady value. With
+    the nozzle below it sets the first mode's damping ≈ 0.12, so that the residual
+    oscillation is still visible ≈ 45 µs after the drop (C7)."""
     restrictor_length: float = 0.5e-3
     """[m]; ASSUMED."""
     restrictor_area: float = 2.0e-8
     """[m²]; ASSUMED."""
-    nozzle_radius: float = 15e-6
-    """r_n [m]; ASSUMED: a 30 µm nozzle, drops of some tens of pL."""
+    nozzle_radius: float = 20e-6
+    """r_n [m]; ASSUMED: a 40 µm nozzle, drops of ≈ 25 pL at ≈ 8 m/s from rest. The
+    nozzle's Poiseuille loss 8μ/(ωρr_n²) relative to its inertance dominates the
+    first mode's damping; a 30 µm nozzle damps it to ≈ 0.25, which kills the
+    residual oscillation within ≈ 20 µs, against C7's ≈ 45 µs."""
     nozzle_length: float = 60e-6
     """l_n [m]; ASSUMED."""
     piezo_gain: float = 1.6
@@ -115,8 +120,12 @@ class HeadParameters:
     ASSUMED inside C7's "a few to 20 %"."""
     refill_time: float = 150.0
     """τ_f [µs]; ASSUMED: refill slower than the 14–50 µs DoD periods."""
-    refill_shortening: float = 0.35
-    """κ: largest fraction of the nozzle's ink column missing at high DoD; ASSUMED."""
+    refill_shortening: float = 0.2
+    """κ: largest fraction of the nozzle's ink column missing at high DoD; ASSUMED. It
+    moves the first mode by ≈ 3 % in frequency and ≈ 8 % in damping over 20–70 kHz
+    (seed Fig. 10.6: a modest shift) and changes the speed of a drop jetted from
+    a channel at rest by < 0.6 m/s; the DoD curve's spread comes from the residual
+    oscillation (seed Sec. 10.1), see :func:`inkjet.evaluation.dod_curve`."""
     refill_half_volume: float = 60.0
     """φ_s [pL]: missing volume at which half of κ is reached; ASSUMED."""
     drop_sharpness: float = 0.3
