@@ -34,6 +34,8 @@ __all__ = ["DesignResult", "PulseDesign", "reference_output"]
 
 HORIZON_US = 100.0
 ORDER = 6
+HESSIAN = "exact"
+"""IPOPT with the exact Hessian (CasADi AD): 10–30 iterations; L-BFGS stalls on (10.4)."""
 
 
 def reference_output(
@@ -135,7 +137,7 @@ class PulseDesign:
             "ipopt.print_level": 0,
             "print_time": False,
             "ipopt.sb": "yes",
-            "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.hessian_approximation": HESSIAN,
             "ipopt.max_iter": int(max_iterations),
             "ipopt.tol": 1e-8,
         }

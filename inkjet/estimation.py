@@ -1,13 +1,19 @@
 """Identification of G_d and G_c and the DoD model set D_DoD (seed Sec. 10.2).
 
-Per DoD frequency f, channel n of a three-channel head jets a periodic train of
-standard pulses (a periodic input, informative at the harmonics of f, seed
-footnote 2). The PAINT signals y_n and y_{n+1}, with white measurement noise,
+Per DoD frequency f, channel n of a three-channel head jets a train of standard
+pulses at the mean rate f, with random start times (inside the free time of
+each period) and amplitudes (± 15 %): the operating point (mean refill) is the
+one of a periodic train, but the spectrum is filled between the harmonics of f
+(a strictly periodic train, seed footnote 2, is informative only at them, too
+sparse above 50 kHz to locate a first resonance near 72 kHz). The record starts
+from a channel at rest with the refill at its operating value (found by a
+warm-up run). The PAINT signals y_n and y_{n+1}, with white measurement noise,
 give Z_d = {u_n, y_n} and Z_c = {u_n, y_{n+1}}; order-6 output-error models
 (OE(6, 6, 1), eq. (6.4) with covariance (6.7)) of G_d and G_c are identified
 with :func:`casadi_oed.identify`, keeping Ts = 0.1 µs in the metadata, and
-checked on a fresh validation experiment (fit as MATLAB ``compare``,
-100 (1 − ‖y − ŷ‖/‖y − ȳ‖)). Eq. (10.1): y_n = G_c u_{n−1} + G_d u_n + G_c u_{n+1}.
+checked on a fresh validation experiment with ``casadi_oed.compare(...).fit``
+(simulation NRMSE as MATLAB ``compare``). Eq. (10.1):
+y_n = G_c u_{n−1} + G_d u_n + G_c u_{n+1}.
 
 The first resonance of each G_d (the lowest-frequency lightly damped pole pair
 of F) is mapped to continuous time, s = ln z / Ts, frequency |s|/2π and damping
@@ -50,7 +56,6 @@ __all__ = [
     "ModelSet",
     "Resonance",
     "first_resonance",
-    "fit_percent",
     "identify_at",
     "identify_sweep",
     "periodic_experiment",
@@ -71,15 +76,6 @@ NOISE_STD = 3e-4
 direct signal, "small" as in seed Sec. 10.2 (model uncertainty negligible). The
 cross-talk signal is ≈ 12 % of the direct one, so at 1e-3 its NRMSE fit on fresh
 data is capped near 92 % by the noise alone; at 3e-4 the cap is ≈ 97 %."""
-
-
-def fit_percent(measured: np.ndarray, predicted: np.ndarray) -> float:
-    """NRMSE fit [%], as MATLAB ``compare``: 100 (1 − ‖y − ŷ‖ / ‖y − mean y‖)."""
-    measured, predicted = np.asarray(measured, float), np.asarray(predicted, float)
-    return float(
-        100
-        * (1 - np.linalg.norm(measured - predicted) / np.linalg.norm(measured - measured.mean()))
-    )
 
 
 def simulate_model(numerator: np.ndarray, denominator: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -457,11 +453,9 @@ def identify_at(
                 f"no decimation of the {data.metadata['output']} data at {dod_frequency:g} kHz "
                 "gave a model with a fast-rate equivalent"
             )
-    fits = []
     validation = periodic_experiment(head, dod_frequency, rng, **experiment)[:2]
-    for model, data in zip(fast, validation, strict=True):
-        poly = model.structure.polynomials(model.theta)
-        fits.append(fit_percent(data.y, simulate_model(poly["b"], poly["f"], data.u)))
+    # Simulation fit on fresh data (NRMSE, as MATLAB compare), at 10 MHz.
+    fits = [oed.compare(model, data).fit for model, data in zip(fast, validation, strict=True)]
     return ChannelModels(
         dod_frequency,
         fast[0],

@@ -21,7 +21,7 @@ from casadi_oed.errors import InputError
 from .model import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
 from .pulse import pulse_length, pulse_train
 
-__all__ = ["DoDCurve", "dod_curve", "placement_errors", "test_bitmap"]
+__all__ = ["DoDCurve", "dod_curve", "neighbour_effect", "placement_errors", "test_bitmap"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,24 @@ def dod_curve(
         record = drops(simulation, np.ceil(starts / SAMPLING_TIME_US).astype(int), parameters)
         speeds[row] = record[0].speed
     return DoDCurve(frequencies, speeds)
+
+
+def neighbour_effect(head: Printhead, zeta: np.ndarray, delay: float) -> float:
+    """|Δv| [m/s] of the middle channel's drop when both neighbours jet too.
+
+    The cross-talk of eq. (10.2) measured on the simulator: channels 0 and 2 of
+    a three-channel head jet the same pulse delayed by ``delay`` (t_a, the even
+    channels), channel 1 jets at t = 0; the difference to channel 1 jetting alone.
+    """
+    if head.n_channels != 3:
+        raise InputError(f"head must have 3 channels, got {head.n_channels}")
+    n = round((float(pulse_length(zeta)) + delay + 40.0) / SAMPLING_TIME_US)
+    u = np.zeros((3, n))
+    u[1] = pulse_train(zeta, [0.0], n)
+    alone = _channel_drops(head.simulate(u), 1, np.zeros(1), head.parameters)[0]
+    u[0] = u[2] = pulse_train(zeta, [delay], n)
+    together = _channel_drops(head.simulate(u), 1, np.zeros(1), head.parameters)[0]
+    return float(abs(np.nan_to_num(together) - np.nan_to_num(alone)))
 
 
 def test_bitmap() -> np.ndarray:

@@ -19,7 +19,7 @@ from casadi_oed.demo import DemoStep
 
 from .design import PulseDesign, reference_output
 from .estimation import identify_sweep, linearised_resonance
-from .evaluation import dod_curve, placement_errors, test_bitmap
+from .evaluation import dod_curve, neighbour_effect, placement_errors, test_bitmap
 from .model import HeadParameters, Printhead, perturbed
 from .plots import plot_bode, plot_dod_curves, plot_placement, plot_pulses
 from .pulse import STANDARD_PULSE
@@ -71,6 +71,18 @@ def run_chapter(
     frequencies = np.arange(20.0, 70.1, 2.5)
     curves = {name: dod_curve(head1, zeta, frequencies) for name, zeta in pulses.items()}
     spreads = {name: curve.spread for name, curve in curves.items()}
+    # Mechanism: the same DoD curves with the channel put at rest before every pulse
+    # (refill kept): what is left is the refill effect, the rest is residual oscillation.
+    quiet = {
+        name: dod_curve(head1, zeta, frequencies[::2], quiet=True).spread
+        for name, zeta in pulses.items()
+        if name != "nominal"
+    }
+    crosstalk = {
+        "t_a = 0": neighbour_effect(head3, robust.zeta, 0.0),
+        f"t_a = {robust.delay:.2f} µs": neighbour_effect(head3, robust.zeta, robust.delay),
+        "standard, t_a = 0": neighbour_effect(head3, STANDARD_PULSE, 0.0),
+    }
     perturbations = {}
     for name in ("speed_of_sound", "viscosity", "nozzle_radius"):
         for factor in (0.9, 1.1):
@@ -110,6 +122,7 @@ def run_chapter(
         _save(plot_placement(placements), output / "inkjet_bitmap.png"),
     ]
     ratio = spreads["standard"] / spreads["robust"]
+    advantage = [v["ratio"] for v in perturbations.values()]
     checks = [
         ("fit G_d >= 95%", min(direct_fits) >= 95, f"min {min(direct_fits):.1f}%"),
         ("fit G_c >= 95%", min(cross_fits) >= 95, f"min {min(cross_fits):.1f}%"),
@@ -117,7 +130,8 @@ def run_chapter(
         (
             "spread ratio >= 4",
             ratio >= 4,
-            f"{spreads['standard']:.2f}->{spreads['robust']:.2f} m/s, x{ratio:.2f}",
+            f"{spreads['standard']:.2f}->{spreads['robust']:.2f} m/s, x{ratio:.2f}; "
+            f"robust at rest before each pulse {quiet['robust']:.2f} m/s",
         ),
         (
             "robust wc <= nominal wc",
@@ -130,14 +144,24 @@ def run_chapter(
             f"{spreads['robust']:.2f} vs {spreads['nominal']:.2f} m/s",
         ),
         (
-            "perturbed heads keep advantage",
-            all(v["ratio"] > 1 for v in perturbations.values()),
-            f"ratios {min(v['ratio'] for v in perturbations.values()):.2f}-"
-            f"{max(v['ratio'] for v in perturbations.values()):.2f}",
+            "perturbed ±10% heads keep advantage",
+            min(advantage) > 1,
+            f"standard/robust {min(advantage):.2f}-{max(advantage):.2f}",
+        ),
+        (
+            "spread is residual oscillation",
+            quiet["standard"] < 0.25 * spreads["standard"],
+            f"standard {spreads['standard']:.2f} m/s, channel at rest before each pulse "
+            f"{quiet['standard']:.2f} m/s",
         ),
     ]
     summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
-    summary += f"; t_a = {robust.delay:.2f} µs (nominal design {nominal_design.delay:.2f} µs)"
+    removed = crosstalk["t_a = 0"] - crosstalk[f"t_a = {robust.delay:.2f} µs"]
+    summary += (
+        f"; t_a = {robust.delay:.2f} µs (nominal design {nominal_design.delay:.2f} µs): "
+        f"neighbours change the robust drop by {crosstalk['t_a = 0']:.2f} m/s at t_a = 0, "
+        f"{crosstalk[f't_a = {robust.delay:.2f} µs']:.2f} m/s at t_a ({removed:+.2f})"
+    )
     return {
         "summary": summary,
         "dod_frequencies_khz": list(map(float, dod_frequencies)),
@@ -150,6 +174,8 @@ def run_chapter(
             "damping": list(model_set.damping_bounds),
         },
         "spreads_m_per_s": spreads,
+        "quiet_channel_spreads_m_per_s": quiet,
+        "neighbour_speed_change_m_per_s": crosstalk,
         "spread_ratio": ratio,
         "worst_case": {"robust": robust.worst_case, "nominal": nominal_worst},
         "delay_us": {"robust": robust.delay, "nominal": nominal_design.delay},
