@@ -417,7 +417,7 @@ class ChannelModels:
     mean_refill : float
         φ̄ [pL] during the identification experiment.
     direct_identified, cross_identified : casadi_oed.Estimate
-        The estimates :func:`casadi_oed.identify` returned, at Ts_id = 0.5 µs.
+        The estimates :func:`casadi_oed.identify` returned, at Ts_id = 0.8 µs.
     """
 
     dod_frequency: float

@@ -184,6 +184,7 @@ def run_chapter(
         "perturbed_heads": perturbations,
         "placement_rms_um": {k: v["rms_um"].tolist() for k, v in placements.items()},
         "files": figures,
+        "checks": {name: bool(ok) for name, ok, _ in checks},
         "checks_passed": int(sum(ok for _, ok, _ in checks)),
         "checks_total": len(checks),
     }

@@ -37,6 +37,14 @@ Physics (one channel, lumped; units pL, µs, bar, V)
   the drop speed is √(v_peak² − v_cap²) (kinetic energy minus surface energy),
   its volume ∫ q_drop dt; no drop when v_peak ≤ v_cap.
 
+Balance of the DoD mechanism (seed Sec. 10.1): the drop speed is a function of
+the channel state when the pulse fires. With the standard pulse the first mode
+(≈ 72 kHz, damping ≈ 0.11) still rings 45 µs after the drop, and the next pulse
+adds to it: the DoD curve over 20–70 kHz spreads by ≈ 11.5 m/s. Put the channel
+at rest before every pulse (keeping the refill, ``dod_curve(..., quiet=True)``)
+and the spread falls to ≈ 0.5 m/s: the refill only shifts the first mode by
+≈ 1.3 kHz and its damping by ≈ 0.006 (the model set D_DoD).
+
 Numerics: one RK4 step of Ts = 0.1 µs (10 MHz) with the input held, a CasADi
 ``Function`` built once per array size; :meth:`Printhead.simulate` re-calls its
 ``mapaccum`` over chunks of samples with new inputs and parameter numbers, and

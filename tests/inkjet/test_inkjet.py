@@ -6,10 +6,16 @@ import numpy as np
 import pytest
 from scipy.signal import cont2discrete, ss2tf
 
+import casadi_oed as oed
 from casadi_oed.errors import InputError, SolverError
 from inkjet.design import PulseDesign, reference_output
-from inkjet.estimation import identify_sweep, linearised_resonance, to_fast_rate
-from inkjet.evaluation import dod_curve
+from inkjet.estimation import (
+    identify_sweep,
+    linearised_resonance,
+    periodic_experiment,
+    to_fast_rate,
+)
+from inkjet.evaluation import dod_curve, neighbour_effect
 from inkjet.model import HeadParameters, Printhead
 from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_signal, pulse_train
 
@@ -19,14 +25,16 @@ def sweep():
     head = Printhead(HeadParameters(), 3)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return identify_sweep(head, [20.0, 40.0], np.random.default_rng(1))
+        return identify_sweep(head, [20.0, 60.0], np.random.default_rng(1))
 
 
 def test_linearisation_matches_simulated_small_pulse_in_time_and_frequency():
     head = Printhead(HeadParameters(), 1)
     linear = head.linearise(0.0)
-    u = 0.5 * pulse_train(STANDARD_PULSE, [0.0], 2000)  # 12.5 V: far below jetting
-    simulated = head.simulate(u).y[0]
+    u = 0.3 * pulse_train(STANDARD_PULSE, [0.0], 2000)  # 7.5 V: below the jetting threshold
+    simulation = head.simulate(u)
+    assert simulation.velocity.max() < HeadParameters().capillary_speed
+    simulated = simulation.y[0]
     state = np.zeros(linear["A"].shape[0])
     predicted = np.zeros(u.size)
     for t in range(u.size):
@@ -62,15 +70,27 @@ def test_fast_rate_map_matches_zero_order_hold_of_the_continuous_system():
     np.testing.assert_allclose(numerator, fast[0][0], atol=1e-10)
 
 
-def test_identified_models_fit_fresh_data_and_locate_the_resonance(sweep):
+def test_identified_models_fit_fresh_data_and_contain_the_linearisation(sweep):
     models, model_set = sweep
     head = Printhead(HeadParameters(), 1)
+    for model in models:
+        # Identified vs fresh data, twice: the stored fit and a new record.
+        assert model.direct_fit >= 95.0
+        assert model.cross_fit >= 95.0
+        fresh = periodic_experiment(
+            Printhead(HeadParameters(), 3), model.dod_frequency, np.random.default_rng(7)
+        )
+        assert oed.compare(model.cross, fresh[1]).fit >= 95.0
+        # Identified vs the simulator's linearisation at the same refill.
+        linear = linearised_resonance(head, model.mean_refill)
+        assert abs(model.resonance.frequency - linear.frequency) < 0.3
+        assert abs(model.resonance.damping - linear.damping) < 0.003
+        assert model_set.contains(linear.frequency, linear.damping)
     low = models[0]
-    assert low.direct_fit >= 95.0
-    linear = linearised_resonance(head, low.mean_refill)
-    assert abs(low.resonance.frequency - linear.frequency) < 1.0
     assert low.direct.metadata["sampling_time_us"] == pytest.approx(0.1)
     assert np.all(np.isfinite(low.direct_identified.covariance))
+    # The refill moves the first resonance up between 20 and 60 kHz.
+    assert models[1].resonance.frequency > models[0].resonance.frequency + 0.4
     with pytest.raises(InputError, match="dod_frequency = 80 kHz is outside"):
         model_set.check_dod(80.0)
 
@@ -136,6 +156,35 @@ def test_dod_curve_drop_speeds_and_threshold():
     # The first drop starts from rest: the same speed at every DoD frequency.
     assert curve.speeds[0, 0] == pytest.approx(curve.speeds[1, 0], rel=1e-9)
     assert 5.0 < curve.speeds[0, 0] < 12.0
+    # The 70 kHz train rings up the residual oscillation of the first mode (≈ 72 kHz).
+    assert curve.speeds[1, -1] > curve.speeds[1, 0] + 3.0
     weak = STANDARD_PULSE.copy()
     weak[3] = 5.0
     assert np.all(np.isnan(dod_curve(head, weak, np.array([20.0]), n_drops=2).speeds))
+
+
+def test_dod_spread_is_caused_by_residual_oscillation():
+    """Standard pulse: the spread collapses when the channel is at rest before each pulse."""
+    head = Printhead(HeadParameters(), 1)
+    frequencies = np.array([20.0, 35.0, 45.0, 70.0])
+    ringing = dod_curve(head, STANDARD_PULSE, frequencies)
+    at_rest = dod_curve(head, STANDARD_PULSE, frequencies, quiet=True)
+    assert ringing.spread > 8.0
+    assert at_rest.spread < 0.1 * ringing.spread
+    # The first drop of every train starts from rest either way.
+    np.testing.assert_allclose(ringing.speeds[:, 0], at_rest.speeds[:, 0], rtol=1e-9)
+
+
+def test_delay_between_neighbours_reduces_their_effect_on_a_drop(sweep):
+    _, model_set = sweep
+    nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
+    cross = model_set.cross.structure.polynomials(model_set.cross.theta)
+    reference = reference_output(nominal["b"], nominal["f"])
+    result = PulseDesign(1).solve(
+        [(nominal["b"], nominal["f"])], (cross["b"], cross["f"]), reference
+    )
+    assert 5.0 < result.delay < 9.0
+    head = Printhead(HeadParameters(), 3)
+    assert neighbour_effect(head, result.zeta, result.delay) < neighbour_effect(
+        head, result.zeta, 0.0
+    )
