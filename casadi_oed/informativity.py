@@ -518,9 +518,7 @@ def minimum_sinusoids(
     tolerance = _check_tolerance(tolerance)
     if method == "theory":
         try:
-            return math.ceil(
-                required_richness(structure, experiment.theta, controller_id, setting) / 2
-            )
+            return math.ceil(required_richness(structure, theta, controller_id, setting) / 2)
         except InputError as error:
             warnings.warn(
                 f"closed-form theory not applicable ({error}); counting with the rank of (6.6)",
@@ -530,14 +528,12 @@ def minimum_sinusoids(
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     k = structure.n_params
     information = information_matrix(
-        structure, experiment.theta, noise_variance, 1, 0.0, controller_id, setting, rtol=1e-12
+        structure, theta, noise_variance, 1, 0.0, controller_id, setting, rtol=1e-12
     )
     # One generic frequency inside each of k + 1 equal bands of (0, π), in random order.
     bands = np.arange(k + 1) + generator.uniform(0.2, 0.8, k + 1)
     omega = generator.permutation(np.pi * bands / (k + 1))
-    rows = excitation_responses(structure, experiment.theta, controller_id, omega, setting)[
-        "excitation"
-    ]
+    rows = excitation_responses(structure, theta, controller_id, omega, setting)["excitation"]
     for count in range(k + 2):
         result = _result(structure, information, tolerance)
         if result.informative:
