@@ -27,6 +27,7 @@ from .errors import DimensionError, InputError, InputTypeError, NotInformativeEr
 from .experiment import Dataset
 from .files import read_json, save_json
 from .models import ParametricModel, model_from_dict
+from .polynomials import max_root_modulus
 from .structures import PolynomialStructure
 
 __all__ = [
@@ -35,6 +36,7 @@ __all__ = [
     "Prior",
     "describe_direction",
     "identify",
+    "steady_state_start",
     "uninformative_directions",
 ]
 
@@ -294,6 +296,22 @@ def identify(
     sigma2 = max(float(eps @ eps) / n, 1e-32 * float(y @ y) / n)
     weight = noise_variance if noise_variance is not None else sigma2
     information = gram / weight if prior is None else gram / weight + prior.information
+    # Informativity is decided on the steady part of the record (item 8 of issue 9):
+    # the start-up transient of the predictor filters depends on the unknown state
+    # at t = 0 and makes a sinusoid or a constant look informative (λmin/λmax
+    # ~1e-3..1e-6), while the spectrum of such data only carries 2 (or 1) directions.
+    start = steady_state_start(structure, theta)
+    steady = psi[start:]
+    if steady.shape[0] >= _MIN_STEADY_FACTOR * k:
+        steady_information = (steady.T @ steady) * (n / steady.shape[0]) / weight
+        if prior is not None:
+            steady_information = steady_information + prior.information
+        where = f"in steady state (samples t >= {start} of {n}, after the predictor's start-up)"
+    else:
+        steady_information, where = information, "over the whole record (it never settles)"
+    _check_informative(
+        structure, steady_information, theta, settings.informativity_tolerance, where
+    )
     _check_informative(structure, information, theta, settings.informativity_tolerance)
     covariance = np.linalg.inv(information)
     return Estimate(
@@ -304,7 +322,7 @@ def identify(
         n_samples=n,
         iterations=iterations,
         information=0.5 * (information + information.T),
-        metadata={"criterion": sigma2, "prior": prior is not None},
+        metadata={"criterion": sigma2, "prior": prior is not None, "steady_start": start},
     )
 
 
@@ -395,8 +413,55 @@ def describe_direction(direction: np.ndarray, names: list[str]) -> str:
     return " ".join(f"{c:+.3g}*{names[i]}" for i, c in enumerate(direction) if abs(c) > 1e-3)
 
 
+_MIN_STEADY_FACTOR = 2
+"""The steady part of a record decides informativity when it has >= 2k samples."""
+
+_TRANSIENT_DECAY = 1e-8
+"""Start-up transients count as decayed below this fraction of their initial size."""
+
+
+def steady_state_start(structure: PolynomialStructure, theta: Any) -> int:
+    """First sample at which the predictor's start-up transient has decayed.
+
+    ψ(t, θ) is made of y, u, ε filtered by D/(C F), B D/(C F²), 1/C² … (all
+    started at rest) and shifted by up to the model's lags. The part due to the
+    unknown signals before t = 0 is a free response of these filters: a sum of
+    modes t^m ρ^t (m < 4, ρ the largest root modulus of C and F) after the
+    numerator and shift lags. It is below :data:`_TRANSIENT_DECAY` of its size
+    from the returned sample on; FIR and ARX predictors settle after their lags.
+
+    Parameters
+    ----------
+    structure : PolynomialStructure
+    theta : array_like, shape (k,)
+        Where the predictor is evaluated (its C and F must be stable).
+
+    Returns
+    -------
+    int
+        t₀ ≥ 0.
+    """
+    polynomials = structure.polynomials(theta)
+    lags = sum(structure.orders.values())
+    radius = max(max_root_modulus(polynomials["c"]), max_root_modulus(polynomials["f"]))
+    if radius <= 0.0:
+        return int(lags)
+    if radius >= 1.0:
+        return np.iinfo(np.int64).max // 2
+    # Smallest t with (t + 1)^3 ρ^t <= decay: iterate t = (3 ln(t + 1) − ln decay)/(−ln ρ),
+    # a contraction from t = 0 (the fixed point is approached from below).
+    rate, settle = -np.log(radius), 0.0
+    for _ in range(200):
+        settle = (3.0 * np.log1p(settle) - np.log(_TRANSIENT_DECAY)) / rate
+    return int(lags + np.ceil(settle))
+
+
 def _check_informative(
-    structure: PolynomialStructure, information: np.ndarray, theta: np.ndarray, tolerance: float
+    structure: PolynomialStructure,
+    information: np.ndarray,
+    theta: np.ndarray,
+    tolerance: float,
+    where: str = "",
 ) -> None:
     """Raise NotInformativeError naming the directions the data cannot identify."""
     directions = uninformative_directions(information, tolerance)
@@ -404,9 +469,15 @@ def _check_informative(
         return
     names = structure.parameter_names
     described = [describe_direction(column, names) for column in directions.T]
+    why = (
+        f" {where}; the excitation is not persistently exciting enough for this structure "
+        "(seed 11.2: e.g. one sinusoid carries 2 directions, a constant 1)"
+        if where
+        else ""
+    )
     raise NotInformativeError(
-        f"the data are not informative for {structure!r}: {directions.shape[1]} parameter "
-        f"direction(s) cannot be identified: " + "; ".join(described),
+        f"the data are not informative for {structure!r}{why}: {directions.shape[1]} "
+        f"parameter direction(s) cannot be identified: " + "; ".join(described),
         directions=directions,
         parameter_names=names,
         theta=theta,

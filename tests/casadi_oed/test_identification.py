@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 import casadi_oed as oed
+from casadi_oed import informativity
 from casadi_oed.errors import DimensionError, InputError, NotInformativeError, UnstableModelError
+from casadi_oed.identification import steady_state_start
 from casadi_oed.residuals import residual_tests
 from tests.structure_examples import EXAMPLES
 
@@ -190,3 +192,67 @@ def test_closed_loop_without_excitation_and_simple_controller_is_not_informative
     richer = control.tf([0.3, -0.1, 0.05], [1.0, 0.0, 0.0], True)
     data = oed.simulate(plant, np.zeros(2000), controller=richer, rng=17)
     assert oed.identify(structure, data).theta.shape == (4,)
+
+
+# -- issue 9, item 8: informativity decided on the steady part of the record -------------
+OE22 = oed.OE(nb=2, nf=2, nk=1)
+OE22_THETA = np.array([0.5, 0.3, -1.2, 0.5])  # F roots at |z| = 0.71
+
+
+def _open_loop_data(r: np.ndarray, seed: int) -> oed.Dataset:
+    return oed.simulate(oed.Plant(OE22, OE22_THETA, 0.1), r, rng=np.random.default_rng(seed))
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("line", [0.7, 0.0], ids=["one sinusoid", "constant"])
+def test_one_sinusoid_or_a_constant_is_not_informative_for_oe22(line, seed):
+    # OE(2, 2) in open loop needs r sufficiently rich of order nb + nf = 4 (seed 11.2):
+    # a sinusoid gives 2 of the 4 conditions, a constant 1. The start-up transient used
+    # to make the 800-sample information look regular (λmin/λmax ~1e-3..1e-6).
+    r = np.cos(line * np.arange(800))
+    with pytest.raises(NotInformativeError) as caught:
+        oed.identify(OE22, _open_loop_data(r, seed))
+    error = caught.value
+    lost = OE22.n_params - informativity.predicted_rank(OE22, OE22_THETA, [line])
+    assert lost == (2 if line else 3)  # the theory's count, checked by hand above
+    assert error.directions.shape == (OE22.n_params, lost)
+    assert "steady state" in str(error) and "b1" in str(error) and "f1" in str(error)
+    # The directions are exactly those the line spectrum cannot see, computed in the
+    # frequency domain (6.6) at the same θ (OE with H = 1 in open loop: no noise part).
+    spectrum = informativity.multisine_information(OE22, error.theta, 0.1, [line], N=800)
+    residual = np.linalg.norm(spectrum @ error.directions) / np.linalg.norm(spectrum)
+    assert residual < 1e-8
+
+
+def test_rich_enough_excitation_stays_informative_for_oe22():
+    # Two sinusoids give the 4 conditions OE(2, 2) needs, and white noise all of them:
+    # both identify, and θ0 lies in the 99.9 % ellipsoid (χ²₀.₉₉₉(4) = 18.47).
+    t = np.arange(800)
+    for r in (np.cos(0.7 * t) + np.cos(2.1 * t), np.random.default_rng(3).standard_normal(800)):
+        estimate = oed.identify(OE22, _open_loop_data(r, 4))
+        offset = estimate.theta - OE22_THETA
+        assert offset @ estimate.information @ offset < 18.47
+        assert 0 < estimate.metadata["steady_start"] < 200
+
+
+def test_one_sinusoid_is_informative_for_arx22_and_with_a_prior():
+    # ARX(2, 2): the noise excites the a-directions, one sinusoid the b-directions
+    # (ν = nb = 2); OE(2, 2) with a regular prior is informative whatever the data.
+    arx = oed.ARX(na=2, nb=2, nk=1)
+    r = np.cos(0.7 * np.arange(800))
+    data = oed.simulate(oed.Plant(arx, [-1.2, 0.5, 0.5, 0.3], 0.1), r, rng=5)
+    assert np.all(np.isfinite(oed.identify(arx, data).covariance))
+    prior = oed.Prior(OE22_THETA, 100.0 * np.eye(4))
+    estimate = oed.identify(OE22, _open_loop_data(r, 5), prior=prior, noise_variance=0.1)
+    assert np.linalg.eigvalsh(estimate.information).min() >= 100.0 - 1e-9
+
+
+def test_steady_state_start_follows_the_slowest_predictor_pole():
+    # ARX has a FIR predictor: it settles after its lags. OE with F = (1 − ρ z⁻¹)²:
+    # (t + 1)³ ρ^t ≤ 1e-8 plus the lags (nb + nf + nk = 5), solved here by brute force.
+    assert steady_state_start(oed.ARX(na=2, nb=2, nk=3), np.zeros(4)) == 7
+    for rho in (0.5, 0.9, 0.99):
+        theta = np.array([1.0, 0.0, -2 * rho, rho**2])
+        t = np.arange(20000)
+        settled = int(np.flatnonzero((t + 1.0) ** 3 * rho**t <= 1e-8)[0])
+        assert steady_state_start(OE22, theta) == 5 + settled
