@@ -130,6 +130,7 @@ def maximize_ratio_on_ball(
     denominator_floor: np.ndarray | None = None,
     tolerance: float = 1e-12,
     max_iterations: int = 200,
+    accept_tolerance: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """max over ‖x‖ ≤ 1 of n(x)/d(x) = x̃ᵀ N x̃ / x̃ᵀ D x̃ (x̃ = [x; 1]), Dinkelbach's iteration.
 
@@ -141,6 +142,10 @@ def maximize_ratio_on_ball(
     φ(ζ) ≤ φ(ζ_j) − (ζ − ζ_j) d_min, so ζ* ≤ ζ_j + φ(ζ_j)/d_min, and the
     iteration stops when that bound is within ``tolerance`` of the attained
     ratio (without a floor: when ζ stops increasing by more than ``tolerance``).
+    Rounding can stop the bracket from closing to ``tolerance`` (a step that no
+    longer raises ζ nor lowers the bound): such a problem, or one still open
+    after ``max_iterations``, is returned with its bracket when the bracket is
+    within ``accept_tolerance`` (relative); only a wider one is a failure.
 
     Parameters
     ----------
@@ -155,6 +160,9 @@ def maximize_ratio_on_ball(
     tolerance : float
         Relative accuracy at which the iteration stops.
     max_iterations : int
+    accept_tolerance : float
+        Relative width of the bracket [ζ, upper] accepted when the iteration
+        stalls or runs out of iterations (the answer is then ζ to that accuracy).
 
     Returns
     -------
@@ -169,7 +177,8 @@ def maximize_ratio_on_ball(
     Raises
     ------
     SolverError
-        If some problem has not converged after ``max_iterations``.
+        If some problem stalls, or is still open after ``max_iterations``, with a
+        bracket wider than ``accept_tolerance``.
     """
     n, size, _ = numerator.shape
     q_num, l_num, c_num = _split(numerator)
@@ -205,17 +214,38 @@ def maximize_ratio_on_ball(
             converged = np.where(improved, new - z, 0.0) <= tolerance * scale
         else:
             phi = np.maximum(np.maximum(top - z * bottom, model), 0.0)  # φ(ζ_j) ≥ 0
-            upper[active] = np.minimum(upper[active], z + phi / denominator_floor[active])
-            converged = upper[active] - zeta[active] <= tolerance * scale
+            previous = upper[active]
+            upper[active] = np.minimum(previous, z + phi / denominator_floor[active])
+            gap = upper[active] - zeta[active]
+            converged = gap <= tolerance * scale
+            # A step that neither raises ζ nor lowers the bound is at rounding level:
+            # accept a narrow bracket now (issue 9, item 3), flag a wide one.
+            stalled = ~improved & (upper[active] >= previous)
+            if np.any(stalled & ~converged & (gap > accept_tolerance * scale)):
+                _raise_open(active[stalled & ~converged], zeta, upper, "stalled", iteration)
+            converged |= stalled
         active = active[~converged]
         if active.size == 0:
-            # (upper < ζ only by rounding, when ζ rose by an ulp after φ reached 0.)
-            upper = zeta.copy() if denominator_floor is None else np.maximum(upper, zeta)
-            return zeta, x, upper, iteration
+            break
+    else:
+        gap = upper[active] - zeta[active]
+        wide = gap > accept_tolerance * np.maximum(zeta[active], np.finfo(float).tiny)
+        if np.any(wide):
+            _raise_open(active[wide], zeta, upper, "max_iterations", max_iterations)
+    # (upper < ζ only by rounding, when ζ rose by an ulp after φ reached 0.)
+    upper = zeta.copy() if denominator_floor is None else np.maximum(upper, zeta)
+    return zeta, x, upper, iteration
+
+
+def _raise_open(
+    problems: np.ndarray, zeta: np.ndarray, upper: np.ndarray, status: str, iterations: int
+) -> None:
+    first = problems[0]
     raise SolverError(
-        f"Dinkelbach iteration did not converge in {max_iterations} iterations at "
-        f"{active.size} problem(s) (first index {active[0]}, ζ = {zeta[active[0]]:.6g}, "
-        f"upper bound {upper[active[0]]:.6g})",
+        f"Dinkelbach iteration {'stalled' if status == 'stalled' else 'did not converge'} "
+        f"after {iterations} iterations at {problems.size} problem(s) (first index {first}, "
+        f"ζ = {zeta[first]:.12g}, upper bound {upper[first]:.12g}, relative gap "
+        f"{(upper[first] - zeta[first]) / max(zeta[first], np.finfo(float).tiny):.3g})",
         solver="dinkelbach",
-        status="max_iterations",
+        status=status,
     )

@@ -81,3 +81,32 @@ def test_duration_to_match_finds_the_smallest_length():
     assert white.cost <= shaped.cost * (1 + 1e-6)
     with pytest.raises(oed.InputError, match="N_max"):
         costless_duration(ARX, THETA, 1.0, [constraint], RICH_CONTROLLER, N_max=1)
+
+
+@pytest.mark.parametrize("measure", [oed.Sensitivity(), oed.ComplementarySensitivity()])
+def test_costless_duration_through_unbounded_worst_cases_case_c1(measure):
+    # Issue 9, item 4: the bisection starts at N = 1, where U is so large that the worst
+    # case is unbounded (some θ ∈ U destabilises the loop) or barely bounded; that is
+    # "not validated", never a crash (Dinkelbach used to raise at ζ = 1.00001).
+    from casadi_oed.cases import landau, landau_controller
+    from casadi_oed.design.duration import _noise_only_passes
+    from casadi_oed.design.problem import DesignContext, information_terms
+
+    structure, theta = oed.ARX(na=4, nb=2, nk=3), landau().theta0
+    controller = landau_controller()
+    omega = np.linspace(1e-3, np.pi, 30)
+    constraint = oed.RobustPerformanceConstraint(measure, controller, 2.0, omega)
+    n_star = costless_duration(structure, theta, 0.1, [constraint], controller)
+    assert isinstance(n_star, int) and n_star > 1
+    context = DesignContext(structure, theta, 0.1, 1, controller, "closed", MASpectrum(1))
+    noise, _ = information_terms(context)
+    context.transform = np.eye(structure.n_params)
+    context.N = 1
+    check = constraint.check(context, noise)
+    assert not check.passed and check.margin > 1.0
+    # The answer is the smallest passing N, checked directly on both sides.
+    outcome = {}
+    for n in (n_star - 1, n_star):
+        context.N = n
+        outcome[n] = _noise_only_passes(context, [constraint], noise)
+    assert outcome == {n_star - 1: False, n_star: True}

@@ -15,6 +15,7 @@ import control
 import numpy as np
 import pytest
 
+import casadi_oed as oed
 from casadi_oed.cases import landau, landau_controller
 from casadi_oed.errors import (
     DimensionError,
@@ -242,6 +243,51 @@ def test_dinkelbach_certificate_and_non_convergence():
     with pytest.raises(SolverError) as error:
         maximize_ratio_on_ball(numerator, denominator, parts_at, max_iterations=1)
     assert error.value.status == "max_iterations"
+
+
+def test_dinkelbach_stalled_at_rounding_returns_its_bracket_wide_stall_raises():
+    """Issue 9, item 3: on Landau with a 64× larger ellipsoid one frequency used to raise
+    "did not converge ... ζ = 3852.53, upper bound 3852.53" (gap 8e-12 against 1e-12).
+    A bracket narrowed to rounding level is an answer; an open one still raises."""
+    c1 = landau()
+    structure = ARX(na=4, nb=2, nk=c1.nk)
+    rng = np.random.default_rng(0)
+    plant = oed.Plant(structure, c1.theta0, 0.1)
+    data = oed.simulate(plant, rng.standard_normal(2000), controller=landau_controller(), rng=rng)
+    estimate = oed.identify(structure, data)
+    controller = control.tf([0.710419, -1.515684, 0.863239], [1.0, -1.0, 0.0], True)
+    small = estimate.ellipsoid(0.95)
+    ellipsoid = Ellipsoid(small.center, small.information, 64 * small.chi2, 0.95)
+    omega = np.linspace(1e-3, np.pi, 400)
+    measure = ComplementarySensitivity()
+    exact = worst_case_performance(ellipsoid, structure, controller, omega, measure=measure)
+    finite = np.isfinite(exact.value)
+    assert 20 < finite.sum() < omega.size  # both bounded and unbounded frequencies
+    assert np.all(exact.upper[finite] >= exact.value[finite])
+    assert np.all(exact.upper[finite] - exact.value[finite] <= 1e-6 * exact.value[finite])
+    # The frequency that stalled, against the independent S-lemma LMI (Clarabel, ~1e-8).
+    lmi = worst_case_performance(
+        ellipsoid, structure, controller, omega[[23]], measure=measure, method="lmi"
+    )
+    assert exact.value[23] == pytest.approx(lmi.value[0], rel=1e-6)
+    report = validate_controller(ellipsoid, structure, controller, omega, 2.0, measure=measure)
+    assert not report.passed
+
+    # An iteration stopped with an open bracket (one step, a valid floor) is a failure.
+    numerator = np.array([[[2.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 1.0]]])
+    denominator = np.array([[[0.5, 0.1, 0.2], [0.1, 0.3, 0.1], [0.2, 0.1, 1.0]]])
+
+    def parts_at(x, index):
+        t = np.concatenate([x, np.ones((x.shape[0], 1))], axis=1)
+        return (
+            np.einsum("ni,nij,nj->n", t, numerator[index], t),
+            np.einsum("ni,nij,nj->n", t, denominator[index], t),
+        )
+
+    with pytest.raises(SolverError) as error:
+        maximize_ratio_on_ball(numerator, denominator, parts_at, np.array([0.1]), max_iterations=1)
+    assert error.value.status == "max_iterations"
+    assert "relative gap" in str(error.value)
 
 
 def test_lmi_rank_one_decomposition_of_a_degenerate_dual():
