@@ -8,11 +8,25 @@ import numpy as np
 
 from .errors import DimensionError, InputError, InputTypeError
 
-__all__ = ["as_float_array", "as_frequencies"]
+__all__ = [
+    "as_count",
+    "as_float_array",
+    "as_frequencies",
+    "as_number",
+    "as_sequence",
+    "check_positive_definite",
+    "inverse_of_positive_definite",
+]
 
 
 def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
-    """Convert ``value`` to a finite float array or raise naming ``name``."""
+    """Convert ``value`` to a finite float array or raise naming ``name``.
+
+    Text is refused even when it spells a number (``"1.5"``): a string where an
+    array belongs is almost always a mistake (issue 9, item 11).
+    """
+    if isinstance(value, str | bytes) or (isinstance(value, list | tuple) and _holds_text(value)):
+        raise InputTypeError(f"{name} must be numeric, got text {value!r}")
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -28,9 +42,144 @@ def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
     return array
 
 
+def _holds_text(value: list | tuple) -> bool:
+    try:
+        items = np.ravel(np.asarray(value, dtype=object))
+    except ValueError:  # ragged beyond what numpy can hold: the float conversion says so
+        return False
+    return any(isinstance(item, str | bytes) for item in items)
+
+
 def as_frequencies(omega: Any, name: str = "omega") -> np.ndarray:
     """A non-empty vector of finite frequencies (rad/sample) or an error naming ``name``."""
     omega = as_float_array(np.atleast_1d(omega), name)
     if omega.size == 0:
         raise InputError(f"{name} must contain at least one frequency, got an empty array")
     return omega
+
+
+def _range_text(
+    lower: float | None, upper: float | None, lower_open: bool, upper_open: bool
+) -> str:
+    parts = []
+    if lower is not None:
+        parts.append(f"{'>' if lower_open else '>='} {lower:g}")
+    if upper is not None:
+        parts.append(f"{'<' if upper_open else '<='} {upper:g}")
+    return " and ".join(parts)
+
+
+def as_number(
+    value: Any,
+    name: str,
+    *,
+    lower: float | None = None,
+    upper: float | None = None,
+    lower_open: bool = False,
+    upper_open: bool = False,
+) -> float:
+    """A finite real number within the given bounds, or an error naming ``name``.
+
+    Strings, booleans, ``None``, complex numbers and arrays with more than one
+    element are an :class:`InputTypeError` (``float("1")`` would silently accept a
+    string); NaN, inf and values out of range an :class:`InputError`, whose
+    message states the range allowed.
+    """
+    allowed = _range_text(lower, upper, lower_open, upper_open)
+    wanted = f"finite{' and ' + allowed if allowed else ''} (a real number)"
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating | np.ndarray
+    ):
+        raise InputTypeError(f"{name} must be {wanted}, got {type(value).__name__} {value!r}")
+    if isinstance(value, np.ndarray):
+        if value.size != 1 or not np.issubdtype(value.dtype, np.number):
+            raise InputTypeError(f"{name} must be {wanted}, got an array of shape {value.shape}")
+        if np.iscomplexobj(value):
+            raise InputTypeError(f"{name} must be {wanted}, got a complex value {value!r}")
+        value = value.reshape(())[()]
+    number = float(value)
+    outside = (
+        not np.isfinite(number)
+        or (lower is not None and (number < lower or (lower_open and number == lower)))
+        or (upper is not None and (number > upper or (upper_open and number == upper)))
+    )
+    if outside:
+        raise InputError(f"{name} must be {wanted}, got {value!r}")
+    return number
+
+
+def as_count(value: Any, name: str, minimum: int = 0) -> int:
+    """An integer >= ``minimum`` (Python or numpy integer, not bool or float)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InputTypeError(
+            f"{name} must be an integer >= {minimum}, got {type(value).__name__} {value!r}"
+        )
+    if value < minimum:
+        raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def as_sequence(value: Any, name: str, item_type: type | tuple[type, ...]) -> list[Any]:
+    """A list of ``item_type`` objects; a single object is accepted as a list of one."""
+    if isinstance(value, item_type):
+        return [value]
+    if isinstance(value, str | bytes) or not hasattr(value, "__iter__"):
+        raise InputTypeError(
+            f"{name} must be a {_type_names(item_type)} or a list of them, "
+            f"got {type(value).__name__}"
+        )
+    items = list(value)
+    for index, item in enumerate(items):
+        if not isinstance(item, item_type):
+            raise InputTypeError(
+                f"{name}[{index}] must be a {_type_names(item_type)}, got {type(item).__name__}"
+            )
+    return items
+
+
+def _type_names(item_type: type | tuple[type, ...]) -> str:
+    types = item_type if isinstance(item_type, tuple) else (item_type,)
+    return " or ".join(t.__name__ for t in types)
+
+
+def check_positive_definite(
+    matrix: np.ndarray, name: str, relative_floor: float = 1e-15
+) -> np.ndarray:
+    """The symmetric part of a finite square ``matrix``, which must be positive definite.
+
+    The test is invariant to the units of the parameters: the diagonal must be
+    positive and the matrix scaled to unit diagonal must have its smallest
+    eigenvalue above ``relative_floor`` times its largest. The default 1e-15 is
+    what inverting needs (below it, "positive" is rounding and the inverse is
+    noise); a computed covariance that is merely numerically singular is
+    accepted with a small negative floor (e.g. −1e-8: only clearly indefinite
+    matrices are refused).
+    """
+    matrix = as_float_array(matrix, name, ndim=2)
+    if matrix.shape[0] != matrix.shape[1]:
+        raise DimensionError(f"{name} must be square, got shape {matrix.shape}")
+    matrix = 0.5 * (matrix + matrix.T)
+    if matrix.size == 0:
+        return matrix
+    diagonal = np.diag(matrix)
+    if np.any(diagonal <= 0):
+        index = int(np.argmin(diagonal))
+        raise InputError(
+            f"{name} must be symmetric positive definite, got diagonal entry "
+            f"[{index}, {index}] = {diagonal[index]:.6g} <= 0"
+        )
+    scale = np.sqrt(diagonal)
+    values = np.linalg.eigvalsh(matrix / np.outer(scale, scale))
+    if values[0] <= relative_floor * values[-1]:
+        raise InputError(
+            f"{name} must be symmetric positive definite, got (scaled to unit diagonal) "
+            f"eigenvalues from {values[0]:.3g} to {values[-1]:.3g}"
+        )
+    return matrix
+
+
+def inverse_of_positive_definite(matrix: Any, name: str) -> np.ndarray:
+    """The (symmetrised) inverse of a positive definite ``matrix``, or an error naming it."""
+    matrix = check_positive_definite(matrix, name)
+    inverse = np.linalg.inv(matrix)
+    return 0.5 * (inverse + inverse.T)

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 from scipy.signal import lfilter
 
-from .checks import as_float_array
+from .checks import as_float_array, as_number
 from .errors import DimensionError, InputError, InputTypeError, UnstableModelError
-from .files import load_arrays, save_arrays
+from .files import file_fields, load_arrays, required, save_arrays
 from .polynomials import characteristic_polynomial, max_root_modulus, tf_to_polynomials
 from .structures import PolynomialStructure
 
@@ -33,6 +33,7 @@ __all__ = [
 ]
 
 _FORMAT_VERSION = 1
+_CONTROLLER_ARRAYS = ("controller_numerator", "controller_denominator")
 
 
 @dataclass(frozen=True)
@@ -67,9 +68,7 @@ class Plant:
             )
         theta = self.structure.check_theta(self.theta)
         object.__setattr__(self, "theta", theta)
-        variance = float(self.noise_variance)
-        if not np.isfinite(variance) or variance < 0:
-            raise InputError(f"noise_variance must be finite and >= 0, got {self.noise_variance}")
+        variance = as_number(self.noise_variance, "noise_variance", lower=0.0)
         object.__setattr__(self, "noise_variance", variance)
         p = self.structure.polynomials(theta)
         checks = {
@@ -264,14 +263,7 @@ def resolve_experiment(
         raise InputTypeError(
             f"structure must be a PolynomialStructure, got {type(structure).__name__}"
         )
-    try:
-        variance = float(noise_variance)
-    except (TypeError, ValueError) as error:
-        raise InputTypeError(
-            f"noise_variance must be a number, got {type(noise_variance).__name__}"
-        ) from error
-    if not (np.isfinite(variance) and variance > 0):
-        raise InputError(f"noise_variance must be finite and > 0, got {noise_variance}")
+    variance = as_number(noise_variance, "noise_variance", lower=0.0, lower_open=True)
     if needs_length and (isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1):
         raise InputError(f"N must be a positive integer, got {N!r}")
     # Plant() checks the noise model, Experiment the setting and the loop.
@@ -417,8 +409,18 @@ class Dataset:
     @classmethod
     def load(cls, path: str | Path) -> Dataset:
         """Read a file written by :meth:`save` (no pickle is ever used)."""
-        header, arrays = load_arrays(path, "casadi_oed.Dataset")
+        kind = "casadi_oed.Dataset"
+        header, arrays = load_arrays(path, kind)
+        source = f"path {str(path)!r}"
+        for name in ("u", "y"):
+            required(arrays, name, path, kind)
+        unknown = set(arrays) - {"u", "y", "r", "noise", *_CONTROLLER_ARRAYS}
+        if unknown:
+            raise InputError(f"{source} holds arrays {sorted(unknown)} that a {kind} does not have")
         controller = None
-        if "controller_numerator" in arrays:
-            controller = (arrays.pop("controller_numerator"), arrays.pop("controller_denominator"))
-        return cls(controller=controller, metadata=header.get("metadata", {}), **arrays)
+        if any(name in arrays for name in _CONTROLLER_ARRAYS):
+            controller = tuple(required(arrays, name, path, kind) for name in _CONTROLLER_ARRAYS)
+            for name in _CONTROLLER_ARRAYS:
+                arrays.pop(name)
+        with file_fields(source, kind):
+            return cls(controller=controller, metadata=header.get("metadata", {}), **arrays)

@@ -16,18 +16,30 @@ P = (Σ ψψᵀ/σ_e² + P_p⁻¹)⁻¹.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .checks import as_float_array
+from .checks import (
+    as_count,
+    as_float_array,
+    as_number,
+    check_positive_definite,
+    inverse_of_positive_definite,
+)
 from .errors import DimensionError, InputError, InputTypeError, NotInformativeError, SolverError
 from .experiment import Dataset
-from .files import read_json, save_json
+from .files import file_fields, read_json, required, save_json
+from .identifiability import (
+    MIN_STEADY_FACTOR,
+    check_informative,
+    describe_direction,
+    steady_state_start,
+    uninformative_directions,
+)
 from .models import ParametricModel, model_from_dict
-from .polynomials import max_root_modulus
 from .structures import PolynomialStructure
 
 __all__ = [
@@ -39,6 +51,10 @@ __all__ = [
     "steady_state_start",
     "uninformative_directions",
 ]
+
+
+_INDEFINITE = -1e-8
+"""Scaled eigenvalue below which a stored covariance or information is indefinite."""
 
 
 @dataclass(frozen=True)
@@ -141,11 +157,31 @@ class Estimate:
         theta = self.structure.check_theta(self.theta)
         covariance = as_float_array(self.covariance, "covariance", ndim=2)
         if covariance.shape != (theta.size, theta.size):
-            raise DimensionError(f"covariance must be {theta.size}x{theta.size}")
+            raise DimensionError(
+                f"covariance must be {theta.size}x{theta.size}, got shape {covariance.shape}"
+            )
+        # Computed covariances of nearly uninformative data can be singular to rounding
+        # (scaled eigenvalues ~1e-16, e.g. the inkjet OE(6, 6) models); only a clearly
+        # indefinite matrix (an edited file, a sign error) is refused here.
+        covariance = check_positive_definite(covariance, "covariance", _INDEFINITE)
+        if self.information is None:
+            information = inverse_of_positive_definite(covariance, "covariance")
+        else:
+            information = as_float_array(self.information, "information", ndim=2)
+            if information.shape != covariance.shape:
+                raise DimensionError(
+                    f"information must be {theta.size}x{theta.size}, got shape {information.shape}"
+                )
+            information = check_positive_definite(information, "information", _INDEFINITE)
+        variance = as_number(self.noise_variance, "noise_variance", lower=0.0)
+        if not isinstance(self.metadata, dict):
+            raise InputTypeError(f"metadata must be a dict, got {type(self.metadata).__name__}")
         object.__setattr__(self, "theta", theta)
         object.__setattr__(self, "covariance", covariance)
-        if self.information is None:
-            object.__setattr__(self, "information", np.linalg.inv(covariance))
+        object.__setattr__(self, "information", information)
+        object.__setattr__(self, "noise_variance", variance)
+        object.__setattr__(self, "n_samples", as_count(self.n_samples, "n_samples", 1))
+        object.__setattr__(self, "iterations", as_count(self.iterations, "iterations", 0))
 
     def ellipsoid(self, alpha: float = 0.95) -> Any:
         """Confidence ellipsoid U (6.8) at probability ``alpha``."""
@@ -191,20 +227,26 @@ class Estimate:
         }
 
     @classmethod
-    def from_dict(cls, content: dict[str, Any]) -> Estimate:
-        """Inverse of :meth:`to_dict`."""
-        if content.get("kind") != "casadi_oed.Estimate":
-            raise InputError("content does not describe a casadi_oed Estimate")
-        return cls(
-            structure=model_from_dict(content["structure"]),
-            theta=np.asarray(content["theta"], dtype=float),
-            covariance=np.asarray(content["covariance"], dtype=float),
-            noise_variance=float(content["noise_variance"]),
-            n_samples=int(content["n_samples"]),
-            iterations=int(content["iterations"]),
-            information=np.asarray(content["information"], dtype=float),
-            metadata=content.get("metadata", {}),
-        )
+    def from_dict(cls, content: dict[str, Any], source: Any = "content") -> Estimate:
+        """Inverse of :meth:`to_dict`; ``source`` names the origin in error messages."""
+        kind = "casadi_oed.Estimate"
+        if not isinstance(content, dict) or content.get("kind") != kind:
+            raise InputError(f"{source} should describe a {kind}, got {type(content).__name__}")
+
+        def get(key: str) -> Any:
+            return required(content, key, source, kind)
+
+        with file_fields(source, kind):
+            return cls(
+                structure=model_from_dict(get("structure")),
+                theta=np.asarray(get("theta"), dtype=float),
+                covariance=np.asarray(get("covariance"), dtype=float),
+                noise_variance=get("noise_variance"),
+                n_samples=get("n_samples"),
+                iterations=get("iterations"),
+                information=np.asarray(get("information"), dtype=float),
+                metadata=content.get("metadata", {}),
+            )
 
     def save(self, path: str | Path) -> Path:
         """Write to JSON (lossless; an existing file is replaced atomically)."""
@@ -212,8 +254,16 @@ class Estimate:
 
     @classmethod
     def load(cls, path: str | Path) -> Estimate:
-        """Read a file written by :meth:`save`."""
-        return cls.from_dict(read_json(path, "casadi_oed.Estimate"))
+        """Read a file written by :meth:`save`.
+
+        Raises
+        ------
+        InputError
+            If the file is not an Estimate, is truncated, lacks a field or holds
+            values an Estimate cannot have (e.g. a covariance that is not positive
+            definite); the message names the file.
+        """
+        return cls.from_dict(read_json(path, "casadi_oed.Estimate"), f"path {str(path)!r}")
 
 
 def identify(
@@ -278,15 +328,104 @@ def identify(
         raise InputTypeError(f"prior must be a Prior or an Estimate, got {type(prior).__name__}")
     if prior is not None and prior.theta.size != k:
         raise DimensionError(f"prior.theta has {prior.theta.size} entries, structure needs {k}")
-    if noise_variance is not None and not (np.isfinite(noise_variance) and noise_variance > 0):
-        raise InputError(f"noise_variance must be finite and > 0, got {noise_variance}")
+    if noise_variance is not None:
+        noise_variance = as_number(noise_variance, "noise_variance", lower=0.0, lower_open=True)
+    u, y = data.u, data.y
+    if not np.any(y):
+        raise InputError(
+            "data.y is zero at every sample: there is nothing to identify (the noise "
+            "variance estimate would be 0); check the measurement channel"
+        )
+    if not np.any(u):
+        plant = [i for i, name in enumerate(structure.parameter_names) if name[0] in "bf"]
+        raise NotInformativeError(
+            f"data.u is zero at every sample: the plant G of {structure!r} cannot be "
+            f"identified (directions {', '.join(structure.parameter_names[i] for i in plant)})",
+            directions=np.eye(k)[:, plant],
+            parameter_names=structure.parameter_names,
+        )
+    # Work on u/s_u, y/s_y with powers of two (exact, so results are unchanged for
+    # well-scaled data) that bring both to O(1): data scaled by 1e160 or 1e-160 would
+    # otherwise overflow or underflow in the Gram matrices (issue 9, item 9). Only b
+    # changes, by s_y/s_u; σ_e² by s_y².
+    s_u, s_y = _power_of_two(u), _power_of_two(y)
+    scale = np.ones(k)
+    offset = structure._offsets()["b"]
+    scale[offset : offset + structure.nb] = s_y / s_u
+    if theta_init is not None:
+        theta_init = structure.check_theta(theta_init, "theta_init") / scale
+    if prior is not None:
+        prior = Prior(prior.theta / scale, prior.information * np.outer(scale, scale))
+    if noise_variance is not None:
+        noise_variance = noise_variance / s_y**2
+    try:
+        estimate = _identify_scaled(
+            structure, u / s_u, y / s_y, prior, noise_variance, theta_init, settings
+        )
+    except NotInformativeError as error:
+        directions = error.directions * scale[:, None]
+        directions /= np.linalg.norm(directions, axis=0)
+        theta = None if error.theta is None else error.theta * scale
+        described = "; ".join(describe_direction(v, error.parameter_names) for v in directions.T)
+        message = str(error).rsplit(": ", 1)[0] + ": " + described
+        raise NotInformativeError(message, directions, error.parameter_names, theta) from None
+    with np.errstate(over="ignore", under="ignore"):
+        covariance = estimate.covariance * np.outer(scale, scale)
+        information = estimate.information / np.outer(scale, scale)
+        sigma2 = estimate.noise_variance * s_y * s_y
+    # (σ̂² below the smallest normal float is an underflow: digits, then the value, are lost.)
+    underflow = estimate.noise_variance > 0 and sigma2 < np.finfo(float).tiny
+    finite = np.all(np.isfinite(covariance)) and np.all(np.isfinite(information))
+    if underflow or not (np.isfinite(sigma2) and finite):
+        raise InputError(
+            f"data are too large or too small for float64: with max|data.y| = "
+            f"{np.max(np.abs(y)):.3g} and max|data.u| = {np.max(np.abs(u)):.3g} the noise "
+            f"variance ({estimate.noise_variance:.3g} x {s_y:.3g}^2) or the covariance "
+            "over- or underflows; rescale data.u and data.y (change their units)"
+        )
+    metadata = dict(estimate.metadata, criterion=sigma2)
+    return replace(
+        estimate,
+        theta=estimate.theta * scale,
+        covariance=covariance,
+        information=information,
+        noise_variance=sigma2,
+        metadata=metadata,
+    )
+
+
+_SAFE_RANGE = (2.0**-300, 2.0**300)
+"""Data whose peak lies in this range are used as they are (bit-for-bit unchanged)."""
+
+
+def _power_of_two(signal: np.ndarray) -> float:
+    """1 for a signal whose peak is in :data:`_SAFE_RANGE` (or zero), otherwise 2^e
+    with max|signal| / 2^e in [0.5, 1). Scaling by a power of two is exact except
+    where it moves values across the subnormal range, which is why well-scaled data
+    are left alone."""
+    peak = float(np.max(np.abs(signal)))
+    if peak == 0 or _SAFE_RANGE[0] <= peak <= _SAFE_RANGE[1]:
+        return 1.0
+    return float(np.ldexp(1.0, int(np.frexp(peak)[1])))
+
+
+def _identify_scaled(
+    structure: PolynomialStructure,
+    u: np.ndarray,
+    y: np.ndarray,
+    prior: Prior | None,
+    noise_variance: float | None,
+    theta_init: np.ndarray | None,
+    settings: IdentificationSettings,
+) -> Estimate:
+    """The estimate on (scaled) data; the body of :func:`identify`."""
     from .initialisation import initial_estimate
 
-    u, y = data.u, data.y
+    k, n = structure.n_params, u.size
     if theta_init is None:
         theta = initial_estimate(structure, u, y)
     else:
-        theta = structure.check_theta(theta_init, "theta_init")
+        theta = theta_init
         if not structure.predictor_is_stable(theta):
             raise InputError("theta_init gives an unstable predictor (roots of C or F outside)")
     theta, iterations, eps, psi = _gauss_newton(
@@ -302,17 +441,15 @@ def identify(
     # ~1e-3..1e-6), while the spectrum of such data only carries 2 (or 1) directions.
     start = steady_state_start(structure, theta)
     steady = psi[start:]
-    if steady.shape[0] >= _MIN_STEADY_FACTOR * k:
+    if steady.shape[0] >= MIN_STEADY_FACTOR * k:
         steady_information = (steady.T @ steady) * (n / steady.shape[0]) / weight
         if prior is not None:
             steady_information = steady_information + prior.information
         where = f"in steady state (samples t >= {start} of {n}, after the predictor's start-up)"
     else:
         steady_information, where = information, "over the whole record (it never settles)"
-    _check_informative(
-        structure, steady_information, theta, settings.informativity_tolerance, where
-    )
-    _check_informative(structure, information, theta, settings.informativity_tolerance)
+    check_informative(structure, steady_information, theta, settings.informativity_tolerance, where)
+    check_informative(structure, information, theta, settings.informativity_tolerance)
     covariance = np.linalg.inv(information)
     return Estimate(
         structure=structure,
@@ -388,97 +525,4 @@ def _gauss_newton(
         f"Gauss–Newton did not converge in max_iterations={settings.max_iterations}",
         solver="gauss-newton",
         status="max_iterations",
-    )
-
-
-def uninformative_directions(information: np.ndarray, tolerance: float = 1e-10) -> np.ndarray:
-    """Unit vectors (columns) spanning the directions an information matrix cannot see.
-
-    The matrix is scaled to unit diagonal first (Jacobi), so the test is
-    invariant to the units of the parameters; eigenvalues below ``tolerance``
-    times the largest count as zero.
-    """
-    scale = np.sqrt(np.abs(np.diag(information)))
-    largest = scale.max() if scale.size else 0.0
-    # Near-zero columns are scaled like the largest one, so they show up as tiny eigenvalues.
-    scale[scale <= np.sqrt(tolerance) * largest] = largest if largest > 0 else 1.0
-    values, vectors = np.linalg.eigh(information / np.outer(scale, scale))
-    small = (values <= tolerance * values.max()) if values.max() > 0 else np.ones_like(values, bool)
-    directions = vectors[:, small] / scale[:, None]
-    return directions / np.linalg.norm(directions, axis=0) if directions.size else directions
-
-
-def describe_direction(direction: np.ndarray, names: list[str]) -> str:
-    """A direction in parameter space as text, e.g. ``+0.707*a1 -0.707*b1``."""
-    return " ".join(f"{c:+.3g}*{names[i]}" for i, c in enumerate(direction) if abs(c) > 1e-3)
-
-
-_MIN_STEADY_FACTOR = 2
-"""The steady part of a record decides informativity when it has >= 2k samples."""
-
-_TRANSIENT_DECAY = 1e-8
-"""Start-up transients count as decayed below this fraction of their initial size."""
-
-
-def steady_state_start(structure: PolynomialStructure, theta: Any) -> int:
-    """First sample at which the predictor's start-up transient has decayed.
-
-    ψ(t, θ) is made of y, u, ε filtered by D/(C F), B D/(C F²), 1/C² … (all
-    started at rest) and shifted by up to the model's lags. The part due to the
-    unknown signals before t = 0 is a free response of these filters: a sum of
-    modes t^m ρ^t (m < 4, ρ the largest root modulus of C and F) after the
-    numerator and shift lags. It is below :data:`_TRANSIENT_DECAY` of its size
-    from the returned sample on; FIR and ARX predictors settle after their lags.
-
-    Parameters
-    ----------
-    structure : PolynomialStructure
-    theta : array_like, shape (k,)
-        Where the predictor is evaluated (its C and F must be stable).
-
-    Returns
-    -------
-    int
-        t₀ ≥ 0.
-    """
-    polynomials = structure.polynomials(theta)
-    lags = sum(structure.orders.values())
-    radius = max(max_root_modulus(polynomials["c"]), max_root_modulus(polynomials["f"]))
-    if radius <= 0.0:
-        return int(lags)
-    if radius >= 1.0:
-        return np.iinfo(np.int64).max // 2
-    # Smallest t with (t + 1)^3 ρ^t <= decay: iterate t = (3 ln(t + 1) − ln decay)/(−ln ρ),
-    # a contraction from t = 0 (the fixed point is approached from below).
-    rate, settle = -np.log(radius), 0.0
-    for _ in range(200):
-        settle = (3.0 * np.log1p(settle) - np.log(_TRANSIENT_DECAY)) / rate
-    return int(lags + np.ceil(settle))
-
-
-def _check_informative(
-    structure: PolynomialStructure,
-    information: np.ndarray,
-    theta: np.ndarray,
-    tolerance: float,
-    where: str = "",
-) -> None:
-    """Raise NotInformativeError naming the directions the data cannot identify."""
-    directions = uninformative_directions(information, tolerance)
-    if not directions.shape[1]:
-        return
-    names = structure.parameter_names
-    described = [describe_direction(column, names) for column in directions.T]
-    why = (
-        f" {where}; the excitation is not persistently exciting enough for this structure "
-        "(seed 11.2: e.g. one sinusoid carries 2 directions, a constant 1)"
-        if where
-        else ""
-    )
-    raise NotInformativeError(
-        f"the data are not informative for {structure!r}{why}: {directions.shape[1]} "
-        f"parameter direction(s) cannot be identified: " + "; ".join(described),
-        directions=directions,
-        parameter_names=names,
-        theta=theta,
     )

@@ -23,8 +23,10 @@ from .errors import DimensionError, InputError, InputTypeError
 __all__ = [
     "add_polynomials",
     "characteristic_polynomial",
+    "controller_from_dict",
     "controller_polynomials",
     "controller_response",
+    "controller_to_dict",
     "max_root_modulus",
     "plant_polynomials",
     "polynomial_on_circle",
@@ -54,8 +56,13 @@ def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np
         Coefficients in ascending powers of z⁻¹, denominator normalised so that
         its first coefficient is 1.
     """
+    if isinstance(system, bool | np.bool_):
+        raise InputTypeError(f"{name} must be a system or a number, got bool {system!r}")
     if isinstance(system, int | float | np.floating | np.integer):
-        return np.array([float(system)]), np.array([1.0])
+        gain = float(system)
+        if not np.isfinite(gain):
+            raise InputError(f"{name} gain must be a finite number, got {system!r}")
+        return np.array([gain]), np.array([1.0])
     if isinstance(system, tuple) and len(system) == 2:
         numerator = as_float_array(system[0], f"{name} numerator")
         denominator = as_float_array(system[1], f"{name} denominator")
@@ -71,8 +78,14 @@ def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np
             raise DimensionError(f"{name} must be SISO, got {system.noutputs}x{system.ninputs}")
         if not system.isdtime(strict=True):
             raise InputError(f"{name} must be a discrete-time system (dt=True or dt>0)")
-        num_z = np.trim_zeros(np.atleast_1d(np.asarray(system.num[0][0], dtype=float)), "f")
-        den_z = np.trim_zeros(np.atleast_1d(np.asarray(system.den[0][0], dtype=float)), "f")
+        num_z = np.trim_zeros(
+            as_float_array(np.atleast_1d(system.num[0][0]), f"{name} numerator"), "f"
+        )
+        den_z = np.trim_zeros(
+            as_float_array(np.atleast_1d(system.den[0][0]), f"{name} denominator"), "f"
+        )
+        if den_z.size == 0:
+            raise InputError(f"{name} denominator is zero")
         if num_z.size == 0:
             num_z = np.array([0.0])
         if num_z.size > den_z.size:
@@ -244,3 +257,54 @@ def characteristic_polynomial(
         np.convolve(plant_denominator, controller_denominator),
         np.convolve(plant_numerator, controller_numerator),
     )
+
+
+def controller_to_dict(controller: Any) -> dict[str, Any] | None:
+    """JSON-ready description of a controller that keeps its form.
+
+    A ``control.TransferFunction`` is stored as its z-domain numerator and
+    denominator with its ``dt``, a (num, den) pair as z⁻¹ polynomials, a number
+    as a gain; a ``control.StateSpace`` is stored as its transfer function.
+    """
+    if controller is None:
+        return None
+    if isinstance(controller, control.StateSpace):
+        controller = control.ss2tf(controller)
+    if isinstance(controller, control.TransferFunction):
+        tf_to_polynomials(controller, "controller")  # SISO, discrete, proper, finite
+        dt = controller.dt
+        return {
+            "form": "tf",
+            "num": np.asarray(controller.num[0][0], dtype=float).tolist(),
+            "den": np.asarray(controller.den[0][0], dtype=float).tolist(),
+            "dt": dt if isinstance(dt, bool) else float(dt),
+        }
+    numerator, denominator = tf_to_polynomials(controller, "controller")
+    if isinstance(controller, tuple):
+        return {
+            "form": "polynomials",
+            "numerator": numerator.tolist(),
+            "denominator": denominator.tolist(),
+        }
+    return {"form": "gain", "value": float(numerator[0])}
+
+
+def controller_from_dict(content: Any) -> Any:
+    """Inverse of :func:`controller_to_dict`; a plain [num, den] list (older files) is a pair."""
+    if content is None:
+        return None
+    if isinstance(content, list | tuple) and len(content) == 2:
+        return tuple(np.asarray(p, dtype=float) for p in content)
+    if not isinstance(content, dict) or content.get("form") not in ("tf", "polynomials", "gain"):
+        raise InputError(
+            f"controller must be described with form 'tf', 'polynomials' or 'gain', got {content!r}"
+        )
+    form = content["form"]
+    if form == "tf":
+        return control.tf(content["num"], content["den"], content["dt"])
+    if form == "polynomials":
+        return (
+            np.asarray(content["numerator"], dtype=float),
+            np.asarray(content["denominator"], dtype=float),
+        )
+    return float(content["value"])

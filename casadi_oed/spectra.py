@@ -27,7 +27,15 @@ from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
 from .information import periodic_mean
 
-__all__ = ["DesignedSpectrum", "MASpectrum", "MultisineSpectrum", "Spectrum", "WhiteSpectrum"]
+__all__ = [
+    "DesignedSpectrum",
+    "MASpectrum",
+    "MultisineSpectrum",
+    "Spectrum",
+    "WhiteSpectrum",
+    "spectrum_from_dict",
+    "spectrum_to_dict",
+]
 
 
 def _generator(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -207,7 +215,7 @@ class WhiteSpectrum(MASpectrum):
         super().__init__(M=1, rtol=rtol)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MultisineSpectrum(Spectrum):
     """Sum of sinusoids at given frequencies; the coefficients are their powers p_i.
 
@@ -232,6 +240,13 @@ class MultisineSpectrum(Spectrum):
         if np.unique(omega).size != omega.size:
             raise InputError("frequencies must be distinct")
         object.__setattr__(self, "frequencies", omega)
+
+    def __eq__(self, other: object) -> bool:
+        # The generated __eq__ would compare arrays elementwise and fail on truth value.
+        return type(other) is type(self) and np.array_equal(self.frequencies, other.frequencies)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self.frequencies))
 
     @property
     def n_coefficients(self) -> int:
@@ -355,3 +370,31 @@ def check_spectrum(spectrum: Any) -> Spectrum:
             f"WhiteSpectrum()), got {type(spectrum).__name__}"
         )
     return spectrum
+
+
+def spectrum_to_dict(spectrum: Spectrum) -> dict[str, Any]:
+    """JSON-ready description of a parametrisation, type and settings included."""
+    if isinstance(spectrum, WhiteSpectrum):
+        return {"type": "white", "rtol": spectrum.rtol}
+    if isinstance(spectrum, MASpectrum):
+        return {"type": "MA", "M": int(spectrum.M), "rtol": spectrum.rtol}
+    if isinstance(spectrum, MultisineSpectrum):
+        return {"type": "multisine", "frequencies": spectrum.frequencies.tolist()}
+    raise InputTypeError(
+        f"spectrum {type(spectrum).__name__} cannot be saved: only WhiteSpectrum, "
+        "MASpectrum and MultisineSpectrum are described in files"
+    )
+
+
+def spectrum_from_dict(content: dict[str, Any]) -> Spectrum:
+    """Inverse of :func:`spectrum_to_dict` (files without ``rtol`` get the default)."""
+    if not isinstance(content, dict) or "type" not in content:
+        raise InputError(f"spectrum must be described by a dict with a 'type', got {content!r}")
+    kind = content["type"]
+    if kind == "white":
+        return WhiteSpectrum(rtol=content.get("rtol", 1e-11))
+    if kind == "MA":
+        return MASpectrum(content["M"], rtol=content.get("rtol", 1e-11))
+    if kind == "multisine":
+        return MultisineSpectrum(content["frequencies"])
+    raise InputError(f"spectrum type must be 'white', 'MA' or 'multisine', got {kind!r}")

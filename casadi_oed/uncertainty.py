@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2 as chi2_distribution
 
-from .checks import as_float_array
+from .checks import as_count, as_float_array, as_number, inverse_of_positive_definite
 from .errors import DimensionError, InputError, InputTypeError
-from .files import read_json, save_json
+from .files import file_fields, read_json, required, save_json
 from .polynomials import tf_to_polynomials
 from .structures import PolynomialStructure
 
@@ -35,9 +35,8 @@ __all__ = [
 
 def chi2_quantile(alpha: float, dof: int) -> float:
     """χ²_α(dof): the value with Pr(χ²(dof) < value) = alpha."""
-    if not 0.0 < alpha < 1.0:
-        raise InputError(f"alpha must be in (0, 1), got {alpha}")
-    return float(chi2_distribution.ppf(alpha, dof))
+    alpha = as_number(alpha, "alpha", lower=0.0, upper=1.0, lower_open=True, upper_open=True)
+    return float(chi2_distribution.ppf(alpha, as_count(dof, "dof", 1)))
 
 
 def inverse_square_root(matrix: np.ndarray, regularisation: float = 1e-6) -> np.ndarray:
@@ -108,19 +107,32 @@ class Ellipsoid:
             )
         information = 0.5 * (information + information.T)
         if np.linalg.eigvalsh(information).min() <= 0:
-            raise InputError("information must be positive definite")
-        if not (np.isfinite(self.chi2) and self.chi2 > 0):
-            raise InputError(f"chi2 must be finite and > 0, got {self.chi2}")
+            raise InputError(
+                f"information must be positive definite, got smallest eigenvalue "
+                f"{np.linalg.eigvalsh(information).min():.3g}"
+            )
+        chi2 = as_number(self.chi2, "chi2", lower=0.0, lower_open=True)
+        if self.alpha is not None:
+            alpha = as_number(
+                self.alpha, "alpha", lower=0.0, upper=1.0, lower_open=True, upper_open=True
+            )
+            object.__setattr__(self, "alpha", alpha)
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "information", information)
-        object.__setattr__(self, "chi2", float(self.chi2))
+        object.__setattr__(self, "chi2", chi2)
 
     @classmethod
     def from_covariance(cls, center: Any, covariance: Any, alpha: float = 0.95) -> Ellipsoid:
         """Ellipsoid at probability ``alpha`` around ``center`` with covariance P_θ."""
         center = as_float_array(center, "center")
         covariance = as_float_array(covariance, "covariance", ndim=2)
-        return cls(center, np.linalg.inv(covariance), chi2_quantile(alpha, center.size), alpha)
+        if covariance.shape != (center.size, center.size):
+            raise DimensionError(
+                f"covariance must be {center.size}x{center.size} to match center, "
+                f"got {covariance.shape}"
+            )
+        information = inverse_of_positive_definite(covariance, "covariance")
+        return cls(center, information, chi2_quantile(alpha, center.size), alpha)
 
     @classmethod
     def from_estimate(cls, estimate: Any, alpha: float = 0.95) -> Ellipsoid:
@@ -176,8 +188,7 @@ class Ellipsoid:
 
     def scaled(self, factor: float) -> Ellipsoid:
         """The same ellipsoid with its radius multiplied by ``factor`` (χ → factor² χ)."""
-        if not factor > 0:
-            raise InputError(f"factor must be > 0, got {factor}")
+        factor = as_number(factor, "factor", lower=0.0, lower_open=True)
         return Ellipsoid(self.center, self.information, self.chi2 * factor**2, None)
 
     def to_dict(self) -> dict[str, Any]:
@@ -191,16 +202,18 @@ class Ellipsoid:
         }
 
     @classmethod
-    def from_dict(cls, content: dict[str, Any]) -> Ellipsoid:
-        """Inverse of :meth:`to_dict`."""
-        if content.get("kind") != "casadi_oed.Ellipsoid":
-            raise InputError("content does not describe a casadi_oed Ellipsoid")
-        return cls(
-            np.asarray(content["center"]),
-            np.asarray(content["information"]),
-            content["chi2"],
-            content["alpha"],
-        )
+    def from_dict(cls, content: dict[str, Any], source: Any = "content") -> Ellipsoid:
+        """Inverse of :meth:`to_dict`; ``source`` names the origin in error messages."""
+        kind = "casadi_oed.Ellipsoid"
+        if not isinstance(content, dict) or content.get("kind") != kind:
+            raise InputError(f"{source} should describe a {kind}, got {type(content).__name__}")
+        with file_fields(source, kind):
+            return cls(
+                np.asarray(required(content, "center", source, kind), dtype=float),
+                np.asarray(required(content, "information", source, kind), dtype=float),
+                required(content, "chi2", source, kind),
+                content.get("alpha"),
+            )
 
     def save(self, path: str | Path) -> Path:
         """Write to JSON, replacing an existing file atomically."""
@@ -209,7 +222,7 @@ class Ellipsoid:
     @classmethod
     def load(cls, path: str | Path) -> Ellipsoid:
         """Read a file written by :meth:`save`."""
-        return cls.from_dict(read_json(path, "casadi_oed.Ellipsoid"))
+        return cls.from_dict(read_json(path, "casadi_oed.Ellipsoid"), f"path {str(path)!r}")
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.checks import as_float_array
+from casadi_oed.checks import as_float_array, as_number
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.nonlinear import PredictionModel, as_model
 
@@ -249,9 +249,7 @@ class MPC:
         """The input actually applied at the last step (default: the MPC's own output)."""
         if self._pending is None:
             raise InputError("set_applied_input needs a previous step; call step() first")
-        value = float(u)
-        if not np.isfinite(value):
-            raise InputError(f"u must be finite, got {u!r}")
+        value = as_number(u, "u")
         self._pending[1] = value
         self._u_prev = value
 
@@ -314,9 +312,7 @@ class MPC:
         float
             u(t); details in :attr:`last_solution`.
         """
-        value = float(y)
-        if not np.isfinite(value):
-            raise InputError(f"y must be finite, got {y!r}")
+        value = as_number(y, "y")
         reference = self._reference(reference)
         self._commit()
         if self._override is not None:

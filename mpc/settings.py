@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_number
 from casadi_oed.errors import InputError, InputTypeError
 
 __all__ = [
@@ -139,17 +140,28 @@ class MPCSettings:
                 f"control_horizon must be an integer in [1, prediction_horizon={horizon}] or "
                 f"None, got {control!r}"
             )
-        if not (np.isfinite(self.output_weight) and self.output_weight > 0):
-            raise InputError(f"output_weight must be finite and > 0, got {self.output_weight!r}")
-        for name in ("input_weight", "rate_weight", "slack_weight", "slack_quadratic_weight"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise InputError(f"{name} must be finite and >= 0, got {value!r}")
-        if not np.isfinite(self.input_target):
-            raise InputError(f"input_target must be finite, got {self.input_target!r}")
+        weights = {"output_weight": True, "input_weight": False, "rate_weight": False}
+        weights.update(slack_weight=False, slack_quadratic_weight=False)
+        for name, strict in weights.items():
+            value = as_number(getattr(self, name), name, lower=0.0, lower_open=strict)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "input_target", as_number(self.input_target, "input_target"))
         for name in ("input_bounds", "output_bounds"):
             bounds = getattr(self, name)
-            if len(bounds) != 2 or np.isnan(bounds).any() or not bounds[0] < bounds[1]:
+            if isinstance(bounds, str) or not hasattr(bounds, "__len__"):
+                raise InputTypeError(
+                    f"{name} must be a pair (lower, upper) of numbers, got "
+                    f"{type(bounds).__name__} {bounds!r}"
+                )
+            values = np.asarray(bounds, dtype=object)
+            if values.shape != (2,) or not all(
+                isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+                for v in values
+            ):
+                raise InputTypeError(
+                    f"{name} must be a pair (lower, upper) of numbers, got {bounds!r}"
+                )
+            if np.isnan(values.astype(float)).any() or not bounds[0] < bounds[1]:
                 raise InputError(
                     f"{name} must be (lower, upper) with lower < upper, got {bounds!r}"
                 )

@@ -29,7 +29,7 @@ import numpy as np
 from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Dataset, Plant
-from casadi_oed.files import load_arrays, save_arrays
+from casadi_oed.files import file_fields, load_arrays, required, save_arrays
 from casadi_oed.nonlinear import PredictionModel, as_model
 from casadi_oed.uncertainty import inverse_square_root
 
@@ -181,15 +181,20 @@ class ClosedLoopLog:
     @classmethod
     def load(cls, path: str | Path) -> ClosedLoopLog:
         """Read a file written by :meth:`save`."""
-        header, arrays = load_arrays(path, "mpc.ClosedLoopLog")
-        arrays["success"] = np.asarray(arrays["success"], dtype=bool)
-        arrays["iterations"] = np.asarray(arrays["iterations"], dtype=int)
-        return cls(
-            status=list(header["status"]),
-            fallback=list(header["fallback"]),
-            metadata=header.get("metadata", {}),
-            **arrays,
-        )
+        kind = "mpc.ClosedLoopLog"
+        header, arrays = load_arrays(path, kind)
+        source = f"path {str(path)!r}"
+        for name in LOG_ARRAYS:
+            required(arrays, name, path, kind)
+        with file_fields(source, kind):
+            arrays["success"] = np.asarray(arrays["success"], dtype=bool)
+            arrays["iterations"] = np.asarray(arrays["iterations"], dtype=int)
+            return cls(
+                status=list(required(header, "status", path, kind)),
+                fallback=list(required(header, "fallback", path, kind)),
+                metadata=header.get("metadata", {}),
+                **arrays,
+            )
 
 
 def _as_plant(plant: Any) -> tuple[PredictionModel, float | None]:

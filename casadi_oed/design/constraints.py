@@ -25,7 +25,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, as_number
 from ..errors import InfeasibleDesignError, InputError, InputTypeError
 from ..information import excitation_responses, loop_responses, periodic_mean
 from ..measures import Measure, weight_response
@@ -206,8 +206,7 @@ class RobustPerformanceConstraint(DesignConstraint):
             raise InputError("gamma must be > 0")
         self.gamma = float(gamma[0]) if gamma.size == 1 else gamma
         chi2_quantile(self.alpha, 1)  # validates alpha
-        if not (np.isfinite(self.radius_factor) and self.radius_factor >= 1.0):
-            raise InputError(f"radius_factor must be >= 1, got {self.radius_factor}")
+        self.radius_factor = as_number(self.radius_factor, "radius_factor", lower=1.0)
 
     def chi2(self, k: int) -> float:
         """Squared radius of the ellipsoid designed for: radius_factor² χ²_α(k)."""
@@ -329,8 +328,7 @@ class ApplicationConstraint(DesignConstraint):
         hessian = 0.5 * (hessian + hessian.T)
         if np.linalg.eigvalsh(hessian).min() < -1e-9 * max(1.0, np.abs(hessian).max()):
             raise InputError("hessian must be positive semidefinite")
-        if not (np.isfinite(self.gamma) and self.gamma > 0):
-            raise InputError(f"gamma must be finite and > 0, got {self.gamma}")
+        self.gamma = as_number(self.gamma, "gamma", lower=0.0, lower_open=True)
         self.hessian = hessian
         chi2_quantile(self.alpha, 1)
 
@@ -479,8 +477,7 @@ class PowerBound(DesignConstraint):
     def __post_init__(self) -> None:
         if self.signal not in _SIGNALS:
             raise InputError(f"signal must be one of {_SIGNALS}, got {self.signal!r}")
-        if not (np.isfinite(self.upper) and self.upper > 0):
-            raise InputError(f"upper must be finite and > 0, got {self.upper}")
+        self.upper = as_number(self.upper, "upper", lower=0.0, lower_open=True)
         self.name = f"power of {self.signal} <= {self.upper:g}"
 
     def _terms(self, context: Any) -> tuple[np.ndarray, float]:

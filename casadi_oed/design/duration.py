@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import as_sequence
 from ..errors import InfeasibleDesignError, InputError
 from ..experiment import Experiment, resolve_experiment
 from ..identification import uninformative_directions
@@ -132,6 +133,9 @@ def costless_duration(
         experiment.setting,
         MASpectrum(1),
     )
+    checked = as_sequence(
+        [] if constraints is None else constraints, "constraints", DesignConstraint
+    )
     noise_information, _ = information_terms(context)
     if uninformative_directions(noise_information, 1e-10).shape[1]:
         return None
@@ -139,7 +143,7 @@ def costless_duration(
 
     def passes(n: int) -> bool:
         context.N = n
-        return _noise_only_passes(context, list(constraints or ()), noise_information)
+        return _noise_only_passes(context, checked, noise_information)
 
     if not passes(N_max):
         return None

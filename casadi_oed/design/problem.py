@@ -25,6 +25,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from ..checks import as_sequence
 from ..errors import (
     InfeasibleDesignError,
     InputError,
@@ -33,10 +34,18 @@ from ..errors import (
     SolverError,
 )
 from ..experiment import Experiment, resolve_experiment
-from ..files import read_json, save_json
+from ..files import file_fields, read_json, required, save_json
 from ..identification import describe_direction, uninformative_directions
 from ..information import excitation_responses, periodic_mean
-from ..spectra import DesignedSpectrum, MASpectrum, MultisineSpectrum, Spectrum, check_spectrum
+from ..polynomials import controller_from_dict, controller_to_dict
+from ..spectra import (
+    DesignedSpectrum,
+    MASpectrum,
+    Spectrum,
+    check_spectrum,
+    spectrum_from_dict,
+    spectrum_to_dict,
+)
 from ..structures import PolynomialStructure, structure_from_dict
 from ..uncertainty import Ellipsoid, chi2_quantile
 from .constraints import ConstraintCheck, DesignConstraint, ExcitationCost
@@ -138,11 +147,14 @@ class LeastCostlyProblem:
         spectrum = check_spectrum(spectrum)
         if not isinstance(cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(cost).__name__}")
-        constraints = list(constraints or ())
-        if not constraints or not all(isinstance(c, DesignConstraint) for c in constraints):
-            raise InputTypeError(
+        # One constraint is accepted as a list of one (issue 9, item 11).
+        constraints = as_sequence(
+            [] if constraints is None else constraints, "constraints", DesignConstraint
+        )
+        if not constraints:
+            raise InputError(
                 "constraints must be a non-empty list of design constraints "
-                "(RobustPerformanceConstraint, ApplicationConstraint, ...)"
+                "(RobustPerformanceConstraint, ApplicationConstraint, ...), got none"
             )
         self.constraints = constraints
         self.cost = cost
@@ -418,26 +430,17 @@ class Design:
         return float(self.spectrum.parametrization.linear_map(weight) @ self.coefficients)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (controller as z⁻¹ polynomials)."""
-        from ..polynomials import tf_to_polynomials
-
-        controller = None
-        if self.controller_id is not None:
-            controller = [p.tolist() for p in tf_to_polynomials(self.controller_id, "controller")]
-        spectrum = self.spectrum.parametrization
+        """JSON-ready description; spectrum and controller keep their type and settings."""
         return {
             "kind": "casadi_oed.Design",
+            "version": 2,
             "structure": self.structure.to_dict(),
             "theta_init": self.theta_init.tolist(),
             "noise_variance": self.noise_variance,
             "N": self.N,
             "setting": self.setting,
-            "controller_id": controller,
-            "spectrum": (
-                {"type": "MA", "M": spectrum.M}
-                if isinstance(spectrum, MASpectrum)
-                else {"type": "multisine", "frequencies": spectrum.frequencies.tolist()}
-            ),
+            "controller_id": controller_to_dict(self.controller_id),
+            "spectrum": spectrum_to_dict(self.spectrum.parametrization),
             "coefficients": self.coefficients.tolist(),
             "cost": self.cost,
             "information": self.information.tolist(),
@@ -452,42 +455,45 @@ class Design:
 
     @classmethod
     def load(cls, path: str | Path) -> Design:
-        """Read a file written by :meth:`save` (checks are restored as recorded)."""
-        content = read_json(path, "casadi_oed.Design")
-        spectrum_info = content["spectrum"]
-        spectrum: Spectrum = (
-            MASpectrum(spectrum_info["M"])
-            if spectrum_info["type"] == "MA"
-            else MultisineSpectrum(spectrum_info["frequencies"])
-        )
-        controller = content["controller_id"]
-        checks = [
-            ConstraintCheck(
-                c["name"],
-                c["margin"],
-                c["passed"],
-                np.asarray(c["failing_omega"]),
-                {
-                    k: v
-                    for k, v in c.items()
-                    if k not in ("name", "margin", "passed", "failing_omega")
-                },
+        """Read a file written by :meth:`save` (checks are restored as recorded).
+
+        Raises
+        ------
+        InputError
+            If the file is not a Design, is truncated or lacks a field (names the file).
+        """
+        kind, source = "casadi_oed.Design", f"path {str(path)!r}"
+        content = read_json(path, kind)
+
+        def get(key: str) -> Any:
+            return required(content, key, path, kind)
+
+        recorded = ("name", "margin", "passed", "failing_omega")
+        with file_fields(source, kind):
+            checks = [
+                ConstraintCheck(
+                    c["name"],
+                    c["margin"],
+                    c["passed"],
+                    np.asarray(c["failing_omega"], dtype=float),
+                    {k: v for k, v in c.items() if k not in recorded},
+                )
+                for c in get("checks")
+            ]
+            spectrum = spectrum_from_dict(get("spectrum"))
+            return cls(
+                structure=structure_from_dict(get("structure")),
+                theta_init=np.asarray(get("theta_init"), dtype=float),
+                noise_variance=get("noise_variance"),
+                N=get("N"),
+                setting=get("setting"),
+                controller_id=controller_from_dict(get("controller_id")),
+                spectrum=DesignedSpectrum(spectrum, np.asarray(get("coefficients"), dtype=float)),
+                cost=get("cost"),
+                information=np.asarray(get("information"), dtype=float),
+                checks=checks,
+                solver=get("solver"),
             )
-            for c in content["checks"]
-        ]
-        return cls(
-            structure=structure_from_dict(content["structure"]),
-            theta_init=np.asarray(content["theta_init"]),
-            noise_variance=content["noise_variance"],
-            N=content["N"],
-            setting=content["setting"],
-            controller_id=None if controller is None else tuple(np.asarray(p) for p in controller),
-            spectrum=DesignedSpectrum(spectrum, np.asarray(content["coefficients"])),
-            cost=content["cost"],
-            information=np.asarray(content["information"]),
-            checks=checks,
-            solver=content["solver"],
-        )
 
 
 def least_costly_design(
@@ -546,7 +552,9 @@ def least_costly_design(
     )
     spectrum = MASpectrum(20) if spectrum is None else spectrum
     cost = ExcitationCost() if cost is None else cost
-    constraints = list(constraints or ())
+    constraints = as_sequence(
+        [] if constraints is None else constraints, "constraints", DesignConstraint
+    )
     history: list[list[float]] = []
     for _ in range(max_refinements + 1):
         problem = LeastCostlyProblem(

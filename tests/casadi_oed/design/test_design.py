@@ -195,6 +195,77 @@ def test_design_round_trips_through_json(tmp_path):
     assert loaded.margins == design.margins and loaded.cost == design.cost
 
 
+def assert_same_design(loaded, design):
+    """Every field of two designs equal, types included (issue 9, item 13)."""
+    import dataclasses
+
+    import control
+
+    for item in dataclasses.fields(oed.Design):
+        a, b = getattr(loaded, item.name), getattr(design, item.name)
+        if item.name == "spectrum":
+            # Dataclass equality compares the class too: MASpectrum(1) != WhiteSpectrum().
+            assert type(a.parametrization) is type(b.parametrization)
+            assert a.parametrization == b.parametrization
+            np.testing.assert_array_equal(a.coefficients, b.coefficients)
+        elif item.name == "controller_id":
+            assert type(a) is type(b), (type(a), type(b))
+            if isinstance(b, control.TransferFunction):
+                np.testing.assert_array_equal(a.num[0][0], b.num[0][0])
+                np.testing.assert_array_equal(a.den[0][0], b.den[0][0])
+                assert a.dt == b.dt
+            elif isinstance(b, tuple):
+                for x, y in zip(a, b, strict=True):
+                    np.testing.assert_array_equal(x, y)
+            else:
+                assert a == b
+        elif item.name == "checks":
+            assert [c.to_dict() for c in a] == [c.to_dict() for c in b]
+        elif isinstance(b, np.ndarray):
+            assert type(a) is np.ndarray
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert type(a) is type(b) and a == b, item.name
+    assert loaded.to_dict() == design.to_dict()
+
+
+@pytest.mark.parametrize(
+    ("spectrum", "controller_id"),
+    [
+        (WhiteSpectrum(rtol=1e-9), None),
+        (MASpectrum(3, rtol=1e-9), "tf"),
+        (MASpectrum(2), "pair"),
+        (MultisineSpectrum([0.3, 1.2]), "gain"),
+    ],
+    ids=["white", "MA rtol + TransferFunction", "MA + (num, den)", "multisine + gain"],
+)
+def test_design_round_trip_keeps_types_and_settings(tmp_path, spectrum, controller_id):
+    import control
+
+    controllers = {
+        None: None,
+        "tf": control.tf([0.2, 0.0], [1.0, -0.5], 0.05),
+        "pair": (np.array([0.2]), np.array([1.0, -0.5])),
+        "gain": 0.3,
+    }
+    controller = controllers[controller_id]
+    constraint = ApplicationConstraint(np.eye(2), gamma=0.01)
+    design = least_costly_design(
+        C2_STRUCTURE,
+        C2_THETA,
+        0.1,
+        500,
+        [constraint],
+        spectrum=spectrum,
+        cost=ExcitationCost.input_power(),
+        controller_id=controller,
+    )
+    loaded = oed.Design.load(design.save(tmp_path / "design.json"))
+    assert_same_design(loaded, design)
+    # The reloaded design computes what the original does.
+    assert loaded.induced_power("u") == design.induced_power("u")
+
+
 def test_realisations_have_the_designed_spectrum():
     design = least_costly_design(
         C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint()], spectrum=MASpectrum(5)
