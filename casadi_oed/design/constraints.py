@@ -28,9 +28,15 @@ import numpy as np
 from ..checks import as_float_array, as_number
 from ..errors import InfeasibleDesignError, InputError, InputTypeError
 from ..information import excitation_responses, loop_responses, periodic_mean
-from ..measures import Measure, weight_response
+from ..measures import Measure
 from ..polynomials import controller_response as controller_pair
 from ..uncertainty import Ellipsoid, chi2_quantile
+from .grid import (
+    FrequencyBound,
+    dense_grid,
+    failing_peaks,
+    local_peak,
+)
 
 __all__ = [
     "ApplicationConstraint",
@@ -43,7 +49,6 @@ __all__ = [
 ]
 
 _SIGNALS = ("r", "u", "y")
-CHECK_DENSITY = 10
 
 
 @dataclass(frozen=True)
@@ -77,55 +82,6 @@ class ConstraintCheck:
             "failing_omega": self.failing_omega.tolist(),
             **self.details,
         }
-
-
-def _gamma_on(gamma: Any, omega: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """γ given as a scalar or per frequency of ``omega``, interpolated onto ``grid``."""
-    gamma = np.asarray(gamma, dtype=float)
-    if gamma.ndim == 0:
-        return np.full(grid.shape, float(gamma))
-    return np.interp(grid, omega, gamma)
-
-
-def _failing_peaks(grid: np.ndarray, ratio: np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
-    """The worst frequency of every contiguous run of the grid where ratio > 1 + tol.
-
-    Adding one frequency per violated interval (rather than all of them) keeps
-    the refined problem free of nearly duplicate LMIs.
-    """
-    failing = ratio > 1.0 + tolerance
-    if not failing.any():
-        return np.zeros(0)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], failing.astype(int), [0]])))
-    return np.array(
-        [
-            grid[start + np.argmax(ratio[start:stop])]
-            for start, stop in zip(edges[::2], edges[1::2], strict=True)
-        ]
-    )
-
-
-def _local_peak(function: Any, omega: float, step: float, lower: float, upper: float) -> float:
-    """Maximiser of a scalar function of ω within one grid step of ``omega``."""
-    from scipy.optimize import minimize_scalar
-
-    if step <= 0:
-        return omega
-    bounds = (max(lower, omega - step), min(upper, omega + step))
-    found = minimize_scalar(
-        lambda w: -float(function(np.array([w]))[0]),
-        bounds=bounds,
-        method="bounded",
-        options={"xatol": 1e-6 * step},
-    )
-    return float(found.x) if -found.fun >= float(function(np.array([omega]))[0]) else omega
-
-
-def _dense_grid(omega: np.ndarray) -> np.ndarray:
-    """A grid CHECK_DENSITY times denser spanning the same range."""
-    if omega.size == 1:
-        return omega.copy()
-    return np.linspace(omega.min(), omega.max(), CHECK_DENSITY * omega.size)
 
 
 class DesignConstraint(ABC):
@@ -164,8 +120,12 @@ class RobustPerformanceConstraint(DesignConstraint):
         J(G, C, ω), e.g. ``FourBlock``, ``Sensitivity``, ``RelativeModelError``.
     controller : control.TransferFunction, (num, den) or number
         The controller C to be validated (designed from θ_init).
-    gamma : float or array_like
-        The bound, scalar or one value per ω.
+    gamma : float, array_like, control.TransferFunction or callable
+        The bound γ(ω): a scalar, one value per ω of ``values_omega``, or a
+        function evaluated exactly wherever the check and the refinement look
+        (|Γ(e^{jω})| of a system, or ``gamma(omega) -> values``). Values are
+        interpolated between grid points relative to the nominal J(θ_init, ω)
+        (:mod:`~casadi_oed.design.grid`).
     omega : array_like
         Frequency grid in [0, π] (rad/sample).
     alpha : float
@@ -178,6 +138,10 @@ class RobustPerformanceConstraint(DesignConstraint):
         ‖θ − θ0‖ ≤ ‖θ − θ̂‖ + ‖θ̂ − θ0‖ ≤ 2√χ in the P⁻¹-norm (triangle
         inequality). With 1, a tight design is validated on U(θ̂) only about
         half of the time, since θ̂ falls on either side of θ0.
+    name : str
+    values_omega : array_like, optional
+        The grid on which array values of ``gamma`` are given (default ``omega``;
+        refinement keeps the user's grid here while ``omega`` grows).
     """
 
     measure: Measure
@@ -187,6 +151,7 @@ class RobustPerformanceConstraint(DesignConstraint):
     alpha: float = 0.95
     radius_factor: float = 1.0
     name: str = "robust performance"
+    values_omega: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.measure, Measure):
@@ -196,15 +161,9 @@ class RobustPerformanceConstraint(DesignConstraint):
         self.omega = as_float_array(np.atleast_1d(self.omega), "omega")
         if np.any(self.omega < 0) or np.any(self.omega > np.pi):
             raise InputError("omega must lie in [0, π] rad/sample")
-        gamma = as_float_array(np.atleast_1d(self.gamma), "gamma")
-        if gamma.size not in (1, self.omega.size):
-            raise InputError(
-                f"gamma must be a scalar or have one value per frequency ({self.omega.size}), "
-                f"got {gamma.size} values"
-            )
-        if np.any(gamma <= 0):
-            raise InputError("gamma must be > 0")
-        self.gamma = float(gamma[0]) if gamma.size == 1 else gamma
+        bound = self._bound()
+        if bound.kind in ("constant", "values"):
+            self.gamma = bound.value
         chi2_quantile(self.alpha, 1)  # validates alpha
         self.radius_factor = as_number(self.radius_factor, "radius_factor", lower=1.0)
 
@@ -220,21 +179,27 @@ class RobustPerformanceConstraint(DesignConstraint):
         )
         return ratio, nominal
 
+    def _bound(self) -> FrequencyBound:
+        """γ(ω) as given: values live on ``values_omega`` (the current ``omega`` by default)."""
+        grid = self.omega if self.values_omega is None else self.values_omega
+        return FrequencyBound(self.gamma, grid, "gamma")
+
+    def nominal(self, context: Any, omega: np.ndarray) -> np.ndarray:
+        """J(G(θ_init), C, ω) on ``omega``."""
+        ratio, _ = self._ratio(context, np.asarray(omega, dtype=float))
+        return ratio.evaluate(context.theta)
+
+    def bound(self, context: Any, omega: np.ndarray) -> np.ndarray:
+        """γ(ω) on ``omega``, exact or interpolated relative to the nominal."""
+        return self._bound().on(omega, lambda grid: self.nominal(context, grid))
+
     def _forms(self, context: Any) -> np.ndarray:
         """Whitened, normalised N − γ² D per frequency, shape (n, k+1, k+1)."""
         ratio, _ = self._ratio(context, self.omega)
         nominal_value = ratio.evaluate(context.theta)
-        gamma = _gamma_on(self.gamma, self.omega, self.omega)
+        gamma = self.bound(context, self.omega)
         if np.any(nominal_value >= gamma):
-            index = int(np.argmax(nominal_value / gamma))
-            raise InfeasibleDesignError(
-                f"gamma must exceed the nominal performance J(θ_init) = "
-                f"{nominal_value[index]:.6g} at omega = {self.omega[index]:.4g}, got "
-                f"gamma = {gamma[index]:.6g}; no experiment can do better than the nominal "
-                f"model (smallest feasible gamma: > {nominal_value.max():.6g})",
-                constraint=self.name,
-                best_gamma=float(nominal_value.max()),
-            )
+            self._raise_below_nominal(nominal_value, gamma)
         k = context.structure.n_params
         shift = np.zeros((k + 1, k + 1))
         shift[:k, :k] = context.transform
@@ -244,6 +209,30 @@ class RobustPerformanceConstraint(DesignConstraint):
         numerator, denominator = white.forms()
         forms = numerator - gamma[:, None, None] ** 2 * denominator
         return forms / np.linalg.norm(forms, axis=(1, 2))[:, None, None]
+
+    def _raise_below_nominal(self, nominal: np.ndarray, gamma: np.ndarray) -> None:
+        index = int(np.argmax(nominal / gamma))
+        omega = float(self.omega[index])
+        given = self.omega if self.values_omega is None else np.asarray(self.values_omega)
+        where = (
+            "a frequency of the given grid"
+            if np.any(np.isclose(given, omega, rtol=0, atol=1e-12))
+            else "a frequency the a-posteriori check added between grid points"
+        )
+        scalar = self._bound().kind == "constant"
+        needed = (
+            f"smallest feasible gamma: > {nominal.max():.6g}"
+            if scalar
+            else f"gamma(omega) > {nominal[index]:.6g} is needed there (a scalar gamma, "
+            f"the smallest feasible gamma, would need > {nominal.max():.6g})"
+        )
+        raise InfeasibleDesignError(
+            f"gamma must exceed the nominal performance J(θ_init) = {nominal[index]:.6g} at "
+            f"omega = {omega:.6g} ({where}), got gamma = {gamma[index]:.6g}; no experiment "
+            f"can do better than the nominal model ({needed})",
+            constraint=self.name,
+            best_gamma=float(nominal.max()),
+        )
 
     def build(self, context: Any) -> list[cp.Constraint]:
         k = context.structure.n_params
@@ -265,21 +254,21 @@ class RobustPerformanceConstraint(DesignConstraint):
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
         from ..robustness.worst_case import worst_case_performance
 
-        dense = _dense_grid(self.omega)
+        dense = dense_grid(self.omega)
         ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
 
         def ratio_at(grid: np.ndarray) -> np.ndarray:
             result = worst_case_performance(
                 ellipsoid, context.structure, self.controller, grid, measure=self.measure
             )
-            return result.value / _gamma_on(self.gamma, self.omega, grid)
+            return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
 
         ratio = ratio_at(dense)
-        failing = _failing_peaks(dense, ratio)
+        failing = failing_peaks(dense, ratio)
         # Resonant peaks are narrow: locate each violated peak between dense points,
         # so that the refinement adds the maximiser itself and converges in few rounds.
         step = dense[1] - dense[0] if dense.size > 1 else 0.0
-        failing = np.array([_local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in failing])
+        failing = np.array([local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in failing])
         index = int(np.argmax(ratio))
         return ConstraintCheck(
             self.name,
@@ -291,9 +280,18 @@ class RobustPerformanceConstraint(DesignConstraint):
 
     def add_frequencies(self, omega: np.ndarray) -> RobustPerformanceConstraint:
         grid = np.unique(np.concatenate([self.omega, omega]))
-        gamma = self.gamma if np.ndim(self.gamma) == 0 else _gamma_on(self.gamma, self.omega, grid)
+        # γ keeps its original form (and array values their grid), so the refined
+        # problem evaluates it where the check looked, not a re-interpolation of it.
+        values_omega = self.omega if self.values_omega is None else self.values_omega
         return RobustPerformanceConstraint(
-            self.measure, self.controller, gamma, grid, self.alpha, self.radius_factor, self.name
+            self.measure,
+            self.controller,
+            self.gamma,
+            grid,
+            self.alpha,
+            self.radius_factor,
+            self.name,
+            values_omega,
         )
 
 
@@ -386,25 +384,42 @@ class WeightedVarianceConstraint(DesignConstraint):
 
     By a Schur complement on the real and imaginary parts V = [Re Λ_G, Im Λ_G]:
     [[Z, Vᵀ], [V, P⁻¹]] ⪰ 0 with tr Z ≤ γ²/|W|², per frequency.
+
+    Parameters
+    ----------
+    weight : number, control.TransferFunction, (num, den), callable or array_like
+        W; a system or a callable is evaluated exactly wherever the check and the
+        refinement look; values on ``values_omega`` are interpolated in
+        (log ω, log |W|) (:mod:`~casadi_oed.design.grid`).
+    gamma : number, system, callable or array_like
+        γ(ω), in the same forms.
+    omega : array_like
+        Frequencies (rad/sample) where the constraint is imposed.
+    name : str
+    values_omega : array_like, optional
+        The grid of array values (default ``omega``).
     """
 
     weight: Any
     gamma: Any
     omega: Any
     name: str = "weighted variance"
+    values_omega: Any = None
 
     def __post_init__(self) -> None:
         self.omega = as_float_array(np.atleast_1d(self.omega), "omega")
-        gamma = as_float_array(np.atleast_1d(self.gamma), "gamma")
-        if gamma.size not in (1, self.omega.size) or np.any(gamma <= 0):
-            raise InputError("gamma must be > 0, a scalar or one value per frequency")
-        self.gamma = float(gamma[0]) if gamma.size == 1 else gamma
-        weight_response(self.weight, self.omega)
+        gamma = self._functions()[1]  # (also validates the weight)
+        if gamma.kind in ("constant", "values"):
+            self.gamma = gamma.value
+
+    def _functions(self) -> tuple[FrequencyBound, FrequencyBound]:
+        grid = self.omega if self.values_omega is None else self.values_omega
+        weight = FrequencyBound(self.weight, grid, "weight", allow_zero=True)
+        return weight, FrequencyBound(self.gamma, grid, "gamma")
 
     def _bounds(self, omega: np.ndarray) -> np.ndarray:
-        weight = np.abs(weight_response(self.weight, self.omega))
-        weight = np.interp(omega, self.omega, weight)
-        return _gamma_on(self.gamma, self.omega, omega) ** 2 / np.maximum(weight**2, 1e-300)
+        weight, gamma = self._functions()
+        return gamma.on(omega) ** 2 / np.maximum(weight.on(omega) ** 2, 1e-300)
 
     def build(self, context: Any) -> list[cp.Constraint]:
         self._parameters = [context.data(value) for value in self._scaled_gradients(context)]
@@ -429,19 +444,30 @@ class WeightedVarianceConstraint(DesignConstraint):
             parameter.value = value
 
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
-        dense = _dense_grid(self.omega)
-        gradient, _ = context.structure.gradients(context.theta, dense)
+        dense = dense_grid(self.omega)
         covariance = np.linalg.inv(information)
-        variance = np.einsum("wi,ij,wj->w", gradient.conj(), covariance, gradient).real
-        ratio = variance / self._bounds(dense)
-        failing = _failing_peaks(dense, ratio)
-        return ConstraintCheck(self.name, float(np.sqrt(ratio.max())), failing.size == 0, failing)
+
+        def ratio_at(grid: np.ndarray) -> np.ndarray:
+            gradient, _ = context.structure.gradients(context.theta, grid)
+            variance = np.einsum("wi,ij,wj->w", gradient.conj(), covariance, gradient).real
+            return variance / self._bounds(grid)
+
+        ratio = ratio_at(dense)
+        # Peaks are narrow near resonances: locate the largest one (and every violated
+        # one) between dense points, as the robust-performance check does.
+        step = dense[1] - dense[0] if dense.size > 1 else 0.0
+        candidates = np.unique(np.append(failing_peaks(dense, ratio), dense[np.argmax(ratio)]))
+        located = np.array([local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in candidates])
+        peaks = ratio_at(located)
+        failing = located[peaks > 1.0 + 1e-6]
+        margin = float(np.sqrt(max(ratio.max(), peaks.max())))
+        return ConstraintCheck(self.name, margin, failing.size == 0, failing)
 
     def add_frequencies(self, omega: np.ndarray) -> WeightedVarianceConstraint:
         grid = np.unique(np.concatenate([self.omega, omega]))
-        weight = np.interp(grid, self.omega, np.abs(weight_response(self.weight, self.omega)))
-        gamma = self.gamma if np.ndim(self.gamma) == 0 else _gamma_on(self.gamma, self.omega, grid)
-        return WeightedVarianceConstraint(weight, gamma, grid, self.name)
+        # W and γ keep their original form (a transfer function stays exact).
+        values_omega = self.omega if self.values_omega is None else self.values_omega
+        return WeightedVarianceConstraint(self.weight, self.gamma, grid, self.name, values_omega)
 
 
 def _signal_responses(context: Any, signal: str, omega: np.ndarray) -> tuple[np.ndarray, Any]:

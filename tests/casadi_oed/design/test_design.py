@@ -123,13 +123,17 @@ def test_designed_information_matches_6_6_for_the_realised_spectrum():
 def test_refinement_fixes_a_design_solved_on_a_too_coarse_grid():
     # On three frequencies the bound holds there but not in between; the dense
     # check finds the violations and the loop adds them until the check passes.
+    # The requirement has a notch at ω = 0.8 that the coarse grid misses. (It used to
+    # be 1.05|T0| linearly interpolated from 400 frequencies onto the coarse grid: the
+    # violations came from the interpolation itself, which issue 9, item 2 removed —
+    # with γ exact between grid points, the smooth requirement holds in between.)
     coarse = np.array([0.05, 1.5, 3.0])
-    dense = np.linspace(1e-3, np.pi, 400)
-    g, _ = C2_STRUCTURE.freqresp(C2_THETA, dense)
-    constraint = RobustPerformanceConstraint(
-        ComplementarySensitivity(), 1.0, 1.05 * np.abs(g / (1 + g)), dense
-    )
-    constraint.omega, constraint.gamma = coarse, np.interp(coarse, dense, constraint.gamma)
+
+    def notched(omega):
+        g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
+        return np.abs(g / (1 + g)) * (1.05 - 0.03 * np.exp(-(((omega - 0.8) / 0.1) ** 2)))
+
+    constraint = RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, notched, coarse)
     once = LeastCostlyProblem(
         C2_STRUCTURE, C2_THETA, 0.1, 500, [constraint], MASpectrum(3), ExcitationCost(), None
     ).solve()
@@ -413,3 +417,128 @@ def test_stealth_design_information_is_the_stealth_formula():
     )
     np.testing.assert_allclose(design.information, direct, rtol=1e-9)
     assert design.passed
+
+
+# -- issue 9, items 1–2: weights and bounds where the check and the refinement look -----
+def _landau():
+    import control
+
+    from casadi_oed.cases import landau, landau_controller
+
+    structure, theta, controller = oed.ARX(na=4, nb=2, nk=3), landau().theta0, landau_controller()
+    plant = structure.transfer_functions(theta)[0]
+    return (
+        structure,
+        theta,
+        controller,
+        control.minreal(controller / (1 + plant * controller), verbose=False),
+    )
+
+
+def test_frequency_bound_forms():
+    from casadi_oed.design.grid import FrequencyBound
+    from casadi_oed.measures import weight_response
+
+    structure, theta, controller, weight = _landau()
+    grid = np.linspace(1e-3, np.pi, 40)
+    # A transfer function is exact anywhere, e.g. at the resonance 0.394 where |T/G0| dips.
+    exact = FrequencyBound(weight, grid, "weight")
+    at = np.array([0.394, 1.4817])
+    np.testing.assert_allclose(exact.on(at), np.abs(weight_response(weight, at)), rtol=1e-14)
+    # (0.0482 exact against 0.0728 interpolated linearly from the 40 grid values.)
+    assert exact.on(at)[0] < 0.7 * np.interp(0.394, grid, exact.on(grid))
+    # Values: log-log interpolation, exact on the grid, between neighbours in between.
+    values = FrequencyBound(exact.on(grid), grid, "weight")
+    np.testing.assert_allclose(values.on(grid), exact.on(grid), rtol=1e-13)
+    middle = 0.5 * (grid[:-1] + grid[1:])
+    low = np.minimum(exact.on(grid[:-1]), exact.on(grid[1:]))
+    high = np.maximum(exact.on(grid[:-1]), exact.on(grid[1:]))
+    assert np.all(
+        (values.on(middle) >= low * (1 - 1e-12)) & (values.on(middle) <= high * (1 + 1e-12))
+    )
+    # Relative to a nominal: γ = 1.1 J0 on the grid is 1.1 J0 everywhere.
+    nominal = lambda w: np.abs(weight_response(weight, w))  # noqa: E731
+    relative = FrequencyBound(1.1 * nominal(grid), grid, "gamma")
+    np.testing.assert_allclose(relative.on(middle, nominal), 1.1 * nominal(middle), rtol=1e-12)
+    callable_bound = FrequencyBound(lambda w: 2.0 + np.cos(w), grid, "gamma")
+    np.testing.assert_allclose(callable_bound.on(middle), 2.0 + np.cos(middle), rtol=1e-15)
+    with pytest.raises(oed.InputError, match="gamma must be finite and > 0"):
+        FrequencyBound(lambda w: np.cos(w), grid, "gamma")
+
+
+def test_transfer_function_weight_is_exact_between_grid_points_case_c1():
+    # Landau closed loop, W = T0/G0 = C/(1 + G0 C) (|W| dips at the resonance).
+    # Interpolating W linearly between the 40 grid points overestimated it near 0.394
+    # and the design over-paid 2.4x (cost 224.8, exact margin 0.649). With W exact the
+    # design is tight: its exact margin, computed here on 20000 frequencies, is 1.
+    from casadi_oed.measures import weight_response
+
+    structure, theta, controller, weight = _landau()
+    omega = np.linspace(1e-3, np.pi, 40)
+    constraint = WeightedVarianceConstraint(weight, 0.1, omega)
+    design = least_costly_design(
+        structure, theta, 0.1, 500, [constraint], spectrum=MASpectrum(1), controller_id=controller
+    )
+    fine = np.linspace(1e-3, np.pi, 20000)
+    gradient, _ = structure.gradients(theta, fine)
+    variance = np.einsum(
+        "wi,ij,wj->w", gradient.conj(), np.linalg.inv(design.information), gradient
+    ).real
+    exact = np.sqrt(np.max(np.abs(weight_response(weight, fine)) ** 2 * variance)) / 0.1
+    assert design.passed and 0.999 <= exact <= 1.0 + 1e-4
+    assert design.margins["weighted variance"] == pytest.approx(exact, rel=1e-4)
+    # The refined constraint still holds the transfer function, not grid values.
+    assert constraint.add_frequencies(np.array([0.394])).weight is weight
+
+
+def test_per_frequency_gamma_refinement_is_neither_infeasible_nor_chasing_case_c1():
+    # γ(ω) = 1.1 |S(θ_init)| on 60 frequencies: refinement adds ω ≈ 0.01, where linear
+    # interpolation put γ below the nominal |S| and raised InfeasibleDesignError for a
+    # frequency the user never gave. Relative to the nominal, γ is 1.1|S| there too.
+    from casadi_oed.measures import weight_response
+
+    structure, theta, controller, _ = _landau()
+
+    def nominal(w, which):
+        g, _ = structure.freqresp(theta, w)
+        c = weight_response(controller, w)
+        return np.abs(1 / (1 + g * c)) if which == "S" else np.abs(g * c / (1 + g * c))
+
+    omega = np.linspace(1e-3, np.pi, 60)
+    sensitivity = RobustPerformanceConstraint(
+        oed.Sensitivity(), controller, 1.1 * nominal(omega, "S"), omega
+    )
+    design = least_costly_design(
+        structure, theta, 0.1, 500, [sensitivity], spectrum=MASpectrum(10), controller_id=controller
+    )
+    assert design.passed
+    # The exact requirement holds on a fine independent grid, including those gaps.
+    fine = np.union1d(np.geomspace(1e-3, 0.2, 400), np.linspace(1e-3, np.pi, 2000))
+    worst = worst_case_performance(
+        design.ellipsoid(0.95), structure, controller, fine, measure=oed.Sensitivity()
+    )
+    assert np.max(worst.value / (1.1 * nominal(fine, "S"))) <= 1.0 + 1e-3
+    # A smooth requirement (1.1 |T0| on 100 frequencies, MA(30), σ² = 0.05): the
+    # refined design costs at most 1.2x the grid design (it was 1.16x, 191.2/47.97 in
+    # the issue's variant, from chasing interpolation artefacts).
+    omega = np.linspace(1e-3, np.pi, 100)
+    complementary = RobustPerformanceConstraint(
+        ComplementarySensitivity(), controller, 1.1 * nominal(omega, "T"), omega
+    )
+    args = (structure, theta, 0.05, 500, [complementary])
+    grid_only = LeastCostlyProblem(*args, MASpectrum(30), ExcitationCost(), controller).solve()
+    refined = least_costly_design(*args, spectrum=MASpectrum(30), controller_id=controller)
+    assert refined.passed and grid_only.cost <= refined.cost <= 1.02 * grid_only.cost
+
+
+def test_vector_gamma_below_nominal_names_the_frequency_and_the_gamma_needed():
+    omega = np.linspace(1e-3, np.pi, 40)
+    g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
+    gamma = 1.05 * np.abs(g / (1 + g))
+    gamma[7] = 0.9 * np.abs(g / (1 + g))[7]
+    constraint = RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, gamma, omega)
+    with pytest.raises(InfeasibleDesignError) as caught:
+        least_costly_design(C2_STRUCTURE, C2_THETA, 0.1, 500, [constraint], spectrum=MASpectrum(3))
+    message = str(caught.value)
+    assert f"omega = {omega[7]:.6g}" in message and "a frequency of the given grid" in message
+    assert f"gamma(omega) > {np.abs(g / (1 + g))[7]:.6g} is needed there" in message
