@@ -439,7 +439,7 @@ def test_frequency_bound_forms():
     from casadi_oed.design.grid import FrequencyBound
     from casadi_oed.measures import weight_response
 
-    structure, theta, controller, weight = _landau()
+    weight = _landau()[3]
     grid = np.linspace(1e-3, np.pi, 40)
     # A transfer function is exact anywhere, e.g. at the resonance 0.394 where |T/G0| dips.
     exact = FrequencyBound(weight, grid, "weight")
