@@ -60,7 +60,17 @@ def do_mpc_loop(horizon, output_weight, input_weight, rate_weight, bound, steps)
         return template
 
     controller.set_tvp_fun(tvp)
-    controller.setup()
+    # do-mpc's setup() calls np.any on a casadi DM (its bound check), which CasADi
+    # 3.7 answers with a FutureWarning (issue 2959; issue 9, item 7). do-mpc is
+    # written for the legacy behaviour: ask for it explicitly, here only.
+    legacy = getattr(ca.GlobalOptions, "getNumpyMode", lambda: None)()
+    if legacy is not None:
+        ca.GlobalOptions.setNumpyMode(-1)
+    try:
+        controller.setup()
+    finally:
+        if legacy is not None:
+            ca.GlobalOptions.setNumpyMode(legacy)
     controller.x0 = np.zeros((2, 1))
     controller.u0 = np.zeros((1, 1))
     controller.set_initial_guess()
