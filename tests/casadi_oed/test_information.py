@@ -55,6 +55,36 @@ def test_matches_long_time_domain_simulation(closed):
     time = information_from_data(structure, theta, data, variance)
     error = np.linalg.norm(time - frequency) / np.linalg.norm(frequency)
     assert error < 0.02
+    noise_part = information_matrix(structure, theta, variance, n, 0.0, controller)
+    assert_blocks_match(structure, theta, data, variance, frequency, noise_part)
+
+
+def assert_blocks_match(structure, theta, data, variance, frequency, noise_part, batches=40):
+    """Issue 9, item 14: each block of the time-domain information against (6.6).
+
+    The noise part is only ~0.5 % of the norm, so a 2 % Frobenius check passes with
+    its sign flipped. Every block (plant b, f; noise c, d; cross) is checked entry by
+    entry against its own standard error, estimated by batch means: 40 batches of
+    10⁴ samples, each ≫ the ~30-sample correlation time of ψψᵀ (|poles| ≤ 0.84),
+    so the batch informations are nearly independent and SE = std/√40. Allowing
+    5 SE for the 21 distinct entries fails by chance with probability < 21 · 6e-7.
+    """
+    n = data.n_samples
+    time = information_from_data(structure, theta, data, variance)
+    _, psi = structure.prediction_error_and_gradient(theta, data.u, data.y)
+    split = psi.reshape(batches, n // batches, -1)
+    per_batch = np.einsum("bti,btj->bij", split, split) * batches / variance
+    np.testing.assert_allclose(per_batch.mean(axis=0), time, rtol=1e-9)
+    standard_error = per_batch.std(axis=0, ddof=1) / np.sqrt(batches)
+    plant = np.array([name[0] in "bf" for name in structure.parameter_names])
+    blocks = {"plant": np.outer(plant, plant), "noise": np.outer(~plant, ~plant)}
+    blocks["cross"] = ~(blocks["plant"] | blocks["noise"])
+    for name, block in blocks.items():
+        z = np.abs(time - frequency)[block] / standard_error[block]
+        assert z.max() <= 5.0, (name, z.max())
+    # The check has the power the Frobenius one lacks: a flipped noise part fails it.
+    flipped = frequency - 2 * noise_part
+    assert np.max(np.abs(time - flipped) / standard_error) > 20.0
 
 
 def test_closed_loop_noise_contributes_information():
@@ -101,6 +131,8 @@ def test_stealth_information_matches_a_simulated_stealth_loop():
     time = information_from_data(structure, theta, oed.Dataset(u, y), variance)
     frequency = information_matrix(structure, theta, variance, n, 1.0, CONTROLLER, "stealth")
     assert np.linalg.norm(time - frequency) / np.linalg.norm(frequency) < 0.02
+    noise_part = information_matrix(structure, theta, variance, n, 0.0, CONTROLLER, "stealth")
+    assert_blocks_match(structure, theta, oed.Dataset(u, y), variance, frequency, noise_part)
     # Without an LTI controller M_e is neglected (M_e ⪰ 0): a lower bound.
     lower = information_matrix(structure, theta, variance, n, 1.0, None, "stealth")
     assert np.linalg.eigvalsh(frequency - lower).min() > -1e-6 * np.linalg.norm(frequency)
