@@ -7,7 +7,7 @@ import pytest
 import casadi_oed as oed
 from casadi_oed import informativity
 from casadi_oed.errors import DimensionError, InputError, NotInformativeError, UnstableModelError
-from casadi_oed.identification import steady_state_start
+from casadi_oed.identification import steady_state_start, uninformative_directions
 from casadi_oed.residuals import residual_tests
 from tests.structure_examples import EXAMPLES
 
@@ -191,7 +191,12 @@ def test_closed_loop_without_excitation_and_simple_controller_is_not_informative
     # The same loop with a richer (second-order) controller is informative with r = 0.
     richer = control.tf([0.3, -0.1, 0.05], [1.0, 0.0, 0.0], True)
     data = oed.simulate(plant, np.zeros(2000), controller=richer, rng=17)
-    assert oed.identify(structure, data).theta.shape == (4,)
+    estimate = oed.identify(structure, data)
+    # Issue 9, item 15: more than a shape. θ0 lies in the 99.9 % ellipsoid
+    # (χ²₀.₉₉₉(4) = 18.47), and the information is regular in every direction.
+    offset = estimate.theta - plant.theta
+    assert offset @ estimate.information @ offset < 18.47
+    assert uninformative_directions(estimate.information).shape[1] == 0
 
 
 # -- issue 9, item 8: informativity decided on the steady part of the record -------------

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import casadi_oed as oed
 from casadi_oed.cases import landau_controller, landau_plant
@@ -33,3 +34,32 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     assert 0.0 < stealth["leakage"]["input"] < 0.5  # G(θ̂) ≠ G0: some leakage
     assert stealth["excitation_power"] > 0.0
     assert report["window"] == MPC_LENGTH
+    # Issue 9, item 15: "validated" and "worst_case_over_gamma" are asserted, not just
+    # reported. Recomputed from the saved re-identified models with the independent
+    # S-lemma LMI path (the demo uses the exact trust-region path) at the demo's
+    # requirement; Clarabel's ~1e-7 relative accuracy bounds the agreement.
+    from casadi_oed.demo.validation_design import designed_controller, landau_requirement
+    from casadi_oed.robustness import is_robustly_stable, worst_case_performance
+
+    controller = designed_controller(estimate)
+    omega, gamma = landau_requirement(estimate, controller)
+    assert report["gamma"] == gamma
+    for name in ("stealth", "mpc_excitation"):
+        result = report[name]
+        identified = oed.Estimate.load(tmp_path / f"mpc_estimate_{name}.json")
+        np.testing.assert_array_equal(identified.theta, result["theta"])
+        ellipsoid = identified.ellipsoid(0.95)
+        stable = bool(is_robustly_stable(ellipsoid, plant.structure, controller))
+        worst = worst_case_performance(
+            ellipsoid,
+            plant.structure,
+            controller,
+            omega,
+            method="lmi",
+            measure=oed.ComplementarySensitivity(),
+        )
+        ratio = float(np.max(worst.value)) / gamma
+        assert result["worst_case_over_gamma"] == pytest.approx(ratio, rel=1e-5)
+        assert result["robustly_stable"] == stable
+        assert result["validated"] == (stable and ratio < 1.0)
+        assert f"validated {result['validated']}" in report["summary"]

@@ -102,8 +102,13 @@ def test_plots(tmp_path):
     log = information_run()
     axes = mpc.plot_closed_loop(log, input_bounds=(-1, 1), output_bounds=(-1, 1))
     assert len(axes) == 3
-    assert mpc.plot_information(log) is not None
-    assert mpc.plot_solver(log) is not None
+    # What is drawn is what the log says (issue 9, item 15: not just "is not None").
+    information = mpc.plot_information(log)
+    np.testing.assert_array_equal(information.lines[0].get_ydata(), log.information_margin())
+    assert information.lines[1].get_ydata()[0] == 0.0  # the requirement line
+    solver = mpc.plot_solver(log)
+    np.testing.assert_array_equal(solver.lines[0].get_ydata(), 1e3 * log.solve_time)
+    assert len(solver.lines) == 1 + bool((~log.success).any())
     plt.close("all")
 
 
