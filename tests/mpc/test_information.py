@@ -170,7 +170,32 @@ def c5():
 def test_c5_requirement_met_inputs_within_bounds_and_violations_reported(c5):
     problem, log, _ = c5
     requirement = problem.requirement
-    np.testing.assert_allclose(np.linalg.eigvalsh(requirement), [1844.0, 7138.0], rtol=1e-3)
+    # R = γ χ²₀.₉₉(2)/2 · V''(θ0) (MOOSE2). Derived here independently of the module's
+    # Gauss–Newton (2/M) JᵀJ (issue 9, item 15: not the docstring's eigenvalues): the
+    # full second differences of V itself, step 10⁻³ relative (V(θ0) = 0, so the two
+    # Hessians coincide; truncation O(h²) ~ 1e-6, IPOPT noise / h² ~ 1e-4 measured).
+    from casadi_oed.uncertainty import chi2_quantile
+
+    theta, cost = problem.theta0, problem.application_cost
+    steps = 1e-3 * np.abs(theta) * np.eye(2)
+    second = np.array(
+        [
+            [
+                (
+                    cost(theta + a + b)
+                    - cost(theta + a - b)
+                    - cost(theta - a + b)
+                    + cost(theta - a - b)
+                )
+                / (4 * a.sum() * b.sum())
+                for b in steps
+            ]
+            for a in steps
+        ]
+    )
+    scale = problem.requirement_scale * problem.gamma
+    derived = scale * chi2_quantile(problem.alpha, 2) / 2 * second
+    np.testing.assert_allclose(requirement, derived, rtol=1e-3)
     information = information_from_data(problem.structure, problem.theta0, log.dataset(), 1.0)
     np.testing.assert_allclose(information, log.information[-1], rtol=1e-10)
     margin = np.linalg.eigvalsh(information - requirement).min()

@@ -187,6 +187,43 @@ def test_landau_margins_are_the_documented_ones():
     assert "modulus margin" in m.summary()
 
 
+def test_landau_margins_recomputed_from_their_definitions():
+    """C1 (issue 9, item 15): the figures test_landau_margins_are_the_documented_ones
+    compares with the docstring, derived here without casadi_oed.loops: closed-loop
+    poles by numpy.roots, gain crossovers and the bandwidth on a 2^17 grid refined by
+    brentq, the delay margin from its definition min ((∠L + π) mod 2π)/ω_c."""
+    from scipy.optimize import brentq
+
+    c1 = cases.landau()
+    m = cases.landau_controller_margins()
+    num_c, den_c = polynomials.controller_polynomials(cases.landau_controller())
+    a, b = np.array(c1.a), _landau_full_b()
+    characteristic = np.zeros(max(a.size + den_c.size, b.size + num_c.size) - 1)
+    characteristic[: a.size + den_c.size - 1] += np.convolve(a, den_c)
+    characteristic[: b.size + num_c.size - 1] += np.convolve(b, num_c)
+    moduli = np.sort(np.abs(np.roots(np.trim_zeros(characteristic, "b"))))[::-1]
+    np.testing.assert_allclose(m.closed_loop_pole_moduli, moduli, atol=1e-9)
+
+    def loop(w):
+        return _zinv_eval(np.convolve(b, num_c), w) / _zinv_eval(np.convolve(a, den_c), w)
+
+    grid = np.linspace(1e-6, np.pi, 2**17)
+    gain = np.abs(loop(grid)) - 1.0
+    brackets = np.flatnonzero(np.sign(gain[:-1]) != np.sign(gain[1:]))
+    crossovers = np.array(
+        [brentq(lambda w: abs(loop(w)) - 1.0, grid[i], grid[i + 1], xtol=1e-14) for i in brackets]
+    )
+    np.testing.assert_allclose(m.gain_crossover_frequencies, crossovers, rtol=1e-7)
+    delays = np.mod(np.angle(loop(crossovers)) + np.pi, 2 * np.pi) / crossovers
+    assert m.delay_margin == pytest.approx(delays.min(), rel=1e-6)
+    complementary = np.abs(loop(grid) / (1 + loop(grid))) - 1 / np.sqrt(2)
+    first = int(np.flatnonzero(complementary < 0)[0])
+    bandwidth = brentq(
+        lambda w: abs(loop(w) / (1 + loop(w))) - 1 / np.sqrt(2), grid[first - 1], grid[first]
+    )
+    assert m.bandwidth == pytest.approx(bandwidth, rel=1e-6)
+
+
 def test_landau_tuning_is_reproducible():
     """C1: re-running the tuning gives the published coefficients after rounding."""
     r = cases.tune_landau_controller()
