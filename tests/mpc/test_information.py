@@ -242,6 +242,18 @@ def test_c5_tracking_cost_against_plain_mpc(c5):
         np.sum(noise_free**2) + 2 * np.sum(noise_free * log.noise), rel=1e-9
     )
     assert 1.0 < ratio < 2.0
+    # Issue 9, item 15: where the ratio comes from. The plain MPC never excites, so
+    # its cost is Σ e² (χ²(N): within N ± 5√(2N)). Meeting R forces the excitation's
+    # own cost: ψ_b(t) = x(t) (the noise-free state), y − e = b x, so
+    # Σ (y − e)² = b² Σ ψ_b² ≥ b² R_bb (the information of b is Σ ψ_b²/σ², σ² = 1).
+    # The cross term Σ (y − e) e is N(0, Σ (y − e)²) given u, since u does not depend
+    # on the noise (test above): |cross| ≤ 5 √Σ(y − e)².
+    n = problem.window
+    assert plain.tracking_cost() == pytest.approx(np.sum(plain.noise**2), rel=1e-12)
+    assert abs(plain.tracking_cost() - n) <= 5 * np.sqrt(2 * n)
+    own = np.sum(noise_free**2)
+    assert own >= problem.theta0[0] ** 2 * problem.requirement[0, 0] * (1 - 1e-9)
+    assert abs(np.sum(noise_free * log.noise)) <= 5 * np.sqrt(own)
 
 
 def c5_trial(rng, index, u, problem):
