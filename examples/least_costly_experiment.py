@@ -54,19 +54,47 @@ oed.plot_spectra(designs, ax=axis)
 figure.tight_layout()
 figure.savefig(output / "c3_spectra.png", dpi=110)
 
-# Run the designed experiment and validate C = 1 on the identified ellipsoid.
+# Run an experiment and validate C = 1 on the ellipsoid actually identified. The C3
+# designs above are the seed's (7.5): they guarantee the requirement on the ellipsoid
+# centred at θ_init = θ0, and validate on the identified U(θ̂) only about a quarter
+# of the time (θ̂ falls on either side of θ0). The experiment we run is designed for
+# twice the radius (radius_factor=2): it validates whenever θ0 ∈ U(θ̂), i.e. with
+# probability α (tests/casadi_oed/design/test_design.py, 200 Monte Carlo runs).
+robust = oed.RobustPerformanceConstraint(
+    oed.ComplementarySensitivity(), 1.0, bound, omega, radius_factor=2.0
+)
+run = oed.least_costly_design(
+    structure,
+    theta,
+    case.noise_variance,
+    case.n_samples,
+    [robust],
+    spectrum=oed.MASpectrum(case.lags[-1]),
+    cost=oed.ExcitationCost.input_power(),
+    setting="open",
+)
+print(f"designed for twice the radius: input power {run.cost:.5f} (seed's (7.5): {best.cost:.5f})")
 rng = np.random.default_rng(3)
 plant = oed.Plant(structure, theta, case.noise_variance)
-data = oed.simulate(plant, best.realize(rng=rng), rng=rng)
+data = oed.simulate(plant, run.realize(rng=rng), rng=rng)
 estimate = oed.identify(structure, data)
 report = oed.validate_controller(
     estimate.ellipsoid(0.95), structure, 1.0, omega, bound, measure=oed.ComplementarySensitivity()
 )
-print(f"validation on the identified model: worst |T| / bound = {report.worst_ratio:.3f}")
+verdict = "PASSED" if report.passed else "FAILED"
+print(
+    f"validation on the identified model {verdict}: worst |T| / bound = "
+    f"{report.worst_ratio:.3f} (must be < 1), robustly stable {report.stable}"
+)
 
-# Self-check against the reference values (case C3, 1e-4 relative).
-for lags, expected in zip(case.lags, case.min_power, strict=True):
-    found = designs[f"MA, {lags} lag(s)"].cost
-    if abs(found - expected) > 1e-4 * expected:
-        raise SystemExit(f"self-check failed for M={lags}: {found} != {expected}")
-print("self-check passed: all C3 minimum powers reproduced")
+# Self-check against the reference values (case C3, 1e-4 relative) and the validation.
+failures = [
+    f"M={lags}: {designs[f'MA, {lags} lag(s)'].cost} != {expected}"
+    for lags, expected in zip(case.lags, case.min_power, strict=True)
+    if abs(designs[f"MA, {lags} lag(s)"].cost - expected) > 1e-4 * expected
+]
+if not report.passed:
+    failures.append(f"validation FAILED (worst |T| / bound = {report.worst_ratio:.3f})")
+if failures:
+    raise SystemExit("self-check FAILED: " + "; ".join(failures))
+print("self-check passed: all C3 minimum powers reproduced, the identified model validates")
