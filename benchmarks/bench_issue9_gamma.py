@@ -1,12 +1,17 @@
 """Issue 9, item 2: per-frequency gamma = 1.1|S| (60 points) and 1.1|T0| (100 points, MA(30)) on Landau:
 grid design against the refined design, and the S case on an exact 700-frequency grid."""
 
-import sys, numpy as np, casadi_oed as oed, warnings, time
+import time
+import warnings
+
+import numpy as np
+
+import casadi_oed as oed
 
 warnings.simplefilter("ignore")
 from casadi_oed.cases import landau, landau_controller
-from casadi_oed.measures import weight_response
 from casadi_oed.design import LeastCostlyProblem
+from casadi_oed.measures import weight_response
 
 s = oed.ARX(na=4, nb=2, nk=3)
 th = landau().theta0

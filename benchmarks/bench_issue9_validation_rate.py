@@ -1,7 +1,11 @@
 """Issue 9, item 5: Monte Carlo validation rate on the identified ellipsoid (case C3, 300 runs)
 of the seed (7.5) design (radius_factor=1) and of radius_factor=2."""
 
-import numpy as np, casadi_oed as oed, time
+import time
+
+import numpy as np
+
+import casadi_oed as oed
 from casadi_oed.cases import case_c3
 
 case = case_c3()

@@ -1,12 +1,18 @@
 """Issue 9, item 1: Landau least costly design with W = C_id/(1 + G0 C_id) as a transfer function:
 cost and exact margin on a 40-point grid against an exact 400-point grid (run on main and on numerics)."""
 
-import sys, numpy as np, casadi_oed as oed, warnings
+import sys
+import warnings
+
+import numpy as np
+
+import casadi_oed as oed
 
 warnings.simplefilter("ignore")
+import control
+
 from casadi_oed.cases import landau, landau_controller
 from casadi_oed.measures import weight_response
-import control
 
 s = oed.ARX(na=4, nb=2, nk=3)
 th = landau().theta0
