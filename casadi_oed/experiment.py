@@ -132,11 +132,20 @@ def closed_loop_polynomials(
 SETTINGS = ("closed", "open", "stealth")
 
 
-def _check_setting(setting: Any, controller_id: Any) -> None:
+def _check_setting(setting: Any, controller_id: Any) -> str:
+    """The setting, inferred from C_id when not given; a closed loop needs its C_id."""
+    if setting is None:
+        return "closed" if controller_id is not None else "open"
     if setting not in SETTINGS:
-        raise InputError(f"setting must be one of {SETTINGS}, got {setting!r}")
+        raise InputError(f"setting must be one of {SETTINGS} or None, got {setting!r}")
     if setting == "open" and controller_id is not None:
         raise InputError("setting='open' takes no controller; pass controller_id=None")
+    if setting == "closed" and controller_id is None:
+        raise InputError(
+            "setting='closed' needs controller_id, the C_id of the loop u = r − C_id y; "
+            "for an open-loop experiment pass setting='open' or leave setting out"
+        )
+    return setting
 
 
 @dataclass(frozen=True)
@@ -158,14 +167,16 @@ class Experiment:
         N; ``None`` for the duration functions, which vary N themselves.
     controller_id : control.TransferFunction, (num, den) in z⁻¹, float or None
         C_id of the loop u = r − C_id y; ``None`` is no controller.
-    setting : {"closed", "open", "stealth"}
-        ``"open"`` forbids a controller; ``"closed"`` with ``controller_id=None``
-        is the open loop (C_id = 0), as in the seed; ``"stealth"`` is Sec. 7.4.
+    setting : {"closed", "open", "stealth"} or None
+        ``None`` (default): ``"closed"`` when ``controller_id`` is given, else
+        ``"open"``. ``"open"`` forbids a controller, ``"closed"`` needs one;
+        ``"stealth"`` is Sec. 7.4 (C_id optional).
 
     Raises
     ------
     InputError, InputTypeError
-        Bad setting, N, noise variance, or a controller with ``setting="open"``.
+        Bad setting, N, noise variance, a controller with ``setting="open"`` or
+        none with ``setting="closed"``.
     UnstableModelError
         If C_id does not stabilise G(θ) (or the loop is ill-posed).
     """
@@ -173,12 +184,12 @@ class Experiment:
     plant: Plant
     n_samples: int | None = None
     controller_id: Any = None
-    setting: str = "closed"
+    setting: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, Plant):
             raise InputTypeError(f"plant must be a Plant, got {type(self.plant).__name__}")
-        _check_setting(self.setting, self.controller_id)
+        object.__setattr__(self, "setting", _check_setting(self.setting, self.controller_id))
         if not self.plant.noise_variance > 0:
             raise InputError(
                 f"noise_variance must be finite and > 0, got {self.plant.noise_variance}"
@@ -195,7 +206,7 @@ class Experiment:
         estimate: Any,
         n_samples: int | None = None,
         controller_id: Any = None,
-        setting: str = "closed",
+        setting: str | None = None,
     ) -> Experiment:
         """The experiment designed around an identified model: θ_init = θ̂, σ_e² = σ̂_e²."""
         plant = Plant(estimate.structure, estimate.theta, estimate.noise_variance)
@@ -224,7 +235,7 @@ def resolve_experiment(
     noise_variance: Any,
     N: Any,
     controller_id: Any,
-    setting: str,
+    setting: str | None,
     *,
     needs_length: bool = True,
 ) -> Experiment:
@@ -244,10 +255,10 @@ def resolve_experiment(
             for name, value in {**loose, "controller_id": controller_id}.items()
             if value is not None
         ]
-        if given or setting != "closed":
+        if given or setting is not None:
             raise InputError(
                 f"pass either experiment= or the loose arguments, not both (also given: "
-                f"{', '.join(given + (['setting'] if setting != 'closed' else []))})"
+                f"{', '.join(given + (['setting'] if setting is not None else []))})"
             )
         if not isinstance(experiment, Experiment):
             raise InputTypeError(
@@ -256,7 +267,7 @@ def resolve_experiment(
         if needs_length and experiment.n_samples is None:
             raise InputError("experiment.n_samples is needed here (N of the experiment)")
         return experiment
-    _check_setting(setting, controller_id)
+    setting = _check_setting(setting, controller_id)
     missing = [name for name, value in loose.items() if value is None]
     if missing:
         raise InputError(f"missing {', '.join(missing)} (or pass experiment=)")

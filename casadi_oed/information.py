@@ -142,7 +142,7 @@ def information_matrix(
     N: int | None = None,
     spectrum: float | Callable[[np.ndarray], np.ndarray] | None = None,
     controller_id: Any = None,
-    setting: str = "closed",
+    setting: str | None = None,
     *,
     experiment: Experiment | None = None,
     rtol: float = 1e-11,
@@ -162,10 +162,10 @@ def information_matrix(
         Φ_r(ω) (two-sided, ω in rad/sample, evaluated on [−π, π)); a number is
         white noise of that variance.
     controller_id : control.TransferFunction, (num, den) or float, optional
-        C_id. ``None`` (or 0) is the open loop.
-    setting : {"closed", "open", "stealth"}
-        ``"open"`` forbids C_id; ``"closed"`` with ``controller_id=None``
-        is the open loop (C_id = 0), as in the seed; ``"stealth"`` is the
+        C_id of the loop u = r − C_id y; ``None`` is the open loop.
+    setting : {"closed", "open", "stealth"} or None
+        ``None`` (default): ``"closed"`` with a C_id, ``"open"`` without.
+        ``"open"`` forbids C_id, ``"closed"`` needs it; ``"stealth"`` is the
         stealth excitation of seed 7.4 (P⁻¹ = N/σ² ∫ F̄_r F̄_rᴴ Φ_r + M_e).
     experiment : Experiment, optional
         Structure, θ, σ_e², N, C_id and setting in one validated value, instead

@@ -156,7 +156,7 @@ def multisine_information(
     spectrum: Any,
     powers: Any = None,
     controller_id: Any = None,
-    setting: str = "closed",
+    setting: str | None = None,
     N: int = 1,
     *,
     rtol: float = 1e-12,
@@ -172,6 +172,7 @@ def multisine_information(
     other arguments are those of :func:`is_informative`. Returns a (k, k) array.
     """
     plant = resolve_experiment(None, structure, theta, noise_variance, N, controller_id, setting)
+    setting = plant.setting  # "closed" or "open" inferred from C_id when not given
     omega = _multisine(spectrum).frequencies
     powers = np.ones(omega.size) if powers is None else np.atleast_1d(powers)
     powers = as_float_array(powers, "powers", None)
@@ -239,7 +240,7 @@ def is_informative(
     noise_variance: float | None = None,
     spectrum: Any = None,
     controller_id: Any = None,
-    setting: str = "closed",
+    setting: str | None = None,
     *,
     experiment: Experiment | None = None,
     powers: Any = None,
@@ -483,7 +484,7 @@ def minimum_sinusoids(
     structure: PolynomialStructure | None = None,
     theta: Any = None,
     controller_id: Any = None,
-    setting: str = "closed",
+    setting: str | None = None,
     *,
     experiment: Experiment | None = None,
     method: str = "theory",

@@ -86,3 +86,28 @@ def test_a_failed_save_leaves_the_earlier_file_intact(tmp_path):
         atomic_write(path, failing_writer)
     assert path.read_text() == "earlier result"
     assert not (tmp_path / "result.json.partial").exists()
+
+
+def test_setting_is_inferred_from_the_controller_and_closed_needs_one():
+    # Issue 10: setting="closed" without C_id used to run silently as the open loop.
+    from casadi_oed.errors import InputError as _InputError
+
+    plant = oed.Plant(oed.OE(nb=1, nf=1, nk=1), [0.36, -0.7], 0.1)
+    assert oed.Experiment(plant, 100).setting == "open"
+    assert oed.Experiment(plant, 100, controller_id=1.0).setting == "closed"
+    assert oed.Experiment(plant, 100, setting="stealth").setting == "stealth"
+    with pytest.raises(_InputError, match="setting='closed' needs controller_id"):
+        oed.Experiment(plant, 100, setting="closed")
+    with pytest.raises(_InputError, match="setting='closed' needs controller_id"):
+        oed.information_matrix(plant.structure, plant.theta, 0.1, 100, 1.0, setting="closed")
+    # Without a setting the open loop is what it computes, the same as asking for it.
+    np.testing.assert_array_equal(
+        oed.information_matrix(plant.structure, plant.theta, 0.1, 100, 1.0),
+        oed.information_matrix(plant.structure, plant.theta, 0.1, 100, 1.0, setting="open"),
+    )
+    design = oed.least_costly_design(
+        plant.structure, plant.theta, 0.1, 500,
+        oed.ApplicationConstraint.moose2(np.eye(2), 100.0), spectrum=oed.WhiteSpectrum(),
+        cost=oed.ExcitationCost.input_power(),
+    )  # fmt: skip
+    assert design.setting == "open"

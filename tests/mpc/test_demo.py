@@ -38,7 +38,10 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     # reported. Recomputed from the saved re-identified models with the independent
     # S-lemma LMI path (the demo uses the exact trust-region path) at the demo's
     # requirement; Clarabel's ~1e-7 relative accuracy bounds the agreement.
-    from casadi_oed.demo.validation_design import designed_controller, landau_requirement
+    from casadi_oed.demo.validation_design import (
+        designed_controller,
+        landau_requirement,
+    )
     from casadi_oed.robustness import is_robustly_stable, worst_case_performance
 
     controller = designed_controller(estimate)

@@ -114,9 +114,7 @@ def test_designed_information_matches_6_6_for_the_realised_spectrum():
     design = least_costly_design(
         C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint()], spectrum=MASpectrum(5)
     )
-    direct = information_matrix(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, lambda w: design.spectrum(w), setting="closed"
-    )
+    direct = information_matrix(C2_STRUCTURE, C2_THETA, 0.1, 500, lambda w: design.spectrum(w))
     np.testing.assert_allclose(design.information, direct, rtol=1e-8)
 
 
