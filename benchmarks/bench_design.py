@@ -287,7 +287,7 @@ def summary(setup: Setup, design: Design, times: dict[str, Any]) -> dict[str, An
         "times": times,
         "cost": design.cost,
         "grid margin": grid_margin(setup, design),
-        "dense margin": max(design.margins.values()),
+        "dense margin": max(design.ratios.values()),
         "passed": design.passed,
     }
 

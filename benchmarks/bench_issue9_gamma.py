@@ -40,7 +40,7 @@ for label, measure, n, M, sigma2 in (
             s, th, sigma2, 500, [c], spectrum=oed.MASpectrum(M), controller_id=C
         )
         print(
-            f"{label}: grid design cost {grid_only.cost:.4g} (check margin {grid_only.margins['robust performance']:.4f}); refined cost {d.cost:.4g} passed {d.passed} after {len(d.solver.get('refinements', []))} refinements; ratio {d.cost / grid_only.cost:.3f}  [{time.time() - t:.0f}s]"
+            f"{label}: grid design cost {grid_only.cost:.4g} (check margin {grid_only.ratios['robust performance']:.4f}); refined cost {d.cost:.4g} passed {d.passed} after {len(d.solver.get('refinements', []))} refinements; ratio {d.cost / grid_only.cost:.3f}  [{time.time() - t:.0f}s]"
         )
     except Exception as e:
         print(
@@ -49,4 +49,4 @@ for label, measure, n, M, sigma2 in (
 omega = np.union1d(np.linspace(1e-3, np.pi, 600), np.geomspace(1e-3, 0.3, 100))
 c = oed.RobustPerformanceConstraint(oed.Sensitivity(), C, lambda w: 1.1 * nominal("S", w), omega)
 fine = LeastCostlyProblem(s, th, 0.1, 500, [c], oed.MASpectrum(10), oed.ExcitationCost(), C).solve()
-print("S on exact fine grid (700 freq):", fine.cost, fine.margins)
+print("S on exact fine grid (700 freq):", fine.cost, fine.ratios)

@@ -40,5 +40,5 @@ for n in (40, 400):
             s, th, 0.1, 500, [c], spectrum=oed.MASpectrum(M), controller_id=C
         )
         print(
-            f"grid {n:4d} M={M:2d}: cost {d.cost:.4g}  reported margin {d.margins['weighted variance']:.4f}  exact margin {exact_margin(d):.4f}  refinements {len(d.solver.get('refinements', []))}"
+            f"grid {n:4d} M={M:2d}: cost {d.cost:.4g}  reported margin {d.ratios['weighted variance']:.4f}  exact margin {exact_margin(d):.4f}  refinements {len(d.solver.get('refinements', []))}"
         )

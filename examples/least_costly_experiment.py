@@ -45,7 +45,7 @@ for lags in case.lags:
         setting="open",
     )
 for label, design in designs.items():
-    print(f"{label:>14}: input power {design.cost:.5f}, check margin {design.margins}")
+    print(f"{label:>14}: input power {design.cost:.5f}, check ratios {design.ratios}")
 
 best = designs[f"MA, {case.lags[-1]} lag(s)"]
 best.save(output / "c3_design.json")

@@ -210,7 +210,7 @@ def _summary(design: Design) -> dict[str, Any]:
     return {
         "cost": design.cost,
         "power_of_r": design.power,
-        "margins": design.margins,
+        "ratios": design.ratios,
         "passed": design.passed,
         "solver": design.solver,
     }

@@ -58,8 +58,10 @@ class ConstraintCheck:
     Attributes
     ----------
     name : str
-    margin : float
-        ≤ 1 means satisfied (e.g. max_ω J_WC(ω)/γ(ω), or 1/s with P⁻¹ ⪰ s R).
+    ratio : float
+        Value over bound, ≤ 1 means satisfied (e.g. max_ω J_WC(ω)/γ(ω), or 1/s
+        with P⁻¹ ⪰ s R). Not a *margin*: the toolbox's margins (stability radius
+        factor, information margin) pass above their threshold.
     passed : bool
     failing_omega : numpy.ndarray
         The worst frequency of each interval of the dense check grid where the
@@ -68,7 +70,7 @@ class ConstraintCheck:
     """
 
     name: str
-    margin: float
+    ratio: float
     passed: bool
     failing_omega: np.ndarray = field(default_factory=lambda: np.zeros(0))
     details: dict[str, Any] = field(default_factory=dict)
@@ -77,7 +79,7 @@ class ConstraintCheck:
         """JSON-ready dict."""
         return {
             "name": self.name,
-            "margin": self.margin,
+            "ratio": self.ratio,
             "passed": self.passed,
             "failing_omega": self.failing_omega.tolist(),
             **self.details,

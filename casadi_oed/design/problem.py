@@ -381,9 +381,9 @@ class Design:
         return all(check.passed for check in self.checks)
 
     @property
-    def margins(self) -> dict[str, float]:
-        """Check margin per constraint (≤ 1 is satisfied)."""
-        return {check.name: check.margin for check in self.checks}
+    def ratios(self) -> dict[str, float]:
+        """Value over bound per constraint on the dense check grid (≤ 1 is satisfied)."""
+        return {check.name: check.ratio for check in self.checks}
 
     @property
     def coefficients(self) -> np.ndarray:
@@ -468,12 +468,13 @@ class Design:
         def get(key: str) -> Any:
             return required(content, key, path, kind)
 
-        recorded = ("name", "margin", "passed", "failing_omega")
+        # Files written before the field was called "ratio" say "margin".
+        recorded = ("name", "ratio", "margin", "passed", "failing_omega")
         with file_fields(source, kind):
             checks = [
                 ConstraintCheck(
                     c["name"],
-                    c["margin"],
+                    c["ratio"] if "ratio" in c else c["margin"],
                     c["passed"],
                     np.asarray(c["failing_omega"], dtype=float),
                     {k: v for k, v in c.items() if k not in recorded},

@@ -38,7 +38,7 @@ def test_case_c3_minimum_input_power(lags):
     assert design.cost == pytest.approx(expected, rel=1e-4)
     assert design.passed and design.power == pytest.approx(design.cost, rel=1e-9)
     # Optimality: the constraint is active (the worst case touches the bound).
-    assert design.margins["robust performance"] == pytest.approx(1.0, abs=1e-5)
+    assert design.ratios["robust performance"] == pytest.approx(1.0, abs=1e-5)
 
 
 def test_case_c3_active_constraint_matches_the_exact_worst_case():
@@ -194,7 +194,7 @@ def test_design_round_trips_through_json(tmp_path):
     loaded = oed.Design.load(design.save(tmp_path / "design.json"))
     np.testing.assert_array_equal(loaded.coefficients, design.coefficients)
     np.testing.assert_array_equal(loaded.information, design.information)
-    assert loaded.margins == design.margins and loaded.cost == design.cost
+    assert loaded.ratios == design.ratios and loaded.cost == design.cost
 
 
 def assert_same_design(loaded, design):
@@ -484,7 +484,7 @@ def test_transfer_function_weight_is_exact_between_grid_points_case_c1():
     ).real
     exact = np.sqrt(np.max(np.abs(weight_response(weight, fine)) ** 2 * variance)) / 0.1
     assert design.passed and 0.999 <= exact <= 1.0 + 1e-4
-    assert design.margins["weighted variance"] == pytest.approx(exact, rel=1e-4)
+    assert design.ratios["weighted variance"] == pytest.approx(exact, rel=1e-4)
     # The refined constraint still holds the transfer function, not grid values.
     assert constraint.add_frequencies(np.array([0.394])).weight is weight
 

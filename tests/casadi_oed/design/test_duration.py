@@ -118,7 +118,7 @@ def test_costless_duration_through_unbounded_worst_cases_case_c1(measure):
     context.transform = np.eye(structure.n_params)
     context.N = 1
     check = constraint.check(context, noise)
-    assert not check.passed and check.margin > 1.0
+    assert not check.passed and check.ratio > 1.0
     # The answer is the smallest passing N, checked directly on both sides.
     outcome = {}
     for n in (n_star - 1, n_star):
