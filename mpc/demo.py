@@ -171,6 +171,7 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
             "excitation_cost": log.tracking_cost() - plain.tracking_cost(),
             "input_power": float(np.mean(log.u**2)),
             "max_abs_input": float(np.abs(log.u).max()),
+            "steps_above_input_bound": int(np.sum(np.abs(log.u) > INPUT_BOUND + 1e-9)),
             "theta": new.theta.tolist(),
             "solver": log.summary(),
         }
@@ -179,13 +180,25 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     results["stealth"]["excitation_power"] = float(np.mean(stealthy.r**2))
     files += _figures(output, plain, runs, reports, settings)
     plt.close("all")
-    s, m = results["stealth"], results["mpc_excitation"]
+
+    def verdicts(name: str, label: str) -> str:
+        result = results[name]
+        verdict = {True: "pass", False: "FAIL"}
+        return (
+            f"{label}: re-identified model validated (|S| ≤ γ over U): "
+            f"{verdict[result['validated']]} (J_WC/γ = {result['worst_case_over_gamma']:.3f}); "
+            f"information ⪰ design's R: "
+            f"{verdict[result['information_margin_at_theta_init'] >= 0]} "
+            f"(margin {result['information_margin_at_theta_init']:.3g}); "
+            f"|u| ≤ {INPUT_BOUND:g}: {verdict[result['steps_above_input_bound'] == 0]} "
+            f"({result['steps_above_input_bound']} of {MPC_LENGTH} steps above); "
+            f"extra cost {result['excitation_cost']:.0f}"
+        )
+
     return {
         "summary": (
-            f"N={MPC_LENGTH} under MPC: stealth r validated {s['validated']} "
-            f"(J_WC/γ={s['worst_case_over_gamma']:.3f}, extra cost {s['excitation_cost']:.0f}); "
-            f"MPC-produced excitation validated {m['validated']} "
-            f"(J_WC/γ={m['worst_case_over_gamma']:.3f}, extra cost {m['excitation_cost']:.0f})"
+            f"N={MPC_LENGTH} under MPC. {verdicts('stealth', 'Stealth r')}. "
+            f"{verdicts('mpc_excitation', 'MPC-produced excitation')}"
         ),
         "gamma": gamma,
         "window": MPC_LENGTH,
