@@ -41,6 +41,7 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     from casadi_oed.demo.validation_design import (
         designed_controller,
         landau_requirement,
+        requirement_measure,
     )
     from casadi_oed.robustness import is_robustly_stable, worst_case_performance
 
@@ -59,10 +60,11 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
             controller,
             omega,
             method="lmi",
-            measure=oed.ComplementarySensitivity(),
+            measure=requirement_measure(),
         )
         ratio = float(np.max(worst.value)) / gamma
         assert result["worst_case_over_gamma"] == pytest.approx(ratio, rel=1e-5)
         assert result["robustly_stable"] == stable
         assert result["validated"] == (stable and ratio < 1.0)
-        assert f"validated {result['validated']}" in report["summary"]
+        verdict = "pass" if result["validated"] else "FAIL"
+        assert f"validated (|S| ≤ γ over U): {verdict}" in report["summary"]
