@@ -14,7 +14,6 @@ import re
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +35,6 @@ class _Build:
 
     def __init__(self, output: Path) -> None:
         self.output = output
-        self.started = time.perf_counter()
         self.process = subprocess.Popen(
             [
                 sys.executable,
@@ -56,12 +54,12 @@ class _Build:
             text=True,
             env={**os.environ, "MPLBACKEND": "Agg"},
         )
-        self._result: tuple[int, str, float] | None = None
+        self._result: tuple[int, str] | None = None
 
-    def result(self) -> tuple[int, str, float]:
+    def result(self) -> tuple[int, str]:
         if self._result is None:
             log, _ = self.process.communicate(timeout=600)
-            self._result = (self.process.returncode, log, time.perf_counter() - self.started)
+            self._result = (self.process.returncode, log)
         return self._result
 
 
@@ -127,8 +125,8 @@ def test_tutorial_contains_the_readme_snippets():
 
 
 def test_docs_build_without_warnings(build):
-    returncode, log, seconds = build.result()
-    assert returncode == 0, f"sphinx-build -W failed after {seconds:.0f} s:\n{log}"
+    returncode, log = build.result()
+    assert returncode == 0, f"sphinx-build -W failed:\n{log}"
     # -q prints nothing but problems: no Sphinx warning and no Python warning either.
     assert not re.search(r"WARNING|ERROR|Warning:", log), log
     for page in ("index", "installation", "tutorial", "theory", "api/index"):
@@ -138,7 +136,7 @@ def test_docs_build_without_warnings(build):
 
 
 def test_api_reference_documents_every_public_name(build):
-    returncode, log, _ = build.result()
+    returncode, log = build.result()
     assert returncode == 0, log
     html = "\n".join(page.read_text() for page in (build.output / "api").glob("*.html"))
     documented = set(re.findall(r'id="([\w.]+)"', html))
