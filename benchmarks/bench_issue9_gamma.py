@@ -1,4 +1,5 @@
-"""Issue 9, item 2: per-frequency gamma = 1.1|S| (60 points) and 1.1|T0| (100 points, MA(30)) on Landau:
+"""Issue 9, item 2: per-frequency gamma = 1.1|S| (60 points) and 1.1|T0| (100 points, MA(30))
+on Landau:
 grid design against the refined design, and the S case on an exact 700-frequency grid."""
 
 import time
@@ -7,11 +8,11 @@ import warnings
 import numpy as np
 
 import casadi_oed as oed
-
-warnings.simplefilter("ignore")
 from casadi_oed.cases import landau, landau_controller
 from casadi_oed.design import LeastCostlyProblem
 from casadi_oed.measures import weight_response
+
+warnings.simplefilter("ignore")  # solver chatter, not results
 
 s = oed.ARX(na=4, nb=2, nk=3)
 th = landau().theta0
@@ -40,11 +41,16 @@ for label, measure, n, M, sigma2 in (
             s, th, sigma2, 500, [c], spectrum=oed.MASpectrum(M), controller_id=C
         )
         print(
-            f"{label}: grid design cost {grid_only.cost:.4g} (check margin {grid_only.ratios['robust performance']:.4f}); refined cost {d.cost:.4g} passed {d.passed} after {len(d.solver.get('refinements', []))} refinements; ratio {d.cost / grid_only.cost:.3f}  [{time.time() - t:.0f}s]"
+            f"{label}: grid design cost {grid_only.cost:.4g} (check margin "
+            f"{grid_only.ratios['robust performance']:.4f}); "
+            f"refined cost {d.cost:.4g} passed {d.passed} after "
+            f"{len(d.solver.get('refinements', []))} refinements; "
+            f"ratio {d.cost / grid_only.cost:.3f}  [{time.time() - t:.0f}s]"
         )
     except Exception as e:
         print(
-            f"{label}: grid design cost {grid_only.cost:.4g}; refinement raised {type(e).__name__}: {str(e)[:300]}"
+            f"{label}: grid design cost {grid_only.cost:.4g}; "
+            f"refinement raised {type(e).__name__}: {str(e)[:300]}"
         )
 omega = np.union1d(np.linspace(1e-3, np.pi, 600), np.geomspace(1e-3, 0.3, 100))
 c = oed.RobustPerformanceConstraint(oed.Sensitivity(), C, lambda w: 1.1 * nominal("S", w), omega)

@@ -40,5 +40,7 @@ for factor in (1.0, 2.0):
     p = ok / runs
     se = np.sqrt(p * (1 - p) / runs)
     print(
-        f"radius_factor={factor}: cost {d.cost:.4f}, validated {ok}/{runs} = {p:.3f} ± {se:.3f} (α − 3 s.e. = {0.95 - 3 * np.sqrt(0.95 * 0.05 / runs):.3f}) [{time.time() - t:.0f}s]"
+        f"radius_factor={factor}: cost {d.cost:.4f}, validated {ok}/{runs} = {p:.3f} ± "
+        f"{se:.3f} (α − 3 s.e. = {0.95 - 3 * np.sqrt(0.95 * 0.05 / runs):.3f}) "
+        f"[{time.time() - t:.0f}s]"
     )

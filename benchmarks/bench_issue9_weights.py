@@ -1,18 +1,18 @@
 """Issue 9, item 1: Landau least costly design with W = C_id/(1 + G0 C_id) as a transfer function:
-cost and exact margin on a 40-point grid against an exact 400-point grid (run on main and on numerics)."""
+cost and exact margin on a 40-point grid against an exact 400-point grid (run on main and on
+numerics)."""
 
 import sys
 import warnings
 
+import control
 import numpy as np
 
 import casadi_oed as oed
-
-warnings.simplefilter("ignore")
-import control
-
 from casadi_oed.cases import landau, landau_controller
 from casadi_oed.measures import weight_response
+
+warnings.simplefilter("ignore")  # solver chatter, not results
 
 s = oed.ARX(na=4, nb=2, nk=3)
 th = landau().theta0
@@ -40,5 +40,7 @@ for n in (40, 400):
             s, th, 0.1, 500, [c], spectrum=oed.MASpectrum(M), controller_id=C
         )
         print(
-            f"grid {n:4d} M={M:2d}: cost {d.cost:.4g}  reported margin {d.ratios['weighted variance']:.4f}  exact margin {exact_margin(d):.4f}  refinements {len(d.solver.get('refinements', []))}"
+            f"grid {n:4d} M={M:2d}: cost {d.cost:.4g}  reported margin "
+            f"{d.ratios['weighted variance']:.4f}  exact margin {exact_margin(d):.4f}  "
+            f"refinements {len(d.solver.get('refinements', []))}"
         )
