@@ -99,7 +99,7 @@ def predict(model: Any, data: Dataset, horizon: int | float = 1) -> np.ndarray:
     impulse = np.zeros(int(k))
     impulse[0] = 1.0
     truncated = lfilter(p["c"], noise_den, impulse)  # H̄_k: the first k terms of H
-    weight_num = np.convolve(truncated, np.convolve(p["a"], p["d"]))  # W̄_k = H̄_k A D / C
+    weight_num = np.convolve(truncated, noise_den)  # W̄_k = H̄_k A D / C
     from_u = lfilter(
         np.convolve(np.convolve(truncated, p["d"]), p["b"]), np.convolve(p["c"], p["f"]), data.u
     )
