@@ -49,10 +49,9 @@ from ..spectra import (
 from ..structures import PolynomialStructure, structure_from_dict
 from ..uncertainty import Ellipsoid, chi2_quantile
 from .constraints import ConstraintCheck, DesignConstraint, ExcitationCost
+from .solvers import ACCEPTED
 
 __all__ = ["Design", "LeastCostlyProblem", "least_costly_design"]
-
-_ACCEPTED = ("optimal", "optimal_inaccurate")
 
 
 @dataclass
@@ -280,7 +279,7 @@ class LeastCostlyProblem:
                 f"({names}) for N={self.context.N}",
                 constraint=names,
             )
-        if status not in _ACCEPTED:
+        if status not in ACCEPTED:
             raise SolverError(
                 f"the design problem was not solved: {solver} returned {status!r}",
                 solver=solver,
@@ -329,7 +328,7 @@ class LeastCostlyProblem:
                     status = self.problem.status
                 except cp.error.SolverError:
                     status = "solver_error"
-                if status in _ACCEPTED or status.startswith("infeasible"):
+                if status in ACCEPTED or status.startswith("infeasible"):
                     return status, label
                 attempts.append(f"{label}: {status}")
             if self._fallback is None:

@@ -25,7 +25,6 @@ a 10× denser grid (failing frequencies are added and the problem re-solved),
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,6 +34,7 @@ import numpy as np
 from ..design import ExcitationCost, RobustPerformanceConstraint
 from ..design.constraints import ConstraintCheck, DesignConstraint
 from ..design.problem import DesignContext, information_terms
+from ..design.solvers import ACCEPTED, solve_with_clarabel
 from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure
@@ -43,8 +43,6 @@ from .admissible import AdmissibleSet
 from .detection import DetectionConstraint
 
 __all__ = ["DetectionConstraint", "JointDesign", "joint_design", "separate_designs"]
-
-_ACCEPTED = ("optimal", "optimal_inaccurate")
 
 
 @dataclass(frozen=True)
@@ -169,19 +167,6 @@ def _copy_context(scenario: _Scenario, information: Any) -> DesignContext:
     return context
 
 
-def _solve(problem: cp.Problem) -> str:
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-        for options in ({}, {"static_regularization_constant": 1e-7}):
-            try:
-                problem.solve(solver=cp.CLARABEL, **options)
-            except cp.error.SolverError:
-                continue
-            if problem.status in _ACCEPTED or problem.status.startswith("infeasible"):
-                return problem.status
-    return str(problem.status)
-
-
 class _Problem:
     """One instance of (8.16) at a fixed ω* (or one stage of the separate baseline)."""
 
@@ -235,10 +220,10 @@ class _Problem:
         else:
             objective = (h1.cost @ c_det + h1.cost @ c_id) / scale
         problem = cp.Problem(cp.Minimize(objective), constraints)
-        status = _solve(problem)
+        status = solve_with_clarabel(problem)
         if status.startswith("infeasible"):
             return {"status": "infeasible"}
-        if status not in _ACCEPTED:
+        if status not in ACCEPTED:
             raise SolverError(
                 f"the joint design (8.16) was not solved: CLARABEL returned {status!r}",
                 solver="CLARABEL",

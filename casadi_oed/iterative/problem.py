@@ -27,7 +27,6 @@ costs γ_1*.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +36,7 @@ import numpy as np
 from ..checks import as_float_array
 from ..design import ExcitationCost
 from ..design.problem import DesignContext, information_terms
+from ..design.solvers import ACCEPTED, solve_with_clarabel
 from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure
@@ -45,7 +45,6 @@ from .rules import check_structure
 
 __all__ = ["IterativePlan", "IterativeSettings", "iterative_design", "smallest_gamma"]
 
-_ACCEPTED = ("optimal", "optimal_inaccurate")
 _UPDATES = ("every", "once")
 
 
@@ -199,19 +198,6 @@ def _check_matrix(value: Any, name: str, k: int, definite: bool) -> np.ndarray:
     return matrix
 
 
-def _solve(problem: cp.Problem) -> str:
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-        for options in ({}, {"static_regularization_constant": 1e-7}):
-            try:
-                problem.solve(solver=cp.CLARABEL, **options)
-            except cp.error.SolverError:
-                continue
-            if problem.status in _ACCEPTED or problem.status.startswith("infeasible"):
-                return str(problem.status)
-    return str(problem.status)
-
-
 def iterative_design(
     structure: PolynomialStructure,
     theta: Any,
@@ -328,11 +314,11 @@ def iterative_design(
         cp.Minimize(cp.sum(cp.hstack(totals))),
         constraints + [totals[i] <= bounds[i] for i in range(n)],
     )
-    status = _solve(problem)
+    status = solve_with_clarabel(problem)
     if status.startswith("infeasible"):
         smallest = cp.Problem(cp.Minimize(scale), constraints + feasibility)
-        found = _solve(smallest)
-        best = float(scale.value) * settings.t_max_values if found in _ACCEPTED else None
+        found = solve_with_clarabel(smallest)
+        best = float(scale.value) * settings.t_max_values if found in ACCEPTED else None
         detail = (
             f"; the smallest feasible T_max is {np.round(best, 6).tolist()} "
             f"(interval 1 alone costs at least γ_1* = {gamma_1:.6g})"
@@ -346,7 +332,7 @@ def iterative_design(
             constraint="T_max (9.12)",
             best_gamma=None if best is None else float(best.max()),
         )
-    if status not in _ACCEPTED:
+    if status not in ACCEPTED:
         raise SolverError(
             f"(9.12) was not solved: CLARABEL returned {status!r}",
             solver="CLARABEL",
