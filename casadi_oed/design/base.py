@@ -1,0 +1,75 @@
+"""What every design constraint shares: its interface and the outcome of its check.
+
+A constraint (seed 7.4) is built into the cvxpy problem by ``build`` and verified
+a posteriori by ``check``; see :mod:`~casadi_oed.design.constraints`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+__all__ = ["SEED_RADIUS_FACTOR", "ConstraintCheck", "DesignConstraint"]
+
+#: ``radius_factor`` of the seed's (7.5): U centred at θ_init with radius √χ_α.
+SEED_RADIUS_FACTOR = 1.0
+
+
+@dataclass(frozen=True)
+class ConstraintCheck:
+    """Outcome of an a-posteriori check of one constraint.
+
+    Attributes
+    ----------
+    name : str
+    ratio : float
+        Value over bound, ≤ 1 means satisfied (e.g. max_ω J_WC(ω)/γ(ω), or 1/s
+        with P⁻¹ ⪰ s R). Not a *margin*: the toolbox's margins (stability radius
+        factor, information margin) pass above their threshold.
+    passed : bool
+    failing_omega : numpy.ndarray
+        The worst frequency of each interval of the dense check grid where the
+        constraint fails (empty when it holds).
+    details : dict
+    """
+
+    name: str
+    ratio: float
+    passed: bool
+    failing_omega: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {
+            "name": self.name,
+            "ratio": self.ratio,
+            "passed": self.passed,
+            "failing_omega": self.failing_omega.tolist(),
+            **self.details,
+        }
+
+
+class DesignConstraint(ABC):
+    """Interface of design constraints (see the module docstring)."""
+
+    name = "constraint"
+
+    @abstractmethod
+    def build(self, context: Any) -> list[cp.Constraint]:
+        """cvxpy constraints on ``context.information`` / ``context.coefficients``."""
+
+    def update(self, context: Any) -> None:  # noqa: B027 - optional hook, default no-op
+        """Refresh Parameter values for a new θ_init (no-op when nothing depends on it)."""
+
+    @abstractmethod
+    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+        """Independent a-posteriori check of a designed P⁻¹."""
+
+    def add_frequencies(self, omega: np.ndarray) -> DesignConstraint:
+        """The same constraint on a grid extended by ``omega`` (gridded constraints only)."""
+        return self

@@ -1,0 +1,215 @@
+"""The robust-performance constraint of least costly design, (7.5)–(7.6).
+
+Its own module because it carries the most machinery: the S-lemma LMI per
+frequency, γ(ω) given as values, a system or a function, the exact worst case
+of seed 6.3 for the a-posteriori check, and the designed ellipsoid's radius.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..checks import as_float_array, as_number
+from ..errors import InfeasibleDesignError, InputError, InputTypeError
+from ..measures import Measure
+from ..polynomials import controller_response as controller_pair
+from ..uncertainty import Ellipsoid, chi2_quantile
+from .base import ConstraintCheck, DesignConstraint
+from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
+
+__all__ = ["RobustPerformanceConstraint"]
+
+
+@dataclass
+class RobustPerformanceConstraint(DesignConstraint):
+    """J(G(θ), C, ω) ≤ γ(ω) for all θ in the designed U, at each ω of ``omega`` (7.5).
+
+    Through the S-lemma this is exactly the LMI (7.6) per frequency:
+    ∃ ξ_ω ≥ 0 : ξ_ω (N_ω − γ² D_ω) − E(P⁻¹) ⪯ 0, with J² = θ̃ᵀNθ̃/θ̃ᵀDθ̃
+    (:class:`~casadi_oed.measures.QuadraticRatio`) and E the ellipsoid's form
+    blockdiag(P⁻¹, −χ_α) in coordinates centred at θ_init.
+
+    Parameters
+    ----------
+    measure : Measure
+        J(G, C, ω), e.g. ``FourBlock``, ``Sensitivity``, ``RelativeModelError``.
+    controller : control.TransferFunction, (num, den) or number
+        The controller C to be validated (designed from θ_init).
+    gamma : float, array_like, control.TransferFunction or callable
+        The bound γ(ω): a scalar, one value per ω of ``values_omega``, or a
+        function evaluated exactly wherever the check and the refinement look
+        (|Γ(e^{jω})| of a system, or ``gamma(omega) -> values``). Values are
+        interpolated between grid points relative to the nominal J(θ_init, ω)
+        (:mod:`~casadi_oed.design.grid`).
+    omega : array_like
+        Frequency grid in [0, π] (rad/sample).
+    alpha : float
+        Probability level of U.
+    radius_factor : float
+        Design for the ellipsoid of radius ``radius_factor`` · √χ_α around
+        θ_init (default 2). With 2, validation on the *identified* ellipsoid
+        U(θ̂) passes whenever θ0 ∈ U(θ̂) (probability α) and the estimated P_θ
+        matches the design: every θ ∈ U(θ̂) then satisfies
+        ‖θ − θ0‖ ≤ ‖θ − θ̂‖ + ‖θ̂ − θ0‖ ≤ 2√χ in the P⁻¹-norm (triangle
+        inequality). 1 is the seed's (7.5) (:data:`~casadi_oed.design.constraints.SEED_RADIUS_FACTOR`), which
+        validates on U(θ̂) only about half of the time (case C3: 140/300 against
+        296/300 with 2); 2 costs about 4× the excitation (radius squared).
+    name : str
+    values_omega : array_like, optional
+        The grid on which array values of ``gamma`` are given (default ``omega``;
+        refinement keeps the user's grid here while ``omega`` grows).
+    """
+
+    measure: Measure
+    controller: Any
+    gamma: Any
+    omega: Any
+    alpha: float = 0.95
+    radius_factor: float = 2.0
+    name: str = "robust performance"
+    values_omega: Any = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.measure, Measure):
+            raise InputTypeError(
+                f"measure must be a casadi_oed Measure, got {type(self.measure).__name__}"
+            )
+        self.omega = as_float_array(np.atleast_1d(self.omega), "omega")
+        if np.any(self.omega < 0) or np.any(self.omega > np.pi):
+            raise InputError("omega must lie in [0, π] rad/sample")
+        bound = self._bound()
+        if bound.kind in ("constant", "values"):
+            self.gamma = bound.value
+        chi2_quantile(self.alpha, 1)  # validates alpha
+        self.radius_factor = as_number(self.radius_factor, "radius_factor", lower=1.0)
+
+    def chi2(self, k: int) -> float:
+        """Squared radius of the ellipsoid designed for: radius_factor² χ²_α(k)."""
+        return self.radius_factor**2 * chi2_quantile(self.alpha, k)
+
+    def _ratio(self, context: Any, omega: np.ndarray) -> Any:
+        fraction = context.structure.plant_fraction(omega)
+        nominal = (fraction[0] @ context.theta) / (1.0 + fraction[1] @ context.theta)
+        ratio = self.measure.ratio(
+            omega, controller_pair(self.controller, omega), fraction, nominal
+        )
+        return ratio, nominal
+
+    def _bound(self) -> FrequencyBound:
+        """γ(ω) as given: values live on ``values_omega`` (the current ``omega`` by default)."""
+        grid = self.omega if self.values_omega is None else self.values_omega
+        return FrequencyBound(self.gamma, grid, "gamma")
+
+    def nominal(self, context: Any, omega: np.ndarray) -> np.ndarray:
+        """J(G(θ_init), C, ω) on ``omega``."""
+        ratio, _ = self._ratio(context, np.asarray(omega, dtype=float))
+        return ratio.evaluate(context.theta)
+
+    def bound(self, context: Any, omega: np.ndarray) -> np.ndarray:
+        """γ(ω) on ``omega``, exact or interpolated relative to the nominal."""
+        return self._bound().on(omega, lambda grid: self.nominal(context, grid))
+
+    def _forms(self, context: Any) -> np.ndarray:
+        """Whitened, normalised N − γ² D per frequency, shape (n, k+1, k+1)."""
+        ratio, _ = self._ratio(context, self.omega)
+        nominal_value = ratio.evaluate(context.theta)
+        gamma = self.bound(context, self.omega)
+        if np.any(nominal_value >= gamma):
+            self._raise_below_nominal(nominal_value, gamma)
+        k = context.structure.n_params
+        shift = np.zeros((k + 1, k + 1))
+        shift[:k, :k] = context.transform
+        shift[:k, k] = context.theta
+        shift[k, k] = 1.0
+        white = ratio.congruence(shift)
+        numerator, denominator = white.forms()
+        forms = numerator - gamma[:, None, None] ** 2 * denominator
+        return forms / np.linalg.norm(forms, axis=(1, 2))[:, None, None]
+
+    def _raise_below_nominal(self, nominal: np.ndarray, gamma: np.ndarray) -> None:
+        index = int(np.argmax(nominal / gamma))
+        omega = float(self.omega[index])
+        given = self.omega if self.values_omega is None else np.asarray(self.values_omega)
+        where = (
+            "a frequency of the given grid"
+            if np.any(np.isclose(given, omega, rtol=0, atol=1e-12))
+            else "a frequency the a-posteriori check added between grid points"
+        )
+        scalar = self._bound().kind == "constant"
+        needed = (
+            f"smallest feasible gamma: > {nominal.max():.6g}"
+            if scalar
+            else f"gamma(omega) > {nominal[index]:.6g} is needed there (a scalar gamma, "
+            f"the smallest feasible gamma, would need > {nominal.max():.6g})"
+        )
+        raise InfeasibleDesignError(
+            f"gamma must exceed the nominal performance J(θ_init) = {nominal[index]:.6g} at "
+            f"omega = {omega:.6g} ({where}), got gamma = {gamma[index]:.6g}; no experiment "
+            f"can do better than the nominal model ({needed})",
+            constraint=self.name,
+            best_gamma=float(nominal.max()),
+        )
+
+    def build(self, context: Any) -> list[cp.Constraint]:
+        k = context.structure.n_params
+        chi2 = self.chi2(k)
+        self._parameters = [context.data(form, symmetric=True) for form in self._forms(context)]
+        multipliers = cp.Variable(self.omega.size, nonneg=True)
+        ellipsoid_form = cp.bmat(
+            [[context.information, np.zeros((k, 1))], [np.zeros((1, k)), -chi2 * np.ones((1, 1))]]
+        )
+        return [
+            multipliers[i] * self._parameters[i] - ellipsoid_form << 0
+            for i in range(self.omega.size)
+        ]
+
+    def update(self, context: Any) -> None:
+        for parameter, value in zip(self._parameters, self._forms(context), strict=True):
+            parameter.value = 0.5 * (value + value.T)
+
+    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+        from ..robustness.worst_case import worst_case_performance
+
+        dense = dense_grid(self.omega)
+        ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
+
+        def ratio_at(grid: np.ndarray) -> np.ndarray:
+            result = worst_case_performance(
+                ellipsoid, context.structure, self.controller, grid, measure=self.measure
+            )
+            return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
+
+        ratio = ratio_at(dense)
+        failing = failing_peaks(dense, ratio)
+        # Resonant peaks are narrow: locate each violated peak between dense points,
+        # so that the refinement adds the maximiser itself and converges in few rounds.
+        step = dense[1] - dense[0] if dense.size > 1 else 0.0
+        failing = np.array([local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in failing])
+        index = int(np.argmax(ratio))
+        return ConstraintCheck(
+            self.name,
+            float(ratio.max()),
+            bool(failing.size == 0),
+            failing,
+            {"worst_omega": float(dense[index]), "grid_points": int(dense.size)},
+        )
+
+    def add_frequencies(self, omega: np.ndarray) -> RobustPerformanceConstraint:
+        grid = np.unique(np.concatenate([self.omega, omega]))
+        # γ keeps its original form (and array values their grid), so the refined
+        # problem evaluates it where the check looked, not a re-interpolation of it.
+        values_omega = self.omega if self.values_omega is None else self.values_omega
+        return RobustPerformanceConstraint(
+            self.measure,
+            self.controller,
+            self.gamma,
+            grid,
+            self.alpha,
+            self.radius_factor,
+            self.name,
+            values_omega,
+        )
