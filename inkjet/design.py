@@ -12,16 +12,22 @@ built once per number of grid models: the models (b, f of each G_d, G_c),
 y_ref and λ are parameters, so new grids and weights re-solve the same NLP.
 
 y_ref (Fig. 10.8) is the standard pulse's response on the nominal model, kept
-up to the jetting instant (part A) and brought to zero after it (part B) with a
-1 µs cosine taper. The jetting instant is the one of the head designed for:
-``inkjet.main`` measures it on the simulator (12.6 µs, the peak nozzle velocity
-that fixes the drop speed in :func:`inkjet.model.drops`) instead of using the
-seed's ≈ 15 µs of the real head, which would keep 2.4 µs of residual
-oscillation (and 3 µs more of taper) in y_ref; see the README's decisions.
+up to the jetting instant (part A) and zero after it (part B): the seed's hard
+split. The jetting instant is the one of the head designed for: ``inkjet.main``
+measures it on the simulator (12.6 µs, the peak nozzle velocity that fixes the
+drop speed in :func:`inkjet.model.drops`) instead of using the seed's ≈ 15 µs
+of the real head, which would keep 2.4 µs of residual oscillation in y_ref.
+
+IPOPT started from the standard pulse on the hard split can stop in a poor
+local minimum (worst case ≈ 1.0 against 0.38, drops missing; seen on the demo
+step's 3 × 3 grid), so :meth:`PulseDesign.solve_sequence` reaches it by
+continuation: first a y_ref with a 1 µs cosine taper (:data:`CONTINUATION_TAPERS_US`),
+then the hard split from that optimum; see the README's decisions.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +41,7 @@ from .model import SAMPLING_TIME_US
 from .pulse import STANDARD_PULSE, PulseBounds, pulse_signal
 
 __all__ = [
+    "CONTINUATION_TAPERS_US",
     "REFERENCE_TAPER_US",
     "SEED_JETTING_INSTANT_US",
     "DesignResult",
@@ -50,8 +57,10 @@ HESSIAN = "exact"
 
 SEED_JETTING_INSTANT_US = 15.0
 """The jetting instant of the seed's real head, ≈ 15 µs after the pulse starts (Sec. 10.3)."""
-REFERENCE_TAPER_US = 1.0
-"""Length of the cosine taper that brings y_ref from part A to zero in part B."""
+REFERENCE_TAPER_US = 0.0
+"""Length [µs] of the taper of y_ref from part A to zero in part B (0: the seed's step)."""
+CONTINUATION_TAPERS_US = (1.0, REFERENCE_TAPER_US)
+"""Tapers [µs] of the y_ref sequence solved in turn, each from the previous optimum."""
 
 
 def reference_output(
@@ -64,8 +73,9 @@ def reference_output(
 
     Part A, the response up to the jetting instant, "allows the drop to be jetted
     at the desired drop velocity" and is kept; part B, everything after it, is
-    the residual oscillation and is brought to zero (seed Sec. 10.3), here by a
-    cosine taper over ``taper`` µs that starts at ``part_a_end``.
+    the residual oscillation and is brought to zero (seed Sec. 10.3): at once
+    after ``part_a_end`` for ``taper = 0`` (the seed's split), else by a cosine
+    taper over ``taper`` µs that starts there (used for continuation).
 
     Parameters
     ----------
@@ -78,8 +88,8 @@ def reference_output(
         :class:`~inkjet.model.HeadParameters`): y_ref must not keep residual
         oscillation that comes after the drop of *this* head.
     taper : float
-        Length [µs] of the transition to zero (> 0; a step makes IPOPT stall in
-        poor local minima).
+        Length [µs] of the transition to zero (>= 0; 0 keeps the samples at
+        t <= ``part_a_end`` and zeroes the rest).
 
     Returns
     -------
@@ -88,11 +98,14 @@ def reference_output(
     """
     if not (np.isfinite(part_a_end) and 0.0 < part_a_end < HORIZON_US):
         raise InputError(f"part_a_end must be in (0, {HORIZON_US:g}) µs, got {part_a_end}")
-    if not (np.isfinite(taper) and taper > 0.0):
-        raise InputError(f"taper must be finite and > 0 µs, got {taper}")
+    if not (np.isfinite(taper) and taper >= 0.0):
+        raise InputError(f"taper must be finite and >= 0 µs, got {taper}")
     time = SAMPLING_TIME_US * np.arange(round(HORIZON_US / SAMPLING_TIME_US))
     response = simulate_model(b, f, pulse_signal(STANDARD_PULSE, time))
-    window = np.clip((time - part_a_end) / taper, 0.0, 1.0)
+    if taper == 0.0:
+        window = (time > part_a_end).astype(float)
+    else:
+        window = np.clip((time - part_a_end) / taper, 0.0, 1.0)
     return response * 0.5 * (1 + np.cos(np.pi * window))
 
 
@@ -279,3 +292,45 @@ class PulseDesign:
         delay = float(np.clip(x[9], 0.0, self.bounds.max_delay))
         costs = np.asarray(self._costs(zeta, delay, p)).ravel()
         return DesignResult(zeta, delay, float(costs.max()), costs, status)
+
+    def solve_sequence(
+        self,
+        models: list,
+        cross: tuple,
+        references: Sequence[np.ndarray],
+        *,
+        weight: float = 1.0,
+        zeta_init: Any = STANDARD_PULSE,
+        delay_init: float = 4.0,
+    ) -> list[DesignResult]:
+        """Continuation: solve (10.4) for each y_ref in turn, each from the previous optimum.
+
+        A smooth y_ref (a tapered part B) first and the seed's hard split last:
+        from the standard pulse IPOPT can stop on the hard split in a local
+        minimum that jets slow drops or none, from the tapered optimum it does not.
+
+        Parameters
+        ----------
+        models, cross, weight
+            As in :meth:`solve`.
+        references : sequence of numpy.ndarray, shape (1000,) each
+            The y_ref of each stage (e.g. :func:`reference_output` for the tapers
+            :data:`CONTINUATION_TAPERS_US`); the last one is the problem solved.
+        zeta_init, delay_init
+            Starting point of the first stage.
+
+        Returns
+        -------
+        list of DesignResult
+            One per stage; the last is the design.
+        """
+        if len(references) == 0:
+            raise InputError("references must hold at least one y_ref, got none")
+        results: list[DesignResult] = []
+        for reference in references:
+            result = self.solve(
+                models, cross, reference, weight=weight, zeta_init=zeta_init, delay_init=delay_init
+            )
+            results.append(result)
+            zeta_init, delay_init = result.zeta, result.delay
+        return results

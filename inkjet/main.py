@@ -6,7 +6,9 @@ runs the full sweep (20–70 kHz in 10 kHz steps, 4 × 4 grid). Both print one
 line that states every criterion of issue 12 as pass or FAIL with its numbers,
 plus the owner's like-for-like check (spread divided by the lone-drop speed).
 y_ref's part A ends at the jetting instant measured on the simulated head
-(:func:`inkjet.evaluation.jetting_instant`), see the README's decisions.
+(:func:`inkjet.evaluation.jetting_instant`) with the seed's hard split, reached
+by continuation from a 1 µs taper (:meth:`inkjet.design.PulseDesign.solve_sequence`);
+see the README's decisions.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from casadi_oed.demo import DemoStep
 
-from .design import PulseDesign, reference_output
+from .design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
 from .estimation import identify_sweep, linearised_resonance, simulate_model
 from .evaluation import (
     dod_curve,
@@ -81,17 +83,26 @@ def run_chapter(
     # Part A of y_ref ends at the jetting instant of this head, measured on the
     # simulator as the seed measured its own (≈ 15 µs) on the real head.
     jetting = jetting_instant(head1, STANDARD_PULSE)
-    reference = reference_output(nominal["b"], nominal["f"], part_a_end=jetting)
-    nominal_design = PulseDesign(1).solve([(nominal["b"], nominal["f"])], cross, reference)
+    # Continuation: the hard split (the last y_ref) from the tapered one's optimum;
+    # from the standard pulse IPOPT can stop on it in a minimum that misses drops.
+    references = [
+        reference_output(nominal["b"], nominal["f"], part_a_end=jetting, taper=taper)
+        for taper in CONTINUATION_TAPERS_US
+    ]
+    reference = references[-1]
+    nominal_stages = PulseDesign(1).solve_sequence(
+        [(nominal["b"], nominal["f"])], cross, references
+    )
+    nominal_design = nominal_stages[-1]
     grid_models = [model_set.model(*point) for point in model_set.grid(*grid)]
     robust_problem = PulseDesign(len(grid_models))
-    robust = robust_problem.solve(
+    robust = robust_problem.solve_sequence(
         grid_models,
         cross,
-        reference,
-        zeta_init=nominal_design.zeta,
-        delay_init=nominal_design.delay,
-    )
+        references,
+        zeta_init=nominal_stages[0].zeta,
+        delay_init=nominal_stages[0].delay,
+    )[-1]
     nominal_worst = float(
         robust_problem.costs(
             nominal_design.zeta, nominal_design.delay, grid_models, cross, reference
@@ -226,7 +237,12 @@ def run_chapter(
         ),
     ]
     summary = format_summary(checks)
-    summary += f"; y_ref part A ends at the jetting instant {jetting:.1f} µs (seed ≈ 15 µs)"
+    summary += (
+        f"; y_ref part A ends at the jetting instant {jetting:.1f} µs (seed ≈ 15 µs), "
+        f"taper {CONTINUATION_TAPERS_US[-1]:g} µs reached from "
+        + ", ".join(f"{t:g}" for t in CONTINUATION_TAPERS_US[:-1])
+        + " µs"
+    )
     return {
         "summary": summary,
         "dod_frequencies_khz": list(map(float, dod_frequencies)),
@@ -243,6 +259,7 @@ def run_chapter(
         "relative_spreads": relative,
         "like_for_like_ratio": like_for_like,
         "jetting_instant_us": jetting,
+        "reference_tapers_us": list(CONTINUATION_TAPERS_US),
         "quiet_channel_spreads_m_per_s": quiet,
         "neighbour_speed_change_m_per_s": crosstalk,
         "spread_ratio": ratio,

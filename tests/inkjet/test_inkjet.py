@@ -8,7 +8,7 @@ from scipy.signal import cont2discrete, ss2tf
 
 import casadi_oed as oed
 from casadi_oed.errors import InputError, SolverError
-from inkjet.design import PulseDesign, reference_output
+from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
 from inkjet.estimation import (
     identify_sweep,
     linearised_resonance,
@@ -232,7 +232,55 @@ def test_reference_keeps_part_a_and_zeroes_part_b(sweep):
     with pytest.raises(InputError, match="part_a_end"):
         reference_output(nominal["b"], nominal["f"], part_a_end=150.0)
     with pytest.raises(InputError, match="taper"):
-        reference_output(nominal["b"], nominal["f"], taper=0.0)
+        reference_output(nominal["b"], nominal["f"], taper=-1.0)
+
+
+def test_hard_split_is_the_default_and_the_limit_of_short_tapers(sweep):
+    _, model_set = sweep
+    nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
+    time = 0.1 * np.arange(1000)
+    response = simulate_model(nominal["b"], nominal["f"], pulse_signal(STANDARD_PULSE, time))
+    hard = reference_output(nominal["b"], nominal["f"], part_a_end=JETTING_US, taper=0.0)
+    # The seed's split (Fig. 10.8): the response up to the jetting instant, zero after it.
+    np.testing.assert_array_equal(hard, np.where(time <= JETTING_US, response, 0.0))
+    default = reference_output(nominal["b"], nominal["f"], part_a_end=JETTING_US)
+    np.testing.assert_array_equal(default, hard)
+    # Independent path: a taper shorter than one sample, between two samples, is the step.
+    split = JETTING_US + 0.04
+    short = reference_output(nominal["b"], nominal["f"], part_a_end=split, taper=0.02)
+    step = reference_output(nominal["b"], nominal["f"], part_a_end=split, taper=0.0)
+    np.testing.assert_array_equal(short, step)
+    np.testing.assert_array_equal(step, np.where(time <= split, response, 0.0))
+
+
+def test_continuation_reaches_a_design_of_the_hard_split_that_jets(sweep):
+    _, model_set = sweep
+    nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
+    cross = model_set.cross.structure.polynomials(model_set.cross.theta)
+    models, pair = [(nominal["b"], nominal["f"])], (cross["b"], cross["f"])
+    references = [
+        reference_output(nominal["b"], nominal["f"], part_a_end=JETTING_US, taper=taper)
+        for taper in CONTINUATION_TAPERS_US
+    ]
+    problem = PulseDesign(1)
+    stages = problem.solve_sequence(models, pair, references)
+    assert len(stages) == len(references) == 2
+    first, last = stages
+    # Stage 1 is the plain solve of the tapered y_ref from the standard pulse.
+    alone = problem.solve(models, pair, references[0])
+    assert first.worst_case == pytest.approx(alone.worst_case, rel=1e-6)
+    # The last stage starts from the first: IPOPT descends from that point on the hard split.
+    start = problem.costs(first.zeta, first.delay, models, pair, references[-1])[0]
+    assert last.worst_case <= start + 1e-9
+    assert last.worst_case == pytest.approx(
+        problem.costs(last.zeta, last.delay, models, pair, references[-1])[0], rel=1e-9
+    )
+    curve = dod_curve(Printhead(HeadParameters(), 1), last.zeta, np.array([20.0, 70.0]))
+    assert curve.missing == 0
+    standard = dod_curve(Printhead(HeadParameters(), 1), STANDARD_PULSE, np.array([20.0, 70.0]))
+    assert curve.spread < 0.5 * standard.spread
+    with pytest.raises(InputError, match="references"):
+        problem.solve_sequence(models, pair, [])
 
 
 def test_split_at_the_jetting_instant_leaves_less_residual_after_the_drop(sweep):
