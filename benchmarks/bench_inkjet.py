@@ -2,7 +2,8 @@
 
 ``python benchmarks/bench_inkjet.py``: a 1000-drop simulation (one channel,
 50 kHz), the identification sweep (4 DoD frequencies), and the robust design
-for 1, 4, 9 and 16 grid models, with the growth exponent of design time.
+for 1, 4, 9 and 16 grid models as ``inkjet.main`` does it (continuation over
+the y_ref tapers 1 µs → 0), with the growth exponent of design time.
 """
 
 import time
@@ -11,7 +12,7 @@ import warnings
 import numpy as np
 
 from casadi_oed.errors import SolverError
-from inkjet.design import PulseDesign, reference_output
+from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
 from inkjet.estimation import identify_sweep
 from inkjet.evaluation import jetting_instant
 from inkjet.model import HeadParameters, Printhead
@@ -34,13 +35,16 @@ def main() -> None:
     nominal = model_set.nominal.structure.polynomials(model_set.nominal.theta)
     cross = model_set.cross.structure.polynomials(model_set.cross.theta)
     jetting = jetting_instant(head1, STANDARD_PULSE)
-    reference = reference_output(nominal["b"], nominal["f"], part_a_end=jetting)
+    references = [
+        reference_output(nominal["b"], nominal["f"], part_a_end=jetting, taper=taper)
+        for taper in CONTINUATION_TAPERS_US
+    ]
     sizes, times = [1, 2, 3, 4], []
     for size in sizes:
         grid = [model_set.model(*p) for p in model_set.grid(size, size)]
         begin = time.perf_counter()
         try:
-            PulseDesign(len(grid)).solve(grid, (cross["b"], cross["f"]), reference)
+            PulseDesign(len(grid)).solve_sequence(grid, (cross["b"], cross["f"]), references)
         except SolverError as error:
             print(f"{len(grid)} grid models: {error} (time still reported)")
         times.append(time.perf_counter() - begin)
