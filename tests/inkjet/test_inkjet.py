@@ -189,7 +189,7 @@ def test_delay_between_neighbours_reduces_their_effect_on_a_drop(sweep):
     result = PulseDesign(1).solve(
         [(nominal["b"], nominal["f"])], (cross["b"], cross["f"]), reference
     )
-    # Seed: 7.93 µs on the real head; here ≈ 9.6 µs (the run_chapter summary reports it).
+    # Seed: 7.93 µs on the real head; here ≈ 10.0 µs (the run_chapter summary reports it).
     assert 8.0 < result.delay < 11.0
     head = Printhead(HeadParameters(), 3)
     assert neighbour_effect(head, result.zeta, result.delay) < neighbour_effect(
