@@ -8,7 +8,7 @@ data exists).
 - :mod:`inkjet.pulse` — the trapezoidal pulse parametrisation ζ of Fig. 10.7 and
   its physical bounds;
 - :mod:`inkjet.estimation` — identification of G_d and G_c over the DoD range
-  (10.2) and the model set D_DoD;
+  (10.2); :mod:`inkjet.model_set` — their first resonances and the model set D_DoD;
 - :mod:`inkjet.design` — robust and nominal pulse design by IPOPT (10.4);
 - :mod:`inkjet.evaluation`, :mod:`inkjet.plots` — DoD curves, printed bitmap,
   figures; :mod:`inkjet.main` — the chapter's reproduction and the demo step.

@@ -24,7 +24,7 @@ import numpy as np
 from casadi_oed.demo import DemoStep
 
 from .design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
-from .estimation import identify_sweep, linearised_resonance, simulate_model
+from .estimation import identify_sweep, simulate_model
 from .evaluation import (
     dod_curve,
     jetting_instant,
@@ -33,6 +33,7 @@ from .evaluation import (
     test_bitmap,
 )
 from .model import SAMPLING_TIME_US, HeadParameters, Printhead, perturbed
+from .model_set import linearised_resonance
 from .plots import (
     plot_bode,
     plot_dod_curves,

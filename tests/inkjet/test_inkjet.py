@@ -11,7 +11,6 @@ from casadi_oed.errors import InputError, SolverError
 from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
 from inkjet.estimation import (
     identify_sweep,
-    linearised_resonance,
     periodic_experiment,
     simulate_model,
     to_fast_rate,
@@ -19,6 +18,7 @@ from inkjet.estimation import (
 from inkjet.evaluation import dod_curve, jetting_instant, neighbour_effect
 from inkjet.main import format_summary
 from inkjet.model import HeadParameters, Printhead, drops
+from inkjet.model_set import linearised_resonance
 from inkjet.plots import plot_reference
 from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_signal, pulse_train
 
