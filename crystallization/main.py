@@ -10,7 +10,10 @@ study and writes its figures and ``crystallization_report.json``:
    plant from the same nominal recipe, in a table against the learning;
 3. the crystalliser under :class:`mpc.MPC` (:mod:`crystallization.closed_loop`)
    tracking the supersaturation of the learned recipe, with the nominal and
-   the learned kinetics, and (full run only) with the information constraint;
+   the learned kinetics, and (full run only) with the information constraint
+   of :func:`~crystallization.informed.growth_requirement` — the variances of
+   log kg and log g halved against the plain batch — checked on the plant, and
+   the Monte Carlo benefit of its data (:func:`~crystallization.informed.informed_study`);
 4. (full run only) the designed excitations of the C6b kinetics
    (:func:`~crystallization.excitation.excitation_study`): least costly vs
    D-optimal vs a random binary sequence.
@@ -37,8 +40,9 @@ from .batches import LearningResult, batch_to_batch
 from .closed_loop import METASTABLE_SUPERSATURATION, run_closed_loop, sampled_model
 from .excitation import excitation_study
 from .ilc import ILCResult, run_ilc, tracking_error
+from .informed import informed_study
 from .model import c6b_model
-from .plant import TruePlant, learning_model
+from .plant import TruePlant, learning_model, nominal_prior
 from .plots import (
     plot_closed_loop_batch,
     plot_ellipsoids,
@@ -158,10 +162,19 @@ def run_study(
     }
     informed = None
     if full:
-        # Ask for 1.5 × the information the plain loop collects on the same kinetics.
-        requirement = _information_requirement(model, runs["NMPC, nominal kinetics"], 1.5, 1e-3)
-        informed = run_closed_loop(model, reference, rng=rng, plant=plant, requirement=requirement)
-        runs["NMPC + information constraint (1.5× plain)"] = informed
+        # Not "1.5 × the plain information in every direction": the nucleation
+        # direction cannot reach it (README Decisions, crystallization.informed).
+        plain = runs["NMPC, nominal kinetics"]
+        informed = informed_study(
+            model,
+            plain,
+            _information_requirement(model, plain, 1.0, 1e-3),
+            reference,
+            rng=rng,
+            prior=nominal_prior(model),
+            plant=plant,
+        )
+        runs["NMPC + information constraint (growth variances ÷ 2)"] = informed.run
     figures.append(_save(plot_closed_loop_batch(runs), output / "crystallization_closed_loop.png"))
     study = None
     if full:
@@ -216,15 +229,7 @@ def run_study(
         ),
     ]
     if informed is not None:
-        checks.append(
-            (
-                "NMPC with the information constraint meets its requirement",
-                informed.margin is not None and informed.margin >= 0,
-                f"margin {informed.margin:.3f}, RMS {informed.tracking_error:.2e}, max S "
-                f"{informed.max_supersaturation:.4f}, max cooling {informed.max_cooling_rate:.2f} "
-                f"K/min, median step {np.median(informed.solve_times):.2f} s",
-            )
-        )
+        checks.extend(informed.checks)
     if study is not None:
         scaled = [
             c for c in (study.d_optimal_scaled_cost, study.binary_scaled_cost) if c is not None
@@ -265,6 +270,16 @@ def run_study(
             for label, run in runs.items()
         },
         "open_loop_tracking_error": open_loop,
+        "informed": None
+        if informed is None
+        else {
+            "old_requirement_reach": informed.old_reach,
+            "growth_requirement_reach": informed.new_reach,
+            "multiple_nominal": informed.multiple_nominal,
+            "multiple_true": informed.multiple_true,
+            "variance_ratios": informed.variance_ratios,
+            "log_ratio_standard_error": informed.variance_standard_error,
+        },
         "files": figures,
         "checks": {name: bool(ok) for name, ok, _ in checks},
         "checks_passed": int(sum(bool(ok) for _, ok, _ in checks)),
