@@ -191,7 +191,6 @@ def best_open_loop(model: ODEModel, requirement: Any, start: Any) -> OpenLoopExc
     cholesky = np.linalg.cholesky(0.5 * (shifted + shifted.T))[rows, columns]
     solver = ca.nlpsol(
         "best_open_loop",
-        "informed_study",
         "ipopt",
         {"x": ca.vertcat(u, level, entries), "f": -level / start_multiple, "g": g},
         {
