@@ -13,7 +13,9 @@ requirement when it can (:func:`~casadi_oed.nonlinear.scaled_to_requirement`).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +37,7 @@ from casadi_oed.nonlinear import (
 
 from .estimation import c6b_experiment
 
-__all__ = ["ExcitationStudy", "excitation_study"]
+__all__ = ["ExcitationStudy", "admissible_sequences", "excitation_study"]
 
 
 @dataclass(frozen=True)
@@ -136,3 +138,41 @@ def excitation_study(
         binary_scaled_cost=scaled_cost(binary),
         binary_profile=binary,
     )
+
+
+def admissible_sequences(
+    model: ODEModel,
+    recipe: PiecewiseConstant,
+    levels: Any,
+    *,
+    min_supersaturation: float = 0.5,
+) -> tuple[int, int]:
+    """How many of the level sequences recipe + (one level per hold) keep S ≥ S_min.
+
+    Every one of the mⁿ sequences (m levels, n holds of the recipe) is
+    simulated; one is admissible when it integrates and S ≥
+    ``min_supersaturation`` at every minute (the path constraint of the least
+    costly design). This is the test a multilevel excitation (Forgione et al.
+    2014) or a random sequence of these levels would have to pass: their
+    realisations are drawn without any path constraint.
+
+    Returns
+    -------
+    admissible, total : int
+    """
+    levels = np.asarray(levels, dtype=float).ravel()
+    if levels.size < 2 or not np.all(np.isfinite(levels)):
+        raise InputError(f"levels must hold at least 2 finite values, got {levels}")
+    times = np.arange(1.0, recipe.times[-1] + 1e-9, 1.0)
+    row = list(model.output_names).index("S")
+    admissible = total = 0
+    for sequence in itertools.product(levels, repeat=recipe.values.shape[0]):
+        total += 1
+        profile = recipe.with_values(recipe.values + np.array(sequence)[:, None])
+        try:
+            supersaturation = model.simulate(profile, times).outputs[:, row]
+        except (IntegrationError, InputError):
+            # Blown up (the |S| kinetics past saturation) or outside the input bounds.
+            continue
+        admissible += int(supersaturation.min() >= min_supersaturation)
+    return admissible, total

@@ -38,7 +38,7 @@ from mpc import InformationTracker
 
 from .batches import LearningResult, batch_to_batch
 from .closed_loop import METASTABLE_SUPERSATURATION, run_closed_loop, sampled_model
-from .excitation import excitation_study
+from .excitation import admissible_sequences, excitation_study
 from .ilc import ILCResult, run_ilc, tracking_error
 from .informed import informed_study
 from .model import c6b_model
@@ -176,7 +176,7 @@ def run_study(
         )
         runs["NMPC + information constraint (growth variances ÷ 2)"] = informed.run
     figures.append(_save(plot_closed_loop_batch(runs), output / "crystallization_closed_loop.png"))
-    study = None
+    study, admissible = None, {}
     if full:
         recipe = PiecewiseConstant(np.linspace(0.0, 30.0, 7), list(EXCITATION_RECIPE))
         c6b = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
@@ -184,6 +184,12 @@ def run_study(
         figures.append(
             _save(plot_excitation(study, recipe), output / "crystallization_excitation.png")
         )
+        # Whether a multilevel (or random) sequence of the binary's levels, or of
+        # ±1 K, could be run on C6b at all: it cannot hold the S ≥ 0.5 path constraint.
+        admissible = {
+            amplitude: admissible_sequences(c6b, recipe, (-amplitude, amplitude))
+            for amplitude in (10.0, 1.0)
+        }
 
     reached = learning.batches_to_reach(0.02)
     determinants = [float(np.linalg.det(r.covariance)) for r in learning.records]
@@ -245,6 +251,18 @@ def run_study(
                 f"(scaled {study.binary_scaled_cost})",
             )
         )
+    if study is not None:
+        checks.append(
+            (
+                "multilevel excitation vs random sequence on C6b (Monte Carlo det, trace)",
+                False,
+                "not run: of the 64 sequences recipe ± δ per hold, "
+                + ", ".join(f"{a}/{t} for δ = {d:g} K" for d, (a, t) in admissible.items())
+                + " integrate and keep S ≥ 0.5 g/L (the recipe itself dips to 1.5 g/L in its "
+                "hot holds); a stationary Markov-chain design draws its holds without that "
+                "path constraint",
+            )
+        )
     summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
     return {
         "summary": summary,
@@ -280,6 +298,7 @@ def run_study(
             "variance_ratios": informed.variance_ratios,
             "log_ratio_standard_error": informed.variance_standard_error,
         },
+        "admissible_sequences": {f"±{d:g} K": list(counts) for d, counts in admissible.items()},
         "files": figures,
         "checks": {name: bool(ok) for name, ok, _ in checks},
         "checks_passed": int(sum(bool(ok) for _, ok, _ in checks)),

@@ -1,14 +1,18 @@
 """Least costly excitation of the C6b cooling profile for the growth kinetics."""
 
+import itertools
+
 import numpy as np
 import pytest
 
+from casadi_oed.errors import InputError
 from casadi_oed.nonlinear import (
     IntegratorSettings,
     PiecewiseConstant,
     fisher_information,
 )
 from crystallization import c6b_model, excitation_study
+from crystallization.excitation import admissible_sequences
 
 EDGES = np.linspace(0.0, 30.0, 7)
 RECIPE = np.array([28.08, 28.08, 34.88, 32.65, 21.80, 21.80])  # the C6b known-answer holds
@@ -41,3 +45,22 @@ def test_least_costly_excitation_halves_the_variances_cheaper_than_d_optimal_and
     # ... nor does a binary sequence of ±10 K around the recipe, which already costs more.
     assert study.binary_cost > 2 * design.cost
     assert study.binary_scaled_cost is None or study.binary_scaled_cost > design.cost
+
+
+def test_admissible_sequences_counts_against_the_recipe_by_hand():
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    recipe = PiecewiseConstant(EDGES, RECIPE)
+    # The recipe keeps S >= 0.5 g/L: sequences that do not move it away are all admissible ...
+    assert model.simulate(recipe, MINUTES).outputs[:, 3].min() >= 0.5
+    assert admissible_sequences(model, recipe, (0.0, 1e-9)) == (64, 64)
+    # ... and none keeps S above its largest value along the recipe.
+    ceiling = model.simulate(recipe, MINUTES).outputs[:, 3].max() + 1.0
+    assert admissible_sequences(model, recipe, (0.0, 1e-9), min_supersaturation=ceiling) == (0, 64)
+    # ±1 K per hold: the count agrees with simulating each sequence directly.
+    count = 0
+    for signs in itertools.product((-1.0, 1.0), repeat=6):
+        profile = recipe.with_values(RECIPE + np.array(signs))
+        count += int(model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5)
+    assert admissible_sequences(model, recipe, (-1.0, 1.0)) == (count, 64)
+    with pytest.raises(InputError, match="at least 2 finite"):
+        admissible_sequences(model, recipe, (1.0,))
