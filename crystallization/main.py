@@ -234,6 +234,30 @@ def run_study(
             f"median step {1e3 * np.median(nominal_run.solve_times):.0f} ms",
         ),
     ]
+    final = learning.final
+    errors = final.theta - learning.theta_true
+    deviations = np.sqrt(np.diag(final.covariance))
+    prior_deviations = np.sqrt(np.diag(np.linalg.inv(nominal_prior(model).information)))
+    shrink = deviations / prior_deviations
+    checks.append(
+        (
+            f"kinetics after batch {n_batches}: each estimate within 3 SE of the truth",
+            bool(np.all(np.abs(errors) <= 3 * deviations)),
+            ", ".join(
+                f"{name} {value:.3f} ± {sd:.3f} (true {true:.3f}, prior SE {p:.2f})"
+                for name, value, sd, true, p in zip(
+                    model.parameter_names,
+                    final.theta,
+                    deviations,
+                    learning.theta_true,
+                    prior_deviations,
+                    strict=True,
+                )
+            )
+            + f"; learned least: {model.parameter_names[int(np.argmax(shrink))]} "
+            f"(SE {np.max(shrink):.0%} of the prior's)",
+        )
+    )
     if informed is not None:
         checks.extend(informed.checks)
     if study is not None:
