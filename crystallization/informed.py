@@ -59,6 +59,7 @@ from .recipe import RecipeSettings
 
 __all__ = [
     "GROWTH_PARAMETERS",
+    "INFORMED_SETTINGS",
     "InformedStudy",
     "OpenLoopExcitation",
     "best_open_loop",
@@ -71,6 +72,12 @@ __all__ = [
 
 #: The parameters the informed NMPC's requirement bounds.
 GROWTH_PARAMETERS = ("log kg", "log g")
+#: Settings of the informed NMPC's information constraint. The receding horizon
+#: of 8 samples plans the excitation late and the realised information lags the
+#: plans, hence a reserve: R is to be met after 15 of the 30 samples (lead 0.5),
+#: aiming 25 % above it. Measured on the main study's learned kinetics: t = 1.65
+#: (RMS 1.23e-2) with lead 0.5, t = 2.14 (RMS 1.36e-2) with lead 0.3.
+INFORMED_SETTINGS = InformationSettings(dither=1.0, lead=0.5, backoff=0.25)
 _N = round(C6_DURATION / SAMPLING_INTERVAL)
 
 
@@ -135,13 +142,16 @@ class OpenLoopExcitation:
     status: str
 
 
-def best_open_loop(model: ODEModel, requirement: Any, start: Any) -> OpenLoopExcitation:
+def best_open_loop(
+    model: ODEModel, requirement: Any, start: Any, theta: Any = None
+) -> OpenLoopExcitation:
     """max t s.t. I(u) ⪰ t R over the 30 moves, within the bounds of the informed NMPC.
 
     I(u) is the MPC's information: Σ_{t<30} ψ(t)ψ(t)ᵀ/σ_S² of the sampled
-    model (:func:`~crystallization.closed_loop.sampled_model`) at the model's
-    nominal θ. The bounds are the MPC's, as hard constraints: 303.15–323.15 K,
-    each move in [−1.5, 0] K from 323.15 K, 0 ≤ S ≤ S_max at every sample. A
+    model (:func:`~crystallization.closed_loop.sampled_model`) at ``theta``
+    (the model's nominal θ by default). The bounds are the MPC's, as hard
+    constraints: 303.15–323.15 K, each move in [−1.5, 0] K from 323.15 K,
+    0 ≤ S ≤ S_max at every sample. A
     local optimum (the problem is not convex): an upper bound on the MPC's
     reach only in that sense; started from ``start`` (e.g. the plain batch).
 
@@ -163,7 +173,7 @@ def best_open_loop(model: ODEModel, requirement: Any, start: Any) -> OpenLoopExc
         state = sampled.update(state, 0.0, u[step], theta)
     outputs.append(sampled.output(state, theta))
     supersaturation = ca.vertcat(*outputs)
-    nominal = ca.DM(model.nominal_theta)
+    nominal = ca.DM(model.check_theta(theta))
     psi = ca.substitute(ca.jacobian(supersaturation[:_N], theta), theta, nominal)
     information = psi.T @ psi / 1e-6
     evaluate = ca.Function("information", [u], [information])
@@ -328,6 +338,7 @@ def informed_study(
     *,
     rng: np.random.Generator,
     prior: Prior,
+    theta: Any = None,
     plant: TruePlant | None = None,
     divisor: float = 2.0,
     runs: int = 60,
@@ -337,16 +348,19 @@ def informed_study(
     Parameters
     ----------
     model : ODEModel
-        The MPC's C6 model (nominal θ).
+        The MPC's C6 model.
     plain : ClosedLoopBatch
-        The plain NMPC batch on the same reference.
+        The plain NMPC batch on the same reference, with the same θ.
     plain_information : array_like
-        Its window information (the MPC's convention, :class:`mpc.InformationTracker`).
+        Its window information at θ (the MPC's convention, :class:`mpc.InformationTracker`).
     reference : array_like
         S_ref at 60 … 1800 s.
     rng : numpy.random.Generator
     prior : Prior
         Of the Monte Carlo refits (9.1).
+    theta : array_like, optional
+        θ of the MPC's model (e.g. the learned kinetics; nominal by default): ψ
+        and hence the information are evaluated there.
     plant : TruePlant, optional
     divisor : float
         The growth variances ÷ ``divisor`` of the plain batch's.
@@ -355,22 +369,21 @@ def informed_study(
     """
     plant = plant or TruePlant()
     plain_information = np.asarray(plain_information, dtype=float)
-    old = best_open_loop(model, plain_information, plain.temperatures)
+    theta = model.check_theta(theta)
+    old = best_open_loop(model, plain_information, plain.temperatures, theta)
     requirement = growth_requirement(plain_information, model.parameter_names, divisor)
-    new = best_open_loop(model, requirement, plain.temperatures)
-    # A 30 % reserve at the end and a 25 % back-off: the receding horizon of 8
-    # samples plans the excitation late and the realised information lags the
-    # plans (lead = 0.3 with a 1 % back-off ended 12 % short, margin −0.12).
+    new = best_open_loop(model, requirement, plain.temperatures, theta)
     run = run_closed_loop(
         model,
         reference,
         rng=rng,
         plant=plant,
+        theta=theta,
         requirement=requirement,
-        information_settings=InformationSettings(dither=1.0, lead=0.3, backoff=0.25),
+        information_settings=INFORMED_SETTINGS,
     )
     truth = plant.theta(model)
-    nominal = reachable_multiple(window_information(model, run.temperatures), requirement)
+    nominal = reachable_multiple(window_information(model, run.temperatures, theta), requirement)
     true = reachable_multiple(window_information(model, run.temperatures, truth), requirement)
     steps = np.diff(np.concatenate([[max(C6_TEMPERATURES)], run.temperatures]))
     rate = RecipeSettings.max_cooling_rate * SAMPLING_INTERVAL / 60.0

@@ -108,9 +108,11 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _information_requirement(model: Any, run: Any, factor: float, noise_std: float) -> np.ndarray:
-    """``factor`` × the information (6.7) the plain NMPC batch ``run`` collected."""
-    tracker = InformationTracker(sampled_model(model), noise_std**2, model.nominal_theta)
+def _information_requirement(
+    model: Any, run: Any, factor: float, noise_std: float, theta: Any = None
+) -> np.ndarray:
+    """``factor`` × the information (6.7) the plain NMPC batch ``run`` collected, at θ."""
+    tracker = InformationTracker(sampled_model(model), noise_std**2, model.check_theta(theta))
     for y, u in zip(run.supersaturation, run.temperatures, strict=True):
         tracker.advance(float(y), float(u))
     return factor * tracker.information
@@ -164,17 +166,20 @@ def run_study(
     if full:
         # Not "1.5 × the plain information in every direction": the nucleation
         # direction cannot reach it (README Decisions, crystallization.informed).
-        plain = runs["NMPC, nominal kinetics"]
+        # The learned kinetics: the information is evaluated at the MPC's θ, and
+        # at the nominal θ it overstates the plant's growth information twofold.
+        plain = runs["NMPC, learned kinetics"]
         informed = informed_study(
             model,
             plain,
-            _information_requirement(model, plain, 1.0, 1e-3),
+            _information_requirement(model, plain, 1.0, 1e-3, learning.final.theta),
             reference,
             rng=rng,
             prior=nominal_prior(model),
+            theta=learning.final.theta,
             plant=plant,
         )
-        runs["NMPC + information constraint (growth variances ÷ 2)"] = informed.run
+        runs["NMPC, learned kinetics + information constraint (growth var. ÷ 2)"] = informed.run
     figures.append(_save(plot_closed_loop_batch(runs), output / "crystallization_closed_loop.png"))
     study, admissible = None, {}
     if full:

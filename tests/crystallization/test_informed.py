@@ -12,13 +12,14 @@ from crystallization.closed_loop import (
 )
 from crystallization.informed import (
     GROWTH_PARAMETERS,
+    INFORMED_SETTINGS,
     growth_requirement,
     reachable_multiple,
     window_information,
 )
 from crystallization.plant import TruePlant, learning_model
 from crystallization.recipe import RecipeOptimizer
-from mpc import InformationSettings, InformationTracker
+from mpc import InformationTracker
 
 NAMES = ["log kb", "log b", "log kg", "log g"]
 TIMES = np.arange(60.0, 1800.1, 60.0)
@@ -78,8 +79,11 @@ def test_informed_nmpc_meets_the_growth_requirement_on_the_true_plant():
     truth = plant.theta(model)
     recipe = RecipeOptimizer(model).solve(truth)
     reference = model.simulate(recipe.profile, TIMES, truth).outputs[:, 2]
-    plain = run_closed_loop(model, reference, rng=np.random.default_rng(0), plant=plant)
-    tracker = InformationTracker(sampled_model(model), 1e-6, model.nominal_theta)
+    # The MPC's model at θ0, standing in for the learned kinetics of the main study.
+    plain = run_closed_loop(
+        model, reference, rng=np.random.default_rng(0), plant=plant, theta=truth
+    )
+    tracker = InformationTracker(sampled_model(model), 1e-6, truth)
     for u in plain.temperatures:
         tracker.advance(0.0, float(u))
     requirement = growth_requirement(tracker.information, model.parameter_names)
@@ -89,15 +93,19 @@ def test_informed_nmpc_meets_the_growth_requirement_on_the_true_plant():
         reference,
         rng=np.random.default_rng(1),
         plant=plant,
+        theta=truth,
         requirement=requirement,
-        information_settings=InformationSettings(dither=1.0, lead=0.3, backoff=0.25),
+        information_settings=INFORMED_SETTINGS,
     )
     assert run.failures == 0
     assert run.margin >= 0
-    # Recomputed by CVODES from the applied temperatures, at the MPC's θ and at the plant's.
-    assert reachable_multiple(window_information(model, run.temperatures), requirement) >= 1
+    # Recomputed by CVODES from the applied temperatures (the plant's θ0 = the MPC's θ).
     on_plant = window_information(model, run.temperatures, truth)
     assert reachable_multiple(on_plant, requirement) >= 1
+    # The same requirement with ψ at the nominal θ would not hold the plant to it.
+    assert reachable_multiple(window_information(model, run.temperatures), requirement) != (
+        pytest.approx(reachable_multiple(on_plant, requirement), rel=1e-3)
+    )
     steps = np.diff(np.concatenate([[323.15], run.temperatures]))
     assert np.all(steps <= 1e-6) and np.all(steps >= -1.5 - 1e-6)
     assert np.all((run.temperatures >= 303.15 - 1e-9) & (run.temperatures <= 323.15 + 1e-9))
