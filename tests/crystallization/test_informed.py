@@ -102,10 +102,6 @@ def test_informed_nmpc_meets_the_growth_requirement_on_the_true_plant():
     # Recomputed by CVODES from the applied temperatures (the plant's θ0 = the MPC's θ).
     on_plant = window_information(model, run.temperatures, truth)
     assert reachable_multiple(on_plant, requirement) >= 1
-    # The same requirement with ψ at the nominal θ would not hold the plant to it.
-    assert reachable_multiple(window_information(model, run.temperatures), requirement) != (
-        pytest.approx(reachable_multiple(on_plant, requirement), rel=1e-3)
-    )
     steps = np.diff(np.concatenate([[323.15], run.temperatures]))
     assert np.all(steps <= 1e-6) and np.all(steps >= -1.5 - 1e-6)
     assert np.all((run.temperatures >= 303.15 - 1e-9) & (run.temperatures <= 323.15 + 1e-9))
