@@ -162,6 +162,7 @@ def best_open_loop(
     """
     sampled = sampled_model(model)
     k = model.n_params
+    point = ca.DM(model.check_theta(theta))
     requirement = np.asarray(requirement, dtype=float)
     start = np.asarray(start, dtype=float).ravel()
     if requirement.shape != (k, k) or start.size != _N:
@@ -173,7 +174,7 @@ def best_open_loop(
         state = sampled.update(state, 0.0, u[step], theta)
     outputs.append(sampled.output(state, theta))
     supersaturation = ca.vertcat(*outputs)
-    nominal = ca.DM(model.check_theta(theta))
+    nominal = point
     psi = ca.substitute(ca.jacobian(supersaturation[:_N], theta), theta, nominal)
     information = psi.T @ psi / 1e-6
     evaluate = ca.Function("information", [u], [information])
