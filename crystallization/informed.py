@@ -238,6 +238,13 @@ def best_open_loop(
     return OpenLoopExcitation(temperatures, multiple, status)
 
 
+def _direction(vector: np.ndarray, names: Sequence[str]) -> str:
+    """A unit vector in the parameter names, largest components first."""
+    order = np.argsort(-np.abs(vector))
+    sign = np.sign(vector[order[0]])
+    return " ".join(f"{sign * vector[i]:+.2f}·{names[i]}" for i in order if abs(vector[i]) >= 0.05)
+
+
 def _window_experiment(temperatures: Any, times: Any) -> BatchExperiment:
     temperatures = np.asarray(temperatures, dtype=float).ravel()
     if temperatures.size != _N:
@@ -372,6 +379,10 @@ def informed_study(
     plain_information = np.asarray(plain_information, dtype=float)
     theta = model.check_theta(theta)
     old = best_open_loop(model, plain_information, plain.temperatures, theta)
+    old_check = reachable_multiple(
+        window_information(model, old.temperatures, theta), plain_information
+    )
+    values, vectors = np.linalg.eigh(plain_information)
     requirement = growth_requirement(plain_information, model.parameter_names, divisor)
     new = best_open_loop(model, requirement, plain.temperatures, theta)
     run = run_closed_loop(
@@ -414,9 +425,10 @@ def informed_study(
             "the old requirement (1.5 × the plain information) is unreachable within the bounds",
             old.multiple < 1.5,
             f"best open-loop input reaches {old.multiple:.3f} × the plain information in its "
-            f"weakest direction (eigenvalues of the plain information "
-            f"{', '.join(f'{w:.1e}' for w in np.linalg.eigvalsh(plain_information))}; the "
-            "weakest is almost pure log kb)",
+            f"weakest direction ({old_check:.3f} recomputed by CVODES; eigenvalues of the plain "
+            "information "
+            f"{', '.join(f'{w:.1e}' for w in values)}; the weakest is "
+            f"{_direction(vectors[:, 0], model.parameter_names)})",
         ),
         (
             f"growth requirement (var log kg, log g ÷ {divisor:g}) reachable open loop",
