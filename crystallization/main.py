@@ -293,6 +293,11 @@ def run_study(
             )
         )
     summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
+    if not full:
+        summary += (
+            "; not in this reduced run (full run only, python -m crystallization.main): the "
+            "informed NMPC (about 2 min) and the C6b excitations"
+        )
     return {
         "summary": summary,
         "table": rows,
