@@ -418,6 +418,20 @@ def informed_study(
         )
         for name in GROWTH_PARAMETERS
     }
+    # The same ratios from the information of the refits' data plus the prior (9.2).
+    predicted = {}
+    for label, batch in (("plain", plain), ("informed", run)):
+        experiment = _window_experiment(
+            batch.temperatures, SAMPLING_INTERVAL * np.arange(1, _N + 1)
+        )
+        information = fisher_information(model, experiment, truth).information
+        predicted[label] = np.diag(np.linalg.inv(information + prior.information))
+    predicted_ratios = {
+        name: float(
+            predicted["informed"][names.index(name)] / predicted["plain"][names.index(name)]
+        )
+        for name in GROWTH_PARAMETERS
+    }
     # Two independent sample variances: the log of their ratio has SE √(2/(n−1) · 2).
     error = float(np.sqrt(4.0 / (runs - 1)))
     checks = [
@@ -462,7 +476,9 @@ def informed_study(
             all(np.log(r) + 2 * error < 0 for r in ratios.values()),
             "variance informed / plain "
             + ", ".join(f"{n} {r:.2f}" for n, r in ratios.items())
-            + f" (±2 SE of the log ratio: ×/÷ {np.exp(2 * error):.2f})",
+            + f" (±2 SE of the log ratio: ×/÷ {np.exp(2 * error):.2f}); predicted by the "
+            "information at θ0 with the prior: "
+            + ", ".join(f"{n} {r:.2f}" for n, r in predicted_ratios.items()),
         ),
     ]
     return InformedStudy(
