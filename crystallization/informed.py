@@ -349,7 +349,7 @@ def informed_study(
     theta: Any = None,
     plant: TruePlant | None = None,
     divisor: float = 2.0,
-    runs: int = 60,
+    runs: int = 150,
 ) -> InformedStudy:
     """The informed NMPC batch for :func:`growth_requirement`, checked and compared with ``plain``.
 
