@@ -12,6 +12,7 @@ nominal model's; :mod:`crystallization.recipe` the cooling recipe optimised by
 IPOPT; :mod:`crystallization.batches` batch-to-batch learning (C.54);
 :mod:`crystallization.ilc` the supersaturation ILC (C.48);
 :mod:`crystallization.closed_loop` the crystalliser under :class:`mpc.MPC`;
+:mod:`crystallization.informed` the informed NMPC's requirement and checks;
 :mod:`crystallization.main` the study and its ``casadi-oed demo`` step.
 """
 
