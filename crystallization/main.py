@@ -10,7 +10,10 @@ study and writes its figures and ``crystallization_report.json``:
    plant from the same nominal recipe, in a table against the learning;
 3. the crystalliser under :class:`mpc.MPC` (:mod:`crystallization.closed_loop`)
    tracking the supersaturation of the learned recipe, with the nominal and
-   the learned kinetics, and (full run only) with the information constraint;
+   the learned kinetics, and (full run only) with the information constraint
+   of :func:`~crystallization.informed.growth_requirement` — the variances of
+   log kg and log g halved against the plain batch — checked on the plant, and
+   the Monte Carlo benefit of its data (:func:`~crystallization.informed.informed_study`);
 4. (full run only) the designed excitations of the C6b kinetics
    (:func:`~crystallization.excitation.excitation_study`): least costly vs
    D-optimal vs a random binary sequence.
@@ -35,10 +38,11 @@ from mpc import InformationTracker
 
 from .batches import LearningResult, batch_to_batch
 from .closed_loop import METASTABLE_SUPERSATURATION, run_closed_loop, sampled_model
-from .excitation import excitation_study
+from .excitation import admissible_sequences, excitation_study
 from .ilc import ILCResult, run_ilc, tracking_error
+from .informed import informed_study
 from .model import c6b_model
-from .plant import TruePlant, learning_model
+from .plant import TruePlant, learning_model, nominal_prior
 from .plots import (
     plot_closed_loop_batch,
     plot_ellipsoids,
@@ -104,9 +108,11 @@ def _format_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _information_requirement(model: Any, run: Any, factor: float, noise_std: float) -> np.ndarray:
-    """``factor`` × the information (6.7) the plain NMPC batch ``run`` collected."""
-    tracker = InformationTracker(sampled_model(model), noise_std**2, model.nominal_theta)
+def _information_requirement(
+    model: Any, run: Any, factor: float, noise_std: float, theta: Any = None
+) -> np.ndarray:
+    """``factor`` × the information (6.7) the plain NMPC batch ``run`` collected, at θ."""
+    tracker = InformationTracker(sampled_model(model), noise_std**2, model.check_theta(theta))
     for y, u in zip(run.supersaturation, run.temperatures, strict=True):
         tracker.advance(float(y), float(u))
     return factor * tracker.information
@@ -158,12 +164,24 @@ def run_study(
     }
     informed = None
     if full:
-        # Ask for 1.5 × the information the plain loop collects on the same kinetics.
-        requirement = _information_requirement(model, runs["NMPC, nominal kinetics"], 1.5, 1e-3)
-        informed = run_closed_loop(model, reference, rng=rng, plant=plant, requirement=requirement)
-        runs["NMPC + information constraint (1.5× plain)"] = informed
+        # Not "1.5 × the plain information in every direction": the nucleation
+        # direction cannot reach it (README Decisions, crystallization.informed).
+        # The learned kinetics: the information is evaluated at the MPC's θ, and
+        # at the nominal θ it overstates the plant's growth information twofold.
+        plain = runs["NMPC, learned kinetics"]
+        informed = informed_study(
+            model,
+            plain,
+            _information_requirement(model, plain, 1.0, 1e-3, learning.final.theta),
+            reference,
+            rng=rng,
+            prior=nominal_prior(model),
+            theta=learning.final.theta,
+            plant=plant,
+        )
+        runs["NMPC, learned kinetics + information constraint (growth var. ÷ 2)"] = informed.run
     figures.append(_save(plot_closed_loop_batch(runs), output / "crystallization_closed_loop.png"))
-    study = None
+    study, admissible = None, {}
     if full:
         recipe = PiecewiseConstant(np.linspace(0.0, 30.0, 7), list(EXCITATION_RECIPE))
         c6b = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
@@ -171,6 +189,12 @@ def run_study(
         figures.append(
             _save(plot_excitation(study, recipe), output / "crystallization_excitation.png")
         )
+        # Whether a multilevel (or random) sequence of the binary's levels, or of
+        # ±1 K, could be run on C6b at all: it cannot hold the S ≥ 0.5 path constraint.
+        admissible = {
+            amplitude: admissible_sequences(c6b, recipe, (-amplitude, amplitude))
+            for amplitude in (10.0, 1.0)
+        }
 
     reached = learning.batches_to_reach(0.02)
     determinants = [float(np.linalg.det(r.covariance)) for r in learning.records]
@@ -215,16 +239,32 @@ def run_study(
             f"median step {1e3 * np.median(nominal_run.solve_times):.0f} ms",
         ),
     ]
-    if informed is not None:
-        checks.append(
-            (
-                "NMPC with the information constraint meets its requirement",
-                informed.margin is not None and informed.margin >= 0,
-                f"margin {informed.margin:.3f}, RMS {informed.tracking_error:.2e}, max S "
-                f"{informed.max_supersaturation:.4f}, max cooling {informed.max_cooling_rate:.2f} "
-                f"K/min, median step {np.median(informed.solve_times):.2f} s",
+    final = learning.final
+    errors = final.theta - learning.theta_true
+    deviations = np.sqrt(np.diag(final.covariance))
+    prior_deviations = np.sqrt(np.diag(np.linalg.inv(nominal_prior(model).information)))
+    shrink = deviations / prior_deviations
+    checks.append(
+        (
+            f"kinetics after batch {n_batches}: each estimate within 3 SE of the truth",
+            bool(np.all(np.abs(errors) <= 3 * deviations)),
+            ", ".join(
+                f"{name} {value:.3f} ± {sd:.3f} (true {true:.3f}, prior SE {p:.2f})"
+                for name, value, sd, true, p in zip(
+                    model.parameter_names,
+                    final.theta,
+                    deviations,
+                    learning.theta_true,
+                    prior_deviations,
+                    strict=True,
+                )
             )
+            + f"; learned least: {model.parameter_names[int(np.argmax(shrink))]} "
+            f"(SE {np.max(shrink):.0%} of the prior's)",
         )
+    )
+    if informed is not None:
+        checks.extend(informed.checks)
     if study is not None:
         scaled = [
             c for c in (study.d_optimal_scaled_cost, study.binary_scaled_cost) if c is not None
@@ -240,7 +280,24 @@ def run_study(
                 f"(scaled {study.binary_scaled_cost})",
             )
         )
+    if study is not None:
+        checks.append(
+            (
+                "multilevel excitation vs random sequence on C6b (Monte Carlo det, trace)",
+                False,
+                "not run: of the 64 sequences recipe ± δ per hold, "
+                + ", ".join(f"{a}/{t} for δ = {d:g} K" for d, (a, t) in admissible.items())
+                + " integrate and keep S ≥ 0.5 g/L (the recipe itself dips to 1.5 g/L in its "
+                "hot holds); a stationary Markov-chain design draws its holds without that "
+                "path constraint",
+            )
+        )
     summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
+    if not full:
+        summary += (
+            "; not in this reduced run (full run only, python -m crystallization.main): the "
+            "informed NMPC (about 2 min) and the C6b excitations"
+        )
     return {
         "summary": summary,
         "table": rows,
@@ -265,6 +322,17 @@ def run_study(
             for label, run in runs.items()
         },
         "open_loop_tracking_error": open_loop,
+        "informed": None
+        if informed is None
+        else {
+            "old_requirement_reach": informed.old_reach,
+            "growth_requirement_reach": informed.new_reach,
+            "multiple_nominal": informed.multiple_nominal,
+            "multiple_true": informed.multiple_true,
+            "variance_ratios": informed.variance_ratios,
+            "log_ratio_standard_error": informed.variance_standard_error,
+        },
+        "admissible_sequences": {f"±{d:g} K": list(counts) for d, counts in admissible.items()},
         "files": figures,
         "checks": {name: bool(ok) for name, ok, _ in checks},
         "checks_passed": int(sum(bool(ok) for _, ok, _ in checks)),
