@@ -110,7 +110,13 @@ def _measured(
     """(V̂_i, Ĵ_ri) from MPC runs with the interval's noise (module docstring)."""
     n, structure = log.n_steps, estimate.structure
     ideal = simulate_closed_loop(plant, rule.mpc(structure, plant.theta), n, noise=log.noise)
-    unexcited = simulate_closed_loop(plant, rule.mpc(structure, estimate.theta), n, noise=log.noise)
+    # With nothing applied the loop without r is the interval itself (the hook changes
+    # the MPC after the last sample only): one MPC run saved, the numbers identical.
+    unexcited = (
+        log
+        if not np.any(log.r)
+        else simulate_closed_loop(plant, rule.mpc(structure, estimate.theta), n, noise=log.noise)
+    )
     return measured_costs(log, unexcited, ideal, settings)
 
 
