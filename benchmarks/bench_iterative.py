@@ -228,64 +228,140 @@ def d2(seeds: int, beta: float, objectives: tuple[str, ...] = ("bound", "expecte
     return out
 
 
-def mpc_case(seeds: int, rh_seeds: int, start: int = 0) -> dict:
-    from mpc import MPCRule, MPCSettings, run_iterative_mpc
-
+def _mpc_initial(group: int) -> tuple:
+    """M_1 of group g: 200 closed-loop samples (white r of s.d. 0.3, seed 3 + g)."""
     structure = oed.BJ(nb=1, nc=0, nd=1, nf=1, nk=1)
     plant = oed.Plant(structure, np.array([0.36, -0.5, -0.7]), 0.1)
-    rule = MPCRule(MPCSettings(prediction_horizon=10, control_horizon=3, input_weight=0.1), 30)
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(3 + group)
     data = oed.simulate(
         plant,
         0.3 * rng.standard_normal(200),
-        controller=rule.controller(structure, plant.theta),
+        controller=_mpc_rule().controller(structure, plant.theta),
         rng=rng,
     )
-    initial = oed.identify(structure, data)
-    cost = ModellingErrorCost(structure, initial.theta, initial.noise_variance, rule, n_grid=512)
-    gamma_1 = smallest_gamma(initial.information, cost.hessian, 0.95)
-    settings = IterativeSettings(3, 300, 1.2 * gamma_1)
+    return structure, plant, oed.identify(structure, data)
+
+
+def _mpc_rule():  # imported here: the d1 and d2 cases run without the mpc package
+    from mpc import MPCRule, MPCSettings
+
+    return MPCRule(MPCSettings(prediction_horizon=10, control_horizon=3, input_weight=0.1), 30)
+
+
+def mpc_case(
+    groups: int, seeds: int, rh_seeds: int, out: str | None = None, start: int = 0
+) -> dict:
+    from mpc import run_iterative_mpc
+
+    rule = _mpc_rule()
     measure = oed.FourBlock(left=(0.3, 0.3), right=(1.0, 1.0))
-    runs: dict[str, list] = {"once": [], "no redesign": [], "receding horizon": []}
-    for seed in range(start, seeds):
-        for name, kwargs in (
-            ("once", {"updates": "once"}),
-            ("no redesign", {"redesign": False}),
-            ("receding horizon", {}),
-        ):
-            if name == "receding horizon" and seed >= rh_seeds:
+    runs: dict[str, list] = {
+        "once": [],
+        "no redesign": [],
+        "receding horizon": [],
+        "group": [],
+        "paired_rh": [],
+        "failed": [],
+        "gamma_1": {},
+    }
+    for g in range(start, groups):
+        structure, plant, initial = _mpc_initial(g)
+        cost = ModellingErrorCost(
+            structure, initial.theta, initial.noise_variance, rule, n_grid=512
+        )
+        gamma_1 = smallest_gamma(initial.information, cost.hessian, 0.95)
+        runs["gamma_1"][g] = gamma_1
+        settings = IterativeSettings(3, 300, 1.2 * gamma_1)
+        for s in range(seeds):
+            done = {}
+            try:  # a seed counts when all its runs finish (paired)
+                for name, kwargs in (
+                    ("once", {"updates": "once"}),
+                    ("no redesign", {"redesign": False}),
+                    ("receding horizon", {}),
+                ):
+                    if name == "receding horizon" and s >= rh_seeds:
+                        continue
+                    run = run_iterative_mpc(
+                        plant,
+                        initial,
+                        rule,
+                        settings,
+                        rng=(g, s),
+                        initial_cost=cost,
+                        measure=measure,
+                        **kwargs,
+                    )
+                    done[name] = _summary(run)
+            except SolverError as error:  # e.g. Gauss–Newton of a re-identification
+                runs["failed"].append([g, s, str(error)])
                 continue
-            run = run_iterative_mpc(
-                plant,
-                initial,
-                rule,
-                settings,
-                rng=seed,
-                initial_cost=cost,
-                measure=measure,
-                **kwargs,
-            )
-            runs[name].append(_summary(run))
-        print(f"seed {seed + 1}/{seeds} done at {time.strftime('%H:%M:%S')}", flush=True)
-    print(f"MPC on D2's plant: γ_1* = {gamma_1:.4g}")
+            for name, summary in done.items():
+                runs[name].append(summary)
+            if "receding horizon" in done:
+                runs["paired_rh"].append(len(runs["once"]) - 1)
+            runs["group"].append(g)
+        print(f"group {g + 1}/{groups} done at {time.strftime('%H:%M:%S')}", flush=True)
+        if out:
+            with open(out, "w") as handle:
+                json.dump(runs, handle, default=float)
+    _report_mpc(runs)
+    return runs
+
+
+def _report_mpc(runs: dict) -> None:
+    group = np.array(runs["group"])
+    groups = sorted(set(runs["group"]))
+    paired = runs["paired_rh"]
+    gammas = list(runs["gamma_1"].values())
+    print(
+        f"MPC on D2's plant: {len(groups)} initial models M_1, γ_1* from {min(gammas):.3g} "
+        f"to {max(gammas):.3g}; {len(runs['failed'])} seeds failed {runs['failed']}"
+    )
     for key in ("true", "measured"):
         once = np.array([r[key] for r in runs["once"]])
-        for name in ("no redesign", "receding horizon"):
+        for name, rows in (("no redesign", slice(None)), ("receding horizon", paired)):
             scheme = np.array([r[key] for r in runs[name]])
+            if scheme.size < 2:
+                continue
+            base = once[rows]
             excitation = np.mean([r["excitation"] for r in runs[name]])
+            means = [np.mean((base - scheme)[group[rows] == g]) for g in groups]
             print(
-                f"MPC {key} Σ T: once {once[: scheme.size].mean():.4g}, {name} "
-                f"{scheme.mean():.4g} (excitation {excitation:.3g}): "
-                f"{_stats(once[: scheme.size], scheme)}"
+                f"MPC {key} Σ T: once {base.mean():.4g}, {name} {scheme.mean():.4g} "
+                f"(excitation {excitation:.3g}): {_stats(base, scheme)}; s.e. of the "
+                f"{len(means)} group means {np.std(means, ddof=1) / np.sqrt(len(means)):.2g}"
             )
-    for name in runs:
+    for name in ("once", "no redesign", "receding horizon"):
+        if not runs[name]:
+            continue
+        per = np.array([[i["cost"] for i in r["intervals"]] for r in runs[name]])
+        power = np.array([[i["power"] for i in r["intervals"]] for r in runs[name]])
         ratio = np.array([[v["worst_ratio"] for v in r["validation"]] for r in runs[name]])
         stable = np.array([[v["stable"] for v in r["validation"]] for r in runs[name]])
         print(
-            f"MPC validation of C(M_i) over D_i, {name}: mean max_ω J_WC "
-            f"{np.round(ratio.mean(0), 3).tolist()}, robustly stable {stable.mean(0).tolist()}"
+            f"MPC {name}: true T_i per interval {np.array2string(per.mean(0), precision=3)}, "
+            f"excited intervals {np.mean(power > 0, axis=0).round(3).tolist()}; C(M_i) over "
+            f"D_i: mean max_ω J_WC {np.round(ratio.mean(0), 3).tolist()}, robustly stable "
+            f"{stable.mean(0).round(3).tolist()}"
         )
-    return runs
+
+
+def _merge(paths: list[str]) -> dict:
+    """The runs of several ``mpc --out`` files (disjoint groups) as one."""
+    merged: dict = {"gamma_1": {}}
+    for path in paths:
+        with open(path) as handle:
+            part = json.load(handle)
+        offset = len(merged.get("once", []))
+        for key, value in part.items():
+            if key == "gamma_1":
+                merged[key].update(value)
+            elif key == "paired_rh":
+                merged.setdefault(key, []).extend(i + offset for i in value)
+            else:
+                merged.setdefault(key, []).extend(value)
+    return merged
 
 
 def main() -> None:
@@ -294,16 +370,20 @@ def main() -> None:
     parser.add_argument("--groups", type=int, default=10)
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--rh-seeds", type=int, default=4)
-    parser.add_argument("--start-group", type=int, default=0, help="d1: first group")
-    parser.add_argument("--start-seed", type=int, default=0, help="mpc: first seed")
+    parser.add_argument("--start-group", type=int, default=0, help="d1, mpc: first group")
     parser.add_argument("--beta", type=float, default=1.0)
     parser.add_argument("--objectives", nargs="+", default=["bound", "expected"])
     parser.add_argument("--out", default=None)
-    parser.add_argument("--report", default=None, help="d1: print the numbers of a saved --out")
+    parser.add_argument(
+        "--report", nargs="+", default=None, help="d1: the numbers of a saved --out; mpc: merged"
+    )
     args = parser.parse_args()
     start = time.perf_counter()
+    if args.report and args.case == "mpc":
+        _report_mpc(_merge(args.report))
+        return
     if args.report:
-        with open(args.report) as handle:
+        with open(args.report[0]) as handle:
             runs = json.load(handle)
         group = runs["group"]
         paired = [i for i, g in enumerate(group) if i - group.index(g) < args.rh_seeds]
@@ -312,7 +392,7 @@ def main() -> None:
     if args.case == "d1":
         result = d1(args.groups, args.seeds, args.rh_seeds, args.out, args.start_group)
     elif args.case == "mpc":
-        result = mpc_case(args.seeds, args.rh_seeds, args.start_seed)
+        result = mpc_case(args.groups, args.seeds, args.rh_seeds, args.out, args.start_group)
     else:
         result = d2(args.seeds, args.beta, tuple(args.objectives))
     print(f"({time.perf_counter() - start:.0f} s)")
