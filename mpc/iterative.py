@@ -7,7 +7,8 @@ MPC's output (the MPC is told the applied input), and the re-identification hook
 (:class:`mpc.Reidentification`, every N samples, prior θ̂_i, (9.1)–(9.2)) that
 identifies θ̂_{i+1} and hands it to the MPC with ``MPC.update_parameters``. The
 plan comes from :func:`casadi_oed.iterative.iterative_design` with V''(θ̂_i) of the
-MPC rule, re-solved after every interval with ``redesign=True`` (receding horizon);
+MPC rule, re-solved after every interval with ``redesign=True`` (receding horizon),
+through :class:`casadi_oed.iterative.IntervalPlanner` as in the linear scheme;
 ``updates="once"`` is "identify once, then control" (the hook in interval 1 only).
 
 Linear equivalent. With a linear prediction model and bounds that never bind (the
@@ -35,15 +36,14 @@ from casadi_oed.experiment import Plant
 from casadi_oed.identification import Estimate
 from casadi_oed.iterative import (
     ControllerRule,
+    IntervalPlanner,
     IntervalRecord,
     IterativeRun,
     IterativeSettings,
     ModellingErrorCost,
     excitation_cost,
-    iterative_design,
     measured_costs,
     modelling_error,
-    realize_excitation,
     validate_interval,
 )
 from casadi_oed.measures import Measure
@@ -56,9 +56,6 @@ from .settings import MPCSettings
 from .simulation import Reidentification, simulate_closed_loop
 
 __all__ = ["MPCRule", "run_iterative_mpc"]
-
-#: Spectra whose power is below this fraction of σ_e² are solver zeros: r = 0.
-SILENT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -193,32 +190,23 @@ def run_iterative_mpc(
     )
     if not np.array_equal(cost.theta_hat, initial.theta) or cost.rule != rule:
         raise InputError("initial_cost must be the ModellingErrorCost of initial.theta and rule")
-    gains, plan, offset = cost.gains, None, 0
+    planner = IntervalPlanner(
+        structure,
+        rule,
+        settings,
+        variance,
+        cost,
+        redesign=redesign,
+        updates=updates,
+        n_grid=n_grid,
+    )
     controller = rule.mpc(structure, estimate.theta)
-    records, plans, found = [], [], []
+    records, found = [], []
     for i in range(settings.n_intervals):
-        if plan is None or (redesign and updates == "every"):
-            if plan is not None:
-                cost = ModellingErrorCost(structure, estimate.theta, variance, rule, n_grid=n_grid)
-                gains = cost.gains
-            linear = transfer_function(gains, rule.denominator)
-            plan = iterative_design(
-                structure,
-                estimate.theta,
-                estimate.information,
-                variance,
-                linear,
-                cost.hessian,
-                settings.tail(i),
-                updates=updates,
-            )
-            plans.append(plan)
-            offset = i
-        linear = transfer_function(gains, rule.denominator)
-        spectrum = plan.spectra[i - offset]
-        silent = spectrum.power <= SILENT * variance
+        index, spectrum, r = planner.excitation(i, estimate, generator)
+        linear, plan = planner.controller, planner.plan
+        silent = r is None
         n = settings.n_samples
-        r = np.zeros(n) if silent else realize_excitation(spectrum, n, generator)
         hook = None
         if updates == "every" or i == 0:
             hook = Reidentification(structure, every=n, prior=estimate, noise_variance=variance)
@@ -229,17 +217,22 @@ def run_iterative_mpc(
         )
         controller.reset()
         log = simulate_closed_loop(
-            plant, controller, n, excitation=r, rng=generator, reidentify=hook
+            plant,
+            controller,
+            n,
+            excitation=np.zeros(n) if silent else r,
+            rng=generator,
+            reidentify=hook,
         )
         measured = _measured(plant, rule, estimate, log, settings)
         records.append(
             IntervalRecord(
                 index=i + 1,
                 theta=estimate.theta.copy(),
-                gains=np.asarray(gains, float).copy(),
+                gains=np.asarray(planner.gains, float).copy(),
                 power=0.0 if silent else spectrum.power,
-                designed_gamma=float(plan.gamma[i - offset]),
-                designed_excitation=float(plan.excitation_cost[i - offset]),
+                designed_gamma=float(plan.gamma[index]),
+                designed_excitation=float(plan.excitation_cost[index]),
                 modelling_error=modelling_error(plant, ideal, linear),
                 excitation_cost=0.0
                 if silent
@@ -261,10 +254,10 @@ def run_iterative_mpc(
                 n_samples=n,
                 information=np.linalg.inv(covariance),
             )
-            gains = rule.gains(structure, estimate.theta)
+            planner.reidentified(estimate)
     return IterativeRun(
         tuple(records),
-        tuple(plans),
+        tuple(planner.plans),
         estimate,
         updates,
         bool(redesign),

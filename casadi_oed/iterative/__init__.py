@@ -6,11 +6,14 @@
   its CasADi Hessian V'' for (9.8)–(9.9);
 - :mod:`~casadi_oed.iterative.problem` — the n-interval design (9.12) with slack
   variables and T_max, and the "identify once, then control" baseline;
+- :mod:`~casadi_oed.iterative.planner` — the plan in force at each interval (with
+  or without the receding-horizon redesign), its excitation, C(M_i)'s gains;
 - :mod:`~casadi_oed.iterative.scheme` — the scheme run on a true system, with or
   without the receding-horizon redesign.
 """
 
 from .cost import ModellingErrorCost, modelling_error
+from .planner import IntervalPlanner, realize_excitation
 from .problem import IterativePlan, IterativeSettings, iterative_design, smallest_gamma
 from .rules import ControllerRule, PIDRule, PolePlacementPI
 from .scheme import (
@@ -18,13 +21,13 @@ from .scheme import (
     IterativeRun,
     excitation_cost,
     measured_costs,
-    realize_excitation,
     run_iterative,
     validate_interval,
 )
 
 __all__ = [
     "ControllerRule",
+    "IntervalPlanner",
     "IntervalRecord",
     "IterativePlan",
     "IterativeRun",

@@ -33,15 +33,15 @@ from typing import Any
 import numpy as np
 
 from ..design.problem import DesignContext
-from ..errors import InputError, InputTypeError, SolverError
+from ..errors import InputError, InputTypeError
 from ..experiment import Plant, simulate
 from ..identification import Estimate, identify
 from ..measures import Measure
-from ..polynomials import transfer_function
 from ..robustness import validate_controller
 from ..spectra import DesignedSpectrum
 from .cost import ModellingErrorCost, modelling_error
-from .problem import IterativePlan, IterativeSettings, iterative_design
+from .planner import IntervalPlanner
+from .problem import IterativePlan, IterativeSettings
 from .rules import ControllerRule
 
 __all__ = [
@@ -49,50 +49,9 @@ __all__ = [
     "IterativeRun",
     "excitation_cost",
     "measured_costs",
-    "realize_excitation",
     "run_iterative",
     "validate_interval",
 ]
-
-#: Spectra whose power is below this fraction of σ_e² are solver zeros: r = 0.
-_SILENT = 1e-6
-
-
-def realize_excitation(spectrum: DesignedSpectrum, n: int, rng: np.random.Generator) -> np.ndarray:
-    """r_i (n samples) with the designed spectrum Φ_ri of a (9.12) plan.
-
-    When the optimum touches zero on the circle so closely that
-    the spectral factor's check fails, c_0 is raised by 10⁻⁶, 10⁻⁴, then 10⁻² of itself
-    (a white floor: Φ_r > 0 everywhere, the power changes by at most 1 %).
-
-    Parameters
-    ----------
-    spectrum : DesignedSpectrum
-    n : int
-    rng : numpy.random.Generator
-
-    Returns
-    -------
-    numpy.ndarray, shape (n,)
-
-    Raises
-    ------
-    SolverError
-        If no lifted spectrum has a spectral factor.
-    """
-    error: SolverError | None = None
-    for lift in (0.0, 1e-6, 1e-4, 1e-2):
-        lifted = spectrum.coefficients.copy()
-        lifted[0] *= 1.0 + lift
-        try:
-            return DesignedSpectrum(spectrum.parametrization, lifted).realize(n, rng)
-        except SolverError as failure:
-            error = failure
-    raise SolverError(
-        f"no realisation of the designed spectrum (power {spectrum.power:.3g}): {error}",
-        solver="spectral-factor",
-        status="inaccurate",
-    )
 
 
 @dataclass(frozen=True)
@@ -390,7 +349,7 @@ def run_iterative(
     structure, n = initial.structure, settings.n_intervals
     variance = initial.noise_variance
     ideal = rule.controller(structure, plant.theta)
-    estimate, plans = initial, []
+    estimate = initial
     if initial_cost is None:
         cost = ModellingErrorCost(
             structure, estimate.theta, variance, rule, n_grid=n_grid, step=step
@@ -412,40 +371,29 @@ def run_iterative(
             f"initial_plan must be the first IterativePlan of a run with updates={updates!r} "
             f"and n={n} intervals"
         )
-    gains, plan, offset = cost.gains, initial_plan, 0
-    if plan is not None:
-        plans.append(plan)
+    planner = IntervalPlanner(
+        structure,
+        rule,
+        settings,
+        variance,
+        cost,
+        redesign=redesign,
+        updates=updates,
+        plan=initial_plan,
+        n_grid=n_grid,
+        step=step,
+    )
     records = []
     for i in range(n):
-        controller = transfer_function(gains, rule.denominator)
-        if (i == 0 and plan is None) or (i > 0 and redesign and updates == "every"):
-            if i > 0:
-                cost = ModellingErrorCost(
-                    structure, estimate.theta, variance, rule, n_grid=n_grid, step=step
-                )
-                gains = cost.gains
-                controller = transfer_function(gains, rule.denominator)
-            plan = iterative_design(
-                structure,
-                estimate.theta,
-                estimate.information,
-                variance,
-                controller,
-                cost.hessian,
-                settings.tail(i),
-                updates=updates,
-            )
-            plans.append(plan)
-            offset = i
-        index = i - offset
-        spectrum = plan.spectra[index]
-        silent = spectrum.power <= _SILENT * variance
-        r = (
-            np.zeros(settings.n_samples)
-            if silent
-            else realize_excitation(spectrum, settings.n_samples, generator)
+        index, spectrum, r = planner.excitation(i, estimate, generator)
+        controller, plan = planner.controller, planner.plan
+        silent = r is None
+        data = simulate(
+            plant,
+            np.zeros(settings.n_samples) if silent else r,
+            controller=controller,
+            rng=generator,
         )
-        data = simulate(plant, r, controller=controller, rng=generator)
         measured = _measured(plant, data, ideal, controller, settings)
         validation = (
             None
@@ -456,7 +404,7 @@ def run_iterative(
             IntervalRecord(
                 index=i + 1,
                 theta=estimate.theta.copy(),
-                gains=np.asarray(gains, float).copy(),
+                gains=np.asarray(planner.gains, float).copy(),
                 power=0.0 if silent else spectrum.power,
                 designed_gamma=float(plan.gamma[index]),
                 designed_excitation=float(plan.excitation_cost[index]),
@@ -477,5 +425,5 @@ def run_iterative(
                 noise_variance=variance,
                 theta_init=estimate.theta,
             )
-            gains = rule.gains(structure, estimate.theta, start=gains)
-    return IterativeRun(tuple(records), tuple(plans), estimate, updates, bool(redesign))
+            planner.reidentified(estimate)
+    return IterativeRun(tuple(records), tuple(planner.plans), estimate, updates, bool(redesign))
