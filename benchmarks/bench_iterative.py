@@ -324,13 +324,15 @@ def _report_mpc(runs: dict) -> None:
             scheme = np.array([r[key] for r in runs[name]])
             if scheme.size < 2:
                 continue
-            base = once[rows]
+            base, labels = once[rows], group[rows]
             excitation = np.mean([r["excitation"] for r in runs[name]])
-            means = [np.mean((base - scheme)[group[rows] == g]) for g in groups]
+            # M_1 is random too: the mean over M_1 weighs every group once
+            means = np.array([np.mean((base - scheme)[labels == g]) for g in set(labels)])
             print(
                 f"MPC {key} Σ T: once {base.mean():.4g}, {name} {scheme.mean():.4g} "
-                f"(excitation {excitation:.3g}): {_stats(base, scheme)}; s.e. of the "
-                f"{len(means)} group means {np.std(means, ddof=1) / np.sqrt(len(means)):.2g}"
+                f"(excitation {excitation:.3g}): {_stats(base, scheme)}; mean of the "
+                f"{means.size} group means {means.mean():.3g} ± "
+                f"{means.std(ddof=1) / np.sqrt(means.size):.2g}"
             )
     for name in ("once", "no redesign", "receding horizon"):
         if not runs[name]:
@@ -340,11 +342,17 @@ def _report_mpc(runs: dict) -> None:
         ratio = np.array([[v["worst_ratio"] for v in r["validation"]] for r in runs[name]])
         stable = np.array([[v["stable"] for v in r["validation"]] for r in runs[name]])
         print(
-            f"MPC {name}: true T_i per interval {np.array2string(per.mean(0), precision=3)}, "
-            f"excited intervals {np.mean(power > 0, axis=0).round(3).tolist()}; C(M_i) over "
-            f"D_i: mean max_ω J_WC {np.round(ratio.mean(0), 3).tolist()}, robustly stable "
+            f"MPC {name} ({per.shape[0]} runs): mean true T_i per interval "
+            f"{[float(f'{v:.3g}') for v in per.mean(0)]}, excited intervals "
+            f"{np.mean(power > 0, axis=0).round(3).tolist()}; C(M_i) over D_i: mean max_ω "
+            f"J_WC {np.round(ratio.mean(0), 3).tolist()}, robustly stable "
             f"{stable.mean(0).round(3).tolist()}"
         )
+    rh = np.array([r["true"] for r in runs["receding horizon"]])
+    fixed = np.array([runs["no redesign"][i]["true"] for i in paired])
+    print(
+        f"MPC receding horizon = no redesign (same Σ T) in {np.mean(rh == fixed):.2f} of its runs"
+    )
 
 
 def _merge(paths: list[str]) -> dict:

@@ -8,7 +8,7 @@ import pytest
 import casadi_oed as oed
 from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError
 from casadi_oed.iterative import IterativeSettings, ModellingErrorCost, smallest_gamma
-from mpc import MPCRule, MPCSettings, run_iterative_mpc, simulate_closed_loop
+from mpc import MPCRule, MPCSettings, Reidentification, run_iterative_mpc, simulate_closed_loop
 
 #: The first-order plant of case D2 (G = 0.36 z⁻¹/(1 − 0.7 z⁻¹), H = 1/(1 − 0.5 z⁻¹)).
 STRUCTURE = oed.BJ(nb=1, nc=0, nd=1, nf=1, nk=1)
@@ -82,3 +82,21 @@ def test_errors_name_the_argument(start):
         run_iterative_mpc(PLANT, initial, object(), IterativeSettings(2, 100, g1), rng=0)
     with pytest.raises(InputError, match="rng is required"):
         run_iterative_mpc(PLANT, initial, RULE, IterativeSettings(2, 100, g1))
+
+
+def test_an_unexcited_interval_is_its_own_loop_without_r(start):
+    """Why run_iterative_mpc measures V̂_i on the interval itself when r = 0: the hook's
+    MPC, updated to θ̂_2 and reset, runs exactly (bit for bit) as a fresh MPC on θ̂_2 with
+    the same noise, and the hook changes nothing before the interval's last sample."""
+    initial, _, _ = start
+    hook = Reidentification(STRUCTURE, every=300, prior=initial, noise_variance=0.1)
+    controller = RULE.mpc(STRUCTURE, initial.theta)
+    first = simulate_closed_loop(PLANT, controller, 300, rng=5, reidentify=hook)
+    alone = simulate_closed_loop(PLANT, RULE.mpc(STRUCTURE, initial.theta), 300, noise=first.noise)
+    assert np.array_equal(first.y, alone.y) and np.array_equal(first.u, alone.u)
+    theta_2 = np.asarray(first.metadata["reidentifications"][0]["theta"])
+    assert not np.array_equal(theta_2, initial.theta)
+    controller.reset()
+    second = simulate_closed_loop(PLANT, controller, 300, rng=6)
+    fresh = simulate_closed_loop(PLANT, RULE.mpc(STRUCTURE, theta_2), 300, noise=second.noise)
+    assert np.array_equal(second.y, fresh.y) and np.array_equal(second.u, fresh.u)

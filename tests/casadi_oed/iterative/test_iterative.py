@@ -12,14 +12,17 @@ import casadi_oed as oed
 from casadi_oed.design import ExcitationCost
 from casadi_oed.errors import InfeasibleDesignError, InputError
 from casadi_oed.iterative import (
+    IntervalPlanner,
     IterativeSettings,
     ModellingErrorCost,
     PIDRule,
     iterative_design,
     modelling_error,
+    realize_excitation,
     run_iterative,
     smallest_gamma,
 )
+from casadi_oed.iterative.planner import SILENT
 from casadi_oed.uncertainty import chi2_quantile
 
 from .rules_for_tests import FIRST_ORDER, THETA0, VARIANCE, PolePlacementPI
@@ -314,3 +317,30 @@ def test_measured_costs_agree_with_the_true_costs_and_validation_is_per_interval
         "stable": report.stable,
         "passed": report.passed,
     }
+
+
+def test_interval_planner_keeps_the_plan_or_redesigns_on_the_tail(initial, cost):
+    """The planner shared by run_iterative and run_iterative_mpc: without the redesign the
+    plan of interval 1 is applied interval by interval; with it, interval i gets the first
+    spectrum of a plan over intervals i..n (n − i + 1 spectra); an excited interval's r is
+    the realisation of that spectrum with the same generator state, a silent one is None."""
+    g1 = smallest_gamma(initial.information, cost.hessian, 0.95)
+    settings = IterativeSettings(3, 500, 1.2 * g1, cost=ExcitationCost(beta_y=0.1))
+    common = (FIRST_ORDER, RULE, settings, initial.noise_variance, cost)
+    fixed = IntervalPlanner(*common, redesign=False, updates="every")
+    receding = IntervalPlanner(*common, redesign=True, updates="every")
+    for i in range(3):
+        index, spectrum, r = fixed.excitation(i, initial, np.random.default_rng(i))
+        assert index == i and spectrum is fixed.plans[0].spectra[i]
+        index, spectrum, r = receding.excitation(i, initial, np.random.default_rng(i))
+        assert index == 0 and len(receding.plans[-1].spectra) == 3 - i
+        if spectrum.power <= SILENT * initial.noise_variance:
+            assert r is None
+        else:
+            expected = realize_excitation(spectrum, 500, np.random.default_rng(i))
+            assert np.array_equal(r, expected)
+    assert len(fixed.plans) == 1 and len(receding.plans) == 3
+    assert fixed.plans[0].spectra[0].power > SILENT * initial.noise_variance
+    given = IntervalPlanner(*common, redesign=False, updates="every", plan=fixed.plans[0])
+    assert given.excitation(0, initial, np.random.default_rng(0))[1] is fixed.plans[0].spectra[0]
+    assert given.plans == [fixed.plans[0]]
