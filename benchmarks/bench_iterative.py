@@ -21,20 +21,28 @@ Subcommands (one line of numbers each; ``--out FILE`` also writes every run as J
         (:func:`mpc.run_iterative_mpc`: ``simulate_closed_loop`` with the
         ``Reidentification`` hook and ``MPC.update_parameters``), rule
         ``MPCRule(MPCSettings(prediction_horizon=10, control_horizon=3, input_weight=0.1),
-        length=30)``, M_1 as in d2, n = 3, N = 300, T_max = 1.2 γ_1*, β_y = 1, objective
-        "bound"; ``--seeds`` paired runs of once and no redesign, the first ``--rh-seeds``
-        also with the receding horizon. Measured costs from MPC runs (three per interval).
+        length=30)``, n = 3, N = 300, T_max = 1.2 γ_1*, β_y = 1, objective "bound".
+        ``--groups G`` initial models M_1 (group g: 200 closed-loop samples under the
+        MPC rule's linear equivalent on G0, white r of s.d. 0.3, seed 3 + g; g = 0 is
+        the M_1 of the tests) × ``--seeds S`` noise seeds (g, s): paired runs of once
+        and no redesign, the first ``--rh-seeds`` of each group also with the receding
+        horizon. Measured costs from MPC runs (two per interval when r = 0).
+        The case is D2's plant, not the Landau loop: the MPC scheme's run time is its
+        MPC steps (IPOPT, ~4 ms each here), n·N·2 per run; D1's n = 4, N = 1000 and the
+        7-parameter model make that ≥ 16000 steps per paired run, against 3600 here.
 
 The numbers: the true Σ T_i (V_i from (9.6) on G0, J_ri on the true loop) and the same
 cost measured on the simulated plant (``IterativeRun.measured_cost``), the paired
-difference once − scheme (mean ± s.e.; in d1 also the s.e. of the G group means),
-and the relative saving 1 − Σ T(scheme)/Σ T(once).
+difference once − scheme (mean ± s.e.; in d1 and mpc also over the G group means, as
+M_1 is random too), and the relative saving 1 − Σ T(scheme)/Σ T(once).
 
-Run (n_jobs = 1 by construction):
+Run (n_jobs = 1 by construction; disjoint group ranges may run as separate processes
+with ``--start-group`` and be merged with ``--report``):
 
     python benchmarks/bench_iterative.py d1 --groups 10 --seeds 20 --rh-seeds 4
     python benchmarks/bench_iterative.py d2 --seeds 40 --beta 1.0
-    python benchmarks/bench_iterative.py mpc --seeds 8 --rh-seeds 3
+    python benchmarks/bench_iterative.py mpc --groups 8 --seeds 3 --rh-seeds 1 --out m.json
+    python benchmarks/bench_iterative.py mpc --report m.json m2.json
 """
 
 from __future__ import annotations
@@ -75,6 +83,7 @@ def _summary(run: oed.iterative.IterativeRun) -> dict:
         "true": run.total_cost,
         "measured": run.measured_cost,
         "designed": run.predicted_cost,
+        "expected_error": run.plans[0].expected_error.tolist(),
         "excitation": sum(r.excitation_cost for r in run.intervals),
         "validation": [r.validation for r in run.intervals],
         "intervals": [r.to_dict() for r in run.intervals],
@@ -348,6 +357,12 @@ def _report_mpc(runs: dict) -> None:
             f"J_WC {np.round(ratio.mean(0), 3).tolist()}, robustly stable "
             f"{stable.mean(0).round(3).tolist()}"
         )
+    if all("expected_error" in r for r in runs["once"] + runs["no redesign"]):
+        # (9.12)'s own prediction around M_1, E V_i = ½ tr(P_i V''): one value per group
+        for name in ("once", "no redesign"):
+            per = {g: r["expected_error"] for g, r in zip(group, runs[name], strict=True)}
+            mean = np.mean(list(per.values()), axis=0)
+            print(f"MPC {name}: plan 1's E V_i = ½ tr(P_i V'') {[float(f'{v:.3g}') for v in mean]}")
     rh = np.array([r["true"] for r in runs["receding horizon"]])
     fixed = np.array([runs["no redesign"][i]["true"] for i in paired])
     print(
