@@ -363,11 +363,12 @@ def _report_mpc(runs: dict) -> None:
             per = {g: r["expected_error"] for g, r in zip(group, runs[name], strict=True)}
             mean = np.mean(list(per.values()), axis=0)
             print(f"MPC {name}: plan 1's E V_i = ½ tr(P_i V'') {[float(f'{v:.3g}') for v in mean]}")
-    rh = np.array([r["true"] for r in runs["receding horizon"]])
-    fixed = np.array([runs["no redesign"][i]["true"] for i in paired])
-    print(
-        f"MPC receding horizon = no redesign (same Σ T) in {np.mean(rh == fixed):.2f} of its runs"
-    )
+    if paired:
+        rh = np.array([r["true"] for r in runs["receding horizon"]])
+        fixed = np.array([runs["no redesign"][i]["true"] for i in paired])
+        print(
+            f"MPC receding horizon = no redesign (same Σ T) in {np.mean(rh == fixed):.2f} of runs"
+        )
 
 
 def _merge(paths: list[str]) -> dict:
