@@ -274,7 +274,11 @@ def mpc_case(
         "gamma_1": {},
     }
     for g in range(start, groups):
-        structure, plant, initial = _mpc_initial(g)
+        try:  # M_1's own identification may fail (Gauss–Newton): the group is recorded
+            structure, plant, initial = _mpc_initial(g)
+        except SolverError as error:
+            runs["failed"].append([g, None, f"M_1: {error}"])
+            continue
         cost = ModellingErrorCost(
             structure, initial.theta, initial.noise_variance, rule, n_grid=512
         )
