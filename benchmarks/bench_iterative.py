@@ -258,7 +258,13 @@ def _mpc_rule():  # imported here: the d1 and d2 cases run without the mpc packa
 
 
 def mpc_case(
-    groups: int, seeds: int, rh_seeds: int, out: str | None = None, start: int = 0
+    groups: int,
+    seeds: int,
+    rh_seeds: int,
+    out: str | None = None,
+    start: int = 0,
+    first_seed: int = 0,
+    variants: tuple[str, ...] = ("once", "no redesign", "receding horizon"),
 ) -> dict:
     from mpc import run_iterative_mpc
 
@@ -269,7 +275,9 @@ def mpc_case(
         "no redesign": [],
         "receding horizon": [],
         "group": [],
+        "seed": [],
         "paired_rh": [],
+        "paired_no": [],
         "failed": [],
         "gamma_1": {},
     }
@@ -285,7 +293,7 @@ def mpc_case(
         gamma_1 = smallest_gamma(initial.information, cost.hessian, 0.95)
         runs["gamma_1"][g] = gamma_1
         settings = IterativeSettings(3, 300, 1.2 * gamma_1)
-        for s in range(seeds):
+        for s in range(first_seed, seeds):
             done = {}
             try:  # a seed counts when all its runs finish (paired)
                 for name, kwargs in (
@@ -293,7 +301,7 @@ def mpc_case(
                     ("no redesign", {"redesign": False}),
                     ("receding horizon", {}),
                 ):
-                    if name == "receding horizon" and s >= rh_seeds:
+                    if name not in variants or (name == "receding horizon" and s >= rh_seeds):
                         continue
                     run = run_iterative_mpc(
                         plant,
@@ -313,7 +321,10 @@ def mpc_case(
                 runs[name].append(summary)
             if "receding horizon" in done:
                 runs["paired_rh"].append(len(runs["once"]) - 1)
+            if "no redesign" in done:
+                runs["paired_no"].append(len(runs["once"]) - 1)
             runs["group"].append(g)
+            runs["seed"].append(s)
         print(f"group {g + 1}/{groups} done at {time.strftime('%H:%M:%S')}", flush=True)
         if out:
             with open(out, "w") as handle:
@@ -326,6 +337,7 @@ def _report_mpc(runs: dict) -> None:
     group = np.array(runs["group"])
     groups = sorted(set(runs["group"]))
     paired = runs["paired_rh"]
+    paired_no = runs.get("paired_no", list(range(len(runs["once"]))))
     gammas = list(runs["gamma_1"].values())
     print(
         f"MPC on D2's plant: {len(groups)} initial models M_1, γ_1* from {min(gammas):.3g} "
@@ -333,7 +345,7 @@ def _report_mpc(runs: dict) -> None:
     )
     for key in ("true", "measured"):
         once = np.array([r[key] for r in runs["once"]])
-        for name, rows in (("no redesign", slice(None)), ("receding horizon", paired)):
+        for name, rows in (("no redesign", paired_no), ("receding horizon", paired)):
             scheme = np.array([r[key] for r in runs[name]])
             if scheme.size < 2:
                 continue
@@ -363,16 +375,16 @@ def _report_mpc(runs: dict) -> None:
         )
     if all("expected_error" in r for r in runs["once"] + runs["no redesign"]):
         # (9.12)'s own prediction around M_1, E V_i = ½ tr(P_i V''): one value per group
-        for name in ("once", "no redesign"):
-            per = {g: r["expected_error"] for g, r in zip(group, runs[name], strict=True)}
+        for name, rows in (("once", range(len(group))), ("no redesign", paired_no)):
+            per = {group[i]: r["expected_error"] for i, r in zip(rows, runs[name], strict=True)}
             mean = np.mean(list(per.values()), axis=0)
             print(f"MPC {name}: plan 1's E V_i = ½ tr(P_i V'') {[float(f'{v:.3g}') for v in mean]}")
-    if paired:
-        rh = np.array([r["true"] for r in runs["receding horizon"]])
-        fixed = np.array([runs["no redesign"][i]["true"] for i in paired])
-        print(
-            f"MPC receding horizon = no redesign (same Σ T) in {np.mean(rh == fixed):.2f} of runs"
-        )
+    fixed = {i: r["true"] for i, r in zip(paired_no, runs["no redesign"], strict=True)}
+    both = [(r["true"], fixed[i]) for i, r in zip(paired, runs["receding horizon"], strict=True)]
+    both = [pair for pair, i in zip(both, paired, strict=True) if i in fixed]
+    if both:
+        same = np.mean([a == b for a, b in both])
+        print(f"MPC receding horizon = no redesign (same Σ T) in {same:.2f} of {len(both)} runs")
 
 
 def _merge(paths: list[str]) -> dict:
@@ -382,10 +394,11 @@ def _merge(paths: list[str]) -> dict:
         with open(path) as handle:
             part = json.load(handle)
         offset = len(merged.get("once", []))
+        part.setdefault("paired_no", list(range(len(part["once"]))))  # files before --variants
         for key, value in part.items():
             if key == "gamma_1":
                 merged[key].update(value)
-            elif key == "paired_rh":
+            elif key in ("paired_rh", "paired_no"):
                 merged.setdefault(key, []).extend(i + offset for i in value)
             else:
                 merged.setdefault(key, []).extend(value)
@@ -399,6 +412,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--rh-seeds", type=int, default=4)
     parser.add_argument("--start-group", type=int, default=0, help="d1, mpc: first group")
+    parser.add_argument("--first-seed", type=int, default=0, help="mpc: first seed of a group")
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        default=["once", "no redesign", "receding horizon"],
+        help="mpc: the variants run (once is always paired)",
+    )
     parser.add_argument("--beta", type=float, default=1.0)
     parser.add_argument("--objectives", nargs="+", default=["bound", "expected"])
     parser.add_argument("--out", default=None)
@@ -420,7 +440,15 @@ def main() -> None:
     if args.case == "d1":
         result = d1(args.groups, args.seeds, args.rh_seeds, args.out, args.start_group)
     elif args.case == "mpc":
-        result = mpc_case(args.groups, args.seeds, args.rh_seeds, args.out, args.start_group)
+        result = mpc_case(
+            args.groups,
+            args.seeds,
+            args.rh_seeds,
+            args.out,
+            args.start_group,
+            args.first_seed,
+            tuple(set(args.variants) | {"once"}),
+        )
     else:
         result = d2(args.seeds, args.beta, tuple(args.objectives))
     print(f"({time.perf_counter() - start:.0f} s)")
