@@ -26,7 +26,9 @@ Subcommands (one line of numbers each; ``--out FILE`` also writes every run as J
         MPC rule's linear equivalent on G0, white r of s.d. 0.3, seed 3 + g; g = 0 is
         the M_1 of the tests) × ``--seeds S`` noise seeds (g, s): paired runs of once
         and no redesign, the first ``--rh-seeds`` of each group also with the receding
-        horizon. Measured costs from MPC runs (two per interval when r = 0).
+        horizon (``--first-seed F --variants once "receding horizon"``: seeds F.. of
+        each group, once and the receding horizon only, to add receding-horizon runs).
+        Measured costs from MPC runs (two per interval when r = 0).
         The case is D2's plant, not the Landau loop: the MPC scheme's run time is its
         MPC steps (IPOPT, ~4 ms each here), n·N·2 per run; D1's n = 4, N = 1000 and the
         7-parameter model make that ≥ 16000 steps per paired run, against 3600 here.
