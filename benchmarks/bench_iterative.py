@@ -343,7 +343,7 @@ def _report_mpc(runs: dict) -> None:
     gammas = list(runs["gamma_1"].values())
     print(
         f"MPC on D2's plant: {len(groups)} initial models M_1, γ_1* from {min(gammas):.3g} "
-        f"to {max(gammas):.3g}; {len(runs['failed'])} seeds failed {runs['failed']}"
+        f"to {max(gammas):.3g}; failed {sorted({tuple(f) for f in runs['failed']})}"
     )
     for key in ("true", "measured"):
         once = np.array([r[key] for r in runs["once"]])
@@ -379,11 +379,13 @@ def _report_mpc(runs: dict) -> None:
         # (9.12)'s own prediction around M_1, E V_i = ½ tr(P_i V''): one value per group
         for name, rows in (("once", range(len(group))), ("no redesign", paired_no)):
             per = {group[i]: r["expected_error"] for i, r in zip(rows, runs[name], strict=True)}
+            if not per:
+                continue
             mean = np.mean(list(per.values()), axis=0)
             print(f"MPC {name}: plan 1's E V_i = ½ tr(P_i V'') {[float(f'{v:.3g}') for v in mean]}")
     fixed = {i: r["true"] for i, r in zip(paired_no, runs["no redesign"], strict=True)}
-    both = [(r["true"], fixed[i]) for i, r in zip(paired, runs["receding horizon"], strict=True)]
-    both = [pair for pair, i in zip(both, paired, strict=True) if i in fixed]
+    rh = zip(paired, runs["receding horizon"], strict=True)
+    both = [(r["true"], fixed[i]) for i, r in rh if i in fixed]
     if both:
         same = np.mean([a == b for a, b in both])
         print(f"MPC receding horizon = no redesign (same Σ T) in {same:.2f} of {len(both)} runs")
