@@ -87,7 +87,9 @@ def growth_requirement(
     divisor: float = 2.0,
     parameters: Sequence[str] = GROWTH_PARAMETERS,
 ) -> np.ndarray:
-    """R = E diag(``divisor``/[P]_ii) Eᵀ, P = ``information``⁻¹: the growth variances ÷ divisor.
+    """R = E diag(``divisor``/[P]_ii) Eᵀ with P the inverse of ``information``.
+
+    Bounds the growth variances by the reference batch's ÷ ``divisor``.
 
     Parameters
     ----------
