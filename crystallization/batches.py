@@ -7,9 +7,17 @@ Before batch i the model holds the estimate θ̂_i with covariance P_i; then
    (:class:`~crystallization.recipe.RecipeOptimizer`);
 2. the batch runs on the true plant (:class:`~crystallization.plant.TruePlant`)
    and measures C and L10 every 60 s;
-3. the kinetics are re-estimated from this batch with the Gaussian prior
-   N(θ̂_i, P_i) of the earlier ones, criterion (9.1), and the covariance
-   follows (9.2): P_{i+1} = (I(θ̂_{i+1}) + P_i⁻¹)⁻¹.
+3. the kinetics are re-estimated, criterion (9.1), and the covariance follows
+   (9.2). By default every batch so far is fitted at once with the first
+   prior N(θ̂_1, P_1): θ̂_{i+1} is the mode of the whole posterior and
+   P_{i+1} = (P_1⁻¹ + Σ_{j≤i} I_j(θ̂_{i+1}))⁻¹. The seed's literal recursion
+   (``refit_all=False``) fits batch i only, with the Gaussian prior N(θ̂_i, P_i)
+   of the earlier ones, P_{i+1} = (I_i(θ̂_{i+1}) + P_i⁻¹)⁻¹. The two agree for a
+   model linear in θ; for C6 the recursion freezes each batch's information at
+   the estimate of its time, and its covariance is optimistic: over seeds 0–11
+   its normalised error (θ̂ − θ0)ᵀP⁻¹(θ̂ − θ0) after five batches averages 25
+   instead of 4 (``benchmarks/bench_learning_coverage.py``), which is why it is
+   not the default.
 
 As in C.54 no excitation is added: the recipe's own variation from batch to
 batch is the excitation. The record of each batch holds the quality the
@@ -129,6 +137,7 @@ def batch_to_batch(
     prior: Prior | None = None,
     recipe_settings: RecipeSettings | None = None,
     estimation_settings: EstimationSettings | None = None,
+    refit_all: bool = True,
 ) -> LearningResult:
     """Run ``n_batches`` of recipe redesign and re-estimation on the true plant (C.54).
 
@@ -147,6 +156,10 @@ def batch_to_batch(
         θ̂_1 and P_1⁻¹; default :func:`~crystallization.plant.nominal_prior`
         (the nominal kinetics: the mis-specified start).
     recipe_settings, estimation_settings : optional
+    refit_all : bool
+        Re-estimate from all batches so far with the first prior (default), or
+        from the last batch with the chained prior N(θ̂_i, P_i) (the seed's
+        recursion; see the module docstring for why it is not the default).
 
     Returns
     -------
@@ -161,6 +174,8 @@ def batch_to_batch(
     prior = prior or nominal_prior(model)
     if not isinstance(prior, Prior):
         raise InputTypeError(f"prior must be a Prior, got {type(prior).__name__}")
+    if not isinstance(refit_all, bool):
+        raise InputTypeError(f"refit_all must be a bool, got {type(refit_all).__name__}")
     optimizer = RecipeOptimizer(model, recipe_settings)
     penalty = optimizer.settings.nucleation_penalty
     optimum, best = plant_optimum(plant, optimizer)
@@ -183,8 +198,8 @@ def batch_to_batch(
         )
         current = estimate_kinetics(
             model,
-            batch,
-            prior=current,
+            [record.batch for record in records] if refit_all else batch,
+            prior=prior if refit_all else current,
             theta_init=current.theta,
             settings=estimation_settings,
         )

@@ -5,7 +5,7 @@ import pytest
 from scipy.stats import chi2
 
 from casadi_oed.demo.registry import available_steps
-from casadi_oed.errors import InfeasibleDesignError, InputError, SolverError
+from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from casadi_oed.nonlinear import (
     IntegratorSettings,
     PiecewiseConstant,
@@ -135,15 +135,13 @@ def test_batch_to_batch_learning_reaches_the_true_optimum(model, learning):
     direct = recipe_quality(plant.model, result.optimum.profile)["quality"]
     assert result.optimum_quality == pytest.approx(direct, rel=1e-9)
     assert result.optimum.quality == pytest.approx(direct, rel=1e-6)
-    # (9.1)-(9.2): the first prior is the nominal one; the last step adds the last
-    # batch's Fisher information (at the new estimate) to the prior information.
+    # (9.1)-(9.2), every batch refitted with the first prior: the final information is
+    # the nominal prior's plus the Fisher information of all batches at the final estimate.
     prior = nominal_prior(model)
     np.testing.assert_allclose(result.records[0].covariance, np.linalg.inv(prior.information))
-    last = result.records[-1]
-    data = fisher_information(model, last.batch.experiment, result.final.theta).information
-    np.testing.assert_allclose(
-        result.final.information, data + np.linalg.inv(last.covariance), rtol=1e-6
-    )
+    experiments = [record.batch.experiment for record in result.records]
+    data = fisher_information(model, experiments, result.final.theta).information
+    np.testing.assert_allclose(result.final.information, data + prior.information, rtol=1e-6)
     determinants = [np.linalg.det(r.covariance) for r in result.records]
     determinants.append(np.linalg.det(result.final.covariance))
     assert np.all(np.diff(determinants) < 0)
@@ -152,6 +150,20 @@ def test_batch_to_batch_learning_reaches_the_true_optimum(model, learning):
     error = result.final.theta - result.theta_true
     assert np.all(np.abs(error[2:]) < 0.05)
     assert np.all(np.abs(error) < np.abs(result.records[0].theta - result.theta_true) + 1e-9)
+
+
+def test_chained_prior_follows_the_seed_recursion(model):
+    # refit_all=False is the seed's literal (9.2): the last step adds the last batch's
+    # information (at the new estimate) to the information of the chained prior.
+    result = batch_to_batch(2, rng=np.random.default_rng(0), model=model, refit_all=False)
+    last = result.records[-1]
+    data = fisher_information(model, last.batch.experiment, result.final.theta).information
+    np.testing.assert_allclose(
+        result.final.information, data + np.linalg.inv(last.covariance), rtol=1e-6
+    )
+    assert result.gaps[-1] <= 0.02
+    with pytest.raises(InputTypeError, match="refit_all"):
+        batch_to_batch(1, rng=np.random.default_rng(0), model=model, refit_all="yes")
 
 
 def test_ilc_lifted_jacobian_and_update(model, nominal_recipe):
