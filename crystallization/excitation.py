@@ -9,6 +9,15 @@ the D-optimal profile at ``budget_factor`` times that cost and with a random
 binary sequence of ±``binary_amplitude`` K around the recipe, each scaled
 (u_recipe + s (u − u_recipe), s up to the input bounds) to meet the same
 requirement when it can (:func:`~casadi_oed.nonlinear.scaled_to_requirement`).
+
+:func:`multilevel_excitation` is the finite-batch multilevel design
+(:func:`~casadi_oed.nonlinear.batch_multilevel_design`) of the same recipe:
+one offset level per hold, the candidates the level sequences that keep S ≥
+``min_supersaturation`` (:func:`admissible_level_sequences`), p D-optimal over
+them; :func:`multilevel_monte_carlo` compares its draws with a random sequence
+of the same levels and length (uniform over the same admissible set, i.e. an
+i.i.d. random sequence with the inadmissible draws rejected) by refitting the
+kinetics on noisy batches.
 """
 
 from __future__ import annotations
@@ -19,8 +28,16 @@ from typing import Any
 
 import numpy as np
 
-from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError
+from casadi_oed.errors import (
+    InfeasibleDesignError,
+    InputError,
+    InputTypeError,
+    NotInformativeError,
+    SolverError,
+)
 from casadi_oed.nonlinear import (
+    BatchMultilevelDesign,
+    Estimator,
     ExperimentDesign,
     IntegrationError,
     ODEModel,
@@ -28,16 +45,27 @@ from casadi_oed.nonlinear import (
     PiecewiseConstant,
     ProfileCost,
     RequiredInformation,
+    batch_multilevel_design,
     design_experiment,
     excitation_cost,
     fisher_information,
     least_costly_experiment,
     scaled_to_requirement,
+    simulate_batch,
 )
 
 from .estimation import c6b_experiment
 
-__all__ = ["ExcitationStudy", "admissible_sequences", "excitation_study"]
+__all__ = [
+    "ExcitationStudy",
+    "MultilevelComparison",
+    "MultilevelExcitation",
+    "admissible_level_sequences",
+    "admissible_sequences",
+    "excitation_study",
+    "multilevel_excitation",
+    "multilevel_monte_carlo",
+]
 
 
 @dataclass(frozen=True)
@@ -140,6 +168,44 @@ def excitation_study(
     )
 
 
+def admissible_level_sequences(
+    model: ODEModel,
+    recipe: PiecewiseConstant,
+    levels: Any,
+    *,
+    min_supersaturation: float = 0.5,
+) -> np.ndarray:
+    """The level sequences recipe + (one level per hold) that keep S ≥ S_min.
+
+    Every one of the mⁿ sequences (m levels, n holds of the recipe) is
+    simulated; one is admissible when it integrates and S ≥
+    ``min_supersaturation`` at every minute (the path constraint of the least
+    costly design).
+
+    Returns
+    -------
+    numpy.ndarray, shape (admissible, n)
+        The offsets of the admissible sequences, in lexicographic order of the
+        level indices.
+    """
+    levels = np.asarray(levels, dtype=float).ravel()
+    if levels.size < 2 or not np.all(np.isfinite(levels)):
+        raise InputError(f"levels must hold at least 2 finite values, got {levels}")
+    times = np.arange(1.0, recipe.times[-1] + 1e-9, 1.0)
+    row = list(model.output_names).index("S")
+    admissible = []
+    for sequence in itertools.product(levels, repeat=recipe.values.shape[0]):
+        profile = recipe.with_values(recipe.values + np.array(sequence)[:, None])
+        try:
+            supersaturation = model.simulate(profile, times).outputs[:, row]
+        except (IntegrationError, InputError):
+            # Blown up (the |S| kinetics past saturation) or outside the input bounds.
+            continue
+        if supersaturation.min() >= min_supersaturation:
+            admissible.append(sequence)
+    return np.array(admissible, dtype=float).reshape(-1, recipe.values.shape[0])
+
+
 def admissible_sequences(
     model: ODEModel,
     recipe: PiecewiseConstant,
@@ -149,30 +215,194 @@ def admissible_sequences(
 ) -> tuple[int, int]:
     """How many of the level sequences recipe + (one level per hold) keep S ≥ S_min.
 
-    Every one of the mⁿ sequences (m levels, n holds of the recipe) is
-    simulated; one is admissible when it integrates and S ≥
-    ``min_supersaturation`` at every minute (the path constraint of the least
-    costly design). This is the test a multilevel excitation (Forgione et al.
-    2014) or a random sequence of these levels would have to pass: their
-    realisations are drawn without any path constraint.
+    The count of :func:`admissible_level_sequences`. This is the test a
+    stationary multilevel excitation (Forgione et al. 2014) or a random
+    sequence of these levels would have to pass: their realisations are drawn
+    without any path constraint.
 
     Returns
     -------
     admissible, total : int
     """
+    sequences = admissible_level_sequences(
+        model, recipe, levels, min_supersaturation=min_supersaturation
+    )
     levels = np.asarray(levels, dtype=float).ravel()
-    if levels.size < 2 or not np.all(np.isfinite(levels)):
-        raise InputError(f"levels must hold at least 2 finite values, got {levels}")
-    times = np.arange(1.0, recipe.times[-1] + 1e-9, 1.0)
-    row = list(model.output_names).index("S")
-    admissible = total = 0
-    for sequence in itertools.product(levels, repeat=recipe.values.shape[0]):
-        total += 1
-        profile = recipe.with_values(recipe.values + np.array(sequence)[:, None])
-        try:
-            supersaturation = model.simulate(profile, times).outputs[:, row]
-        except (IntegrationError, InputError):
-            # Blown up (the |S| kinetics past saturation) or outside the input bounds.
-            continue
-        admissible += int(supersaturation.min() >= min_supersaturation)
-    return admissible, total
+    return int(sequences.shape[0]), int(levels.size ** recipe.values.shape[0])
+
+
+@dataclass(frozen=True)
+class MultilevelExcitation:
+    """The finite-batch multilevel design of a C6b recipe.
+
+    Attributes
+    ----------
+    recipe : PiecewiseConstant
+    levels : numpy.ndarray, shape (m,)
+        The offsets (K) one hold may take around the recipe.
+    offsets : numpy.ndarray, shape (S, n)
+        The admissible sequences (S ≥ S_min along the batch), one row each.
+    design : BatchMultilevelDesign
+        p over those rows; ``design.experiments[i]`` is the batch of row i.
+    """
+
+    recipe: PiecewiseConstant
+    levels: np.ndarray
+    offsets: np.ndarray
+    design: BatchMultilevelDesign
+
+    def profile(self, index: int) -> PiecewiseConstant:
+        """The temperature holds of candidate ``index``: recipe + its offsets."""
+        return self.recipe.with_values(self.recipe.values + self.offsets[index][:, None])
+
+
+def multilevel_excitation(
+    model: ODEModel,
+    recipe: PiecewiseConstant,
+    levels: Any,
+    *,
+    min_supersaturation: float = 0.5,
+) -> MultilevelExcitation:
+    """D-optimal probabilities over the admissible level sequences of a C6b recipe.
+
+    Parameters
+    ----------
+    model : ODEModel
+        A C6b model with the kinetics to estimate free (as for
+        :func:`excitation_study`).
+    recipe : PiecewiseConstant
+        The nominal temperature holds (°C).
+    levels : array_like
+        The offsets (K) of each hold around the recipe, e.g. (−2, 2).
+    min_supersaturation : float
+        S_min (g/L) of the path constraint the candidates must keep.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        No sequence of these levels keeps S ≥ ``min_supersaturation``
+        (``constraint="min_supersaturation"``).
+    """
+    offsets = admissible_level_sequences(
+        model, recipe, levels, min_supersaturation=min_supersaturation
+    )
+    if offsets.shape[0] == 0:
+        raise InfeasibleDesignError(
+            f"no sequence of the levels {np.ravel(levels)} around the recipe keeps "
+            f"S >= min_supersaturation = {min_supersaturation} g/L",
+            "min_supersaturation",
+        )
+    experiments = [
+        c6b_experiment(recipe.with_values(recipe.values + row[:, None])) for row in offsets
+    ]
+    return MultilevelExcitation(
+        recipe=recipe,
+        levels=np.asarray(levels, dtype=float).ravel(),
+        offsets=offsets,
+        design=batch_multilevel_design(model, experiments),
+    )
+
+
+@dataclass(frozen=True)
+class MultilevelComparison:
+    """Monte Carlo of the designed draws against the random sequence (one batch per run).
+
+    Attributes
+    ----------
+    designed_estimates, random_estimates : numpy.ndarray, shape (runs, k)
+        θ̂ − θ_true of the converged refits.
+    designed_indices, random_indices : numpy.ndarray of int
+        The candidate drawn in each run.
+    designed_covariance, random_covariance : numpy.ndarray, shape (k, k)
+        Sample covariances of the estimates.
+    designed_prediction, random_prediction : numpy.ndarray, shape (k, k)
+        Σ_s p(s) I(s)⁻¹: the asymptotic covariance of one batch drawn from p
+        (resp. uniformly), the mixture of the candidates' covariances.
+    designed_information_bound, random_information_bound : numpy.ndarray
+        M(p)⁻¹ (resp. the uniform mean information's inverse): the per-batch
+        covariance of many batches drawn from p, the criterion of the design;
+        below the mixture by Jensen's inequality.
+    failures : int
+        Refits that did not converge (left out).
+    """
+
+    designed_estimates: np.ndarray
+    random_estimates: np.ndarray
+    designed_indices: np.ndarray
+    random_indices: np.ndarray
+    designed_covariance: np.ndarray
+    random_covariance: np.ndarray
+    designed_prediction: np.ndarray
+    random_prediction: np.ndarray
+    designed_information_bound: np.ndarray
+    random_information_bound: np.ndarray
+    failures: int
+
+    def log_det_standard_error(self) -> float:
+        """≈ SE of log det of a k×k sample covariance from the runs: sqrt(2k / (N − 1))."""
+        runs = min(self.designed_estimates.shape[0], self.random_estimates.shape[0])
+        return float(np.sqrt(2 * self.designed_estimates.shape[1] / (runs - 1)))
+
+
+def multilevel_monte_carlo(
+    model: ODEModel,
+    excitation: MultilevelExcitation,
+    runs: int,
+    *,
+    rng: np.random.Generator,
+    theta: Any = None,
+) -> MultilevelComparison:
+    """Refit the kinetics on ``runs`` noisy batches drawn from p and ``runs`` drawn uniformly.
+
+    Each run draws one admissible sequence (from the design's p, resp.
+    uniformly: a random sequence of the same levels and length with the
+    inadmissible draws rejected), simulates its batch on the model at θ with
+    the C6b measurement noise (:data:`~crystallization.estimation.C6B_NOISE_VARIANCE`)
+    and refits the free kinetics by maximum likelihood
+    (:class:`~casadi_oed.nonlinear.Estimator`, the NLP of
+    :func:`~casadi_oed.nonlinear.estimate`, built once per candidate).
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if not isinstance(runs, int | np.integer) or runs < 5:
+        raise InputError(f"runs must be an integer >= 5, got {runs}")
+    design = excitation.design
+    truth = model.check_theta(theta)
+    estimators: dict[int, Estimator] = {}
+    failures = 0
+
+    def refits(uniform: bool) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal failures
+        errors, indices = [], []
+        for _ in range(runs):
+            index = design.draw(rng, uniform=uniform)
+            experiment = design.experiments[index]
+            if index not in estimators:
+                estimators[index] = Estimator(model, [experiment])
+            batch = simulate_batch(model, experiment, truth, rng=rng)
+            try:
+                fit = estimators[index].fit([batch.measurements], theta_init=truth)
+            except (SolverError, NotInformativeError):
+                # A refit IPOPT does not finish is left out and counted, not retried.
+                failures += 1
+                continue
+            errors.append(fit.theta - truth)
+            indices.append(index)
+        return np.array(errors), np.array(indices, dtype=int)
+
+    designed, designed_indices = refits(uniform=False)
+    random, random_indices = refits(uniform=True)
+    inverses = np.linalg.inv(design.informations)
+    return MultilevelComparison(
+        designed_estimates=designed,
+        random_estimates=random,
+        designed_indices=designed_indices,
+        random_indices=random_indices,
+        designed_covariance=np.cov(designed.T),
+        random_covariance=np.cov(random.T),
+        designed_prediction=np.einsum("s,sjk->jk", design.probabilities, inverses),
+        random_prediction=inverses.mean(axis=0),
+        designed_information_bound=np.linalg.inv(design.information),
+        random_information_bound=np.linalg.inv(design.uniform_information),
+        failures=failures,
+    )

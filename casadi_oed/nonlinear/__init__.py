@@ -33,7 +33,13 @@ from .fisher import (
     identifiability,
 )
 from .integration import IntegrationError, IntegratorSettings, Trajectory
-from .multilevel import MultilevelDesign, multilevel_design, subsequence_information
+from .multilevel import (
+    BatchMultilevelDesign,
+    MultilevelDesign,
+    batch_multilevel_design,
+    multilevel_design,
+    subsequence_information,
+)
 from .ode import ODEModel
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
@@ -42,6 +48,7 @@ from .requirements import PathConstraints, ProfileCost, RequiredInformation, exc
 __all__ = [
     "Batch",
     "BatchExperiment",
+    "BatchMultilevelDesign",
     "DesignSettings",
     "EstimationSettings",
     "Estimator",
@@ -64,6 +71,7 @@ __all__ = [
     "RequiredInformation",
     "Trajectory",
     "as_model",
+    "batch_multilevel_design",
     "check_identifiable",
     "describe_combination",
     "design_experiment",

@@ -16,6 +16,16 @@ coordinates whitened by the information of the uniform distribution, i.e. an
 independent random multilevel sequence, to keep the cone program well scaled).
 The design is realised as an input sequence by drawing the chain: the next
 level given the last n − 1 ones has probability p(r, l) / Σ_l' p(r, l').
+
+A batch is not stationary: it starts from one state and its holds are not
+interchangeable. :func:`batch_multilevel_design` is the finite-batch form:
+the subsequence length equals the batch, so s is a whole batch's level
+sequence, the candidates are whichever whole-batch experiments the caller
+admits (e.g. only those meeting a path constraint), I(s) is the information of
+the whole batch, and the stationarity constraints are void (there is no
+(n − 1)-prefix shared by two holds of a chain). What remains is the convex
+D-optimal design over a finite set of candidate experiments (seed ch. 6,
+(6.7) for the information of each, summed over batches as in (9.2)).
 """
 
 from __future__ import annotations
@@ -34,11 +44,58 @@ from .fisher import BatchExperiment, fisher_information
 from .ode import ODEModel
 from .profiles import PiecewiseConstant
 
-__all__ = ["MultilevelDesign", "multilevel_design", "subsequence_information"]
+__all__ = [
+    "BatchMultilevelDesign",
+    "MultilevelDesign",
+    "batch_multilevel_design",
+    "multilevel_design",
+    "subsequence_information",
+]
 
 
 def _subsequences(n_levels: int, order: int) -> np.ndarray:
     return np.array(list(itertools.product(range(n_levels), repeat=order)), dtype=int)
+
+
+def _stationarity(m: int, n: int) -> Any:
+    def constraints(probability: cp.Variable) -> list[Any]:
+        # The first n − 1 levels and the last n − 1 are equally distributed.
+        joint = cp.reshape(probability, (m ** (n - 1), m), order="C")
+        last = cp.reshape(probability, (m, m ** (n - 1)), order="C")
+        return [cp.sum(joint, axis=1) == cp.sum(last, axis=0)]
+
+    return constraints
+
+
+def _d_optimal_probabilities(informations: np.ndarray, extra: Any, what: str) -> np.ndarray:
+    """argmax log det Σ p(s) I(s) over the simplex (and ``extra(p)`` constraints)."""
+    uniform = informations.mean(axis=0)
+    values, vectors = np.linalg.eigh(0.5 * (uniform + uniform.T))
+    if values.min() <= 1e-12 * values.max():
+        raise InputError(
+            "the candidates do not excite every parameter even at random (the uniform "
+            "distribution's information is singular); add levels or lengthen the hold"
+        )
+    # Whitened by the uniform design's information: the cone program is then
+    # well scaled whatever the units of θ (the optimum p is unchanged).
+    whitening = vectors / np.sqrt(values)
+    whitened = np.einsum("ji,sjk,kl->sil", whitening, informations, whitening)
+    probability = cp.Variable(informations.shape[0], nonneg=True)
+    constraints = [cp.sum(probability) == 1]
+    if extra is not None:
+        constraints.extend(extra(probability))
+    information = sum(probability[i] * whitened[i] for i in range(informations.shape[0]))
+    problem = cp.Problem(cp.Maximize(cp.log_det(0.5 * (information + information.T))), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.SolverError as error:
+        raise SolverError(f"Clarabel failed on {what}: {error}", "clarabel", "error") from error
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or probability.value is None:
+        raise SolverError(
+            f"Clarabel did not solve {what}: {problem.status}", "clarabel", str(problem.status)
+        )
+    p = np.clip(probability.value, 0.0, None)
+    return p / p.sum()
 
 
 def subsequence_information(
@@ -188,39 +245,11 @@ def multilevel_design(
     subsequences, informations = subsequence_information(
         model, levels, order, hold, sampling_interval, noise_variance, outputs=outputs, theta=theta
     )
-    uniform = informations.mean(axis=0)
-    values, vectors = np.linalg.eigh(0.5 * (uniform + uniform.T))
-    if values.min() <= 1e-12 * values.max():
-        raise InputError(
-            "the levels do not excite every parameter even at random (the uniform "
-            "distribution's information is singular); add levels or lengthen the hold"
-        )
-    whitening = vectors / np.sqrt(values)
-    whitened = np.einsum("ji,sjk,kl->sil", whitening, informations, whitening)
     m, n = levels.size, order
-    probability = cp.Variable(m**n, nonneg=True)
-    constraints = [cp.sum(probability) == 1]
-    if n > 1:
-        joint = cp.reshape(probability, (m ** (n - 1), m), order="C")
-        # Stationarity: the first n − 1 levels and the last n − 1 are equally distributed.
-        last = cp.reshape(probability, (m, m ** (n - 1)), order="C")
-        constraints.append(cp.sum(joint, axis=1) == cp.sum(last, axis=0))
-    information = sum(probability[i] * whitened[i] for i in range(m**n))
-    problem = cp.Problem(cp.Maximize(cp.log_det(0.5 * (information + information.T))), constraints)
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.SolverError as error:
-        raise SolverError(
-            f"Clarabel failed on the multilevel design: {error}", "clarabel", "error"
-        ) from error
-    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or probability.value is None:
-        raise SolverError(
-            f"Clarabel did not solve the multilevel design: {problem.status}",
-            "clarabel",
-            str(problem.status),
-        )
-    p = np.clip(probability.value, 0.0, None)
-    p = p / p.sum()
+    p = _d_optimal_probabilities(
+        informations, _stationarity(m, n) if n > 1 else None, "the multilevel design"
+    )
+    uniform = informations.mean(axis=0)
     return MultilevelDesign(
         levels=levels,
         order=int(order),
@@ -229,4 +258,95 @@ def multilevel_design(
         probabilities=p,
         information_per_hold=np.einsum("s,sjk->jk", p, informations),
         uniform_information_per_hold=uniform,
+    )
+
+
+@dataclass(frozen=True)
+class BatchMultilevelDesign:
+    """The D-optimal probabilities of whole-batch candidate experiments.
+
+    Attributes
+    ----------
+    experiments : tuple of BatchExperiment
+        The candidates s (e.g. the admissible level sequences of a batch).
+    informations : numpy.ndarray, shape (S, k, k)
+        I(s), the information (6.7) of one batch run with candidate s.
+    probabilities : numpy.ndarray, shape (S,)
+        p(s).
+    information : numpy.ndarray, shape (k, k)
+        M(p) = Σ_s p(s) I(s), the expected information of one batch; N batches
+        drawn from p carry about N M(p).
+    uniform_information : numpy.ndarray, shape (k, k)
+        M of the uniform p: a random sequence of the same levels and length,
+        drawn uniformly from the same candidates.
+    """
+
+    experiments: tuple[BatchExperiment, ...]
+    informations: np.ndarray
+    probabilities: np.ndarray
+    information: np.ndarray
+    uniform_information: np.ndarray
+
+    def sensitivities(self) -> np.ndarray:
+        """tr(M(p)⁻¹ I(s)) per candidate: ≤ k, with equality on the support, at the optimum.
+
+        The Kiefer–Wolfowitz condition of D-optimality (the directional
+        derivative of log det M towards candidate s is tr(M⁻¹ I(s)) − k ≤ 0).
+        """
+        return np.einsum("jk,skj->s", np.linalg.inv(self.information), self.informations)
+
+    def draw(self, rng: np.random.Generator, *, uniform: bool = False) -> int:
+        """The index of one candidate drawn from p (or uniformly, for the random sequence)."""
+        if not isinstance(rng, np.random.Generator):
+            raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        size = self.probabilities.size
+        return int(rng.integers(size) if uniform else rng.choice(size, p=self.probabilities))
+
+
+def batch_multilevel_design(
+    model: ODEModel, experiments: Sequence[BatchExperiment], *, theta: Any = None
+) -> BatchMultilevelDesign:
+    """The finite-batch multilevel design: D-optimal p over whole-batch candidates.
+
+    Forgione et al.'s convex design with the subsequence length equal to the
+    batch (see the module): maximise log det Σ_s p(s) I(s) over p ≥ 0,
+    Σ p = 1, with no stationarity constraint (it is void for a single batch).
+
+    Parameters
+    ----------
+    model : ODEModel
+    experiments : sequence of BatchExperiment
+        The candidate batches (their profiles the level sequences), already
+        restricted to those the process admits.
+    theta : array_like, optional
+        Nominal θ.
+
+    Raises
+    ------
+    InputError
+        ``experiments`` is empty, or the candidates' uniform mixture leaves a
+        parameter unexcited.
+    SolverError
+        Clarabel did not solve the convex program.
+    """
+    if not isinstance(model, ODEModel):
+        raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
+    experiments = tuple(experiments)
+    if not experiments:
+        raise InputError("experiments must hold at least one candidate BatchExperiment")
+    for experiment in experiments:
+        if not isinstance(experiment, BatchExperiment):
+            raise InputTypeError(
+                f"experiments must hold BatchExperiment, got {type(experiment).__name__}"
+            )
+    informations = np.array(
+        [fisher_information(model, experiment, theta).information for experiment in experiments]
+    )
+    p = _d_optimal_probabilities(informations, None, "the batch multilevel design")
+    return BatchMultilevelDesign(
+        experiments=experiments,
+        informations=informations,
+        probabilities=p,
+        information=np.einsum("s,sjk->jk", p, informations),
+        uniform_information=informations.mean(axis=0),
     )
