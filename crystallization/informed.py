@@ -325,6 +325,9 @@ class InformedStudy:
         Standard error of the log of such a ratio, √(4/(runs − 1)).
     checks : list of (str, bool, str)
         Criterion, passed, measured numbers.
+    reported : tuple of (str, str)
+        Numbers without a target (what, measured), printed as reported, not
+        as pass/FAIL.
     """
 
     run: ClosedLoopBatch
@@ -336,6 +339,7 @@ class InformedStudy:
     variance_ratios: dict[str, float]
     variance_standard_error: float
     checks: list[tuple[str, bool, str]]
+    reported: tuple[tuple[str, str], ...] = ()
 
 
 def informed_study(
@@ -465,13 +469,6 @@ def informed_study(
             f"failed solves {run.failures}",
         ),
         (
-            "tracking cost of the excitation (informed vs plain NMPC)",
-            np.isfinite(run.tracking_error),
-            f"RMS(S − S_ref) {run.tracking_error:.2e} vs {plain.tracking_error:.2e} "
-            f"({run.tracking_error / plain.tracking_error:.1f}×); median step "
-            f"{np.median(run.solve_times):.2f} s",
-        ),
-        (
             f"informed batch's estimates better ({runs} Monte Carlo refits per batch, prior (9.1))",
             all(np.log(r) + 2 * error < 0 for r in ratios.values()),
             "variance informed / plain "
@@ -481,6 +478,15 @@ def informed_study(
             + ", ".join(f"{n} {r:.2f}" for n, r in predicted_ratios.items()),
         ),
     ]
+    # No target for what the excitation may cost in tracking: a number, not a check.
+    reported = (
+        (
+            "tracking cost of the excitation (informed vs plain NMPC)",
+            f"RMS(S − S_ref) {run.tracking_error:.2e} vs {plain.tracking_error:.2e} "
+            f"({run.tracking_error / plain.tracking_error:.1f}×); median step "
+            f"{np.median(run.solve_times):.2f} s",
+        ),
+    )
     return InformedStudy(
-        run, requirement, old.multiple, new.multiple, nominal, true, ratios, error, checks
+        run, requirement, old.multiple, new.multiple, nominal, true, ratios, error, checks, reported
     )

@@ -16,11 +16,16 @@ study and writes its figures and ``crystallization_report.json``:
    the Monte Carlo benefit of its data (:func:`~crystallization.informed.informed_study`);
 4. (full run only) the designed excitations of the C6b kinetics
    (:func:`~crystallization.excitation.excitation_study`): least costly vs
-   D-optimal vs a random binary sequence.
+   D-optimal vs a random binary sequence; and the finite-batch multilevel
+   design (:func:`~crystallization.excitation.multilevel_excitation`, recipe
+   ± ``MULTILEVEL_AMPLITUDE`` per hold) against a random sequence of the same
+   levels and length, by Monte Carlo refits
+   (:func:`~crystallization.excitation.multilevel_monte_carlo`).
 
 ``demo_step(run)`` is the reduced run of ``casadi-oed demo`` (steps 1–3
 without the information constraint, four ILC batches); its summary states
-every criterion, pass or FAIL.
+every criterion, pass or FAIL, and after them the numbers without a target
+as "reported".
 """
 
 from __future__ import annotations
@@ -38,7 +43,12 @@ from mpc import InformationTracker
 
 from .batches import LearningResult, batch_to_batch
 from .closed_loop import METASTABLE_SUPERSATURATION, run_closed_loop, sampled_model
-from .excitation import admissible_sequences, excitation_study
+from .excitation import (
+    admissible_sequences,
+    excitation_study,
+    multilevel_excitation,
+    multilevel_monte_carlo,
+)
 from .ilc import ILCResult, run_ilc, tracking_error
 from .informed import informed_study
 from .model import c6b_model
@@ -48,6 +58,7 @@ from .plots import (
     plot_ellipsoids,
     plot_excitation,
     plot_ilc,
+    plot_multilevel,
     plot_objective,
     plot_trajectories,
 )
@@ -57,6 +68,11 @@ __all__ = ["CRYSTALLIZATION_STEP", "demo_step", "learning_table", "main", "run_s
 
 #: The C6b recipe of the excitation study: the known-answer holds, six of 5 min.
 EXCITATION_RECIPE = (28.08, 28.08, 34.88, 32.65, 21.80, 21.80)
+#: δ (K) of the multilevel levels recipe ± δ: 32 of the 64 sequences keep S ≥
+#: 0.5 g/L (48 at 1 K, 18 at 3 and 5 K, 4 at 10 K), and 2 K excites more than 1 K.
+MULTILEVEL_AMPLITUDE = 2.0
+#: Monte Carlo refits per design in the study (about 0.25 s each).
+MULTILEVEL_RUNS = 100
 
 
 def _save(figure: Any, path: Path) -> str:
@@ -116,6 +132,69 @@ def _information_requirement(
     for y, u in zip(run.supersaturation, run.temperatures, strict=True):
         tracker.advance(float(y), float(u))
     return factor * tracker.information
+
+
+def _multilevel_checks(
+    multilevel: Any, comparison: Any, admissible: dict[float, tuple[int, int]]
+) -> list[tuple[str, bool, str]]:
+    """The finite-batch multilevel design vs the random sequence: criteria and numbers."""
+    design = multilevel.design
+    k = design.information.shape[0]
+    error = comparison.log_det_standard_error()
+
+    def log_det(matrix: np.ndarray) -> float:
+        return float(np.linalg.slogdet(matrix)[1])
+
+    designed, random = comparison.designed_covariance, comparison.random_covariance
+    det_ratio = np.exp(log_det(designed) - log_det(random))
+    trace_ratio = np.trace(designed) / np.trace(random)
+    mixture = np.exp(
+        log_det(comparison.designed_prediction) - log_det(comparison.random_prediction)
+    )
+    bound = np.exp(
+        log_det(comparison.designed_information_bound)
+        - log_det(comparison.random_information_bound)
+    )
+    sensitivities = design.sensitivities()
+    agree = [
+        abs(log_det(sample) - log_det(predicted)) < 3 * error
+        for sample, predicted in (
+            (designed, comparison.designed_prediction),
+            (random, comparison.random_prediction),
+        )
+    ]
+    runs = comparison.designed_estimates.shape[0], comparison.random_estimates.shape[0]
+    return [
+        (
+            "multilevel design is D-optimal over the admissible sequences "
+            f"(Kiefer–Wolfowitz: max tr(M⁻¹ I(s)) ≤ k = {k})",
+            bool(sensitivities.max() <= k * (1 + 1e-5)),
+            f"max {sensitivities.max():.6f} over {sensitivities.size} admissible sequences "
+            f"(recipe ± {MULTILEVEL_AMPLITUDE:g} K per hold; "
+            + ", ".join(f"{a}/{t} for δ = {d:g} K" for d, (a, t) in admissible.items())
+            + " keep S ≥ 0.5 g/L)",
+        ),
+        (
+            "multilevel design: Monte Carlo det of the covariance below the random sequence's",
+            bool(det_ratio < 1),
+            f"{runs[0]} / {runs[1]} refits: det {np.linalg.det(designed):.2e} vs "
+            f"{np.linalg.det(random):.2e} (× {det_ratio:.2f}, reduction "
+            f"{100 * (1 - det_ratio):.0f} %, SE of each log det {error:.2f}); trace "
+            f"{np.trace(designed):.2e} vs {np.trace(random):.2e} (× {trace_ratio:.2f}, "
+            f"reduction {100 * (1 - trace_ratio):.0f} %); predicted det × "
+            f"{mixture:.2f} (Σ p I⁻¹), × {bound:.2f}"
+            " (M(p)⁻¹ vs the uniform mean information's inverse)",
+        ),
+        (
+            "multilevel Monte Carlo covariances match the prediction Σ p I(s)⁻¹ "
+            "(log det within 3 SE)",
+            all(agree),
+            f"log det designed {log_det(designed):.2f} vs "
+            f"{log_det(comparison.designed_prediction):.2f}, random {log_det(random):.2f} vs "
+            f"{log_det(comparison.random_prediction):.2f} "
+            f"(3 SE = {3 * error:.2f})",
+        ),
+    ]
 
 
 def run_study(
@@ -181,7 +260,7 @@ def run_study(
         )
         runs["NMPC, learned kinetics + information constraint (growth var. ÷ 2)"] = informed.run
     figures.append(_save(plot_closed_loop_batch(runs), output / "crystallization_closed_loop.png"))
-    study, admissible = None, {}
+    study, admissible, multilevel, comparison = None, {}, None, None
     if full:
         recipe = PiecewiseConstant(np.linspace(0.0, 30.0, 7), list(EXCITATION_RECIPE))
         c6b = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
@@ -189,12 +268,27 @@ def run_study(
         figures.append(
             _save(plot_excitation(study, recipe), output / "crystallization_excitation.png")
         )
-        # Whether a multilevel (or random) sequence of the binary's levels, or of
-        # ±1 K, could be run on C6b at all: it cannot hold the S ≥ 0.5 path constraint.
+        # A stationary multilevel (or random) sequence of the binary's levels, or
+        # of ±1 K, cannot hold the S ≥ 0.5 path constraint: count the admissible.
         admissible = {
             amplitude: admissible_sequences(c6b, recipe, (-amplitude, amplitude))
             for amplitude in (10.0, 1.0)
         }
+        # The finite-batch design draws only admissible whole batches.
+        multilevel = multilevel_excitation(
+            c6b, recipe, (-MULTILEVEL_AMPLITUDE, MULTILEVEL_AMPLITUDE)
+        )
+        admissible[MULTILEVEL_AMPLITUDE] = (
+            multilevel.offsets.shape[0],
+            2 ** recipe.values.shape[0],
+        )
+        comparison = multilevel_monte_carlo(c6b, multilevel, MULTILEVEL_RUNS, rng=rng)
+        figures.append(
+            _save(
+                plot_multilevel(multilevel, comparison, c6b.parameter_names),
+                output / "crystallization_multilevel.png",
+            )
+        )
 
     reached = learning.batches_to_reach(0.02)
     determinants = [float(np.linalg.det(r.covariance)) for r in learning.records]
@@ -280,19 +374,26 @@ def run_study(
                 f"(scaled {study.binary_scaled_cost})",
             )
         )
-    if study is not None:
-        checks.append(
+    reported = list(informed.reported) if informed is not None else []
+    if comparison is not None:
+        checks.extend(_multilevel_checks(multilevel, comparison, admissible))
+        support = np.flatnonzero(multilevel.design.probabilities > 1e-3)
+        reported.append(
             (
-                "multilevel excitation vs random sequence on C6b (Monte Carlo det, trace)",
-                False,
-                "not run: of the 64 sequences recipe ± δ per hold, "
-                + ", ".join(f"{a}/{t} for δ = {d:g} K" for d, (a, t) in admissible.items())
-                + " integrate and keep S ≥ 0.5 g/L (the recipe itself dips to 1.5 g/L in its "
-                "hot holds); a stationary Markov-chain design draws its holds without that "
-                "path constraint",
+                "multilevel design's support",
+                ", ".join(
+                    f"recipe + ({', '.join(f'{o:+g}' for o in multilevel.offsets[i])}) K "
+                    f"p = {multilevel.design.probabilities[i]:.3f}"
+                    for i in support
+                )
+                + f"; refits that failed {comparison.failures}",
             )
         )
     summary = "; ".join(f"{name}: {'pass' if ok else 'FAIL'} ({text})" for name, ok, text in checks)
+    if reported:
+        summary += "; reported (no target): " + "; ".join(
+            f"{name}: {text}" for name, text in reported
+        )
     if not full:
         summary += (
             "; not in this reduced run (full run only, python -m crystallization.main): the "
@@ -333,6 +434,20 @@ def run_study(
             "log_ratio_standard_error": informed.variance_standard_error,
         },
         "admissible_sequences": {f"±{d:g} K": list(counts) for d, counts in admissible.items()},
+        "multilevel": None
+        if comparison is None
+        else {
+            "amplitude": MULTILEVEL_AMPLITUDE,
+            "probabilities": multilevel.design.probabilities.tolist(),
+            "offsets": multilevel.offsets.tolist(),
+            "runs": MULTILEVEL_RUNS,
+            "failures": comparison.failures,
+            "designed_covariance": comparison.designed_covariance.tolist(),
+            "random_covariance": comparison.random_covariance.tolist(),
+            "designed_prediction": comparison.designed_prediction.tolist(),
+            "random_prediction": comparison.random_prediction.tolist(),
+        },
+        "reported": {name: text for name, text in reported},
         "files": figures,
         "checks": {name: bool(ok) for name, ok, _ in checks},
         "checks_passed": int(sum(bool(ok) for _, ok, _ in checks)),

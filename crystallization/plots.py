@@ -23,6 +23,7 @@ __all__ = [
     "plot_ellipsoids",
     "plot_excitation",
     "plot_ilc",
+    "plot_multilevel",
     "plot_objective",
     "plot_trajectories",
 ]
@@ -201,5 +202,75 @@ def plot_excitation(study: Any, recipe: Any) -> Any:
     axis.set_ylabel("T (°C)")
     axis.legend(fontsize=7)
     axis.set_title("designed vs random excitation of the C6b kinetics (k2, a, b)")
+    figure.tight_layout()
+    return figure
+
+
+def plot_multilevel(excitation: Any, comparison: Any, parameter_names: Any) -> Any:
+    """The finite-batch multilevel design vs the random sequence on C6b.
+
+    Left: the admissible sequences (grey), the designed support (width ∝ p)
+    and the recipe; middle: p per candidate; right: the Monte Carlo estimates
+    of the two parameters with the largest random-sequence variance, with the
+    95 % ellipses of their sample covariances and of the predictions Σ p I⁻¹.
+    """
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 3, figsize=(15, 4))
+    recipe, design = excitation.recipe, excitation.design
+    edges = recipe.times
+    for index in range(excitation.offsets.shape[0]):
+        values = excitation.profile(index).values[:, 0]
+        axes[0].stairs(values, edges, baseline=None, color="0.8", lw=0.8)
+    for index in np.flatnonzero(design.probabilities > 1e-3):
+        axes[0].stairs(
+            excitation.profile(index).values[:, 0],
+            edges,
+            baseline=None,
+            color="C0",
+            lw=1 + 3 * design.probabilities[index],
+            label=f"designed, p = {design.probabilities[index]:.2f}",
+        )
+    axes[0].stairs(recipe.values[:, 0], edges, baseline=None, color="k", ls="--", label="recipe")
+    axes[0].plot([], [], color="0.8", label="admissible (the random sequence's set)")
+    axes[0].set_xlabel("time (min)")
+    axes[0].set_ylabel("T (°C)")
+    axes[0].legend(fontsize=7)
+    axes[1].bar(np.arange(design.probabilities.size), design.probabilities, color="C0")
+    axes[1].axhline(1 / design.probabilities.size, color="C1", ls="--", label="random (uniform)")
+    axes[1].set_xlabel("admissible sequence")
+    axes[1].set_ylabel("p")
+    axes[1].legend(fontsize=7)
+    pair = list(np.argsort(np.diag(comparison.random_covariance))[-2:][::-1])
+    level = chi2_quantile(0.95, 2)
+    zero = np.zeros(2)
+    for label, estimates, sample, predicted, colour in (
+        (
+            "designed",
+            comparison.designed_estimates,
+            comparison.designed_covariance,
+            comparison.designed_prediction,
+            "C0",
+        ),
+        (
+            "random",
+            comparison.random_estimates,
+            comparison.random_covariance,
+            comparison.random_prediction,
+            "C1",
+        ),
+    ):
+        axes[2].plot(*estimates[:, pair].T, ".", color=colour, ms=3, alpha=0.5)
+        axes[2].plot(*_ellipse(zero, sample[np.ix_(pair, pair)], level), color=colour, label=label)
+        axes[2].plot(
+            *_ellipse(zero, predicted[np.ix_(pair, pair)], level),
+            color=colour,
+            ls=":",
+            label=f"{label}, predicted Σ p I⁻¹",
+        )
+    axes[2].set_xlabel(f"{parameter_names[pair[0]]} − true")
+    axes[2].set_ylabel(f"{parameter_names[pair[1]]} − true")
+    axes[2].legend(fontsize=7)
+    figure.suptitle("finite-batch multilevel design vs random sequence (Monte Carlo refits)")
     figure.tight_layout()
     return figure
