@@ -2,10 +2,11 @@
 
 import itertools
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
-from casadi_oed.errors import InputError
+from casadi_oed.errors import InputError, SolverError
 from casadi_oed.nonlinear import (
     BatchExperiment,
     EstimationSettings,
@@ -13,6 +14,7 @@ from casadi_oed.nonlinear import (
     IntegratorSettings,
     ODEModel,
     PiecewiseConstant,
+    batch_multilevel_design,
     fisher_information,
     multilevel_design,
     simulate_batch,
@@ -129,3 +131,50 @@ def test_monte_carlo_covariance_of_multilevel_design_is_smaller_than_random(desi
         f"MC det ratio random/multilevel {det['random'] / det['multilevel']:.2f}, "
         f"trace ratio {trace['random'] / trace['multilevel']:.2f}"
     )
+
+
+def batch_candidates(holds: int = 3) -> list[BatchExperiment]:
+    """Every level sequence of a ``holds``-hold batch of the Hammerstein model, sampled at 0.25."""
+    times = np.arange(0.25, holds + 1e-9, 0.25)
+    return [
+        BatchExperiment(PiecewiseConstant(np.arange(holds + 1.0), list(s)), times, VARIANCE)
+        for s in itertools.product(LEVELS, repeat=holds)
+    ]
+
+
+def test_batch_design_meets_the_kiefer_wolfowitz_condition():
+    model, candidates = hammerstein(), batch_candidates()
+    design = batch_multilevel_design(model, candidates)
+    p = design.probabilities
+    assert np.all(p >= 0) and p.sum() == pytest.approx(1.0)
+    # Informations recomputed here, one candidate at a time.
+    informations = np.array([fisher_information(model, c).information for c in candidates])
+    np.testing.assert_allclose(design.informations, informations, rtol=1e-9)
+    # D-optimality (Kiefer–Wolfowitz): tr(M⁻¹ I(s)) ≤ k everywhere, = k on the support.
+    inverse = np.linalg.inv(np.einsum("s,sjk->jk", p, informations))
+    sensitivity = np.array([np.trace(inverse @ information) for information in informations])
+    np.testing.assert_allclose(design.sensitivities(), sensitivity, rtol=1e-9)
+    assert sensitivity.max() <= 3 * (1 + 1e-5)
+    support = p > 1e-4
+    np.testing.assert_allclose(sensitivity[support], 3.0, rtol=1e-4)
+    # And no other mixture of the candidates tried does better.
+    best = np.linalg.slogdet(design.information)[1]
+    for q in np.random.default_rng(2).dirichlet(np.ones(27), 50):
+        assert np.linalg.slogdet(np.einsum("s,sjk->jk", q, informations))[1] <= best + 1e-7
+    np.testing.assert_allclose(design.uniform_information, informations.mean(axis=0), rtol=1e-9)
+    draws = [design.draw(np.random.default_rng(3)) for _ in range(5)]
+    assert all(support[d] for d in draws)
+
+
+def test_batch_design_errors_are_named(monkeypatch):
+    with pytest.raises(InputError, match="at least one candidate"):
+        batch_multilevel_design(hammerstein(), [])
+    with pytest.raises(InputError, match="do not excite every parameter"):
+        batch_multilevel_design(hammerstein(), batch_candidates()[:1])
+
+    def fail(*args, **kwargs):
+        raise cp.SolverError("forced")
+
+    monkeypatch.setattr(cp.Problem, "solve", fail)
+    with pytest.raises(SolverError, match="Clarabel failed on the batch multilevel design"):
+        batch_multilevel_design(hammerstein(), batch_candidates())
