@@ -20,6 +20,14 @@ every 60 s over the 1800 s batch):
     python benchmarks/bench_crystallization.py
     python benchmarks/bench_crystallization.py --quick        # fewer repeats
     python benchmarks/bench_crystallization.py --information  # adds the NMPC with (7.7)
+    python benchmarks/bench_crystallization.py --multilevel 400  # only the C6b multilevel MC
+
+``--multilevel N`` runs instead the Monte Carlo of the finite-batch multilevel
+design of C6b (:func:`crystallization.excitation.multilevel_excitation`,
+recipe ± 2 K per hold) against the random sequence of the same levels and
+length (uniform over the same admissible sequences), N refits each (about
+0.25 s per refit), with the det and trace of the sample covariances, their
+reduction and the predictions Σ p I⁻¹ and M(p)⁻¹.
 """
 
 from __future__ import annotations
@@ -29,9 +37,12 @@ import time
 
 import numpy as np
 
-from crystallization import estimate_kinetics
+from casadi_oed.nonlinear import PiecewiseConstant
+from crystallization import c6b_model, estimate_kinetics
 from crystallization.closed_loop import run_closed_loop, sampled_model
+from crystallization.excitation import multilevel_excitation, multilevel_monte_carlo
 from crystallization.ilc import SupersaturationILC, measured_supersaturation
+from crystallization.main import EXCITATION_RECIPE, MULTILEVEL_AMPLITUDE
 from crystallization.plant import TruePlant, learning_model, nominal_prior
 from crystallization.recipe import RecipeOptimizer
 from mpc import InformationTracker
@@ -50,6 +61,42 @@ def median_time(function, repeats: int) -> float:
     return float(np.median(times))
 
 
+def multilevel_benchmark(runs: int) -> None:
+    """The C6b multilevel design vs the random sequence, ``runs`` refits each (seed 0)."""
+    recipe = PiecewiseConstant(np.linspace(0.0, 30.0, 7), list(EXCITATION_RECIPE))
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    start = time.perf_counter()
+    excitation = multilevel_excitation(model, recipe, (-MULTILEVEL_AMPLITUDE, MULTILEVEL_AMPLITUDE))
+    design_time = time.perf_counter() - start
+    start = time.perf_counter()
+    comparison = multilevel_monte_carlo(model, excitation, runs, rng=np.random.default_rng(0))
+    monte_carlo_time = time.perf_counter() - start
+    p = excitation.design.probabilities
+    print(
+        f"C6b multilevel design, recipe ± {MULTILEVEL_AMPLITUDE:g} K: "
+        f"{excitation.offsets.shape[0]} admissible of 64, design {design_time:.1f} s; "
+        f"support {[excitation.offsets[i].tolist() for i in np.flatnonzero(p > 1e-3)]}, "
+        f"p {p[p > 1e-3].round(3).tolist()}"
+    )
+    print(
+        f"{runs} refits per design in {monte_carlo_time:.0f} s, {comparison.failures} failed; "
+        f"SE of a log det {comparison.log_det_standard_error():.3f}"
+    )
+    rows = {
+        "Monte Carlo": (comparison.designed_covariance, comparison.random_covariance),
+        "predicted Σ p I⁻¹": (comparison.designed_prediction, comparison.random_prediction),
+        "M(p)⁻¹": (comparison.designed_information_bound, comparison.random_information_bound),
+    }
+    for label, (designed, random) in rows.items():
+        det_ratio = np.linalg.det(designed) / np.linalg.det(random)
+        trace_ratio = np.trace(designed) / np.trace(random)
+        print(
+            f"{label:18s} det {np.linalg.det(designed):.3e} vs {np.linalg.det(random):.3e} "
+            f"(reduction {100 * (1 - det_ratio):.0f} %), trace {np.trace(designed):.3e} vs "
+            f"{np.trace(random):.3e} (reduction {100 * (1 - trace_ratio):.0f} %)"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
@@ -58,7 +105,17 @@ def main() -> None:
         action="store_true",
         help="also an NMPC batch with the information constraint",
     )
+    parser.add_argument(
+        "--multilevel",
+        type=int,
+        default=0,
+        metavar="N",
+        help="only the C6b multilevel Monte Carlo, N refits per design",
+    )
     arguments = parser.parse_args()
+    if arguments.multilevel:
+        multilevel_benchmark(arguments.multilevel)
+        return
     repeats = 3 if arguments.quick else 7
     rng = np.random.default_rng(0)
     plant, model = TruePlant(), learning_model()
