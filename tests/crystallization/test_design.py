@@ -5,14 +5,18 @@ import itertools
 import numpy as np
 import pytest
 
-from casadi_oed.errors import InputError
+from casadi_oed.errors import InfeasibleDesignError, InputError
 from casadi_oed.nonlinear import (
     IntegratorSettings,
     PiecewiseConstant,
     fisher_information,
 )
 from crystallization import c6b_model, excitation_study
-from crystallization.excitation import admissible_sequences
+from crystallization.excitation import (
+    admissible_sequences,
+    multilevel_excitation,
+    multilevel_monte_carlo,
+)
 
 EDGES = np.linspace(0.0, 30.0, 7)
 RECIPE = np.array([28.08, 28.08, 34.88, 32.65, 21.80, 21.80])  # the C6b known-answer holds
@@ -64,3 +68,50 @@ def test_admissible_sequences_counts_against_the_recipe_by_hand():
     assert admissible_sequences(model, recipe, (-1.0, 1.0)) == (count, 64)
     with pytest.raises(InputError, match="at least 2 finite"):
         admissible_sequences(model, recipe, (1.0,))
+
+
+def test_multilevel_excitation_beats_the_random_sequence_in_monte_carlo():
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    recipe = PiecewiseConstant(EDGES, RECIPE)
+    excitation = multilevel_excitation(model, recipe, (-2.0, 2.0))
+    design = excitation.design
+    # Only admissible sequences are candidates: each keeps S >= 0.5 g/L, by direct simulation.
+    for index in range(excitation.offsets.shape[0]):
+        profile = excitation.profile(index)
+        assert model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5
+        assert np.all(np.abs(profile.values[:, 0] - RECIPE) == 2.0)
+    # Kiefer–Wolfowitz: tr(M(p)⁻¹ I(s)) ≤ k = 3 on every candidate, = 3 on the support.
+    inverse = np.linalg.inv(np.einsum("s,sjk->jk", design.probabilities, design.informations))
+    sensitivity = np.array([np.trace(inverse @ i) for i in design.informations])
+    assert sensitivity.max() <= 3 * (1 + 1e-5)
+    np.testing.assert_allclose(sensitivity[design.probabilities > 1e-3], 3.0, rtol=1e-4)
+    runs = 80
+    comparison = multilevel_monte_carlo(model, excitation, runs, rng=np.random.default_rng(5))
+    assert comparison.failures == 0
+    assert set(comparison.designed_indices) <= set(np.flatnonzero(design.probabilities > 0))
+    log_det = {
+        label: np.linalg.slogdet(matrix)[1]
+        for label, matrix in {
+            "designed": comparison.designed_covariance,
+            "random": comparison.random_covariance,
+            "designed predicted": comparison.designed_prediction,
+            "random predicted": comparison.random_prediction,
+        }.items()
+    }
+    # log det of a 3×3 sample covariance of n runs: SE ≈ sqrt(2·3/(n − 1)) = 0.28.
+    error = np.sqrt(6 / (runs - 1))
+    assert log_det["designed"] < log_det["random"]
+    # Each Monte Carlo covariance agrees with its prediction Σ p I(s)⁻¹ within 3 SE ...
+    assert abs(log_det["designed"] - log_det["designed predicted"]) < 3 * error
+    assert abs(log_det["random"] - log_det["random predicted"]) < 3 * error
+    # ... and the predicted reduction is itself a reduction.
+    assert log_det["designed predicted"] < log_det["random predicted"]
+
+
+def test_multilevel_excitation_names_the_path_constraint_when_nothing_is_admissible():
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    recipe = PiecewiseConstant(EDGES, RECIPE)
+    ceiling = model.simulate(recipe, MINUTES).outputs[:, 3].max() + 1.0
+    with pytest.raises(InfeasibleDesignError, match="min_supersaturation") as caught:
+        multilevel_excitation(model, recipe, (0.0, 1e-9), min_supersaturation=ceiling)
+    assert caught.value.constraint == "min_supersaturation"
