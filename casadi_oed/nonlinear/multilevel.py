@@ -308,9 +308,12 @@ def batch_multilevel_design(
 ) -> BatchMultilevelDesign:
     """The finite-batch multilevel design: D-optimal p over whole-batch candidates.
 
-    Forgione et al.'s convex design with the subsequence length equal to the
-    batch (see the module): maximise log det Σ_s p(s) I(s) over p ≥ 0,
-    Σ p = 1, with no stationarity constraint (it is void for a single batch).
+    Forgione et al.'s convex design (seed reference CS.03) with the
+    subsequence length equal to the batch (see the module): maximise
+    log det Σ_s p(s) I(s) over p ≥ 0, Σ p = 1, with no stationarity
+    constraint (it is void for a single batch). The optimum satisfies the
+    Kiefer–Wolfowitz condition (:meth:`BatchMultilevelDesign.sensitivities`);
+    it may put all its mass on one candidate, the best single batch.
 
     Parameters
     ----------
