@@ -87,7 +87,7 @@ def growth_requirement(
     divisor: float = 2.0,
     parameters: Sequence[str] = GROWTH_PARAMETERS,
 ) -> np.ndarray:
-    """R = E diag(``divisor``/[P]_ii) Eᵀ, P = ``information``⁻¹: the growth variances ÷ divisor.
+    """R = E diag(d / [P]_ii) Eᵀ, d = ``divisor``, P the inverse of ``information``.
 
     Parameters
     ----------
