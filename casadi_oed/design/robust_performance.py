@@ -55,7 +55,8 @@ class RobustPerformanceConstraint(DesignConstraint):
         U(θ̂) passes whenever θ0 ∈ U(θ̂) (probability α) and the estimated P_θ
         matches the design: every θ ∈ U(θ̂) then satisfies
         ‖θ − θ0‖ ≤ ‖θ − θ̂‖ + ‖θ̂ − θ0‖ ≤ 2√χ in the P⁻¹-norm (triangle
-        inequality). 1 is the seed's (7.5) (:data:`~casadi_oed.design.constraints.SEED_RADIUS_FACTOR`), which
+        inequality). 1 is the seed's (7.5)
+        (:data:`~casadi_oed.design.constraints.SEED_RADIUS_FACTOR`), which
         validates on U(θ̂) only about half of the time (case C3: 140/300 against
         296/300 with 2); 2 costs about 4× the excitation (radius squared).
     name : str
