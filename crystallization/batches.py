@@ -16,8 +16,10 @@ Before batch i the model holds the estimate θ̂_i with covariance P_i; then
    model linear in θ; for C6 the recursion freezes each batch's information at
    the estimate of its time, and its covariance is optimistic: over seeds 0–11
    its normalised error (θ̂ − θ0)ᵀP⁻¹(θ̂ − θ0) after five batches averages 25
-   instead of 4 (``benchmarks/bench_learning_coverage.py``), which is why it is
-   not the default.
+   instead of 4, against 6.5 when every batch is refitted
+   (``benchmarks/bench_learning_coverage.py``), which is why it is not the
+   default. Even refitted, P stays somewhat optimistic along the weakly informed
+   nucleation direction (9 of 12 seeds inside the 95 % ellipsoid).
 
 As in C.54 no excitation is added: the recipe's own variation from batch to
 batch is the excitation. The record of each batch holds the quality the
