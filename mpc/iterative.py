@@ -37,13 +37,11 @@ from casadi_oed.identification import Estimate
 from casadi_oed.iterative import (
     ControllerRule,
     IntervalPlanner,
-    IntervalRecord,
     IterativeRun,
     IterativeSettings,
     ModellingErrorCost,
-    excitation_cost,
+    interval_record,
     measured_costs,
-    modelling_error,
     validate_interval,
 )
 from casadi_oed.measures import Measure
@@ -204,7 +202,7 @@ def run_iterative_mpc(
     records, found = [], []
     for i in range(settings.n_intervals):
         index, spectrum, r = planner.excitation(i, estimate, generator)
-        linear, plan = planner.controller, planner.plan
+        linear = planner.controller
         silent = r is None
         n = settings.n_samples
         hook = None
@@ -226,20 +224,17 @@ def run_iterative_mpc(
         )
         measured = _measured(plant, rule, estimate, log, settings)
         records.append(
-            IntervalRecord(
-                index=i + 1,
-                theta=estimate.theta.copy(),
-                gains=np.asarray(planner.gains, float).copy(),
-                power=0.0 if silent else spectrum.power,
-                designed_gamma=float(plan.gamma[index]),
-                designed_excitation=float(plan.excitation_cost[index]),
-                modelling_error=modelling_error(plant, ideal, linear),
-                excitation_cost=0.0
-                if silent
-                else excitation_cost(plant, linear, spectrum, settings),
-                measured_modelling_error=measured[0],
-                measured_excitation_cost=measured[1],
-                validation=validation,
+            interval_record(
+                i,
+                index,
+                planner,
+                None if silent else spectrum,
+                estimate,
+                plant,
+                ideal,
+                linear,
+                measured,
+                validation,
             )
         )
         if hook is not None:

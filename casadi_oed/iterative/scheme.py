@@ -172,6 +172,59 @@ class IterativeRun:
         }
 
 
+def interval_record(
+    index: int,
+    column: int,
+    planner: IntervalPlanner,
+    spectrum: DesignedSpectrum | None,
+    estimate: Estimate,
+    plant: Plant,
+    ideal: Any,
+    controller: Any,
+    measured: tuple[float, float],
+    validation: dict[str, Any] | None,
+) -> IntervalRecord:
+    """The :class:`IntervalRecord` of interval ``index`` (0-based) as both schemes keep it.
+
+    Parameters
+    ----------
+    index : int
+        The interval, 0-based.
+    column : int
+        Its index in the current plan (:meth:`IntervalPlanner.excitation`).
+    planner : IntervalPlanner
+        Holds the plan and the controller gains of the interval.
+    spectrum : DesignedSpectrum or None
+        Φ_ri applied, None when the interval ran without excitation.
+    estimate : Estimate
+        M_i, the model C(M_i) was designed from.
+    plant : Plant
+        The true system.
+    ideal, controller : control.TransferFunction or (num, den)
+        C(θ0) and C(M_i) (its linear equivalent under MPC).
+    measured : tuple of float
+        (V_i, J_ri) measured on the simulated plant.
+    validation : dict or None
+        :func:`validate_interval`'s result.
+    """
+    plan = planner.plan
+    return IntervalRecord(
+        index=index + 1,
+        theta=estimate.theta.copy(),
+        gains=np.asarray(planner.gains, float).copy(),
+        power=0.0 if spectrum is None else spectrum.power,
+        designed_gamma=float(plan.gamma[column]),
+        designed_excitation=float(plan.excitation_cost[column]),
+        modelling_error=modelling_error(plant, ideal, controller),
+        excitation_cost=0.0
+        if spectrum is None
+        else excitation_cost(plant, controller, spectrum, planner.settings),
+        measured_modelling_error=measured[0],
+        measured_excitation_cost=measured[1],
+        validation=validation,
+    )
+
+
 def excitation_cost(
     plant: Plant, controller: Any, spectrum: DesignedSpectrum, settings: IterativeSettings
 ) -> float:
@@ -386,7 +439,7 @@ def run_iterative(
     records = []
     for i in range(n):
         index, spectrum, r = planner.excitation(i, estimate, generator)
-        controller, plan = planner.controller, planner.plan
+        controller = planner.controller
         silent = r is None
         data = simulate(
             plant,
@@ -401,20 +454,17 @@ def run_iterative(
             else validate_interval(estimate, controller, measure, grid, settings.alpha)
         )
         records.append(
-            IntervalRecord(
-                index=i + 1,
-                theta=estimate.theta.copy(),
-                gains=np.asarray(planner.gains, float).copy(),
-                power=0.0 if silent else spectrum.power,
-                designed_gamma=float(plan.gamma[index]),
-                designed_excitation=float(plan.excitation_cost[index]),
-                modelling_error=modelling_error(plant, ideal, controller),
-                excitation_cost=0.0
-                if silent
-                else excitation_cost(plant, controller, spectrum, settings),
-                measured_modelling_error=measured[0],
-                measured_excitation_cost=measured[1],
-                validation=validation,
+            interval_record(
+                i,
+                index,
+                planner,
+                None if silent else spectrum,
+                estimate,
+                plant,
+                ideal,
+                controller,
+                measured,
+                validation,
             )
         )
         if updates == "every" or i == 0:
