@@ -42,6 +42,7 @@ from casadi_oed.iterative import (
     ModellingErrorCost,
     interval_record,
     measured_costs,
+    run_inputs,
     validate_interval,
 )
 from casadi_oed.measures import Measure
@@ -166,28 +167,15 @@ def run_iterative_mpc(
     InfeasibleDesignError
         If T_max is infeasible at the first design or at a redesign (``t_max=`` named).
     """
-    if not isinstance(plant, Plant):
-        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
-    if not isinstance(initial, Estimate):
-        raise InputTypeError(f"initial must be an Estimate, got {type(initial).__name__}")
     if not isinstance(rule, MPCRule):
         raise InputTypeError(f"rule must be an MPCRule, got {type(rule).__name__}")
     if not isinstance(settings, IterativeSettings):
         raise InputTypeError(f"settings must be IterativeSettings, got {type(settings).__name__}")
-    if updates not in ("every", "once"):
-        raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
-    if rng is None:
-        raise InputError("rng is required (a numpy Generator or a seed)")
-    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    generator, cost = run_inputs(plant, initial, rule, updates, rng, initial_cost, n_grid)
     grid = np.logspace(-3, np.log10(np.pi), 200) if omega is None else np.asarray(omega, float)
     structure, variance = initial.structure, initial.noise_variance
     ideal = transfer_function(rule.gains(structure, plant.theta), rule.denominator)
     estimate = initial
-    cost = initial_cost or ModellingErrorCost(
-        structure, estimate.theta, variance, rule, n_grid=n_grid
-    )
-    if not np.array_equal(cost.theta_hat, initial.theta) or cost.rule != rule:
-        raise InputError("initial_cost must be the ModellingErrorCost of initial.theta and rule")
     planner = IntervalPlanner(
         structure,
         rule,

@@ -22,6 +22,7 @@ from .scheme import (
     excitation_cost,
     interval_record,
     measured_costs,
+    run_inputs,
     run_iterative,
     validate_interval,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "measured_costs",
     "modelling_error",
     "realize_excitation",
+    "run_inputs",
     "run_iterative",
     "smallest_gamma",
     "validate_interval",

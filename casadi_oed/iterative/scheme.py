@@ -225,6 +225,54 @@ def interval_record(
     )
 
 
+def run_inputs(
+    plant: Plant,
+    initial: Estimate,
+    rule: ControllerRule,
+    updates: str,
+    rng: Any,
+    initial_cost: ModellingErrorCost | None,
+    n_grid: int,
+    step: float = 1e-3,
+) -> tuple[np.random.Generator, ModellingErrorCost]:
+    """The checks and the set-up both schemes share: their generator and the cost of M_1.
+
+    Raises
+    ------
+    InputTypeError, InputError
+        ``plant``, ``initial``, ``updates``, ``rng`` or ``initial_cost`` not what the
+        schemes take (``initial_cost`` must be the :class:`ModellingErrorCost` of
+        ``initial.theta`` and ``rule``).
+    """
+    if not isinstance(plant, Plant):
+        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
+    if not isinstance(initial, Estimate):
+        raise InputTypeError(f"initial must be an Estimate, got {type(initial).__name__}")
+    if updates not in ("every", "once"):
+        raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
+    if rng is None:
+        raise InputError("rng is required (a numpy Generator or a seed)")
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    if initial_cost is None:
+        cost = ModellingErrorCost(
+            initial.structure,
+            initial.theta,
+            initial.noise_variance,
+            rule,
+            n_grid=n_grid,
+            step=step,
+        )
+    elif not isinstance(initial_cost, ModellingErrorCost):
+        raise InputTypeError(
+            f"initial_cost must be a ModellingErrorCost, got {type(initial_cost).__name__}"
+        )
+    elif initial_cost.rule != rule or not np.array_equal(initial_cost.theta_hat, initial.theta):
+        raise InputError("initial_cost must be the ModellingErrorCost of initial.theta and rule")
+    else:
+        cost = initial_cost
+    return generator, cost
+
+
 def excitation_cost(
     plant: Plant, controller: Any, spectrum: DesignedSpectrum, settings: IterativeSettings
 ) -> float:
@@ -385,36 +433,16 @@ def run_iterative(
     InfeasibleDesignError
         If T_max is infeasible at the first design or at a redesign.
     """
-    if not isinstance(plant, Plant):
-        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
-    if not isinstance(initial, Estimate):
-        raise InputTypeError(f"initial must be an Estimate, got {type(initial).__name__}")
     if not isinstance(rule, ControllerRule):
         raise InputTypeError(f"rule must be a ControllerRule, got {type(rule).__name__}")
-    if updates not in ("every", "once"):
-        raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
-    if rng is None:
-        raise InputError("rng is required (a numpy Generator or a seed)")
     if measure is not None and not isinstance(measure, Measure):
         raise InputTypeError(f"measure must be a Measure, got {type(measure).__name__}")
+    generator, cost = run_inputs(plant, initial, rule, updates, rng, initial_cost, n_grid, step)
     grid = np.logspace(-3, np.log10(np.pi), 200) if omega is None else np.asarray(omega, float)
-    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     structure, n = initial.structure, settings.n_intervals
     variance = initial.noise_variance
     ideal = rule.controller(structure, plant.theta)
     estimate = initial
-    if initial_cost is None:
-        cost = ModellingErrorCost(
-            structure, estimate.theta, variance, rule, n_grid=n_grid, step=step
-        )
-    elif not isinstance(initial_cost, ModellingErrorCost):
-        raise InputTypeError(
-            f"initial_cost must be a ModellingErrorCost, got {type(initial_cost).__name__}"
-        )
-    elif initial_cost.rule != rule or not np.array_equal(initial_cost.theta_hat, initial.theta):
-        raise InputError("initial_cost must be the ModellingErrorCost of initial.theta and rule")
-    else:
-        cost = initial_cost
     if initial_plan is not None and (
         not isinstance(initial_plan, IterativePlan)
         or initial_plan.updates != updates
