@@ -16,6 +16,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .errors import InputError, InputTypeError
 
 __all__ = ["Criterion", "all_passed", "format_summary"]
@@ -43,8 +45,8 @@ class Criterion:
         if not isinstance(self.name, str) or not self.name:
             raise InputError(f"name must be a non-empty string, got {self.name!r}")
         if self.passed is not None and not isinstance(self.passed, bool):
-            # numpy.bool_ is accepted as what it means; text ("no") is not.
-            if type(self.passed).__name__ != "bool_":
+            # numpy's bool is accepted as what it means; text ("no") is not.
+            if not isinstance(self.passed, np.bool_):
                 raise InputTypeError(
                     f"passed must be True, False or None, got {type(self.passed).__name__} "
                     f"{self.passed!r}"
