@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from casadi_oed.cli import main
+from casadi_oed.demo.cli import main
 
 
 def test_demo_writes_report_and_figures(tmp_path, capsys):

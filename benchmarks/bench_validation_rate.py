@@ -1,5 +1,8 @@
-"""Issue 9, item 5: Monte Carlo validation rate on the identified ellipsoid (case C3, 300 runs)
-of the seed (7.5) design (radius_factor=SEED_RADIUS_FACTOR = 1) and of the default (2)."""
+"""Monte Carlo validation rate on the identified ellipsoid (case C3, 300 runs) of the design of
+Bombois (2013), (7.5) (radius_factor=SEED_RADIUS_FACTOR = 1) and of the default (2).
+
+    python benchmarks/bench_validation_rate.py
+"""
 
 import time
 

@@ -1,6 +1,9 @@
-"""Issue 9, item 1: Landau least costly design with W = C_id/(1 + G0 C_id) as a transfer function:
-cost and exact margin on a 40-point grid against an exact 400-point grid (run on main and on
-numerics)."""
+"""Transfer-function weights evaluated exactly: the Landau least costly design with the weight
+W = C_id/(1 + G0 C_id) given as a transfer function, its cost and exact margin on a 40-point
+grid against an exact 400-point grid.
+
+    python benchmarks/bench_weight_grid.py [GAMMA]      (default GAMMA = 0.1)
+"""
 
 import sys
 import warnings

@@ -1,5 +1,7 @@
 """Command line: ``casadi-oed demo`` runs the whole chain on the Landau benchmark.
 
+``python -m casadi_oed demo`` is the same command (:mod:`casadi_oed.__main__`).
+
 ``casadi-oed demo --list`` shows the registered steps (``casadi_oed``'s own and
 those other packages add through the ``casadi_oed.demo_steps`` entry points);
 ``--steps a,b`` runs a subset (with the steps they need).
@@ -12,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import __version__
+from .. import __version__
 
 __all__ = ["main"]
 
@@ -61,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``casadi-oed`` console script; returns the exit status."""
     arguments = _parser().parse_args(argv)
     if arguments.command == "demo":
-        from .demo import available_steps, run_demo
+        from .registry import available_steps, run_demo
 
         steps = available_steps()
         if arguments.list:

@@ -1,4 +1,4 @@
-"""Issue 9 item 6: the stealth excitation within the MPC's input bound, over demo seeds.
+"""The stealth excitation within the MPC's input bound, over demo seeds.
 
 For each seed the ``mpc`` demo step runs (identification, stealth design, a
 routine record, the slack fit of :func:`mpc.fit_excitation_to_slack`, the
@@ -7,7 +7,7 @@ achieved information margins, the steps above |u| ≤ 1.5, the clipped share of
 the excitation energy, the leakage and the validation. The spread of
 (achieved − rehearsed) is what ``STEALTH_TARGET_MARGIN`` must cover.
 
-    python benchmarks/bench_issue9_stealth_bound.py --seeds 8
+    python benchmarks/bench_stealth_bound.py --seeds 8
 """
 
 from __future__ import annotations

@@ -1,6 +1,9 @@
-"""Issue 9, item 2: per-frequency gamma = 1.1|S| (60 points) and 1.1|T0| (100 points, MA(30))
-on Landau:
-grid design against the refined design, and the S case on an exact 700-frequency grid."""
+"""A bound γ per frequency on Landau: γ = 1.1|S| (60 points) and 1.1|T0| (100 points, MA(30)),
+the design on the grid against the refined design, and the S case on an exact 700-frequency
+grid.
+
+    python benchmarks/bench_frequency_gamma.py
+"""
 
 import time
 import warnings
