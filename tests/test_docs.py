@@ -129,7 +129,9 @@ def test_docs_build_without_warnings(build):
     assert returncode == 0, f"sphinx-build -W failed:\n{log}"
     # -q prints nothing but problems: no Sphinx warning and no Python warning either.
     assert not re.search(r"WARNING|ERROR|Warning:", log), log
-    for page in ("index", "installation", "tutorial", "theory", "api/index"):
+    pages = ("index", "installation", "tutorial", "conventions", "cases", "decisions", "theory")
+    studies = ("studies/crystallization", "studies/inkjet", "studies/mpc")
+    for page in (*pages, *studies, "api/index"):
         assert (build.output / f"{page}.html").is_file(), page
     theory = (build.output / "theory.html").read_text()
     assert "math" in theory and "J.12" in theory and "C.58" in theory

@@ -1,6 +1,6 @@
 """Read the toolbox's plain-text-math docstrings as reStructuredText, unchanged at the source.
 
-The docstrings write mathematics as plain text (DESIGN.md §3): ``|T(θ)|`` is a
+The docstrings write mathematics as plain text (docs/conventions.rst): ``|T(θ)|`` is a
 modulus, displayed formulas are indented blocks aligned with spaces, and a few
 docstrings group their extended summary under headings of their own. Read
 literally as reST, ``|x|`` is a substitution reference, an aligned display is an
