@@ -190,7 +190,7 @@ def _cited(pattern: re.Pattern, group: int = 0) -> set[str]:
 
 
 def test_theory_page_covers_every_cited_label():
-    """Every seed equation, figure and paper label cited in the code has its entry."""
+    """Every equation, figure and paper label of Bombois (2013) cited in the code has its entry."""
     theory = (DOCS / "theory.rst").read_text()
     equations, papers = _cited(SEED_LABEL), _cited(PAPER_LABEL)
     figures = _cited(FIGURE_LABEL, group=1)
@@ -206,7 +206,8 @@ def test_theory_page_covers_every_cited_label():
         if ".. math::" in body
         for label in _labels_of(heading)
     }
-    without = sorted(equations - {"(6.72)"} - with_formula)  # (6.72) is Ljung's, not the seed's
+    # (6.72) is an equation of Ljung's book, not of Bombois (2013).
+    without = sorted(equations - {"(6.72)"} - with_formula)
     assert not without, f"no entry with a formula on docs/theory.rst for: {without}"
 
 

@@ -8,8 +8,8 @@ from importlib import metadata
 import pytest
 
 import casadi_oed
-from casadi_oed.demo.cli import main
 from casadi_oed.demo import ENTRY_POINT_GROUP, DemoRun, DemoStep, available_steps, registry
+from casadi_oed.demo.cli import main
 from casadi_oed.errors import InputError, InputTypeError
 
 
