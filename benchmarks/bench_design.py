@@ -95,7 +95,7 @@ from casadi_oed.measures import FourBlock
 from casadi_oed.polynomials import controller_response
 from casadi_oed.robustness import worst_case_performance
 from casadi_oed.spectra import MASpectrum
-from casadi_oed.uncertainty import Ellipsoid, chi2_quantile
+from casadi_oed.uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 
 N_SAMPLES = 500
 GAMMA_FACTOR = 1.2
@@ -149,15 +149,17 @@ class Setup:
 
     def problem(self, theta: np.ndarray, parametric: bool = True) -> LeastCostlyProblem:
         return LeastCostlyProblem(
-            self.structure,
-            theta,
-            self.noise_variance,
-            N_SAMPLES,
+            Experiment(
+                self.structure,
+                theta,
+                self.noise_variance,
+                N_SAMPLES,
+                controller_id=self.controller,
+                setting="closed",
+            ),
             [self.constraint()],
             MASpectrum(self.M),
             ExcitationCost(),
-            self.controller,
-            "closed",
             parametric=parametric,
         )
 
@@ -185,7 +187,14 @@ def make_setup(M: int, n_omega: int) -> Setup:
 def perturbations(setup: Setup, count: int, scale: float, seed: int) -> tuple[list, int]:
     """``count`` admissible θ0 + scale σ ∘ z and the number of rejected draws."""
     information = information_matrix(
-        setup.structure, setup.theta0, setup.noise_variance, N_SAMPLES, 1.0, setup.controller
+        Experiment(
+            setup.structure,
+            setup.theta0,
+            setup.noise_variance,
+            N_SAMPLES,
+            controller_id=setup.controller,
+        ),
+        1.0,
     )
     sigma = np.sqrt(np.diag(np.linalg.inv(information)))
     rng = np.random.default_rng(seed)
@@ -195,11 +204,11 @@ def perturbations(setup: Setup, count: int, scale: float, seed: int) -> tuple[li
             raise RuntimeError("almost every perturbation is infeasible; lower --scale")
         theta = setup.theta0 + scale * sigma * rng.standard_normal(sigma.size)
         try:
-            Experiment(
+            Experiment.from_plant(
                 Plant(setup.structure, theta, setup.noise_variance),
                 N_SAMPLES,
-                setup.controller,
-                "closed",
+                controller_id=setup.controller,
+                setting="closed",
             )
         except OEDError:
             rejected += 1
@@ -276,7 +285,7 @@ def solve_parts(problem: LeastCostlyProblem, log: SolveLog) -> tuple[Design, dic
     start = len(log.attempts)
     design, total = timed(lambda: quiet(lambda: problem.solve(check=False)))
     checks, check_time = timed(
-        lambda: [c.check(problem.context, design.information) for c in problem.constraints]
+        lambda: [c.check(problem.state, design.information) for c in problem.constraints]
     )
     design.checks = checks
     return design, {"solve(check=False)": total, **log.since(start), "check": check_time}
@@ -287,7 +296,10 @@ def grid_margin(setup: Setup, design: Design) -> float:
     k = setup.structure.n_params
     ellipsoid = Ellipsoid(design.theta_init, design.information, chi2_quantile(0.95, k))
     worst = worst_case_performance(
-        ellipsoid, setup.structure, setup.controller, setup.omega, measure=setup.measure
+        UncertaintyRegion(ellipsoid, setup.structure),
+        setup.controller,
+        setup.omega,
+        measure=setup.measure,
     )
     return float(np.max(worst.value) / setup.gamma)
 

@@ -34,13 +34,10 @@ for label, measure, n, M, sigma2 in (
     gamma = 1.1 * nominal(label, omega)
     c = oed.RobustPerformanceConstraint(measure, C, gamma, omega, radius_factor=SEED)
     t = time.time()
-    grid_only = LeastCostlyProblem(
-        s, th, sigma2, 500, [c], oed.MASpectrum(M), oed.ExcitationCost(), C
-    ).solve()
+    experiment = oed.Experiment(s, th, sigma2, 500, controller_id=C)
+    grid_only = LeastCostlyProblem(experiment, [c], oed.MASpectrum(M), oed.ExcitationCost()).solve()
     try:
-        d = oed.least_costly_design(
-            s, th, sigma2, 500, [c], spectrum=oed.MASpectrum(M), controller_id=C
-        )
+        d = oed.least_costly_design(experiment, [c], spectrum=oed.MASpectrum(M))
         print(
             f"{label}: grid design cost {grid_only.cost:.4g} (check margin "
             f"{grid_only.ratios['robust performance']:.4f}); "
@@ -57,5 +54,7 @@ omega = np.union1d(np.linspace(1e-3, np.pi, 600), np.geomspace(1e-3, 0.3, 100))
 c = oed.RobustPerformanceConstraint(
     oed.Sensitivity(), C, lambda w: 1.1 * nominal("S", w), omega, radius_factor=SEED
 )
-fine = LeastCostlyProblem(s, th, 0.1, 500, [c], oed.MASpectrum(10), oed.ExcitationCost(), C).solve()
+fine = LeastCostlyProblem(
+    oed.Experiment(s, th, 0.1, 500, controller_id=C), [c], oed.MASpectrum(10), oed.ExcitationCost()
+).solve()
 print("S on exact fine grid (700 freq):", fine.cost, fine.ratios)

@@ -21,14 +21,10 @@ for factor in (oed.SEED_RADIUS_FACTOR, None):
     )
     factor = c.radius_factor
     d = oed.least_costly_design(
-        structure,
-        theta,
-        case.noise_variance,
-        case.n_samples,
+        oed.Experiment(structure, theta, case.noise_variance, case.n_samples, setting="open"),
         [c],
         spectrum=oed.MASpectrum(10),
         cost=oed.ExcitationCost.input_power(),
-        setting="open",
     )
     rng = np.random.default_rng(11)
     runs, ok = 300, 0
@@ -37,7 +33,11 @@ for factor in (oed.SEED_RADIUS_FACTOR, None):
         data = oed.simulate(plant, d.realize(rng=rng), rng=rng)
         U = oed.identify(structure, data).ellipsoid(0.95)
         ok += oed.validate_controller(
-            U, structure, 1.0, omega, bound, measure=oed.ComplementarySensitivity()
+            oed.UncertaintyRegion(U, structure),
+            1.0,
+            omega,
+            bound,
+            measure=oed.ComplementarySensitivity(),
         ).passed
     p = ok / runs
     se = np.sqrt(p * (1 - p) / runs)

@@ -37,7 +37,7 @@ for n in (40, 400):
     for M in (1, 10):
         c = oed.WeightedVarianceConstraint(W, gamma, omega)
         d = oed.least_costly_design(
-            s, th, 0.1, 500, [c], spectrum=oed.MASpectrum(M), controller_id=C
+            oed.Experiment(s, th, 0.1, 500, controller_id=C), [c], spectrum=oed.MASpectrum(M)
         )
         print(
             f"grid {n:4d} M={M:2d}: cost {d.cost:.4g}  reported margin "

@@ -21,6 +21,7 @@ from casadi_oed.cases.lifetime import lifetime_case_d1, lifetime_case_d2
 from casadi_oed.control_design import pid_for_model
 from casadi_oed.diagnosis import (
     AdmissibleSet,
+    JointOptions,
     diagnosis_rate,
     harris_index,
     joint_design,
@@ -47,12 +48,7 @@ def rates() -> None:
                 seed=11,
             )
             info = oed.information_matrix(
-                plant.structure,
-                plant.theta,
-                plant.noise_variance,
-                N,
-                variance,
-                controller_id=case.controller,
+                oed.Experiment.from_plant(plant, N, controller_id=case.controller), variance
             )
             pred = predicted_rate(admissible, plant.theta, info, 20000, rng=2)
             print(
@@ -70,10 +66,16 @@ def joint() -> None:
     )
     sc = two_scenario_initialisation(case.structure, routine, case.theta_com)
     new = pid_for_model(case.structure, sc.theta_h1)
-    args = (admissible, sc.theta_h0, sc.theta_h1, sc.h0.noise_variance, sc.h1.noise_variance, N)
-    j = joint_design(*args, 10.0, new, n_candidates=5)
-    s = separate_designs(*args, 10.0, new, n_candidates=5)
-    s0 = separate_designs(*args, 10.0, new, n_candidates=5, use_prior=False)
+    h0, h1 = (
+        oed.Experiment(
+            case.structure, part.theta, part.noise_variance, N, controller_id=case.controller
+        )
+        for part in (sc.h0, sc.h1)
+    )
+    args, options = (admissible, h0, h1), JointOptions(n_candidates=5)
+    j = joint_design(*args, 10.0, new, options=options)
+    s = separate_designs(*args, 10.0, new, options=options)
+    s0 = separate_designs(*args, 10.0, new, options=options, use_prior=False)
     for label, design in (("joint", j), ("separate", s), ("no prior", s0)):
         saving = 100 * (1 - j.total_cost / design.total_cost)
         print(

@@ -49,7 +49,7 @@ from casadi_oed.robustness import (
     worst_case_performance,
 )
 from casadi_oed.structures import OE
-from casadi_oed.uncertainty import Ellipsoid, chi2_quantile
+from casadi_oed.uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 
 
 def problem(seed: int = 0) -> tuple[Ellipsoid, OE, control.TransferFunction, FourBlock]:
@@ -63,7 +63,7 @@ def problem(seed: int = 0) -> tuple[Ellipsoid, OE, control.TransferFunction, Fou
     basis, _ = np.linalg.qr(rng.standard_normal((6, 6)))
     information = basis @ np.diag(10.0 ** rng.uniform(4.0, 7.0, 6)) @ basis.T
     ellipsoid = Ellipsoid(theta, information, chi2_quantile(0.95, 6), 0.95)
-    margin = is_robustly_stable(ellipsoid, structure, controller).margin
+    margin = is_robustly_stable(UncertaintyRegion(ellipsoid, structure), controller).margin
     ellipsoid = ellipsoid.scaled(margin / 1.5)
     weight = control.tf([0.5, 0.0], [1.0, -0.5], True)
     return ellipsoid, structure, controller, FourBlock(left=(weight, 1.0), right=(1.0, 1.0))
@@ -81,11 +81,15 @@ def main() -> None:
     exact_times, lmi_time, lmi_parts = [], 0.0, []
     for chunk in np.array_split(np.arange(omega.size), args.repeats):
         start = time.perf_counter()
-        exact = worst_case_performance(ellipsoid, structure, controller, omega, measure)
+        exact = worst_case_performance(
+            UncertaintyRegion(ellipsoid, structure), controller, omega, measure
+        )
         exact_times.append(time.perf_counter() - start)
         start = time.perf_counter()
         lmi_parts.append(
-            worst_case_performance(ellipsoid, structure, controller, omega[chunk], measure, "lmi")
+            worst_case_performance(
+                UncertaintyRegion(ellipsoid, structure), controller, omega[chunk], measure, "lmi"
+            )
         )
         lmi_time += time.perf_counter() - start
     lmi = WorstCasePerformance(

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from scipy.signal import detrend as remove_trend
 
-from .checks import as_float_array
+from .checks import as_float_array, as_number
 from .errors import DimensionError, InputError, InputTypeError
 from .files import file_fields, load_arrays, required, save_arrays
 from .polynomials import tf_to_polynomials
@@ -46,13 +46,24 @@ class Dataset:
         Free JSON-serialisable description.
     sampling_time : float, optional
         Ts in seconds; models identified from the data then carry ``dt = Ts``
-        and plots use Hz. ``None``: frequencies stay in rad/sample.
+        and plots use Hz. ``None`` (the default) is an unspecified sampling
+        time, python-control's ``dt=True``: the data are discrete-time and every
+        frequency stays in rad/sample. A number is not the default because it
+        would claim a unit the data do not have (``Ts = 1`` would turn
+        rad/sample into "Hz" on the plots); :attr:`sampling_time` is always
+        present, ``None`` saying "unknown".
+    noise_variance : float, optional
+        σ_e² of the noise e when it is known (a simulation: :func:`casadi_oed.simulate`
+        records the plant's), ``None`` otherwise. Keyword argument.
     names, units : tuple of 2 str
         Name and unit of the input and of the output, for labels.
     boundaries : tuple of int
         Samples at which a new experiment starts (empty: one experiment). Made
         by :meth:`merge`; :func:`casadi_oed.identify` never computes a
         prediction error across a boundary.
+
+    The data are single-input single-output (u and y one-dimensional):
+    :attr:`n_inputs` = :attr:`n_outputs` = 1.
     """
 
     u: np.ndarray
@@ -65,6 +76,7 @@ class Dataset:
     names: tuple[str, str] = ("u", "y")
     units: tuple[str, str] = ("", "")
     boundaries: tuple[int, ...] = ()
+    noise_variance: float | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
         u = as_float_array(self.u, "u")
@@ -92,6 +104,9 @@ class Dataset:
             if not (np.isfinite(ts) and ts > 0):
                 raise InputError(f"sampling_time must be finite and > 0 s, got {ts}")
             object.__setattr__(self, "sampling_time", ts)
+        if self.noise_variance is not None:
+            variance = as_number(self.noise_variance, "noise_variance", lower=0.0)
+            object.__setattr__(self, "noise_variance", variance)
         for name in ("names", "units"):
             value = getattr(self, name)
             if not (isinstance(value, tuple | list) and len(value) == 2):
@@ -118,8 +133,8 @@ class Dataset:
 
         The records are put end to end and their seams kept in
         :attr:`boundaries`. They must share the sampling time, names and units;
-        the controller is kept when it is the same for all (else None); the
-        metadata become ``{"experiments": [each one's metadata]}``.
+        the controller and the noise variance are kept when they are the same
+        for all (else None); the metadata become ``{"experiments": [each one's metadata]}``.
         """
         if len(datasets) == 1 and isinstance(datasets[0], list | tuple):
             datasets = tuple(datasets[0])
@@ -146,6 +161,7 @@ class Dataset:
             and all(np.array_equal(a, b) for a, b in zip(c, controllers[0], strict=True))
             for c in controllers
         )
+        variances = {part.noise_variance for part in parts}
         sizes = np.cumsum([part.n_samples for part in parts])
         return cls(
             np.concatenate([part.u for part in parts]),
@@ -156,6 +172,7 @@ class Dataset:
             names=first.names,
             units=first.units,
             boundaries=tuple(int(b) for b in sizes[:-1]),
+            noise_variance=variances.pop() if len(variances) == 1 else None,
             **arrays,
         )
 
@@ -229,6 +246,16 @@ class Dataset:
         return part(slice(0, index)), part(slice(index, None))
 
     @property
+    def n_inputs(self) -> int:
+        """Number of inputs (1: u is one signal)."""
+        return 1
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs (1: y is one signal)."""
+        return 1
+
+    @property
     def n_samples(self) -> int:
         """Number of samples N."""
         return int(self.u.size)
@@ -260,12 +287,16 @@ class Dataset:
             "names": list(self.names),
             "units": list(self.units),
             "boundaries": list(self.boundaries),
+            "noise_variance": self.noise_variance,
         }
         return save_arrays(path, header, self._arrays())
 
     @classmethod
     def load(cls, path: str | Path) -> Dataset:
-        """Read a file written by :meth:`save` (no pickle is ever used)."""
+        """Read a file written by :meth:`save` (no pickle is ever used).
+
+        Files without a sampling time or a noise variance load with ``None``.
+        """
         kind = "casadi_oed.Dataset"
         header, arrays = load_arrays(path, kind)
         source = f"path {str(path)!r}"
@@ -287,5 +318,6 @@ class Dataset:
                 names=tuple(header.get("names", ("u", "y"))),
                 units=tuple(header.get("units", ("", ""))),
                 boundaries=tuple(header.get("boundaries", ())),
+                noise_variance=header.get("noise_variance"),
                 **arrays,
             )

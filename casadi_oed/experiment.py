@@ -9,7 +9,7 @@ initial conditions), which is what the predictor of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -18,7 +18,13 @@ from scipy.signal import lfilter
 from .checks import as_float_array, as_number
 from .dataset import Dataset
 from .errors import DimensionError, InputError, InputTypeError, UnstableModelError
-from .polynomials import characteristic_polynomial, max_root_modulus, tf_to_polynomials
+from .models import ParametricModel
+from .polynomials import (
+    characteristic_polynomial,
+    check_controller_dimensions,
+    max_root_modulus,
+    tf_to_polynomials,
+)
 from .structures import PolynomialStructure
 
 __all__ = [
@@ -27,7 +33,6 @@ __all__ = [
     "Experiment",
     "Plant",
     "closed_loop_polynomials",
-    "resolve_experiment",
     "simulate",
 ]
 
@@ -82,6 +87,16 @@ class Plant:
     def transfer_functions(self) -> tuple[Any, Any]:
         """G0 and H0 as ``control.TransferFunction`` (dt=True)."""
         return self.structure.transfer_functions(self.theta)
+
+    @property
+    def n_inputs(self) -> int:
+        """Inputs of the system (1: the polynomial structures are SISO)."""
+        return self.structure.n_inputs
+
+    @property
+    def n_outputs(self) -> int:
+        """Outputs of the system (1)."""
+        return self.structure.n_outputs
 
 
 def closed_loop_polynomials(
@@ -143,139 +158,240 @@ def _check_setting(setting: Any, controller_id: Any) -> str:
     return setting
 
 
-@dataclass(frozen=True)
-class Experiment:
-    """An identification experiment to evaluate or design (seed 6.1, 7.1).
+def _check_noise(value: Any, n_outputs: int) -> tuple[Any, np.ndarray]:
+    """(noise_variance as stored, the p×p covariance) from σ², p variances or a p×p matrix."""
+    if value is None:
+        raise InputError("noise_variance is required: σ_e² > 0 (a p×p covariance for p outputs)")
+    if n_outputs == 1 or np.ndim(value) == 0:
+        variance = as_number(value, "noise_variance", lower=0.0, lower_open=True)
+        return (
+            (variance, np.full((1, 1), variance))
+            if n_outputs == 1
+            else (
+                variance * np.eye(n_outputs),
+                variance * np.eye(n_outputs),
+            )
+        )
+    matrix = as_float_array(value, "noise_variance", ndim=None)
+    if matrix.shape == (n_outputs,):
+        matrix = np.diag(matrix)
+    if matrix.shape != (n_outputs, n_outputs):
+        raise DimensionError(
+            f"noise_variance must be a number, {n_outputs} variances or a "
+            f"{n_outputs}x{n_outputs} covariance for {n_outputs} outputs, got shape {matrix.shape}"
+        )
+    if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=0.0):
+        raise InputError("noise_variance (a covariance matrix) must be symmetric")
+    if np.linalg.eigvalsh(0.5 * (matrix + matrix.T)).min() <= 0:
+        raise InputError("noise_variance (a covariance matrix) must be positive definite")
+    return matrix, matrix
 
-    The arguments that :func:`~casadi_oed.information_matrix`,
-    :func:`~casadi_oed.least_costly_design`, the duration functions of
-    :mod:`casadi_oed.design.duration` and the informativity checks share, validated
-    once: the system (θ0, or θ_init in a design, with its noise variance), the
-    length N, the controller C_id running the loop and the setting. Pass it as
-    ``experiment=`` instead of the loose arguments.
+
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    """An identification experiment to evaluate or design (Bombois (2013) §6.1, §7.1).
+
+    The one carrier of an experiment's facts — the model and θ it is evaluated
+    at (θ0, or θ_init in a design), the noise variance, the length N, the
+    controller C_id running the loop, the setting and the sampling time —
+    validated once and passed as ``experiment=`` to
+    :func:`~casadi_oed.information_matrix`, :func:`~casadi_oed.least_costly_design`,
+    the duration functions of :mod:`casadi_oed.design.duration`, the
+    informativity checks and the diagnosis designs.
 
     Parameters
     ----------
-    plant : Plant
-        Structure, θ and σ_e² (> 0 here: the information is σ_e²-weighted).
-    n_samples : int or None
+    model : ParametricModel
+        A :class:`PolynomialStructure` (ARX, OE, ...) or any other model
+        (a :mod:`casadi_oed.nonlinear` prediction or ODE model).
+    theta : array_like, shape (k,), optional
+        θ; default the model's own (:attr:`ParametricModel.nominal_theta`), required
+        for a polynomial structure, which carries none.
+    noise_variance : float or array_like
+        σ_e² > 0 for one output. For a model with p outputs: σ² (σ² I), p
+        variances (a diagonal covariance) or a p×p symmetric positive definite
+        covariance; :attr:`noise_covariance` is always the p×p matrix.
+    n_samples : int, optional
         N; ``None`` for the duration functions, which vary N themselves.
     controller_id : control.TransferFunction, (num, den) in z⁻¹, float or None
-        C_id of the loop u = r − C_id y; ``None`` is no controller.
+        C_id of the loop u = r − C_id y; ``None`` is no controller. Keyword only.
     setting : {"closed", "open", "stealth"} or None
         ``None`` (default): ``"closed"`` when ``controller_id`` is given, else
         ``"open"``. ``"open"`` forbids a controller, ``"closed"`` needs one;
-        ``"stealth"`` is Sec. 7.4 (C_id optional).
+        ``"stealth"`` is Bombois (2013) §7.4 (C_id optional). A model other
+        than a polynomial structure has no closed loop here (its experiment is
+        a simulation driven by its inputs): only ``"open"`` or ``None``, without
+        a controller. Keyword only.
+    sampling_time : float, optional
+        Ts in seconds; ``None`` is unspecified (python-control's ``dt=True``,
+        frequencies in rad/sample). Keyword only.
+
+    Two experiments compare equal only when they are the same object (θ is an
+    array and C_id may be a transfer function: compare the fields you mean).
 
     Raises
     ------
     InputError, InputTypeError
-        Bad setting, N, noise variance, a controller with ``setting="open"`` or
-        none with ``setting="closed"``.
+        Bad θ, noise variance, N, sampling time or setting (text, booleans, NaN,
+        negative or non-integer counts are refused by name), a controller with
+        ``setting="open"`` or none with ``setting="closed"``.
+    DimensionError
+        θ of the wrong length, a covariance of the wrong shape, a MIMO controller.
     UnstableModelError
         If C_id does not stabilise G(θ) (or the loop is ill-posed).
     """
 
-    plant: Plant
+    model: ParametricModel
+    theta: Any = None
+    noise_variance: Any = None
     n_samples: int | None = None
+    _: KW_ONLY
     controller_id: Any = None
     setting: str | None = None
+    sampling_time: float | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.plant, Plant):
-            raise InputTypeError(f"plant must be a Plant, got {type(self.plant).__name__}")
-        object.__setattr__(self, "setting", _check_setting(self.setting, self.controller_id))
-        if not self.plant.noise_variance > 0:
-            raise InputError(
-                f"noise_variance must be finite and > 0, got {self.plant.noise_variance}"
+        if not isinstance(self.model, ParametricModel):
+            raise InputTypeError(
+                f"model must be a ParametricModel (a PolynomialStructure such as ARX or OE, "
+                f"or a casadi_oed.nonlinear model), got {type(self.model).__name__}"
             )
-        N = self.n_samples
-        if N is not None and (isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1):
-            raise InputError(f"N must be a positive integer, got {N!r}")
+        theta = self.theta if self.theta is not None else self.model.nominal_theta
+        if theta is None:
+            raise InputError(
+                f"theta is required: {self.model!r} carries no parameter values of its own"
+            )
+        object.__setattr__(self, "theta", self.model.check_theta(theta))
+        stored, _ = _check_noise(self.noise_variance, self.model.n_outputs)
+        object.__setattr__(self, "noise_variance", stored)
+        if self.n_samples is not None:
+            object.__setattr__(self, "n_samples", _check_length(self.n_samples))
+        if self.sampling_time is not None:
+            ts = as_number(self.sampling_time, "sampling_time", lower=0.0, lower_open=True)
+            object.__setattr__(self, "sampling_time", ts)
+        if self.controller_id is not None:
+            check_controller_dimensions(
+                self.controller_id, "controller_id", self.model.n_inputs, self.model.n_outputs
+            )
+        if not isinstance(self.model, PolynomialStructure) and (
+            self.setting not in (None, "open") or self.controller_id is not None
+        ):
+            raise InputError(
+                f"setting must be 'open' or None and controller_id None for a "
+                f"{type(self.model).__name__}: only the polynomial structures have the closed "
+                f"loop of Fig. 6.1, got setting={self.setting!r}"
+            )
+        object.__setattr__(self, "setting", _check_setting(self.setting, self.controller_id))
         if self.controller_id is not None:
             closed_loop_polynomials(self.plant, self.controller_id)
+
+    @classmethod
+    def from_plant(
+        cls,
+        plant: Plant,
+        n_samples: int | None = None,
+        *,
+        controller_id: Any = None,
+        setting: str | None = None,
+        sampling_time: float | None = None,
+    ) -> Experiment:
+        """The experiment on the true system: its structure, θ0 and σ_e² (> 0 here)."""
+        if not isinstance(plant, Plant):
+            raise InputTypeError(f"plant must be a Plant, got {type(plant).__name__}")
+        return cls(
+            plant.structure,
+            plant.theta,
+            plant.noise_variance,
+            n_samples,
+            controller_id=controller_id,
+            setting=setting,
+            sampling_time=sampling_time,
+        )
 
     @classmethod
     def from_estimate(
         cls,
         estimate: Any,
         n_samples: int | None = None,
+        *,
         controller_id: Any = None,
         setting: str | None = None,
     ) -> Experiment:
-        """The experiment designed around an identified model: θ_init = θ̂, σ_e² = σ̂_e²."""
-        plant = Plant(estimate.structure, estimate.theta, estimate.noise_variance)
-        return cls(plant, n_samples, controller_id, setting)
+        """The experiment designed around an identified model: θ_init = θ̂, σ_e² = σ̂_e², Ts of
+        the data (an :class:`~casadi_oed.Estimate`)."""
+        for name in ("structure", "theta", "noise_variance"):
+            if not hasattr(estimate, name):
+                raise InputTypeError(
+                    f"estimate must be a casadi_oed.Estimate, got {type(estimate).__name__}"
+                )
+        return cls(
+            estimate.structure,
+            estimate.theta,
+            estimate.noise_variance,
+            n_samples,
+            controller_id=controller_id,
+            setting=setting,
+            sampling_time=getattr(estimate, "sampling_time", None),
+        )
+
+    def with_samples(self, n_samples: int | None) -> Experiment:
+        """The same experiment with N = ``n_samples``."""
+        return replace(self, n_samples=n_samples)
+
+    def require_samples(self, what: str) -> int:
+        """N, or an InputError saying that ``what`` needs it."""
+        if self.n_samples is None:
+            raise InputError(
+                f"{what} needs experiment.n_samples (N); use experiment.with_samples(N)"
+            )
+        return self.n_samples
 
     @property
     def structure(self) -> PolynomialStructure:
-        """The model structure."""
-        return self.plant.structure
+        """The model as a :class:`PolynomialStructure`.
 
-    @property
-    def theta(self) -> np.ndarray:
-        """θ at which the experiment is evaluated (θ0 or θ_init)."""
-        return self.plant.theta
-
-    @property
-    def noise_variance(self) -> float:
-        """σ_e²."""
-        return self.plant.noise_variance
-
-
-def resolve_experiment(
-    experiment: Experiment | None,
-    structure: Any,
-    theta: Any,
-    noise_variance: Any,
-    N: Any,
-    controller_id: Any,
-    setting: str | None,
-    *,
-    needs_length: bool = True,
-) -> Experiment:
-    """One validated :class:`Experiment` from either ``experiment=`` or the loose arguments.
-
-    Raises
-    ------
-    InputError
-        If both or neither are given, or a loose argument is missing.
-    """
-    loose = {"structure": structure, "theta": theta, "noise_variance": noise_variance}
-    if needs_length:
-        loose["N"] = N
-    if experiment is not None:
-        given = [
-            name
-            for name, value in {**loose, "controller_id": controller_id}.items()
-            if value is not None
-        ]
-        if given or setting is not None:
-            raise InputError(
-                f"pass either experiment= or the loose arguments, not both (also given: "
-                f"{', '.join(given + (['setting'] if setting is not None else []))})"
-            )
-        if not isinstance(experiment, Experiment):
+        Raises
+        ------
+        InputTypeError
+            If the model is not one (the frequency-domain tools of chapters 6–7
+            need G and H).
+        """
+        if not isinstance(self.model, PolynomialStructure):
             raise InputTypeError(
-                f"experiment must be a casadi_oed.Experiment, got {type(experiment).__name__}"
+                f"this needs a polynomial model structure (ARX, OE, ...); the experiment's "
+                f"model is a {type(self.model).__name__}"
             )
-        if needs_length and experiment.n_samples is None:
-            raise InputError("experiment.n_samples is needed here (N of the experiment)")
-        return experiment
-    setting = _check_setting(setting, controller_id)
-    missing = [name for name, value in loose.items() if value is None]
-    if missing:
-        raise InputError(f"missing {', '.join(missing)} (or pass experiment=)")
-    if not isinstance(structure, PolynomialStructure):
+        return self.model
+
+    @property
+    def plant(self) -> Plant:
+        """The system (structure, θ, σ_e²) as a :class:`Plant` (polynomial models)."""
+        return Plant(self.structure, self.theta, self.noise_variance)
+
+    @property
+    def noise_covariance(self) -> np.ndarray:
+        """The p×p noise covariance (1×1 [σ_e²] for one output)."""
+        return _check_noise(self.noise_variance, self.model.n_outputs)[1]
+
+    @property
+    def n_inputs(self) -> int:
+        """Inputs of the model."""
+        return self.model.n_inputs
+
+    @property
+    def n_outputs(self) -> int:
+        """Outputs of the model."""
+        return self.model.n_outputs
+
+
+def _check_length(value: Any) -> int:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
         raise InputTypeError(
-            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
+            f"n_samples (N) must be a positive integer, got {type(value).__name__} {value!r}"
         )
-    variance = as_number(noise_variance, "noise_variance", lower=0.0, lower_open=True)
-    if needs_length and (isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1):
-        raise InputError(f"N must be a positive integer, got {N!r}")
-    # Plant() checks the noise model, Experiment the setting and the loop.
-    plant = Plant(structure, theta, variance)
-    return Experiment(plant, int(N) if needs_length else None, controller_id, setting)
+    if value < 1:
+        raise InputError(f"n_samples (N) must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def simulate(
@@ -309,10 +425,13 @@ def simulate(
     Returns
     -------
     Dataset
-        u, y, r and the noise e used, plus the experiment description.
+        u, y, r and the noise e used, plus the experiment description: C_id,
+        Ts (``None`` when not given) and the plant's σ_e² as ``noise_variance``.
     """
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant must be a Plant, got {type(plant).__name__}")
+    if controller is not None:
+        check_controller_dimensions(controller, "controller", plant.n_inputs, plant.n_outputs)
     r = as_float_array(r, "r")
     if r.size < 1:
         raise DimensionError("r must contain at least one sample")
@@ -340,4 +459,12 @@ def simulate(
         y = lfilter(*loop["y_r"], r) + lfilter(*loop["y_e"], e)
         u = lfilter(*loop["u_r"], r) + lfilter(*loop["u_e"], e)
     controller_polys = None if controller is None else tf_to_polynomials(controller, "controller")
-    return Dataset(u=u, y=y, r=r, noise=e, controller=controller_polys, sampling_time=sampling_time)
+    return Dataset(
+        u=u,
+        y=y,
+        r=r,
+        noise=e,
+        controller=controller_polys,
+        sampling_time=sampling_time,
+        noise_variance=plant.noise_variance,
+    )

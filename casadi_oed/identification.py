@@ -39,7 +39,7 @@ from .identifiability import (
     steady_state_start,
     uninformative_directions,
 )
-from .models import ParametricModel, model_from_dict
+from .models import ParametricModel, check_dimensions, model_from_dict
 from .records import Records, gauss_newton
 from .structures import PolynomialStructure
 
@@ -186,6 +186,16 @@ class Estimate:
         object.__setattr__(self, "noise_variance", variance)
         object.__setattr__(self, "n_samples", as_count(self.n_samples, "n_samples", 1))
         object.__setattr__(self, "iterations", as_count(self.iterations, "iterations", 0))
+
+    @property
+    def n_inputs(self) -> int:
+        """Inputs of the identified model."""
+        return self.structure.n_inputs
+
+    @property
+    def n_outputs(self) -> int:
+        """Outputs of the identified model."""
+        return self.structure.n_outputs
 
     def ellipsoid(self, alpha: float = 0.95) -> Any:
         """Confidence ellipsoid U (6.8) at probability ``alpha``."""
@@ -357,6 +367,8 @@ def identify(
         )
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    if isinstance(structure, ParametricModel):
+        check_dimensions(structure, "structure", data, "data")
     settings = settings or IdentificationSettings()
     k, n = structure.n_params, data.n_samples
     longest_lag = max(

@@ -23,11 +23,12 @@ import numpy as np
 
 from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
-from .experiment import Dataset, Experiment, resolve_experiment
+from .experiment import Dataset, Experiment
 from .polynomials import polynomial_on_circle, tf_to_polynomials
 from .structures import PolynomialStructure
 
 __all__ = [
+    "check_experiment",
     "evaluate_spectrum",
     "excitation_responses",
     "information_from_data",
@@ -136,40 +137,22 @@ def periodic_mean(
 
 
 def information_matrix(
-    structure: PolynomialStructure | None = None,
-    theta: Any = None,
-    noise_variance: float | None = None,
-    N: int | None = None,
-    spectrum: float | Callable[[np.ndarray], np.ndarray] | None = None,
-    controller_id: Any = None,
-    setting: str | None = None,
+    experiment: Experiment,
+    spectrum: float | Callable[[np.ndarray], np.ndarray],
     *,
-    experiment: Experiment | None = None,
     rtol: float = 1e-11,
 ) -> np.ndarray:
     """P_θ⁻¹ of an N-sample experiment with excitation spectrum Φ_r, (6.6).
 
     Parameters
     ----------
-    structure : PolynomialStructure
-    theta : array_like, shape (k,)
-        The parameter vector at which (6.6) is evaluated (θ0, or θ_init in design).
-    noise_variance : float
-        σ_e² > 0.
-    N : int
-        Number of samples.
+    experiment : Experiment
+        Structure, θ (θ0, or θ_init in design), σ_e² > 0, N, C_id and the
+        setting: ``"closed"`` with a C_id, ``"open"`` without, ``"stealth"`` the
+        stealth excitation of Bombois (2013) §7.4 (P⁻¹ = N/σ² ∫ F̄_r F̄_rᴴ Φ_r + M_e).
     spectrum : float or callable
         Φ_r(ω) (two-sided, ω in rad/sample, evaluated on [−π, π)); a number is
         white noise of that variance.
-    controller_id : control.TransferFunction, (num, den) or float, optional
-        C_id of the loop u = r − C_id y; ``None`` is the open loop.
-    setting : {"closed", "open", "stealth"} or None
-        ``None`` (default): ``"closed"`` with a C_id, ``"open"`` without.
-        ``"open"`` forbids C_id, ``"closed"`` needs it; ``"stealth"`` is the
-        stealth excitation of seed 7.4 (P⁻¹ = N/σ² ∫ F̄_r F̄_rᴴ Φ_r + M_e).
-    experiment : Experiment, optional
-        Structure, θ, σ_e², N, C_id and setting in one validated value, instead
-        of the loose arguments (then pass ``spectrum=`` by keyword).
     rtol : float
         Relative accuracy of the quadrature (grid doubled until met).
 
@@ -180,14 +163,15 @@ def information_matrix(
 
     Raises
     ------
-    UnstableModelError
-        Unstable noise model or closed loop.
+    InputTypeError
+        If ``experiment`` is not an Experiment of a polynomial structure.
+    InputError
+        If the experiment has no N.
     SolverError
         If the quadrature does not reach ``rtol`` on 2²⁰ points.
     """
-    experiment = resolve_experiment(
-        experiment, structure, theta, noise_variance, N, controller_id, setting
-    )
+    experiment = check_experiment(experiment)
+    n_samples = experiment.require_samples("information_matrix")
     if spectrum is None:
         raise InputError("spectrum is required: Φ_r as a number (white) or a callable of ω")
     structure, variance = experiment.structure, experiment.noise_variance
@@ -203,7 +187,19 @@ def information_matrix(
         )
 
     per_sample = periodic_mean(integrand, rtol)
-    return experiment.n_samples * 0.5 * (per_sample + per_sample.T)
+    return n_samples * 0.5 * (per_sample + per_sample.T)
+
+
+def check_experiment(experiment: Any, name: str = "experiment") -> Experiment:
+    """``experiment`` as an :class:`Experiment` of a polynomial structure, or an error."""
+    if not isinstance(experiment, Experiment):
+        raise InputTypeError(
+            f"{name} must be a casadi_oed.Experiment (Experiment(structure, theta, "
+            f"noise_variance, n_samples, controller_id=...) or Experiment.from_estimate), "
+            f"got {type(experiment).__name__}"
+        )
+    experiment.structure  # noqa: B018 -- raises for a model without G and H
+    return experiment
 
 
 def information_from_data(

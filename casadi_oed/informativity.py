@@ -59,9 +59,9 @@ from numpy.polynomial.polynomial import polyadd, polydiv
 
 from .checks import as_float_array
 from .errors import InputError, InputTypeError, NotInformativeError
-from .experiment import Experiment, resolve_experiment
+from .experiment import Experiment
 from .identification import describe_direction, uninformative_directions
-from .information import excitation_responses, information_matrix
+from .information import check_experiment, excitation_responses, information_matrix
 from .polynomials import tf_to_polynomials
 from .spectra import MultisineSpectrum, Spectrum
 from .structures import PolynomialStructure
@@ -150,14 +150,9 @@ def _multisine(spectrum: Any) -> MultisineSpectrum:
 
 
 def multisine_information(
-    structure: PolynomialStructure,
-    theta: Any,
-    noise_variance: float,
+    experiment: Experiment,
     spectrum: Any,
     powers: Any = None,
-    controller_id: Any = None,
-    setting: str | None = None,
-    N: int = 1,
     *,
     rtol: float = 1e-12,
 ) -> np.ndarray:
@@ -166,52 +161,25 @@ def multisine_information(
     A line of power p_i at ω_i ∈ (0, π) adds N p_i/σ_e² Re[F_r F_rᴴ](ω_i) (the
     Dirac pair at ±ω_i), at 0 or π N p_i/σ_e² F_r F_rᴴ(ω_i); the noise part is
     the quadrature of :func:`~casadi_oed.information.information_matrix` with
-    Φ_r = 0 (a density on a grid cannot represent lines). ``spectrum`` is a
-    MultisineSpectrum or its frequencies (distinct, in [0, π] rad/sample),
-    ``powers`` the variances p_i ≥ 0 of the sinusoids (default 1 each); the
-    other arguments are those of :func:`is_informative`. Returns a (k, k) array.
+    Φ_r = 0 (a density on a grid cannot represent lines). ``experiment`` gives
+    the structure, θ0, σ_e², C_id, the setting and N (``n_samples=None``: one
+    sample, the per-sample information); ``spectrum`` is a MultisineSpectrum or
+    its frequencies (distinct, in [0, π] rad/sample), ``powers`` the variances
+    p_i ≥ 0 of the sinusoids (default 1 each). Returns a (k, k) array.
     """
-    plant = resolve_experiment(None, structure, theta, noise_variance, N, controller_id, setting)
-    setting = plant.setting  # "closed" or "open" inferred from C_id when not given
+    experiment = check_experiment(experiment)
+    n_samples = experiment.n_samples or 1
     omega = _multisine(spectrum).frequencies
     powers = np.ones(omega.size) if powers is None else np.atleast_1d(powers)
     powers = as_float_array(powers, "powers", None)
     if powers.shape != omega.shape or np.any(powers < 0):
         raise InputError(f"powers must be {omega.size} line variances >= 0, got {powers}")
-    noise = information_matrix(
-        structure, plant.theta, noise_variance, N, 0.0, controller_id, setting, rtol=rtol
-    )
-    rows = excitation_responses(structure, plant.theta, controller_id, omega, setting)["excitation"]
+    noise = information_matrix(experiment.with_samples(n_samples), 0.0, rtol=rtol)
+    rows = excitation_responses(
+        experiment.structure, experiment.theta, experiment.controller_id, omega, experiment.setting
+    )["excitation"]
     excitation = np.einsum("w,wi,wj->ij", powers, rows, rows.conj()).real
-    return noise + N * excitation / noise_variance
-
-
-def _arguments(
-    experiment: Experiment | None,
-    structure: Any,
-    theta: Any,
-    noise_variance: Any,
-    controller_id: Any,
-    setting: str,
-) -> tuple[PolynomialStructure, np.ndarray, float, Any, str]:
-    """The validated loose arguments, from ``experiment=`` or from themselves."""
-    experiment = resolve_experiment(
-        experiment,
-        structure,
-        theta,
-        noise_variance,
-        None,
-        controller_id,
-        setting,
-        needs_length=False,
-    )
-    return (
-        experiment.structure,
-        experiment.theta,
-        experiment.noise_variance,
-        experiment.controller_id,
-        experiment.setting,
-    )
+    return noise + n_samples * excitation / experiment.noise_variance
 
 
 def _result(
@@ -235,14 +203,9 @@ def _result(
 
 
 def is_informative(
-    structure: PolynomialStructure | None = None,
-    theta: Any = None,
-    noise_variance: float | None = None,
-    spectrum: Any = None,
-    controller_id: Any = None,
-    setting: str | None = None,
+    experiment: Experiment,
+    spectrum: Any,
     *,
-    experiment: Experiment | None = None,
     powers: Any = None,
     tolerance: float = DEFAULT_TOLERANCE,
     rtol: float = 1e-12,
@@ -251,20 +214,14 @@ def is_informative(
 
     Parameters
     ----------
-    structure, theta, noise_variance : PolynomialStructure, array_like (k,), float
-        The model structure, θ0 and σ_e² > 0.
+    experiment : Experiment
+        The model structure, θ0, σ_e² > 0, C_id and the setting (as in
+        :func:`~casadi_oed.information.information_matrix`); its N is not used.
     spectrum : float, callable or MultisineSpectrum
         A number is white noise of that variance (0: r = 0), a callable a density
         Φ_r(ω); a MultisineSpectrum goes through :func:`multisine_information`.
-    controller_id : control.TransferFunction, (num, den) or float, optional
-        C_id; ``None`` is the open loop.
-    setting : {"closed", "open", "stealth"}
-        As in :func:`~casadi_oed.information.information_matrix`.
     powers : array_like, optional
         Variances of the sinusoids (default 1 each); only with a MultisineSpectrum.
-    experiment : Experiment, optional
-        Structure, θ0, σ_e², C_id and setting in one value, instead of the
-        loose arguments (pass ``spectrum=`` by keyword).
     tolerance, rtol : float
         Relative eigenvalue threshold (:data:`DEFAULT_TOLERANCE`), quadrature accuracy.
 
@@ -272,9 +229,7 @@ def is_informative(
     -------
     InformativityResult
     """
-    structure, theta, noise_variance, controller_id, setting = _arguments(
-        experiment, structure, theta, noise_variance, controller_id, setting
-    )
+    experiment = check_experiment(experiment).with_samples(1)
     if spectrum is None:
         raise InputError(
             "spectrum is required: a number (white, 0 for r = 0), a callable "
@@ -282,34 +237,28 @@ def is_informative(
         )
     tolerance = _check_tolerance(tolerance)
     if isinstance(spectrum, Spectrum):
-        information = multisine_information(
-            structure, theta, noise_variance, spectrum, powers, controller_id, setting, rtol=rtol
-        )
+        information = multisine_information(experiment, spectrum, powers, rtol=rtol)
     elif powers is not None:
         raise InputError(f"powers needs a MultisineSpectrum, got {type(spectrum).__name__}")
     else:
-        information = information_matrix(
-            structure, theta, noise_variance, 1, spectrum, controller_id, setting, rtol=rtol
-        )
-    return _result(structure, information, tolerance)
+        information = information_matrix(experiment, spectrum, rtol=rtol)
+    return _result(experiment.structure, information, tolerance)
 
 
 def informative_without_excitation(
-    structure: PolynomialStructure,
-    theta: Any,
-    noise_variance: float,
-    controller_id: Any,
-    *,
-    tolerance: float = DEFAULT_TOLERANCE,
+    experiment: Experiment, *, tolerance: float = DEFAULT_TOLERANCE
 ) -> InformativityResult:
-    """P_θ⁻¹ ≻ 0 in closed loop with r = 0, costless identification (seed 11.2, J.12)?
+    """P_θ⁻¹ ≻ 0 in closed loop with r = 0, costless identification (Bombois (2013) §11.2)?
 
-    The noise alone, fed back through C_id, must excite every direction; the
-    theoretical condition is :func:`costless_identification_possible`.
+    The noise alone, fed back through the experiment's C_id, must excite every
+    direction; the theoretical condition is :func:`costless_identification_possible`.
     """
-    if controller_id is None:
-        raise InputError("controller_id must be given (r = 0 needs a closed loop), got None")
-    return is_informative(structure, theta, noise_variance, 0.0, controller_id, tolerance=tolerance)
+    experiment = check_experiment(experiment)
+    if experiment.controller_id is None:
+        raise InputError(
+            "experiment.controller_id must be given (r = 0 needs a closed loop), got None"
+        )
+    return is_informative(experiment, 0.0, tolerance=tolerance)
 
 
 # -- theory ------------------------------------------------------------------------------
@@ -481,14 +430,9 @@ def predicted_rank(
 
 
 def minimum_sinusoids(
-    structure: PolynomialStructure | None = None,
-    theta: Any = None,
-    controller_id: Any = None,
-    setting: str | None = None,
+    experiment: Experiment,
     *,
-    experiment: Experiment | None = None,
     method: str = "theory",
-    noise_variance: float | None = None,
     rng: np.random.Generator | int | None = 0,
     tolerance: float = DEFAULT_TOLERANCE,
 ) -> int:
@@ -497,7 +441,9 @@ def minimum_sinusoids(
     ``method="theory"`` (default): ⌈ν/2⌉, ν = :func:`required_richness` (table in
     the module doc; e.g. ⌈(nb + nf)/2⌉ for OE/BJ in open loop, 0 in closed loop).
     Where the closed form does not apply (stealth setting, other structures,
-    non-generic θ0) the rank is used, with a NonGenericWarning.
+    non-generic θ0) the rank is used, with a NonGenericWarning. ``experiment``
+    gives the structure, θ0, C_id and the setting (its σ_e² and N do not change
+    the rank).
 
     ``method="rank"``: sinusoids of power σ_e² at random generic frequencies
     (``rng``) are added one at a time until (6.6), lines exact, has full rank
@@ -509,11 +455,9 @@ def minimum_sinusoids(
         (rank) If k + 1 sinusoids still leave directions unidentified (e.g. noise
         parameters in the stealth setting without controller_id).
     """
-    if experiment is None and noise_variance is None:
-        noise_variance = 1.0  # the rank does not depend on σ_e²
-    structure, theta, noise_variance, controller_id, setting = _arguments(
-        experiment, structure, theta, noise_variance, controller_id, setting
-    )
+    experiment = check_experiment(experiment)
+    structure, theta = experiment.structure, experiment.theta
+    controller_id, setting = experiment.controller_id, experiment.setting
     if method not in ("theory", "rank"):
         raise InputError(f"method must be 'theory' or 'rank', got {method!r}")
     tolerance = _check_tolerance(tolerance)
@@ -528,9 +472,7 @@ def minimum_sinusoids(
             )
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     k = structure.n_params
-    information = information_matrix(
-        structure, theta, noise_variance, 1, 0.0, controller_id, setting, rtol=1e-12
-    )
+    information = information_matrix(experiment.with_samples(1), 0.0, rtol=1e-12)
     # One generic frequency inside each of k + 1 equal bands of (0, π), in random order.
     bands = np.arange(k + 1) + generator.uniform(0.2, 0.8, k + 1)
     omega = generator.permutation(np.pi * bands / (k + 1))

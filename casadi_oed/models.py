@@ -24,14 +24,41 @@ import numpy as np
 from .checks import as_float_array
 from .errors import DimensionError, InputError
 
-__all__ = ["ParametricModel", "model_from_dict", "register_model_kind"]
+__all__ = ["ParametricModel", "check_dimensions", "model_from_dict", "register_model_kind"]
+
+
+def check_dimensions(first: Any, first_name: str, second: Any, second_name: str) -> None:
+    """Refuse two objects whose (n_inputs, n_outputs) differ, naming both shapes.
+
+    ``first`` and ``second`` are anything stating ``n_inputs`` and ``n_outputs``
+    (a model, a :class:`~casadi_oed.Dataset`, a :class:`~casadi_oed.Plant`, an
+    :class:`~casadi_oed.Experiment`, an :class:`~casadi_oed.Estimate`).
+
+    Raises
+    ------
+    DimensionError
+        If the inputs or the outputs do not agree.
+    """
+    shapes = [(item.n_inputs, item.n_outputs) for item in (first, second)]
+    if shapes[0] != shapes[1]:
+        raise DimensionError(
+            f"{first_name} has {shapes[0][0]} input(s) and {shapes[0][1]} output(s) but "
+            f"{second_name} has {shapes[1][0]} input(s) and {shapes[1][1]} output(s); "
+            "they must agree"
+        )
 
 
 class ParametricModel(ABC):
     """A model with a parameter vector θ of fixed length.
 
-    Subclasses define :attr:`n_params`; :attr:`parameter_names` and
-    :meth:`check_theta` have generic implementations they may refine.
+    Subclasses define :attr:`n_params`; :attr:`parameter_names`,
+    :meth:`check_theta`, the dimensions and :attr:`nominal_theta` have generic
+    implementations they may refine.
+
+    Dimensions: :attr:`n_inputs` and :attr:`n_outputs` are 1 unless a subclass
+    says otherwise — the polynomial structures and the discrete-time predictors
+    are single-input single-output; a :class:`~casadi_oed.nonlinear.ODEModel`
+    has as many as it names.
     """
 
     @property
@@ -43,6 +70,21 @@ class ParametricModel(ABC):
     def parameter_names(self) -> list[str]:
         """Names of the parameters in θ order (``theta1, theta2, ...`` by default)."""
         return [f"theta{i + 1}" for i in range(self.n_params)]
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs u (1: single-input)."""
+        return 1
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs y (1: single-output)."""
+        return 1
+
+    @property
+    def nominal_theta(self) -> np.ndarray | None:
+        """The θ the model carries itself, or None when θ must be given (a structure)."""
+        return None
 
     def check_theta(self, theta: Any, name: str = "theta") -> np.ndarray:
         """Return θ as a finite float vector of length :attr:`n_params` or raise."""

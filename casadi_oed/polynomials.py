@@ -23,6 +23,7 @@ from .errors import DimensionError, InputError, InputTypeError
 __all__ = [
     "add_polynomials",
     "characteristic_polynomial",
+    "check_controller_dimensions",
     "controller_from_dict",
     "controller_polynomials",
     "controller_response",
@@ -36,6 +37,31 @@ __all__ = [
     "transfer_function",
     "trim_polynomial",
 ]
+
+
+def check_controller_dimensions(
+    controller: Any, name: str = "controller", n_inputs: int = 1, n_outputs: int = 1
+) -> None:
+    """Refuse a controller whose shape does not close the loop around the plant.
+
+    A controller C of a plant with ``n_inputs`` inputs u and ``n_outputs``
+    outputs y maps the y to the u: it has ``n_outputs`` inputs and ``n_inputs``
+    outputs. Every model of the toolbox is single-input single-output, so a
+    ``control.TransferFunction`` (or ``StateSpace``) with more than one input or
+    output is refused; numbers and (num, den) pairs are SISO by construction.
+
+    Raises
+    ------
+    DimensionError
+        Naming ``name``, the controller's shape (outputs x inputs) and the one needed.
+    """
+    ninputs, noutputs = getattr(controller, "ninputs", 1), getattr(controller, "noutputs", 1)
+    if (ninputs, noutputs) != (n_outputs, n_inputs):
+        raise DimensionError(
+            f"{name} must be {n_inputs}x{n_outputs} (outputs x inputs: it maps the "
+            f"{n_outputs} plant output(s) to the {n_inputs} plant input(s)); got "
+            f"{noutputs}x{ninputs}: multivariable controllers are not supported"
+        )
 
 
 def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np.ndarray]:
@@ -74,8 +100,7 @@ def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np
                 f"{name} must be a control.TransferFunction (dt=True), a (num, den) pair in "
                 f"z^-1 or a number, got {type(system).__name__}"
             )
-        if system.ninputs != 1 or system.noutputs != 1:
-            raise DimensionError(f"{name} must be SISO, got {system.noutputs}x{system.ninputs}")
+        check_controller_dimensions(system, name)
         if not system.isdtime(strict=True):
             raise InputError(f"{name} must be a discrete-time system (dt=True or dt>0)")
         num_z = np.trim_zeros(

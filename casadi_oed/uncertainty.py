@@ -306,7 +306,8 @@ class UncertaintyRegion:
         if self.ellipsoid.dimension != self.structure.n_params:
             raise DimensionError(
                 f"ellipsoid has dimension {self.ellipsoid.dimension} but {self.structure!r} "
-                f"has {self.structure.n_params} parameters"
+                f"has {self.structure.n_params} parameters "
+                f"({', '.join(self.structure.parameter_names)})"
             )
 
     def contains(self, plant: Any, noise: Any = None) -> bool:

@@ -31,7 +31,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.nonlinear import IntegratorSettings, ODEModel, PiecewiseConstant, PiecewiseLinear
+from casadi_oed.nonlinear import (
+    IntegratorSettings,
+    ODEModel,
+    ODEOptions,
+    PiecewiseConstant,
+    PiecewiseLinear,
+)
 
 __all__ = [
     "C6B_NOMINAL",
@@ -165,10 +171,12 @@ def c6_model(
         nominal=values,
         log_parameters=list(C6_NOMINAL) if log_parameters is None else log_parameters,
         fixed=fixed,
-        state_scale=scale,
-        input_bounds=(min(C6_TEMPERATURES), max(C6_TEMPERATURES)),
         settings=settings,
-        name="c6_crystalliser",
+        options=ODEOptions(
+            state_scale=scale,
+            input_bounds=(min(C6_TEMPERATURES), max(C6_TEMPERATURES)),
+            name="c6_crystalliser",
+        ),
     )
 
 
@@ -244,10 +252,10 @@ def c6b_model(
         nominal=values,
         log_parameters=log_parameters,
         fixed=fixed,
-        state_scale=list(C6B_INITIAL_STATE),
-        input_bounds=(10.0, 40.0),
         settings=settings,
-        name="c6b_crystalliser",
+        options=ODEOptions(
+            state_scale=list(C6B_INITIAL_STATE), input_bounds=(10.0, 40.0), name="c6b_crystalliser"
+        ),
     )
 
 

@@ -47,7 +47,7 @@ figure.savefig(output / "landau_bode_uncertainty.png", dpi=110)
 # Self-check: the estimated covariance (6.7) is close to the asymptotic one (6.6).
 asymptotic = np.linalg.inv(
     oed.information_matrix(
-        plant.structure, plant.theta, plant.noise_variance, data.n_samples, 1.0, controller
+        oed.Experiment.from_plant(plant, data.n_samples, controller_id=controller), 1.0
     )
 )
 error = np.linalg.norm(estimate.covariance - asymptotic) / np.linalg.norm(asymptotic)

@@ -38,14 +38,10 @@ requirement = oed.RobustPerformanceConstraint(
 designs = {}
 for lags in case.lags:
     designs[f"MA, {lags} lag(s)"] = oed.least_costly_design(
-        structure,
-        theta,
-        case.noise_variance,
-        case.n_samples,
+        oed.Experiment(structure, theta, case.noise_variance, case.n_samples, setting="open"),
         [requirement],
         spectrum=oed.MASpectrum(lags),
         cost=oed.ExcitationCost.input_power(),
-        setting="open",
     )
 for label, design in designs.items():
     print(f"{label:>14}: input power {design.cost:.5f}, check ratios {design.ratios}")
@@ -65,14 +61,10 @@ figure.savefig(output / "c3_spectra.png", dpi=110)
 # i.e. with probability α (tests/casadi_oed/design/test_design.py, 200 Monte Carlo runs).
 robust = oed.RobustPerformanceConstraint(oed.ComplementarySensitivity(), 1.0, bound, omega)
 run = oed.least_costly_design(
-    structure,
-    theta,
-    case.noise_variance,
-    case.n_samples,
+    oed.Experiment(structure, theta, case.noise_variance, case.n_samples, setting="open"),
     [robust],
     spectrum=oed.MASpectrum(case.lags[-1]),
     cost=oed.ExcitationCost.input_power(),
-    setting="open",
 )
 print(f"designed for twice the radius: input power {run.cost:.5f} (seed's (7.5): {best.cost:.5f})")
 rng = np.random.default_rng(3)
@@ -80,7 +72,11 @@ plant = oed.Plant(structure, theta, case.noise_variance)
 data = oed.simulate(plant, run.realize(rng=rng), rng=rng)
 estimate = oed.identify(structure, data)
 report = oed.validate_controller(
-    estimate.ellipsoid(0.95), structure, 1.0, omega, bound, measure=oed.ComplementarySensitivity()
+    oed.UncertaintyRegion(estimate.ellipsoid(0.95), structure),
+    1.0,
+    omega,
+    bound,
+    measure=oed.ComplementarySensitivity(),
 )
 verdict = "PASSED" if report.passed else "FAILED"
 print(

@@ -53,13 +53,14 @@ from casadi_oed.design.constraints import (
     ExcitationCost,
     RobustPerformanceConstraint,
 )
+from casadi_oed.experiment import Experiment
 from casadi_oed.identification import Estimate, identify
 from casadi_oed.information import information_from_data
 from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.plotting import save_figure
 from casadi_oed.robustness import validate_controller
 from casadi_oed.spectra import MASpectrum
-from casadi_oed.uncertainty import information_margin
+from casadi_oed.uncertainty import UncertaintyRegion, information_margin
 
 from .controller import MPC
 from .information import InformationConstraint, InformationTracker
@@ -111,15 +112,10 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
         requirement_measure(), controller, gamma, omega, radius_factor=SEED_RADIUS_FACTOR
     )
     design = least_costly_design(
-        structure,
-        theta,
-        estimate.noise_variance,
-        MPC_LENGTH,
+        Experiment(structure, theta, estimate.noise_variance, MPC_LENGTH, setting="stealth"),
         [constraint],
         MASpectrum(STEALTH_LAGS),
         ExcitationCost(beta_y=1.0, beta_u=1.0),
-        None,
-        "stealth",
     )
     design.save(output / "mpc_stealth_design.json")
     requirement = design.information
@@ -178,8 +174,7 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
         new.save(output / f"mpc_estimate_{name}.json")
         files.append(f"mpc_estimate_{name}.json")
         report = validate_controller(
-            new.ellipsoid(0.95),
-            structure,
+            UncertaintyRegion(new.ellipsoid(0.95), structure),
             controller,
             omega,
             gamma,

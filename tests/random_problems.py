@@ -33,7 +33,7 @@ from casadi_oed.robustness import (
     worst_case_performance,
 )
 from casadi_oed.structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure
-from casadi_oed.uncertainty import Ellipsoid, chi2_quantile
+from casadi_oed.uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 
 
 @dataclass
@@ -143,7 +143,7 @@ def random_case(rng: np.random.Generator, margin: float | None = None) -> Case:
     controller = random_controller(rng, structure, theta)
     ellipsoid = random_ellipsoid(rng, theta)
     target = rng.uniform(1.1, 5.0) if margin is None else margin
-    current = is_robustly_stable(ellipsoid, structure, controller).margin
+    current = is_robustly_stable(UncertaintyRegion(ellipsoid, structure), controller).margin
     if np.isfinite(current):
         ellipsoid = ellipsoid.scaled(current / target)
     omega = np.sort(rng.uniform(1e-3, np.pi - 1e-3, 5))
@@ -154,7 +154,7 @@ def random_case(rng: np.random.Generator, margin: float | None = None) -> Case:
         while not np.all(
             np.isfinite(
                 worst_case_performance(
-                    case.ellipsoid, structure, controller, omega, case.measure
+                    UncertaintyRegion(case.ellipsoid, structure), controller, omega, case.measure
                 ).value
             )
         ):

@@ -18,7 +18,7 @@ from ..cases.landau import (
     landau_controller_margins,
     landau_plant,
 )
-from ..experiment import Dataset, Plant, simulate
+from ..experiment import Dataset, Experiment, Plant, simulate
 from ..identification import identify
 from ..information import information_matrix
 from ..nonparametric import spectral_analysis
@@ -96,7 +96,7 @@ def identification_step(run: DemoRun) -> dict[str, Any]:
     region = UncertaintyRegion(ellipsoid, structure)
     residuals = residual_tests(estimate, data)
     asymptotic = information_matrix(
-        structure, plant.theta, plant.noise_variance, data.n_samples, 1.0, data.controller
+        Experiment.from_plant(plant, data.n_samples, controller_id=data.controller), 1.0
     )
     # 0.1–10 Hz: the decades below are flat (|G| = static gain) and say nothing.
     omega = np.geomspace(0.03, np.pi, 800)

@@ -31,6 +31,7 @@ from ..plotting import plot_signals, plot_spectra, save_figure
 from ..polynomials import tf_to_polynomials
 from ..robustness import validate_controller
 from ..spectra import MASpectrum, WhiteSpectrum
+from ..uncertainty import UncertaintyRegion
 from .run import DemoRun, DemoStep
 
 __all__ = [
@@ -88,8 +89,7 @@ def validation_step(run: DemoRun) -> dict[str, Any]:
     # Validated on a grid four times denser than the requirement's, so the plot
     # shows the resonances without kinks; γ is the same scalar.
     report = validate_controller(
-        estimate.ellipsoid(0.95),
-        estimate.structure,
+        UncertaintyRegion(estimate.ellipsoid(0.95), estimate.structure),
         controller,
         np.geomspace(omega[0], omega[-1], 4 * omega.size),
         gamma,
@@ -143,12 +143,12 @@ def design_step(run: DemoRun) -> dict[str, Any]:
     shaped = least_costly_design(experiment=experiment, spectrum=MASpectrum(SHAPED_LAGS), **common)
     white = least_costly_design(experiment=experiment, spectrum=WhiteSpectrum(), **common)
     matching_n, white_matching = duration_to_match(
-        shaped.cost, experiment=experiment, spectrum=WhiteSpectrum(), N_start=DESIGN_LENGTH,
-        **common,
+        shaped.cost, experiment=experiment, spectrum=WhiteSpectrum(),
+        n_samples_start=DESIGN_LENGTH, **common,
     )  # fmt: skip
     study = cost_versus_duration(
         experiment=experiment,
-        N_values=[125, 250, 500, 1000, 2000, 4000],
+        n_samples_values=[125, 250, 500, 1000, 2000, 4000],
         spectrum=MASpectrum(SHAPED_LAGS),
         **common,
     )

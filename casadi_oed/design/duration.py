@@ -12,18 +12,25 @@ shaped one, Figure 7.2).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..checks import as_sequence
 from ..errors import InfeasibleDesignError, InputError
-from ..experiment import Experiment, resolve_experiment
+from ..experiment import Experiment
 from ..identification import uninformative_directions
+from ..information import check_experiment
 from ..spectra import MASpectrum, Spectrum
 from .constraints import DesignConstraint, ExcitationCost
-from .problem import Design, DesignContext, information_terms, least_costly_design
+from .problem import (
+    Design,
+    DesignContext,
+    SolverState,
+    information_terms,
+    least_costly_design,
+)
 
 __all__ = ["DurationStudy", "cost_versus_duration", "costless_duration", "duration_to_match"]
 
@@ -73,42 +80,23 @@ class DurationStudy:
 
 
 def _noise_only_passes(
-    context: DesignContext, constraints: list[DesignConstraint], noise_information: np.ndarray
+    state: SolverState, constraints: list[DesignConstraint], noise_information: np.ndarray
 ) -> bool:
-    context.solution = np.zeros(context.spectrum.n_coefficients)
-    return all(c.check(context, context.N * noise_information).passed for c in constraints)
+    """Does r = 0 meet every constraint at the state's N (P⁻¹ = N · I_v)?"""
+    state.solution = np.zeros(state.spectrum.n_coefficients)
+    return all(c.check(state, state.n_samples * noise_information).passed for c in constraints)
 
 
-def _experiment(
-    experiment: Experiment | None,
-    structure: Any,
-    theta_init: Any,
-    noise_variance: Any,
-    controller_id: Any,
-    setting: str,
-) -> Experiment:
-    return resolve_experiment(
-        experiment,
-        structure,
-        theta_init,
-        noise_variance,
-        None,
-        controller_id,
-        setting,
-        needs_length=False,
-    )
+def _duration_experiment(experiment: Any) -> Experiment:
+    """``experiment`` checked; its N is not used (the duration functions vary it)."""
+    return check_experiment(experiment)
 
 
 def costless_duration(
-    structure: Any = None,
-    theta_init: Any = None,
-    noise_variance: float | None = None,
-    constraints: list[DesignConstraint] | None = None,
-    controller_id: Any = None,
+    experiment: Experiment,
+    constraints: DesignConstraint | list[DesignConstraint],
     *,
-    setting: str | None = None,
-    experiment: Experiment | None = None,
-    N_max: int = 10**7,
+    n_samples_max: int = 10**7,
 ) -> int | None:
     """Smallest N for which Φ_r = 0 satisfies every constraint (costless identification).
 
@@ -116,45 +104,39 @@ def costless_duration(
     each constraint is monotone in P⁻¹, so the smallest N is found by bisection
     on the constraints' own exact checks.
 
-    The experiment is given by the loose arguments or by ``experiment=`` (its
+    ``experiment`` gives the structure, θ_init, σ_e², C_id and the setting (its
     ``n_samples`` is not used: N is what is searched).
 
     Returns
     -------
     int or None
-        None when no N ≤ ``N_max`` works; in particular when I_v is singular (the
-        controller is too simple for r = 0 to be informative, J.12).
+        None when no N ≤ ``n_samples_max`` works; in particular when I_v is
+        singular (the controller is too simple for r = 0 to be informative, J.12).
     """
-    if isinstance(N_max, bool) or not isinstance(N_max, int | np.integer) or N_max < 2:
-        raise InputError(f"N_max must be an integer >= 2, got {N_max!r}")
-    experiment = _experiment(
-        experiment, structure, theta_init, noise_variance, controller_id, setting
-    )
+    if (
+        isinstance(n_samples_max, bool)
+        or not isinstance(n_samples_max, int | np.integer)
+        or n_samples_max < 2
+    ):
+        raise InputError(f"n_samples_max must be an integer >= 2, got {n_samples_max!r}")
+    experiment = _duration_experiment(experiment)
     structure = experiment.structure
-    context = DesignContext(
-        structure,
-        experiment.theta,
-        experiment.noise_variance,
-        1,
-        experiment.controller_id,
-        experiment.setting,
-        MASpectrum(1),
-    )
+    context = DesignContext.from_experiment(experiment, MASpectrum(1), n_samples=1)
     checked = as_sequence(
         [] if constraints is None else constraints, "constraints", DesignConstraint
     )
     noise_information, _ = information_terms(context)
     if uninformative_directions(noise_information, 1e-10).shape[1]:
         return None
-    context.transform = np.eye(structure.n_params)
+    state = SolverState(context, np.eye(structure.n_params))
 
     def passes(n: int) -> bool:
-        context.N = n
-        return _noise_only_passes(context, checked, noise_information)
+        state.context = context.with_samples(n)
+        return _noise_only_passes(state, checked, noise_information)
 
-    if not passes(N_max):
+    if not passes(n_samples_max):
         return None
-    low, high = 1, N_max
+    low, high = 1, n_samples_max
     if passes(low):
         return low
     while high - low > 1:
@@ -164,47 +146,39 @@ def costless_duration(
 
 
 def cost_versus_duration(
-    structure: Any = None,
-    theta_init: Any = None,
-    noise_variance: float | None = None,
-    N_values: Any = None,
-    constraints: list[DesignConstraint] | None = None,
+    experiment: Experiment,
+    n_samples_values: Any,
+    constraints: DesignConstraint | list[DesignConstraint],
     spectrum: Spectrum | None = None,
     cost: ExcitationCost | None = None,
-    controller_id: Any = None,
-    setting: str | None = None,
     *,
-    experiment: Experiment | None = None,
-    N_max: int = 10**7,
+    n_samples_max: int = 10**7,
 ) -> DurationStudy:
-    """Least costly designs for each N in ``N_values`` and the costless length.
+    """Least costly designs for each N in ``n_samples_values`` and the costless length.
 
-    Lengths at or beyond the costless one get cost 0 without solving. The
-    experiment is given by the loose arguments or by ``experiment=`` (its
-    ``n_samples`` is not used).
+    Lengths at or beyond the costless one get cost 0 without solving.
+    ``experiment`` gives the structure, θ_init, σ_e², C_id and the setting (its
+    ``n_samples`` is not used); ``spectrum`` and ``cost`` are those of
+    :func:`~casadi_oed.least_costly_design`.
     """
-    experiment = _experiment(
-        experiment, structure, theta_init, noise_variance, controller_id, setting
-    )
-    if N_values is None:
-        raise InputError("N_values is required: the experiment lengths to design for")
-    lengths = np.asarray(N_values, dtype=int)
+    experiment = _duration_experiment(experiment)
+    if n_samples_values is None:
+        raise InputError("n_samples_values is required: the experiment lengths to design for")
+    lengths = np.asarray(n_samples_values, dtype=int)
     if lengths.ndim != 1 or lengths.size == 0 or np.any(lengths < 1):
-        raise InputError(f"N_values must be a non-empty list of positive integers, got {N_values}")
+        raise InputError(
+            f"n_samples_values must be a non-empty list of positive integers, "
+            f"got {n_samples_values}"
+        )
     costless = None
     if experiment.controller_id is not None or experiment.setting == "stealth":
-        costless = costless_duration(constraints=constraints, experiment=experiment, N_max=N_max)
+        costless = costless_duration(experiment, constraints, n_samples_max=n_samples_max)
     designs, costs = [], []
     for n in lengths:
         if costless is not None and n >= costless:
             costs.append(0.0)
             continue
-        design = least_costly_design(
-            constraints=constraints,
-            spectrum=spectrum,
-            cost=cost,
-            experiment=replace(experiment, n_samples=int(n)),
-        )
+        design = least_costly_design(experiment.with_samples(int(n)), constraints, spectrum, cost)
         designs.append(design)
         costs.append(design.cost)
     return DurationStudy(lengths, np.array(costs), designs, costless)
@@ -212,55 +186,44 @@ def cost_versus_duration(
 
 def duration_to_match(
     target_cost: float,
-    structure: Any = None,
-    theta_init: Any = None,
-    noise_variance: float | None = None,
-    constraints: list[DesignConstraint] | None = None,
+    experiment: Experiment,
+    constraints: DesignConstraint | list[DesignConstraint],
     spectrum: Spectrum | None = None,
     cost: ExcitationCost | None = None,
-    controller_id: Any = None,
-    setting: str | None = None,
     *,
-    experiment: Experiment | None = None,
-    N_start: int,
-    N_max: int = 10**6,
+    n_samples_start: int,
+    n_samples_max: int = 10**6,
     rtol: float = 1e-6,
 ) -> tuple[int, Design]:
-    """Smallest N ≥ ``N_start`` whose least costly design with ``spectrum`` costs ≤ target.
+    """Smallest N ≥ ``n_samples_start`` whose least costly design with ``spectrum`` costs
+    ≤ target.
 
     The optimal cost decreases with N (more samples, same spectrum, more
-    information), so N is found by doubling then bisection.
-
-    The experiment is given by the loose arguments or by ``experiment=`` (its
-    ``n_samples`` is not used; the search starts at ``N_start``).
+    information), so N is found by doubling then bisection. ``experiment``
+    gives the structure, θ_init, σ_e², C_id and the setting (its ``n_samples``
+    is not used; the search starts at ``n_samples_start``).
 
     Raises
     ------
     InfeasibleDesignError
-        If even ``N_max`` samples do not reach the target.
+        If even ``n_samples_max`` samples do not reach the target.
     """
     if not (np.isfinite(target_cost) and target_cost >= 0):
         raise InputError(f"target_cost must be finite and >= 0, got {target_cost}")
-    experiment = _experiment(
-        experiment, structure, theta_init, noise_variance, controller_id, setting
-    )
+    experiment = _duration_experiment(experiment)
 
     def solve(n: int) -> Design:
-        return least_costly_design(
-            constraints=constraints,
-            spectrum=spectrum,
-            cost=cost,
-            experiment=replace(experiment, n_samples=int(n)),
-        )
+        return least_costly_design(experiment.with_samples(int(n)), constraints, spectrum, cost)
 
     target = target_cost * (1.0 + rtol)
-    low, high = N_start, N_start
+    low, high = n_samples_start, n_samples_start
     design = solve(high)
     while design.cost > target:
         low, high = high, 2 * high
-        if high > N_max:
+        if high > n_samples_max:
             raise InfeasibleDesignError(
-                f"no N <= N_max={N_max} brings the cost of {spectrum!r} down to {target_cost:.6g}",
+                f"no N <= n_samples_max={n_samples_max} brings the cost of {spectrum!r} down "
+                f"to {target_cost:.6g}",
                 constraint="target cost",
             )
         design = solve(high)

@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, replace
 from typing import Any
 
 import cvxpy as cp
@@ -33,43 +32,91 @@ from ..errors import (
     NotInformativeError,
     SolverError,
 )
-from ..experiment import Experiment, resolve_experiment
-from ..files import file_fields, read_json, required, save_json
+from ..experiment import Experiment
 from ..identification import describe_direction, uninformative_directions
-from ..information import excitation_responses, periodic_mean
-from ..polynomials import controller_from_dict, controller_to_dict
+from ..information import check_experiment, excitation_responses, periodic_mean
 from ..spectra import (
     DesignedSpectrum,
     MASpectrum,
     Spectrum,
     check_spectrum,
-    spectrum_from_dict,
-    spectrum_to_dict,
 )
-from ..structures import PolynomialStructure, structure_from_dict
-from ..uncertainty import Ellipsoid, chi2_quantile
-from .constraints import ConstraintCheck, DesignConstraint, ExcitationCost
+from ..structures import PolynomialStructure
+from .constraints import DesignConstraint, ExcitationCost
+from .result import Design
 from .solvers import ACCEPTED
 
-__all__ = ["Design", "LeastCostlyProblem", "least_costly_design"]
+__all__ = ["Design", "DesignContext", "LeastCostlyProblem", "SolverState", "least_costly_design"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class DesignContext:
-    """Numbers shared by the cost and the constraints of one design problem."""
+    """The facts shared by the cost and the constraints of one design problem.
+
+    Structure, θ_init, σ_e², N, C_id, setting and the spectrum family — what
+    an :class:`~casadi_oed.Experiment` carries, plus the parametrisation of
+    Φ_r. Frozen: a new θ_init is a new context (:meth:`with_theta`); what a
+    solver builds lives in :class:`SolverState`.
+    """
 
     structure: PolynomialStructure
     theta: np.ndarray
     noise_variance: float
-    N: int
+    n_samples: int
     controller_id: Any
     setting: str
     spectrum: Spectrum
-    transform: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    information: Any = None
-    coefficients: Any = None
-    solution: np.ndarray | None = None
-    parametric: bool = True
+
+    @classmethod
+    def from_experiment(
+        cls, experiment: Experiment, spectrum: Spectrum, n_samples: int | None = None
+    ) -> DesignContext:
+        """The context of ``experiment`` (N = ``n_samples`` when given) with ``spectrum``."""
+        length = experiment.require_samples("the design") if n_samples is None else n_samples
+        return cls(
+            experiment.structure,
+            experiment.theta,
+            experiment.noise_variance,
+            int(length),
+            experiment.controller_id,
+            experiment.setting,
+            spectrum,
+        )
+
+    def with_theta(self, theta: Any) -> DesignContext:
+        """The same problem at another θ_init (checked against the structure)."""
+        return replace(self, theta=self.structure.check_theta(theta, "theta_init"))
+
+    def with_samples(self, n_samples: int) -> DesignContext:
+        """The same problem for another N."""
+        return replace(self, n_samples=int(n_samples))
+
+
+class SolverState:
+    """What the constraints of one design are built against: facts and solver objects.
+
+    Holds the frozen :class:`DesignContext` (its facts are read through as
+    ``state.structure``, ``state.theta``, ...), the whitening transform T
+    (θ = θ_init + T δ), the cvxpy spectrum coefficients and the whitened
+    information X̃ = Tᵀ P⁻¹ T (a cvxpy expression), the solution once solved,
+    and whether θ_init-dependent numbers are cvxpy Parameters (``parametric``).
+    """
+
+    def __init__(
+        self,
+        context: DesignContext,
+        transform: np.ndarray,
+        *,
+        parametric: bool = True,
+        information: Any = None,
+        coefficients: Any = None,
+    ) -> None:
+        self.context = context
+        self.transform = transform
+        self.parametric = parametric
+        self.information = information
+        self.coefficients = coefficients
+        self.solution: np.ndarray | None = None
 
     def data(self, value: np.ndarray, symmetric: bool = False) -> Any:
         """θ_init-dependent numbers of a constraint: a cvxpy Parameter holding ``value``
@@ -82,8 +129,43 @@ class DesignContext:
         parameter.value = value
         return parameter
 
+    @property
+    def structure(self) -> PolynomialStructure:
+        """The context's model structure."""
+        return self.context.structure
 
-def information_terms(context: DesignContext) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def theta(self) -> np.ndarray:
+        """The context's θ_init."""
+        return self.context.theta
+
+    @property
+    def noise_variance(self) -> float:
+        """The context's σ_e²."""
+        return self.context.noise_variance
+
+    @property
+    def n_samples(self) -> int:
+        """The context's N."""
+        return self.context.n_samples
+
+    @property
+    def controller_id(self) -> Any:
+        """The context's C_id."""
+        return self.context.controller_id
+
+    @property
+    def setting(self) -> str:
+        """The context's setting."""
+        return self.context.setting
+
+    @property
+    def spectrum(self) -> Spectrum:
+        """The context's spectrum family."""
+        return self.context.spectrum
+
+
+def information_terms(context: DesignContext | SolverState) -> tuple[np.ndarray, np.ndarray]:
     """(I_v, [I_m]): P⁻¹(c) = I_v + Σ_m c_m I_m for the context's spectrum, (6.6)."""
     structure, theta = context.structure, context.theta
 
@@ -96,9 +178,9 @@ def information_terms(context: DesignContext) -> tuple[np.ndarray, np.ndarray]:
         f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
         return np.einsum("wi,wj->wij", f["noise"], f["noise"].conj())
 
-    scale = context.N / context.noise_variance
+    scale = context.n_samples / context.noise_variance
     basis = scale * context.spectrum.linear_map(excitation)
-    noise_part = context.N * periodic_mean(noise)
+    noise_part = context.n_samples * periodic_mean(noise)
     symmetric = 0.5 * (basis + basis.transpose(0, 2, 1))
     return 0.5 * (noise_part + noise_part.T), symmetric
 
@@ -115,38 +197,39 @@ def _reference_coefficients(spectrum: Spectrum) -> np.ndarray:
 class LeastCostlyProblem:
     """The design problem compiled once; :meth:`solve` re-solves it for any θ_init.
 
-    Parameters are those of :func:`least_costly_design` (``cost`` and ``spectrum``
-    required), plus ``parametric``. The whitening transform
-    T (θ = θ_init + T δ with Tᵀ I_ref T = I, I_ref the information of a unit
-    reference spectrum) and the cost normalisation are computed from the θ_init
-    given here and kept for later solves, so only Parameter values change.
-    ``parametric=False`` builds with constants instead: it compiles several
-    times faster but cannot be updated (what :func:`least_costly_design` uses).
+    Parameters
+    ----------
+    experiment : Experiment
+        Structure, θ_init, σ_e², N, C_id and setting.
+    constraints : DesignConstraint or list of DesignConstraint
+    spectrum : Spectrum
+    cost : ExcitationCost
+    parametric : bool
+        ``False`` builds with constants instead of cvxpy Parameters: it
+        compiles several times faster but cannot be updated.
+
+    The whitening transform T (θ = θ_init + T δ with Tᵀ I_ref T = I, I_ref the
+    information of a unit reference spectrum) and the cost normalisation are
+    computed from the θ_init given here and kept for later solves, so only
+    Parameter values change. The solver state (T, the cvxpy variables, the
+    information expression) is :attr:`state`; the facts are :attr:`context`.
     """
 
     def __init__(
         self,
-        structure: PolynomialStructure | None = None,
-        theta_init: Any = None,
-        noise_variance: float | None = None,
-        N: int | None = None,
-        constraints: list[DesignConstraint] | None = None,
-        spectrum: Spectrum | None = None,
-        cost: ExcitationCost | None = None,
-        controller_id: Any = None,
-        setting: str | None = None,
+        experiment: Experiment,
+        constraints: DesignConstraint | list[DesignConstraint],
+        spectrum: Spectrum,
+        cost: ExcitationCost,
         *,
-        experiment: Experiment | None = None,
         parametric: bool = True,
     ) -> None:
-        experiment = resolve_experiment(
-            experiment, structure, theta_init, noise_variance, N, controller_id, setting
-        )
+        experiment = check_experiment(experiment)
         structure, setting = experiment.structure, experiment.setting
         spectrum = check_spectrum(spectrum)
         if not isinstance(cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(cost).__name__}")
-        # One constraint is accepted as a list of one (issue 9, item 11).
+        # One constraint is accepted as a list of one.
         constraints = as_sequence(
             [] if constraints is None else constraints, "constraints", DesignConstraint
         )
@@ -157,17 +240,8 @@ class LeastCostlyProblem:
             )
         self.constraints = constraints
         self.cost = cost
-        self.context = DesignContext(
-            structure,
-            experiment.theta,
-            experiment.noise_variance,
-            int(experiment.n_samples),
-            experiment.controller_id,
-            setting,
-            spectrum,
-        )
-        self.context.parametric = parametric
-        noise_part, basis = information_terms(self.context)
+        context = DesignContext.from_experiment(experiment, spectrum)
+        noise_part, basis = information_terms(context)
         reference = noise_part + np.tensordot(_reference_coefficients(spectrum), basis, axes=1)
         directions = uninformative_directions(reference, 1e-10)
         if directions.shape[1]:
@@ -179,33 +253,39 @@ class LeastCostlyProblem:
                 directions=directions,
                 parameter_names=names,
             )
-        self.context.transform = np.linalg.inv(np.linalg.cholesky(reference)).T
+        transform = np.linalg.inv(np.linalg.cholesky(reference)).T
+        self.state = SolverState(context, transform, parametric=parametric)
         self._build(noise_part, basis)
 
+    @property
+    def context(self) -> DesignContext:
+        """The facts of the problem at the current θ_init."""
+        return self.state.context
+
     def _build(self, noise_part: np.ndarray, basis: np.ndarray) -> None:
-        context = self.context
-        n, k = context.spectrum.n_coefficients, context.structure.n_params
+        state = self.state
+        n, k = state.spectrum.n_coefficients, state.structure.n_params
         coefficients = cp.Variable(n)
-        context.coefficients = coefficients
+        state.coefficients = coefficients
         noise_white, basis_white = self._whiten(noise_part, basis)
         self._information = (noise_part, basis)
         # One affine map c ↦ vec(X̃) keeps the expression tree small for cvxpy.
-        self._noise = context.data(noise_white, symmetric=True)
-        self._basis = context.data(basis_white.reshape(n, k * k).T)
+        self._noise = state.data(noise_white, symmetric=True)
+        self._basis = state.data(basis_white.reshape(n, k * k).T)
         stacked = cp.reshape(self._basis @ coefficients, (k, k), order="F")
-        context.information = self._noise + 0.5 * (stacked + stacked.T)
+        state.information = self._noise + 0.5 * (stacked + stacked.T)
         self._cost_scale = None
         linear = self._cost_vector()
-        self._cost = context.data(linear / self._cost_scale)
-        constraints = list(context.spectrum.positivity(coefficients))
+        self._cost = state.data(linear / self._cost_scale)
+        constraints = list(state.spectrum.positivity(coefficients))
         for constraint in self.constraints:
-            constraints += constraint.build(context)
+            constraints += constraint.build(state)
         self.problem = cp.Problem(cp.Minimize(self._cost @ coefficients), constraints)
         self._fallback: cp.Problem | None = None
         self._coefficients = coefficients
 
     def _whiten(self, noise_part: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        transform = self.context.transform
+        transform = self.state.transform
         noise_white = transform.T @ noise_part @ transform
         basis_white = np.einsum("ji,mjk,kl->mil", transform, basis, transform)
         return (
@@ -229,28 +309,19 @@ class LeastCostlyProblem:
         InputError
             If the problem was built with ``parametric=False``.
         """
-        context = self.context
-        if not context.parametric:
+        state = self.state
+        if not state.parametric:
             raise InputError("this problem was built with parametric=False and cannot be updated")
-        experiment = resolve_experiment(
-            None,
-            context.structure,
-            theta_init,
-            context.noise_variance,
-            context.N,
-            context.controller_id,
-            context.setting,
-        )
-        context.theta = experiment.theta
-        noise_part, basis = information_terms(context)
+        state.context = state.context.with_theta(theta_init)
+        noise_part, basis = information_terms(state.context)
         self._information = (noise_part, basis)
         noise_white, basis_white = self._whiten(noise_part, basis)
-        n, k = context.spectrum.n_coefficients, context.structure.n_params
+        n, k = state.spectrum.n_coefficients, state.structure.n_params
         self._noise.value = noise_white
         self._basis.value = basis_white.reshape(n, k * k).T
         self._cost.value = self._cost_vector() / self._cost_scale
         for constraint in self.constraints:
-            constraint.update(context)
+            constraint.update(state)
 
     def solve(self, theta_init: Any = None, *, check: bool = True) -> Design:
         """Solve (after :meth:`update` if ``theta_init`` is given) and return the Design.
@@ -272,11 +343,12 @@ class LeastCostlyProblem:
         start = time.perf_counter()
         status, solver = self._solve_with_fallback()
         elapsed = time.perf_counter() - start
+        context = self.context
         if status in ("infeasible", "infeasible_inaccurate"):
             names = ", ".join(c.name for c in self.constraints)
             raise InfeasibleDesignError(
-                f"no spectrum of {self.context.spectrum!r} meets the constraints together "
-                f"({names}) for N={self.context.N}",
+                f"no spectrum of {context.spectrum!r} meets the constraints together "
+                f"({names}) for N={context.n_samples}",
                 constraint=names,
             )
         if status not in ACCEPTED:
@@ -289,16 +361,16 @@ class LeastCostlyProblem:
         noise_part, basis = self._information
         information = noise_part + np.tensordot(coefficients, basis, axes=1)
         information = 0.5 * (information + information.T)
-        self.context.solution = coefficients
-        checks = [c.check(self.context, information) for c in self.constraints] if check else []
+        self.state.solution = coefficients
+        checks = [c.check(self.state, information) for c in self.constraints] if check else []
         return Design(
-            structure=self.context.structure,
-            theta_init=self.context.theta.copy(),
-            noise_variance=self.context.noise_variance,
-            N=self.context.N,
-            setting=self.context.setting,
-            controller_id=self.context.controller_id,
-            spectrum=DesignedSpectrum(self.context.spectrum, coefficients),
+            structure=context.structure,
+            theta_init=context.theta.copy(),
+            noise_variance=context.noise_variance,
+            n_samples=context.n_samples,
+            setting=context.setting,
+            controller_id=context.controller_id,
+            spectrum=DesignedSpectrum(context.spectrum, coefficients),
             cost=float(self._cost_linear @ coefficients),
             information=information,
             checks=checks,
@@ -342,199 +414,29 @@ class LeastCostlyProblem:
             return self._fallback.status, "SCS"
 
 
-@dataclass
-class Design:
-    """A least costly experiment: the spectrum, its cost and what it guarantees.
-
-    Attributes
-    ----------
-    spectrum : DesignedSpectrum
-        The optimal spectrum: ``design.spectrum(omega)`` is Φ_r(ω),
-        ``design.spectrum.parametrization`` its family (MA, multisine, white),
-        ``design.coefficients`` its coefficients.
-    cost : float
-        J_r at the optimum (in the units of :class:`ExcitationCost`).
-    information : numpy.ndarray
-        P⁻¹ the experiment yields at θ_init, (6.6).
-    checks : list of ConstraintCheck
-        A-posteriori verification of every constraint on a grid 10× denser.
-    solver : dict
-        Solver name, status, time, and the refinement history.
-    """
-
-    structure: PolynomialStructure
-    theta_init: np.ndarray
-    noise_variance: float
-    N: int
-    setting: str
-    controller_id: Any
-    spectrum: DesignedSpectrum
-    cost: float
-    information: np.ndarray
-    checks: list[ConstraintCheck]
-    solver: dict[str, Any]
-
-    @property
-    def passed(self) -> bool:
-        """Every constraint holds on the dense check grid."""
-        return all(check.passed for check in self.checks)
-
-    @property
-    def ratios(self) -> dict[str, float]:
-        """Value over bound per constraint on the dense check grid (≤ 1 is satisfied)."""
-        return {check.name: check.ratio for check in self.checks}
-
-    @property
-    def coefficients(self) -> np.ndarray:
-        """The optimal coefficients c of :attr:`spectrum`."""
-        return self.spectrum.coefficients
-
-    @property
-    def power(self) -> float:
-        """Power of r."""
-        return self.spectrum.power
-
-    def ellipsoid(self, alpha: float = 0.95) -> Ellipsoid:
-        """The ellipsoid the design guarantees, centred at θ_init."""
-        k = self.structure.n_params
-        return Ellipsoid(self.theta_init, self.information, chi2_quantile(alpha, k), alpha)
-
-    def realize(
-        self, N: int | None = None, rng: np.random.Generator | int | None = None, **options: Any
-    ) -> np.ndarray:
-        """An excitation r(t) of length N (default the design's N) with this spectrum."""
-        return self.spectrum.realize(N or self.N, rng, **options)
-
-    def induced_power(self, signal: str = "y") -> float:
-        """Power of the excitation-induced y_r or u_r ((7.2) with one β)."""
-        if signal not in ("y", "u"):
-            raise InputError(f"signal must be 'y' or 'u', got {signal!r}")
-        key = f"{signal}_r"
-        context = DesignContext(
-            self.structure,
-            self.theta_init,
-            self.noise_variance,
-            self.N,
-            self.controller_id,
-            self.setting,
-            self.spectrum.parametrization,
-        )
-
-        def weight(omega: np.ndarray) -> np.ndarray:
-            responses = excitation_responses(
-                context.structure, context.theta, context.controller_id, omega, context.setting
-            )
-            return np.abs(responses[key]) ** 2
-
-        return float(self.spectrum.parametrization.linear_map(weight) @ self.coefficients)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description; spectrum and controller keep their type and settings."""
-        return {
-            "kind": "casadi_oed.Design",
-            "version": 2,
-            "structure": self.structure.to_dict(),
-            "theta_init": self.theta_init.tolist(),
-            "noise_variance": self.noise_variance,
-            "N": self.N,
-            "setting": self.setting,
-            "controller_id": controller_to_dict(self.controller_id),
-            "spectrum": spectrum_to_dict(self.spectrum.parametrization),
-            "coefficients": self.coefficients.tolist(),
-            "cost": self.cost,
-            "information": self.information.tolist(),
-            "checks": [check.to_dict() for check in self.checks],
-            "solver": self.solver,
-        }
-
-    def save(self, path: str | Path) -> Path:
-        """Write to JSON (lossless for every number; the atomic replace of
-        :meth:`casadi_oed.Dataset.save`)."""
-        return save_json(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | Path) -> Design:
-        """Read a file written by :meth:`save` (checks are restored as recorded).
-
-        Raises
-        ------
-        InputError
-            If the file is not a Design, is truncated or lacks a field (names the file).
-        """
-        kind, source = "casadi_oed.Design", f"path {str(path)!r}"
-        content = read_json(path, kind)
-
-        def get(key: str) -> Any:
-            return required(content, key, path, kind)
-
-        # Files written before the field was called "ratio" say "margin".
-        recorded = ("name", "ratio", "margin", "passed", "failing_omega")
-        with file_fields(source, kind):
-            checks = [
-                ConstraintCheck(
-                    c["name"],
-                    c["ratio"] if "ratio" in c else c["margin"],
-                    c["passed"],
-                    np.asarray(c["failing_omega"], dtype=float),
-                    {k: v for k, v in c.items() if k not in recorded},
-                )
-                for c in get("checks")
-            ]
-            spectrum = spectrum_from_dict(get("spectrum"))
-            return cls(
-                structure=structure_from_dict(get("structure")),
-                theta_init=np.asarray(get("theta_init"), dtype=float),
-                noise_variance=get("noise_variance"),
-                N=get("N"),
-                setting=get("setting"),
-                controller_id=controller_from_dict(get("controller_id")),
-                spectrum=DesignedSpectrum(spectrum, np.asarray(get("coefficients"), dtype=float)),
-                cost=get("cost"),
-                information=np.asarray(get("information"), dtype=float),
-                checks=checks,
-                solver=get("solver"),
-            )
-
-
 def least_costly_design(
-    structure: PolynomialStructure | None = None,
-    theta_init: Any = None,
-    noise_variance: float | None = None,
-    N: int | None = None,
-    constraints: list[DesignConstraint] | None = None,
+    experiment: Experiment,
+    constraints: DesignConstraint | list[DesignConstraint],
     spectrum: Spectrum | None = None,
     cost: ExcitationCost | None = None,
-    controller_id: Any = None,
-    setting: str | None = None,
     *,
-    experiment: Experiment | None = None,
     max_refinements: int = 10,
 ) -> Design:
     """The least costly experiment (7.4)–(7.5), verified and refined on a dense grid.
 
     Parameters
     ----------
-    structure : PolynomialStructure
-    theta_init : array_like
-        Initial estimate standing in for θ0 and θ̂_N.
-    noise_variance : float
-        σ_e² (an estimate).
-    N : int
-        Experiment length.
-    constraints : list of DesignConstraint
+    experiment : Experiment
+        Structure, θ_init (standing in for θ0 and θ̂_N), σ_e² (an estimate), N,
+        C_id of the identification loop and the setting
+        (:meth:`Experiment.from_estimate` builds it around an identified model).
+    constraints : DesignConstraint or list of DesignConstraint
         ``RobustPerformanceConstraint``, ``ApplicationConstraint``,
         ``WeightedVarianceConstraint``, ``PowerBound``.
     spectrum : Spectrum, optional
         Default ``MASpectrum(20)``.
     cost : ExcitationCost, optional
         Default ``ExcitationCost(beta_y=1, beta_u=0)`` (7.3).
-    controller_id : control.TransferFunction, (num, den) or number, optional
-        C_id of the identification loop.
-    setting : {"closed", "open", "stealth"}
-    experiment : Experiment, optional
-        Structure, θ_init, σ_e², N, C_id and setting in one value
-        (:meth:`Experiment.from_estimate` builds it around an identified model),
-        instead of the loose arguments.
     max_refinements : int
         How many times failing frequencies of the dense check may be added.
 
@@ -547,9 +449,8 @@ def least_costly_design(
     ------
     InfeasibleDesignError, NotInformativeError, SolverError
     """
-    experiment = resolve_experiment(
-        experiment, structure, theta_init, noise_variance, N, controller_id, setting
-    )
+    experiment = check_experiment(experiment)
+    experiment.require_samples("least_costly_design")
     spectrum = MASpectrum(20) if spectrum is None else spectrum
     cost = ExcitationCost() if cost is None else cost
     constraints = as_sequence(
@@ -557,9 +458,7 @@ def least_costly_design(
     )
     history: list[list[float]] = []
     for _ in range(max_refinements + 1):
-        problem = LeastCostlyProblem(
-            constraints=constraints, spectrum=spectrum, cost=cost, experiment=experiment
-        )
+        problem = LeastCostlyProblem(experiment, constraints, spectrum, cost)
         design = problem.solve()
         failing = [check.failing_omega for check in design.checks if not check.passed]
         if not failing:

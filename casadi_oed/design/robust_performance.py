@@ -17,7 +17,7 @@ from ..checks import as_float_array, as_number
 from ..errors import InfeasibleDesignError, InputError, InputTypeError
 from ..measures import Measure
 from ..polynomials import controller_response as controller_pair
-from ..uncertainty import Ellipsoid, chi2_quantile
+from ..uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 from .base import ConstraintCheck, DesignConstraint
 from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
 
@@ -180,7 +180,10 @@ class RobustPerformanceConstraint(DesignConstraint):
 
         def ratio_at(grid: np.ndarray) -> np.ndarray:
             result = worst_case_performance(
-                ellipsoid, context.structure, self.controller, grid, measure=self.measure
+                UncertaintyRegion(ellipsoid, context.structure),
+                self.controller,
+                grid,
+                measure=self.measure,
             )
             return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
 

@@ -20,7 +20,7 @@ from .admissible import (
 )
 from .decision import Diagnosis, RateEstimate, diagnose, diagnosis_rate, predicted_rate
 from .detection import DetectionConstraint
-from .joint import JointDesign, joint_design, separate_designs
+from .joint import JointDesign, JointOptions, joint_design, separate_designs
 from .joint_settings import JointSettings
 from .monitoring import (
     ARFit,
@@ -46,6 +46,7 @@ __all__ = [
     "EmptyAdmissibleSetError",
     "HarrisIndex",
     "JointDesign",
+    "JointOptions",
     "JointSettings",
     "PartialEstimate",
     "RateEstimate",

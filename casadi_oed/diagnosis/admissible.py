@@ -28,7 +28,7 @@ from ..polynomials import characteristic_polynomial, controller_response, tf_to_
 from ..robustness import is_robustly_stable, worst_case_performance
 from ..robustness.trust_region import maximize_ratio_on_ball
 from ..structures import PolynomialStructure
-from ..uncertainty import Ellipsoid
+from ..uncertainty import Ellipsoid, UncertaintyRegion
 
 __all__ = [
     "AdmissibleSet",
@@ -298,10 +298,15 @@ class AdmissibleSet:
 
     def _one_side(self, ellipsoid: Ellipsoid, hypothesis: str) -> bool:
         if hypothesis == "H0":
-            if not is_robustly_stable(ellipsoid, self.structure, self.controller):
+            if not is_robustly_stable(
+                UncertaintyRegion(ellipsoid, self.structure), self.controller
+            ):
                 return False
             worst = worst_case_performance(
-                ellipsoid, self.structure, self.controller, self.omega, measure=self.measure
+                UncertaintyRegion(ellipsoid, self.structure),
+                self.controller,
+                self.omega,
+                measure=self.measure,
             )
             return bool(worst.value.max() < self.threshold)
         best = best_case_performance(

@@ -31,11 +31,14 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from ..checks import as_count
 from ..design import ExcitationCost, RobustPerformanceConstraint
 from ..design.constraints import SEED_RADIUS_FACTOR, ConstraintCheck, DesignConstraint
-from ..design.problem import DesignContext, information_terms
+from ..design.problem import DesignContext, SolverState, information_terms
 from ..design.solvers import ACCEPTED, solve_with_clarabel
-from ..errors import InfeasibleDesignError, SolverError
+from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
+from ..experiment import Experiment
+from ..polynomials import tf_to_polynomials
 from ..spectra import DesignedSpectrum, MASpectrum, Spectrum
 from ..structures import PolynomialStructure
 from .admissible import AdmissibleSet
@@ -45,6 +48,7 @@ from .joint_settings import JointSettings
 __all__ = [
     "DetectionConstraint",
     "JointDesign",
+    "JointOptions",
     "joint_design",
     "separate_designs",
 ]
@@ -117,13 +121,14 @@ class _Scenario:
     """Numbers of one scenario θ: information terms, whitening and cost vector."""
 
     context: DesignContext
+    transform: np.ndarray
     noise: np.ndarray
     basis: np.ndarray
     cost: np.ndarray
 
     def information(self, coefficients: Any, experiments: int = 1) -> Any:
         """Whitened I(θ, Φ) of ``experiments`` N-sample experiments (cvxpy or numpy)."""
-        transform = self.context.transform
+        transform = self.transform
         k = transform.shape[0]
         noise = transform.T @ self.noise @ transform
         basis = np.einsum("ji,mjk,kl->mil", transform, self.basis, transform)
@@ -142,34 +147,25 @@ def _scenario(
     structure: PolynomialStructure,
     theta: np.ndarray,
     noise_variance: float,
-    N: int,
+    n_samples: int,
     controller: Any,
     spectrum: Spectrum,
     cost: ExcitationCost,
 ) -> _Scenario:
-    context = DesignContext(structure, theta, noise_variance, N, controller, "closed", spectrum)
-    context.parametric = False
+    context = DesignContext(
+        structure, theta, noise_variance, n_samples, controller, "closed", spectrum
+    )
     noise, basis = information_terms(context)
     reference = noise + basis[0] if isinstance(spectrum, MASpectrum) else noise + basis.mean(0)
-    context.transform = np.linalg.inv(np.linalg.cholesky(reference)).T
-    return _Scenario(context, noise, basis, cost.linear(context))
+    transform = np.linalg.inv(np.linalg.cholesky(reference)).T
+    return _Scenario(context, transform, noise, basis, cost.linear(context))
 
 
-def _copy_context(scenario: _Scenario, information: Any) -> DesignContext:
-    base = scenario.context
-    context = DesignContext(
-        base.structure,
-        base.theta,
-        base.noise_variance,
-        base.N,
-        base.controller_id,
-        base.setting,
-        base.spectrum,
-        transform=base.transform,
+def _copy_context(scenario: _Scenario, information: Any) -> SolverState:
+    """The state one block of (8.16) is built against: its scenario and information."""
+    return SolverState(
+        scenario.context, scenario.transform, parametric=False, information=information
     )
-    context.parametric = False
-    context.information = information
-    return context
 
 
 class _Problem:
@@ -187,7 +183,7 @@ class _Problem:
         c_det = cp.Variable(n) if fixed_diagnosis is None else fixed_diagnosis
         c_id = cp.Variable(n) if self.stage != "diagnosis" else np.zeros(n)
         constraints: list[cp.Constraint] = []
-        blocks: list[tuple[DesignConstraint, DesignContext, Any]] = []
+        blocks: list[tuple[DesignConstraint, SolverState, Any]] = []
         scale = setup.cost_scale
         if fixed_diagnosis is None:
             constraints += spectrum.positivity(c_det)
@@ -394,43 +390,13 @@ def _raise_infeasible(setup: _Setup, candidates: np.ndarray, rounds: int) -> Non
     )
 
 
-def joint_design(
-    admissible: AdmissibleSet,
-    theta_h0: Any,
-    theta_h1: Any,
-    noise_variance_h0: float,
-    noise_variance_h1: float,
-    N: int,
-    beta: float,
-    new_controller: Any,
-    *,
-    spectrum: Spectrum | None = None,
-    cost: ExcitationCost | None = None,
-    alpha0: float = 0.9,
-    alpha1: float = 0.9,
-    alpha_id: float = 0.9,
-    omega: Any = None,
-    omega_star: float | None = None,
-    n_candidates: int = 8,
-    max_refinements: int = 5,
-) -> JointDesign:
-    """Solve (8.16): the cheapest diagnosis + re-identification pair (module docstring).
+@dataclass(frozen=True)
+class JointOptions:
+    """How (8.16) is parametrised and solved; shared by :func:`joint_design` and
+    :func:`separate_designs`.
 
-    Parameters
+    Attributes
     ----------
-    admissible : AdmissibleSet
-        D_adm(C_com); its controller runs both experiments (C_id = C_com).
-    theta_h0, theta_h1 : array_like
-        θ_0,H0^init and θ_0,H1^init (two-scenario initialisation).
-    noise_variance_h0, noise_variance_h1 : float
-        σ_e² of each scenario.
-    N : int
-        Length of each experiment.
-    beta : float
-        Bound on J_r(Φ_det, θ_H0), the cost if H0 turns out true.
-    new_controller : control.TransferFunction
-        C(θ̂_id), the controller the re-identified model will get, approximated by
-        the fixed design rule applied to θ_H1 (e.g. ``pid_for_model(s, theta_h1)``).
     spectrum : Spectrum, optional
         Parametrisation of both spectra (default ``MASpectrum(10)``).
     cost : ExcitationCost, optional
@@ -439,12 +405,122 @@ def joint_design(
         Levels of (8.13), (8.17) and (8.15).
     omega : array_like, optional
         Grid of (8.13) and (8.15) (default 60 points on [0.001, π]), refined a posteriori.
-    omega_star : float, optional
-        Fix ω* instead of searching it.
     n_candidates : int
         ω* tried in the search.
     max_refinements : int
         Rounds of the dense-grid refinement.
+    """
+
+    spectrum: Spectrum | None = None
+    cost: ExcitationCost | None = None
+    alpha0: float = 0.9
+    alpha1: float = 0.9
+    alpha_id: float = 0.9
+    omega: Any = None
+    n_candidates: int = 8
+    max_refinements: int = 5
+
+    def __post_init__(self) -> None:
+        as_count(self.n_candidates, "n_candidates", 1)
+        as_count(self.max_refinements, "max_refinements", 0)
+
+
+def _joint_settings(
+    admissible: AdmissibleSet,
+    h0: Experiment,
+    h1: Experiment,
+    beta: float,
+    new_controller: Any,
+    options: JointOptions | None,
+    use_prior: bool = True,
+) -> tuple[JointSettings, JointOptions]:
+    """The checked inputs of (8.16) from the two scenarios' experiments."""
+    options = JointOptions() if options is None else options
+    if not isinstance(options, JointOptions):
+        raise InputTypeError(f"options must be a JointOptions, got {type(options).__name__}")
+    if not isinstance(admissible, AdmissibleSet):
+        raise InputTypeError(
+            f"admissible must be an AdmissibleSet, got {type(admissible).__name__}"
+        )
+    for name, experiment in (("h0", h0), ("h1", h1)):
+        if not isinstance(experiment, Experiment):
+            raise InputTypeError(
+                f"{name} must be a casadi_oed.Experiment (θ, σ_e², N of the scenario in the "
+                f"loop [C_com G0]), got {type(experiment).__name__}"
+            )
+        experiment.require_samples(f"the joint design ({name})")
+        if experiment.structure != admissible.structure:
+            raise InputError(
+                f"{name}.model must be the admissible set's structure "
+                f"{admissible.structure!r}, got {experiment.model!r}"
+            )
+        if experiment.controller_id is None or not _same_controller(
+            experiment.controller_id, admissible.controller
+        ):
+            raise InputError(
+                f"{name}.controller_id must be C_com, the admissible set's controller: both "
+                "experiments run in the loop [C_com G0]"
+            )
+    if h0.n_samples != h1.n_samples:
+        raise InputError(
+            f"h0 and h1 must have the same N (one experiment, two scenarios), got "
+            f"{h0.n_samples} and {h1.n_samples}"
+        )
+    settings = JointSettings(
+        admissible,
+        h0.theta,
+        h1.theta,
+        h0.noise_variance,
+        h1.noise_variance,
+        h0.n_samples,
+        beta,
+        new_controller,
+        options.spectrum,
+        options.cost,
+        options.alpha0,
+        options.alpha1,
+        options.alpha_id,
+        options.omega,
+        use_prior,
+    )
+    return settings, options
+
+
+def _same_controller(first: Any, second: Any) -> bool:
+    one, two = tf_to_polynomials(first, "controller_id"), tf_to_polynomials(second, "controller")
+    return all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(one, two, strict=True))
+
+
+def joint_design(
+    admissible: AdmissibleSet,
+    h0: Experiment,
+    h1: Experiment,
+    beta: float,
+    new_controller: Any,
+    *,
+    options: JointOptions | None = None,
+    omega_star: float | None = None,
+) -> JointDesign:
+    """Solve (8.16): the cheapest diagnosis + re-identification pair (module docstring).
+
+    Parameters
+    ----------
+    admissible : AdmissibleSet
+        D_adm(C_com); its controller runs both experiments (C_id = C_com).
+    h0, h1 : Experiment
+        The experiment under each scenario: θ_0,H0^init and θ_0,H1^init (the
+        two-scenario initialisation), σ_e² of each scenario, N (the same, the
+        length of each experiment) and ``controller_id`` C_com.
+    beta : float
+        Bound on J_r(Φ_det, θ_H0), the cost if H0 turns out true.
+    new_controller : control.TransferFunction
+        C(θ̂_id), the controller the re-identified model will get, approximated by
+        the fixed design rule applied to θ_H1 (e.g. ``pid_for_model(s, theta_h1)``).
+    options : JointOptions, optional
+        Spectrum family, cost, levels α0, α1, α_id, grid, ω* candidates and
+        refinement rounds (defaults of :class:`JointOptions`).
+    omega_star : float, optional
+        Fix ω* instead of searching it.
 
     Returns
     -------
@@ -458,79 +534,40 @@ def joint_design(
     SolverError
         Solver failure (status attached).
     """
-    setup = _setup(
-        JointSettings(
-            admissible,
-            theta_h0,
-            theta_h1,
-            noise_variance_h0,
-            noise_variance_h1,
-            N,
-            beta,
-            new_controller,
-            spectrum,
-            cost,
-            alpha0,
-            alpha1,
-            alpha_id,
-            omega,
-        )
-    )
+    settings, options = _joint_settings(admissible, h0, h1, beta, new_controller, options)
+    setup = _setup(settings)
     result, w, tried = _best_over_candidates(
-        setup, "joint", max_refinements, n_candidates, omega_star
+        setup, "joint", options.max_refinements, options.n_candidates, omega_star
     )
     return _result(result, w, setup, tried)
 
 
 def separate_designs(
     admissible: AdmissibleSet,
-    theta_h0: Any,
-    theta_h1: Any,
-    noise_variance_h0: float,
-    noise_variance_h1: float,
-    N: int,
+    h0: Experiment,
+    h1: Experiment,
     beta: float,
     new_controller: Any,
     *,
+    options: JointOptions | None = None,
     use_prior: bool = True,
-    spectrum: Spectrum | None = None,
-    cost: ExcitationCost | None = None,
-    alpha0: float = 0.9,
-    alpha1: float = 0.9,
-    alpha_id: float = 0.9,
-    omega: Any = None,
-    n_candidates: int = 8,
-    max_refinements: int = 5,
 ) -> JointDesign:
     """The baseline of (8.16): the two experiments designed one after the other.
 
     Stage 1 is the cheapest diagnosis alone (min J_r(Φ_det, θ_H1) s.t. β,
     (8.13), (8.17), ω* searched); stage 2 the cheapest re-identification meeting
     (8.15) with Φ_det fixed, using the diagnosis data as prior (``use_prior``) or
-    not. The arguments are those of :func:`joint_design`. Stage 1's solution with
-    stage 2's is feasible for (8.16), so the joint optimum can only be cheaper.
+    not. The other arguments are those of :func:`joint_design`. Stage 1's
+    solution with stage 2's is feasible for (8.16), so the joint optimum can
+    only be cheaper.
     """
-    setup = _setup(
-        JointSettings(
-            admissible,
-            theta_h0,
-            theta_h1,
-            noise_variance_h0,
-            noise_variance_h1,
-            N,
-            beta,
-            new_controller,
-            spectrum,
-            cost,
-            alpha0,
-            alpha1,
-            alpha_id,
-            omega,
-            use_prior,
-        )
+    settings, options = _joint_settings(
+        admissible, h0, h1, beta, new_controller, options, use_prior
     )
-    first, w, tried = _best_over_candidates(setup, "diagnosis", max_refinements, n_candidates, None)
-    second = _refined(_Problem(setup, w, "reidentification"), setup, first["det"], max_refinements)
+    setup = _setup(settings)
+    rounds = options.max_refinements
+    first, w, tried = _best_over_candidates(setup, "diagnosis", rounds, options.n_candidates, None)
+    second = _refined(_Problem(setup, w, "reidentification"), setup, first["det"], rounds)
     if second["status"] != "optimal":
         raise InfeasibleDesignError(
             "no re-identification experiment meets (8.15) after this diagnosis",

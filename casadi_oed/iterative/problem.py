@@ -298,7 +298,6 @@ def iterative_design(
         "closed",
         spectrum,
     )
-    context.parametric = False
     noise_part, basis = information_terms(context)
     cost_vector = settings.cost.linear(context)
     # Whitening and scales (module docstring).

@@ -39,6 +39,7 @@ from ..identification import Estimate, identify
 from ..measures import Measure
 from ..robustness import validate_controller
 from ..spectra import DesignedSpectrum
+from ..uncertainty import UncertaintyRegion
 from .cost import ModellingErrorCost, modelling_error
 from .planner import IntervalPlanner
 from .problem import IterativePlan, IterativeSettings
@@ -366,7 +367,11 @@ def validate_interval(
         ``worst_ratio`` (max_ω J_WC), ``stable``, ``passed``.
     """
     report = validate_controller(
-        estimate.ellipsoid(alpha), estimate.structure, controller, omega, 1.0, measure
+        UncertaintyRegion(estimate.ellipsoid(alpha), estimate.structure),
+        controller,
+        omega,
+        1.0,
+        measure,
     )
     return {
         "worst_ratio": float(report.worst_ratio),

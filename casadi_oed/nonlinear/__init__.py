@@ -40,7 +40,7 @@ from .multilevel import (
     multilevel_design,
     subsequence_information,
 )
-from .ode import ODEModel
+from .ode import ODEModel, ODEOptions
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
 from .requirements import PathConstraints, ProfileCost, RequiredInformation, excitation_cost
@@ -62,6 +62,7 @@ __all__ = [
     "MultilevelDesign",
     "NonlinearModel",
     "ODEModel",
+    "ODEOptions",
     "PathConstraints",
     "PiecewiseConstant",
     "PiecewiseLinear",

@@ -40,6 +40,8 @@ import numpy as np
 
 from ..checks import as_float_array
 from ..errors import InputError, InputTypeError, SolverError
+from ..experiment import Experiment
+from ..identification import Estimate
 from .fisher import BatchExperiment, fisher_information
 from .ode import ODEModel
 from .profiles import PiecewiseConstant
@@ -303,8 +305,24 @@ class BatchMultilevelDesign:
         return int(rng.integers(size) if uniform else rng.choice(size, p=self.probabilities))
 
 
+def _model_and_theta(experiment: Any) -> tuple[ODEModel, Any]:
+    """The ODE model and θ of an Experiment, an Estimate or the model itself (nominal θ)."""
+    if isinstance(experiment, Experiment):
+        model, theta = experiment.model, experiment.theta
+    elif isinstance(experiment, Estimate):
+        model, theta = experiment.structure, experiment.theta
+    else:
+        model, theta = experiment, None
+    if not isinstance(model, ODEModel):
+        raise InputTypeError(
+            f"experiment must be an Experiment or Estimate of an ODEModel, or an ODEModel, "
+            f"got {type(model).__name__}"
+        )
+    return model, theta
+
+
 def batch_multilevel_design(
-    model: ODEModel, experiments: Sequence[BatchExperiment], *, theta: Any = None
+    experiment: Experiment | Estimate | ODEModel, candidates: Sequence[BatchExperiment]
 ) -> BatchMultilevelDesign:
     """The finite-batch multilevel design: D-optimal p over whole-batch candidates.
 
@@ -317,33 +335,36 @@ def batch_multilevel_design(
 
     Parameters
     ----------
-    model : ODEModel
-    experiments : sequence of BatchExperiment
+    experiment : Experiment, Estimate or ODEModel
+        The model and the θ designed for: an :class:`~casadi_oed.Experiment` of
+        an ODE model (its θ), an :class:`~casadi_oed.Estimate` of one (θ̂) or
+        the model itself (its nominal θ). Each candidate batch carries its own
+        sampling times and noise variance, so those of an Experiment are not used.
+    candidates : sequence of BatchExperiment
         The candidate batches (their profiles the level sequences), already
         restricted to those the process admits.
-    theta : array_like, optional
-        Nominal θ.
 
     Raises
     ------
+    InputTypeError
+        ``experiment`` does not hold an ODEModel.
     InputError
-        ``experiments`` is empty, or the candidates' uniform mixture leaves a
+        ``candidates`` is empty, or the candidates' uniform mixture leaves a
         parameter unexcited.
     SolverError
         Clarabel did not solve the convex program.
     """
-    if not isinstance(model, ODEModel):
-        raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
-    experiments = tuple(experiments)
+    model, theta = _model_and_theta(experiment)
+    experiments = tuple(candidates)
     if not experiments:
-        raise InputError("experiments must hold at least one candidate BatchExperiment")
-    for experiment in experiments:
-        if not isinstance(experiment, BatchExperiment):
+        raise InputError("candidates must hold at least one candidate BatchExperiment")
+    for candidate in experiments:
+        if not isinstance(candidate, BatchExperiment):
             raise InputTypeError(
-                f"experiments must hold BatchExperiment, got {type(experiment).__name__}"
+                f"candidates must hold BatchExperiment, got {type(candidate).__name__}"
             )
     informations = np.array(
-        [fisher_information(model, experiment, theta).information for experiment in experiments]
+        [fisher_information(model, candidate, theta).information for candidate in experiments]
     )
     p = _d_optimal_probabilities(informations, None, "the batch multilevel design")
     return BatchMultilevelDesign(

@@ -36,6 +36,7 @@ integration tolerance (checked against central differences in the tests).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
@@ -50,7 +51,26 @@ from .ode_description import column, describe, distinct_names, rebuild_arguments
 from .profiles import InputProfile, merged_grid
 from .trajectories import CompiledTrajectories
 
-__all__ = ["ODEModel"]
+__all__ = ["ODEModel", "ODEOptions"]
+
+
+@dataclass(frozen=True)
+class ODEOptions:
+    """How an :class:`ODEModel` is scaled, bounded and named.
+
+    Attributes
+    ----------
+    state_scale : array_like, optional
+        Typical magnitude σ of each state (default 1); the integrator works on x/σ.
+    input_bounds : tuple of array_like, optional
+        (lower, upper) per input; profiles outside raise :class:`InputError`.
+    name : str
+        Used in CasADi Function names and messages.
+    """
+
+    state_scale: Any = None
+    input_bounds: tuple[Any, Any] | None = None
+    name: str = "ode"
 
 
 class ODEModel(CompiledTrajectories, ParametricModel):
@@ -75,13 +95,9 @@ class ODEModel(CompiledTrajectories, ParametricModel):
         Parameters estimated as log p (must be positive).
     fixed : sequence of str
         Parameters held at their nominal value (not in θ).
-    state_scale : array_like, optional
-        Typical magnitude σ of each state (default 1); the integrator works on x/σ.
-    input_bounds : tuple of array_like, optional
-        (lower, upper) per input; profiles outside raise :class:`InputError`.
     settings : IntegratorSettings, optional
-    name : str
-        Used in CasADi Function names and messages.
+    options : ODEOptions, optional
+        State scaling, input bounds and the model's name (:class:`ODEOptions`).
     """
 
     def __init__(
@@ -97,11 +113,13 @@ class ODEModel(CompiledTrajectories, ParametricModel):
         nominal: Mapping[str, float] | Any,
         log_parameters: Sequence[str] = (),
         fixed: Sequence[str] = (),
-        state_scale: Any = None,
-        input_bounds: tuple[Any, Any] | None = None,
         settings: IntegratorSettings | None = None,
-        name: str = "ode",
+        options: ODEOptions | None = None,
     ) -> None:
+        options = ODEOptions() if options is None else options
+        if not isinstance(options, ODEOptions):
+            raise InputTypeError(f"options must be an ODEOptions, got {type(options).__name__}")
+        state_scale, input_bounds, name = options.state_scale, options.input_bounds, options.name
         self.state_names = distinct_names(states, "states")
         self.input_names = distinct_names(inputs, "inputs")
         self.all_parameter_names = distinct_names(parameters, "parameters")
@@ -212,10 +230,8 @@ class ODEModel(CompiledTrajectories, ParametricModel):
             "nominal": self.nominal,
             "log_parameters": self.log_parameters,
             "fixed": self.fixed,
-            "state_scale": self.state_scale,
-            "input_bounds": self.input_bounds,
             "settings": self.settings,
-            "name": self.name,
+            "options": ODEOptions(self.state_scale, self.input_bounds, self.name),
         }
         arguments.update(changes)
         base = self.base_functions
@@ -526,6 +542,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
     def from_dict(cls, description: dict[str, Any]) -> ODEModel:
         """Inverse of :meth:`to_dict`."""
         functions, keywords = rebuild_arguments(description)
+        keywords["options"] = ODEOptions(**keywords["options"])
         return cls(*functions, **keywords)
 
     def __repr__(self) -> str:

@@ -83,12 +83,14 @@ def rebuild_arguments(description: dict[str, Any]) -> tuple[list[Any], dict[str,
         "nominal": description["nominal"],
         "log_parameters": description["log_parameters"],
         "fixed": description["fixed"],
-        "state_scale": description["state_scale"],
-        "input_bounds": (
-            [-np.inf if v is None else v for v in lower],
-            [np.inf if v is None else v for v in upper],
-        ),
         "settings": IntegratorSettings(**description["settings"]),
-        "name": description["name"],
+        "options": {
+            "state_scale": description["state_scale"],
+            "input_bounds": (
+                [-np.inf if v is None else v for v in lower],
+                [np.inf if v is None else v for v in upper],
+            ),
+            "name": description["name"],
+        },
     }
     return [functions["rhs"], functions["output"], functions["initial_state"]], keywords

@@ -22,9 +22,13 @@ import numpy as np
 
 from ..checks import as_float_array
 from ..errors import DimensionError, InputError, InputTypeError, UnstableModelError
-from ..polynomials import characteristic_polynomial, tf_to_polynomials
+from ..polynomials import (
+    characteristic_polynomial,
+    check_controller_dimensions,
+    tf_to_polynomials,
+)
 from ..structures import PolynomialStructure
-from ..uncertainty import Ellipsoid
+from ..uncertainty import Ellipsoid, UncertaintyRegion
 
 __all__ = [
     "RobustStability",
@@ -59,6 +63,33 @@ def check_ellipsoid(ellipsoid: Any, structure: PolynomialStructure) -> Ellipsoid
             f"{structure.n_params} parameters ({', '.join(structure.parameter_names)})"
         )
     return ellipsoid
+
+
+def check_region(region: Any, controller: Any = None) -> tuple[Ellipsoid, PolynomialStructure]:
+    """(U, structure) of the region D = {G(θ) : θ ∈ U} (6.9), checked.
+
+    ``controller``, when given, must be a SISO controller for the structure.
+
+    Raises
+    ------
+    InputTypeError
+        If ``region`` is not an :class:`~casadi_oed.UncertaintyRegion`.
+    DimensionError
+        If U does not match the structure or the controller is MIMO.
+    """
+    if not isinstance(region, UncertaintyRegion):
+        raise InputTypeError(
+            f"region must be an UncertaintyRegion D = UncertaintyRegion(ellipsoid, structure) "
+            f"(an Ellipsoid alone does not say which structure it describes), got "
+            f"{type(region).__name__}"
+        )
+    structure = check_structure(region.structure)
+    ellipsoid = check_ellipsoid(region.ellipsoid, structure)
+    if controller is not None:
+        check_controller_dimensions(
+            controller, "controller", structure.n_inputs, structure.n_outputs
+        )
+    return ellipsoid, structure
 
 
 def ellipsoid_form(ellipsoid: Ellipsoid) -> np.ndarray:
@@ -236,7 +267,7 @@ def finite_or_none(value: float) -> float | None:
 
 
 def is_robustly_stable(
-    U: Ellipsoid, structure: PolynomialStructure, controller: Any, n_grid: int = 4096
+    region: UncertaintyRegion, controller: Any, n_grid: int = 4096
 ) -> RobustStability:
     """Whether C stabilises every plant of D = {G(θ) : θ ∈ U} (seed 6.3.2), exactly.
 
@@ -255,10 +286,8 @@ def is_robustly_stable(
 
     Parameters
     ----------
-    U : Ellipsoid
-        The uncertainty region (6.8), of dimension ``structure.n_params``.
-    structure : PolynomialStructure
-        The model structure (na = 0 or nf = 0).
+    region : UncertaintyRegion
+        D: the ellipsoid U (6.8) and the model structure (na = 0 or nf = 0).
     controller : control.TransferFunction, (num, den) in z⁻¹, or number
     n_grid : int
         Number of grid intervals on [0, π] (at least 16).
@@ -274,8 +303,7 @@ def is_robustly_stable(
     DimensionError
         If U does not match the structure.
     """
-    structure = check_structure(structure)
-    U = check_ellipsoid(U, structure)
+    U, structure = check_region(region, controller)
     if isinstance(n_grid, bool) or not isinstance(n_grid, int | np.integer) or n_grid < 16:
         raise InputError(f"n_grid must be an integer >= 16, got {n_grid!r}")
     check_nominal_stability(structure, controller, U.center)

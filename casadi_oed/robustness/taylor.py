@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DimensionError, InputError, InputTypeError
-from ..uncertainty import Ellipsoid
+from ..uncertainty import Ellipsoid, UncertaintyRegion
 from .trust_region import maximize_quadratic_on_ball
 
 __all__ = ["TaylorWorstCase", "taylor_worst_case"]
@@ -52,7 +52,9 @@ class TaylorWorstCase:
 
 
 def taylor_worst_case(
-    U: Ellipsoid, cost: Callable[[Any], Any] | ca.Function, model: str = "hessian"
+    region: UncertaintyRegion | Ellipsoid,
+    cost: Callable[[Any], Any] | ca.Function,
+    model: str = "hessian",
 ) -> TaylorWorstCase:
     """Worst case over U of a user cost V(θ) from its CasADi Hessian (seed (6.18), (9.8)).
 
@@ -62,7 +64,8 @@ def taylor_worst_case(
 
     Parameters
     ----------
-    U : Ellipsoid
+    region : UncertaintyRegion or Ellipsoid
+        D, or U alone: V is a function of θ, so only the ellipsoid is used.
     cost : casadi.Function or callable
         V: a CasADi Function of one input of size k and scalar output, or a Python
         callable mapping a CasADi SX vector θ to a scalar SX expression.
@@ -77,8 +80,11 @@ def taylor_worst_case(
     """
     if model not in ("hessian", "quadratic"):
         raise InputError(f"model must be 'hessian' or 'quadratic', got {model!r}")
+    U = region.ellipsoid if isinstance(region, UncertaintyRegion) else region
     if not isinstance(U, Ellipsoid):
-        raise InputTypeError(f"U must be an Ellipsoid, got {type(U).__name__}")
+        raise InputTypeError(
+            f"region must be an UncertaintyRegion or an Ellipsoid, got {type(region).__name__}"
+        )
     k = U.dimension
     theta = ca.SX.sym("theta", k)
     try:

@@ -36,12 +36,11 @@ from ..errors import DimensionError, InputError, InputTypeError
 from ..measures import FourBlock, Measure, QuadraticRatio
 from ..polynomials import controller_response
 from ..structures import PolynomialStructure
-from ..uncertainty import Ellipsoid
+from ..uncertainty import UncertaintyRegion
 from .stability import (
     RobustStability,
-    check_ellipsoid,
     check_nominal_stability,
-    check_structure,
+    check_region,
     finite_or_none,
     is_robustly_stable,
     min_norm_root,
@@ -118,8 +117,7 @@ class WorstCasePerformance:
 
 
 def measure_ratio(
-    U: Ellipsoid,
-    structure: PolynomialStructure,
+    region: UncertaintyRegion,
     controller: Any,
     omega: Any,
     measure: Measure | None = None,
@@ -129,8 +127,7 @@ def measure_ratio(
     Checks the inputs as :func:`worst_case_performance` does (without the
     stability check); used by it and by the experiment-design constraint (7.6).
     """
-    structure = check_structure(structure)
-    U = check_ellipsoid(U, structure)
+    U, structure = check_region(region, controller)
     measure = FourBlock() if measure is None else measure
     if not isinstance(measure, Measure):
         raise InputTypeError(
@@ -148,8 +145,7 @@ def measure_ratio(
 
 
 def worst_case_performance(
-    U: Ellipsoid,
-    structure: PolynomialStructure,
+    region: UncertaintyRegion,
     controller: Any,
     omega: Any,
     measure: Measure | None = None,
@@ -163,10 +159,9 @@ def worst_case_performance(
 
     Parameters
     ----------
-    U : Ellipsoid
-        The uncertainty ellipsoid (6.8), dimension ``structure.n_params``.
-    structure : PolynomialStructure
-        Model structure of G(z, θ) (na = 0 or nf = 0).
+    region : UncertaintyRegion
+        D: the uncertainty ellipsoid U (6.8) and the model structure of G(z, θ)
+        (na = 0 or nf = 0).
     controller : control.TransferFunction (dt=True), (num, den) in z⁻¹, or number
     omega : array_like, shape (n,)
         Frequencies in [0, π] rad/sample.
@@ -196,7 +191,8 @@ def worst_case_performance(
     if method not in _METHODS:
         raise InputError(f"method must be one of {_METHODS}, got {method!r}")
     measure = FourBlock() if measure is None else measure
-    ratio = measure_ratio(U, structure, controller, omega, measure)
+    ratio = measure_ratio(region, controller, omega, measure)
+    U, structure = region.ellipsoid, region.structure
     check_nominal_stability(structure, controller, U.center)
     whitening = U.whitening()
     nominal = ratio.evaluate(U.center)
@@ -393,8 +389,7 @@ class ValidationReport:
 
 
 def validate_controller(
-    U: Ellipsoid,
-    structure: PolynomialStructure,
+    region: UncertaintyRegion,
     controller: Any,
     omega: Any,
     gamma: Any,
@@ -409,8 +404,8 @@ def validate_controller(
 
     Parameters
     ----------
-    U : Ellipsoid
-    structure : PolynomialStructure
+    region : UncertaintyRegion
+        D: the ellipsoid U and the model structure.
     controller : control.TransferFunction (dt=True), (num, den) in z⁻¹, or number
     omega : array_like, shape (n,)
         Frequencies in [0, π] rad/sample.
@@ -428,7 +423,7 @@ def validate_controller(
     ValidationReport
         With ``plot(ax=None)`` and ``to_dict()``.
     """
-    result = worst_case_performance(U, structure, controller, omega, measure, method)
+    result = worst_case_performance(region, controller, omega, measure, method)
     gamma = as_float_array(np.atleast_1d(gamma), "gamma")
     if gamma.size == 1:
         gamma = np.full(result.omega.shape, gamma[0])
@@ -439,7 +434,7 @@ def validate_controller(
         )
     if np.any(gamma <= 0):
         raise InputError(f"gamma must be > 0, got minimum {gamma.min()}")
-    stability = is_robustly_stable(U, structure, controller, n_grid=n_grid)
+    stability = is_robustly_stable(region, controller, n_grid=n_grid)
     ratios = result.value / gamma
     worst = int(np.argmax(ratios))
     return ValidationReport(
@@ -455,5 +450,5 @@ def validate_controller(
         worst_ratio=float(ratios[worst]),
         measure=result.measure.label,
         method=method,
-        structure=structure,
+        structure=region.structure,
     )

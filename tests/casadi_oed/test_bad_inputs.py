@@ -43,14 +43,10 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
     data = oed.simulate(oed.Plant(OE22, THETA, 0.1), rng.standard_normal(400), rng=1)
     estimate = oed.identify(OE22, data)
     design = oed.least_costly_design(
-        FIR2,
-        [10.0, -9.0],
-        1.0,
-        500,
+        oed.Experiment(FIR2, [10.0, -9.0], 1.0, 500, setting="open"),
         [oed.ApplicationConstraint.moose2(np.eye(2), 100.0)],
-        oed.MASpectrum(3),
-        oed.ExcitationCost.input_power(),
-        setting="open",
+        spectrum=oed.MASpectrum(3),
+        cost=oed.ExcitationCost.input_power(),
     )
     model = mpc.LinearModel(np.array([[0.9]]), np.array([[1.0]]), np.array([[0.6]]))
     controller = mpc.MPC(model, mpc.MPCSettings(prediction_horizon=3))
@@ -144,7 +140,9 @@ def _c2_constraint(**changes: Any) -> oed.RobustPerformanceConstraint:
 
 def _design(constraints: Any) -> oed.Design:
     return oed.least_costly_design(
-        FIR2, [10.0, -9.0], 1.0, 500, constraints, oed.MASpectrum(2), setting="open"
+        oed.Experiment(FIR2, [10.0, -9.0], 1.0, 500, setting="open"),
+        constraints,
+        spectrum=oed.MASpectrum(2),
     )
 
 
@@ -363,7 +361,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
     ("Dataset u text", lambda w: oed.Dataset(u="abc", y=np.ones(3)), InputTypeError, ("u",)),
     (
         "Experiment N zero",
-        lambda w: oed.Experiment(oed.Plant(OE22, THETA, 0.1), n_samples=0),
+        lambda w: oed.Experiment.from_plant(oed.Plant(OE22, THETA, 0.1), n_samples=0),
         InputError,
         ("N",),
     ),
@@ -420,19 +418,21 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
     # -- information (item 11) -------------------------------------------------------
     (
         "information_matrix noise_variance text",
-        lambda w: oed.information_matrix(OE22, THETA, "abc", 100, 1.0),
+        lambda w: oed.information_matrix(oed.Experiment(OE22, THETA, "abc", 100), 1.0),
         InputTypeError,
         ("noise_variance",),
     ),
     (
         "information_matrix N zero",
-        lambda w: oed.information_matrix(OE22, THETA, 0.1, 0, 1.0),
+        lambda w: oed.information_matrix(oed.Experiment(OE22, THETA, 0.1, 0), 1.0),
         InputError,
         ("N",),
     ),
     (
         "information_matrix setting",
-        lambda w: oed.information_matrix(OE22, THETA, 0.1, 100, 1.0, setting="loop"),
+        lambda w: oed.information_matrix(
+            oed.Experiment(OE22, THETA, 0.1, 100, setting="loop"), 1.0
+        ),
         InputError,
         ("setting", "'loop'"),
     ),
@@ -494,9 +494,11 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
     ("MultisineSpectrum empty", lambda w: oed.MultisineSpectrum([]), InputError, ("frequencies",)),
     (
         "costless_duration N_max",
-        lambda w: costless_duration(FIR2, [10.0, -9.0], 1.0, [], 0.5, N_max=1),
+        lambda w: costless_duration(
+            oed.Experiment(FIR2, [10.0, -9.0], 1.0, setting="open"), [], n_samples_max=1
+        ),
         InputError,
-        ("N_max",),
+        ("n_samples_max",),
     ),
     # -- mpc (item 11) ---------------------------------------------------------------
     (

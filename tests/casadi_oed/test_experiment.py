@@ -93,21 +93,26 @@ def test_setting_is_inferred_from_the_controller_and_closed_needs_one():
     from casadi_oed.errors import InputError as _InputError
 
     plant = oed.Plant(oed.OE(nb=1, nf=1, nk=1), [0.36, -0.7], 0.1)
-    assert oed.Experiment(plant, 100).setting == "open"
-    assert oed.Experiment(plant, 100, controller_id=1.0).setting == "closed"
-    assert oed.Experiment(plant, 100, setting="stealth").setting == "stealth"
+    assert oed.Experiment.from_plant(plant, 100).setting == "open"
+    assert oed.Experiment.from_plant(plant, 100, controller_id=1.0).setting == "closed"
+    assert oed.Experiment.from_plant(plant, 100, setting="stealth").setting == "stealth"
     with pytest.raises(_InputError, match="setting='closed' needs controller_id"):
-        oed.Experiment(plant, 100, setting="closed")
+        oed.Experiment.from_plant(plant, 100, setting="closed")
     with pytest.raises(_InputError, match="setting='closed' needs controller_id"):
-        oed.information_matrix(plant.structure, plant.theta, 0.1, 100, 1.0, setting="closed")
+        oed.information_matrix(
+            oed.Experiment(plant.structure, plant.theta, 0.1, 100, setting="closed"), 1.0
+        )
     # Without a setting the open loop is what it computes, the same as asking for it.
     np.testing.assert_array_equal(
-        oed.information_matrix(plant.structure, plant.theta, 0.1, 100, 1.0),
-        oed.information_matrix(plant.structure, plant.theta, 0.1, 100, 1.0, setting="open"),
+        oed.information_matrix(oed.Experiment(plant.structure, plant.theta, 0.1, 100), 1.0),
+        oed.information_matrix(
+            oed.Experiment(plant.structure, plant.theta, 0.1, 100, setting="open"), 1.0
+        ),
     )
     design = oed.least_costly_design(
-        plant.structure, plant.theta, 0.1, 500,
-        oed.ApplicationConstraint.moose2(np.eye(2), 100.0), spectrum=oed.WhiteSpectrum(),
+        oed.Experiment(plant.structure, plant.theta, 0.1, 500),
+        oed.ApplicationConstraint.moose2(np.eye(2), 100.0),
+        spectrum=oed.WhiteSpectrum(),
         cost=oed.ExcitationCost.input_power(),
-    )  # fmt: skip
+    )
     assert design.setting == "open"

@@ -224,7 +224,9 @@ def test_one_sinusoid_or_a_constant_is_not_informative_for_oe22(line, seed):
     assert "steady state" in str(error) and "b1" in str(error) and "f1" in str(error)
     # The directions are exactly those the line spectrum cannot see, computed in the
     # frequency domain (6.6) at the same θ (OE with H = 1 in open loop: no noise part).
-    spectrum = informativity.multisine_information(OE22, error.theta, 0.1, [line], N=800)
+    spectrum = informativity.multisine_information(
+        informativity.Experiment(OE22, error.theta, 0.1, 800), [line]
+    )
     residual = np.linalg.norm(spectrum @ error.directions) / np.linalg.norm(spectrum)
     assert residual < 1e-8
 

@@ -68,12 +68,14 @@ def test_monte_carlo_agrees_with_asymptotic_covariance(study):
     plant = study.plant
     asymptotic = np.linalg.inv(
         information_matrix(
-            plant.structure,
-            plant.theta,
-            plant.noise_variance,
-            study.n_samples,
+            oed.Experiment(
+                plant.structure,
+                plant.theta,
+                plant.noise_variance,
+                study.n_samples,
+                controller_id=study.controller(),
+            ),
             1.0,
-            controller_id=study.controller(),
         )
     )
     norm = np.linalg.norm(asymptotic)

@@ -15,22 +15,32 @@ CONTROLLER = control.tf([0.1, 0.0], [1.0, -0.5], True)
 
 def test_c2_per_sample_information():
     # Case C2: OE G0 = 0.36 z⁻¹/(1 − 0.7 z⁻¹), λ = 0.1, unit white input.
-    information = information_matrix(oed.OE(1, 1), [0.36, -0.7], 0.1, 1, 1.0, setting="open")
+    information = information_matrix(
+        oed.Experiment(oed.OE(1, 1), [0.36, -0.7], 0.1, 1, setting="open"), 1.0
+    )
     expected = np.array([[19.60784, -9.68858], [-9.68858, 14.55730]])
     np.testing.assert_allclose(information, expected, rtol=1e-6)  # README gives 7 digits
 
 
 def test_fir_closed_form():
     # FIR, open loop, white input of variance s²: P⁻¹ = N s²/σ² I exactly.
-    information = information_matrix(oed.FIR(3), [1.0, 0.2, 0.1], 0.5, 100, 2.0, setting="open")
+    information = information_matrix(
+        oed.Experiment(oed.FIR(3), [1.0, 0.2, 0.1], 0.5, 100, setting="open"), 2.0
+    )
     np.testing.assert_allclose(information, 100 * 2.0 / 0.5 * np.eye(3), rtol=1e-12, atol=1e-10)
 
 
 def test_linear_in_n_and_in_the_spectrum():
     structure, theta = BJ
-    one = information_matrix(structure, theta, 0.1, 1, 1.0, CONTROLLER)
-    noise_only = information_matrix(structure, theta, 0.1, 1, 0.0, CONTROLLER)
-    three = information_matrix(structure, theta, 0.1, 7, 3.0, CONTROLLER)
+    one = information_matrix(
+        oed.Experiment(structure, theta, 0.1, 1, controller_id=CONTROLLER), 1.0
+    )
+    noise_only = information_matrix(
+        oed.Experiment(structure, theta, 0.1, 1, controller_id=CONTROLLER), 0.0
+    )
+    three = information_matrix(
+        oed.Experiment(structure, theta, 0.1, 7, controller_id=CONTROLLER), 3.0
+    )
     np.testing.assert_allclose(three, 7 * (3 * (one - noise_only) + noise_only), rtol=1e-9)
 
 
@@ -51,11 +61,15 @@ def test_matches_long_time_domain_simulation(closed):
     w = np.sqrt(0.8) * rng.standard_normal(n + 1)
     r = w[1:] + 0.5 * w[:-1]
     data = oed.simulate(oed.Plant(structure, theta, variance), r, controller=controller, rng=rng)
-    frequency = information_matrix(structure, theta, variance, n, spectrum, controller)
+    frequency = information_matrix(
+        oed.Experiment(structure, theta, variance, n, controller_id=controller), spectrum
+    )
     time = information_from_data(structure, theta, data, variance)
     error = np.linalg.norm(time - frequency) / np.linalg.norm(frequency)
     assert error < 0.02
-    noise_part = information_matrix(structure, theta, variance, n, 0.0, controller)
+    noise_part = information_matrix(
+        oed.Experiment(structure, theta, variance, n, controller_id=controller), 0.0
+    )
     assert_blocks_match(structure, theta, data, variance, frequency, noise_part)
 
 
@@ -91,8 +105,11 @@ def test_closed_loop_noise_contributes_information():
     # OE in closed loop: even with r = 0 the noise excites G through the controller
     # (F_v = −C S Λ_G ≠ 0), while in open loop r = 0 gives no information.
     structure, theta = oed.OE(1, 1), [0.36, -0.7]
-    closed = information_matrix(structure, theta, 0.1, 100, 0.0, control.tf([1.0], [1.0], True))
-    opened = information_matrix(structure, theta, 0.1, 100, 0.0, setting="open")
+    closed = information_matrix(
+        oed.Experiment(structure, theta, 0.1, 100, controller_id=control.tf([1.0], [1.0], True)),
+        0.0,
+    )
+    opened = information_matrix(oed.Experiment(structure, theta, 0.1, 100, setting="open"), 0.0)
     assert np.linalg.matrix_rank(closed) >= 1
     np.testing.assert_array_equal(opened, 0.0)
 
@@ -100,15 +117,17 @@ def test_closed_loop_noise_contributes_information():
 def test_bad_arguments():
     structure, theta = BJ
     with pytest.raises(InputError, match="setting"):
-        information_matrix(structure, theta, 0.1, 10, 1.0, setting="closed-loop")
+        information_matrix(oed.Experiment(structure, theta, 0.1, 10, setting="closed-loop"), 1.0)
     with pytest.raises(InputError, match="no controller"):
-        information_matrix(structure, theta, 0.1, 10, 1.0, CONTROLLER, setting="open")
+        information_matrix(
+            oed.Experiment(structure, theta, 0.1, 10, controller_id=CONTROLLER, setting="open"), 1.0
+        )
     with pytest.raises(InputError, match=">= 0"):
-        information_matrix(structure, theta, 0.1, 10, lambda w: np.cos(w))
+        information_matrix(oed.Experiment(structure, theta, 0.1, 10), lambda w: np.cos(w))
     with pytest.raises(InputError, match="noise_variance"):
-        information_matrix(structure, theta, -1.0, 10, 1.0)
+        information_matrix(oed.Experiment(structure, theta, -1.0, 10), 1.0)
     with pytest.raises(UnstableModelError):
-        information_matrix(structure, theta, 0.1, 10, 1.0, controller_id=50.0)
+        information_matrix(oed.Experiment(structure, theta, 0.1, 10, controller_id=50.0), 1.0)
 
 
 def test_stealth_information_matches_a_simulated_stealth_loop():
@@ -129,10 +148,18 @@ def test_stealth_information_matches_a_simulated_stealth_loop():
     y = lfilter(p["b"], p["f"], r) + lfilter(*loop["y_e"], e)
     u = r + lfilter(*loop["u_e"], e)
     time = information_from_data(structure, theta, oed.Dataset(u, y), variance)
-    frequency = information_matrix(structure, theta, variance, n, 1.0, CONTROLLER, "stealth")
+    frequency = information_matrix(
+        oed.Experiment(structure, theta, variance, n, controller_id=CONTROLLER, setting="stealth"),
+        1.0,
+    )
     assert np.linalg.norm(time - frequency) / np.linalg.norm(frequency) < 0.02
-    noise_part = information_matrix(structure, theta, variance, n, 0.0, CONTROLLER, "stealth")
+    noise_part = information_matrix(
+        oed.Experiment(structure, theta, variance, n, controller_id=CONTROLLER, setting="stealth"),
+        0.0,
+    )
     assert_blocks_match(structure, theta, oed.Dataset(u, y), variance, frequency, noise_part)
     # Without an LTI controller M_e is neglected (M_e ⪰ 0): a lower bound.
-    lower = information_matrix(structure, theta, variance, n, 1.0, None, "stealth")
+    lower = information_matrix(
+        oed.Experiment(structure, theta, variance, n, setting="stealth"), 1.0
+    )
     assert np.linalg.eigvalsh(frequency - lower).min() > -1e-6 * np.linalg.norm(frequency)

@@ -182,11 +182,8 @@ def test_theory_and_is_informative_agree_with_the_rank_of_6_6_on_random_cases():
         assert values[:rank].min(initial=1.0) > 10 * DEFAULT_TOLERANCE
         spectrum = oed.MultisineSpectrum(omega) if omega.size else 0.0
         result = is_informative(
-            structure,
-            theta,
-            variance,
+            oed.Experiment(structure, theta, variance, controller_id=controller),
             spectrum,
-            controller,
             powers=powers if omega.size else None,
         )
         label = f"{structure!r}, C={controller}, omega={omega}"
@@ -194,8 +191,10 @@ def test_theory_and_is_informative_agree_with_the_rank_of_6_6_on_random_cases():
         assert bool(result) == (rank == k), label
         assert result.directions.shape == (k, k - rank)
         assert predicted_rank(structure, theta, omega, controller) == rank, label
-        theory = minimum_sinusoids(structure, theta, controller)
-        assert theory == minimum_sinusoids(structure, theta, controller, method="rank", rng=rng)
+        theory = minimum_sinusoids(oed.Experiment(structure, theta, 1.0, controller_id=controller))
+        assert theory == minimum_sinusoids(
+            oed.Experiment(structure, theta, 1.0, controller_id=controller), method="rank", rng=rng
+        )
         outcomes[rank == k] += 1
         kinds.add((type(structure).__name__, controller is None))
     assert min(outcomes.values()) >= 8  # both outcomes well represented
@@ -212,7 +211,7 @@ def test_theory_and_is_informative_agree_with_the_rank_of_6_6_on_random_cases():
 def test_lines_at_zero_and_pi_contribute_rank_one(omega, rank):
     # FIR(3) in open loop: (6.6) is Σ p_i Re[λλᴴ](ω_i), λ = (e^{-jω}, e^{-2jω}, e^{-3jω}).
     structure, theta = oed.FIR(3), [1.0, 0.5, 0.2]
-    result = is_informative(structure, theta, 0.1, oed.MultisineSpectrum(omega))
+    result = is_informative(oed.Experiment(structure, theta, 0.1), oed.MultisineSpectrum(omega))
     assert result.rank == rank == predicted_rank(structure, theta, omega)
     assert min(excitation_points(omega), 3) == rank  # a line at 0, π counts once
     reference, _ = reference_rank(
@@ -227,9 +226,14 @@ def test_a_constant_suffices_when_one_condition_is_missing():
     structure, theta = oed.ARX(2, 2), [-1.2, 0.5, 1.0, 0.4]
     controller = ([0.3, -0.1], [1.0])
     assert required_richness(structure, theta, controller) == 1
-    assert not informative_without_excitation(structure, theta, 0.1, controller)
-    assert is_informative(structure, theta, 0.1, oed.MultisineSpectrum([0.0]), controller)
-    assert minimum_sinusoids(structure, theta, controller) == 1
+    assert not informative_without_excitation(
+        oed.Experiment(structure, theta, 0.1, controller_id=controller)
+    )
+    assert is_informative(
+        oed.Experiment(structure, theta, 0.1, controller_id=controller),
+        oed.MultisineSpectrum([0.0]),
+    )
+    assert minimum_sinusoids(oed.Experiment(structure, theta, 1.0, controller_id=controller)) == 1
 
 
 def test_an_integrator_blocks_the_line_at_zero():
@@ -239,8 +243,17 @@ def test_an_integrator_blocks_the_line_at_zero():
     controller = control.tf([0.05, 0.0], [1.0, -1.0], True)
     assert required_richness(structure, theta, controller) == 1
     assert excitation_points([0.0], controller) == 0
-    assert is_informative(structure, theta, 0.1, oed.MultisineSpectrum([0.0]), controller).rank == 3
-    assert is_informative(structure, theta, 0.1, oed.MultisineSpectrum([0.7]), controller)
+    assert (
+        is_informative(
+            oed.Experiment(structure, theta, 0.1, controller_id=controller),
+            oed.MultisineSpectrum([0.0]),
+        ).rank
+        == 3
+    )
+    assert is_informative(
+        oed.Experiment(structure, theta, 0.1, controller_id=controller),
+        oed.MultisineSpectrum([0.7]),
+    )
     assert predicted_rank(structure, theta, [0.0], controller) == 3
 
 
@@ -265,7 +278,9 @@ def test_controller_complexity_flips_costless_identification(numerator, denomina
     plant = oed.Plant(structure, theta, 0.1)
     assert required_richness(structure, theta, controller) == richness
     assert costless_identification_possible(structure, controller) == (richness == 0)
-    result = informative_without_excitation(structure, theta, 0.1, controller)
+    result = informative_without_excitation(
+        oed.Experiment(structure, theta, 0.1, controller_id=controller)
+    )
     assert result.rank == structure.n_params - richness
     # The data say the same: r = 0, u = −C y exactly.
     data = oed.simulate(plant, np.zeros(4000), controller=controller, rng=7)
@@ -303,7 +318,14 @@ def test_delay_and_armax_thresholds():
         ((np.array([0.3, -0.1]), np.array([1.0])), True),
     ):
         assert costless_identification_possible(structure, controller, theta) == costless
-        assert bool(informative_without_excitation(structure, theta, 0.1, controller)) == costless
+        assert (
+            bool(
+                informative_without_excitation(
+                    oed.Experiment(structure, theta, 0.1, controller_id=controller)
+                )
+            )
+            == costless
+        )
         data = oed.simulate(plant, np.zeros(5000), controller=controller, rng=3)
         if costless:
             estimate = oed.identify(structure, data)
@@ -316,7 +338,9 @@ def test_delay_and_armax_thresholds():
     structure, theta = oed.ARX(2, 2, nk=2), np.array([-1.2, 0.5, 1.0, 0.4])
     controller = (np.array([0.2, -0.05]), np.array([1.0]))
     assert required_richness(structure, theta, controller) == 0
-    assert informative_without_excitation(structure, theta, 0.1, controller)
+    assert informative_without_excitation(
+        oed.Experiment(structure, theta, 0.1, controller_id=controller)
+    )
 
 
 def test_output_error_structures_need_only_a_nonzero_controller():
@@ -327,9 +351,13 @@ def test_output_error_structures_need_only_a_nonzero_controller():
     ):
         assert required_richness(structure, theta) == structure.nb + structure.nf
         assert costless_identification_possible(structure, 0.2, theta)
-        assert informative_without_excitation(structure, theta, 0.1, 0.2)
-        assert minimum_sinusoids(structure, theta, 0.2) == 0
-        assert minimum_sinusoids(structure, theta) == -(-(structure.nb + structure.nf) // 2)
+        assert informative_without_excitation(
+            oed.Experiment(structure, theta, 0.1, controller_id=0.2)
+        )
+        assert minimum_sinusoids(oed.Experiment(structure, theta, 1.0, controller_id=0.2)) == 0
+        assert minimum_sinusoids(oed.Experiment(structure, theta, 1.0)) == -(
+            -(structure.nb + structure.nf) // 2
+        )
 
 
 def test_bj_costless_is_local_not_global():
@@ -338,7 +366,7 @@ def test_bj_costless_is_local_not_global():
     structure, gain = oed.BJ(1, 1, 1, 1), 0.3
     b, c, d, f = 1.0, 0.3, -0.5, -0.7
     theta, swapped = np.array([b, c, d, f]), np.array([b + (f - c) / gain, f, d, c])
-    assert informative_without_excitation(structure, theta, 0.1, gain)
+    assert informative_without_excitation(oed.Experiment(structure, theta, 0.1, controller_id=gain))
     data = oed.simulate(oed.Plant(structure, theta, 0.1), np.zeros(3000), controller=gain, rng=5)
     eps = structure.prediction_error(theta, data.u, data.y)
     np.testing.assert_allclose(structure.prediction_error(swapped, data.u, data.y), eps, atol=1e-9)
@@ -353,9 +381,12 @@ def test_armax_common_roots_of_a_and_c_raise_the_richness():
     theta = np.array([-0.7, 0.3, 1.0, 0.5, -0.7, 0.3])
     assert required_richness(structure, theta) == 4
     assert required_richness(structure) == 2  # generic
-    assert minimum_sinusoids(structure, theta) == 2
-    assert minimum_sinusoids(structure, theta, method="rank") == 2
-    assert is_informative(structure, theta, 1.0, oed.MultisineSpectrum([1.0])).rank == 4
+    assert minimum_sinusoids(oed.Experiment(structure, theta, 1.0)) == 2
+    assert minimum_sinusoids(oed.Experiment(structure, theta, 1.0), method="rank") == 2
+    assert (
+        is_informative(oed.Experiment(structure, theta, 1.0), oed.MultisineSpectrum([1.0])).rank
+        == 4
+    )
     assert predicted_rank(structure, theta, [1.0]) == 4
 
 
@@ -364,7 +395,12 @@ def test_common_factor_of_the_controller_is_cancelled():
     common = np.array([1.0, -0.4])
     controller = (np.convolve([0.3, -0.1], common), common)  # = 0.3 − 0.1 z⁻¹
     assert required_richness(structure, theta, controller) == 1
-    assert informative_without_excitation(structure, theta, 0.1, controller).rank == 3
+    assert (
+        informative_without_excitation(
+            oed.Experiment(structure, theta, 0.1, controller_id=controller)
+        ).rank
+        == 3
+    )
 
 
 def test_no_closed_form_falls_back_to_the_rank_with_a_warning():
@@ -373,16 +409,21 @@ def test_no_closed_form_falls_back_to_the_rank_with_a_warning():
     with pytest.raises(InputError, match="B and F share a root"):
         required_richness(structure, theta)
     with pytest.warns(NonGenericWarning, match="B and F"), pytest.raises(NotInformativeError):
-        minimum_sinusoids(structure, theta)
+        minimum_sinusoids(oed.Experiment(structure, theta, 1.0))
     # A structure outside the table (na and nf both > 0) and the stealth setting.
     general = oed.PolynomialStructure(na=1, nb=1, nf=1)
     with pytest.warns(NonGenericWarning, match="no closed form"):
-        assert minimum_sinusoids(general, [-0.5, 1.0, -0.3]) == 1
+        assert minimum_sinusoids(oed.Experiment(general, [-0.5, 1.0, -0.3], 1.0)) == 1
     with pytest.warns(NonGenericWarning, match="stealth"):
-        assert minimum_sinusoids(oed.OE(2, 2), [1.0, 0.5, -0.7, 0.3], setting="stealth") == 2
+        assert (
+            minimum_sinusoids(
+                oed.Experiment(oed.OE(2, 2), [1.0, 0.5, -0.7, 0.3], 1.0, setting="stealth")
+            )
+            == 2
+        )
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the theory path warns about nothing
-        assert minimum_sinusoids(oed.OE(2, 2), [1.0, 0.5, -0.7, 0.3]) == 2
+        assert minimum_sinusoids(oed.Experiment(oed.OE(2, 2), [1.0, 0.5, -0.7, 0.3], 1.0)) == 2
 
 
 # -- the exact line spectrum ----------------------------------------------------------------
@@ -397,10 +438,12 @@ def test_multisine_information_matches_a_time_domain_average():
     u = spectrum.realize(powers, n)
     data = oed.simulate(oed.Plant(structure, theta, variance), u, rng=0)
     time = information_from_data(structure, theta, data, variance) / n
-    lines = multisine_information(structure, theta, variance, spectrum, powers, setting="open")
+    lines = multisine_information(
+        oed.Experiment(structure, theta, variance, setting="open"), spectrum, powers
+    )
     assert np.linalg.norm(time - lines) / np.linalg.norm(lines) < 5e-3
     assert np.allclose(
-        multisine_information(structure, theta, variance, spectrum, 2 * powers, N=10),
+        multisine_information(oed.Experiment(structure, theta, variance, 10), spectrum, 2 * powers),
         20 * lines,
     )
 
@@ -410,11 +453,11 @@ def test_multisine_information_matches_a_time_domain_average():
 
 def test_result_object():
     structure, theta = ARX_CASE
-    bad = informative_without_excitation(structure, theta, 0.1, 0.3)
+    bad = informative_without_excitation(oed.Experiment(structure, theta, 0.1, controller_id=0.3))
     assert not bad and bad.rank == 2 and bad.n_params == 4
     assert bad.smallest_relative_eigenvalue < 1e-12
     assert "not informative" in str(bad) and "b1" in bad.describe()
-    good = is_informative(structure, theta, 0.1, 1.0, 0.3)  # white r
+    good = is_informative(oed.Experiment(structure, theta, 0.1, controller_id=0.3), 1.0)  # white r
     assert good and good.directions.shape == (4, 0)
     assert str(good).startswith("informative: rank 4/4")
     assert good.information.shape == (4, 4) and good.parameter_names == ["a1", "a2", "b1", "b2"]
@@ -424,34 +467,50 @@ def test_bad_arguments():
     structure, theta = ARX_CASE
     multisine = oed.MultisineSpectrum([1.0, 2.0])
     cases = [
-        (InputError, "tolerance", lambda: is_informative(structure, theta, 1, 1.0, tolerance=2)),
+        (
+            InputError,
+            "tolerance",
+            lambda: is_informative(oed.Experiment(structure, theta, 1), 1.0, tolerance=2),
+        ),
         (
             InputTypeError,
             "tolerance",
-            lambda: is_informative(structure, theta, 1, 1.0, tolerance="x"),
-        ),
-        (InputError, "powers", lambda: is_informative(structure, theta, 1, 1.0, powers=[1.0])),
-        (
-            InputError,
-            "powers must be 2 line variances",
-            lambda: is_informative(structure, theta, 1, multisine, powers=[1.0]),
+            lambda: is_informative(oed.Experiment(structure, theta, 1), 1.0, tolerance="x"),
         ),
         (
             InputError,
             "powers",
-            lambda: is_informative(structure, theta, 1, multisine, powers=[1, -1]),
+            lambda: is_informative(oed.Experiment(structure, theta, 1), 1.0, powers=[1.0]),
+        ),
+        (
+            InputError,
+            "powers must be 2 line variances",
+            lambda: is_informative(oed.Experiment(structure, theta, 1), multisine, powers=[1.0]),
+        ),
+        (
+            InputError,
+            "powers",
+            lambda: is_informative(oed.Experiment(structure, theta, 1), multisine, powers=[1, -1]),
         ),
         (
             InputTypeError,
             "MASpectrum",
-            lambda: multisine_information(structure, theta, 1, oed.MASpectrum(3)),
+            lambda: multisine_information(oed.Experiment(structure, theta, 1), oed.MASpectrum(3)),
         ),
-        (InputError, "frequencies", lambda: multisine_information(structure, theta, 1, [4.0])),
-        (InputError, "method", lambda: minimum_sinusoids(structure, theta, method="guess")),
+        (
+            InputError,
+            "frequencies",
+            lambda: multisine_information(oed.Experiment(structure, theta, 1), [4.0]),
+        ),
+        (
+            InputError,
+            "method",
+            lambda: minimum_sinusoids(oed.Experiment(structure, theta, 1.0), method="guess"),
+        ),
         (
             InputError,
             "controller",
-            lambda: informative_without_excitation(structure, theta, 1, None),
+            lambda: informative_without_excitation(oed.Experiment(structure, theta, 1)),
         ),
         (InputError, "controller", lambda: costless_identification_possible(structure, None)),
         (
@@ -465,12 +524,20 @@ def test_bad_arguments():
             lambda: required_richness(structure, theta, 0.3, setting="open"),
         ),
         (InputTypeError, "structure", lambda: required_richness("ARX", theta)),
-        (InputError, "noise_variance", lambda: is_informative(structure, theta, -1.0, 1.0)),
-        (DimensionError, "theta", lambda: is_informative(structure, theta[:3], 1.0, 1.0)),
+        (
+            InputError,
+            "noise_variance",
+            lambda: is_informative(oed.Experiment(structure, theta, -1.0), 1.0),
+        ),
+        (
+            DimensionError,
+            "theta",
+            lambda: is_informative(oed.Experiment(structure, theta[:3], 1.0), 1.0),
+        ),
         (
             UnstableModelError,
             "controller",
-            lambda: is_informative(structure, theta, 1.0, 1.0, 50.0),
+            lambda: is_informative(oed.Experiment(structure, theta, 1.0, controller_id=50.0), 1.0),
         ),
     ]
     for error, word, call in cases:

@@ -70,13 +70,9 @@ def test_spectra_and_signal_plots():
 
     def design(spectrum):
         return least_costly_design(
-            oed.FIR(2),
-            [10.0, -9.0],
-            1.0,
-            500,
+            oed.Experiment(oed.FIR(2), [10.0, -9.0], 1.0, 500, setting="open"),
             [ApplicationConstraint(np.array([[1.0, 0.5], [0.5, 1.0]]), 0.01)],
-            spectrum,
-            setting="open",
+            spectrum=spectrum,
         )
 
     shaped, lines = design(MASpectrum(4)), design(MultisineSpectrum([0.5, 2.0]))

@@ -72,10 +72,11 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
         identified = oed.Estimate.load(tmp_path / f"mpc_estimate_{name}.json")
         np.testing.assert_array_equal(identified.theta, result["theta"])
         ellipsoid = identified.ellipsoid(0.95)
-        stable = bool(is_robustly_stable(ellipsoid, plant.structure, controller))
+        stable = bool(
+            is_robustly_stable(oed.UncertaintyRegion(ellipsoid, plant.structure), controller)
+        )
         worst = worst_case_performance(
-            ellipsoid,
-            plant.structure,
+            oed.UncertaintyRegion(ellipsoid, plant.structure),
             controller,
             omega,
             method="lmi",

@@ -178,7 +178,9 @@ def test_from_design_realises_a_stealth_design():
     hessian = np.array([[3.4468, -2.4934], [-2.4934, 6.3054]])
     constraint = oed.ApplicationConstraint.moose2(hessian, 20.0, 0.95)
     design = oed.least_costly_design(
-        OE, THETA0, 1.0, 500, [constraint], oed.MASpectrum(5), setting="stealth"
+        oed.Experiment(OE, THETA0, 1.0, 500, setting="stealth"),
+        [constraint],
+        spectrum=oed.MASpectrum(5),
     )
     stealth = mpc.Stealth.from_design(mpc.LinearController(0.5), design, rng=0)
     assert stealth.excitation.size == 500
@@ -191,7 +193,9 @@ def test_from_design_realises_a_stealth_design():
     with pytest.raises(InputError, match="excitation is given twice"):
         mpc.simulate_closed_loop(plant, stealth, 10, rng=1, excitation=np.ones(10))
     closed = oed.least_costly_design(
-        OE, THETA0, 1.0, 500, [constraint], oed.MASpectrum(5), controller_id=0.5
+        oed.Experiment(OE, THETA0, 1.0, 500, controller_id=0.5),
+        [constraint],
+        spectrum=oed.MASpectrum(5),
     )
     with pytest.raises(InputError, match="setting must be 'stealth'"):
         mpc.Stealth.from_design(mpc.LinearController(0.5), closed, rng=0)
@@ -241,10 +245,14 @@ def test_stealth_information_formula_matches_the_monte_carlo_covariance():
     hessian = np.array([[3.4468, -2.4934], [-2.4934, 6.3054]])
     constraint = oed.ApplicationConstraint.moose2(hessian, 20.0, 0.95)
     design = oed.least_costly_design(
-        OE, THETA0, 1.0, 500, [constraint], oed.MASpectrum(5), setting="stealth"
+        oed.Experiment(OE, THETA0, 1.0, 500, setting="stealth"),
+        [constraint],
+        spectrum=oed.MASpectrum(5),
     )
     study = StealthStudy(design)
-    excitation = oed.information_matrix(OE, THETA0, 1.0, 500, design.spectrum, setting="stealth")
+    excitation = oed.information_matrix(
+        oed.Experiment(OE, THETA0, 1.0, 500, setting="stealth"), design.spectrum
+    )
     np.testing.assert_allclose(excitation, design.information, rtol=1e-8)
     m_e = noise_information(study, 40, np.random.default_rng(11))
     predicted = np.linalg.inv(excitation + m_e)

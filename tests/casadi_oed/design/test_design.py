@@ -27,14 +27,10 @@ def test_case_c3_minimum_input_power(lags):
     case = case_c3()
     expected = dict(zip(case.lags, case.min_power, strict=True))[lags]
     design = least_costly_design(
-        C2_STRUCTURE,
-        C2_THETA,
-        0.1,
-        500,
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, setting="open"),
         [c3_constraint(np.asarray(case.omega))],
         spectrum=MASpectrum(lags),
         cost=ExcitationCost.input_power(),
-        setting="open",
     )
     assert design.cost == pytest.approx(expected, rel=1e-4)
     assert design.passed and design.power == pytest.approx(design.cost, rel=1e-9)
@@ -47,17 +43,17 @@ def test_case_c3_active_constraint_matches_the_exact_worst_case():
     case = case_c3()
     omega = np.asarray(case.omega)
     design = least_costly_design(
-        C2_STRUCTURE,
-        C2_THETA,
-        0.1,
-        500,
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, setting="open"),
         [c3_constraint(omega)],
         spectrum=MASpectrum(10),
         cost=ExcitationCost.input_power(),
-        setting="open",
     )
     result = worst_case_performance(
-        design.ellipsoid(0.95), C2_STRUCTURE, 1.0, omega, ComplementarySensitivity(), "lmi"
+        oed.UncertaintyRegion(design.ellipsoid(0.95), C2_STRUCTURE),
+        1.0,
+        omega,
+        ComplementarySensitivity(),
+        "lmi",
     )
     g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
     ratio = result.value / np.abs(g / (1 + g))
@@ -72,14 +68,12 @@ def test_case_c4_application_constraint_closed_form(rho):
 
     def design_with(spectrum):
         return least_costly_design(
-            oed.FIR(2, 1),
-            case.theta0,
-            case.noise_variance,
-            case.n_samples,
+            oed.Experiment(
+                oed.FIR(2, 1), case.theta0, case.noise_variance, case.n_samples, setting="open"
+            ),
             [constraint],
             spectrum=spectrum,
             cost=ExcitationCost.input_power(),
-            setting="open",
         )
 
     white = design_with(WhiteSpectrum())
@@ -97,14 +91,12 @@ def test_case_c4_diagonal_hessian_white_is_optimal():
     constraint = ApplicationConstraint.moose2(np.diag([0.0, 1.0]), case.gamma, case.alpha)
     costs = [
         least_costly_design(
-            oed.FIR(2, 1),
-            case.theta0,
-            case.noise_variance,
-            case.n_samples,
+            oed.Experiment(
+                oed.FIR(2, 1), case.theta0, case.noise_variance, case.n_samples, setting="open"
+            ),
             [constraint],
             spectrum=spectrum,
             cost=ExcitationCost.input_power(),
-            setting="open",
         ).cost
         for spectrum in (WhiteSpectrum(), MASpectrum(5))
     ]
@@ -113,9 +105,11 @@ def test_case_c4_diagonal_hessian_white_is_optimal():
 
 def test_designed_information_matches_6_6_for_the_realised_spectrum():
     design = least_costly_design(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint()], spectrum=MASpectrum(5)
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [c3_constraint()], spectrum=MASpectrum(5)
     )
-    direct = information_matrix(C2_STRUCTURE, C2_THETA, 0.1, 500, lambda w: design.spectrum(w))
+    direct = information_matrix(
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), lambda w: design.spectrum(w)
+    )
     np.testing.assert_allclose(design.information, direct, rtol=1e-8)
 
 
@@ -134,11 +128,14 @@ def test_refinement_fixes_a_design_solved_on_a_too_coarse_grid():
 
     constraint = RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, notched, coarse)
     once = LeastCostlyProblem(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [constraint], MASpectrum(3), ExcitationCost(), None
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500),
+        [constraint],
+        MASpectrum(3),
+        ExcitationCost(),
     ).solve()
     assert not once.passed
     design = least_costly_design(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [constraint], spectrum=MASpectrum(3)
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [constraint], spectrum=MASpectrum(3)
     )
     assert design.passed and len(design.solver["refinements"]) >= 1
     assert design.cost > once.cost
@@ -148,14 +145,10 @@ def test_weighted_variance_and_power_bound_hold_after_design():
     omega = np.linspace(0.01, np.pi, 30)
     structure, theta = oed.OE(2, 2), np.array([1.0, 0.5, -1.5, 0.7])
     design = least_costly_design(
-        structure,
-        theta,
-        0.1,
-        1000,
+        oed.Experiment(structure, theta, 0.1, 1000, setting="open"),
         [WeightedVarianceConstraint(1.0, 0.3, omega), PowerBound("u", 50.0)],
         spectrum=MASpectrum(8),
         cost=ExcitationCost.input_power(),
-        setting="open",
     )
     assert design.passed
     gradient, _ = structure.gradients(theta, np.linspace(0.01, np.pi, 500))
@@ -170,27 +163,26 @@ def test_weighted_variance_and_power_bound_hold_after_design():
 def test_re_solving_for_a_new_theta_init_equals_a_fresh_build():
     constraints = [c3_constraint(factor=1.3)]
     problem = LeastCostlyProblem(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, constraints, MASpectrum(4), ExcitationCost(), 0.5
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, controller_id=0.5),
+        constraints,
+        MASpectrum(4),
+        ExcitationCost(),
     )
     problem.solve()
     moved = C2_THETA + np.array([0.02, -0.01])
     resolved = problem.solve(moved)
     fresh = LeastCostlyProblem(
-        C2_STRUCTURE,
-        moved,
-        0.1,
-        500,
+        oed.Experiment(C2_STRUCTURE, moved, 0.1, 500, controller_id=0.5),
         [c3_constraint(factor=1.3)],
         MASpectrum(4),
         ExcitationCost(),
-        0.5,
     ).solve()
     assert resolved.cost == pytest.approx(fresh.cost, rel=1e-5)
 
 
 def test_design_round_trips_through_json(tmp_path):
     design = least_costly_design(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint()], spectrum=MASpectrum(3)
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [c3_constraint()], spectrum=MASpectrum(3)
     )
     loaded = oed.Design.load(design.save(tmp_path / "design.json"))
     np.testing.assert_array_equal(loaded.coefficients, design.coefficients)
@@ -254,14 +246,10 @@ def test_design_round_trip_keeps_types_and_settings(tmp_path, spectrum, controll
     controller = controllers[controller_id]
     constraint = ApplicationConstraint(np.eye(2), gamma=0.01)
     design = least_costly_design(
-        C2_STRUCTURE,
-        C2_THETA,
-        0.1,
-        500,
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, controller_id=controller),
         [constraint],
         spectrum=spectrum,
         cost=ExcitationCost.input_power(),
-        controller_id=controller,
     )
     loaded = oed.Design.load(design.save(tmp_path / "design.json"))
     assert_same_design(loaded, design)
@@ -271,7 +259,7 @@ def test_design_round_trip_keeps_types_and_settings(tmp_path, spectrum, controll
 
 def test_realisations_have_the_designed_spectrum():
     design = least_costly_design(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint()], spectrum=MASpectrum(5)
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [c3_constraint()], spectrum=MASpectrum(5)
     )
     r = design.realize(200_000, rng=0)
     lags = np.arange(5)
@@ -291,7 +279,9 @@ def test_realisations_have_the_designed_spectrum():
 def test_gamma_below_nominal_names_the_smallest_feasible_gamma():
     with pytest.raises(InfeasibleDesignError) as caught:
         least_costly_design(
-            C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint(factor=0.99)], spectrum=MASpectrum(3)
+            oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500),
+            [c3_constraint(factor=0.99)],
+            spectrum=MASpectrum(3),
         )
     omega = np.linspace(1e-3, np.pi, 40)
     g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
@@ -305,13 +295,9 @@ def test_spectrum_that_cannot_excite_enough():
     # One sinusoid gives rank 2 in open loop; OE(2, 2) has four parameters.
     with pytest.raises(NotInformativeError) as caught:
         least_costly_design(
-            oed.OE(2, 2),
-            [1.0, 0.5, -1.5, 0.7],
-            0.1,
-            500,
+            oed.Experiment(oed.OE(2, 2), [1.0, 0.5, -1.5, 0.7], 0.1, 500, setting="open"),
             [ApplicationConstraint(np.eye(4), 1.0)],
             spectrum=MultisineSpectrum([0.5]),
-            setting="open",
         )
     assert caught.value.directions.shape == (4, 2)
 
@@ -319,19 +305,18 @@ def test_spectrum_that_cannot_excite_enough():
 def test_power_bound_too_tight_is_infeasible():
     with pytest.raises(InfeasibleDesignError, match="power of r"):
         least_costly_design(
-            C2_STRUCTURE,
-            C2_THETA,
-            0.1,
-            500,
+            oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, setting="open"),
             [c3_constraint(), PowerBound("r", 0.01)],
             spectrum=MASpectrum(3),
-            setting="open",
         )
 
 
 def test_solver_failure_raises_solver_error_with_its_status(monkeypatch):
     problem = LeastCostlyProblem(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [c3_constraint()], MASpectrum(2), ExcitationCost()
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500),
+        [c3_constraint()],
+        MASpectrum(2),
+        ExcitationCost(),
     )
     monkeypatch.setattr(problem, "_solve_with_fallback", lambda: ("user_limit", "CLARABEL"))
     with pytest.raises(SolverError) as caught:
@@ -355,7 +340,9 @@ def test_monte_carlo_validation_on_the_identified_ellipsoid():
     assert constraint.radius_factor == 2.0
     controller_id = 0.5
     design = least_costly_design(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, [constraint], MASpectrum(5), controller_id=controller_id
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, controller_id=controller_id),
+        [constraint],
+        spectrum=MASpectrum(5),
     )
     plant = oed.Plant(C2_STRUCTURE, C2_THETA, 0.1)
     rng = np.random.default_rng(7)
@@ -364,7 +351,7 @@ def test_monte_carlo_validation_on_the_identified_ellipsoid():
         data = oed.simulate(plant, design.realize(rng=rng), controller=controller_id, rng=rng)
         ellipsoid = oed.identify(C2_STRUCTURE, data).ellipsoid(0.95)
         worst = worst_case_performance(
-            ellipsoid, C2_STRUCTURE, 1.0, omega, ComplementarySensitivity()
+            oed.UncertaintyRegion(ellipsoid, C2_STRUCTURE), 1.0, omega, ComplementarySensitivity()
         )
         passed += bool(np.all(worst.value <= bound))
     alpha = 0.95
@@ -378,10 +365,7 @@ def test_relative_model_error_design_holds_on_sampled_plants():
 
     omega = np.linspace(1e-3, np.pi, 40)
     design = least_costly_design(
-        C2_STRUCTURE,
-        C2_THETA,
-        0.1,
-        500,
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, setting="open"),
         [
             RobustPerformanceConstraint(
                 RelativeModelError(weight=1.0), 1.0, 0.1, omega, radius_factor=SEED_RADIUS_FACTOR
@@ -389,7 +373,6 @@ def test_relative_model_error_design_holds_on_sampled_plants():
         ],
         spectrum=MASpectrum(5),
         cost=ExcitationCost.input_power(),
-        setting="open",
     )
     assert design.passed
     g0, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
@@ -406,17 +389,13 @@ def test_relative_model_error_design_holds_on_sampled_plants():
 def test_stealth_design_information_is_the_stealth_formula():
     omega = np.linspace(1e-3, np.pi, 40)
     design = least_costly_design(
-        C2_STRUCTURE,
-        C2_THETA,
-        0.1,
-        500,
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, controller_id=0.5, setting="stealth"),
         [RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, 0.6, omega)],
         spectrum=MASpectrum(5),
-        controller_id=0.5,
-        setting="stealth",
     )
     direct = information_matrix(
-        C2_STRUCTURE, C2_THETA, 0.1, 500, lambda w: design.spectrum(w), 0.5, "stealth"
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500, controller_id=0.5, setting="stealth"),
+        lambda w: design.spectrum(w),
     )
     np.testing.assert_allclose(design.information, direct, rtol=1e-9)
     assert design.passed
@@ -480,7 +459,9 @@ def test_transfer_function_weight_is_exact_between_grid_points_case_c1():
     omega = np.linspace(1e-3, np.pi, 40)
     constraint = WeightedVarianceConstraint(weight, 0.1, omega)
     design = least_costly_design(
-        structure, theta, 0.1, 500, [constraint], spectrum=MASpectrum(1), controller_id=controller
+        oed.Experiment(structure, theta, 0.1, 500, controller_id=controller),
+        [constraint],
+        spectrum=MASpectrum(1),
     )
     fine = np.linspace(1e-3, np.pi, 20000)
     gradient, _ = structure.gradients(theta, fine)
@@ -512,13 +493,18 @@ def test_per_frequency_gamma_refinement_is_neither_infeasible_nor_chasing_case_c
         oed.Sensitivity(), controller, 1.1 * nominal(omega, "S"), omega
     )
     design = least_costly_design(
-        structure, theta, 0.1, 500, [sensitivity], spectrum=MASpectrum(10), controller_id=controller
+        oed.Experiment(structure, theta, 0.1, 500, controller_id=controller),
+        [sensitivity],
+        spectrum=MASpectrum(10),
     )
     assert design.passed
     # The exact requirement holds on a fine independent grid, including those gaps.
     fine = np.union1d(np.geomspace(1e-3, 0.2, 400), np.linspace(1e-3, np.pi, 2000))
     worst = worst_case_performance(
-        design.ellipsoid(0.95), structure, controller, fine, measure=oed.Sensitivity()
+        oed.UncertaintyRegion(design.ellipsoid(0.95), structure),
+        controller,
+        fine,
+        measure=oed.Sensitivity(),
     )
     assert np.max(worst.value / (1.1 * nominal(fine, "S"))) <= 1.0 + 1e-3
     # A smooth requirement (1.1 |T0| on 100 frequencies, MA(30), σ² = 0.05): the
@@ -528,9 +514,9 @@ def test_per_frequency_gamma_refinement_is_neither_infeasible_nor_chasing_case_c
     complementary = RobustPerformanceConstraint(
         ComplementarySensitivity(), controller, 1.1 * nominal(omega, "T"), omega
     )
-    args = (structure, theta, 0.05, 500, [complementary])
-    grid_only = LeastCostlyProblem(*args, MASpectrum(30), ExcitationCost(), controller).solve()
-    refined = least_costly_design(*args, spectrum=MASpectrum(30), controller_id=controller)
+    args = (oed.Experiment(structure, theta, 0.05, 500, controller_id=controller), [complementary])
+    grid_only = LeastCostlyProblem(*args, MASpectrum(30), ExcitationCost()).solve()
+    refined = least_costly_design(*args, spectrum=MASpectrum(30))
     assert refined.passed and grid_only.cost <= refined.cost <= 1.02 * grid_only.cost
 
 
@@ -541,7 +527,9 @@ def test_vector_gamma_below_nominal_names_the_frequency_and_the_gamma_needed():
     gamma[7] = 0.9 * np.abs(g / (1 + g))[7]
     constraint = RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, gamma, omega)
     with pytest.raises(InfeasibleDesignError) as caught:
-        least_costly_design(C2_STRUCTURE, C2_THETA, 0.1, 500, [constraint], spectrum=MASpectrum(3))
+        least_costly_design(
+            oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [constraint], spectrum=MASpectrum(3)
+        )
     message = str(caught.value)
     assert f"omega = {omega[7]:.6g}" in message and "a frequency of the given grid" in message
     assert f"gamma(omega) > {np.abs(g / (1 + g))[7]:.6g} is needed there" in message

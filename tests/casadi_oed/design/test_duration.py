@@ -20,8 +20,12 @@ RICH_CONTROLLER = control.tf([0.3, -0.1, 0.05], [1.0, 0.0, 0.0], True)
 def test_costless_duration_matches_the_generalised_eigenvalue():
     hessian = np.diag([1.0, 2.0, 0.5, 1.0])
     constraint = ApplicationConstraint(hessian, gamma=0.01)
-    n_star = costless_duration(ARX, THETA, 1.0, [constraint], RICH_CONTROLLER)
-    noise = information_matrix(ARX, THETA, 1.0, 1, 0.0, RICH_CONTROLLER)
+    n_star = costless_duration(
+        oed.Experiment(ARX, THETA, 1.0, controller_id=RICH_CONTROLLER), [constraint]
+    )
+    noise = information_matrix(
+        oed.Experiment(ARX, THETA, 1.0, 1, controller_id=RICH_CONTROLLER), 0.0
+    )
     requirement = constraint.requirement(4)
     root = np.linalg.cholesky(noise)
     scaled = np.linalg.solve(root, np.linalg.solve(root, requirement).T)
@@ -31,21 +35,20 @@ def test_costless_duration_matches_the_generalised_eigenvalue():
 
 def test_no_costless_duration_with_a_too_simple_controller():
     constraint = ApplicationConstraint(np.eye(4), gamma=0.01)
-    assert costless_duration(ARX, THETA, 1.0, [constraint], 0.3) is None
+    assert (
+        costless_duration(oed.Experiment(ARX, THETA, 1.0, controller_id=0.3), [constraint]) is None
+    )
 
 
 def test_open_loop_cost_scales_as_one_over_n():
     # Open-loop FIR: P⁻¹ = N Φ-part only, so the optimal power is exactly c/N.
     constraint = ApplicationConstraint(np.array([[1.0, 0.5], [0.5, 1.0]]), gamma=0.01)
     study = cost_versus_duration(
-        oed.FIR(2),
-        [10.0, -9.0],
-        1.0,
+        oed.Experiment(oed.FIR(2), [10.0, -9.0], 1.0, setting="open"),
         [250, 500, 1000],
         [constraint],
-        WhiteSpectrum(),
-        ExcitationCost.input_power(),
-        setting="open",
+        spectrum=WhiteSpectrum(),
+        cost=ExcitationCost.input_power(),
     )
     np.testing.assert_allclose(study.cost * study.N, study.cost[0] * 250, rtol=1e-6)
     assert study.costless_N is None
@@ -53,10 +56,15 @@ def test_open_loop_cost_scales_as_one_over_n():
 
 def test_closed_loop_cost_decreases_to_zero_at_the_costless_length():
     constraint = ApplicationConstraint(np.diag([1.0, 2.0, 0.5, 1.0]), gamma=0.01)
-    n_star = costless_duration(ARX, THETA, 1.0, [constraint], RICH_CONTROLLER)
+    n_star = costless_duration(
+        oed.Experiment(ARX, THETA, 1.0, controller_id=RICH_CONTROLLER), [constraint]
+    )
     lengths = [max(2, n_star // 8), max(3, n_star // 4), max(4, n_star // 2), n_star]
     study = cost_versus_duration(
-        ARX, THETA, 1.0, lengths, [constraint], MASpectrum(4), controller_id=RICH_CONTROLLER
+        oed.Experiment(ARX, THETA, 1.0, controller_id=RICH_CONTROLLER),
+        lengths,
+        [constraint],
+        spectrum=MASpectrum(4),
     )
     assert np.all(np.diff(study.cost) < 0)
     assert study.cost[-1] == 0.0 and study.costless_N == n_star
@@ -64,23 +72,27 @@ def test_closed_loop_cost_decreases_to_zero_at_the_costless_length():
 
 def test_duration_to_match_finds_the_smallest_length():
     constraint = ApplicationConstraint(np.array([[1.0, -0.9], [-0.9, 1.0]]), gamma=0.01)
-    args = (oed.FIR(2), [10.0, -9.0], 1.0, [constraint])
+    experiment = oed.Experiment(oed.FIR(2), [10.0, -9.0], 1.0, setting="open")
     shaped = oed.least_costly_design(
-        *args[:3], 500, args[3], MASpectrum(10), ExcitationCost.input_power(), setting="open"
+        experiment.with_samples(500), [constraint], MASpectrum(10), ExcitationCost.input_power()
     )
     n, white = duration_to_match(
         shaped.cost,
-        *args,
+        experiment,
+        [constraint],
         WhiteSpectrum(),
         ExcitationCost.input_power(),
-        setting="open",
-        N_start=500,
+        n_samples_start=500,
     )
     # White noise needs (1 + |ρ|) times the power (case C4): N = 500 · 1.9 samples.
     assert n == 950
     assert white.cost <= shaped.cost * (1 + 1e-6)
-    with pytest.raises(oed.InputError, match="N_max"):
-        costless_duration(ARX, THETA, 1.0, [constraint], RICH_CONTROLLER, N_max=1)
+    with pytest.raises(oed.InputError, match="n_samples_max"):
+        costless_duration(
+            oed.Experiment(ARX, THETA, 1.0, controller_id=RICH_CONTROLLER),
+            [constraint],
+            n_samples_max=1,
+        )
 
 
 def test_plot_keeps_lengths_that_cost_nothing():
@@ -105,23 +117,24 @@ def test_costless_duration_through_unbounded_worst_cases_case_c1(measure):
     # "not validated", never a crash (Dinkelbach used to raise at ζ = 1.00001).
     from casadi_oed.cases import landau, landau_controller
     from casadi_oed.design.duration import _noise_only_passes
-    from casadi_oed.design.problem import DesignContext, information_terms
+    from casadi_oed.design.problem import DesignContext, SolverState, information_terms
 
     structure, theta = oed.ARX(na=4, nb=2, nk=3), landau().theta0
     controller = landau_controller()
     omega = np.linspace(1e-3, np.pi, 30)
     constraint = oed.RobustPerformanceConstraint(measure, controller, 2.0, omega)
-    n_star = costless_duration(structure, theta, 0.1, [constraint], controller)
+    n_star = costless_duration(
+        oed.Experiment(structure, theta, 0.1, controller_id=controller), [constraint]
+    )
     assert isinstance(n_star, int) and n_star > 1
     context = DesignContext(structure, theta, 0.1, 1, controller, "closed", MASpectrum(1))
     noise, _ = information_terms(context)
-    context.transform = np.eye(structure.n_params)
-    context.N = 1
+    context = SolverState(context, np.eye(structure.n_params))
     check = constraint.check(context, noise)
     assert not check.passed and check.ratio > 1.0
     # The answer is the smallest passing N, checked directly on both sides.
     outcome = {}
     for n in (n_star - 1, n_star):
-        context.N = n
+        context.context = context.context.with_samples(n)
         outcome[n] = _noise_only_passes(context, [constraint], noise)
     assert outcome == {n_star - 1: False, n_star: True}

@@ -99,12 +99,10 @@ def test_monte_carlo_rates_meet_alpha_and_the_asymptotic_prediction(name, change
         plant, admissible, lambda rng: np.sqrt(variance) * rng.standard_normal(N), N_RUNS, seed=11
     )
     information = oed.information_matrix(
-        plant.structure,
-        plant.theta,
-        plant.noise_variance,
-        N,
+        oed.Experiment(
+            plant.structure, plant.theta, plant.noise_variance, N, controller_id=case.controller
+        ),
         variance,
-        controller_id=case.controller,
     )
     asymptotic = predicted_rate(admissible, plant.theta, information, 20000, rng=2)
     # Two paths: Monte Carlo of (8.4)/(8.5) against θ̂ ~ N(θ0, I(θ0, Φ)⁻¹).
@@ -123,12 +121,10 @@ def test_routine_data_alone_do_not_reach_the_detection_level_on_d2():
     admissible = _admissible(case)
     plant = case.plant_change
     information = oed.information_matrix(
-        plant.structure,
-        plant.theta,
-        plant.noise_variance,
-        N,
+        oed.Experiment(
+            plant.structure, plant.theta, plant.noise_variance, N, controller_id=case.controller
+        ),
         1e-12,
-        controller_id=case.controller,
     )
     assert predicted_rate(admissible, plant.theta, information, 20000, rng=3).rate < ALPHA
 

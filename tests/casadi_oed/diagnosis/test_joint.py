@@ -15,6 +15,7 @@ from casadi_oed.cases.lifetime import lifetime_case_d1
 from casadi_oed.control_design import pid_for_model
 from casadi_oed.diagnosis import (
     AdmissibleSet,
+    JointOptions,
     JointSettings,
     diagnosis_rate,
     joint_design,
@@ -27,6 +28,16 @@ N = 2000
 BETA = 10.0
 ALPHA = 0.9
 N_RUNS = 200
+
+
+def scenario_experiments(admissible, theta_h0, theta_h1, variance_h0, variance_h1, n_samples):
+    """(admissible, h0, h1): both scenarios as experiments in the loop [C_com G0]."""
+    structure, controller = admissible.structure, admissible.controller
+    return (
+        admissible,
+        oed.Experiment(structure, theta_h0, variance_h0, n_samples, controller_id=controller),
+        oed.Experiment(structure, theta_h1, variance_h1, n_samples, controller_id=controller),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +53,7 @@ def problem():
     )
     p.scenarios = two_scenario_initialisation(p.case.structure, routine, p.case.theta_com)
     p.new_controller = pid_for_model(p.case.structure, p.scenarios.theta_h1)
-    p.arguments = (
+    p.arguments = scenario_experiments(
         p.admissible,
         p.scenarios.theta_h0,
         p.scenarios.theta_h1,
@@ -50,8 +61,9 @@ def problem():
         p.scenarios.h1.noise_variance,
         N,
     )
-    p.joint = joint_design(*p.arguments, BETA, p.new_controller, n_candidates=5)
-    p.separate = separate_designs(*p.arguments, BETA, p.new_controller, n_candidates=5)
+    options = JointOptions(n_candidates=5)
+    p.joint = joint_design(*p.arguments, BETA, p.new_controller, options=options)
+    p.separate = separate_designs(*p.arguments, BETA, p.new_controller, options=options)
     return p
 
 
@@ -85,7 +97,8 @@ def test_joint_design_information_matches_6_6_and_meets_alpha(problem):
         (p.scenarios.theta_h1, p.scenarios.h1.noise_variance, p.joint.information_h1),
     ):
         direct = oed.information_matrix(
-            p.case.structure, theta, variance, N, p.joint.diagnosis, controller_id=p.case.controller
+            oed.Experiment(p.case.structure, theta, variance, N, controller_id=p.case.controller),
+            p.joint.diagnosis,
         )
         assert np.allclose(direct, information, rtol=1e-6)
     # (8.10)–(8.11) by sampling: the sufficient conditions (8.13), (8.17) imply them.
@@ -166,9 +179,9 @@ def test_theta_h1_inside_d_adm_is_reported_before_any_solve(settings_arguments):
     inside = list(arguments)
     inside[2] = case.theta_com
     with pytest.raises(oed.InfeasibleDesignError, match="theta_h1 is itself inside D_adm") as info:
-        joint_design(*inside)
+        joint_design(*scenario_experiments(*inside[:6]), *inside[6:])
     assert info.value.constraint == "detection (8.17)"
     with pytest.raises(oed.InfeasibleDesignError, match="theta_h1 is itself inside D_adm"):
-        separate_designs(*inside)
+        separate_designs(*scenario_experiments(*inside[:6]), *inside[6:])
     with pytest.raises(oed.InputError, match="beta must be finite and > 0"):
-        separate_designs(*arguments[:6], 0.0, case.controller)
+        separate_designs(*scenario_experiments(*arguments[:6]), 0.0, case.controller)

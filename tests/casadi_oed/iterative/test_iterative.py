@@ -159,12 +159,14 @@ def test_designed_information_checked_with_the_information_matrix(initial, cost)
         np.testing.assert_allclose(plan.information[i], information, rtol=1e-6)
         assert smallest_gamma(information, cost.hessian, 0.95) <= plan.gamma[i] * (1 + 1e-5)
         information = information + oed.information_matrix(
-            FIRST_ORDER,
-            initial.theta,
-            initial.noise_variance,
-            settings.n_samples,
+            oed.Experiment(
+                FIRST_ORDER,
+                initial.theta,
+                initial.noise_variance,
+                settings.n_samples,
+                controller_id=controller,
+            ),
             plan.spectra[i],
-            controller_id=controller,
         )
 
 
@@ -305,8 +307,7 @@ def test_measured_costs_agree_with_the_true_costs_and_validation_is_per_interval
         standard_error = differences.std(ddof=1) / np.sqrt(differences.size)
         assert abs(differences.mean()) < 4 * standard_error
     report = oed.validate_controller(
-        initial.ellipsoid(0.95),
-        FIRST_ORDER,
+        oed.UncertaintyRegion(initial.ellipsoid(0.95), FIRST_ORDER),
         RULE.controller(FIRST_ORDER, initial.theta),
         omega,
         1.0,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from casadi_oed.nonlinear import IntegratorSettings, ODEModel
+from casadi_oed.nonlinear import IntegratorSettings, ODEModel, ODEOptions
 
 TIGHT = IntegratorSettings(abstol=1e-12, reltol=1e-12)
 
@@ -21,7 +21,7 @@ def first_order(log: bool = False, **options) -> ODEModel:
         outputs=["y"],
         nominal={"a": 0.5, "b": 2.0},
         log_parameters=("a", "b") if log else (),
-        name="first_order",
+        options=ODEOptions(input_bounds=options.pop("input_bounds", None), name="first_order"),
         **options,
     )
 
@@ -37,7 +37,7 @@ def decay(**options) -> ODEModel:
         parameters=["A", "k"],
         outputs=["y"],
         nominal={"A": 2.0, "k": 0.3},
-        name="decay",
+        options=ODEOptions(input_bounds=options.pop("input_bounds", None), name="decay"),
         **options,
     )
 

@@ -13,6 +13,7 @@ from casadi_oed.nonlinear import (
     Estimator,
     IntegratorSettings,
     ODEModel,
+    ODEOptions,
     PiecewiseConstant,
     batch_multilevel_design,
     fisher_information,
@@ -37,7 +38,7 @@ def hammerstein() -> ODEModel:
         parameters=["a", "b", "c"],
         outputs=["y"],
         nominal=[1.0, 1.0, 0.5],
-        input_bounds=(-1.0, 1.0),
+        options=ODEOptions(input_bounds=(-1.0, 1.0)),
     )
 
 

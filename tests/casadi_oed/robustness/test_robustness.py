@@ -66,8 +66,7 @@ def test_case_c2_worst_case_both_paths(method):
     """
     case, structure, ellipsoid = _c2()
     result = worst_case_performance(
-        ellipsoid,
-        structure,
+        oed.UncertaintyRegion(ellipsoid, structure),
         case.controller(),
         case.omega,
         measure=ComplementarySensitivity(),
@@ -94,10 +93,18 @@ def random_results():
     for _ in range(N_RANDOM):
         case = random_case(rng)
         exact = worst_case_performance(
-            case.ellipsoid, case.structure, case.controller, case.omega, case.measure, "exact"
+            oed.UncertaintyRegion(case.ellipsoid, case.structure),
+            case.controller,
+            case.omega,
+            case.measure,
+            "exact",
         )
         lmi = worst_case_performance(
-            case.ellipsoid, case.structure, case.controller, case.omega, case.measure, "lmi"
+            oed.UncertaintyRegion(case.ellipsoid, case.structure),
+            case.controller,
+            case.omega,
+            case.measure,
+            "lmi",
         )
         brute = np.array([brute_force_worst_case(case, w, rng) for w in case.omega])
         out.append((case, exact, lmi, brute))
@@ -171,7 +178,9 @@ def test_unbounded_frequencies_when_u_is_not_robustly_stable():
     ellipsoid = ellipsoid.scaled(14.0)
     omega = np.linspace(0.0, np.pi, 60)
     results = [
-        worst_case_performance(ellipsoid, structure, 1.0, omega, Sensitivity(), method)
+        worst_case_performance(
+            oed.UncertaintyRegion(ellipsoid, structure), 1.0, omega, Sensitivity(), method
+        )
         for method in ("exact", "lmi")
     ]
     unbounded = ~np.isfinite(results[0].value)
@@ -260,17 +269,25 @@ def test_dinkelbach_stalled_at_rounding_returns_its_bracket_wide_stall_raises():
     ellipsoid = Ellipsoid(small.center, small.information, 64 * small.chi2, 0.95)
     omega = np.linspace(1e-3, np.pi, 400)
     measure = ComplementarySensitivity()
-    exact = worst_case_performance(ellipsoid, structure, controller, omega, measure=measure)
+    exact = worst_case_performance(
+        oed.UncertaintyRegion(ellipsoid, structure), controller, omega, measure=measure
+    )
     finite = np.isfinite(exact.value)
     assert 20 < finite.sum() < omega.size  # both bounded and unbounded frequencies
     assert np.all(exact.upper[finite] >= exact.value[finite])
     assert np.all(exact.upper[finite] - exact.value[finite] <= 1e-6 * exact.value[finite])
     # The frequency that stalled, against the independent S-lemma LMI (Clarabel, ~1e-8).
     lmi = worst_case_performance(
-        ellipsoid, structure, controller, omega[[23]], measure=measure, method="lmi"
+        oed.UncertaintyRegion(ellipsoid, structure),
+        controller,
+        omega[[23]],
+        measure=measure,
+        method="lmi",
     )
     assert exact.value[23] == pytest.approx(lmi.value[0], rel=1e-6)
-    report = validate_controller(ellipsoid, structure, controller, omega, 2.0, measure=measure)
+    report = validate_controller(
+        oed.UncertaintyRegion(ellipsoid, structure), controller, omega, 2.0, measure=measure
+    )
     assert not report.passed
 
     # An iteration stopped with an open bracket (one step, a valid floor) is a failure.
@@ -303,7 +320,9 @@ def test_lmi_solver_failure_raises(monkeypatch):
     _, structure, ellipsoid = _c2()
     monkeypatch.setattr(robust_lmi, "_ACCEPTED", ())
     with pytest.raises(SolverError, match=r"CLARABEL.*SCS") as error:
-        worst_case_performance(ellipsoid, structure, 1.0, [0.3], method="lmi")
+        worst_case_performance(
+            oed.UncertaintyRegion(ellipsoid, structure), 1.0, [0.3], method="lmi"
+        )
     assert error.value.status == "optimal"
 
 
@@ -345,7 +364,13 @@ def stability_cases():
     for margin in margins:
         case = random_case(rng, margin=margin)
         out.append(
-            (margin, case, is_robustly_stable(case.ellipsoid, case.structure, case.controller))
+            (
+                margin,
+                case,
+                is_robustly_stable(
+                    oed.UncertaintyRegion(case.ellipsoid, case.structure), case.controller
+                ),
+            )
         )
     return out
 
@@ -403,8 +428,8 @@ def test_no_crossing_missed_between_grid_points():
     rng = np.random.default_rng(33)  # a P⁻¹ where a Brent refinement (x-tol √eps) was 2e-6 off
     a = rng.standard_normal((5, 5))
     ellipsoid = Ellipsoid(theta, 1e4 * (a @ a.T + 0.1 * np.eye(5)), 9.0)
-    coarse = is_robustly_stable(ellipsoid, structure, 1.0, n_grid=16)
-    fine = is_robustly_stable(ellipsoid, structure, 1.0, n_grid=2**18)
+    coarse = is_robustly_stable(oed.UncertaintyRegion(ellipsoid, structure), 1.0, n_grid=16)
+    fine = is_robustly_stable(oed.UncertaintyRegion(ellipsoid, structure), 1.0, n_grid=2**18)
     assert coarse.margin == pytest.approx(fine.margin, rel=1e-9)
     assert coarse.frequency == pytest.approx(fine.frequency, abs=1e-7)
     assert abs(coarse.frequency - angle) < 1e-3  # at the lightly damped pole pair
@@ -421,7 +446,7 @@ def test_ill_posed_loop_through_infinity():
     b0 = −1/2, so margin = |b0 + 1/2| / sqrt(χ P) and the crossing is at z = ∞."""
     structure = FIR(nb=1, nk=0)
     ellipsoid = Ellipsoid([0.3], [[400.0]], 4.0)
-    result = is_robustly_stable(ellipsoid, structure, 2.0)
+    result = is_robustly_stable(oed.UncertaintyRegion(ellipsoid, structure), 2.0)
     assert result.margin == pytest.approx(0.8 / np.sqrt(4.0 / 400.0), rel=1e-12)
     assert result.frequency == np.inf and result.stable
     np.testing.assert_allclose(result.theta, [-0.5], atol=1e-12)
@@ -437,11 +462,15 @@ def test_landau_identification_controller_over_an_ellipsoid():
     information = basis @ np.diag(10.0 ** rng.uniform(5, 8, 6)) @ basis.T
     ellipsoid = Ellipsoid(c1.theta0, information, 12.59, 0.95)
     controller = landau_controller()
-    stability = is_robustly_stable(ellipsoid, structure, controller)
+    stability = is_robustly_stable(oed.UncertaintyRegion(ellipsoid, structure), controller)
     ellipsoid = ellipsoid.scaled(stability.margin / 1.5)  # margin 1.5 after scaling
     omega = np.geomspace(1e-3, np.pi, 40)
-    exact = worst_case_performance(ellipsoid, structure, controller, omega, method="exact")
-    lmi = worst_case_performance(ellipsoid, structure, controller, omega, method="lmi")
+    exact = worst_case_performance(
+        oed.UncertaintyRegion(ellipsoid, structure), controller, omega, method="exact"
+    )
+    lmi = worst_case_performance(
+        oed.UncertaintyRegion(ellipsoid, structure), controller, omega, method="lmi"
+    )
     np.testing.assert_allclose(exact.value, lmi.value, rtol=1e-6)
     assert np.all(exact.value >= exact.nominal)
     case = Case(ellipsoid, structure, controller, FourBlock(), omega)
@@ -508,18 +537,24 @@ def test_validation_report_pass_fail_plot_and_json():
     _case, structure, ellipsoid = _c2()
     omega = np.geomspace(0.01, 3.0, 30)
     measure = ComplementarySensitivity()
-    good = validate_controller(ellipsoid, structure, 1.0, omega, gamma=0.6, measure=measure)
+    good = validate_controller(
+        oed.UncertaintyRegion(ellipsoid, structure), 1.0, omega, gamma=0.6, measure=measure
+    )
     assert good.passed and good.stable and good.performance_ok and bool(good)
     assert good.worst_ratio == pytest.approx(np.max(good.worst_case) / 0.6)
     assert good.worst_frequency == omega[np.argmax(good.worst_case)]
     np.testing.assert_array_equal(good.worst_plant, good.worst_theta[np.argmax(good.worst_case)])
     # γ between nominal and worst case at low frequency: performance fails, stability holds.
     gamma = np.where(omega < 0.1, 0.56, 0.6)
-    bad = validate_controller(ellipsoid, structure, 1.0, omega, gamma=gamma, measure=measure)
+    bad = validate_controller(
+        oed.UncertaintyRegion(ellipsoid, structure), 1.0, omega, gamma=gamma, measure=measure
+    )
     assert bad.stable and not bad.performance_ok and not bad.passed
     assert bad.worst_frequency < 0.1 and bad.worst_ratio > 1.0
     # A much larger U is not robustly stable (margin 11.4 for C2).
-    unstable = validate_controller(ellipsoid.scaled(12.0), structure, 1.0, omega, 10.0, measure)
+    unstable = validate_controller(
+        oed.UncertaintyRegion(ellipsoid.scaled(12.0), structure), 1.0, omega, 10.0, measure
+    )
     assert not unstable.stable and not unstable.passed
     ax = good.plot()
     labels = [line.get_label() for line in ax.get_lines() if not line.get_label().startswith("_")]
@@ -536,9 +571,11 @@ def test_validation_report_pass_fail_plot_and_json():
     assert content["stability"]["margin"] == pytest.approx(good.stability.margin)
     assert isinstance(good.worst_plant_tf(), control.TransferFunction)
     with pytest.raises(DimensionError, match="gamma"):
-        validate_controller(ellipsoid, structure, 1.0, omega, gamma=np.ones(3))
+        validate_controller(
+            oed.UncertaintyRegion(ellipsoid, structure), 1.0, omega, gamma=np.ones(3)
+        )
     with pytest.raises(InputError, match="gamma"):
-        validate_controller(ellipsoid, structure, 1.0, omega, gamma=-1.0)
+        validate_controller(oed.UncertaintyRegion(ellipsoid, structure), 1.0, omega, gamma=-1.0)
 
 
 # -- clear errors -----------------------------------------------------------------------
@@ -547,34 +584,43 @@ def test_clear_errors():
     _case, structure, ellipsoid = _c2()
     wrong = Ellipsoid(np.zeros(3), np.eye(3), 1.0)
     with pytest.raises(DimensionError, match=r"dimension 3.*2 parameters.*b1, f1"):
-        worst_case_performance(wrong, structure, 1.0, [0.1])
+        worst_case_performance(oed.UncertaintyRegion(wrong, structure), 1.0, [0.1])
     with pytest.raises(DimensionError, match="dimension 3"):
-        is_robustly_stable(wrong, structure, 1.0)
+        is_robustly_stable(oed.UncertaintyRegion(wrong, structure), 1.0)
     with pytest.raises(UnstableModelError, match=r"nominal closed loop.*unstable"):
-        worst_case_performance(ellipsoid, structure, -5.0, [0.1])
+        worst_case_performance(oed.UncertaintyRegion(ellipsoid, structure), -5.0, [0.1])
     with pytest.raises(UnstableModelError, match="nominal"):
-        is_robustly_stable(ellipsoid, structure, -5.0)
+        is_robustly_stable(oed.UncertaintyRegion(ellipsoid, structure), -5.0)
     with pytest.raises(DimensionError, match=r"weight.*one entry per frequency"):
-        worst_case_performance(ellipsoid, structure, 1.0, [0.1, 0.2], Sensitivity(np.ones(3)))
+        worst_case_performance(
+            oed.UncertaintyRegion(ellipsoid, structure), 1.0, [0.1, 0.2], Sensitivity(np.ones(3))
+        )
     with pytest.raises(DimensionError, match=r"right\[1\]"):
         worst_case_performance(
-            ellipsoid, structure, 1.0, [0.1, 0.2], FourBlock(right=(1.0, [1.0, 2.0, 3.0]))
+            oed.UncertaintyRegion(ellipsoid, structure),
+            1.0,
+            [0.1, 0.2],
+            FourBlock(right=(1.0, [1.0, 2.0, 3.0])),
         )
     with pytest.raises(InputError, match="method"):
-        worst_case_performance(ellipsoid, structure, 1.0, [0.1], method="fast")
+        worst_case_performance(
+            oed.UncertaintyRegion(ellipsoid, structure), 1.0, [0.1], method="fast"
+        )
     with pytest.raises(InputTypeError, match="measure"):
-        worst_case_performance(ellipsoid, structure, 1.0, [0.1], measure="T")
+        worst_case_performance(oed.UncertaintyRegion(ellipsoid, structure), 1.0, [0.1], measure="T")
     with pytest.raises(InputError, match=r"omega must lie in \[0, π\]"):
-        worst_case_performance(ellipsoid, structure, 1.0, [4.0])
+        worst_case_performance(oed.UncertaintyRegion(ellipsoid, structure), 1.0, [4.0])
     with pytest.raises(InputTypeError, match="Ellipsoid"):
-        worst_case_performance(np.eye(2), structure, 1.0, [0.1])
+        worst_case_performance(oed.UncertaintyRegion(np.eye(2), structure), 1.0, [0.1])
     with pytest.raises(InputError, match="n_grid"):
-        is_robustly_stable(ellipsoid, structure, 1.0, n_grid=4)
+        is_robustly_stable(oed.UncertaintyRegion(ellipsoid, structure), 1.0, n_grid=4)
     from casadi_oed.structures import PolynomialStructure
 
     with pytest.raises(InputError, match="linear-fractional"):
         is_robustly_stable(
-            Ellipsoid(np.array([0.1, 0.2, 0.3]), np.eye(3), 1.0),
-            PolynomialStructure(na=1, nb=1, nf=1),
+            oed.UncertaintyRegion(
+                Ellipsoid(np.array([0.1, 0.2, 0.3]), np.eye(3), 1.0),
+                PolynomialStructure(na=1, nb=1, nf=1),
+            ),
             1.0,
         )
