@@ -24,6 +24,7 @@ import numpy as np
 from .checks import as_float_array
 from .errors import InputError, InputTypeError, SolverError
 from .experiment import Dataset, Experiment
+from .models import check_dimensions
 from .polynomials import polynomial_on_circle, tf_to_polynomials
 from .structures import PolynomialStructure
 
@@ -207,6 +208,7 @@ def information_from_data(
 ) -> np.ndarray:
     """Σ_t ψ(t, θ) ψ(t, θ)ᵀ / σ_e², the sample information of a data set (cf. (6.7))."""
     theta = structure.check_theta(theta)
+    check_dimensions(structure, "structure", data, "data")
     noise_variance = float(as_float_array(noise_variance, "noise_variance", ndim=0))
     if noise_variance <= 0:
         raise InputError(f"noise_variance must be > 0, got {noise_variance}")

@@ -55,7 +55,14 @@ class ConstraintCheck:
 
 
 class DesignConstraint(ABC):
-    """Interface of design constraints (see the module docstring)."""
+    """Interface of design constraints (see the module docstring).
+
+    ``context`` is the :class:`~casadi_oed.design.problem.SolverState` of the
+    problem: the frozen facts (``context.structure``, ``context.theta``,
+    ``context.n_samples``, ...) and what the solver built (``context.transform``
+    T, ``context.information`` X̃, ``context.coefficients``, ``context.data``,
+    and after a solve ``context.solution``).
+    """
 
     name = "constraint"
 
