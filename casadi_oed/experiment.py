@@ -164,14 +164,9 @@ def _check_noise(value: Any, n_outputs: int) -> tuple[Any, np.ndarray]:
         raise InputError("noise_variance is required: σ_e² > 0 (a p×p covariance for p outputs)")
     if n_outputs == 1 or np.ndim(value) == 0:
         variance = as_number(value, "noise_variance", lower=0.0, lower_open=True)
-        return (
-            (variance, np.full((1, 1), variance))
-            if n_outputs == 1
-            else (
-                variance * np.eye(n_outputs),
-                variance * np.eye(n_outputs),
-            )
-        )
+        if n_outputs == 1:
+            return variance, np.full((1, 1), variance)
+        return variance * np.eye(n_outputs), variance * np.eye(n_outputs)
     matrix = as_float_array(value, "noise_variance", ndim=None)
     if matrix.shape == (n_outputs,):
         matrix = np.diag(matrix)
