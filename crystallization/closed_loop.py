@@ -9,12 +9,13 @@ fourth-order Runge–Kutta steps of the model's own right-hand side and
 parameter map θ ↦ p, and the held temperature is kept as a last state so that
 the output, the supersaturation S = (C − Cs(T))/Cs(T), is a function of the
 state (the MPC's models are strictly proper). Its θ are the model's free
-parameters, so the MPC's information constraint (seed (7.7), :mod:`mpc.information`)
+parameters, so the MPC's information constraint (Bombois (2013) (7.7), :mod:`mpc.information`)
 asks for information on the same kinetics the batch-to-batch learning estimates.
 
 :func:`run_closed_loop` runs one batch: at every sample the true plant
-(:class:`~crystallization.plant.TruePlant`, integrated by CVODES) gives S with
-noise; the MPC gets the plant's state (state feedback: the moments and C are
+(:class:`~crystallization.plant.TruePlant`, stepped by an :class:`mpc.Simulator`:
+one CVODES call per 60 s hold, from the state the previous one reached) gives S
+with noise; the MPC gets the plant's state (state feedback: the moments and C are
 taken as known, e.g. from a state estimator — a simplification) and the
 preview of S_ref, and returns the next temperature. The input bounds
 303.15–323.15 K are hard; the metastable zone enters as the soft output bound
@@ -34,8 +35,10 @@ import casadi as ca
 import numpy as np
 
 from casadi_oed.errors import InputError, InputTypeError
-from casadi_oed.nonlinear import NonlinearModel, ODEModel, PiecewiseConstant
-from mpc import MPC, InformationConstraint, InformationSettings, MPCSettings
+from casadi_oed.experiment import Experiment
+from casadi_oed.nonlinear import NonlinearModel, ODEModel
+from mpc import MPC, InformationConstraint, InformationSettings, MPCSettings, Simulator
+from mpc.dimensions import check_shapes
 
 from .model import C6_DURATION, C6_TEMPERATURES, metastable_limit, solubility
 from .plant import TruePlant
@@ -205,7 +208,7 @@ def run_closed_loop(
     settings : MPCSettings, optional
         :func:`tracking_settings` by default.
     requirement : array_like, shape (k, k), optional
-        Required information R (seed (7.7)) over the batch: adds the
+        Required information R (Bombois (2013) (7.7)) over the batch: adds the
         :class:`mpc.InformationConstraint`, so the MPC excites the kinetics itself.
     information_settings : InformationSettings, optional
         Its settings (default: a ±1 K start pattern and a 30 % reserve at the
@@ -220,34 +223,51 @@ def run_closed_loop(
     if reference.size != times.size:
         raise InputError(f"reference must hold {times.size} values, got {reference.size}")
     sampled = sampled_model(model)
+    theta = model.check_theta(theta)
     information = None
     if requirement is not None:
         information = InformationConstraint(
             requirement,
-            noise_std**2,
-            n_samples=times.size,
+            Experiment(sampled, theta, noise_std**2, times.size),
             settings=information_settings or InformationSettings(dither=1.0, lead=0.3),
         )
     controller = MPC(sampled, settings or tracking_settings(), information)
-    theta = model.check_theta(theta)
     controller.update_parameters(theta)
     controller.reset(previous_input=max(C6_TEMPERATURES))
-    plant_model = plant.model
-    row = list(plant_model.output_names).index("S")
+    # The plant's noise-free S; the sensor's noise is added where the MPC reads it.
+    simulator = Simulator(
+        plant.model,
+        sampling_time=SAMPLING_INTERVAL,
+        initial_input=max(C6_TEMPERATURES),
+        output="S",
+    )
+    check_shapes(controller, "the MPC", simulator, "the plant")
     temperatures, supersaturation, solve_times, failures = [], [], [], 0
-    state = sampled.initial_state()
-    measured = float(plant_model.simulate(_held([max(C6_TEMPERATURES)]), [0.0]).outputs[0, row])
+    state, measured = sampled.initial_state(), simulator.reset()
+    scale = plant.model.state_scale
     for step in range(times.size):
         controller.set_state(state)
         u = controller.step(measured + noise_std * rng.standard_normal(), reference[step:])
-        solution = controller.last_solution
-        solve_times.append(solution.solve_time)
-        failures += int(not solution.success)
+        solve_times.append(controller.last_solution.solve_time)
+        failures += int(not controller.last_solution.success)
         temperatures.append(u)
-        trajectory = plant_model.simulate(_held(temperatures), [times[step]])
-        measured = float(trajectory.outputs[-1, row])
+        measured = simulator.step(u)
         supersaturation.append(measured)
-        state = np.concatenate([trajectory.states[-1] / plant_model.state_scale, [u]])
+        state = np.concatenate([simulator.state / scale, [u]])
+    return _batch(
+        times, temperatures, supersaturation, reference, solve_times, failures, information
+    )
+
+
+def _batch(
+    times: np.ndarray,
+    temperatures: list[float],
+    supersaturation: list[float],
+    reference: np.ndarray,
+    solve_times: list[float],
+    failures: int,
+    information: InformationConstraint | None,
+) -> ClosedLoopBatch:
     temperatures = np.asarray(temperatures)
     supersaturation = np.asarray(supersaturation)
     steps = np.diff(np.concatenate([[max(C6_TEMPERATURES)], temperatures]))
@@ -267,8 +287,3 @@ def run_closed_loop(
         margin=margin,
         failures=failures,
     )
-
-
-def _held(temperatures: list[float]) -> PiecewiseConstant:
-    edges = SAMPLING_INTERVAL * np.arange(len(temperatures) + 1)
-    return PiecewiseConstant(edges, np.asarray(temperatures, dtype=float))

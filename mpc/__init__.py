@@ -1,21 +1,36 @@
 """mpc: receding-horizon control through IPOPT, the information constraint, stealth
-excitation and closed-loop simulation (seed 7.4).
+excitation and closed-loop simulation (Bombois (2013) §7.4).
 
-Conventions (DESIGN.md §3): discrete time, polynomials in z⁻¹ ascending, θ in the
-order a, b, c, d, f of :mod:`casadi_oed`. This package imports from
-:mod:`casadi_oed`, never the reverse. The prediction models are the CasADi
-model family of :mod:`casadi_oed.nonlinear`, re-exported here; the case C5
-problem lives in :mod:`mpc.reference` and the demo step in :mod:`mpc.demo`; the
-iterative scheme of seed chapter 9 with the MPC in the loop in :mod:`mpc.iterative`.
+Conventions: discrete time, polynomials in z⁻¹ ascending, θ in the order
+a, b, c, d, f of :mod:`casadi_oed`. This package imports from :mod:`casadi_oed`,
+never the reverse. Its parts:
+
+* model — the prediction models, the CasADi model family of
+  :mod:`casadi_oed.nonlinear`, re-exported here;
+* controller — :class:`MPC` (:mod:`mpc.controller`), its information constraint
+  (:mod:`mpc.information`), the stealth wrapper (:mod:`mpc.stealth`) and the
+  linear controllers (:mod:`mpc.linear`);
+* simulator — :class:`Simulator` (:mod:`mpc.simulator`: plant, noise, Ts,
+  ``step(u) -> y``), driven by :func:`simulate_closed_loop`
+  (:mod:`mpc.simulation`) with the observers of :mod:`mpc.observers`;
+* data — :class:`ClosedLoopLog` and its save/load (:mod:`mpc.log`);
+* graphics — :mod:`mpc.graphics`.
+
+The case C5 problem lives in :mod:`mpc.reference` and the demo step in
+:mod:`mpc.demo`; the iterative scheme of Bombois (2013) chapter 9 with the MPC in
+the loop in :mod:`mpc.iterative`.
 """
 
 from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, PredictionModel
 
 from .application import ApplicationCost
 from .controller import MPC
+from .graphics import plot_closed_loop, plot_information, plot_solver
 from .information import InformationConstraint, InformationTracker
 from .iterative import MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
+from .log import ClosedLoopLog
+from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
 from .settings import (
     InformationSettings,
     MPCSettings,
@@ -24,23 +39,19 @@ from .settings import (
     PSDFormulation,
     SolverSettings,
 )
-from .simulation import (
-    ClosedLoopLog,
-    Reidentification,
-    leakage,
-    plot_closed_loop,
-    plot_information,
-    plot_solver,
-    simulate_closed_loop,
-)
+from .simulation import ClosedLoopError, ClosedLoopSettings, leakage, simulate_closed_loop
+from .simulator import Simulator
 from .stealth import SlackFit, Stealth, fit_excitation_to_slack
 
 __all__ = [
     "MPC",
     "ApplicationCost",
+    "ClosedLoopError",
     "ClosedLoopLog",
+    "ClosedLoopSettings",
     "DiscreteFilter",
     "InformationConstraint",
+    "InformationRecorder",
     "InformationSettings",
     "InformationTracker",
     "LinearController",
@@ -49,11 +60,14 @@ __all__ = [
     "MPCSettings",
     "MPCSolution",
     "NonlinearModel",
+    "Observer",
     "PSDFormulation",
     "Pacing",
     "PolynomialModel",
     "PredictionModel",
     "Reidentification",
+    "Reidentifier",
+    "Simulator",
     "SlackFit",
     "SolverSettings",
     "Stealth",

@@ -41,9 +41,10 @@ import casadi as ca
 import numpy as np
 
 from casadi_oed.checks import as_float_array, as_number
-from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.nonlinear import PredictionModel, as_model
 
+from .dimensions import shape_of
 from .information import InformationConstraint
 from .settings import MPCSettings, MPCSolution
 
@@ -198,6 +199,12 @@ class MPC:
         information: InformationConstraint | None = None,
     ) -> None:
         self.model = as_model(model)
+        n_inputs, n_outputs = shape_of(self.model)
+        if (n_inputs, n_outputs) != (1, 1):
+            raise DimensionError(
+                f"mpc.MPC is single-input single-output (1 input, 1 output: its NLP has one u "
+                f"and one y); model has {n_inputs} input(s) and {n_outputs} output(s)"
+            )
         self.settings = MPCSettings() if settings is None else settings
         if not isinstance(self.settings, MPCSettings):
             raise InputTypeError(
@@ -218,6 +225,16 @@ class MPC:
         self.reset()
 
     # -- state -------------------------------------------------------------------------
+    @property
+    def n_inputs(self) -> int:
+        """Inputs u the MPC computes (its model's: 1)."""
+        return shape_of(self.model)[0]
+
+    @property
+    def n_outputs(self) -> int:
+        """Outputs y the MPC measures (its model's: 1)."""
+        return shape_of(self.model)[1]
+
     @property
     def preview(self) -> int:
         """N_p: how many future reference values :meth:`step` uses."""
@@ -382,7 +399,15 @@ class MPC:
             if multistart and label == "retry from the other start":
                 label = ""
             return self._solution(
-                program, x, parameters, status, True, label, clock, iterations, objective
+                program,
+                x,
+                parameters,
+                status=status,
+                success=True,
+                fallback=label,
+                clock=clock,
+                iterations=iterations,
+                objective=objective,
             )
         low, high = self.settings.input_bounds
         plan = np.clip(warm, low, high)
@@ -391,12 +416,12 @@ class MPC:
             self._plain,
             x0,
             plain_base,
-            f"previous plan ({last_status})",
-            False,
-            "previous plan",
-            clock,
-            iterations,
-            np.nan,
+            status=f"previous plan ({last_status})",
+            success=False,
+            fallback="previous plan",
+            clock=clock,
+            iterations=iterations,
+            objective=np.nan,
         )
         return solution
 
@@ -427,6 +452,7 @@ class MPC:
         program: _Program,
         x: np.ndarray,
         parameters: np.ndarray,
+        *,
         status: str,
         success: bool,
         fallback: str,

@@ -35,24 +35,23 @@ group ``casadi_oed.demo_steps`` (``pyproject.toml``): ``mpc`` imports
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from casadi_oed.cases.landau import LANDAU_SAMPLING_TIME, landau_plant
+from casadi_oed.criteria import Criterion, format_summary
 from casadi_oed.demo import DemoRun, DemoStep
 from casadi_oed.demo.validation_design import (
     designed_controller,
     landau_requirement,
     requirement_measure,
 )
-from casadi_oed.design import least_costly_design
-from casadi_oed.design.constraints import (
-    SEED_RADIUS_FACTOR,
-    ExcitationCost,
-    RobustPerformanceConstraint,
-)
+from casadi_oed.design import Design, least_costly_design
+from casadi_oed.design.constraints import ExcitationCost, RobustPerformanceConstraint
+from casadi_oed.experiment import Experiment
 from casadi_oed.identification import Estimate, identify
 from casadi_oed.information import information_from_data
 from casadi_oed.nonlinear import PolynomialModel
@@ -62,15 +61,30 @@ from casadi_oed.spectra import MASpectrum
 from casadi_oed.uncertainty import information_margin
 
 from .controller import MPC
+from .graphics import plot_closed_loop, plot_solver
 from .information import InformationConstraint, InformationTracker
+from .log import ClosedLoopLog
 from .settings import MPCSettings
-from .simulation import leakage, plot_closed_loop, plot_solver, simulate_closed_loop
-from .stealth import Stealth, fit_excitation_to_slack
+from .simulation import ClosedLoopSettings, leakage, simulate_closed_loop
+from .stealth import SlackFit, Stealth, fit_excitation_to_slack
 
-__all__ = ["MPC_LENGTH", "MPC_STEP", "mpc_step"]
+__all__ = [
+    "MPC_LENGTH",
+    "MPC_STEP",
+    "MPCRuns",
+    "StealthDesign",
+    "design_stealth",
+    "evaluate_run",
+    "mpc_step",
+    "run_criteria",
+    "run_loops",
+    "stealth_details",
+]
 
-#: Identification window N of both excitations.
-MPC_LENGTH = 1000
+#: Identification window N of both excitations. The design's radius (radius factor 2,
+#: which validates on the identified U with probability α) asks 4× the information of the
+#: (7.5) radius; 4× the samples carry it at the same excitation power under |u| ≤ 1.5.
+MPC_LENGTH = 4000
 #: MPC: prediction 20 samples (1 s), 10 free moves, Δu weight 0.1, |u| ≤ 1.5.
 PREDICTION_HORIZON, CONTROL_HORIZON, RATE_WEIGHT, INPUT_BOUND = 20, 10, 0.1, 1.5
 STEALTH_LAGS = 20
@@ -78,6 +92,190 @@ STEALTH_LAGS = 20
 #: spread of the achieved margin between noise realisations (measured in
 #: ``benchmarks/bench_issue9_stealth_bound.py``).
 STEALTH_TARGET_MARGIN = 0.1
+
+
+@dataclass(frozen=True)
+class StealthDesign:
+    """The least costly stealth design of the step and what it is designed for.
+
+    Attributes
+    ----------
+    experiment : casadi_oed.Experiment
+        θ_init = θ̂, σ̂_e², N = :data:`MPC_LENGTH`, ``setting="stealth"``.
+    design : casadi_oed.Design
+    controller : control.TransferFunction
+        C(θ̂) of the fixed design rule.
+    omega : numpy.ndarray
+    gamma : float
+        The robust-performance requirement |S(θ, C(θ̂))| ≤ γ on U.
+    """
+
+    experiment: Experiment
+    design: Design
+    controller: Any
+    omega: np.ndarray
+    gamma: float
+
+
+@dataclass(frozen=True)
+class MPCRuns:
+    """The closed-loop logs of the step and the fitted stealth excitation."""
+
+    plain: ClosedLoopLog
+    stealth: ClosedLoopLog
+    mpc_excitation: ClosedLoopLog
+    fit: SlackFit
+
+    @property
+    def excited(self) -> dict[str, ClosedLoopLog]:
+        """The two re-identification runs, by their report name."""
+        return {"stealth": self.stealth, "mpc_excitation": self.mpc_excitation}
+
+
+def design_stealth(estimate: Estimate) -> StealthDesign:
+    """Φ_r of least cost P_{y_r} + P_{u_r} meeting |S(θ, C(θ̂))| ≤ γ on U (stealth setting).
+
+    The radius is the one that carries the guarantee (radius factor 2 of
+    :class:`~casadi_oed.design.constraints.RobustPerformanceConstraint`): the
+    re-identified model then validates on its own U with probability ≥ α.
+    """
+    controller = designed_controller(estimate)
+    omega, gamma = landau_requirement(estimate, controller)
+    constraint = RobustPerformanceConstraint(requirement_measure(), controller, gamma, omega)
+    experiment = Experiment.from_estimate(estimate, MPC_LENGTH, setting="stealth")
+    design = least_costly_design(
+        constraints=[constraint],
+        spectrum=MASpectrum(STEALTH_LAGS),
+        cost=ExcitationCost(beta_y=1.0, beta_u=1.0),
+        experiment=experiment,
+    )
+    return StealthDesign(experiment, design, controller, omega, gamma)
+
+
+def run_loops(estimate: Estimate, designed: StealthDesign, rng: np.random.Generator) -> MPCRuns:
+    """The unexcited MPC loop, the stealth-excited one and the MPC-produced excitation.
+
+    All three share one noise realisation. The stealth r is the designed spectrum
+    realised as one period of a random-phase multisine (its periodogram equals Φ_r
+    at the N DFT frequencies), scaled so that what |u| ≤ u_max lets through still
+    carries R (:func:`mpc.fit_excitation_to_slack`, rehearsed on a record of routine
+    operation with independent noise: the stealth loop of Bombois (2013) §7.4 is
+    untouched by r, so no controller run is needed), then clipped to the MPC's
+    slack by :class:`mpc.Stealth`.
+    """
+    plant, experiment = landau_plant(), designed.experiment
+    requirement = designed.design.information
+    model = PolynomialModel.from_estimate(estimate)
+    settings = MPCSettings(
+        prediction_horizon=PREDICTION_HORIZON,
+        control_horizon=CONTROL_HORIZON,
+        rate_weight=RATE_WEIGHT,
+        input_bounds=(-INPUT_BOUND, INPUT_BOUND),
+    )
+    noise = np.sqrt(plant.noise_variance) * rng.standard_normal(MPC_LENGTH)
+    # Progress bars for a person, not for CI logs.
+    options = ClosedLoopSettings(sampling_time=LANDAU_SAMPLING_TIME, progress=sys.stderr.isatty())
+    common = {"noise": noise, "noise_variance": plant.noise_variance, "settings": options}
+
+    def run(controller: Any, **extra: Any) -> ClosedLoopLog:
+        return simulate_closed_loop(plant, controller, MPC_LENGTH, **common, **extra)
+
+    plain = run(MPC(model, settings), information=InformationTracker(experiment))
+    designed_r = designed.design.realize(MPC_LENGTH, rng, periodic=True)
+    routine = simulate_closed_loop(
+        plant, MPC(model, settings), MPC_LENGTH, rng=rng, settings=options
+    )
+    fit = fit_excitation_to_slack(
+        designed_r,
+        routine,
+        experiment,
+        requirement,
+        settings.input_bounds,
+        target_margin=STEALTH_TARGET_MARGIN,
+    )
+    g_init = estimate.structure.transfer_functions(estimate.theta)[0]
+    stealth = run(
+        Stealth(MPC(model, settings), g_init, fit.excitation),
+        information=InformationTracker(experiment),
+    )
+    constraint = InformationConstraint(requirement, experiment)
+    produced = run(MPC(model, settings, constraint))
+    stealth.requirement = plain.requirement = requirement
+    return MPCRuns(plain, stealth, produced, fit)
+
+
+def evaluate_run(
+    log: ClosedLoopLog, plain: ClosedLoopLog, estimate: Estimate, designed: StealthDesign
+) -> tuple[dict[str, Any], Any, Estimate]:
+    """Re-identify one run, validate C(θ̂) on the new U, and measure what it cost.
+
+    Returns
+    -------
+    (dict, casadi_oed.robustness.ValidationReport, casadi_oed.Estimate)
+        The run's report entry, the validation report and the new estimate.
+    """
+    structure, theta = estimate.structure, estimate.theta
+    requirement = designed.design.information
+    new = identify(structure, log.dataset())
+    report = validate_controller(
+        new.ellipsoid(0.95),
+        structure,
+        designed.controller,
+        designed.omega,
+        designed.gamma,
+        measure=requirement_measure(),
+    )
+    achieved = information_from_data(structure, theta, log.dataset(), estimate.noise_variance)
+    result = {
+        "validated": report.passed,
+        "robustly_stable": report.stable,
+        "worst_case_over_gamma": report.worst_ratio,
+        "information_margin_at_theta_init": information_margin(achieved, requirement),
+        "identified_information_margin": information_margin(new.information, requirement),
+        "excitation_cost": log.tracking_cost() - plain.tracking_cost(),
+        "input_power": float(np.mean(log.u**2)),
+        "max_abs_input": float(np.abs(log.u).max()),
+        "steps_above_input_bound": int(np.sum(np.abs(log.u) > INPUT_BOUND + 1e-9)),
+        "theta": new.theta.tolist(),
+        "solver": log.summary(),
+    }
+    return result, report, new
+
+
+def stealth_details(runs: MPCRuns) -> dict[str, Any]:
+    """The stealth run's leakage, excitation power and slack fit."""
+    stealth, fit = runs.stealth, runs.fit
+    return {
+        "leakage": leakage(stealth, runs.plain, landau_plant().transfer_functions()[0]),
+        "excitation_power": float(np.mean(stealth.r**2)),
+        "slack_fit": {
+            "scale": fit.scale,
+            "rehearsed_margin": fit.margin,
+            "unscaled_rehearsed_margin": fit.unscaled_margin,
+            "rehearsed_clipped_fraction": fit.clipped_fraction,
+            "clipped_steps": stealth.metadata["stealth"]["clipped_steps"],
+            "clipped_fraction": stealth.metadata["stealth"]["clipped_energy"]
+            / max(float(np.sum(fit.excitation**2)), 1e-300),
+        },
+    }
+
+
+def run_criteria(result: dict[str, Any], label: str) -> list[Criterion]:
+    """What one re-identification run is judged on (and its price, measured)."""
+    above = result["steps_above_input_bound"]
+    margin = result["information_margin_at_theta_init"]
+    return [
+        Criterion(
+            f"{label}: re-identified model validated (|S| ≤ γ over U)",
+            result["validated"],
+            f"J_WC/γ = {result['worst_case_over_gamma']:.3f}",
+        ),
+        Criterion(f"{label}: information ⪰ design's R", margin >= 0, f"margin {margin:.3g}"),
+        Criterion(
+            f"{label}: |u| ≤ {INPUT_BOUND:g}", above == 0, f"{above} of {MPC_LENGTH} steps above"
+        ),
+        Criterion(f"{label}: extra cost", None, f"{result['excitation_cost']:.0f}"),
+    ]
 
 
 def mpc_step(run: DemoRun) -> dict[str, Any]:
@@ -100,142 +298,32 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     # A generator of its own: the step's numbers do not depend on which steps ran before it.
     output, rng = run.output, run.step_rng("mpc")
     estimate: Estimate = run.require("estimate", "identification")
-    structure, theta = estimate.structure, estimate.theta
-    plant = landau_plant()
-    controller = designed_controller(estimate)
-    omega, gamma = landau_requirement(estimate, controller)
-    # The seed's (7.5) radius, as in seed 7.4 / C.58: the default (2, which validates
-    # on U(θ̂) with probability α) asks 4× the information, which N = 1000 samples
-    # under |u| ≤ 1.5 cannot carry. The summary says so.
-    constraint = RobustPerformanceConstraint(
-        requirement_measure(), controller, gamma, omega, radius_factor=SEED_RADIUS_FACTOR
-    )
-    design = least_costly_design(
-        structure,
-        theta,
-        estimate.noise_variance,
-        MPC_LENGTH,
-        [constraint],
-        MASpectrum(STEALTH_LAGS),
-        ExcitationCost(beta_y=1.0, beta_u=1.0),
-        None,
-        "stealth",
-    )
-    design.save(output / "mpc_stealth_design.json")
-    requirement = design.information
-    settings = MPCSettings(
-        prediction_horizon=PREDICTION_HORIZON,
-        control_horizon=CONTROL_HORIZON,
-        rate_weight=RATE_WEIGHT,
-        input_bounds=(-INPUT_BOUND, INPUT_BOUND),
-    )
-    model = PolynomialModel.from_estimate(estimate)
-    noise = np.sqrt(plant.noise_variance) * rng.standard_normal(MPC_LENGTH)
-    g_init = structure.transfer_functions(theta)[0]
-
-    def tracker() -> Any:
-        return InformationTracker(PolynomialModel(structure, theta), estimate.noise_variance)
-
-    bar = sys.stderr.isatty()  # progress bars for a person, not for CI logs
-    plain = simulate_closed_loop(
-        plant, MPC(model, settings), MPC_LENGTH, noise=noise, information=tracker(), progress=bar
-    )
-    # One period of a random-phase multisine with the designed spectrum (periodic
-    # realisation: its periodogram equals Φ_r at the N DFT frequencies).
-    designed_r = design.realize(MPC_LENGTH, rng, periodic=True)
-    # |u| ≤ u_max is physical: Stealth clips r to the MPC's slack. The clipped part
-    # is lost information, so r is scaled first, rehearsed by superposition on a
-    # record of routine operation (independent noise; seed 7.4's stealth loop is
-    # untouched by r, so no controller run is needed for the rehearsal).
-    routine = simulate_closed_loop(plant, MPC(model, settings), MPC_LENGTH, rng=rng, progress=bar)
-    fit = fit_excitation_to_slack(
-        designed_r,
-        routine,
-        structure,
-        theta,
-        estimate.noise_variance,
-        requirement,
-        settings.input_bounds,
-        target_margin=STEALTH_TARGET_MARGIN,
-    )
-    stealth = Stealth(MPC(model, settings), g_init, fit.excitation)
-    stealthy = simulate_closed_loop(
-        plant, stealth, MPC_LENGTH, noise=noise, information=tracker(), progress=bar
-    )
-    information = InformationConstraint(requirement, estimate.noise_variance, MPC_LENGTH)
-    produced = simulate_closed_loop(
-        plant, MPC(model, settings, information), MPC_LENGTH, noise=noise, progress=bar
-    )
-    stealthy.requirement = plain.requirement = requirement
-    runs = {"stealth": stealthy, "mpc_excitation": produced}
+    designed = design_stealth(estimate)
+    designed.design.save(output / "mpc_stealth_design.json")
+    runs = run_loops(estimate, designed, rng)
     files = []
-    for name, log in (("plain", plain), *runs.items()):
+    for name, log in (("plain", runs.plain), *runs.excited.items()):
         log.metadata.update(case="C1 Landau under MPC", excitation=name)
         files.append(log.save(output / f"mpc_{name}.npz").name)
     results, reports = {}, {}
-    for name, log in runs.items():
-        new = identify(structure, log.dataset())
+    for name, log in runs.excited.items():
+        results[name], reports[name], new = evaluate_run(log, runs.plain, estimate, designed)
         new.save(output / f"mpc_estimate_{name}.json")
         files.append(f"mpc_estimate_{name}.json")
-        report = validate_controller(
-            new.ellipsoid(0.95),
-            structure,
-            controller,
-            omega,
-            gamma,
-            measure=requirement_measure(),
-        )
-        achieved = information_from_data(structure, theta, log.dataset(), estimate.noise_variance)
-        reports[name] = report
-        results[name] = {
-            "validated": report.passed,
-            "robustly_stable": report.stable,
-            "worst_case_over_gamma": report.worst_ratio,
-            "information_margin_at_theta_init": information_margin(achieved, requirement),
-            "identified_information_margin": information_margin(new.information, requirement),
-            "excitation_cost": log.tracking_cost() - plain.tracking_cost(),
-            "input_power": float(np.mean(log.u**2)),
-            "max_abs_input": float(np.abs(log.u).max()),
-            "steps_above_input_bound": int(np.sum(np.abs(log.u) > INPUT_BOUND + 1e-9)),
-            "theta": new.theta.tolist(),
-            "solver": log.summary(),
-        }
-    leak = leakage(stealthy, plain, plant.transfer_functions()[0])
-    results["stealth"]["leakage"] = leak
-    results["stealth"]["excitation_power"] = float(np.mean(stealthy.r**2))
-    results["stealth"]["slack_fit"] = {
-        "scale": fit.scale,
-        "rehearsed_margin": fit.margin,
-        "unscaled_rehearsed_margin": fit.unscaled_margin,
-        "rehearsed_clipped_fraction": fit.clipped_fraction,
-        "clipped_steps": stealthy.metadata["stealth"]["clipped_steps"],
-        "clipped_fraction": stealthy.metadata["stealth"]["clipped_energy"]
-        / max(float(np.sum(fit.excitation**2)), 1e-300),
-    }
-    files += _figures(output, plain, runs, reports, settings)
+    results["stealth"].update(stealth_details(runs))
+    files += _figures(output, runs.plain, runs.excited, reports, INPUT_BOUND)
     plt.close("all")
-
-    def verdicts(name: str, label: str) -> str:
-        result = results[name]
-        verdict = {True: "pass", False: "FAIL"}
-        return (
-            f"{label}: re-identified model validated (|S| ≤ γ over U): "
-            f"{verdict[result['validated']]} (J_WC/γ = {result['worst_case_over_gamma']:.3f}); "
-            f"information ⪰ design's R: "
-            f"{verdict[result['information_margin_at_theta_init'] >= 0]} "
-            f"(margin {result['information_margin_at_theta_init']:.3g}); "
-            f"|u| ≤ {INPUT_BOUND:g}: {verdict[result['steps_above_input_bound'] == 0]} "
-            f"({result['steps_above_input_bound']} of {MPC_LENGTH} steps above); "
-            f"extra cost {result['excitation_cost']:.0f}"
-        )
-
+    criteria = [
+        *run_criteria(results["stealth"], "Stealth r"),
+        *run_criteria(results["mpc_excitation"], "MPC-produced excitation"),
+    ]
+    design = designed.design
     return {
         "summary": (
-            f"N={MPC_LENGTH} under MPC, designed for the seed's (7.5) radius (validation on "
-            f"the identified U is then not guaranteed). {verdicts('stealth', 'Stealth r')}. "
-            f"{verdicts('mpc_excitation', 'MPC-produced excitation')}"
+            f"N={MPC_LENGTH} under MPC, designed for the radius that validates with "
+            f"probability ≥ α = 0.95 on the identified U. " + format_summary(criteria)
         ),
-        "gamma": gamma,
+        "gamma": designed.gamma,
         "window": MPC_LENGTH,
         "mpc": {
             "prediction_horizon": PREDICTION_HORIZON,
@@ -248,17 +336,17 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
             "power_of_r": design.power,
             "passed": design.passed,
         },
-        "unexcited_cost": plain.tracking_cost(),
+        "unexcited_cost": runs.plain.tracking_cost(),
         **results,
         "files": ["mpc_stealth_design.json", *files],
     }
 
 
-#: The 10 s shown of the 50 s runs: whole, 1000 samples per trace are unreadable.
+#: The 10 s shown of the runs: whole, thousands of samples per trace are unreadable.
 TRACE_WINDOW = (20.0, 30.0)
 
 
-def _figures(output: Path, plain: Any, runs: dict, reports: dict, settings: Any) -> list[str]:
+def _figures(output: Path, plain: Any, runs: dict, reports: dict, bound: float) -> list[str]:
     import matplotlib.pyplot as plt
 
     files = []
@@ -266,7 +354,7 @@ def _figures(output: Path, plain: Any, runs: dict, reports: dict, settings: Any)
     for column, log in enumerate(runs.values()):
         plot_closed_loop(
             log,
-            input_bounds=settings.input_bounds,
+            input_bounds=(-bound, bound),
             sampling_time=LANDAU_SAMPLING_TIME,
             window=TRACE_WINDOW,
             ax=axes[:, column],
@@ -277,7 +365,7 @@ def _figures(output: Path, plain: Any, runs: dict, reports: dict, settings: Any)
         )  # fmt: skip
         axes[0, column].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=7,
                                frameon=False)  # fmt: skip
-        share = max(abs(b) for b in settings.input_bounds)
+        share = bound
         outside = int(np.sum(np.abs(log.u) > share + 1e-9))
         axes[1, column].set_title(
             f"|u| > bound {share:g} at {outside} of {log.n_steps} steps", fontsize=8, loc="right"

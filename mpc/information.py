@@ -66,7 +66,8 @@ import numpy as np
 from casadi_oed.checks import as_float_array
 from casadi_oed.design.constraints import ApplicationConstraint
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
-from casadi_oed.nonlinear import PredictionModel
+from casadi_oed.experiment import Experiment
+from casadi_oed.nonlinear import PredictionModel, as_model
 from casadi_oed.uncertainty import inverse_square_root
 
 from .settings import InformationSettings, Pacing, PSDFormulation
@@ -74,6 +75,7 @@ from .settings import InformationSettings, Pacing, PSDFormulation
 __all__ = [
     "InformationConstraint",
     "InformationTracker",
+    "experiment_predictor",
 ]
 
 
@@ -82,39 +84,34 @@ class InformationTracker:
 
     Parameters
     ----------
-    model : PredictionModel
-        A model with parameters (``n_params ≥ 1``).
-    noise_variance : float
-        σ_e².
-    theta : array_like, optional
-        θ at which ψ is evaluated (default the model's).
+    experiment : casadi_oed.Experiment
+        θ at which ψ is evaluated, σ_e² and the window length N
+        (``n_samples``; None: every sample from ``start`` on).
+    model : PredictionModel, optional
+        The predictor ψ is computed with (``n_params ≥ 1``). Default: the
+        experiment's model (a PredictionModel), or the PolynomialModel of its
+        structure.
     start : int
         First sample (step index) of the window.
-    n_samples : int or None
-        Window length N (None: every sample from ``start`` on).
     """
 
     def __init__(
-        self,
-        model: PredictionModel,
-        noise_variance: float,
-        theta: Any = None,
-        *,
-        start: int = 0,
-        n_samples: int | None = None,
+        self, experiment: Experiment, *, model: PredictionModel | None = None, start: int = 0
     ) -> None:
+        if not isinstance(experiment, Experiment):
+            raise InputTypeError(
+                f"experiment must be a casadi_oed.Experiment, got {type(experiment).__name__}"
+            )
+        model = experiment_predictor(experiment) if model is None else model
         if not isinstance(model, PredictionModel):
             raise InputTypeError(f"model must be a PredictionModel, got {type(model).__name__}")
         if model.n_params < 1:
             raise InputError("model has no parameters: there is no information to track")
-        if not (np.isfinite(noise_variance) and noise_variance > 0):
-            raise InputError(f"noise_variance must be finite and > 0, got {noise_variance!r}")
+        noise_variance = _noise_variance(experiment)
         _check_integer("start", start, 0)
-        if n_samples is not None:
-            _check_integer("n_samples", n_samples, 1)
-        self.model, self.noise_variance = model, float(noise_variance)
-        self.start, self.n_samples = int(start), n_samples
-        self.theta = model.check_theta(theta)
+        self.model, self.noise_variance = model, noise_variance
+        self.start, self.n_samples = int(start), experiment.n_samples
+        self.theta = model.check_theta(experiment.theta)
         self.history: list[tuple[float, float]] = []
         self._reset_state()
 
@@ -172,6 +169,22 @@ class InformationTracker:
             self.advance(y, u)
 
 
+def experiment_predictor(experiment: Experiment) -> PredictionModel:
+    """The experiment's model in one-step-predictor form (its PolynomialModel at θ)."""
+    model = getattr(experiment, "model", None)
+    if isinstance(model, PredictionModel):
+        return model
+    return as_model(experiment.plant)
+
+
+def _noise_variance(experiment: Experiment) -> float:
+    """σ_e² of a single-output experiment (> 0: the information is σ_e²-weighted)."""
+    variance = experiment.noise_variance
+    if not (np.isfinite(variance) and variance > 0):
+        raise InputError(f"experiment.noise_variance must be finite and > 0, got {variance!r}")
+    return float(variance)
+
+
 def _check_integer(name: str, value: Any, minimum: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
@@ -200,12 +213,10 @@ class InformationConstraint:
     ----------
     requirement : ApplicationConstraint or array_like, shape (k, k)
         R of P_θ⁻¹ ⪰ R. An :class:`~casadi_oed.ApplicationConstraint` gives
-        ``R = requirement.requirement(k)`` in its own convention (seed (9.8)
-        by default, MOOSE2 with :meth:`~casadi_oed.ApplicationConstraint.moose2`).
-    noise_variance : float
-        σ_e² used in Σ ψψᵀ/σ_e².
-    n_samples : int
-        Window length N.
+        ``R = requirement.requirement(k)`` in its own convention (Bombois (2013)
+        (9.8) by default, MOOSE2 with :meth:`~casadi_oed.ApplicationConstraint.moose2`).
+    experiment : casadi_oed.Experiment
+        σ_e² used in Σ ψψᵀ/σ_e² and the window length N (``n_samples``, required).
     start : int
         Step index of the first window sample (default 0).
     settings : InformationSettings, optional
@@ -220,8 +231,7 @@ class InformationConstraint:
     def __init__(
         self,
         requirement: ApplicationConstraint | Any,
-        noise_variance: float,
-        n_samples: int,
+        experiment: Experiment,
         *,
         start: int = 0,
         settings: InformationSettings | None = None,
@@ -231,12 +241,17 @@ class InformationConstraint:
             raise InputTypeError(
                 f"settings must be an InformationSettings, got {type(settings).__name__}"
             )
-        if not (np.isfinite(noise_variance) and noise_variance > 0):
-            raise InputError(f"noise_variance must be finite and > 0, got {noise_variance!r}")
-        _check_integer("n_samples", n_samples, 1)
+        if not isinstance(experiment, Experiment):
+            raise InputTypeError(
+                f"experiment must be a casadi_oed.Experiment, got {type(experiment).__name__}"
+            )
+        n_samples = experiment.n_samples
+        if n_samples is None:
+            raise InputError("experiment.n_samples (the window length N) is required")
+        _check_integer("experiment.n_samples", n_samples, 1)
         _check_integer("start", start, 0)
-        self.settings = settings
-        self.noise_variance = float(noise_variance)
+        self.settings, self.experiment = settings, experiment
+        self.noise_variance = _noise_variance(experiment)
         self.n_samples, self.start = int(n_samples), int(start)
         self._source = requirement
         self.requirement: np.ndarray | None = None
@@ -270,9 +285,9 @@ class InformationConstraint:
         if formulation is PSDFormulation.MINORS and k > 4:
             raise InputError(f"PSDFormulation.MINORS is limited to k <= 4 parameters, k = {k}")
         self.formulation = formulation
-        self.tracker = InformationTracker(
-            model, self.noise_variance, start=self.start, n_samples=self.n_samples
-        )
+        # ψ at the MPC model's θ (the current estimate), whatever θ the experiment states.
+        self.tracker = InformationTracker(self.experiment, model=model, start=self.start)
+        self.tracker.set_theta(model.theta)
 
     def _require_tracker(self) -> InformationTracker:
         if self.tracker is None:

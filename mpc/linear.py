@@ -87,6 +87,8 @@ class LinearController:
     """
 
     preview = 1
+    #: One input, one output.
+    n_inputs = n_outputs = 1
 
     def __init__(self, controller: Any, input_bounds: tuple[float, float] = (-np.inf, np.inf)):
         self.filter = DiscreteFilter(controller)
@@ -112,6 +114,8 @@ class LinearController:
 
 class _Callable:
     """Adapter giving a plain callable ``f(y, reference)`` the controller protocol."""
+
+    n_inputs = n_outputs = 1
 
     def __init__(self, function: Any) -> None:
         self.function = function

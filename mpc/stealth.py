@@ -52,11 +52,12 @@ from scipy.signal import lfilter
 from casadi_oed.checks import as_float_array, as_number
 from casadi_oed.design import Design
 from casadi_oed.errors import DimensionError, InfeasibleDesignError, InputError, InputTypeError
-from casadi_oed.experiment import Dataset
+from casadi_oed.experiment import Dataset, Experiment
 from casadi_oed.information import information_from_data
 from casadi_oed.polynomials import tf_to_polynomials
 from casadi_oed.uncertainty import information_margin
 
+from .dimensions import shape_of
 from .linear import DiscreteFilter, as_controller, excitation_in_slack, input_bounds_of
 
 __all__ = ["SlackFit", "Stealth", "fit_excitation_to_slack"]
@@ -152,6 +153,26 @@ class Stealth:
         return cls(controller, g_init, excitation, input_bounds=input_bounds)
 
     @property
+    def n_inputs(self) -> int:
+        """The wrapped controller's inputs."""
+        return shape_of(self.controller)[0]
+
+    @property
+    def n_outputs(self) -> int:
+        """The wrapped controller's outputs."""
+        return shape_of(self.controller)[1]
+
+    def metadata(self) -> dict[str, Any]:
+        """What a closed-loop log records of the wrapper: bounds and clipping."""
+        return {
+            "stealth": {
+                "input_bounds": list(self.input_bounds),
+                "clipped_steps": self.clipped_steps,
+                "clipped_energy": self.clipped_energy,
+            }
+        }
+
+    @property
     def preview(self) -> int:
         """The wrapped controller's preview."""
         return int(getattr(self.controller, "preview", 1))
@@ -223,9 +244,7 @@ class SlackFit:
 def fit_excitation_to_slack(
     excitation: Any,
     routine: Any,
-    structure: Any,
-    theta_init: Any,
-    noise_variance: float,
+    experiment: Experiment,
     requirement: Any,
     input_bounds: tuple[float, float],
     *,
@@ -255,8 +274,8 @@ def fit_excitation_to_slack(
         The designed r (e.g. ``Design.realize``).
     routine : casadi_oed.Dataset or mpc.ClosedLoopLog
         ≥ N samples of the unexcited loop (its u and y).
-    structure, theta_init, noise_variance
-        The model structure, θ_init and σ_e² of the design.
+    experiment : casadi_oed.Experiment
+        The design's experiment: its model structure, θ_init and σ_e².
     requirement : array_like, (k, k)
         The required information R (``Design.information``).
     input_bounds : (float, float)
@@ -277,6 +296,12 @@ def fit_excitation_to_slack(
         When even κ = ``max_scale`` misses the target (the bounds leave too
         little slack: lengthen the experiment or widen the bounds).
     """
+    if not isinstance(experiment, Experiment):
+        raise InputTypeError(
+            f"experiment must be a casadi_oed.Experiment, got {type(experiment).__name__}"
+        )
+    structure, theta_init = experiment.structure, experiment.theta
+    noise_variance = experiment.noise_variance
     r = as_float_array(excitation, "excitation")
     u_e = as_float_array(np.asarray(routine.u), "routine.u")
     y_e = as_float_array(np.asarray(routine.y), "routine.y")

@@ -38,19 +38,26 @@ STRUCTURE = oed.OE(1, 1, 1)
 THETA0 = np.array([0.6, -0.9])
 
 
+def experiment(n_samples=None, noise_variance=1.0, structure=STRUCTURE, theta=THETA0):
+    """The Experiment of the tests: OE(1, 1, 1) at θ0 unless told otherwise."""
+    return oed.Experiment(oed.Plant(structure, theta, noise_variance), n_samples)
+
+
 def test_tracker_matches_the_sample_information():
     for structure, theta in ((STRUCTURE, THETA0), (oed.ARX(2, 1, 1), [-1.2, 0.5, 0.8])):
         plant = oed.Plant(structure, theta, 0.5)
         data = oed.simulate(plant, np.random.default_rng(0).standard_normal(200), rng=1)
         model = mpc.PolynomialModel(structure, theta)
-        tracker = mpc.InformationTracker(model, 0.5, start=20, n_samples=150)
+        tracker = mpc.InformationTracker(
+            experiment(150, 0.5, structure, theta), model=model, start=20
+        )
         for y, u in zip(data.y, data.u, strict=True):
             tracker.advance(y, u)
         window = oed.Dataset(data.u, data.y)
         _, psi = structure.prediction_error_and_gradient(theta, window.u, window.y)
         expected = psi[20:170].T @ psi[20:170] / 0.5
         np.testing.assert_allclose(tracker.information, expected, rtol=1e-12)
-        full = mpc.InformationTracker(model, 0.5)
+        full = mpc.InformationTracker(experiment(None, 0.5, structure, theta))
         for y, u in zip(data.y, data.u, strict=True):
             full.advance(y, u)
         np.testing.assert_allclose(
@@ -66,7 +73,7 @@ def small_problem(formulation, pacing=mpc.Pacing.SCHEDULE, window=150):
     """R reachable in `window` samples with |u| ≤ 1 and no output bound."""
     requirement = 0.5 * window * np.array([[2.0, -4.0], [-4.0, 20.0]])
     settings = mpc.InformationSettings(formulation=formulation, pacing=pacing)
-    constraint = mpc.InformationConstraint(requirement, 1.0, window, settings=settings)
+    constraint = mpc.InformationConstraint(requirement, experiment(window), settings=settings)
     mpc_settings = mpc.MPCSettings(prediction_horizon=5, input_bounds=(-1.0, 1.0))
     return mpc.MPC(mpc.PolynomialModel(STRUCTURE, THETA0), mpc_settings, constraint)
 
@@ -115,7 +122,7 @@ def test_plain_mpc_once_the_requirement_is_met():
 
 
 def test_start_slack_is_the_smallest_feasible_slack():
-    constraint = mpc.InformationConstraint(np.array([[4.0, 1.0], [1.0, 2.0]]), 1.0, 100)
+    constraint = mpc.InformationConstraint(np.array([[4.0, 1.0], [1.0, 2.0]]), experiment(100))
     constraint.attach(mpc.PolynomialModel(STRUCTURE, THETA0))
     values = np.concatenate([np.ones(5), [1.0, 0.5, 3.0], np.eye(2).ravel()])
     whitened = np.array([[0.2, 0.05], [0.05, 0.6]])
@@ -134,15 +141,15 @@ def test_start_slack_is_the_smallest_feasible_slack():
 
 def test_information_arguments_are_checked():
     with pytest.raises(InputError, match="positive semidefinite"):
-        mpc.InformationConstraint(np.array([[1.0, 0.0], [0.0, -1.0]]), 1.0, 10)
+        mpc.InformationConstraint(np.array([[1.0, 0.0], [0.0, -1.0]]), experiment(10))
     with pytest.raises(DimensionError, match="square"):
-        mpc.InformationConstraint(np.ones((2, 3)), 1.0, 10)
+        mpc.InformationConstraint(np.ones((2, 3)), experiment(10))
     with pytest.raises(InputError, match="n_samples"):
-        mpc.InformationConstraint(np.eye(2), 1.0, 0)
+        mpc.InformationConstraint(np.eye(2), experiment(None))  # no window length
     with pytest.raises(InputError, match="noise_variance"):
-        mpc.InformationConstraint(np.eye(2), -1.0, 10)
+        mpc.InformationConstraint(np.eye(2), experiment(10, -1.0))
     with pytest.raises(InputTypeError, match="settings"):
-        mpc.InformationConstraint(np.eye(2), 1.0, 10, settings={"backoff": 0.1})
+        mpc.InformationConstraint(np.eye(2), experiment(10), settings={"backoff": 0.1})
     with pytest.raises(InputError, match="lead"):
         mpc.InformationSettings(lead=1.0)
     with pytest.raises(InputTypeError, match="formulation"):
@@ -150,7 +157,7 @@ def test_information_arguments_are_checked():
     with pytest.raises(DimensionError, match="requirement must be 2x2"):
         mpc.MPC(
             mpc.PolynomialModel(STRUCTURE, THETA0),
-            information=mpc.InformationConstraint(np.eye(3), 1.0, 10),
+            information=mpc.InformationConstraint(np.eye(3), experiment(10)),
         )
 
 

@@ -89,7 +89,7 @@ def test_bounded_stealth_keeps_the_input_bound_and_stays_invisible():
     """Default: r is clipped to the MPC's slack; the loop is still untouched (exactly)."""
     plant, controller, g0, n, noise, r, reference, unexcited = regulated_loop()
     excited = mpc.simulate_closed_loop(
-        plant, controller(), n, reference=reference, noise=noise, excitation=r, stealth=g0
+        plant, mpc.Stealth(controller(), g0, r), n, reference=reference, noise=noise
     )
     assert np.abs(excited.u).max() <= 0.4 + 1e-12
     applied = excited.r
@@ -140,9 +140,7 @@ def test_leakage_when_g_init_differs_from_g0():
     noise = np.sqrt(0.1) * np.random.default_rng(3).standard_normal(n)
     r = 0.3 * np.random.default_rng(4).standard_normal(n)
     unexcited = mpc.simulate_closed_loop(plant, controller(), n, noise=noise)
-    excited = mpc.simulate_closed_loop(
-        plant, controller(), n, noise=noise, excitation=r, stealth=g_init
-    )
+    excited = mpc.simulate_closed_loop(plant, mpc.Stealth(controller(), g_init, r), n, noise=noise)
     leak = mpc.leakage(excited, unexcited, g0)
     assert leak["input"] > 1e-3  # a 10 % error in b is visible
     # Independent path, exact for the (nonlinear, constrained) MPC: the controller sees
@@ -165,7 +163,7 @@ def test_leakage_when_g_init_differs_from_g0():
     gain = 0.3
     linear = mpc.simulate_closed_loop(plant, mpc.LinearController(gain), n, noise=noise)
     leaked = mpc.simulate_closed_loop(
-        plant, mpc.LinearController(gain), n, noise=noise, excitation=r, stealth=g_init
+        plant, mpc.Stealth(mpc.LinearController(gain), g_init, r), n, noise=noise
     )
     b0, a0 = oed.structures.tf_to_polynomials(g0)
     bi, ai = oed.structures.tf_to_polynomials(g_init)
@@ -286,11 +284,12 @@ def test_fit_excitation_to_slack_rehearsal_is_the_closed_loop_information():
         plant, mpc.Stealth(controller(), g0, r, input_bounds=(-np.inf, np.inf)), n, noise=noise
     )
     requirement = 0.9 * information_from_data(structure, theta, unclipped.dataset(), 0.1)
-    fit = mpc.fit_excitation_to_slack(r, routine, structure, theta, 0.1, requirement, bounds)
+    experiment = oed.Experiment(oed.Plant(structure, theta, 0.1), n)
+    fit = mpc.fit_excitation_to_slack(r, routine, experiment, requirement, bounds)
     assert fit.unscaled_margin < 0 < fit.scale - 1  # clipping lost information; r is scaled up
     assert 0 < fit.clipped_fraction < 1
     excited = mpc.simulate_closed_loop(
-        plant, controller(), n, noise=noise, excitation=fit.excitation, stealth=g0
+        plant, mpc.Stealth(controller(), g0, fit.excitation), n, noise=noise
     )
     assert np.abs(excited.u).max() <= bounds[1] + 1e-12
     achieved = information_from_data(structure, theta, excited.dataset(), 0.1)
@@ -298,16 +297,12 @@ def test_fit_excitation_to_slack_rehearsal_is_the_closed_loop_information():
     assert margin == pytest.approx(fit.margin, abs=1e-9)
     assert margin == pytest.approx(0.0, abs=1e-6)  # the smallest κ meeting the target 0
     # The same data without scaling: the rehearsal's unscaled margin is the run's.
-    plain_run = mpc.simulate_closed_loop(
-        plant, controller(), n, noise=noise, excitation=r, stealth=g0
-    )
+    plain_run = mpc.simulate_closed_loop(plant, mpc.Stealth(controller(), g0, r), n, noise=noise)
     unscaled = information_from_data(structure, theta, plain_run.dataset(), 0.1)
     assert oed.uncertainty.information_margin(unscaled, requirement) == pytest.approx(
         fit.unscaled_margin, abs=1e-9
     )
     with pytest.raises(oed.errors.InfeasibleDesignError, match="too little slack"):
-        mpc.fit_excitation_to_slack(r, routine, structure, theta, 0.1, 50 * requirement, bounds)
+        mpc.fit_excitation_to_slack(r, routine, experiment, 50 * requirement, bounds)
     with pytest.raises(oed.errors.DimensionError, match="routine"):
-        mpc.fit_excitation_to_slack(
-            r, routine.dataset(0, 100), structure, theta, 0.1, requirement, bounds
-        )
+        mpc.fit_excitation_to_slack(r, routine.dataset(0, 100), experiment, requirement, bounds)
