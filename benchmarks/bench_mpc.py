@@ -65,10 +65,7 @@ def controllers(horizon: int, problem: Any) -> dict[str, tuple[mpc.MPC, float]]:
         information = None
         if name == "information":
             information = mpc.InformationConstraint(
-                problem.constraint,
-                problem.noise_variance,
-                problem.window,
-                settings=problem.information_settings,
+                problem.constraint, problem.experiment, settings=problem.information_settings
             )
         model = mpc.PolynomialModel(problem.structure, problem.theta0)
         out[name] = (mpc.MPC(model, settings, information), time.perf_counter() - start)

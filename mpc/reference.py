@@ -47,7 +47,7 @@ import numpy as np
 from casadi_oed.cases import case_c5
 from casadi_oed.design.constraints import ApplicationConstraint
 from casadi_oed.errors import InputError
-from casadi_oed.experiment import Plant
+from casadi_oed.experiment import Experiment, Plant
 from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.structures import OE
 
@@ -144,16 +144,18 @@ class C5Problem:
         inside = 0.5 * self.gamma * np.einsum("ij,jk,ik->i", delta, self.hessian, delta) <= 1.0
         return bool(inside[0]) if np.ndim(theta) == 1 else inside
 
+    @property
+    def experiment(self) -> Experiment:
+        """The identification experiment: θ0, σ_e² and the window N."""
+        return Experiment(Plant(self.structure, self.theta0, self.noise_variance), self.window)
+
     def controller(self, information: bool = True, theta: np.ndarray | None = None) -> MPC:
         """The C5 MPC on the model θ (default θ0), with the information constraint."""
         model = PolynomialModel(self.structure, self.theta0 if theta is None else theta)
         constraint = None
         if information:
             constraint = InformationConstraint(
-                self.constraint,
-                self.noise_variance,
-                self.window,
-                settings=self.information_settings,
+                self.constraint, self.experiment, settings=self.information_settings
             )
         return MPC(model, self.settings, information=constraint)
 
