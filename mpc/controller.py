@@ -183,7 +183,7 @@ class MPC:
         The prediction model (:mod:`mpc.models`).
     settings : MPCSettings, optional
     information : InformationConstraint, optional
-        Make the MPC produce its own excitation (seed 7.4, C.58).
+        Make the MPC produce its own excitation (Bombois (2013) §7.4, C.58).
 
     Notes
     -----

@@ -1,4 +1,4 @@
-"""Step ``mpc`` of ``casadi-oed demo``: the Landau benchmark under MPC (seed 7.4).
+"""Step ``mpc`` of ``casadi-oed demo``: the Landau benchmark under MPC (Bombois (2013) §7.4).
 
 Starting from the identified Landau model θ̂ (step 2) and the controller C(θ̂)
 of the fixed design rule (:func:`casadi_oed.control_design.pid_for_model`, as in step 3),
@@ -26,6 +26,15 @@ respects it by construction; the stealth r is clipped to the MPC's slack
 (:class:`mpc.Stealth`) after being scaled so that the clipped signal still
 carries R, rehearsed on a record of routine operation
 (:func:`mpc.fit_excitation_to_slack`).
+
+The design uses the radius that carries the guarantee (radius factor 2 of
+:class:`~casadi_oed.design.constraints.RobustPerformanceConstraint`): the
+re-identified model validates on its own U with probability ≥ α = 0.95. It asks
+4× the information of the (7.5) radius, so N = 4000 samples (200 s) carry it
+under |u| ≤ 1.5 at the excitation power that 1000 samples need for (7.5). What
+each criterion of the summary promises: validation, probability ≥ α for each
+run; information ⪰ R and |u| ≤ 1.5, by construction (the MPC's information and
+input constraints; the stealth r's rehearsed margin and its clipping to the slack).
 
 The step registers itself with ``casadi-oed demo`` through the entry-point
 group ``casadi_oed.demo_steps`` (``pyproject.toml``): ``mpc`` imports
@@ -90,7 +99,7 @@ PREDICTION_HORIZON, CONTROL_HORIZON, RATE_WEIGHT, INPUT_BOUND = 20, 10, 0.1, 1.5
 STEALTH_LAGS = 20
 #: Rehearsed information margin asked of the scaled stealth excitation: covers the
 #: spread of the achieved margin between noise realisations (measured in
-#: ``benchmarks/bench_issue9_stealth_bound.py``).
+#: the stealth-bound benchmark of ``benchmarks``).
 STEALTH_TARGET_MARGIN = 0.1
 
 
@@ -320,8 +329,9 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     design = designed.design
     return {
         "summary": (
-            f"N={MPC_LENGTH} under MPC, designed for the radius that validates with "
-            f"probability ≥ α = 0.95 on the identified U. " + format_summary(criteria)
+            f"N={MPC_LENGTH} under MPC, designed for the radius that validates the "
+            f"re-identified model on its U with probability ≥ α = 0.95 (information and "
+            f"|u| by construction). " + format_summary(criteria)
         ),
         "gamma": designed.gamma,
         "window": MPC_LENGTH,

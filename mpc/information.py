@@ -1,9 +1,9 @@
-"""The information constraint of an MPC that produces its own excitation (seed 7.4, C.58).
+"""The information constraint of an MPC producing its own excitation (Bombois (2013) §7.4, C.58).
 
 Over an identification window of N samples the MPC must collect data informative
 enough that the identified model meets the requirement (7.7),
 
-    P_θ⁻¹ ⪰ R,     R = χ²_α(k)/(2γ) · V''   (seed convention, (9.8)–(9.9)),
+    P_θ⁻¹ ⪰ R,     R = χ²_α(k)/(2γ) · V''   (the convention of Bombois (2013) (9.8)–(9.9)),
 
 with V the user's application cost (``ApplicationConstraint(V'', γ, α)``, or
 ``ApplicationConstraint.moose2`` for N·I_F ⪰ γ χ²_α/2 · V''). P_θ⁻¹ is the
@@ -19,7 +19,7 @@ At step t the MPC enforces, in its NLP (the default SCHEDULE pacing),
 * ψ(t+k): along the *planned* inputs, the sensitivity propagated over the
   horizon from the current sensitivity state, future outputs replaced by their
   predictions (their noise contribution, ⪰ 0 in expectation, is left out — the
-  M_e of seed 7.4);
+  M_e of Bombois (2013) §7.4);
 * m_k = 1 for planned samples inside the window, 0 otherwise;
 * β(t) = (window samples up to the end of the horizon) / ((1 − lead) N), at
   most 1: the information must stay on a linear schedule that completes

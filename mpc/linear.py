@@ -10,7 +10,7 @@ details (:class:`mpc.MPCSolution`), and ``set_applied_input(u)`` is called by
 :func:`mpc.simulate_closed_loop` when an excitation is added outside the
 controller. :func:`as_controller` gives a plain callable that protocol.
 
-Conventions (DESIGN.md §3): polynomials in z⁻¹ ascending, the loop u = r − C y.
+Conventions: polynomials in z⁻¹ ascending, the loop u = r − C y.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ class DiscreteFilter:
 class LinearController:
     """A discrete linear controller with a saturated output: u = sat(C (r − y)).
 
-    With reference 0 this is the loop u = −C y of DESIGN.md §3 (u = r − C_id y
+    With reference 0 this is the loop u = −C y of the project's convention (u = r − C_id y
     there, r the excitation). The saturation makes it a nonlinear controller;
     the controller state is driven by the error (no anti-windup).
 

@@ -1,4 +1,4 @@
-"""Stealth excitation (seed 7.4, Figure 7.3) around any controller.
+"""Stealth excitation (Bombois (2013) §7.4, Figure 7.3) around any controller.
 
 The controller C_id (an MPC, a saturated linear controller, any callable) is fed
 y(t) − G_init(z) r(t) instead of y(t), and r(t) is added to its output:
@@ -31,7 +31,7 @@ of r is lost, and r_a depends on u_e (hence on past noise), so the open-loop
 formula above becomes an approximation that :func:`mpc.simulate_closed_loop`'s
 information tracker re-measures on the data. The bounds are the controller's
 (``MPCSettings.input_bounds``, ``LinearController.input_bounds``) unless
-given; ``input_bounds=(-inf, inf)`` gives the seed's unclipped form. Why clip
+given; ``input_bounds=(-inf, inf)`` gives the unclipped form of Bombois (2013) §7.4. Why clip
 the excitation rather than tighten the MPC's bounds by r: a tightened MPC
 reacts to r whenever the tightened bound is active, which breaks the exactness
 on every such step and feeds r back into the loop; clipping keeps the loop
@@ -144,7 +144,7 @@ class Stealth:
         if design.setting != "stealth":
             raise InputError(
                 f"design.setting must be 'stealth' (P⁻¹ affine in Φ_r through the open-loop "
-                f"F̄_r of seed 7.4), got {design.setting!r}"
+                f"F̄_r of Bombois (2013) §7.4), got {design.setting!r}"
             )
         if g_init is None:
             g_init = design.structure.transfer_functions(design.theta_init)[0]

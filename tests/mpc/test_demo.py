@@ -36,7 +36,7 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     # unexcited loop under the leaked disturbance, in test_stealth.py).
     assert stealth["leakage"]["input"] > 0.0
     assert stealth["excitation_power"] > 0.0
-    # Issue 9, item 6: the input bound holds at every step of the stealth run, and the
+    # The input bound holds at every step of the stealth run, and the
     # scaled, clipped excitation still meets the design's information target.
     bound = report["mpc"]["input_bound"]
     assert stealth["steps_above_input_bound"] == 0
@@ -53,7 +53,7 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     assert f"information ⪰ design's R: {verdict}" in report["summary"]
     assert f"|u| ≤ {bound:g}: pass (0 of {MPC_LENGTH} steps above)" in report["summary"]
     assert report["window"] == MPC_LENGTH
-    # Issue 9, item 15: "validated" and "worst_case_over_gamma" are asserted, not just
+    # "validated" and "worst_case_over_gamma" are asserted, not just
     # reported. Recomputed from the saved re-identified models with the independent
     # S-lemma LMI path (the demo uses the exact trust-region path) at the demo's
     # requirement; Clarabel's ~1e-7 relative accuracy bounds the agreement.

@@ -72,7 +72,7 @@ def test_noise_reproduces_a_run():
     controller.reset()
     second = mpc.simulate_closed_loop(plant, controller, 50, noise=first.noise)
     np.testing.assert_array_equal(first.y, second.y)
-    # Issue 9, item 15: a variance within rtol 0.5 on 50 samples says little. The
+    # A variance within rtol 0.5 on 50 samples says little. The
     # claim is exact: e is σ_e · (standard normals of the seeded generator), σ_e² = 0.5.
     expected = np.sqrt(0.5) * np.random.default_rng(3).standard_normal(50)
     np.testing.assert_array_equal(first.noise, expected)

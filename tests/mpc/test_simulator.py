@@ -90,9 +90,7 @@ class Counter:
 def test_observers_are_called_every_step():
     counter = Counter()
     plant = oed.Plant(OE, THETA0, 1.0)
-    log = mpc.simulate_closed_loop(
-        plant, mpc.LinearController(0.3), 12, rng=0, observers=[counter]
-    )
+    log = mpc.simulate_closed_loop(plant, mpc.LinearController(0.3), 12, rng=0, observers=[counter])
     assert counter.steps == list(range(12))
     assert isinstance(counter, mpc.Observer)
     with pytest.raises(InputTypeError, match=r"observers\[0\]"):

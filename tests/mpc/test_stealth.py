@@ -1,4 +1,4 @@
-"""mpc.Stealth (seed 7.4, Figure 7.3): exactness with G_init = G0, the stealth
+"""mpc.Stealth (Bombois (2013) §7.4, Figure 7.3): exactness with G_init = G0, the stealth
 information formula against Monte Carlo, and the leakage when G_init ≠ G0.
 
 Monte Carlo tolerance: the covariance test uses n = 1000 runs; the Frobenius
@@ -65,7 +65,7 @@ def regulated_loop():
 
 def test_stealth_with_the_true_model_leaves_the_loop_untouched():
     plant, controller, g0, n, noise, r, reference, unexcited = regulated_loop()
-    # The seed's unclipped form (input_bounds=(-inf, inf)): u = u_e + r exactly.
+    # The unclipped form of Bombois (2013) §7.4 (input_bounds=(-inf, inf)): u = u_e + r exactly.
     unbounded = mpc.Stealth(controller(), g0, r, input_bounds=(-np.inf, np.inf))
     excited = mpc.simulate_closed_loop(plant, unbounded, n, reference=reference, noise=noise)
     # The controller is nonlinear here: its input bounds are active on many steps.
@@ -213,8 +213,8 @@ class StealthStudy:
 
     def __call__(self, rng, index):
         plant = oed.Plant(OE, THETA0, 1.0)
-        # The formula is the seed's unclipped form: the saturation is the controller's
-        # nonlinearity here, not a bound on the applied input.
+        # The formula is the unclipped form of Bombois (2013) §7.4: the saturation is the
+        # controller's nonlinearity here, not a bound on the applied input.
         stealth = mpc.Stealth.from_design(
             self.controller(), self.design, rng=rng, input_bounds=(-np.inf, np.inf)
         )
@@ -225,7 +225,7 @@ class StealthStudy:
 
 
 def noise_information(study, repeats, rng):
-    """M_e of seed 7.4 from unexcited runs (r = 0), per N samples."""
+    """M_e of Bombois (2013) §7.4 from unexcited runs (r = 0), per N samples."""
     total = np.zeros((2, 2))
     plant = oed.Plant(OE, THETA0, 1.0)
     for _ in range(repeats):
