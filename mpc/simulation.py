@@ -44,6 +44,7 @@ __all__ = [
     "LOG_ARRAYS",
     "ClosedLoopError",
     "ClosedLoopSettings",
+    "Reidentification",
     "leakage",
     "simulate_closed_loop",
 ]
