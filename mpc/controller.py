@@ -10,7 +10,7 @@ and control horizon N_c ≤ N_p (u(t+i) = u(t+N_c−1) for i ≥ N_c),
          Δ_min ≤ u(t+i) − u(t+i−1) ≤ Δ_max, i < N_c             (hard, if given)
          [the information constraint of :mod:`mpc.information`, if given]
 
-with ŷ the model's multi-step prediction (:mod:`mpc.models`: the one-step
+with ŷ the model's multi-step prediction (:mod:`casadi_oed.nonlinear`: the one-step
 predictor iterated with future innovations zero) from the predictor state z(t)
 and the measured y(t); u(t−1) is the input applied at the previous step. The
 first planned input is applied (clipped to the bounds, which IPOPT meets only to
@@ -180,7 +180,7 @@ class MPC:
     Parameters
     ----------
     model : PredictionModel, casadi_oed.Estimate, casadi_oed.Plant or transfer function
-        The prediction model (:mod:`mpc.models`).
+        The prediction model (:class:`casadi_oed.nonlinear.PredictionModel`).
     settings : MPCSettings, optional
     information : InformationConstraint, optional
         Make the MPC produce its own excitation (Bombois (2013) §7.4, C.58).

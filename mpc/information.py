@@ -9,7 +9,7 @@ with V the user's application cost (``ApplicationConstraint(V'', γ, α)``, or
 ``ApplicationConstraint.moose2`` for N·I_F ⪰ γ χ²_α/2 · V''). P_θ⁻¹ is the
 sample information (6.7) Σ_t ψ(t)ψ(t)ᵀ/σ_e², ψ(t) = ∂ŷ(t|t−1, θ)/∂θ at the
 current estimate θ, from the model's CasADi sensitivities
-(:meth:`mpc.models.PredictionModel.sensitivity_function`).
+(:meth:`casadi_oed.nonlinear.PredictionModel.sensitivity_function`).
 
 At step t the MPC enforces, in its NLP (the default SCHEDULE pacing),
 
