@@ -1,4 +1,4 @@
-"""Stealth excitation (seed 7.4, Figure 7.3) around any controller.
+"""Stealth excitation (Bombois (2013) §7.4, Figure 7.3) around any controller.
 
 The controller C_id (an MPC, a saturated linear controller, any callable) is fed
 y(t) − G_init(z) r(t) instead of y(t), and r(t) is added to its output:
@@ -31,7 +31,7 @@ of r is lost, and r_a depends on u_e (hence on past noise), so the open-loop
 formula above becomes an approximation that :func:`mpc.simulate_closed_loop`'s
 information tracker re-measures on the data. The bounds are the controller's
 (``MPCSettings.input_bounds``, ``LinearController.input_bounds``) unless
-given; ``input_bounds=(-inf, inf)`` gives the seed's unclipped form. Why clip
+given; ``input_bounds=(-inf, inf)`` gives the unclipped form of Bombois (2013) §7.4. Why clip
 the excitation rather than tighten the MPC's bounds by r: a tightened MPC
 reacts to r whenever the tightened bound is active, which breaks the exactness
 on every such step and feeds r back into the loop; clipping keeps the loop
@@ -52,11 +52,12 @@ from scipy.signal import lfilter
 from casadi_oed.checks import as_float_array, as_number
 from casadi_oed.design import Design
 from casadi_oed.errors import DimensionError, InfeasibleDesignError, InputError, InputTypeError
-from casadi_oed.experiment import Dataset
+from casadi_oed.experiment import Dataset, Experiment
 from casadi_oed.information import information_from_data
 from casadi_oed.polynomials import tf_to_polynomials
 from casadi_oed.uncertainty import information_margin
 
+from .dimensions import shape_of
 from .linear import DiscreteFilter, as_controller, excitation_in_slack, input_bounds_of
 
 __all__ = ["SlackFit", "Stealth", "fit_excitation_to_slack"]
@@ -143,13 +144,33 @@ class Stealth:
         if design.setting != "stealth":
             raise InputError(
                 f"design.setting must be 'stealth' (P⁻¹ affine in Φ_r through the open-loop "
-                f"F̄_r of seed 7.4), got {design.setting!r}"
+                f"F̄_r of Bombois (2013) §7.4), got {design.setting!r}"
             )
         if g_init is None:
             g_init = design.structure.transfer_functions(design.theta_init)[0]
         options = {"periodic": True} if periodic else {}
         excitation = design.realize(n_samples, rng, **options)
         return cls(controller, g_init, excitation, input_bounds=input_bounds)
+
+    @property
+    def n_inputs(self) -> int:
+        """The wrapped controller's inputs."""
+        return shape_of(self.controller)[0]
+
+    @property
+    def n_outputs(self) -> int:
+        """The wrapped controller's outputs."""
+        return shape_of(self.controller)[1]
+
+    def metadata(self) -> dict[str, Any]:
+        """What a closed-loop log records of the wrapper: bounds and clipping."""
+        return {
+            "stealth": {
+                "input_bounds": list(self.input_bounds),
+                "clipped_steps": self.clipped_steps,
+                "clipped_energy": self.clipped_energy,
+            }
+        }
 
     @property
     def preview(self) -> int:
@@ -223,9 +244,7 @@ class SlackFit:
 def fit_excitation_to_slack(
     excitation: Any,
     routine: Any,
-    structure: Any,
-    theta_init: Any,
-    noise_variance: float,
+    experiment: Experiment,
     requirement: Any,
     input_bounds: tuple[float, float],
     *,
@@ -255,8 +274,8 @@ def fit_excitation_to_slack(
         The designed r (e.g. ``Design.realize``).
     routine : casadi_oed.Dataset or mpc.ClosedLoopLog
         ≥ N samples of the unexcited loop (its u and y).
-    structure, theta_init, noise_variance
-        The model structure, θ_init and σ_e² of the design.
+    experiment : casadi_oed.Experiment
+        The design's experiment: its model structure, θ_init and σ_e².
     requirement : array_like, (k, k)
         The required information R (``Design.information``).
     input_bounds : (float, float)
@@ -277,6 +296,12 @@ def fit_excitation_to_slack(
         When even κ = ``max_scale`` misses the target (the bounds leave too
         little slack: lengthen the experiment or widen the bounds).
     """
+    if not isinstance(experiment, Experiment):
+        raise InputTypeError(
+            f"experiment must be a casadi_oed.Experiment, got {type(experiment).__name__}"
+        )
+    structure, theta_init = experiment.structure, experiment.theta
+    noise_variance = experiment.noise_variance
     r = as_float_array(excitation, "excitation")
     u_e = as_float_array(np.asarray(routine.u), "routine.u")
     y_e = as_float_array(np.asarray(routine.y), "routine.y")

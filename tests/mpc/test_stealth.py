@@ -1,4 +1,4 @@
-"""mpc.Stealth (seed 7.4, Figure 7.3): exactness with G_init = G0, the stealth
+"""mpc.Stealth (Bombois (2013) §7.4, Figure 7.3): exactness with G_init = G0, the stealth
 information formula against Monte Carlo, and the leakage when G_init ≠ G0.
 
 Monte Carlo tolerance: the covariance test uses n = 1000 runs; the Frobenius
@@ -65,7 +65,7 @@ def regulated_loop():
 
 def test_stealth_with_the_true_model_leaves_the_loop_untouched():
     plant, controller, g0, n, noise, r, reference, unexcited = regulated_loop()
-    # The seed's unclipped form (input_bounds=(-inf, inf)): u = u_e + r exactly.
+    # The unclipped form of Bombois (2013) §7.4 (input_bounds=(-inf, inf)): u = u_e + r exactly.
     unbounded = mpc.Stealth(controller(), g0, r, input_bounds=(-np.inf, np.inf))
     excited = mpc.simulate_closed_loop(plant, unbounded, n, reference=reference, noise=noise)
     # The controller is nonlinear here: its input bounds are active on many steps.
@@ -89,7 +89,7 @@ def test_bounded_stealth_keeps_the_input_bound_and_stays_invisible():
     """Default: r is clipped to the MPC's slack; the loop is still untouched (exactly)."""
     plant, controller, g0, n, noise, r, reference, unexcited = regulated_loop()
     excited = mpc.simulate_closed_loop(
-        plant, controller(), n, reference=reference, noise=noise, excitation=r, stealth=g0
+        plant, mpc.Stealth(controller(), g0, r), n, reference=reference, noise=noise
     )
     assert np.abs(excited.u).max() <= 0.4 + 1e-12
     applied = excited.r
@@ -140,9 +140,7 @@ def test_leakage_when_g_init_differs_from_g0():
     noise = np.sqrt(0.1) * np.random.default_rng(3).standard_normal(n)
     r = 0.3 * np.random.default_rng(4).standard_normal(n)
     unexcited = mpc.simulate_closed_loop(plant, controller(), n, noise=noise)
-    excited = mpc.simulate_closed_loop(
-        plant, controller(), n, noise=noise, excitation=r, stealth=g_init
-    )
+    excited = mpc.simulate_closed_loop(plant, mpc.Stealth(controller(), g_init, r), n, noise=noise)
     leak = mpc.leakage(excited, unexcited, g0)
     assert leak["input"] > 1e-3  # a 10 % error in b is visible
     # Independent path, exact for the (nonlinear, constrained) MPC: the controller sees
@@ -165,7 +163,7 @@ def test_leakage_when_g_init_differs_from_g0():
     gain = 0.3
     linear = mpc.simulate_closed_loop(plant, mpc.LinearController(gain), n, noise=noise)
     leaked = mpc.simulate_closed_loop(
-        plant, mpc.LinearController(gain), n, noise=noise, excitation=r, stealth=g_init
+        plant, mpc.Stealth(mpc.LinearController(gain), g_init, r), n, noise=noise
     )
     b0, a0 = oed.structures.tf_to_polynomials(g0)
     bi, ai = oed.structures.tf_to_polynomials(g_init)
@@ -219,8 +217,8 @@ class StealthStudy:
 
     def __call__(self, rng, index):
         plant = oed.Plant(OE, THETA0, 1.0)
-        # The formula is the seed's unclipped form: the saturation is the controller's
-        # nonlinearity here, not a bound on the applied input.
+        # The formula is the unclipped form of Bombois (2013) §7.4: the saturation is the
+        # controller's nonlinearity here, not a bound on the applied input.
         stealth = mpc.Stealth.from_design(
             self.controller(), self.design, rng=rng, input_bounds=(-np.inf, np.inf)
         )
@@ -231,7 +229,7 @@ class StealthStudy:
 
 
 def noise_information(study, repeats, rng):
-    """M_e of seed 7.4 from unexcited runs (r = 0), per N samples."""
+    """M_e of Bombois (2013) §7.4 from unexcited runs (r = 0), per N samples."""
     total = np.zeros((2, 2))
     plant = oed.Plant(OE, THETA0, 1.0)
     for _ in range(repeats):
@@ -294,11 +292,12 @@ def test_fit_excitation_to_slack_rehearsal_is_the_closed_loop_information():
         plant, mpc.Stealth(controller(), g0, r, input_bounds=(-np.inf, np.inf)), n, noise=noise
     )
     requirement = 0.9 * information_from_data(structure, theta, unclipped.dataset(), 0.1)
-    fit = mpc.fit_excitation_to_slack(r, routine, structure, theta, 0.1, requirement, bounds)
+    experiment = oed.Experiment(oed.Plant(structure, theta, 0.1), n)
+    fit = mpc.fit_excitation_to_slack(r, routine, experiment, requirement, bounds)
     assert fit.unscaled_margin < 0 < fit.scale - 1  # clipping lost information; r is scaled up
     assert 0 < fit.clipped_fraction < 1
     excited = mpc.simulate_closed_loop(
-        plant, controller(), n, noise=noise, excitation=fit.excitation, stealth=g0
+        plant, mpc.Stealth(controller(), g0, fit.excitation), n, noise=noise
     )
     assert np.abs(excited.u).max() <= bounds[1] + 1e-12
     achieved = information_from_data(structure, theta, excited.dataset(), 0.1)
@@ -306,16 +305,12 @@ def test_fit_excitation_to_slack_rehearsal_is_the_closed_loop_information():
     assert margin == pytest.approx(fit.margin, abs=1e-9)
     assert margin == pytest.approx(0.0, abs=1e-6)  # the smallest κ meeting the target 0
     # The same data without scaling: the rehearsal's unscaled margin is the run's.
-    plain_run = mpc.simulate_closed_loop(
-        plant, controller(), n, noise=noise, excitation=r, stealth=g0
-    )
+    plain_run = mpc.simulate_closed_loop(plant, mpc.Stealth(controller(), g0, r), n, noise=noise)
     unscaled = information_from_data(structure, theta, plain_run.dataset(), 0.1)
     assert oed.uncertainty.information_margin(unscaled, requirement) == pytest.approx(
         fit.unscaled_margin, abs=1e-9
     )
     with pytest.raises(oed.errors.InfeasibleDesignError, match="too little slack"):
-        mpc.fit_excitation_to_slack(r, routine, structure, theta, 0.1, 50 * requirement, bounds)
+        mpc.fit_excitation_to_slack(r, routine, experiment, 50 * requirement, bounds)
     with pytest.raises(oed.errors.DimensionError, match="routine"):
-        mpc.fit_excitation_to_slack(
-            r, routine.dataset(0, 100), structure, theta, 0.1, requirement, bounds
-        )
+        mpc.fit_excitation_to_slack(r, routine.dataset(0, 100), experiment, requirement, bounds)
