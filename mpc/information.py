@@ -171,9 +171,8 @@ class InformationTracker:
 
 def experiment_predictor(experiment: Experiment) -> PredictionModel:
     """The experiment's model in one-step-predictor form (its PolynomialModel at θ)."""
-    model = getattr(experiment, "model", None)
-    if isinstance(model, PredictionModel):
-        return model
+    if isinstance(experiment.model, PredictionModel):
+        return experiment.model
     return as_model(experiment.plant)
 
 

@@ -8,7 +8,7 @@ information slacks, and the information accumulated so far. Files are ``.npz`` o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +35,6 @@ LOG_ARRAYS = (
     "output_slack",
     "information_slack",
 )
-#: Whether casadi_oed.Dataset records σ_e² (a keyword field of recent versions).
-_DATASET_HAS_NOISE_VARIANCE = "noise_variance" in {item.name for item in fields(Dataset)}
 
 
 @dataclass
@@ -157,7 +155,7 @@ class ClosedLoopLog:
         """
         part = slice(start, stop)
         known = {}
-        if _DATASET_HAS_NOISE_VARIANCE and self.noise_variance is not None:
+        if self.noise_variance is not None:
             known["noise_variance"] = self.noise_variance
         return Dataset(
             self.u[part],

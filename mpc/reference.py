@@ -147,7 +147,7 @@ class C5Problem:
     @property
     def experiment(self) -> Experiment:
         """The identification experiment: θ0, σ_e² and the window N."""
-        return Experiment(Plant(self.structure, self.theta0, self.noise_variance), self.window)
+        return Experiment.from_plant(Plant(self.structure, self.theta0, self.noise_variance), self.window)
 
     def controller(self, information: bool = True, theta: np.ndarray | None = None) -> MPC:
         """The C5 MPC on the model θ (default θ0), with the information constraint."""

@@ -266,7 +266,7 @@ def test_information_nlp_failure_relaxes_to_plain_mpc_and_is_logged():
 def mpc_c5_like():
     structure = oed.OE(1, 1, 1)
     requirement = 30.0 * np.array([[3.0, -2.0], [-2.0, 6.0]])
-    experiment = oed.Experiment(oed.Plant(structure, [0.6, -0.9], 1.0), 50)
+    experiment = oed.Experiment.from_plant(oed.Plant(structure, [0.6, -0.9], 1.0), 50)
     information = mpc.InformationConstraint(requirement, experiment)
     settings = mpc.MPCSettings(prediction_horizon=5, input_bounds=(-1, 1), output_bounds=(-1, 1))
     return mpc.MPC(mpc.PolynomialModel(structure, [0.6, -0.9]), settings, information)
@@ -318,7 +318,7 @@ def test_bad_arguments():
     with pytest.raises(InputTypeError, match="information"):
         mpc.MPC(model, information=np.eye(2))
     with pytest.raises(InputError, match="information constraint needs a parametrised"):
-        experiment = oed.Experiment(oed.Plant(oed.OE(1, 1, 1), [0.6, -0.9], 1.0), 10)
+        experiment = oed.Experiment.from_plant(oed.Plant(oed.OE(1, 1, 1), [0.6, -0.9], 1.0), 10)
         mpc.MPC(model, information=mpc.InformationConstraint(np.eye(2), experiment))
     controller = mpc.MPC(model)
     with pytest.raises(InputError, match="y must be finite"):

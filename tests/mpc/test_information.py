@@ -40,7 +40,7 @@ THETA0 = np.array([0.6, -0.9])
 
 def experiment(n_samples=None, noise_variance=1.0, structure=STRUCTURE, theta=THETA0):
     """The Experiment of the tests: OE(1, 1, 1) at θ0 unless told otherwise."""
-    return oed.Experiment(oed.Plant(structure, theta, noise_variance), n_samples)
+    return oed.Experiment.from_plant(oed.Plant(structure, theta, noise_variance), n_samples)
 
 
 def test_tracker_matches_the_sample_information():

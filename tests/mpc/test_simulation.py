@@ -13,7 +13,7 @@ THETA0 = np.array([0.6, -0.9])
 
 def information_run(n=40):
     requirement = 10.0 * np.array([[2.0, -4.0], [-4.0, 20.0]])
-    experiment = oed.Experiment(oed.Plant(OE, THETA0, 1.0), 30)
+    experiment = oed.Experiment.from_plant(oed.Plant(OE, THETA0, 1.0), 30)
     constraint = mpc.InformationConstraint(requirement, experiment, start=5)
     settings = mpc.MPCSettings(prediction_horizon=5, input_bounds=(-1, 1), output_bounds=(-1, 1))
     controller = mpc.MPC(mpc.PolynomialModel(OE, THETA0), settings, constraint)
@@ -95,7 +95,7 @@ def test_classical_excitation_is_told_to_the_mpc():
 
 
 def test_an_information_tracker_can_be_passed():
-    tracker = mpc.InformationTracker(oed.Experiment(oed.Plant(OE, THETA0, 1.0)))
+    tracker = mpc.InformationTracker(oed.Experiment.from_plant(oed.Plant(OE, THETA0, 1.0)))
     plant = oed.Plant(OE, THETA0, 1.0)
     log = mpc.simulate_closed_loop(
         plant, lambda y, reference: -0.3 * y, 60, rng=2, information=tracker

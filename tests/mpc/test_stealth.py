@@ -292,7 +292,7 @@ def test_fit_excitation_to_slack_rehearsal_is_the_closed_loop_information():
         plant, mpc.Stealth(controller(), g0, r, input_bounds=(-np.inf, np.inf)), n, noise=noise
     )
     requirement = 0.9 * information_from_data(structure, theta, unclipped.dataset(), 0.1)
-    experiment = oed.Experiment(oed.Plant(structure, theta, 0.1), n)
+    experiment = oed.Experiment.from_plant(oed.Plant(structure, theta, 0.1), n)
     fit = mpc.fit_excitation_to_slack(r, routine, experiment, requirement, bounds)
     assert fit.unscaled_margin < 0 < fit.scale - 1  # clipping lost information; r is scaled up
     assert 0 < fit.clipped_fraction < 1
