@@ -13,9 +13,9 @@ import numpy as np
 
 from casadi_oed.errors import SolverError
 from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
-from inkjet.estimation import identify_sweep
+from inkjet.identification import identify_sweep
 from inkjet.evaluation import jetting_instant
-from inkjet.model import HeadParameters, Printhead
+from inkjet.simulator import HeadParameters, Printhead
 from inkjet.pulse import STANDARD_PULSE, pulse_train
 
 

@@ -15,7 +15,7 @@ y_ref (Fig. 10.8) is the standard pulse's response on the nominal model, kept
 up to the jetting instant (part A) and zero after it (part B): the seed's hard
 split. The jetting instant is the one of the head designed for: ``inkjet.main``
 measures it on the simulator (12.6 µs, the peak nozzle velocity that fixes the
-drop speed in :func:`inkjet.model.drops`) instead of using the seed's ≈ 15 µs
+drop speed in :func:`inkjet.simulator.drops`) instead of using the seed's ≈ 15 µs
 of the real head, which would keep 2.4 µs of residual oscillation in y_ref.
 
 IPOPT started from the standard pulse on the hard split can stop in a poor
@@ -36,8 +36,8 @@ import numpy as np
 
 from casadi_oed.errors import DimensionError, InputError, SolverError
 
-from .estimation import simulate_model
-from .model import SAMPLING_TIME_US
+from .identification import simulate_model
+from .simulator import SAMPLING_TIME_US
 from .pulse import STANDARD_PULSE, PulseBounds, pulse_signal
 
 __all__ = [
@@ -85,7 +85,7 @@ def reference_output(
         The jetting instant [µs]. The default is the seed's real head (≈ 15 µs);
         for a simulated head pass the instant measured on it,
         :func:`inkjet.evaluation.jetting_instant` (12.6 µs for the default
-        :class:`~inkjet.model.HeadParameters`): y_ref must not keep residual
+        :class:`~inkjet.simulator.HeadParameters`): y_ref must not keep residual
         oscillation that comes after the drop of *this* head.
     taper : float
         Length [µs] of the transition to zero (>= 0; 0 keeps the samples at

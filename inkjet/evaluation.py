@@ -18,7 +18,7 @@ import numpy as np
 
 from casadi_oed.errors import InputError
 
-from .model import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
+from .simulator import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
 from .pulse import pulse_length, pulse_train
 
 __all__ = [
@@ -27,7 +27,7 @@ __all__ = [
     "jetting_instant",
     "neighbour_effect",
     "placement_errors",
-    "test_bitmap",
+    "neighbour_bitmap",
 ]
 
 
@@ -128,7 +128,7 @@ def jetting_instant(
     """Time [µs] after the pulse start at which a lone drop from rest is jetted.
 
     The instant of the peak nozzle velocity, which fixes the drop speed in
-    :func:`inkjet.model.drops` (speed √(v_peak² − v_cap²)): nothing after it
+    :func:`inkjet.simulator.drops` (speed √(v_peak² − v_cap²)): nothing after it
     changes this drop. It ends part A of y_ref (seed Sec. 10.3, Fig. 10.8: the
     real head jets ≈ 15 µs after the start, the default head 12.6 µs).
 
@@ -170,7 +170,7 @@ def neighbour_effect(head: Printhead, zeta: np.ndarray, delay: float) -> float:
     return float(abs(np.nan_to_num(together) - np.nan_to_num(alone)))
 
 
-def test_bitmap() -> np.ndarray:
+def neighbour_bitmap() -> np.ndarray:
     """The bitmap printed by nine channels (rows: channels, columns: pixel lines).
 
     Solid blocks, single lines and a checkerboard, so a channel jets with none,

@@ -24,15 +24,15 @@ import numpy as np
 from casadi_oed.demo import DemoStep
 
 from .design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
-from .estimation import identify_sweep, simulate_model
+from .identification import identify_sweep, simulate_model
 from .evaluation import (
     dod_curve,
     jetting_instant,
     neighbour_effect,
     placement_errors,
-    test_bitmap,
+    neighbour_bitmap,
 )
-from .model import SAMPLING_TIME_US, HeadParameters, Printhead, perturbed
+from .simulator import SAMPLING_TIME_US, HeadParameters, Printhead, perturbed
 from .model_set import linearised_resonance
 from .plots import (
     plot_bode,
@@ -138,7 +138,7 @@ def run_chapter(
                 "robust": designed,
                 "ratio": standard / designed,
             }
-    bitmap = test_bitmap()
+    bitmap = neighbour_bitmap()
     placements = {
         "standard, t_a = 0": placement_errors(head9, STANDARD_PULSE, 0.0, bitmap),
         "robust, t_a = 0": placement_errors(head9, robust.zeta, 0.0, bitmap),

@@ -8,7 +8,7 @@ widened by their 99 % confidence half-widths: it contains every first resonance
 between the identified ones as long as frequency and damping move monotonically
 with f (the refill mechanism). Grid models replace the first pole pair of the
 nominal G_d by one from the box, keeping its static gain. The identification
-itself is :mod:`inkjet.estimation`.
+itself is :mod:`inkjet.identification`.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from scipy.stats import norm
 import casadi_oed as oed
 from casadi_oed.errors import InputError
 
-from .model import SAMPLING_TIME_US, Printhead
+from .simulator import SAMPLING_TIME_US, Printhead
 
 __all__ = ["MODEL_ERROR_MARGIN", "ModelSet", "Resonance", "first_resonance", "linearised_resonance"]
 
@@ -133,7 +133,7 @@ class ModelSet:
         of its ``confidence`` half-width and the relative ``margin`` (frequency,
         damping) for the order-6 truncation error (:data:`MODEL_ERROR_MARGIN`).
 
-        ``models`` are :class:`inkjet.estimation.ChannelModels` (typed loosely:
+        ``models`` are :class:`inkjet.identification.ChannelModels` (typed loosely:
         that module imports this one)."""
         if len(models) < 2:
             raise InputError(f"need models at >= 2 DoD frequencies, got {len(models)}")

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.signal import freqz
 
 from .evaluation import DoDCurve
-from .model import SAMPLING_TIME_US
+from .simulator import SAMPLING_TIME_US
 from .pulse import pulse_signal
 
 __all__ = [

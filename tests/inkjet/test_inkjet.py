@@ -9,7 +9,7 @@ from scipy.signal import cont2discrete, ss2tf
 import casadi_oed as oed
 from casadi_oed.errors import InputError, SolverError
 from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
-from inkjet.estimation import (
+from inkjet.identification import (
     identify_sweep,
     periodic_experiment,
     simulate_model,
@@ -17,7 +17,7 @@ from inkjet.estimation import (
 )
 from inkjet.evaluation import dod_curve, jetting_instant, neighbour_effect
 from inkjet.main import format_summary
-from inkjet.model import HeadParameters, Printhead, drops
+from inkjet.simulator import HeadParameters, Printhead, drops
 from inkjet.model_set import linearised_resonance
 from inkjet.plots import plot_reference
 from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_signal, pulse_train

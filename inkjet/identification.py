@@ -41,7 +41,7 @@ import numpy as np
 import casadi_oed as oed
 from casadi_oed.errors import InputError, NotInformativeError, SolverError
 
-from .model import SAMPLING_TIME_US, Printhead
+from .simulator import SAMPLING_TIME_US, Printhead
 from .model_set import ModelSet, Resonance, first_resonance
 from .pulse import STANDARD_PULSE, pulse_length, pulse_train
 
