@@ -13,10 +13,10 @@ import numpy as np
 
 from casadi_oed.errors import SolverError
 from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
-from inkjet.identification import identify_sweep
 from inkjet.evaluation import jetting_instant
-from inkjet.simulator import HeadParameters, Printhead
+from inkjet.identification import identify_sweep
 from inkjet.pulse import STANDARD_PULSE, pulse_train
+from inkjet.simulator import HeadParameters, Printhead
 
 
 def main() -> None:

@@ -37,8 +37,8 @@ import numpy as np
 from casadi_oed.errors import DimensionError, InputError, SolverError
 
 from .identification import simulate_model
-from .simulator import SAMPLING_TIME_US
 from .pulse import STANDARD_PULSE, PulseBounds, pulse_signal
+from .simulator import SAMPLING_TIME_US
 
 __all__ = [
     "CONTINUATION_TAPERS_US",

@@ -18,16 +18,16 @@ import numpy as np
 
 from casadi_oed.errors import InputError
 
-from .simulator import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
 from .pulse import pulse_length, pulse_train
+from .simulator import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
 
 __all__ = [
     "DoDCurve",
     "dod_curve",
     "jetting_instant",
+    "neighbour_bitmap",
     "neighbour_effect",
     "placement_errors",
-    "neighbour_bitmap",
 ]
 
 

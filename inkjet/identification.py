@@ -41,9 +41,9 @@ import numpy as np
 import casadi_oed as oed
 from casadi_oed.errors import InputError, NotInformativeError, SolverError
 
-from .simulator import SAMPLING_TIME_US, Printhead
 from .model_set import ModelSet, Resonance, first_resonance
 from .pulse import STANDARD_PULSE, pulse_length, pulse_train
+from .simulator import SAMPLING_TIME_US, Printhead
 
 __all__ = [
     "ChannelModels",

@@ -9,8 +9,8 @@ import numpy as np
 from scipy.signal import freqz
 
 from .evaluation import DoDCurve
-from .simulator import SAMPLING_TIME_US
 from .pulse import pulse_signal
+from .simulator import SAMPLING_TIME_US
 
 __all__ = [
     "plot_bode",

@@ -7,20 +7,20 @@ import pytest
 from scipy.signal import cont2discrete, ss2tf
 
 import casadi_oed as oed
+from casadi_oed.criteria import Criterion, format_summary
 from casadi_oed.errors import InputError, SolverError
 from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
+from inkjet.evaluation import dod_curve, jetting_instant, neighbour_effect
 from inkjet.identification import (
     identify_sweep,
     periodic_experiment,
     simulate_model,
     to_fast_rate,
 )
-from inkjet.evaluation import dod_curve, jetting_instant, neighbour_effect
-from inkjet.main import format_summary
-from inkjet.simulator import HeadParameters, Printhead, drops
 from inkjet.model_set import linearised_resonance
 from inkjet.plots import plot_reference
 from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_signal, pulse_train
+from inkjet.simulator import HeadParameters, Printhead, drops
 
 JETTING_US = 12.6
 """Jetting instant of the standard pulse on the default head (peak nozzle velocity)."""
@@ -312,7 +312,9 @@ def test_dod_curve_reports_lone_speed_missing_drops_and_relative_spread():
 
 
 def test_summary_states_pass_or_fail_for_every_criterion():
-    summary = format_summary([("fit", True, "97%"), ("ratio >= 4", False, "x3.1")])
+    summary = format_summary(
+        [Criterion("fit", True, "97%"), Criterion("ratio >= 4", False, "x3.1")]
+    )
     assert summary == "fit: pass (97%); ratio >= 4: FAIL (x3.1)"
 
 
