@@ -1,6 +1,6 @@
 """C6 crystalliser: time per batch, estimation, recipe optimisation, ILC update and NMPC step.
 
-The pieces of the batch-to-batch study of :mod:`crystallization.main`, each
+The pieces of the batch-to-batch study of :mod:`crystallization.study`, each
 timed in one run on the same problem (the true plant of
 :mod:`crystallization.plant`, θ = (log kb, log b, log kg, log g), C and L10
 every 60 s over the 1800 s batch):
@@ -42,9 +42,9 @@ from crystallization import c6b_model, estimate_kinetics
 from crystallization.closed_loop import run_closed_loop, sampled_model
 from crystallization.excitation import multilevel_excitation, multilevel_monte_carlo
 from crystallization.ilc import SupersaturationILC, measured_supersaturation
-from crystallization.main import EXCITATION_RECIPE, MULTILEVEL_AMPLITUDE
 from crystallization.plant import TruePlant, learning_model, nominal_prior
 from crystallization.recipe import RecipeOptimizer
+from crystallization.study import EXCITATION_RECIPE, MULTILEVEL_AMPLITUDE
 from mpc import InformationTracker
 
 TIMES = np.arange(60.0, 1800.1, 60.0)

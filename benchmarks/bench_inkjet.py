@@ -2,7 +2,7 @@
 
 ``python benchmarks/bench_inkjet.py``: a 1000-drop simulation (one channel,
 50 kHz), the identification sweep (4 DoD frequencies), and the robust design
-for 1, 4, 9 and 16 grid models as ``inkjet.main`` does it (continuation over
+for 1, 4, 9 and 16 grid models as ``inkjet.study`` does it (continuation over
 the y_ref tapers 1 µs → 0), with the growth exponent of design time.
 """
 

@@ -1,7 +1,7 @@
-"""Seeded batch cooling crystallisation of K₂SO₄ (seed 9.5, C.54) on :mod:`casadi_oed.nonlinear`.
+"""Seeded batch cooling crystallisation of K₂SO₄ (Bombois (2013) §9.5).
 
-:mod:`crystallization.model` holds the two moment models of
-``cases/README.md``: C6 (seeded and nucleated populations, Arrhenius kinetics,
+Built on :mod:`casadi_oed.nonlinear`. :mod:`crystallization.model` holds the
+two moment models of the reference cases: C6 (seeded and nucleated populations, Arrhenius kinetics,
 time in seconds) and C6b (the published De Moraes et al. 2023 fit, size-dependent
 growth, time in minutes), as :class:`~casadi_oed.nonlinear.ODEModel` objects;
 :mod:`crystallization.estimation` their measurements and kinetic estimation with
@@ -13,7 +13,11 @@ IPOPT; :mod:`crystallization.batches` batch-to-batch learning (C.54);
 :mod:`crystallization.ilc` the supersaturation ILC (C.48);
 :mod:`crystallization.closed_loop` the crystalliser under :class:`mpc.MPC`;
 :mod:`crystallization.informed` the informed NMPC's requirement and checks;
-:mod:`crystallization.main` the study and its ``casadi-oed demo`` step.
+:mod:`crystallization.study` the study as named steps with typed results, and
+:func:`~crystallization.study.learn_recipe`, the learned recipe in one call;
+:mod:`crystallization.report` its tables and report parts;
+:mod:`crystallization.main` the driver that writes the figures, and its
+``casadi-oed demo`` step.
 """
 
 from .batches import BatchRecord, LearningResult, batch_to_batch, plant_optimum
@@ -41,6 +45,7 @@ from .model import (
 )
 from .plant import TRUE_KINETICS, TruePlant, learning_model, nominal_prior
 from .recipe import Recipe, RecipeOptimizer, RecipeSettings, cooling_profile, recipe_quality
+from .study import CrystallizationStudy, LearnedRecipe, learn_recipe, run_steps
 
 __all__ = [
     "C6B_MEASURED",
@@ -52,8 +57,10 @@ __all__ = [
     "TRUE_KINETICS",
     "BatchRecord",
     "ClosedLoopBatch",
+    "CrystallizationStudy",
     "ExcitationStudy",
     "ILCResult",
+    "LearnedRecipe",
     "LearningResult",
     "Recipe",
     "RecipeOptimizer",
@@ -70,6 +77,7 @@ __all__ = [
     "cooling_profile",
     "estimate_kinetics",
     "excitation_study",
+    "learn_recipe",
     "learning_model",
     "measured_supersaturation",
     "metastable_limit",
@@ -78,6 +86,7 @@ __all__ = [
     "recipe_quality",
     "run_closed_loop",
     "run_ilc",
+    "run_steps",
     "sampled_model",
     "solubility",
 ]

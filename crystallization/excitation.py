@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.criteria import Criterion
 from casadi_oed.errors import (
     InfeasibleDesignError,
     InputError,
@@ -63,6 +64,7 @@ __all__ = [
     "admissible_level_sequences",
     "admissible_sequences",
     "excitation_study",
+    "multilevel_criteria",
     "multilevel_excitation",
     "multilevel_monte_carlo",
 ]
@@ -406,3 +408,99 @@ def multilevel_monte_carlo(
         random_information_bound=np.linalg.inv(design.uniform_information),
         failures=failures,
     )
+
+
+def _log_det(matrix: np.ndarray) -> float:
+    return float(np.linalg.slogdet(matrix)[1])
+
+
+def multilevel_criteria(
+    multilevel: MultilevelExcitation,
+    comparison: MultilevelComparison,
+    admissible: dict[float, tuple[int, int]],
+    amplitude: float,
+) -> list[Criterion]:
+    """The finite-batch multilevel design against the random sequence, judged and measured.
+
+    Parameters
+    ----------
+    multilevel : MultilevelExcitation
+        The design of :func:`multilevel_excitation` with levels recipe ± ``amplitude``.
+    comparison : MultilevelComparison
+        Its Monte Carlo refits (:func:`multilevel_monte_carlo`).
+    admissible : dict of float to (int, int)
+        Per δ [K], the admissible sequences of recipe ± δ and their number.
+    amplitude : float
+        δ [K] of the design's levels.
+
+    Returns
+    -------
+    list of Criterion
+        D-optimality (Kiefer–Wolfowitz), the Monte Carlo det against the random
+        sequence's, the agreement with the predicted covariances, then the
+        design's support as a measurement.
+    """
+    design = multilevel.design
+    k = design.information.shape[0]
+    error = comparison.log_det_standard_error()
+    designed, random = comparison.designed_covariance, comparison.random_covariance
+    det_ratio = np.exp(_log_det(designed) - _log_det(random))
+    trace_ratio = np.trace(designed) / np.trace(random)
+    mixture = np.exp(
+        _log_det(comparison.designed_prediction) - _log_det(comparison.random_prediction)
+    )
+    bound = np.exp(
+        _log_det(comparison.designed_information_bound)
+        - _log_det(comparison.random_information_bound)
+    )
+    sensitivities = design.sensitivities()
+    agree = [
+        abs(_log_det(sample) - _log_det(predicted)) < 3 * error
+        for sample, predicted in (
+            (designed, comparison.designed_prediction),
+            (random, comparison.random_prediction),
+        )
+    ]
+    runs = comparison.designed_estimates.shape[0], comparison.random_estimates.shape[0]
+    support = np.flatnonzero(design.probabilities > 1e-3)
+    return [
+        Criterion(
+            "multilevel design is D-optimal over the admissible sequences "
+            f"(Kiefer–Wolfowitz: max tr(M⁻¹ I(s)) ≤ k = {k})",
+            bool(sensitivities.max() <= k * (1 + 1e-5)),
+            f"max {sensitivities.max():.6f} over {sensitivities.size} admissible sequences "
+            f"(recipe ± {amplitude:g} K per hold; "
+            + ", ".join(f"{a}/{t} for δ = {d:g} K" for d, (a, t) in admissible.items())
+            + " keep S ≥ 0.5 g/L)",
+        ),
+        Criterion(
+            "multilevel design: Monte Carlo det of the covariance below the random sequence's",
+            bool(det_ratio < 1),
+            f"{runs[0]} / {runs[1]} refits: det {np.linalg.det(designed):.2e} vs "
+            f"{np.linalg.det(random):.2e} (× {det_ratio:.2f}, reduction "
+            f"{100 * (1 - det_ratio):.0f} %, SE of each log det {error:.2f}); trace "
+            f"{np.trace(designed):.2e} vs {np.trace(random):.2e} (× {trace_ratio:.2f}, "
+            f"reduction {100 * (1 - trace_ratio):.0f} %); predicted det × "
+            f"{mixture:.2f} (Σ p I⁻¹), × {bound:.2f}"
+            " (M(p)⁻¹ vs the uniform mean information's inverse)",
+        ),
+        Criterion(
+            "multilevel Monte Carlo covariances match the prediction Σ p I(s)⁻¹ "
+            "(log det within 3 SE)",
+            all(agree),
+            f"log det designed {_log_det(designed):.2f} vs "
+            f"{_log_det(comparison.designed_prediction):.2f}, random {_log_det(random):.2f} vs "
+            f"{_log_det(comparison.random_prediction):.2f} "
+            f"(3 SE = {3 * error:.2f})",
+        ),
+        Criterion(
+            "multilevel design's support",
+            None,
+            ", ".join(
+                f"recipe + ({', '.join(f'{o:+g}' for o in multilevel.offsets[i])}) K "
+                f"p = {design.probabilities[i]:.3f}"
+                for i in support
+            )
+            + f"; refits that failed {comparison.failures}",
+        ),
+    ]

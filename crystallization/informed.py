@@ -10,8 +10,8 @@ eigenvalues from about 8e-4 (almost pure log kb: nucleation hardly moves S) to
 more than about 1.0 × the plain batch in that direction: the requirement is
 unreachable, not just hard for a receding horizon.
 
-The requirement used instead is a bound per parameter (seed (7.7), DESIGN.md
-§3): the variances of the growth parameters log kg and log g, which govern the
+The requirement used instead is a bound per parameter (Bombois (2013),
+eq. (7.7)): the variances of the growth parameters log kg and log g, which govern the
 S the MPC predicts and tracks, are to be at most 1/``divisor`` of the plain
 batch's. :func:`growth_requirement` writes it as one matrix,
 
@@ -27,6 +27,7 @@ data along a batch's temperatures and returns the estimation errors.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -35,6 +36,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import eigh
 
+from casadi_oed.criteria import Criterion
 from casadi_oed.errors import InputError, SolverError
 from casadi_oed.identification import Prior
 from casadi_oed.nonlinear import (
@@ -323,11 +325,8 @@ class InformedStudy:
         Monte Carlo variance informed / plain of each bounded parameter.
     variance_standard_error : float
         Standard error of the log of such a ratio, √(4/(runs − 1)).
-    checks : list of (str, bool, str)
-        Criterion, passed, measured numbers.
-    reported : tuple of (str, str)
-        Numbers without a target (what, measured), printed as reported, not
-        as pass/FAIL.
+    criteria : tuple of Criterion
+        The checks, then the numbers without a target (``passed=None``).
     """
 
     run: ClosedLoopBatch
@@ -338,8 +337,125 @@ class InformedStudy:
     multiple_true: float
     variance_ratios: dict[str, float]
     variance_standard_error: float
-    checks: list[tuple[str, bool, str]]
-    reported: tuple[tuple[str, str], ...] = ()
+    criteria: tuple[Criterion, ...] = ()
+
+
+def _held(run: ClosedLoopBatch) -> bool:
+    """Whether the batch kept the T bounds, the cooling rate and 0 ≤ S ≤ S_max."""
+    steps = np.diff(np.concatenate([[max(C6_TEMPERATURES)], run.temperatures]))
+    rate = RecipeSettings.max_cooling_rate * SAMPLING_INTERVAL / 60.0
+    low, high = sorted(C6_TEMPERATURES)
+    return (
+        bool(np.all((run.temperatures >= low - 1e-9) & (run.temperatures <= high + 1e-9)))
+        and bool(np.all((steps >= -rate - 1e-6) & (steps <= 1e-6)))
+        and 0.0 <= float(run.supersaturation.min())
+        and float(run.supersaturation.max()) <= METASTABLE_SUPERSATURATION
+    )
+
+
+def _variance_ratios(
+    model: ODEModel,
+    batches: dict[str, ClosedLoopBatch],
+    prior: Prior,
+    *,
+    runs: int,
+    rng: np.random.Generator,
+    plant: TruePlant,
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Monte Carlo variance ratios informed / plain of the growth parameters, and predicted."""
+    errors = {
+        label: growth_monte_carlo(model, batch.temperatures, prior, runs=runs, rng=rng, plant=plant)
+        for label, batch in batches.items()
+    }
+    names = list(model.parameter_names)
+    ratios = {
+        name: float(
+            np.var(errors["informed"][:, names.index(name)], ddof=1)
+            / np.var(errors["plain"][:, names.index(name)], ddof=1)
+        )
+        for name in GROWTH_PARAMETERS
+    }
+    # The same ratios from the information of the refits' data plus the prior (9.2).
+    truth = plant.theta(model)
+    predicted = {}
+    for label, batch in batches.items():
+        experiment = _window_experiment(
+            batch.temperatures, SAMPLING_INTERVAL * np.arange(1, _N + 1)
+        )
+        information = fisher_information(model, experiment, truth).information
+        predicted[label] = np.diag(np.linalg.inv(information + prior.information))
+    predicted_ratios = {
+        name: float(
+            predicted["informed"][names.index(name)] / predicted["plain"][names.index(name)]
+        )
+        for name in GROWTH_PARAMETERS
+    }
+    return ratios, predicted_ratios
+
+
+def _informed_criteria(
+    result: InformedStudy,
+    plain: ClosedLoopBatch,
+    old_check: float,
+    plain_information: np.ndarray,
+    names: Sequence[str],
+    *,
+    divisor: float,
+    runs: int,
+    predicted_ratios: dict[str, float],
+) -> tuple[Criterion, ...]:
+    """The checks of the informed batch and its tracking cost (a measurement)."""
+    run, requirement, error = result.run, result.requirement, result.variance_standard_error
+    values, vectors = np.linalg.eigh(plain_information)
+    nominal, true = result.multiple_nominal, result.multiple_true
+    return (
+        Criterion(
+            "the old requirement (1.5 × the plain information) is unreachable within the bounds",
+            result.old_reach < 1.5,
+            f"best open-loop input reaches {result.old_reach:.3f} × the plain information in its "
+            f"weakest direction ({old_check:.3f} recomputed by CVODES; eigenvalues of the plain "
+            "information "
+            f"{', '.join(f'{w:.1e}' for w in values)}; the weakest is "
+            f"{_direction(vectors[:, 0], names)})",
+        ),
+        Criterion(
+            f"growth requirement (var log kg, log g ÷ {divisor:g}) reachable open loop",
+            result.new_reach >= 1.0,
+            f"best open-loop input reaches {result.new_reach:.2f} × R (plain batch "
+            f"{reachable_multiple(plain_information, requirement):.2f} × R)",
+        ),
+        Criterion(
+            "informed NMPC meets the growth requirement on the true plant",
+            run.margin is not None and run.margin >= 0 and nominal >= 1 and true >= 1,
+            f"MPC margin {run.margin:.3f}; I ⪰ t R with t = {nominal:.3f} (CVODES, MPC's θ), "
+            f"{true:.3f} (CVODES, plant θ0)",
+        ),
+        Criterion(
+            "informed NMPC holds T bounds, 0 ≤ ΔT ≤ 1.5 K per move and 0 ≤ S ≤ S_max at every step",
+            _held(run) and run.failures == 0,
+            f"T {run.temperatures.min():.2f}–{run.temperatures.max():.2f} K, max cooling "
+            f"{run.max_cooling_rate:.6f} K/min, S {run.supersaturation.min():.4f}–"
+            f"{run.max_supersaturation:.4f} (S_max {METASTABLE_SUPERSATURATION:.4f}), "
+            f"failed solves {run.failures}",
+        ),
+        Criterion(
+            f"informed batch's estimates better ({runs} Monte Carlo refits per batch, prior (9.1))",
+            all(np.log(r) + 2 * error < 0 for r in result.variance_ratios.values()),
+            "variance informed / plain "
+            + ", ".join(f"{n} {r:.2f}" for n, r in result.variance_ratios.items())
+            + f" (±2 SE of the log ratio: ×/÷ {np.exp(2 * error):.2f}); predicted by the "
+            "information at θ0 with the prior: "
+            + ", ".join(f"{n} {r:.2f}" for n, r in predicted_ratios.items()),
+        ),
+        # No target for what the excitation may cost in tracking: a number, not a check.
+        Criterion(
+            "tracking cost of the excitation (informed vs plain NMPC)",
+            None,
+            f"RMS(S − S_ref) {run.tracking_error:.2e} vs {plain.tracking_error:.2e} "
+            f"({run.tracking_error / plain.tracking_error:.1f}×); median step "
+            f"{np.median(run.solve_times):.2f} s",
+        ),
+    )
 
 
 def informed_study(
@@ -386,7 +502,6 @@ def informed_study(
     old_check = reachable_multiple(
         window_information(model, old.temperatures, theta), plain_information
     )
-    values, vectors = np.linalg.eigh(plain_information)
     requirement = growth_requirement(plain_information, model.parameter_names, divisor)
     new = best_open_loop(model, requirement, plain.temperatures, theta)
     run = run_closed_loop(
@@ -401,92 +516,22 @@ def informed_study(
     truth = plant.theta(model)
     nominal = reachable_multiple(window_information(model, run.temperatures, theta), requirement)
     true = reachable_multiple(window_information(model, run.temperatures, truth), requirement)
-    steps = np.diff(np.concatenate([[max(C6_TEMPERATURES)], run.temperatures]))
-    rate = RecipeSettings.max_cooling_rate * SAMPLING_INTERVAL / 60.0
-    low, high = sorted(C6_TEMPERATURES)
-    held = (
-        bool(np.all((run.temperatures >= low - 1e-9) & (run.temperatures <= high + 1e-9)))
-        and bool(np.all((steps >= -rate - 1e-6) & (steps <= 1e-6)))
-        and 0.0 <= float(run.supersaturation.min())
-        and float(run.supersaturation.max()) <= METASTABLE_SUPERSATURATION
+    ratios, predicted_ratios = _variance_ratios(
+        model, {"plain": plain, "informed": run}, prior, runs=runs, rng=rng, plant=plant
     )
-    errors = {
-        label: growth_monte_carlo(model, batch.temperatures, prior, runs=runs, rng=rng, plant=plant)
-        for label, batch in (("plain", plain), ("informed", run))
-    }
-    names = list(model.parameter_names)
-    ratios = {
-        name: float(
-            np.var(errors["informed"][:, names.index(name)], ddof=1)
-            / np.var(errors["plain"][:, names.index(name)], ddof=1)
-        )
-        for name in GROWTH_PARAMETERS
-    }
-    # The same ratios from the information of the refits' data plus the prior (9.2).
-    predicted = {}
-    for label, batch in (("plain", plain), ("informed", run)):
-        experiment = _window_experiment(
-            batch.temperatures, SAMPLING_INTERVAL * np.arange(1, _N + 1)
-        )
-        information = fisher_information(model, experiment, truth).information
-        predicted[label] = np.diag(np.linalg.inv(information + prior.information))
-    predicted_ratios = {
-        name: float(
-            predicted["informed"][names.index(name)] / predicted["plain"][names.index(name)]
-        )
-        for name in GROWTH_PARAMETERS
-    }
     # Two independent sample variances: the log of their ratio has SE √(2/(n−1) · 2).
     error = float(np.sqrt(4.0 / (runs - 1)))
-    checks = [
-        (
-            "the old requirement (1.5 × the plain information) is unreachable within the bounds",
-            old.multiple < 1.5,
-            f"best open-loop input reaches {old.multiple:.3f} × the plain information in its "
-            f"weakest direction ({old_check:.3f} recomputed by CVODES; eigenvalues of the plain "
-            "information "
-            f"{', '.join(f'{w:.1e}' for w in values)}; the weakest is "
-            f"{_direction(vectors[:, 0], model.parameter_names)})",
-        ),
-        (
-            f"growth requirement (var log kg, log g ÷ {divisor:g}) reachable open loop",
-            new.multiple >= 1.0,
-            f"best open-loop input reaches {new.multiple:.2f} × R (plain batch "
-            f"{reachable_multiple(plain_information, requirement):.2f} × R)",
-        ),
-        (
-            "informed NMPC meets the growth requirement on the true plant",
-            run.margin is not None and run.margin >= 0 and nominal >= 1 and true >= 1,
-            f"MPC margin {run.margin:.3f}; I ⪰ t R with t = {nominal:.3f} (CVODES, MPC's θ), "
-            f"{true:.3f} (CVODES, plant θ0)",
-        ),
-        (
-            "informed NMPC holds T bounds, 0 ≤ ΔT ≤ 1.5 K per move and 0 ≤ S ≤ S_max at every step",
-            held and run.failures == 0,
-            f"T {run.temperatures.min():.2f}–{run.temperatures.max():.2f} K, max cooling "
-            f"{run.max_cooling_rate:.6f} K/min, S {run.supersaturation.min():.4f}–"
-            f"{run.max_supersaturation:.4f} (S_max {METASTABLE_SUPERSATURATION:.4f}), "
-            f"failed solves {run.failures}",
-        ),
-        (
-            f"informed batch's estimates better ({runs} Monte Carlo refits per batch, prior (9.1))",
-            all(np.log(r) + 2 * error < 0 for r in ratios.values()),
-            "variance informed / plain "
-            + ", ".join(f"{n} {r:.2f}" for n, r in ratios.items())
-            + f" (±2 SE of the log ratio: ×/÷ {np.exp(2 * error):.2f}); predicted by the "
-            "information at θ0 with the prior: "
-            + ", ".join(f"{n} {r:.2f}" for n, r in predicted_ratios.items()),
-        ),
-    ]
-    # No target for what the excitation may cost in tracking: a number, not a check.
-    reported = (
-        (
-            "tracking cost of the excitation (informed vs plain NMPC)",
-            f"RMS(S − S_ref) {run.tracking_error:.2e} vs {plain.tracking_error:.2e} "
-            f"({run.tracking_error / plain.tracking_error:.1f}×); median step "
-            f"{np.median(run.solve_times):.2f} s",
-        ),
+    result = InformedStudy(
+        run, requirement, old.multiple, new.multiple, nominal, true, ratios, error
     )
-    return InformedStudy(
-        run, requirement, old.multiple, new.multiple, nominal, true, ratios, error, checks, reported
+    criteria = _informed_criteria(
+        result,
+        plain,
+        old_check,
+        plain_information,
+        model.parameter_names,
+        divisor=divisor,
+        runs=runs,
+        predicted_ratios=predicted_ratios,
     )
+    return dataclasses.replace(result, criteria=criteria)

@@ -1,6 +1,6 @@
-"""The K₂SO₄ batch cooling crystallisers of ``cases/README.md`` (C6, C6b) as ODE models.
+"""The K₂SO₄ batch cooling crystallisers of the reference cases C6 and C6b as ODE models.
 
-**C6** (``cases/README.md``, case C6; the model of seed 9.5 / C.54): a seeded
+**C6** (reference case C6; the model of Bombois (2013) §9.5 / C.54): a seeded
 batch with a seeded (s) and a nucleated (n) population described by their
 moments μ0..μ3 and the solute concentration C (g per g solvent),
 
@@ -11,9 +11,9 @@ moments μ0..μ3 and the solute concentration C (g per g solvent),
 time in seconds, T the reactor temperature in K (the input). The documented
 run — linear cooling 323.15 → 303.15 K over 1800 s — keeps S between about
 0.037 and 0.025 and grows the seed mean size L10 = μ1,s/μ0,s from about 275 to
-about 527 µm (``cases/README.md``, C6).
+about 527 µm (reference case C6).
 
-**C6b** (``cases/README.md``, case C6b; De Moraes et al., Ind. Eng. Chem. Res.
+**C6b** (reference case C6b; De Moraes et al., Ind. Eng. Chem. Res.
 62(24):9515, 2023): one population with size-dependent growth, time in
 minutes, T in °C, C in g/cm³; outputs the mean length Ln = μ1/μ0 and the
 spread CV = (μ2 μ0/μ1² − 1)^½. Known answer: four holds of 7.5 min at
@@ -44,7 +44,7 @@ __all__ = [
     "solubility",
 ]
 
-#: C6 kinetics (cases/README.md, C6): kb in (s·µm³)⁻¹, Eb/R and Eg/R in K, kg in µm/s.
+#: C6 kinetics (reference case C6): kb in (s·µm³)⁻¹, Eb/R and Eg/R in K, kg in µm/s.
 C6_NOMINAL: dict[str, float] = {
     "kb": 285.0,
     "Eb/R": 7517.0,
@@ -63,7 +63,7 @@ C6_INITIAL_NUCLEI = 0.867
 C6_DURATION = 1800.0
 C6_TEMPERATURES = (323.15, 303.15)
 
-#: C6b kinetics (cases/README.md, C6b; De Moraes et al. 2023).
+#: C6b kinetics (reference case C6b; De Moraes et al. 2023).
 C6B_NOMINAL: dict[str, float] = {
     "ka": 0.923714966,
     "kb": -6754.878558,
@@ -82,12 +82,12 @@ C6B_DURATION = 30.0
 
 
 def solubility(celsius: Any) -> Any:
-    """Cs(T) of C6, g/g solvent, T in °C (cases/README.md, C6)."""
+    """Cs(T) of C6, g/g solvent, T in °C (reference case C6)."""
     return 6.29e-2 + 2.46e-3 * celsius - 7.14e-6 * celsius**2
 
 
 def metastable_limit(celsius: Any) -> Any:
-    """Metastable limit Cm(T) of C6, g/g solvent, T in °C (cases/README.md, C6)."""
+    """Metastable limit Cm(T) of C6, g/g solvent, T in °C (reference case C6)."""
     return 7.76e-2 + 2.46e-3 * celsius - 8.10e-6 * celsius**2
 
 
@@ -133,7 +133,7 @@ def c6_model(
     nominal: dict[str, float] | None = None,
     settings: IntegratorSettings | None = None,
 ) -> ODEModel:
-    """The C6 crystalliser (cases/README.md, C6) as an :class:`ODEModel`.
+    """The C6 crystalliser (reference case C6) as an :class:`ODEModel`.
 
     States μ0..μ3 of the seeds and the nuclei and C; input T (K, bounded to the
     batch's 303.15–323.15 K); outputs C (g/g), the seed mean size L10 = μ1,s/μ0,s
@@ -211,7 +211,7 @@ def c6b_model(
     nominal: dict[str, float] | None = None,
     settings: IntegratorSettings | None = None,
 ) -> ODEModel:
-    """The C6b crystalliser (cases/README.md, C6b) as an :class:`ODEModel`.
+    """The C6b crystalliser (reference case C6b) as an :class:`ODEModel`.
 
     States μ0..μ3 and C (g/cm³); input T (°C, bounded to [10, 40]); time in
     minutes; outputs Ln = μ1/μ0 (µm), CV, C and the supersaturation

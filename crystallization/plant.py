@@ -1,6 +1,6 @@
 """The "true" C6 crystalliser: the plant that batch-to-batch learning and ILC run on.
 
-The plant is the C6 moment model of ``cases/README.md`` with *different
+The plant is the C6 moment model of the reference cases with *different
 kinetics* from the nominal model's (:data:`TRUE_KINETICS`): nucleation five
 times faster (kb = 1425 instead of 285 (s·µm³)⁻¹) and more sensitive to the
 supersaturation (b = 1.6 instead of 1.45), growth slower (kg = 0.6 × 1.44e8

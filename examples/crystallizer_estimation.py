@@ -2,7 +2,7 @@
 
 Run:  python examples/crystallizer_estimation.py [output-folder]
 
-The C6b K₂SO₄ crystalliser of ``cases/README.md`` (De Moraes et al. 2023):
+The C6b K₂SO₄ crystalliser of the reference cases (De Moraes et al. 2023):
 mean length Ln, spread CV and concentration C measured every minute of a 30 min
 batch. First the identifiability report before any data: the growth constant
 kg and the growth-law coefficients a, b enter only as kg·a and kg·b, and the

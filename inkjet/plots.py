@@ -67,7 +67,10 @@ def plot_bode(models: list[tuple[str, np.ndarray, np.ndarray]]) -> Any:
 
 def plot_placement(results: dict[str, dict[str, np.ndarray]]) -> Any:
     """Landing error of every printed drop per channel (Figs. 10.12, 10.13)."""
-    figure, axes = plt.subplots(1, len(results), figsize=(4 * len(results), 3.4), sharey=True)
+    # The colour bar spans every panel: a constrained layout places it, tight_layout cannot.
+    figure, axes = plt.subplots(
+        1, len(results), figsize=(4 * len(results), 3.4), sharey=True, layout="constrained"
+    )
     for axis, (name, result) in zip(np.atleast_1d(axes), results.items(), strict=True):
         image = axis.imshow(result["errors_um"], aspect="auto", cmap="coolwarm", vmin=-60, vmax=60)
         axis.set_title(name, fontsize=9)

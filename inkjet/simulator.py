@@ -93,7 +93,7 @@ _CHUNK = 500
 class HeadParameters:
     """Every physical number of the printhead, with its source.
 
-    SI values unless the name says otherwise. "C7" is ``cases/README.md``; the
+    SI values unless the name says otherwise. "C7" is the reference case C7; the
     others are ASSUMED, chosen for that case's orders of magnitude.
     """
 

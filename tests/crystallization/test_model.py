@@ -1,4 +1,4 @@
-"""The C6 and C6b crystallisers against the documented numbers of cases/README.md."""
+"""The C6 and C6b crystallisers against the documented numbers of the reference cases."""
 
 import numpy as np
 import pytest
@@ -33,7 +33,7 @@ MEASURED = ("Ln", "CV", "C")
 
 
 def test_c6_linear_cooling_reproduces_the_documented_trajectory():
-    # cases/README.md, C6: S ≈ 0.037 → 0.025, seed L10 ≈ 275 → 527 µm.
+    # Reference case C6: S ≈ 0.037 → 0.025, seed L10 ≈ 275 → 527 µm.
     model = c6_model()
     times = np.arange(0.0, 1800.1, 30.0)
     trajectory = model.simulate(c6_linear_cooling(), times)
@@ -50,7 +50,7 @@ def test_c6_linear_cooling_reproduces_the_documented_trajectory():
 
 
 def test_c6b_four_holds_reach_the_published_answer():
-    # cases/README.md, C6b: Ln = 15.117 µm, CV = 1.0131, C = 0.12021 g/cm³ at 30 min.
+    # Reference case C6b: Ln = 15.117 µm, CV = 1.0131, C = 0.12021 g/cm³ at 30 min.
     trajectory = c6b_model().simulate(c6b_hold_profile(), [0.0, 30.0])
     (ln0, cv0, _, _), (ln, cv, concentration, _) = trajectory.outputs
     assert ln0 == pytest.approx(15.559, abs=1e-3)
