@@ -12,7 +12,8 @@ data exists).
 - :mod:`inkjet.design` — robust and nominal pulse design by IPOPT (10.4);
 - :mod:`inkjet.evaluation`, :mod:`inkjet.plots` — DoD curves, printed bitmap,
   figures;
-- :mod:`inkjet.study` — the chapter as named steps with typed results, and
+- :mod:`inkjet.study` — the chapter as named steps with typed results (its
+  JSON report in :mod:`inkjet.report`), and
   :func:`~inkjet.study.design_robust_pulse`, the robust pulse in one call;
   :mod:`inkjet.main` — the driver that writes the figures, and the demo step.
 
