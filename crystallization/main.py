@@ -98,7 +98,8 @@ def demo_step(run: Any) -> dict[str, Any]:
 CRYSTALLIZATION_STEP = DemoStep(
     "crystallization",
     demo_step,
-    "crystalliser (seed 9.5): batch-to-batch learning vs ILC on a mis-specified plant, NMPC",
+    "crystalliser (Bombois (2013) §9.5): batch-to-batch learning vs ILC on a mis-specified "
+    "plant, NMPC",
     order=60,
 )
 

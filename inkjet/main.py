@@ -106,7 +106,7 @@ def demo_step(run: Any) -> dict[str, Any]:
 INKJET_STEP = DemoStep(
     "inkjet",
     demo_step,
-    "printhead (seed ch. 10): G_d/G_c identified over DoD, robust vs standard pulse",
+    "printhead (Bombois (2013) ch. 10): G_d/G_c identified over DoD, robust vs standard pulse",
     order=70,
 )
 
