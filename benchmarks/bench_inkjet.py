@@ -2,7 +2,7 @@
 
 ``python benchmarks/bench_inkjet.py``: a 1000-drop simulation (one channel,
 50 kHz), the identification sweep (4 DoD frequencies), and the robust design
-for 1, 4, 9 and 16 grid models as ``inkjet.main`` does it (continuation over
+for 1, 4, 9 and 16 grid models as ``inkjet.study`` does it (continuation over
 the y_ref tapers 1 µs → 0), with the growth exponent of design time.
 """
 
@@ -13,10 +13,10 @@ import numpy as np
 
 from casadi_oed.errors import SolverError
 from inkjet.design import CONTINUATION_TAPERS_US, PulseDesign, reference_output
-from inkjet.estimation import identify_sweep
 from inkjet.evaluation import jetting_instant
-from inkjet.model import HeadParameters, Printhead
+from inkjet.identification import identify_sweep
 from inkjet.pulse import STANDARD_PULSE, pulse_train
+from inkjet.simulator import HeadParameters, Printhead
 
 
 def main() -> None:
