@@ -1,4 +1,4 @@
-"""Iterative model/controller improvement over n intervals (seed chapter 9).
+"""Iterative model/controller improvement over n intervals (Bombois (2013) chapter 9).
 
 - :mod:`~casadi_oed.iterative.rules` — the fixed design rule C(·) (the PID rule
   of :mod:`casadi_oed.control_design`, unrounded) and its gain Jacobian;
@@ -8,11 +8,15 @@
   variables and T_max, and the "identify once, then control" baseline;
 - :mod:`~casadi_oed.iterative.planner` — the plan in force at each interval (with
   or without the receding-horizon redesign), its excitation, C(M_i)'s gains;
+- :mod:`~casadi_oed.iterative.loop` — how one interval is simulated, measured and
+  re-identified: the pluggable loop (the linear controller's here, the MPC's in
+  :mod:`mpc.iterative`);
 - :mod:`~casadi_oed.iterative.scheme` — the scheme run on a true system, with or
-  without the receding-horizon redesign.
+  without the receding-horizon redesign, over any such loop.
 """
 
 from .cost import ModellingErrorCost, modelling_error
+from .loop import Interval, IntervalLoop, IntervalOutcome, LinearLoop, measured_costs
 from .planner import IntervalPlanner, realize_excitation
 from .problem import IterativePlan, IterativeSettings, iterative_design, smallest_gamma
 from .rules import ControllerRule, PIDRule, PolePlacementPI
@@ -20,8 +24,6 @@ from .scheme import (
     IntervalRecord,
     IterativeRun,
     excitation_cost,
-    interval_record,
-    measured_costs,
     run_inputs,
     run_iterative,
     validate_interval,
@@ -29,16 +31,19 @@ from .scheme import (
 
 __all__ = [
     "ControllerRule",
+    "Interval",
+    "IntervalLoop",
+    "IntervalOutcome",
     "IntervalPlanner",
     "IntervalRecord",
     "IterativePlan",
     "IterativeRun",
     "IterativeSettings",
+    "LinearLoop",
     "ModellingErrorCost",
     "PIDRule",
     "PolePlacementPI",
     "excitation_cost",
-    "interval_record",
     "iterative_design",
     "measured_costs",
     "modelling_error",

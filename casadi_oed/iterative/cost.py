@@ -157,6 +157,8 @@ class ModellingErrorCost:
 
     Attributes
     ----------
+    n_grid, step : int, float
+        As given (a redesign of the iterative scheme builds its V'' with the same).
     gains, gain_jacobian : numpy.ndarray
         c(θ̂) and ∂c/∂θ(θ̂).
     function : casadi.Function
@@ -183,7 +185,7 @@ class ModellingErrorCost:
             raise InputError(f"n_grid must be an integer >= 16, got {n_grid!r}")
         self.noise_variance = float(noise_variance)
         self.rule = rule
-        self.n_grid = n_grid
+        self.n_grid, self.step = n_grid, float(step)
         self.gains, self.gain_jacobian = rule.gain_jacobian(structure, self.theta_hat, step)
         self.function = self._build()
 

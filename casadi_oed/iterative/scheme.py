@@ -1,28 +1,30 @@
-"""The iterative identification and control scheme of seed 9.1–9.2, run on a true system.
+"""The iterative identification and control scheme of Bombois (2013) §9.1–9.2, run on a true system.
 
-Interval i (i = 1..n) runs the loop [C(M_i) G0] for N samples with the excitation
+Interval i (i = 1..n) runs the loop with C(M_i) for N samples and the excitation
 r_i of the current plan (9.12); then the data re-identify the model with the
 previous one as prior, (9.1)–(9.2): θ̂_{i+1} = arg min (1/N)(Σ ε² + ‖θ − θ̂_i‖²_{P_i⁻¹}),
 P_{i+1}⁻¹ = I + P_i⁻¹, and the fixed rule gives C(M_{i+1}). With
-``redesign=True`` (the receding-horizon mechanism of 9.1) the remaining spectra
+``redesign=True`` (the receding-horizon mechanism of §9.1) the remaining spectra
 are re-solved from (9.12) around θ̂_{i+1}, with V''(θ̂_{i+1}) and C(M_{i+1});
 otherwise the spectra planned before interval 1 are applied. ``updates="once"``
 is the baseline "identify once, then control": the plan of the baseline problem
 (one excited interval), one re-identification after interval 1, then the
 controller C(M_2) kept to the end.
 
+:func:`run_iterative` is the one interval loop; how an interval is simulated, its
+costs measured and θ̂_{i+1} identified is its ``loop`` (:mod:`~casadi_oed.iterative.loop`):
+the linear loop [C(M_i) G0] by default, an MPC in :mod:`mpc.iterative`.
+
 Every interval records its *true* cost T_i = V_i + J_ri on the true system
 (:func:`~casadi_oed.iterative.cost.modelling_error` with the ideal C(G0), and
 J_ri = (1/2π)∫ |G0 S_i|² Φ_ri dω), next to the designed γ_i and J_ri, and the
-same cost *measured* on the simulated plant (9.4)–(9.6): with the noise e of the
-interval, the ideal loop [C(G0) G0] gives y_0, the actual loop without r gives
-y_e,i, and V̂_i = mean (y_e,i − y_0)², Ĵ_ri = β_y mean y_r,i² + β_u mean u_r,i² +
-β_r mean r_i² (y_r,i = y_i − y_e,i); their expectations are V_i and J_ri.
+same cost *measured* on the simulated plant (9.4)–(9.6)
+(:func:`~casadi_oed.iterative.loop.measured_costs`); their expectations agree.
 
 With ``measure`` given, C(M_i) is validated before interval i over
-D_i = {G(θ) : θ ∈ U_i}, U_i the α-ellipsoid of θ̂_i (9.3) (seed 9.2: "validate the
-updated controller for stability and for performance over the plants in D_{i+1}"):
-:func:`~casadi_oed.robustness.validate_controller` with J < 1 on ``omega``.
+D_i = {G(θ) : θ ∈ U_i}, U_i the α-ellipsoid of θ̂_i (9.3) (Bombois (2013) §9.2:
+"validate the updated controller for stability and for performance over the plants
+in D_{i+1}"): :func:`~casadi_oed.robustness.validate_controller` with J < 1 on ``omega``.
 """
 
 from __future__ import annotations
@@ -34,12 +36,13 @@ import numpy as np
 
 from ..design.problem import DesignContext
 from ..errors import InputError, InputTypeError
-from ..experiment import Plant, simulate
-from ..identification import Estimate, identify
+from ..experiment import Plant
+from ..identification import Estimate
 from ..measures import Measure
 from ..robustness import validate_controller
 from ..spectra import DesignedSpectrum
 from .cost import ModellingErrorCost, modelling_error
+from .loop import Interval, IntervalLoop, LinearLoop
 from .planner import IntervalPlanner
 from .problem import IterativePlan, IterativeSettings
 from .rules import ControllerRule
@@ -48,7 +51,7 @@ __all__ = [
     "IntervalRecord",
     "IterativeRun",
     "excitation_cost",
-    "measured_costs",
+    "run_inputs",
     "run_iterative",
     "validate_interval",
 ]
@@ -172,107 +175,6 @@ class IterativeRun:
         }
 
 
-def interval_record(
-    index: int,
-    column: int,
-    planner: IntervalPlanner,
-    spectrum: DesignedSpectrum | None,
-    estimate: Estimate,
-    plant: Plant,
-    ideal: Any,
-    controller: Any,
-    measured: tuple[float, float],
-    validation: dict[str, Any] | None,
-) -> IntervalRecord:
-    """The :class:`IntervalRecord` of interval ``index`` (0-based) as both schemes keep it.
-
-    Parameters
-    ----------
-    index : int
-        The interval, 0-based.
-    column : int
-        Its index in the current plan (:meth:`IntervalPlanner.excitation`).
-    planner : IntervalPlanner
-        Holds the plan and the controller gains of the interval.
-    spectrum : DesignedSpectrum or None
-        Φ_ri applied, None when the interval ran without excitation.
-    estimate : Estimate
-        M_i, the model C(M_i) was designed from.
-    plant : Plant
-        The true system.
-    ideal, controller : control.TransferFunction or (num, den)
-        C(θ0) and C(M_i) (its linear equivalent under MPC).
-    measured : tuple of float
-        (V_i, J_ri) measured on the simulated plant.
-    validation : dict or None
-        :func:`validate_interval`'s result.
-    """
-    plan = planner.plan
-    return IntervalRecord(
-        index=index + 1,
-        theta=estimate.theta.copy(),
-        gains=np.asarray(planner.gains, float).copy(),
-        power=0.0 if spectrum is None else spectrum.power,
-        designed_gamma=float(plan.gamma[column]),
-        designed_excitation=float(plan.excitation_cost[column]),
-        modelling_error=modelling_error(plant, ideal, controller),
-        excitation_cost=0.0
-        if spectrum is None
-        else excitation_cost(plant, controller, spectrum, planner.settings),
-        measured_modelling_error=measured[0],
-        measured_excitation_cost=measured[1],
-        validation=validation,
-    )
-
-
-def run_inputs(
-    plant: Plant,
-    initial: Estimate,
-    rule: ControllerRule,
-    updates: str,
-    rng: Any,
-    initial_cost: ModellingErrorCost | None,
-    n_grid: int,
-    step: float = 1e-3,
-) -> tuple[np.random.Generator, ModellingErrorCost]:
-    """The checks and the set-up both schemes share: their generator and the cost of M_1.
-
-    Raises
-    ------
-    InputTypeError, InputError
-        ``plant``, ``initial``, ``updates``, ``rng`` or ``initial_cost`` not what the
-        schemes take (``initial_cost`` must be the :class:`ModellingErrorCost` of
-        ``initial.theta`` and ``rule``).
-    """
-    if not isinstance(plant, Plant):
-        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
-    if not isinstance(initial, Estimate):
-        raise InputTypeError(f"initial must be an Estimate, got {type(initial).__name__}")
-    if updates not in ("every", "once"):
-        raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
-    if rng is None:
-        raise InputError("rng is required (a numpy Generator or a seed)")
-    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    if initial_cost is None:
-        cost = ModellingErrorCost(
-            initial.structure,
-            initial.theta,
-            initial.noise_variance,
-            rule,
-            n_grid=n_grid,
-            step=step,
-        )
-    elif not isinstance(initial_cost, ModellingErrorCost):
-        raise InputTypeError(
-            f"initial_cost must be a ModellingErrorCost, got {type(initial_cost).__name__}"
-        )
-    elif initial_cost.rule != rule or not np.array_equal(initial_cost.theta_hat, initial.theta):
-        raise InputError("initial_cost must be the ModellingErrorCost of initial.theta and rule")
-    else:
-        cost = initial_cost
-    return generator, cost
-
-
 def excitation_cost(
     plant: Plant, controller: Any, spectrum: DesignedSpectrum, settings: IterativeSettings
 ) -> float:
@@ -305,50 +207,13 @@ def excitation_cost(
     return float(linear @ spectrum.coefficients)
 
 
-def _measured(
-    plant: Plant, data: Any, ideal: Any, controller: Any, settings: IterativeSettings
-) -> tuple[float, float]:
-    """(V̂_i, Ĵ_ri) of the module docstring from the interval's data and noise."""
-    zeros = np.zeros(data.y.size)
-    reference = simulate(plant, zeros, controller=ideal, noise=data.noise)
-    unexcited = simulate(plant, zeros, controller=controller, noise=data.noise)
-    return measured_costs(data, unexcited, reference, settings)
-
-
-def measured_costs(
-    excited: Any, unexcited: Any, ideal: Any, settings: IterativeSettings
-) -> tuple[float, float]:
-    """(V̂_i, Ĵ_ri) of one interval from three runs with the same noise (module docstring).
-
-    Parameters
-    ----------
-    excited, unexcited, ideal : objects with ``y``, ``u`` (and ``r`` for ``excited``)
-        The interval's run, the same loop without r, and the loop of the ideal
-        controller C(θ0) without r (Datasets or :class:`mpc.ClosedLoopLog`).
-    settings : IterativeSettings
-        Its ``cost`` weighs the excitation's parts.
-
-    Returns
-    -------
-    (float, float)
-        mean (y_unexcited − y_ideal)², and β_y mean Δy² + β_u mean Δu² + β_r mean r².
-    """
-    weights = settings.cost
-    excitation = (
-        weights.beta_y * np.mean((excited.y - unexcited.y) ** 2)
-        + weights.beta_u * np.mean((excited.u - unexcited.u) ** 2)
-        + weights.beta_r * np.mean(excited.r**2)
-    )
-    return float(np.mean((unexcited.y - ideal.y) ** 2)), float(excitation)
-
-
 def validate_interval(
     estimate: Estimate, controller: Any, measure: Measure, omega: Any, alpha: float
 ) -> dict[str, Any]:
     """Validate C(M_i) over D_i = {G(θ) : θ ∈ U_i}, U_i the α-ellipsoid of θ̂_i (9.3).
 
     Performance J(G, C, ω) < 1 for ``measure`` on ``omega`` and robust stability,
-    :func:`~casadi_oed.robustness.validate_controller` (seed 9.2, chapter 6).
+    :func:`~casadi_oed.robustness.validate_controller` (Bombois (2013) §9.2, chapter 6).
 
     Parameters
     ----------
@@ -375,17 +240,131 @@ def validate_interval(
     }
 
 
+def run_inputs(
+    plant: Plant,
+    initial: Estimate,
+    rule: ControllerRule,
+    *,
+    updates: str,
+    rng: Any,
+    initial_cost: ModellingErrorCost | None = None,
+    n_grid: int = 1024,
+    step: float = 1e-3,
+) -> tuple[np.random.Generator, ModellingErrorCost]:
+    """The checks of a run and its set-up: the generator and V''(θ̂_1) of M_1.
+
+    Parameters
+    ----------
+    plant : Plant
+    initial : Estimate
+    rule : ControllerRule
+    updates : {"every", "once"}
+    rng : numpy.random.Generator or int
+    initial_cost : ModellingErrorCost, optional
+        Checked against ``initial`` and ``rule``; built with ``n_grid`` and ``step``
+        when not given.
+    n_grid, step : int, float
+        Of the :class:`ModellingErrorCost` built here.
+
+    Returns
+    -------
+    (numpy.random.Generator, ModellingErrorCost)
+
+    Raises
+    ------
+    InputTypeError, InputError
+        ``plant``, ``initial``, ``rule``, ``updates``, ``rng`` or ``initial_cost`` not
+        what the scheme takes (``initial_cost`` must be the :class:`ModellingErrorCost`
+        of ``initial.theta`` and ``rule``).
+    """
+    if not isinstance(rule, ControllerRule):
+        raise InputTypeError(f"rule must be a ControllerRule, got {type(rule).__name__}")
+    if not isinstance(plant, Plant):
+        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
+    if not isinstance(initial, Estimate):
+        raise InputTypeError(f"initial must be an Estimate, got {type(initial).__name__}")
+    if updates not in ("every", "once"):
+        raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
+    if rng is None:
+        raise InputError("rng is required (a numpy Generator or a seed)")
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    if initial_cost is None:
+        cost = ModellingErrorCost(
+            initial.structure,
+            initial.theta,
+            initial.noise_variance,
+            rule,
+            n_grid=n_grid,
+            step=step,
+        )
+    elif not isinstance(initial_cost, ModellingErrorCost):
+        raise InputTypeError(
+            f"initial_cost must be a ModellingErrorCost, got {type(initial_cost).__name__}"
+        )
+    elif initial_cost.rule != rule or not np.array_equal(initial_cost.theta_hat, initial.theta):
+        raise InputError("initial_cost must be the ModellingErrorCost of initial.theta and rule")
+    else:
+        cost = initial_cost
+    return generator, cost
+
+
+def _check_options(settings: Any, loop: Any, measure: Any, initial_plan: Any, updates: str) -> None:
+    """The type checks of :func:`run_iterative`'s settings and options."""
+    if not isinstance(settings, IterativeSettings):
+        raise InputTypeError(f"settings must be IterativeSettings, got {type(settings).__name__}")
+    if not isinstance(loop, IntervalLoop):
+        raise InputTypeError(f"loop must be an IntervalLoop, got {type(loop).__name__}")
+    if measure is not None and not isinstance(measure, Measure):
+        raise InputTypeError(f"measure must be a Measure, got {type(measure).__name__}")
+    n = settings.n_intervals
+    if initial_plan is not None and (
+        not isinstance(initial_plan, IterativePlan)
+        or initial_plan.updates != updates
+        or len(initial_plan.spectra) != n
+    ):
+        raise InputError(
+            f"initial_plan must be the first IterativePlan of a run with updates={updates!r} "
+            f"and n={n} intervals"
+        )
+
+
+def _record(
+    interval: Interval,
+    column: int,
+    planner: IntervalPlanner,
+    spectrum: DesignedSpectrum | None,
+    measured: tuple[float, float],
+    validation: dict[str, Any] | None,
+) -> IntervalRecord:
+    """The :class:`IntervalRecord` of ``interval``, ``column`` its index in the current plan."""
+    plan, plant, controller = planner.plan, interval.plant, interval.controller
+    return IntervalRecord(
+        index=interval.index + 1,
+        theta=interval.estimate.theta.copy(),
+        gains=np.asarray(planner.gains, float).copy(),
+        power=0.0 if spectrum is None else spectrum.power,
+        designed_gamma=float(plan.gamma[column]),
+        designed_excitation=float(plan.excitation_cost[column]),
+        modelling_error=modelling_error(plant, interval.ideal, controller),
+        excitation_cost=0.0
+        if spectrum is None
+        else excitation_cost(plant, controller, spectrum, planner.settings),
+        measured_modelling_error=measured[0],
+        measured_excitation_cost=measured[1],
+        validation=validation,
+    )
+
+
 def run_iterative(
     plant: Plant,
     initial: Estimate,
     rule: ControllerRule,
     settings: IterativeSettings,
     *,
+    loop: IntervalLoop | None = None,
     redesign: bool = True,
     updates: str = "every",
     rng: np.random.Generator | int | None = None,
-    n_grid: int = 1024,
-    step: float = 1e-3,
     measure: Measure | None = None,
     omega: Any = None,
     initial_cost: ModellingErrorCost | None = None,
@@ -403,14 +382,16 @@ def run_iterative(
     rule : ControllerRule
         The fixed design rule C(·).
     settings : IterativeSettings
+    loop : IntervalLoop, optional
+        How an interval is simulated, measured and re-identified: the linear loop
+        :class:`LinearLoop` by default (:func:`mpc.run_iterative_mpc` passes
+        :class:`mpc.MPCLoop`).
     redesign : bool
         Receding-horizon redesign after every interval.
     updates : {"every", "once"}
         The iterative scheme, or the baseline "identify once, then control".
     rng : numpy.random.Generator or int
         Source of the excitations and of the noise.
-    n_grid, step : int, float
-        Passed to :class:`ModellingErrorCost`.
     measure : Measure, optional
         Validate C(M_i) over D_i before every interval with J < 1 (module docstring);
         none by default.
@@ -418,8 +399,9 @@ def run_iterative(
         Frequencies of the validation (default 200 points, logarithmic on
         [10⁻³, π]).
     initial_cost : ModellingErrorCost, optional
-        V''(θ̂_1) of ``initial`` with ``rule`` (built if not given; pass it to share
-        the build between runs from the same M_1).
+        V''(θ̂_1) of ``initial`` with ``rule`` (built with 1024 grid points if not
+        given; pass it to share the build between runs from the same M_1). The V''
+        of every redesign is built with its ``n_grid`` and ``step``.
     initial_plan : IterativePlan, optional
         The plan solved before interval 1 (``IterativeRun.plans[0]`` of an earlier run
         from the same M_1, rule, settings and ``updates``): not solved again.
@@ -427,81 +409,64 @@ def run_iterative(
     Returns
     -------
     IterativeRun
+        Its ``metadata`` holds the loop's :meth:`IntervalLoop.metadata`.
 
     Raises
     ------
     InfeasibleDesignError
         If T_max is infeasible at the first design or at a redesign.
     """
-    if not isinstance(rule, ControllerRule):
-        raise InputTypeError(f"rule must be a ControllerRule, got {type(rule).__name__}")
-    if measure is not None and not isinstance(measure, Measure):
-        raise InputTypeError(f"measure must be a Measure, got {type(measure).__name__}")
-    generator, cost = run_inputs(plant, initial, rule, updates, rng, initial_cost, n_grid, step)
+    loop = LinearLoop() if loop is None else loop
+    _check_options(settings, loop, measure, initial_plan, updates)
+    generator, cost = run_inputs(
+        plant, initial, rule, updates=updates, rng=rng, initial_cost=initial_cost
+    )
     grid = np.logspace(-3, np.log10(np.pi), 200) if omega is None else np.asarray(omega, float)
-    structure, n = initial.structure, settings.n_intervals
-    variance = initial.noise_variance
-    ideal = rule.controller(structure, plant.theta)
-    estimate = initial
-    if initial_plan is not None and (
-        not isinstance(initial_plan, IterativePlan)
-        or initial_plan.updates != updates
-        or len(initial_plan.spectra) != n
-    ):
-        raise InputError(
-            f"initial_plan must be the first IterativePlan of a run with updates={updates!r} "
-            f"and n={n} intervals"
-        )
+    structure = initial.structure
     planner = IntervalPlanner(
         structure,
         rule,
         settings,
-        variance,
+        initial.noise_variance,
         cost,
         redesign=redesign,
         updates=updates,
         plan=initial_plan,
-        n_grid=n_grid,
-        step=step,
+        n_grid=cost.n_grid,
+        step=cost.step,
     )
-    records = []
-    for i in range(n):
-        index, spectrum, r = planner.excitation(i, estimate, generator)
-        controller = planner.controller
-        silent = r is None
-        data = simulate(
-            plant,
-            np.zeros(settings.n_samples) if silent else r,
-            controller=controller,
+    ideal = rule.controller(structure, plant.theta)
+    loop.begin(plant, initial, rule)
+    estimate, records = initial, []
+    for i in range(settings.n_intervals):
+        column, spectrum, r = planner.excitation(i, estimate, generator)
+        interval = Interval(
+            index=i,
+            plant=plant,
+            estimate=estimate,
+            controller=planner.controller,
+            ideal=ideal,
+            excitation=np.zeros(settings.n_samples) if r is None else r,
+            reidentify=updates == "every" or i == 0,
+            settings=settings,
             rng=generator,
         )
-        measured = _measured(plant, data, ideal, controller, settings)
         validation = (
             None
             if measure is None
-            else validate_interval(estimate, controller, measure, grid, settings.alpha)
+            else validate_interval(estimate, interval.controller, measure, grid, settings.alpha)
         )
-        records.append(
-            interval_record(
-                i,
-                index,
-                planner,
-                None if silent else spectrum,
-                estimate,
-                plant,
-                ideal,
-                controller,
-                measured,
-                validation,
-            )
-        )
-        if updates == "every" or i == 0:
-            estimate = identify(
-                structure,
-                data,
-                prior=estimate,
-                noise_variance=variance,
-                theta_init=estimate.theta,
-            )
+        outcome = loop.run(interval)
+        applied = None if r is None else spectrum
+        records.append(_record(interval, column, planner, applied, outcome.measured, validation))
+        if outcome.estimate is not None:
+            estimate = outcome.estimate
             planner.reidentified(estimate)
-    return IterativeRun(tuple(records), tuple(planner.plans), estimate, updates, bool(redesign))
+    return IterativeRun(
+        tuple(records),
+        tuple(planner.plans),
+        estimate,
+        updates,
+        bool(redesign),
+        metadata=loop.metadata(),
+    )
