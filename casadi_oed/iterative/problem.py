@@ -282,13 +282,11 @@ def iterative_design(
         raise InputTypeError(f"settings must be IterativeSettings, got {type(settings).__name__}")
     if updates not in _UPDATES:
         raise InputError(f"updates must be one of {_UPDATES}, got {updates!r}")
-    k, n = structure.n_params, settings.n_intervals
+    k = structure.n_params
     prior = _check_matrix(information, "information", k, definite=True)
     hessian = _check_matrix(hessian, "hessian", k, definite=False)
     if not (np.isfinite(noise_variance) and noise_variance > 0):
         raise InputError(f"noise_variance must be finite and > 0, got {noise_variance!r}")
-    spectrum, alpha = settings.spectrum, settings.alpha
-    chi2 = chi2_quantile(alpha, k)
     context = DesignContext(
         structure,
         theta,
@@ -296,113 +294,197 @@ def iterative_design(
         settings.n_samples,
         controller,
         "closed",
-        spectrum,
+        settings.spectrum,
     )
     context.parametric = False
-    noise_part, basis = information_terms(context)
-    cost_vector = settings.cost.linear(context)
-    # Whitening and scales (module docstring).
-    transform = np.linalg.inv(np.linalg.cholesky(prior)).T
-    white_hessian = transform.T @ hessian @ transform
-    gamma_1 = 0.5 * chi2 * float(np.linalg.eigvalsh(0.5 * (white_hessian + white_hessian.T))[-1])
-    if not gamma_1 > 0:
-        raise InputError("hessian must not be zero: the design rule ignores every parameter")
-    reference = np.zeros(spectrum.n_coefficients)
-    reference[0] = 1.0
-    if not isinstance(spectrum, MASpectrum):
-        reference[:] = 1.0 / spectrum.n_coefficients
-    unit_cost = float(cost_vector @ reference)
-    kappa = gamma_1 / unit_cost if unit_cost > 0 else 1.0
-    requirement = chi2 / (2.0 * gamma_1) * white_hessian
-    requirement = 0.5 * (requirement + requirement.T)
-    noise_white = transform.T @ noise_part @ transform
-    noise_white = 0.5 * (noise_white + noise_white.T)
-    basis_white = kappa * np.einsum("ji,mjk,kl->mil", transform, basis, transform)
-    flat = 0.5 * (basis_white + basis_white.transpose(0, 2, 1)).reshape(-1, k * k).T
-    cost_white = kappa * cost_vector / gamma_1
-    bounds = settings.t_max_values / gamma_1
-
-    excited = n if updates == "every" else 1
-    coefficients = [cp.Variable(spectrum.n_coefficients) for _ in range(excited)]
-    levels = n if updates == "every" else min(n, 2)
-    gamma = cp.Variable(levels)
-    slack = cp.Variable(levels)
-    constraints: list[cp.Constraint] = []
-    for c in coefficients:
-        constraints += spectrum.positivity(c)
-    informations: list[Any] = [np.eye(k)]
-    for i in range(levels - 1):
-        stacked = cp.reshape(flat @ coefficients[i], (k, k), order="F")
-        informations.append(informations[-1] + noise_white + stacked)
-    for i in range(levels):
-        constraints.append(informations[i] - slack[i] * requirement >> 0)
-        constraints.append(cp.bmat([[slack[i], 1.0], [1.0, gamma[i]]]) >> 0)
-    excitation = [cost_white @ c for c in coefficients]
-
-    def interval_cost(i: int, level: Any) -> Any:
-        return level[min(i, levels - 1)] + excitation[i] if i < excited else level[levels - 1]
-
-    totals = [interval_cost(i, gamma) for i in range(n)]
-    objective = totals
-    if settings.objective == "expected":
-        # E V_i / γ_1* = ½ tr(Lᵀ P_i L) ≤ ½ tr X_i, [[X_i, Lᵀ], [L, P_i⁻¹]] ⪰ 0.
-        values_h, vectors_h = np.linalg.eigh(0.5 * (white_hessian + white_hessian.T) / gamma_1)
-        keep = values_h > 1e-12 * values_h.max()
-        root = vectors_h[:, keep] * np.sqrt(values_h[keep])
-        rank = root.shape[1]
-        expected = []
-        for i in range(levels):
-            x = cp.Variable((rank, rank), symmetric=True)
-            constraints.append(cp.bmat([[x, root.T], [root, informations[i]]]) >> 0)
-            expected.append(0.5 * cp.trace(x))
-        objective = [interval_cost(i, expected) for i in range(n)]
-    scale = cp.Variable(nonneg=True)
-    feasibility = [totals[i] <= scale * bounds[i] for i in range(n)]
-    problem = cp.Problem(
-        cp.Minimize(cp.sum(cp.hstack(objective))),
-        constraints + [totals[i] <= bounds[i] for i in range(n)],
-    )
-    status = solve_with_clarabel(problem)
+    scaled = _Scaled.of(context, prior, hessian, settings)
+    problem = _Problem(scaled, settings, updates)
+    status = solve_with_clarabel(problem.problem)
     if status.startswith("infeasible"):
-        smallest = cp.Problem(cp.Minimize(scale), constraints + feasibility)
-        found = solve_with_clarabel(smallest)
-        best = float(scale.value) * settings.t_max_values if found in ACCEPTED else None
-        detail = (
-            f"; the smallest feasible T_max is {np.round(best, 6).tolist()} "
-            f"(interval 1 alone costs at least γ_1* = {gamma_1:.6g})"
-            if best is not None
-            else ""
-        )
-        raise InfeasibleDesignError(
-            f"t_max={settings.t_max!r} is infeasible for (9.12) with n={n} intervals of "
-            f"N={settings.n_samples}: T_max,i must allow the modelling-error cost of the "
-            f"current model{detail}",
-            constraint="T_max (9.12)",
-            best_gamma=None if best is None else float(best.max()),
-        )
+        raise _infeasible(problem, settings)
     if status not in ACCEPTED:
         raise SolverError(
             f"(9.12) was not solved: CLARABEL returned {status!r}",
             solver="CLARABEL",
             status=status,
         )
-    values = [kappa * np.asarray(c.value, float) for c in coefficients]
-    values += [np.zeros(spectrum.n_coefficients)] * (n - excited)
-    gammas = gamma_1 * np.asarray(gamma.value, float)
+    plan = _plan(problem, settings, updates, status)
+    _check(plan)
+    return plan
+
+
+@dataclass(frozen=True)
+class _Scaled:
+    """The data of (9.12) in whitened coordinates and units of γ_1* (module docstring)."""
+
+    k: int
+    prior: np.ndarray
+    hessian: np.ndarray
+    white_hessian: np.ndarray
+    gamma_1: float
+    kappa: float
+    requirement: np.ndarray
+    noise_part: np.ndarray
+    noise_white: np.ndarray
+    basis: np.ndarray
+    flat: np.ndarray
+    cost_vector: np.ndarray
+    cost_white: np.ndarray
+    bounds: np.ndarray
+
+    @classmethod
+    def of(
+        cls,
+        context: DesignContext,
+        prior: np.ndarray,
+        hessian: np.ndarray,
+        settings: IterativeSettings,
+    ) -> _Scaled:
+        """Whiten θ with P_1⁻¹, divide the costs by γ_1*, scale the spectrum coefficients."""
+        k, spectrum = prior.shape[0], settings.spectrum
+        chi2 = chi2_quantile(settings.alpha, k)
+        noise_part, basis = information_terms(context)
+        cost_vector = settings.cost.linear(context)
+        transform = np.linalg.inv(np.linalg.cholesky(prior)).T
+        white_hessian = transform.T @ hessian @ transform
+        gamma_1 = (
+            0.5 * chi2 * float(np.linalg.eigvalsh(0.5 * (white_hessian + white_hessian.T))[-1])
+        )
+        if not gamma_1 > 0:
+            raise InputError("hessian must not be zero: the design rule ignores every parameter")
+        reference = np.zeros(spectrum.n_coefficients)
+        reference[0] = 1.0
+        if not isinstance(spectrum, MASpectrum):
+            reference[:] = 1.0 / spectrum.n_coefficients
+        unit_cost = float(cost_vector @ reference)
+        kappa = gamma_1 / unit_cost if unit_cost > 0 else 1.0
+        requirement = chi2 / (2.0 * gamma_1) * white_hessian
+        noise_white = transform.T @ noise_part @ transform
+        basis_white = kappa * np.einsum("ji,mjk,kl->mil", transform, basis, transform)
+        flat = 0.5 * (basis_white + basis_white.transpose(0, 2, 1)).reshape(-1, k * k).T
+        return cls(
+            k=k,
+            prior=prior,
+            hessian=hessian,
+            white_hessian=white_hessian,
+            gamma_1=gamma_1,
+            kappa=kappa,
+            requirement=0.5 * (requirement + requirement.T),
+            noise_part=noise_part,
+            noise_white=0.5 * (noise_white + noise_white.T),
+            basis=basis,
+            flat=flat,
+            cost_vector=cost_vector,
+            cost_white=kappa * cost_vector / gamma_1,
+            bounds=settings.t_max_values / gamma_1,
+        )
+
+
+class _Problem:
+    """(9.12), or its "identify once" baseline, as a cvxpy problem on :class:`_Scaled` data.
+
+    ``excited`` intervals have a spectrum variable, ``levels`` a γ variable (the
+    baseline: one excited interval, γ_2 for every later one).
+    """
+
+    def __init__(self, scaled: _Scaled, settings: IterativeSettings, updates: str) -> None:
+        k, n, spectrum = scaled.k, settings.n_intervals, settings.spectrum
+        self.scaled, self.n = scaled, n
+        self.excited = n if updates == "every" else 1
+        self.levels = n if updates == "every" else min(n, 2)
+        self.coefficients = [cp.Variable(spectrum.n_coefficients) for _ in range(self.excited)]
+        self.gamma = cp.Variable(self.levels)
+        slack = cp.Variable(self.levels)
+        constraints: list[cp.Constraint] = []
+        for c in self.coefficients:
+            constraints += spectrum.positivity(c)
+        informations: list[Any] = [np.eye(k)]
+        for i in range(self.levels - 1):
+            stacked = cp.reshape(scaled.flat @ self.coefficients[i], (k, k), order="F")
+            informations.append(informations[-1] + scaled.noise_white + stacked)
+        for i in range(self.levels):
+            constraints.append(informations[i] - slack[i] * scaled.requirement >> 0)
+            constraints.append(cp.bmat([[slack[i], 1.0], [1.0, self.gamma[i]]]) >> 0)
+        self.excitation = [scaled.cost_white @ c for c in self.coefficients]
+        self.totals = [self.interval_cost(i, self.gamma) for i in range(n)]
+        objective = self.totals
+        if settings.objective == "expected":
+            expected = self._expected(informations, constraints)
+            objective = [self.interval_cost(i, expected) for i in range(n)]
+        self.constraints = constraints
+        self.problem = cp.Problem(
+            cp.Minimize(cp.sum(cp.hstack(objective))),
+            constraints + [self.totals[i] <= scaled.bounds[i] for i in range(n)],
+        )
+
+    def interval_cost(self, i: int, level: Any) -> Any:
+        """Interval i's cost with the level (γ or E V) of ``level``."""
+        if i < self.excited:
+            return level[min(i, self.levels - 1)] + self.excitation[i]
+        return level[self.levels - 1]
+
+    def _expected(self, informations: list[Any], constraints: list[Any]) -> list[Any]:
+        """E V_i / γ_1* = ½ tr(Lᵀ P_i L) ≤ ½ tr X_i, [[X_i, Lᵀ], [L, P_i⁻¹]] ⪰ 0."""
+        white = self.scaled.white_hessian
+        values_h, vectors_h = np.linalg.eigh(0.5 * (white + white.T) / self.scaled.gamma_1)
+        keep = values_h > 1e-12 * values_h.max()
+        root = vectors_h[:, keep] * np.sqrt(values_h[keep])
+        rank = root.shape[1]
+        expected = []
+        for i in range(self.levels):
+            x = cp.Variable((rank, rank), symmetric=True)
+            constraints.append(cp.bmat([[x, root.T], [root, informations[i]]]) >> 0)
+            expected.append(0.5 * cp.trace(x))
+        return expected
+
+
+def _infeasible(problem: _Problem, settings: IterativeSettings) -> InfeasibleDesignError:
+    """The error of an infeasible T_max, with the smallest feasible one (a common factor)."""
+    scale = cp.Variable(nonneg=True)
+    bounds, gamma_1 = problem.scaled.bounds, problem.scaled.gamma_1
+    feasibility = [problem.totals[i] <= scale * bounds[i] for i in range(problem.n)]
+    smallest = cp.Problem(cp.Minimize(scale), problem.constraints + feasibility)
+    found = solve_with_clarabel(smallest)
+    best = float(scale.value) * settings.t_max_values if found in ACCEPTED else None
+    detail = (
+        f"; the smallest feasible T_max is {np.round(best, 6).tolist()} "
+        f"(interval 1 alone costs at least γ_1* = {gamma_1:.6g})"
+        if best is not None
+        else ""
+    )
+    return InfeasibleDesignError(
+        f"t_max={settings.t_max!r} is infeasible for (9.12) with n={problem.n} intervals of "
+        f"N={settings.n_samples}: T_max,i must allow the modelling-error cost of the "
+        f"current model{detail}",
+        constraint="T_max (9.12)",
+        best_gamma=None if best is None else float(best.max()),
+    )
+
+
+def _plan(
+    problem: _Problem, settings: IterativeSettings, updates: str, status: str
+) -> IterativePlan:
+    """The solved problem in the units of the data, P_i⁻¹ recomputed (9.2)."""
+    scaled, n, levels = problem.scaled, problem.n, problem.levels
+    spectrum = settings.spectrum
+    values = [scaled.kappa * np.asarray(c.value, float) for c in problem.coefficients]
+    values += [np.zeros(spectrum.n_coefficients)] * (n - problem.excited)
+    gammas = scaled.gamma_1 * np.asarray(problem.gamma.value, float)
     gammas = np.concatenate([gammas, np.full(n - levels, gammas[-1])])
-    costs = np.array([float(cost_vector @ c) for c in values])
-    infos = [prior]
+    costs = np.array([float(scaled.cost_vector @ c) for c in values])
+    infos = [scaled.prior]
     for i in range(n - 1):
         if i < levels - 1:
-            step = noise_part + np.tensordot(values[i], basis, axes=1)
+            step = scaled.noise_part + np.tensordot(values[i], scaled.basis, axes=1)
             infos.append(infos[-1] + 0.5 * (step + step.T))
         else:
             infos.append(infos[-1])
-    bounds_gamma = np.array([smallest_gamma(p, hessian, alpha) for p in infos])
+    hessian = scaled.hessian
+    bounds_gamma = np.array([smallest_gamma(p, hessian, settings.alpha) for p in infos])
     means = np.array([0.5 * float(np.trace(np.linalg.solve(p, hessian))) for p in infos])
     if settings.objective == "expected":  # γ_i is free below T_max: report the tightest one
         gammas = bounds_gamma.copy()
-    plan = IterativePlan(
+    return IterativePlan(
         spectra=tuple(DesignedSpectrum(spectrum, np.asarray(c)) for c in values),
         gamma=gammas,
         excitation_cost=costs,
@@ -410,12 +492,10 @@ def iterative_design(
         information=np.array(infos),
         smallest_gamma=bounds_gamma,
         updates=updates,
-        solver={"solver": "CLARABEL", "status": status, "gamma_1_star": gamma_1},
+        solver={"solver": "CLARABEL", "status": status, "gamma_1_star": scaled.gamma_1},
         expected_error=means,
         objective=settings.objective,
     )
-    _check(plan)
-    return plan
 
 
 def _check(plan: IterativePlan, tolerance: float = 1e-5) -> None:
