@@ -1,38 +1,62 @@
 """Step ``lifetime`` of ``casadi-oed demo``: keeping the Landau loop good over its lifetime
-(seed chapters 8–9) on the project's case D1 (:mod:`casadi_oed.cases.lifetime`).
+(Bombois (2013) chapters 8–9) on the project's case D1 (:mod:`casadi_oed.cases.lifetime`).
 
-1. **Monitoring** (8.1): routine data under C_com after a disturbance change and after a
+1. **Monitoring** (§8.1): routine data under C_com after a disturbance change and after a
    plant change, output variance against the commissioning requirement
    (1.25 × the commissioning variance, estimated from routine data).
 2. **Diagnosis** (8.2)–(8.5): a white r_det in the loop, identification, decision by (8.3):
    the plant change must be diagnosed H1, the disturbance change H0.
-3. **Repair** (8.2.3): the fixed rule C(·) on the diagnosis model of the plant change; the
+3. **Repair** (§8.2.3): the fixed rule C(·) on the diagnosis model of the plant change; the
    new loop must be admissible on the true changed plant, J(G0, C_new) < 1.
-4. **Iterative improvement** (9.12) from the diagnosis model over n = 4 intervals of
-   N = 1000: the scheme with and without the receding-horizon redesign against
+4. **Re-identification** (§8.2.3) before the new controllers are applied: white r_id
+   (variance 1, N = 4000) in the loop of C_com, identified with the diagnosis model as
+   prior (9.1). Why: the update is applied only once it is validated over its region
+   (§9.2), and the region must then lie inside D_adm's margin. The rule's controller
+   has J ≈ 0.95 on the changed plant, a 5 % margin, and the 95 % ellipsoid of the
+   7-parameter model from the diagnosis data (r_det of variance 0.1, N = 2000) gives
+   max_ω J_WC ≈ 1.03–1.05. Routine closed-loop data shrink it slowly (the predicted
+   J_WC is still 1.02 after 10⁴ unexcited samples), and the (9.12) optimum shapes its
+   excitation for V'' (9.8), not for J_WC: at β_y = 0.001 it excites with power 50 and
+   the predicted J_WC stays at 1.036. White r_id of variance 1 for 4000 samples (its
+   output perturbation, the sample power of y_r, is reported) gives J_WC ≈ 0.96–0.98.
+   The requirement (D_adm, J < 1) is not changed: the experiment is.
+5. **Iterative improvement** (9.12) from the re-identified model M_1 over n = 3 intervals
+   of N = 1000: the scheme with and without the receding-horizon redesign against
    "identify once, then control" on the same horizon and T_max = 1.3 γ_1*, designed and
-   true Σ T_i; and the error for an infeasible T_max (0.5 γ_1*).
+   true Σ T_i; C(M_i) validated over D_i before every interval; and the error for an
+   infeasible T_max (0.5 γ_1*).
 
 The excitation cost weighs the output perturbation by β_y = 0.1 (equivalently, σ_e² ten
 times larger): with β_y = 1 and σ_e² = 0.1 the optimal design does not excite at all
 (the routine closed-loop noise informs the model more cheaply). Every draw comes from
 ``demo_run.step_rng("lifetime")``, so the Landau chain's numbers do not change.
+
+What each criterion promises over realisations: the monitoring alarm and the diagnosis
+decisions are tests whose power the Monte Carlo of ``benchmarks/bench_lifetime.py``
+measures; the validation of C(M_i) (i ≥ 2) holds in every realisation whose region is
+as small as designed; the designed Σ T of (9.12) is never above the baseline's (its
+feasible set contains the baseline's); the true and measured Σ T are lower *in the mean*
+(``benchmarks/bench_iterative.py``), not in every realisation.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..cases.landau import LANDAU_CONTROLLER_NUMERATOR
-from ..cases.lifetime import lifetime_case_d1
+from ..cases.lifetime import DiagnosisCase, lifetime_case_d1
 from ..control_design import pid_for_model
+from ..criteria import Criterion, format_summary
 from ..design import ExcitationCost
-from ..diagnosis import AdmissibleSet, diagnose, monitor_variances
+from ..diagnosis import AdmissibleSet, Diagnosis, diagnose, monitor_variances
 from ..errors import InfeasibleDesignError
 from ..experiment import simulate
+from ..identification import Estimate, identify
 from ..iterative import (
+    IterativeRun,
     IterativeSettings,
     ModellingErrorCost,
     PIDRule,
@@ -49,18 +73,39 @@ __all__ = ["LIFETIME", "lifetime_step"]
 ROUTINE_SAMPLES = 4000
 DIAGNOSIS_SAMPLES = 2000
 DIAGNOSIS_VARIANCE = 0.1
+#: The re-identification experiment of step 4 (module docstring).
+REIDENTIFICATION_SAMPLES = 4000
+REIDENTIFICATION_VARIANCE = 1.0
 INTERVALS, INTERVAL_SAMPLES = 3, 1000
 T_MAX_FACTOR = 1.3
 EXCITATION_COST = ExcitationCost(beta_y=0.1)
+RECEDING, FIXED, ONCE = "iterative, receding horizon", "iterative, no redesign", "identify once"
 
 
-def _mark(ok: bool) -> str:
-    return "pass" if ok else "FAIL"
+@dataclass(frozen=True)
+class _Chapter8:
+    """Steps 1–4: the requirement, the monitoring and diagnosis results, repair, M_1."""
+
+    requirement: float
+    monitoring: dict[str, Any]
+    diagnoses: dict[str, Diagnosis]
+    repaired_performance: float
+    initial: Estimate
+    reidentification_power: float
 
 
-def lifetime_step(run: DemoRun) -> dict[str, Any]:
-    rng = run.step_rng("lifetime")
-    case = lifetime_case_d1()
+@dataclass(frozen=True)
+class _Chapter9:
+    """Step 5: the three runs, their settings, γ_1* and the infeasible-T_max error."""
+
+    runs: dict[str, IterativeRun]
+    settings: IterativeSettings
+    gamma_1: float
+    infeasible: InfeasibleDesignError | None
+
+
+def _chapter_8(case: DiagnosisCase, rng: np.random.Generator) -> _Chapter8:
+    """Monitoring, diagnosis, repair and the re-identification (module docstring, 1–4)."""
     structure = case.structure
     admissible = AdmissibleSet(structure, case.controller, case.measure)
     zeros = np.zeros(ROUTINE_SAMPLES)
@@ -79,9 +124,27 @@ def lifetime_step(run: DemoRun) -> dict[str, Any]:
     repaired_performance = AdmissibleSet(structure, repaired, case.measure).performance(
         case.plant_change.theta
     )
-    # Iterative improvement on the changed plant, from the diagnosis model M_1.
+    r_id = np.sqrt(REIDENTIFICATION_VARIANCE) * rng.standard_normal(REIDENTIFICATION_SAMPLES)
+    data = simulate(case.plant_change, r_id, controller=case.controller, rng=rng)
+    initial = identify(structure, data, prior=h1.estimate, theta_init=h1.estimate.theta)
+    # y_r, the part of y the excitation causes: the same loop without noise.
+    excited = simulate(
+        case.plant_change, r_id, controller=case.controller, noise=np.zeros(r_id.size)
+    )
+    return _Chapter8(
+        requirement=requirement,
+        monitoring=monitoring,
+        diagnoses=diagnoses,
+        repaired_performance=float(repaired_performance),
+        initial=initial,
+        reidentification_power=float(np.mean(excited.y**2)),
+    )
+
+
+def _chapter_9(case: DiagnosisCase, initial: Estimate, rng: np.random.Generator) -> _Chapter9:
+    """The (9.12) scheme against "identify once" from M_1 (module docstring, 5)."""
+    structure = case.structure
     rule = PIDRule(start=tuple(LANDAU_CONTROLLER_NUMERATOR))
-    initial = h1.estimate
     cost = ModellingErrorCost(structure, initial.theta, initial.noise_variance, rule)
     gamma_1 = smallest_gamma(initial.information, cost.hessian, 0.95)
     settings = IterativeSettings(
@@ -89,17 +152,13 @@ def lifetime_step(run: DemoRun) -> dict[str, Any]:
     )
     seed = int(rng.integers(2**31))
     common = {"rng": seed, "initial_cost": cost, "measure": case.measure}
+    plant = case.plant_change
     runs = {
-        "iterative, receding horizon": run_iterative(
-            case.plant_change, initial, rule, settings, **common
-        ),
-        "iterative, no redesign": run_iterative(
-            case.plant_change, initial, rule, settings, redesign=False, **common
-        ),
-        "identify once": run_iterative(
-            case.plant_change, initial, rule, settings, updates="once", **common
-        ),
+        RECEDING: run_iterative(plant, initial, rule, settings, **common),
+        FIXED: run_iterative(plant, initial, rule, settings, redesign=False, **common),
+        ONCE: run_iterative(plant, initial, rule, settings, updates="once", **common),
     }
+    infeasible = None
     try:
         iterative_design(
             structure,
@@ -110,81 +169,134 @@ def lifetime_step(run: DemoRun) -> dict[str, Any]:
             cost.hessian,
             IterativeSettings(INTERVALS, INTERVAL_SAMPLES, 0.5 * gamma_1, cost=EXCITATION_COST),
         )
-        infeasible = None
     except InfeasibleDesignError as error:
         infeasible = error
-    best = runs["iterative, receding horizon"]
-    fixed = runs["iterative, no redesign"]
-    once = runs["identify once"]
-    designed_gain = 1 - best.predicted_cost / once.predicted_cost
-    true_gain = 1 - best.total_cost / once.total_cost
-    no_rh_gain = 1 - fixed.total_cost / once.total_cost
-    measured_gain = 1 - best.measured_cost / once.measured_cost
+    return _Chapter9(runs, settings, gamma_1, infeasible)
+
+
+def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
+    """The step's criteria (the eleven checks), then what it only measures."""
+    monitoring, diagnoses = first.monitoring, first.diagnoses
+    ratio = {name: check.variance / first.requirement for name, check in monitoring.items()}
+    disturbance, h1 = diagnoses["disturbance change"], diagnoses["plant change"]
+    runs = second.runs
+    best, fixed, once = runs[RECEDING], runs[FIXED], runs[ONCE]
+    designed = 1 - best.predicted_cost / once.predicted_cost
+    true = 1 - best.total_cost / once.total_cost
+    no_redesign = 1 - fixed.total_cost / once.total_cost
+    measured = 1 - best.measured_cost / once.measured_cost
     validations = [record.validation for record in best.intervals]
-    worst = [v["worst_ratio"] for v in validations]
-    checks = {
-        "monitoring alarm (disturbance)": monitoring["disturbance change"].alarm,
-        "diagnosis H0 (disturbance)": diagnoses["disturbance change"].hypothesis == "H0",
-        "diagnosis H1 (plant)": h1.hypothesis == "H1",
-        "repair J<1": repaired_performance < 1.0,
-        "designed ΣT iterative < once": designed_gain > 0,
-        "true ΣT iterative < once": true_gain > 0,
-        "true ΣT no redesign < once": no_rh_gain > 0,
-        "measured ΣT iterative < once": measured_gain > 0,
-        "C(M_i) robustly stable over D_i": all(v["stable"] for v in validations),
-        "updated C(M_i) J_WC<1 over D_i (i>=2)": all(v["passed"] for v in validations[1:]),
-        "infeasible T_max error": infeasible is not None,
-    }
-    files = [_plot(run, runs, settings)]
-    disturbance = diagnoses["disturbance change"]
-    ratio = {name: check.variance / requirement for name, check in monitoring.items()}
-    best_t_max = np.nan if infeasible is None else (infeasible.best_gamma or np.nan) / gamma_1
-    worst_text = ", ".join(f"{w:.3f}" for w in worst)
-    summary = "; ".join(
-        [
-            f"monitoring: var(y)/requirement {ratio['disturbance change']:.2f} after the "
-            f"disturbance change (alarm {_mark(checks['monitoring alarm (disturbance)'])}), "
-            f"{ratio['plant change']:.2f} after the plant change",
-            f"diagnosis: disturbance change J={disturbance.performance:.3f} -> "
-            f"{disturbance.hypothesis} {_mark(checks['diagnosis H0 (disturbance)'])}, plant "
-            f"change J={h1.performance:.3f} -> {h1.hypothesis} "
-            f"{_mark(checks['diagnosis H1 (plant)'])}",
-            f"repair: J(G0, C_new)={repaired_performance:.3f} < 1 {_mark(checks['repair J<1'])}",
-            f"iterative (9.12), n={INTERVALS}, T_max={T_MAX_FACTOR} gamma_1*: designed sum T "
-            f"{best.predicted_cost:.4g} vs identify-once {once.predicted_cost:.4g} "
-            f"({100 * designed_gain:.1f} % lower, {_mark(checks['designed ΣT iterative < once'])})",
-            f"true sum T with redesign {best.total_cost:.4g} vs {once.total_cost:.4g} "
-            f"({100 * true_gain:.1f} % lower, {_mark(checks['true ΣT iterative < once'])}), "
-            f"without redesign {fixed.total_cost:.4g} ({100 * no_rh_gain:.1f} % lower, "
-            f"{_mark(checks['true ΣT no redesign < once'])})",
-            f"measured on the simulated plant: {best.measured_cost:.4g} vs "
-            f"{once.measured_cost:.4g} ({100 * measured_gain:.1f} % lower, "
-            f"{_mark(checks['measured ΣT iterative < once'])})",
-            f"C(M_i) over D_i: robustly stable {_mark(checks['C(M_i) robustly stable over D_i'])}, "
-            f"max J_WC per interval {worst_text} (C(M_1) of the diagnosis model is not validated "
-            f"over D_1: {worst[0]:.3f}), updated C(M_i), i >= 2, < 1 "
-            f"{_mark(checks['updated C(M_i) J_WC<1 over D_i (i>=2)'])}",
-            f"T_max=0.5 gamma_1* raises InfeasibleDesignError (smallest feasible "
-            f"{best_t_max:.3f} gamma_1*) {_mark(checks['infeasible T_max error'])}",
-            "one realisation; the Monte Carlo is benchmarks/bench_iterative.py",
-        ]
-    )
+    worst = ", ".join(f"{v['worst_ratio']:.3f}" for v in validations)
+    infeasible = second.infeasible
+    smallest = np.nan
+    if infeasible is not None:
+        smallest = (infeasible.best_gamma or np.nan) / second.gamma_1
+    iterative = f"(9.12) n={INTERVALS}, T_max={T_MAX_FACTOR} gamma_1*"
+    return [
+        Criterion(
+            "monitoring alarm (disturbance)",
+            monitoring["disturbance change"].alarm,
+            f"var(y)/requirement {ratio['disturbance change']:.2f} after the disturbance "
+            f"change, {ratio['plant change']:.2f} after the plant change",
+        ),
+        Criterion(
+            "diagnosis H0 (disturbance)",
+            disturbance.hypothesis == "H0",
+            f"J={disturbance.performance:.3f} -> {disturbance.hypothesis}",
+        ),
+        Criterion(
+            "diagnosis H1 (plant)",
+            h1.hypothesis == "H1",
+            f"J={h1.performance:.3f} -> {h1.hypothesis}",
+        ),
+        Criterion(
+            "repair J<1",
+            first.repaired_performance < 1.0,
+            f"J(G0, C_new)={first.repaired_performance:.3f}",
+        ),
+        Criterion(
+            "designed ΣT iterative < once",
+            designed > 0,
+            f"{iterative}: {best.predicted_cost:.4g} vs {once.predicted_cost:.4g}, "
+            f"{100 * designed:.1f} % lower",
+        ),
+        Criterion(
+            "true ΣT iterative < once",
+            true > 0,
+            f"{best.total_cost:.4g} vs {once.total_cost:.4g}, {100 * true:.1f} % lower",
+        ),
+        Criterion(
+            "true ΣT no redesign < once",
+            no_redesign > 0,
+            f"{fixed.total_cost:.4g}, {100 * no_redesign:.1f} % lower",
+        ),
+        Criterion(
+            "measured ΣT iterative < once",
+            measured > 0,
+            f"on the simulated plant {best.measured_cost:.4g} vs {once.measured_cost:.4g}, "
+            f"{100 * measured:.1f} % lower",
+        ),
+        Criterion(
+            "C(M_i) robustly stable over D_i",
+            all(v["stable"] for v in validations),
+            f"intervals 1-{INTERVALS}",
+        ),
+        Criterion(
+            "updated C(M_i) J_WC<1 over D_i (i>=2)",
+            all(v["passed"] for v in validations[1:]),
+            f"max J_WC per interval {worst}",
+        ),
+        Criterion(
+            "infeasible T_max error",
+            infeasible is not None,
+            f"T_max=0.5 gamma_1* raises InfeasibleDesignError, smallest feasible "
+            f"{smallest:.3f} gamma_1*",
+        ),
+        Criterion(
+            "re-identification",
+            None,
+            f"white r_id of variance {REIDENTIFICATION_VARIANCE:g}, N={REIDENTIFICATION_SAMPLES} "
+            f"under C_com, output perturbation (power of y_r) {first.reidentification_power:.3g} "
+            f"against var(y) {ratio['plant change'] * first.requirement:.3g} in routine "
+            f"operation",
+        ),
+        Criterion(
+            "realisations", None, "one here; the Monte Carlo is benchmarks/bench_iterative.py"
+        ),
+    ]
+
+
+def lifetime_step(run: DemoRun) -> dict[str, Any]:
+    """Run the step (module docstring) and return its report."""
+    rng = run.step_rng("lifetime")
+    case = lifetime_case_d1()
+    first = _chapter_8(case, rng)
+    second = _chapter_9(case, first.initial, rng)
+    criteria = _criteria(first, second)
+    checks = {c.name: bool(c.passed) for c in criteria if c.passed is not None}
+    initial = first.initial
     return {
-        "summary": summary,
-        "checks": {name: bool(value) for name, value in checks.items()},
-        "requirement_y": requirement,
+        "summary": format_summary(criteria),
+        "checks": checks,
+        "requirement_y": first.requirement,
         "monitoring": {
             name: {k: v.item() if isinstance(v, np.generic) else v for k, v in c.to_dict().items()}
-            for name, c in monitoring.items()
+            for name, c in first.monitoring.items()
         },
         "diagnosis": {
             name: {"hypothesis": d.hypothesis, "performance": d.performance}
-            for name, d in diagnoses.items()
+            for name, d in first.diagnoses.items()
         },
-        "repaired_performance": repaired_performance,
-        "gamma_1_star": gamma_1,
-        "iterative": {name: result.to_dict() for name, result in runs.items()},
-        "files": files,
+        "repaired_performance": first.repaired_performance,
+        "reidentification": {
+            "n_samples": REIDENTIFICATION_SAMPLES,
+            "variance": REIDENTIFICATION_VARIANCE,
+            "output_power": first.reidentification_power,
+            "theta": initial.theta.tolist(),
+        },
+        "gamma_1_star": second.gamma_1,
+        "iterative": {name: result.to_dict() for name, result in second.runs.items()},
+        "files": [_plot(run, second.runs, second.settings)],
     }
 
 
