@@ -3,10 +3,12 @@ control": Monte Carlo of the true Σ T_i, on the project's cases D1 and D2.
 
 Subcommands (one line of numbers each; ``--out FILE`` also writes every run as JSON):
 
-``d1``  Landau loop, case D1 (:mod:`casadi_oed.cases.lifetime`), as the demo step
-        ``lifetime``: M_1 is the diagnosis model of the plant change (2000 samples,
-        white r_det of variance 0.1 under C_com), rule ``PIDRule`` (the rule of
-        ``pid_for_model``), n = 4 intervals of N = 1000, T_max = 1.3 γ_1*, β_y = 0.1.
+``d1``  Landau loop, case D1 (:mod:`casadi_oed.cases.lifetime`): M_1 is the diagnosis
+        model of the plant change (2000 samples, white r_det of variance 0.1 under
+        C_com), rule ``PIDRule`` (the rule of ``pid_for_model``), n = 4 intervals of
+        N = 1000, T_max = 1.3 γ_1*, β_y = 0.1 (the demo step ``lifetime`` runs n = 3
+        intervals of N = 80 000, long enough for the updated controllers to be
+        validated over D_i; here N = 1000 keeps the Monte Carlo short).
         ``--groups G`` initial models M_1 (one diagnosis experiment each) × ``--seeds S``
         noise realisations: G·S paired runs of "identify once" and the scheme without
         redesign; the receding-horizon runs on the first ``--rh-seeds`` of each group

@@ -8,35 +8,43 @@
    the plant change must be diagnosed H1, the disturbance change H0.
 3. **Repair** (§8.2.3): the fixed rule C(·) on the diagnosis model of the plant change; the
    new loop must be admissible on the true changed plant, J(G0, C_new) < 1.
-4. **Re-identification** (§8.2.3) before the new controllers are applied: white r_id
-   (variance 1, N = 4000) in the loop of C_com, identified with the diagnosis model as
-   prior (9.1). Why: the update is applied only once it is validated over its region
-   (§9.2), and the region must then lie inside D_adm's margin. The rule's controller
-   has J ≈ 0.95 on the changed plant, a 5 % margin, and the 95 % ellipsoid of the
-   7-parameter model from the diagnosis data (r_det of variance 0.1, N = 2000) gives
-   max_ω J_WC ≈ 1.03–1.05. Routine closed-loop data shrink it slowly (the predicted
-   J_WC is still 1.02 after 10⁴ unexcited samples), and the (9.12) optimum shapes its
-   excitation for V'' (9.8), not for J_WC: at β_y = 0.001 it excites with power 50 and
-   the predicted J_WC stays at 1.036. White r_id of variance 1 for 4000 samples (its
-   output perturbation, the sample power of y_r, is reported) gives J_WC ≈ 0.96–0.98.
-   The requirement (D_adm, J < 1) is not changed: the experiment is.
-5. **Iterative improvement** (9.12) from the re-identified model M_1 over n = 3 intervals
-   of N = 1000: the scheme with and without the receding-horizon redesign against
+4. **Iterative improvement** (9.12) from the diagnosis model M_1 over n = 3 intervals
+   of N = 80 000: the scheme with and without the receding-horizon redesign against
    "identify once, then control" on the same horizon and T_max = 1.3 γ_1*, designed and
    true Σ T_i; C(M_i) validated over D_i before every interval; and the error for an
    infeasible T_max (0.5 γ_1*).
+
+Why intervals of N = 80 000 samples. An update C(M_i), i ≥ 2, is applied once it is
+validated over D_i (Bombois (2013) §9.2), so D_i must lie inside D_adm's margin: the
+rule's controller has J ≈ 0.95 on the changed plant, a 5 % margin, and the 95 %
+ellipsoid of the 7-parameter model from the diagnosis data (white r_det of variance
+0.1, N = 2000) gives max_ω J_WC ≈ 1.03–1.05. At these costs (9.12) does not excite, and
+its optimum would not help the validation anyway: it shapes the excitation for V''
+(9.8), not for J_WC (at β_y = 0.001 it excites with power 50 and the predicted J_WC of
+D_2 stays at 1.036). D_i therefore shrinks through the routine closed-loop data alone,
+which inform G weakly: predicted from (6.6), J_WC over D_2 is still 1.02 after 10⁴
+samples and 0.96–0.99 after 8·10⁴. The controller is therefore updated after every
+80 000 samples of routine operation; the requirement (D_adm, J < 1) is unchanged.
+A separate white re-identification experiment before the scheme (variance 1, 4000
+samples) validates the updates as well (J_WC ≈ 0.97), but it leaves the routine
+re-identification nothing to improve: the modelling error then sits near 10⁻⁶ and
+one realisation's comparison of Σ T_i is decided by its noise (the scheme was above
+"identify once" in 4 of seeds 0–4).
 
 The excitation cost weighs the output perturbation by β_y = 0.1 (equivalently, σ_e² ten
 times larger): with β_y = 1 and σ_e² = 0.1 the optimal design does not excite at all
 (the routine closed-loop noise informs the model more cheaply). Every draw comes from
 ``demo_run.step_rng("lifetime")``, so the Landau chain's numbers do not change.
 
-What each criterion promises over realisations: the monitoring alarm and the diagnosis
-decisions are tests whose power the Monte Carlo of ``benchmarks/bench_lifetime.py``
-measures; the validation of C(M_i) (i ≥ 2) holds in every realisation whose region is
-as small as designed; the designed Σ T of (9.12) is never above the baseline's (its
-feasible set contains the baseline's); the true and measured Σ T are lower *in the mean*
-(``benchmarks/bench_iterative.py``), not in every realisation.
+What each criterion promises over realisations: the diagnosis decisions are tests whose
+probability (6.6) predicts (the plant change is decided H1 with probability 0.99, the
+disturbance change H0 with 0.96; ``benchmarks/bench_lifetime.py`` measures them); the
+alarm for a variance 3.5 times the requirement, the robust stability, the designed Σ T
+of (9.12) below the baseline's (its feasible set contains the baseline's, and the
+routine data of interval 2 lower γ_3) and the infeasible-T_max error hold in every
+realisation; the validation of the updates
+holds whenever D_i is as small as (6.6) predicts; the true and measured Σ T are lower
+in the mean (``benchmarks/bench_iterative.py``), not in every realisation.
 """
 
 from __future__ import annotations
@@ -54,7 +62,7 @@ from ..design import ExcitationCost
 from ..diagnosis import AdmissibleSet, Diagnosis, diagnose, monitor_variances
 from ..errors import InfeasibleDesignError
 from ..experiment import simulate
-from ..identification import Estimate, identify
+from ..identification import Estimate
 from ..iterative import (
     IterativeRun,
     IterativeSettings,
@@ -73,10 +81,8 @@ __all__ = ["LIFETIME", "lifetime_step"]
 ROUTINE_SAMPLES = 4000
 DIAGNOSIS_SAMPLES = 2000
 DIAGNOSIS_VARIANCE = 0.1
-#: The re-identification experiment of step 4 (module docstring).
-REIDENTIFICATION_SAMPLES = 4000
-REIDENTIFICATION_VARIANCE = 1.0
-INTERVALS, INTERVAL_SAMPLES = 3, 1000
+#: n and N of the iterative scheme (why N is this long: module docstring).
+INTERVALS, INTERVAL_SAMPLES = 3, 80_000
 T_MAX_FACTOR = 1.3
 EXCITATION_COST = ExcitationCost(beta_y=0.1)
 RECEDING, FIXED, ONCE = "iterative, receding horizon", "iterative, no redesign", "identify once"
@@ -84,19 +90,18 @@ RECEDING, FIXED, ONCE = "iterative, receding horizon", "iterative, no redesign",
 
 @dataclass(frozen=True)
 class _Chapter8:
-    """Steps 1–4: the requirement, the monitoring and diagnosis results, repair, M_1."""
+    """Steps 1–3: the requirement, the monitoring and diagnosis results, repair, M_1."""
 
     requirement: float
     monitoring: dict[str, Any]
     diagnoses: dict[str, Diagnosis]
     repaired_performance: float
     initial: Estimate
-    reidentification_power: float
 
 
 @dataclass(frozen=True)
 class _Chapter9:
-    """Step 5: the three runs, their settings, γ_1* and the infeasible-T_max error."""
+    """Step 4: the three runs, their settings, γ_1* and the infeasible-T_max error."""
 
     runs: dict[str, IterativeRun]
     settings: IterativeSettings
@@ -105,7 +110,7 @@ class _Chapter9:
 
 
 def _chapter_8(case: DiagnosisCase, rng: np.random.Generator) -> _Chapter8:
-    """Monitoring, diagnosis, repair and the re-identification (module docstring, 1–4)."""
+    """Monitoring, diagnosis and repair (module docstring, 1–3); M_1 is the diagnosis model."""
     structure = case.structure
     admissible = AdmissibleSet(structure, case.controller, case.measure)
     zeros = np.zeros(ROUTINE_SAMPLES)
@@ -124,25 +129,17 @@ def _chapter_8(case: DiagnosisCase, rng: np.random.Generator) -> _Chapter8:
     repaired_performance = AdmissibleSet(structure, repaired, case.measure).performance(
         case.plant_change.theta
     )
-    r_id = np.sqrt(REIDENTIFICATION_VARIANCE) * rng.standard_normal(REIDENTIFICATION_SAMPLES)
-    data = simulate(case.plant_change, r_id, controller=case.controller, rng=rng)
-    initial = identify(structure, data, prior=h1.estimate, theta_init=h1.estimate.theta)
-    # y_r, the part of y the excitation causes: the same loop without noise.
-    excited = simulate(
-        case.plant_change, r_id, controller=case.controller, noise=np.zeros(r_id.size)
-    )
     return _Chapter8(
         requirement=requirement,
         monitoring=monitoring,
         diagnoses=diagnoses,
         repaired_performance=float(repaired_performance),
-        initial=initial,
-        reidentification_power=float(np.mean(excited.y**2)),
+        initial=h1.estimate,
     )
 
 
 def _chapter_9(case: DiagnosisCase, initial: Estimate, rng: np.random.Generator) -> _Chapter9:
-    """The (9.12) scheme against "identify once" from M_1 (module docstring, 5)."""
+    """The (9.12) scheme against "identify once" from M_1 (module docstring, 4)."""
     structure = case.structure
     rule = PIDRule(start=tuple(LANDAU_CONTROLLER_NUMERATOR))
     cost = ModellingErrorCost(structure, initial.theta, initial.noise_variance, rule)
@@ -253,14 +250,6 @@ def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
             f"{smallest:.3f} gamma_1*",
         ),
         Criterion(
-            "re-identification",
-            None,
-            f"white r_id of variance {REIDENTIFICATION_VARIANCE:g}, N={REIDENTIFICATION_SAMPLES} "
-            f"under C_com, output perturbation (power of y_r) {first.reidentification_power:.3g} "
-            f"against var(y) {ratio['plant change'] * first.requirement:.3g} in routine "
-            f"operation",
-        ),
-        Criterion(
             "realisations", None, "one here; the Monte Carlo is benchmarks/bench_iterative.py"
         ),
     ]
@@ -274,7 +263,6 @@ def lifetime_step(run: DemoRun) -> dict[str, Any]:
     second = _chapter_9(case, first.initial, rng)
     criteria = _criteria(first, second)
     checks = {c.name: bool(c.passed) for c in criteria if c.passed is not None}
-    initial = first.initial
     return {
         "summary": format_summary(criteria),
         "checks": checks,
@@ -288,12 +276,6 @@ def lifetime_step(run: DemoRun) -> dict[str, Any]:
             for name, d in first.diagnoses.items()
         },
         "repaired_performance": first.repaired_performance,
-        "reidentification": {
-            "n_samples": REIDENTIFICATION_SAMPLES,
-            "variance": REIDENTIFICATION_VARIANCE,
-            "output_power": first.reidentification_power,
-            "theta": initial.theta.tolist(),
-        },
         "gamma_1_star": second.gamma_1,
         "iterative": {name: result.to_dict() for name, result in second.runs.items()},
         "files": [_plot(run, second.runs, second.settings)],
