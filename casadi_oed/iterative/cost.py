@@ -1,4 +1,4 @@
-"""The modelling-error cost of interval i and its Hessian, seed (9.6)–(9.9).
+"""The modelling-error cost of interval i and its Hessian, Bombois (2013) (9.6)–(9.9).
 
     V(θ, θ̂) = σ_e² ‖ H(θ)/(1 + C(G(θ)) G(θ)) − H(θ)/(1 + C(G(θ̂)) G(θ)) ‖²₂      (9.7)
 
@@ -6,7 +6,7 @@ is the output power lost because the loop runs C(M_i) = C(G(θ̂)) instead of th
 ideal C(G(θ)) of the fixed design rule C(·) (:mod:`~casadi_oed.iterative.rules`).
 V(θ̂, θ̂) = 0 and ∇V(θ̂, θ̂) = 0, so the second-order Taylor expansion of (9.8)
 needs the Hessian V''(θ̂) = ∂²V/∂θ² at θ = θ̂ only, and the bound V < γ on U is
-the LMI (9.9): P⁻¹ ⪰ χ²_α(k)/(2γ) · V'' (the seed's convention, DESIGN.md §3).
+the LMI (9.9): P⁻¹ ⪰ χ²_α(k)/(2γ) · V'' (the convention of Bombois (2013) (9.8)–(9.9)).
 
 The design rule (a Nelder–Mead minimax) cannot be differentiated by CasADi. At θ̂
 the residual Δ(ω, θ̂) = 0, so V''(θ̂) = 2σ_e² (1/2π)∫ Re(∂Δᴴ ∂Δ) dω depends on the

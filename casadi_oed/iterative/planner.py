@@ -1,7 +1,7 @@
 """The plan of (9.12) in force at each interval, shared by the linear and the MPC loops.
 
 Before interval i the plan solved before interval 1 applies, or, with the
-receding-horizon redesign (seed 9.1), the plan re-solved around θ̂_i with
+receding-horizon redesign (Bombois (2013) §9.1), the plan re-solved around θ̂_i with
 V''(θ̂_i) and C(M_i); its spectrum Φ_ri is realised as r_i (zero when the
 optimum's power is a solver zero). After the re-identification the fixed rule
 gives C(M_{i+1}). :func:`~casadi_oed.iterative.run_iterative` and

@@ -1,4 +1,4 @@
-"""The n-interval experiment design of seed 9.4, problem (9.12).
+"""The n-interval experiment design of Bombois (2013) §9.4, problem (9.12).
 
     min_{Φ_ri, γ_i, t_i}  Σ_{i=1}^{n} γ_i + J_ri                                    (9.12)
     s.t.  P_i⁻¹ ⪰ (χ²_α(k)/2) t_i V''(θ̂_1)              i = 1..n   ((9.9), t_i ≥ 1/γ_i)
@@ -11,7 +11,7 @@ interval's loop by [C(M_1) G] (the chicken-and-egg of 9.4; the receding-horizon
 redesign of :func:`~casadi_oed.iterative.run_iterative` refreshes them). I is the
 closed-loop information (6.6) of one N-sample interval, noise part included; J_r
 the excitation cost (7.3) (β_y = 1, β_u = 0 is (9.6)). The convention is the
-seed's (9.8)–(9.9), DESIGN.md §3: V < γ on U ⇔ P⁻¹ ⪰ χ²_α/(2γ) V''.
+book's (9.8)–(9.9): V < γ on U ⇔ P⁻¹ ⪰ χ²_α/(2γ) V''.
 
 ``updates="once"`` is the baseline "identify once, then control": the model and
 the controller are updated after interval 1 only, so Φ_ri = 0 and V_i = γ_2 for
@@ -19,7 +19,7 @@ i ≥ 2 (one identification experiment, then a fixed controller, on the same
 horizon and T_max). Every (9.12) solution is feasible for the iterative problem,
 so its optimum is never above the baseline's.
 
-``objective="expected"`` (not in the seed) keeps the constraints and replaces γ_i in
+``objective="expected"`` (not in Bombois (2013)) keeps the constraints and replaces γ_i in
 the objective by the expected modelling error E V_i ≈ ½ tr(V'' P_i) (the mean of
 the quadratic form (9.8) when θ̂_i ~ N(θ0, P_i)), through X_i ⪰ Lᵀ P_i L,
 V'' = L Lᵀ (a Schur-complement LMI, convex in Φ_ri): γ_i is an α-quantile bound,
@@ -28,10 +28,10 @@ the tests), so (9.12) prices modelling error, and hence what excitation buys,
 that many times above its mean; the expected objective prices it at its mean
 while T_max still holds at probability α.
 
-Scaling (DESIGN.md §5): θ is whitened with P_1⁻¹ (P_1⁻¹ ↦ I), the costs are
-divided by γ_1* = χ²/2 λ_max(P_1 V''), the smallest modelling-error bound of
-interval 1, and the spectrum coefficients so that a unit reference spectrum
-costs γ_1*.
+Scaling (lightly damped plants make raw LMIs fail): θ is whitened with P_1⁻¹
+(P_1⁻¹ ↦ I), the costs are divided by γ_1* = χ²/2 λ_max(P_1 V''), the smallest
+modelling-error bound of interval 1, and the spectrum coefficients so that a unit
+reference spectrum costs γ_1*.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ class IterativeSettings:
     cost : ExcitationCost
         J_r, (7.3); the default β_y = 1 is (9.6).
     objective : {"bound", "expected"}
-        Σ γ_i + J_ri, the seed's (9.12) (default), or Σ ½ tr(V'' P_i) + J_ri
+        Σ γ_i + J_ri, the book's (9.12) (default), or Σ ½ tr(V'' P_i) + J_ri
         (module docstring); the constraints are the same.
     """
 

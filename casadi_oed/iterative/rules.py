@@ -1,4 +1,4 @@
-"""The fixed control-design rule C(·) of the iterative scheme (seed 9.2: "a control
+"""The fixed control-design rule C(·) of the iterative scheme (Bombois (2013) §9.2: "a control
 design method has been fixed a-priori and the controller is thus a direct function
 C(.) of the model").
 
@@ -8,7 +8,7 @@ C(θ) = (r0 + r1 z⁻¹ + ...)/D_c(z⁻¹). :class:`PIDRule` is the rule of
 (:func:`~casadi_oed.control_design.tune_pid`, the PID with the largest modulus
 margin under a pole-radius bound), with *unrounded* gains so that its Jacobian
 can be taken by finite differences (``pid_for_model`` rounds to 6 decimals,
-which would break a difference quotient). Conventions (DESIGN.md §3): z⁻¹
+which would break a difference quotient). Conventions: z⁻¹
 polynomials ascending, ``b`` after the ``nk`` delays, u = r − C y.
 """
 
