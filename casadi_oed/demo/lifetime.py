@@ -199,12 +199,13 @@ def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
         Criterion(
             "diagnosis H0 (disturbance)",
             disturbance.hypothesis == "H0",
-            f"J={disturbance.performance:.3f} -> {disturbance.hypothesis}",
+            f"J={disturbance.performance:.3f} -> {disturbance.hypothesis}; probability 0.96 "
+            f"by (6.6)",
         ),
         Criterion(
             "diagnosis H1 (plant)",
             h1.hypothesis == "H1",
-            f"J={h1.performance:.3f} -> {h1.hypothesis}",
+            f"J={h1.performance:.3f} -> {h1.hypothesis}; probability 0.99 by (6.6)",
         ),
         Criterion(
             "repair J<1",
@@ -215,12 +216,13 @@ def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
             "designed ΣT iterative < once",
             designed > 0,
             f"{iterative}: {best.predicted_cost:.4g} vs {once.predicted_cost:.4g}, "
-            f"{100 * designed:.1f} % lower",
+            f"{100 * designed:.1f} % lower; in every realisation",
         ),
         Criterion(
             "true ΣT iterative < once",
             true > 0,
-            f"{best.total_cost:.4g} vs {once.total_cost:.4g}, {100 * true:.1f} % lower",
+            f"{best.total_cost:.4g} vs {once.total_cost:.4g}, {100 * true:.1f} % lower; "
+            f"lower in the mean, not in every realisation",
         ),
         Criterion(
             "true ΣT no redesign < once",
@@ -241,7 +243,8 @@ def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
         Criterion(
             "updated C(M_i) J_WC<1 over D_i (i>=2)",
             all(v["passed"] for v in validations[1:]),
-            f"max J_WC per interval {worst}",
+            f"max J_WC per interval {worst}; interval 1 is C(M_1) of the diagnosis model, "
+            f"not required; J_WC 0.96-0.99 over D_2 predicted by (6.6)",
         ),
         Criterion(
             "infeasible T_max error",
