@@ -7,7 +7,7 @@ Subcommands (one line of numbers each; ``--out FILE`` also writes every run as J
         model of the plant change (2000 samples, white r_det of variance 0.1 under
         C_com), rule ``PIDRule`` (the rule of ``pid_for_model``), n = 4 intervals of
         N = 1000, T_max = 1.3 γ_1*, β_y = 0.1 (the demo step ``lifetime`` runs n = 3
-        intervals of N = 80 000, long enough for the updated controllers to be
+        intervals of N = 60 000, long enough for the updated controllers to be
         validated over D_i; here N = 1000 keeps the Monte Carlo short).
         ``--groups G`` initial models M_1 (one diagnosis experiment each) × ``--seeds S``
         noise realisations: G·S paired runs of "identify once" and the scheme without

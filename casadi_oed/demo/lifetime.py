@@ -9,12 +9,12 @@
 3. **Repair** (§8.2.3): the fixed rule C(·) on the diagnosis model of the plant change; the
    new loop must be admissible on the true changed plant, J(G0, C_new) < 1.
 4. **Iterative improvement** (9.12) from the diagnosis model M_1 over n = 3 intervals
-   of N = 80 000: the scheme with and without the receding-horizon redesign against
+   of N = 60 000: the scheme with and without the receding-horizon redesign against
    "identify once, then control" on the same horizon and T_max = 1.3 γ_1*, designed and
    true Σ T_i; C(M_i) validated over D_i before every interval; and the error for an
    infeasible T_max (0.5 γ_1*).
 
-Why intervals of N = 80 000 samples. An update C(M_i), i ≥ 2, is applied once it is
+Why intervals of N = 60 000 samples. An update C(M_i), i ≥ 2, is applied once it is
 validated over D_i (Bombois (2013) §9.2), so D_i must lie inside D_adm's margin: the
 rule's controller has J ≈ 0.95 on the changed plant, a 5 % margin, and the 95 %
 ellipsoid of the 7-parameter model from the diagnosis data (white r_det of variance
@@ -23,8 +23,8 @@ its optimum would not help the validation anyway: it shapes the excitation for V
 (9.8), not for J_WC (at β_y = 0.001 it excites with power 50 and the predicted J_WC of
 D_2 stays at 1.036). D_i therefore shrinks through the routine closed-loop data alone,
 which inform G weakly: predicted from (6.6), J_WC over D_2 is still 1.02 after 10⁴
-samples and 0.96–0.99 after 8·10⁴. The controller is therefore updated after every
-80 000 samples of routine operation; the requirement (D_adm, J < 1) is unchanged.
+samples and 0.97–0.99 after 6·10⁴. The controller is therefore updated after every
+60 000 samples of routine operation; the requirement (D_adm, J < 1) is unchanged.
 A separate white re-identification experiment before the scheme (variance 1, 4000
 samples) validates the updates as well (J_WC ≈ 0.97), but it leaves the routine
 re-identification nothing to improve: the modelling error then sits near 10⁻⁶ and
@@ -82,7 +82,7 @@ ROUTINE_SAMPLES = 4000
 DIAGNOSIS_SAMPLES = 2000
 DIAGNOSIS_VARIANCE = 0.1
 #: n and N of the iterative scheme (why N is this long: module docstring).
-INTERVALS, INTERVAL_SAMPLES = 3, 80_000
+INTERVALS, INTERVAL_SAMPLES = 3, 60_000
 T_MAX_FACTOR = 1.3
 EXCITATION_COST = ExcitationCost(beta_y=0.1)
 RECEDING, FIXED, ONCE = "iterative, receding horizon", "iterative, no redesign", "identify once"
@@ -244,7 +244,7 @@ def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
             "updated C(M_i) J_WC<1 over D_i (i>=2)",
             all(v["passed"] for v in validations[1:]),
             f"max J_WC per interval {worst}; interval 1 is C(M_1) of the diagnosis model, "
-            f"not required; J_WC 0.96-0.99 over D_2 predicted by (6.6)",
+            f"not required; J_WC 0.97-0.99 over D_2 predicted by (6.6)",
         ),
         Criterion(
             "infeasible T_max error",
