@@ -37,6 +37,7 @@ import time
 
 import numpy as np
 
+from casadi_oed import Experiment
 from casadi_oed.nonlinear import PiecewiseConstant
 from crystallization import c6b_model, estimate_kinetics
 from crystallization.closed_loop import run_closed_loop, sampled_model
@@ -174,7 +175,7 @@ def main() -> None:
         f"NMPC step / plant batch {np.median(run.solve_times) / simulate:.1f}"
     )
     if arguments.information:
-        tracker = InformationTracker(sampled_model(model), 1e-6, model.nominal_theta)
+        tracker = InformationTracker(Experiment(sampled_model(model), model.nominal_theta, 1e-6))
         for y, u in zip(run.supersaturation, run.temperatures, strict=True):
             tracker.advance(float(y), float(u))
         start = time.perf_counter()

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed import Experiment
 from casadi_oed.criteria import Criterion, format_summary
 from casadi_oed.errors import InputTypeError
 from casadi_oed.identification import Estimate
@@ -186,7 +187,9 @@ def _information_requirement(
     model: Any, run: Any, factor: float, noise_std: float, theta: Any = None
 ) -> np.ndarray:
     """``factor`` × the information (6.7) the plain NMPC batch ``run`` collected, at θ."""
-    tracker = InformationTracker(sampled_model(model), noise_std**2, model.check_theta(theta))
+    tracker = InformationTracker(
+        Experiment(sampled_model(model), model.check_theta(theta), noise_std**2)
+    )
     for y, u in zip(run.supersaturation, run.temperatures, strict=True):
         tracker.advance(float(y), float(u))
     return factor * tracker.information

@@ -27,7 +27,7 @@ from .application import ApplicationCost
 from .controller import MPC
 from .graphics import plot_closed_loop, plot_information, plot_solver
 from .information import InformationConstraint, InformationTracker
-from .iterative import MPCRule, run_iterative_mpc
+from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
@@ -56,6 +56,7 @@ __all__ = [
     "InformationTracker",
     "LinearController",
     "LinearModel",
+    "MPCLoop",
     "MPCRule",
     "MPCSettings",
     "MPCSolution",

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from casadi_oed import Experiment
 from casadi_oed.errors import InputError
 from crystallization import c6_linear_cooling
 from crystallization.closed_loop import (
@@ -63,7 +64,7 @@ def test_growth_requirement_is_the_bound_on_the_growth_block_of_the_covariance()
 def test_window_information_by_cvodes_matches_the_mpc_tracker():
     model = learning_model()
     temperatures = c6_linear_cooling()(TIMES - 30.0)[:, 0]
-    tracker = InformationTracker(sampled_model(model), 1e-6, model.nominal_theta)
+    tracker = InformationTracker(Experiment(sampled_model(model), model.nominal_theta, 1e-6))
     for u in temperatures:
         tracker.advance(0.0, float(u))
     cvodes = window_information(model, temperatures)
@@ -83,7 +84,7 @@ def test_informed_nmpc_meets_the_growth_requirement_on_the_true_plant():
     plain = run_closed_loop(
         model, reference, rng=np.random.default_rng(0), plant=plant, theta=truth
     )
-    tracker = InformationTracker(sampled_model(model), 1e-6, truth)
+    tracker = InformationTracker(Experiment(sampled_model(model), truth, 1e-6))
     for u in plain.temperatures:
         tracker.advance(0.0, float(u))
     requirement = growth_requirement(tracker.information, model.parameter_names)
