@@ -44,7 +44,8 @@ of (9.12) below the baseline's (its feasible set contains the baseline's, and th
 routine data of interval 2 lower γ_3) and the infeasible-T_max error hold in every
 realisation; the validation of the updates
 holds whenever D_i is as small as (6.6) predicts; the true and measured Σ T are lower
-in the mean (``benchmarks/bench_iterative.py``), not in every realisation.
+in the mean (``benchmarks/bench_iterative.py``), not in every realisation, so the step
+reports them as measurements rather than checks.
 """
 
 from __future__ import annotations
@@ -171,8 +172,16 @@ def _chapter_9(case: DiagnosisCase, initial: Estimate, rng: np.random.Generator)
     return _Chapter9(runs, settings, gamma_1, infeasible)
 
 
+#: Why the realised Σ T comparisons are measurements, not checks: the scheme is lower
+#: in the mean, and one realisation is lower only with a probability near 0.6.
+_IN_THE_MEAN = (
+    "lower in the mean, not in every realisation (Monte Carlo, N = 1000 per interval: "
+    "-9.3 % over 204 paired runs, lower in about 60 % of them; benchmarks/bench_iterative.py)"
+)
+
+
 def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
-    """The step's criteria (the eleven checks), then what it only measures."""
+    """The step's criteria (eight checks), then what it only measures."""
     monitoring, diagnoses = first.monitoring, first.diagnoses
     ratio = {name: check.variance / first.requirement for name, check in monitoring.items()}
     disturbance, h1 = diagnoses["disturbance change"], diagnoses["plant change"]
@@ -219,19 +228,19 @@ def _criteria(first: _Chapter8, second: _Chapter9) -> list[Criterion]:
             f"{100 * designed:.1f} % lower; in every realisation",
         ),
         Criterion(
-            "true ΣT iterative < once",
-            true > 0,
+            "true ΣT iterative vs once",
+            None,
             f"{best.total_cost:.4g} vs {once.total_cost:.4g}, {100 * true:.1f} % lower; "
-            f"lower in the mean, not in every realisation",
+            f"{_IN_THE_MEAN}",
         ),
         Criterion(
-            "true ΣT no redesign < once",
-            no_redesign > 0,
+            "true ΣT no redesign vs once",
+            None,
             f"{fixed.total_cost:.4g}, {100 * no_redesign:.1f} % lower",
         ),
         Criterion(
-            "measured ΣT iterative < once",
-            measured > 0,
+            "measured ΣT iterative vs once",
+            None,
             f"on the simulated plant {best.measured_cost:.4g} vs {once.measured_cost:.4g}, "
             f"{100 * measured:.1f} % lower",
         ),

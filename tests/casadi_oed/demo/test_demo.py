@@ -28,11 +28,13 @@ def test_demo_writes_report_and_figures(tmp_path, capsys):
     assert design["cost_ratio_white_over_shaped"] > 1.2
     assert design["white_noise_length_to_match"] > 500
     assert design["shaped"]["passed"] and design["white"]["passed"]
-    # The lifetime step (seed chapters 8-9): every criterion is stated pass/FAIL with its
-    # number; with this seed all hold (the Monte Carlo is benchmarks/bench_iterative.py).
+    # The lifetime step (Bombois (2013) chapters 8-9): every criterion is stated pass/FAIL
+    # with its number, all hold; the realised Σ T comparisons (lower in the mean only) are
+    # measurements (the Monte Carlo is benchmarks/bench_iterative.py).
     lifetime = report["steps"]["lifetime"]
     summary = lifetime["summary"]
-    assert summary.count(" pass") + summary.count(" FAIL") == len(lifetime["checks"]) == 11
+    assert summary.count(" pass") + summary.count(" FAIL") == len(lifetime["checks"]) == 8
+    assert summary.count("vs once: ") == 3
     assert all(lifetime["checks"].values()), lifetime["checks"]
     runs = lifetime["iterative"]
     once, best = runs["identify once"], runs["iterative, receding horizon"]
