@@ -142,7 +142,7 @@ class Setup:
     M: int
 
     def constraint(self) -> RobustPerformanceConstraint:
-        # The seed's (7.5) radius: the timings in benchmarks/README.md were taken with it.
+        # Bombois (2013)'s (7.5) radius: the timings in benchmarks/README.md were taken with it.
         return RobustPerformanceConstraint(
             self.measure, self.controller, self.gamma, self.omega, radius_factor=SEED_RADIUS_FACTOR
         )

@@ -1,4 +1,4 @@
-"""Iterative model/controller improvement (seed chapter 9) against "identify once, then
+"""Iterative model/controller improvement (Bombois (2013), chapter 9) against "identify once, then
 control": Monte Carlo of the true Σ T_i, on the project's cases D1 and D2.
 
 Subcommands (one line of numbers each; ``--out FILE`` also writes every run as JSON):
@@ -16,7 +16,7 @@ Subcommands (one line of numbers each; ``--out FILE`` also writes every run as J
         interval validates C(M_i) over D_i (four-block measure of D1, J < 1).
 ``d2``  first-order plant of case D2 (the plant of the iterative tests), rule
         ``PolePlacementPI(0.6)``, M_1 from 200 closed-loop samples (seed 3), n = 4,
-        N = 500, T_max = 1.2 γ_1*, ``--beta`` β_y, objective "bound" (the seed's (9.12))
+        N = 500, T_max = 1.2 γ_1*, ``--beta`` β_y, objective "bound" (Bombois (2013)'s (9.12))
         and "expected" (Σ ½ tr(V'' P_i) + J_ri), ``--seeds`` paired runs each.
 
 ``mpc``  the same first-order plant with :class:`mpc.MPC` in the loop

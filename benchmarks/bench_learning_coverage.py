@@ -2,7 +2,7 @@
 
 For each seed, :func:`crystallization.batch_to_batch` runs five batches on the
 true plant from the nominal prior twice: re-estimating from every batch so far
-with the first prior (``refit_all=True``, the default) and with the seed's
+with the first prior (``refit_all=True``, the default) and with Bombois (2013)'s
 chained Gaussian prior N(θ̂_i, P_i) (``refit_all=False``). If the final
 covariance P were right, the normalised error ε = (θ̂ − θ0)ᵀ P⁻¹ (θ̂ − θ0) would
 be χ²(4): mean 4, 95 % of the seeds below χ²_0.95(4) = 9.49. Printed per seed

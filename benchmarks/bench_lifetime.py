@@ -1,4 +1,4 @@
-"""Diagnosis and monitoring on the project's cases D1/D2 (seed chapter 8): the numbers.
+"""Diagnosis and monitoring on the project's cases D1/D2 (Bombois (2013), chapter 8): the numbers.
 
 Prints, side by side in one run:
 

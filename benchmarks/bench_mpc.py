@@ -1,4 +1,4 @@
-"""Time per step of the MPC, plain and with the information constraint (seed 7.4, C.58).
+"""Time per step of the MPC, plain and with the information constraint (Bombois (2013) §7.4, C.58).
 
 What is measured
 ----------------
@@ -20,7 +20,7 @@ load. Per-step time is the wall time of ``MPC.step`` (parameter update, IPOPT
 solve and Python overhead, from :attr:`mpc.ClosedLoopLog.solve_time`); the
 first ``--warmup`` steps of each run are dropped. Printed: median and 95th
 percentile per step, median IPOPT iterations, NLP build time, and the ratio
-information/plain of the medians and of the 95th percentiles. Aims (issue 5):
+information/plain of the medians and of the 95th percentiles. Aims:
 ratio ≤ 10 and information median < 50 ms at N_p = 20.
 
 The machine is shared: absolute times move by tens of percent between runs, the

@@ -1,6 +1,6 @@
 """C6 crystalliser: information from CasADi sensitivities vs central differences, in one run.
 
-The problem (issue 11): the C6 moment model of ``cases/README.md`` under the
+The problem: the C6 moment model of ``docs/cases.rst`` under the
 nominal linear cooling 323.15 → 303.15 K over 1800 s, six log-parameters
 (kb, Eb/R, b, kg, Eg/R, g), C and the seed mean size L10 measured every 60 s
 (σ_C = 1e-3 g/g, σ_L10 = 1 µm). For each way of computing the Fisher

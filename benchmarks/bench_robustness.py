@@ -3,7 +3,7 @@
 What is measured
 ----------------
 One validation problem with k = 6 parameters: an OE(3, 3) plant (poles 0.9 e^{±0.6j}
-and 0.7, so lightly damped enough to need the whitening of DESIGN.md §5), a
+and 0.7, so lightly damped enough to need the whitening of docs/conventions.rst, "Numerics"), a
 PI-like controller that stabilises every plant of U, the four-block measure (6.11)
 with a first-order weight, U an ellipsoid with χ²_0.95(6) and a random P⁻¹ whose
 eigenvalues span three decades, scaled to a stability margin of 1.5. On

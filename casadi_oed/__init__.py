@@ -1,6 +1,6 @@
 """casadi-oed: identification for control and least costly experiment design.
 
-Conventions (seed Part II; DESIGN.md §3): discrete time, ω in rad/sample;
+Conventions (Bombois (2013), Part II; docs/conventions.rst): discrete time, ω in rad/sample;
 polynomials in z⁻¹ ascending; θ stacks a, b, c, d, f; closed loop
 u = r − C_id y; two-sided spectra; P_θ⁻¹ is the information of all N samples.
 ``controller_id`` always names the controller running the identification loop

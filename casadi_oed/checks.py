@@ -23,7 +23,7 @@ def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
     """Convert ``value`` to a finite float array or raise naming ``name``.
 
     Text is refused even when it spells a number (``"1.5"``): a string where an
-    array belongs is almost always a mistake (issue 9, item 11).
+    array belongs is almost always a mistake.
     """
     if isinstance(value, str | bytes) or (isinstance(value, list | tuple) and _holds_text(value)):
         raise InputTypeError(f"{name} must be numeric, got text {value!r}")

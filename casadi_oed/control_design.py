@@ -1,11 +1,11 @@
 """The fixed controller-design rules C(θ̂) that validation, the demo and the
-iterative schemes share (seed 7.1: "a fixed control design method").
+iterative schemes share (Bombois (2013) §7.1: "a fixed control design method").
 
 Today one rule: :func:`tune_pid`, the discrete PID with integral action and the
 largest modulus margin subject to a closed-loop pole radius. A controller
 designed from an identified model with such a rule is what
 :func:`casadi_oed.validate_controller` checks against the uncertainty region.
-Conventions (DESIGN.md §3): polynomials in z⁻¹ ascending, ``b`` after the
+Conventions (docs/conventions.rst): polynomials in z⁻¹ ascending, ``b`` after the
 ``nk`` delays, the loop u = r − C y.
 """
 
@@ -53,7 +53,7 @@ def tune_pid(
     exact penalty 100·max(0, ρ − pole_radius), ρ the spectral radius, started at
     the pure integral controller 0.005/(1 − z⁻¹) and restarted once from its
     result. Deterministic. This is the fixed control design method C(θ̂) of
-    seed 7.1 used by the demo on identified models.
+    Bombois (2013) §7.1 used by the demo on identified models.
 
     Parameters
     ----------
@@ -122,7 +122,7 @@ def pid_for_model(
 ) -> control.TransferFunction:
     """C(θ): :func:`tune_pid` on the plant G(θ) = z^-nk B/(A F) of a model.
 
-    This is the fixed design rule of seed 7.1 applied to a model: validation
+    This is the fixed design rule of Bombois (2013) §7.1 applied to a model: validation
     (6.13) checks the controller it gives on θ̂ against D, and least costly
     designs (7.6) constrain the performance of the controller it gives.
 

@@ -1,4 +1,4 @@
-"""Input–output data sets Z^N of one or several experiments (seed 6.1).
+"""Input–output data sets Z^N of one or several experiments (Bombois (2013) §6.1).
 
 :class:`Dataset` carries u, y (and the excitation r, the noise realisation, the
 identification controller C_id when known), the sampling time, names and units;

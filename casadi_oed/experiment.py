@@ -1,4 +1,4 @@
-"""The true system (seed 6.1), identification experiments and data sets.
+"""The true system (Bombois (2013) §6.1), identification experiments and data sets.
 
 Closed loop as in Figure 6.1: ``u = r − C_id y`` with S_id = 1/(1 + C_id G0),
 so (6.2)–(6.3): y = G0 S_id r + S_id H0 e and u = S_id r − C_id S_id H0 e.
@@ -138,7 +138,7 @@ def closed_loop_polynomials(
 
 
 #: The identification settings of (6.6): closed loop (Fig. 6.1), open loop, and
-#: the stealth excitation of seed 7.4.
+#: the stealth excitation of Bombois (2013) §7.4.
 SETTINGS = ("closed", "open", "stealth")
 
 

@@ -1,10 +1,10 @@
-"""Which parameter directions a record identifies (seed 6.1, 11.2): the tests behind
+"""Which parameter directions a record identifies (Bombois (2013) §6.1, 11.2): the tests behind
 :func:`~casadi_oed.identify`'s NotInformativeError.
 
 The information Σ ψψᵀ/σ² is judged after Jacobi scaling (invariant to parameter
 units) and on the steady part of the record: the predictor's start-up transient
 depends on the unknown state at t = 0 and would make a sinusoid or a constant look
-informative (issue 9, item 8).
+informative.
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ def check_informative(
     described = [describe_direction(column, names) for column in directions.T]
     why = (
         f" {where}; the excitation is not persistently exciting enough for this structure "
-        "(seed 11.2: e.g. one sinusoid carries 2 directions, a constant 1)"
+        "(Bombois (2013) §11.2: e.g. one sinusoid carries 2 directions, a constant 1)"
         if where
         else ""
     )

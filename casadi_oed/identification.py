@@ -1,4 +1,4 @@
-"""Prediction-error identification with its covariance (seed 6.1, 8.2.3, 9.2).
+"""Prediction-error identification with its covariance (Bombois (2013) §6.1, 8.2.3, 9.2).
 
 :func:`identify` minimises the criterion (6.4), Σ ε²(t, θ), by a damped
 Gauss–Newton iteration on the exact gradient ψ = −∂ε/∂θ, with step halving that
@@ -10,7 +10,7 @@ P_θ = σ̂² (Σ ψψᵀ)⁻¹ with σ̂² = (1/N) Σ ε².
 
 With a Gaussian prior θ ~ N(θ_p, P_p) — e.g. an earlier estimate — it minimises
 Σ ε²/σ_e² + (θ − θ_p)ᵀ P_p⁻¹ (θ − θ_p), the criterion (8.6)/(9.1) with σ_e²
-written out (the seed's (8.6) takes σ_e² = 1), whose covariance is (8.7)/(9.2):
+written out (Bombois (2013)'s (8.6) takes σ_e² = 1), whose covariance is (8.7)/(9.2):
 P = (Σ ψψᵀ/σ_e² + P_p⁻¹)⁻¹.
 """
 
@@ -118,7 +118,7 @@ class Estimate:
     """An identified model with its uncertainty.
 
     The same result type serves every model of the toolbox: a polynomial
-    structure (seed 6.1) or any other :class:`~casadi_oed.models.ParametricModel`
+    structure (Bombois (2013) §6.1) or any other :class:`~casadi_oed.models.ParametricModel`
     (the CasADi models of :mod:`casadi_oed.nonlinear`).
 
     Attributes
@@ -409,7 +409,7 @@ def identify(
         )
     # Work on u/s_u, y/s_y with powers of two (exact, so results are unchanged for
     # well-scaled data) that bring both to O(1): data scaled by 1e160 or 1e-160 would
-    # otherwise overflow or underflow in the Gram matrices (issue 9, item 9). Only b
+    # otherwise overflow or underflow in the Gram matrices. Only b
     # changes, by s_y/s_u; σ_e² by s_y².
     s_u, s_y = _power_of_two(u), _power_of_two(y)
     scale = np.ones(k)
@@ -498,7 +498,7 @@ def _identify_scaled(
     sigma2 = max(float(eps @ eps) / n, 1e-32 * float(y @ y) / n)
     weight = noise_variance if noise_variance is not None else sigma2
     information = gram / weight if prior is None else gram / weight + prior.information
-    # Informativity is decided on the steady part of the record (item 8 of issue 9):
+    # Informativity is decided on the steady part of the record:
     # the start-up transient of the predictor filters depends on the unknown state
     # at t = 0 and makes a sinusoid or a constant look informative (λmin/λmax
     # ~1e-3..1e-6), while the spectrum of such data only carries 2 (or 1) directions.

@@ -89,7 +89,7 @@ def excitation_responses(
 
     * ``"closed"``: F_r = S Λ_G/H, F_v = Λ_H/H − C S Λ_G, u_r = S r, y_r = G S r;
     * ``"open"``: C = 0;
-    * ``"stealth"`` (seed 7.4): r reaches the plant in open loop, F̄_r = Λ_G/H,
+    * ``"stealth"`` (Bombois (2013) §7.4): r reaches the plant in open loop, F̄_r = Λ_G/H,
       u_r = r, y_r = G r, while the noise part M_e is that of the loop without
       excitation (zero if no LTI controller is given: M_e ⪰ 0 may be neglected).
     """

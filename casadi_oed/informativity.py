@@ -1,4 +1,5 @@
-"""Informative experiments: P_θ⁻¹ ≻ 0, minimal multisines, costless identification (seed 11.2).
+"""Informative experiments: P_θ⁻¹ ≻ 0, minimal multisines, costless identification (Bombois (2013)
+§11.2).
 
 The per-sample information (6.6) is M = (1/σ_e²)(1/2π)∫ F_r F_rᴴ Φ_r dω +
 (1/2π)∫ F_v F_vᴴ dω with F_r α = S ΔG/H0, F_v α = ΔH/H0 − C_id S ΔG (ΔG = Λ_G α,

@@ -1,6 +1,6 @@
 """Performance measures J(G, C, ω) of a closed loop, as ratios of quadratic forms in θ.
 
-Seed 6.2.2: the performance of the loop [C G] at a frequency ω is the modulus of a
+Bombois (2013) §6.2.2: the performance of the loop [C G] at a frequency ω is the modulus of a
 weighted closed-loop transfer function, e.g. the weighted sensitivity (6.10)
 W/(1 + GC), or the largest singular value (6.12) of the weighted four-block matrix
 (6.11)
@@ -174,7 +174,7 @@ class QuadraticRatio:
 
 @dataclass(frozen=True, eq=False)
 class Measure(ABC):
-    """A performance measure J(G, C, ω) of seed 6.2.2, in the form (∗) of this module.
+    """A performance measure J(G, C, ω) of Bombois (2013) §6.2.2, in the form (∗) of this module.
 
     Subclasses provide the rows (:meth:`ratio`) and an independent direct
     formula (:meth:`evaluate`) used to cross-check them.

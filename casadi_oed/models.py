@@ -1,10 +1,10 @@
 """The model base class that estimates, ellipsoids and designs carry.
 
-Every parametrised model of the toolbox — the polynomial structures of seed 6.1
+Every parametrised model of the toolbox — the polynomial structures of Bombois (2013) §6.1
 (:mod:`casadi_oed.structures`), the CasADi predictor and ODE models of
 :mod:`casadi_oed.nonlinear` — derives from :class:`ParametricModel`, so that one
 :class:`~casadi_oed.Estimate` and one :class:`~casadi_oed.Ellipsoid` serve them all
-(seed (6.7)–(6.8) for the linear models, (9.2) for the nonlinear ones). A model
+(Bombois (2013), (6.7)–(6.8) for the linear models, (9.2) for the nonlinear ones). A model
 says how many parameters it has, what they are called and which θ it accepts;
 that is all the result types need.
 

@@ -1,6 +1,6 @@
 """Polynomials in z⁻¹ and the loop algebra built on them — each helper once.
 
-Conventions (DESIGN.md §3): polynomials in z⁻¹, ascending, ``[1, a1, a2]`` is
+Conventions (docs/conventions.rst): polynomials in z⁻¹, ascending, ``[1, a1, a2]`` is
 1 + a1 z⁻¹ + a2 z⁻²; a plant G = z^-nk B/A keeps ``b`` after the ``nk`` delays;
 frequencies ω in rad/sample; the closed loop is u = r − C y, whose
 characteristic polynomial is P = D_G D_C + N_G N_C

@@ -1,7 +1,7 @@
 """Model validation on data: k-step-ahead prediction, simulation and the fit in %.
 
 What MATLAB's ``predict``/``compare``/``sim`` give, for the polynomial models of
-:mod:`casadi_oed.structures` (seed 6.1: y = G u + H e).
+:mod:`casadi_oed.structures` (Bombois (2013) §6.1: y = G u + H e).
 
 The k-step-ahead predictor of y(t) from y up to t − k and u up to t is
 

@@ -1,4 +1,4 @@
-"""Excitation spectra as decision variables of experiment design (seed 7.2, Remark 2).
+"""Excitation spectra as decision variables of experiment design (Bombois (2013) §7.2, Remark 2).
 
 A spectrum object maps a coefficient vector c linearly to Φ_r(ω) ≥ 0, so that
 P_θ⁻¹ (6.6) and the cost (7.3) are affine in c. Each gives

@@ -1,6 +1,6 @@
 """SISO polynomial model structures of prediction-error identification.
 
-The general structure (seed 6.1, Ljung's family) is
+The general structure (Bombois (2013) §6.1, Ljung's family) is
 
     A(z) y(t) = B(z)/F(z) u(t) + C(z)/D(z) e(t),
     G(z, θ) = B / (A F),     H(z, θ) = C / (A D),
@@ -74,7 +74,7 @@ def _complex_ratio(x: tuple[Any, Any], y: tuple[Any, Any]) -> tuple[Any, Any]:
 
 
 class PolynomialStructure(ParametricModel):
-    """A SISO model structure A y = B/F u + C/D e (seed 6.1).
+    """A SISO model structure A y = B/F u + C/D e (Bombois (2013) §6.1).
 
     Use the named structures :class:`ARX`, :class:`ARMAX`, :class:`OE`,
     :class:`BJ` and :class:`FIR`; this class holds what they share.
@@ -270,7 +270,7 @@ class PolynomialStructure(ParametricModel):
 
         Every structure here has G = B/(A F) with B linear and (for ARX/ARMAX: A,
         for OE/BJ: F) the denominator affine in θ. This is what makes the
-        worst-case analysis of seed 6.3 exact (the S-lemma on a ratio of
+        worst-case analysis of Bombois (2013) §6.3 exact (the S-lemma on a ratio of
         quadratic forms).
 
         Returns

@@ -74,7 +74,7 @@ class Whitening:
 
     The worst-case, stability and Taylor computations all work in these
     coordinates (:meth:`Ellipsoid.whitening`), where the S-lemma problems are
-    well scaled however lightly damped the plant is (DESIGN.md §5).
+    well scaled however lightly damped the plant is (docs/conventions.rst, "Numerics").
     """
 
     center: np.ndarray

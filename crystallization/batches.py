@@ -1,6 +1,6 @@
-"""Batch-to-batch model learning of the crystalliser (seed 9.1–9.2, 9.5, C.54).
+"""Batch-to-batch model learning of the crystalliser (Bombois (2013) §9.1–9.2, 9.5, C.54).
 
-Each batch plays the role of the seed's interval (chapter 9, footnote of 9.5).
+Each batch plays the role of Bombois (2013)'s interval (chapter 9, footnote of 9.5).
 Before batch i the model holds the estimate θ̂_i with covariance P_i; then
 
 1. the recipe is re-optimised on the model at θ̂_i
@@ -10,7 +10,7 @@ Before batch i the model holds the estimate θ̂_i with covariance P_i; then
 3. the kinetics are re-estimated, criterion (9.1), and the covariance follows
    (9.2). By default every batch so far is fitted at once with the first
    prior N(θ̂_1, P_1): θ̂_{i+1} is the mode of the whole posterior and
-   P_{i+1} = (P_1⁻¹ + Σ_{j≤i} I_j(θ̂_{i+1}))⁻¹. The seed's literal recursion
+   P_{i+1} = (P_1⁻¹ + Σ_{j≤i} I_j(θ̂_{i+1}))⁻¹. Bombois (2013)'s literal recursion
    (``refit_all=False``) fits batch i only, with the Gaussian prior N(θ̂_i, P_i)
    of the earlier ones, P_{i+1} = (I_i(θ̂_{i+1}) + P_i⁻¹)⁻¹. The two agree for a
    model linear in θ; for C6 the recursion freezes each batch's information at
@@ -160,7 +160,7 @@ def batch_to_batch(
     recipe_settings, estimation_settings : optional
     refit_all : bool
         Re-estimate from all batches so far with the first prior (default), or
-        from the last batch with the chained prior N(θ̂_i, P_i) (the seed's
+        from the last batch with the chained prior N(θ̂_i, P_i) (Bombois (2013)'s
         recursion; see the module docstring for why it is not the default).
 
     Returns

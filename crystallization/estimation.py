@@ -1,4 +1,4 @@
-"""Measurements and kinetic estimation for the crystallisers (seed 9.5, C.54).
+"""Measurements and kinetic estimation for the crystallisers (Bombois (2013) §9.5, C.54).
 
 The measured outputs and their noise are those the tests, the example and the
 benchmark use: C6 measures the concentration C (σ = 1e-3 g/g) and the seed mean

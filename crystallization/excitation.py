@@ -1,6 +1,6 @@
 """Designed estimation experiments for the C6b kinetics: least costly vs D-optimal vs binary.
 
-The least costly excitation (seed chapter 7, (7.4)–(7.7), for a nonlinear
+The least costly excitation (Bombois (2013), chapter 7, (7.4)–(7.7), for a nonlinear
 model) of the cooling profile: the smallest deviation from the recipe,
 J = ∫ (T − T_recipe)² dt, whose batch divides the variance of every growth
 parameter by ``variance_divisor`` while keeping the solution supersaturated

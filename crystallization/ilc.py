@@ -1,4 +1,4 @@
-"""Iterative learning control of the supersaturation (seed 9.5, C.48, C.54).
+"""Iterative learning control of the supersaturation (Bombois (2013) §9.5, C.48, C.54).
 
 The alternative to model learning that C.54 compares it with: no kinetics are
 re-estimated; the cooling rates are corrected from batch to batch so that the

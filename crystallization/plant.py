@@ -8,7 +8,7 @@ supersaturation (b = 1.6 instead of 1.45), growth slower (kg = 0.6 × 1.44e8
 Eb/R, Eg/R are the nominal ones. These are the four parameters the learning
 estimates (:func:`learning_model`), each within about one standard deviation
 of the prior (:func:`nominal_prior`): the mismatch is parametric, which is
-what lets the learning reach the true optimum (seed 9.2: θ̂ → θ0). Under the
+what lets the learning reach the true optimum (Bombois (2013) §9.2: θ̂ → θ0). Under the
 recipe optimised on the nominal model the plant makes more fines than
 predicted (φ_n ≈ 0.25 instead of 0.15).
 
@@ -44,7 +44,7 @@ TRUE_KINETICS: dict[str, float] = {
 }
 #: The kinetic parameters batch-to-batch learning estimates (as logarithms).
 LEARNED = ("kb", "b", "kg", "g")
-#: Prior standard deviations of log kb, log b, log kg, log g (seed (9.2), P_1).
+#: Prior standard deviations of log kb, log b, log kg, log g (Bombois (2013), (9.2), P_1).
 PRIOR_SPREAD = (1.5, 0.15, 0.5, 0.1)
 
 

@@ -1,6 +1,6 @@
 """Recipe optimisation of the C6 crystalliser: the cooling profile that makes the best product.
 
-The recipe (seed 9.5, C.54) is a cooling profile of the seeded C6 batch with a
+The recipe (Bombois (2013) §9.5, C.54) is a cooling profile of the seeded C6 batch with a
 *piecewise constant cooling rate* on ``n_intervals`` equal intervals, so that
 the temperature is piecewise linear and continuous from T(0) = 323.15 K,
 

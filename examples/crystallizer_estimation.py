@@ -10,7 +10,7 @@ report names the combination the data cannot separate. With kg fixed, the
 growth kinetics (k2, a, b) of a "true" plant that differs from the nominal
 model are estimated from a first batch, then re-estimated after a second batch
 with a different cooling profile, the first estimate acting as the prior
-(seed (9.1)); the covariance follows (9.2). Ends with a self-check: the true
+(Bombois (2013), (9.1)); the covariance follows (9.2). Ends with a self-check: the true
 kinetics lie in the final 99.9 % ellipsoid and the second batch shrank it.
 """
 

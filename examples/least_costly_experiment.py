@@ -30,7 +30,7 @@ structure, theta = oed.OE(nb=1, nf=1), np.asarray(case.theta0)
 omega = np.asarray(case.omega)
 g, _ = structure.freqresp(theta, omega)
 bound = case.relative_bound * np.abs(g / (1 + g))
-# Case C3 is the seed's (7.5): the ellipsoid of radius √χ_α around θ_init.
+# Case C3 is Bombois (2013)'s (7.5): the ellipsoid of radius √χ_α around θ_init.
 requirement = oed.RobustPerformanceConstraint(
     oed.ComplementarySensitivity(), 1.0, bound, omega, radius_factor=oed.SEED_RADIUS_FACTOR
 )
@@ -54,7 +54,7 @@ figure.tight_layout()
 figure.savefig(output / "c3_spectra.png", dpi=110)
 
 # Run an experiment and validate C = 1 on the ellipsoid actually identified. The C3
-# designs above are the seed's (7.5): they guarantee the requirement on the ellipsoid
+# designs above are Bombois (2013)'s (7.5): they guarantee the requirement on the ellipsoid
 # centred at θ_init = θ0, and validate on the identified U(θ̂) only about a quarter
 # of the time (θ̂ falls on either side of θ0). The experiment we run is designed for
 # twice the radius (the default radius_factor=2): it validates whenever θ0 ∈ U(θ̂),
@@ -66,7 +66,10 @@ run = oed.least_costly_design(
     spectrum=oed.MASpectrum(case.lags[-1]),
     cost=oed.ExcitationCost.input_power(),
 )
-print(f"designed for twice the radius: input power {run.cost:.5f} (seed's (7.5): {best.cost:.5f})")
+print(
+    f"designed for twice the radius: input power {run.cost:.5f} "
+    f"(Bombois (2013)'s (7.5): {best.cost:.5f})"
+)
 rng = np.random.default_rng(3)
 plant = oed.Plant(structure, theta, case.noise_variance)
 data = oed.simulate(plant, run.realize(rng=rng), rng=rng)

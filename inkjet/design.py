@@ -1,4 +1,4 @@
-"""Robust pulse design, problem (10.4), by IPOPT in epigraph form (seed Sec. 10.3).
+"""Robust pulse design, problem (10.4), by IPOPT in epigraph form (Bombois (2013) §10.3).
 
 min over ζ, t_a of max over G_d in a grid of D_DoD of J_siso + λ J_wc, with
 
@@ -12,17 +12,17 @@ built once per number of grid models: the models (b, f of each G_d, G_c),
 y_ref and λ are parameters, so new grids and weights re-solve the same NLP.
 
 y_ref (Fig. 10.8) is the standard pulse's response on the nominal model, kept
-up to the jetting instant (part A) and zero after it (part B): the seed's hard
+up to the jetting instant (part A) and zero after it (part B): Bombois (2013)'s hard
 split. The jetting instant is the one of the head designed for: ``inkjet.main``
 measures it on the simulator (12.6 µs, the peak nozzle velocity that fixes the
-drop speed in :func:`inkjet.simulator.drops`) instead of using the seed's ≈ 15 µs
+drop speed in :func:`inkjet.simulator.drops`) instead of using Bombois (2013)'s ≈ 15 µs
 of the real head, which would keep 2.4 µs of residual oscillation in y_ref.
 
 IPOPT started from the standard pulse on the hard split can stop in a poor
 local minimum (worst case ≈ 1.0 against 0.38, drops missing; seen on the demo
 step's 3 × 3 grid), so :meth:`PulseDesign.solve_sequence` reaches it by
 continuation: first a y_ref with a 1 µs cosine taper (:data:`CONTINUATION_TAPERS_US`),
-then the hard split from that optimum; see the README's decisions.
+then the hard split from that optimum; see docs/decisions.rst.
 """
 
 from __future__ import annotations
@@ -56,9 +56,9 @@ HESSIAN = "exact"
 
 
 SEED_JETTING_INSTANT_US = 15.0
-"""The jetting instant of the seed's real head, ≈ 15 µs after the pulse starts (Sec. 10.3)."""
+"""The jetting instant of Bombois (2013)'s real head, ≈ 15 µs after the pulse starts (Sec. 10.3)."""
 REFERENCE_TAPER_US = 0.0
-"""Length [µs] of the taper of y_ref from part A to zero in part B (0: the seed's step)."""
+"""Length [µs] of the taper of y_ref from part A to zero in part B (0: Bombois (2013)'s step)."""
 CONTINUATION_TAPERS_US = (1.0, REFERENCE_TAPER_US)
 """Tapers [µs] of the y_ref sequence solved in turn, each from the previous optimum."""
 
@@ -73,8 +73,8 @@ def reference_output(
 
     Part A, the response up to the jetting instant, "allows the drop to be jetted
     at the desired drop velocity" and is kept; part B, everything after it, is
-    the residual oscillation and is brought to zero (seed Sec. 10.3): at once
-    after ``part_a_end`` for ``taper = 0`` (the seed's split), else by a cosine
+    the residual oscillation and is brought to zero (Bombois (2013) §10.3): at once
+    after ``part_a_end`` for ``taper = 0`` (Bombois (2013)'s split), else by a cosine
     taper over ``taper`` µs that starts there (used for continuation).
 
     Parameters
@@ -82,7 +82,7 @@ def reference_output(
     b, f : numpy.ndarray
         The model G_d = B/F (polynomials in z⁻¹, Ts = 0.1 µs).
     part_a_end : float
-        The jetting instant [µs]. The default is the seed's real head (≈ 15 µs);
+        The jetting instant [µs]. The default is Bombois (2013)'s real head (≈ 15 µs);
         for a simulated head pass the instant measured on it,
         :func:`inkjet.evaluation.jetting_instant` (12.6 µs for the default
         :class:`~inkjet.simulator.HeadParameters`): y_ref must not keep residual
@@ -305,7 +305,7 @@ class PulseDesign:
     ) -> list[DesignResult]:
         """Continuation: solve (10.4) for each y_ref in turn, each from the previous optimum.
 
-        A smooth y_ref (a tapered part B) first and the seed's hard split last:
+        A smooth y_ref (a tapered part B) first and Bombois (2013)'s hard split last:
         from the standard pulse IPOPT can stop on the hard split in a local
         minimum that jets slow drops or none, from the tapered optimum it does not.
 

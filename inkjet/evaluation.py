@@ -1,4 +1,4 @@
-"""Evaluation on the simulator, not on the identified models (seed Sec. 10.4).
+"""Evaluation on the simulator, not on the identified models (Bombois (2013) §10.4).
 
 * DoD curve (Figs. 10.3, 10.10): one channel jets ten drops from rest at each
   DoD frequency; the speed of every drop against the frequency. The spread is
@@ -129,7 +129,7 @@ def jetting_instant(
 
     The instant of the peak nozzle velocity, which fixes the drop speed in
     :func:`inkjet.simulator.drops` (speed √(v_peak² − v_cap²)): nothing after it
-    changes this drop. It ends part A of y_ref (seed Sec. 10.3, Fig. 10.8: the
+    changes this drop. It ends part A of y_ref (Bombois (2013) §10.3, Fig. 10.8: the
     real head jets ≈ 15 µs after the start, the default head 12.6 µs).
 
     Parameters

@@ -1,4 +1,4 @@
-"""D_DoD, the model set of the direct dynamics over the DoD range (seed Sec. 10.2).
+"""D_DoD, the model set of the direct dynamics over the DoD range (Bombois (2013) §10.2).
 
 The first resonance of an identified G_d (the lowest-frequency lightly damped
 pole pair of F) is mapped to continuous time, s = ln z / Ts, frequency |s|/2π
@@ -110,7 +110,7 @@ class ModelSet:
         The G_d whose first pole pair the grid replaces (the one identified
         closest to the middle of the DoD range).
     cross : casadi_oed.Estimate
-        G_c (it does not depend on the DoD frequency, seed Sec. 10.2).
+        G_c (it does not depend on the DoD frequency, Bombois (2013) §10.2).
     points : list of Resonance
         The identified first resonances.
     """

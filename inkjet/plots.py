@@ -1,4 +1,4 @@
-"""Figures in the spirit of seed Figs. 10.3–10.6, 10.8–10.10 and 10.12–10.13."""
+"""Figures in the spirit of Bombois (2013), Figs. 10.3–10.6, 10.8–10.10 and 10.12–10.13."""
 
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ def plot_paint(time: np.ndarray, paint: np.ndarray, jetting: float, residual: fl
     jetting : float
         Jetting instant [µs], marked.
     residual : float
-        Length [µs] of the shaded "still significant" residual after it (seed: ≈ 45 µs).
+        Length [µs] of the shaded "still significant" residual after it (Bombois (2013): ≈ 45 µs).
     """
     figure, axis = plt.subplots(figsize=(6.5, 3.4))
     axis.plot(time, paint, color="C3")

@@ -1,9 +1,9 @@
-"""The trapezoidal actuation pulse u(t, ζ) of seed Figure 10.7 and its bounds.
+"""The trapezoidal actuation pulse u(t, ζ) of Bombois (2013), Figure 10.7 and its bounds.
 
 ζ = [t_rR, t_wR, t_fR, V_R, t_dQ, t_rQ, t_wQ, t_fQ, V_Q] (times in µs, voltages
 in V): a first trapezoid R (rise, width, fall, amplitude) that jets the drop,
 then, t_dQ after R has ended, a second trapezoid Q that damps the residual
-oscillation. Even channels get the same pulse delayed by t_a (seed Sec. 10.3).
+oscillation. Even channels get the same pulse delayed by t_a (Bombois (2013) §10.3).
 
 The corners are smoothed, ramp(x) ≈ ε log(1 + e^{x/ε}) with ε = 0.05 µs (half a
 sample), so that the same formula, evaluated by numpy for the simulator and by
@@ -53,7 +53,7 @@ class PulseBounds:
         t_rR + t_wR + t_fR + t_dQ + t_rQ + t_wQ + t_fQ ≤ this [µs]: the pulse ends
         before the next one starts at 70 kHz (period 14.3 µs). Not what limits
         the robust design: at 20 µs the optimum of (10.4) is 14.4 µs long and
-        its worst case only 14 % lower (README, decisions); the Q part sits on
+        its worst case only 14 % lower (docs/decisions.rst); the Q part sits on
         ``max_slew_rate``.
     max_delay : float
         Largest even/odd delay t_a [µs].

@@ -1,4 +1,4 @@
-"""A parametric drop-on-demand printhead in CasADi (seed chapter 10, case C7).
+"""A parametric drop-on-demand printhead in CasADi (Bombois (2013), chapter 10, case C7).
 
 This is, to our knowledge, the first open, parametric printhead benchmark: no
 model, code or data of a printhead has been published (only papers: Wijshoff,
@@ -26,9 +26,9 @@ Physics (one channel, lumped; units pL, µs, bar, V)
   refilled with time constant τ_f; the nozzle's ink column is shorter by
   κ φ/(φ + φ_s), which lowers its inertance and resistance. At a DoD frequency
   f the periodic mean of φ grows with f, so the first resonance of the direct
-  dynamics G_d moves in frequency and damping (seed Fig. 10.6), while a
+  dynamics G_d moves in frequency and damping (Bombois (2013), Fig. 10.6), while a
   channel that does not jet (cross-talk G_c) keeps its dynamics.
-* Output, the corrected PAINT signal (seed Sec. 10.2): the time derivative of
+* Output, the corrected PAINT signal (Bombois (2013) §10.2): the time derivative of
   the mean ink pressure with the actuator's own part removed,
   y = (q_restrictor − q_nozzle)/(M C) [bar/µs]; it is a function of the state
   only, so the sampled models have one sample of delay (nk = 1).
@@ -37,7 +37,7 @@ Physics (one channel, lumped; units pL, µs, bar, V)
   the drop speed is √(v_peak² − v_cap²) (kinetic energy minus surface energy),
   its volume ∫ q_drop dt; no drop when v_peak ≤ v_cap.
 
-Balance of the DoD mechanism (seed Sec. 10.1): the drop speed is a function of
+Balance of the DoD mechanism (Bombois (2013) §10.1): the drop speed is a function of
 the channel state when the pulse fires. With the standard pulse the first mode
 (70.2 kHz at rest, 72–73.5 kHz at the operating refill of 20–70 kHz; damping
 ≈ 0.11) still rings 45 µs after the drop, and the next pulse adds to it: the
@@ -46,8 +46,8 @@ every pulse (keeping the refill, ``dod_curve(..., quiet=True)``) and the spread
 falls to ≈ 0.5 m/s: the refill only shifts the first mode by ≈ 1.3 kHz and its
 damping by ≈ 0.006 (the model set D_DoD).
 
-Why the first mode sits at the top of the DoD range (checked against the seed,
-not tuned): the seed's chapter 10 gives no resonance frequency (the Bode plots
+Why the first mode sits at the top of the DoD range (checked against Bombois (2013),
+not tuned): Bombois (2013)'s chapter 10 gives no resonance frequency (the Bode plots
 10.5–10.6 are figures only). Restrictor and nozzle inertances are small beside
 the channel's (1/8 and 1/4), so the channel is open at both ends acoustically
 and its first mode is the half-wave c/(2L) (≈ 75 kHz; 70 kHz lumped with M = 3);
@@ -141,9 +141,9 @@ class HeadParameters:
     refill_shortening: float = 0.2
     """κ: largest fraction of the nozzle's ink column missing at high DoD; ASSUMED. It
     moves the first mode by ≈ 3 % in frequency and ≈ 8 % in damping over 20–70 kHz
-    (seed Fig. 10.6: a modest shift) and changes the speed of a drop jetted from
+    (Bombois (2013), Fig. 10.6: a modest shift) and changes the speed of a drop jetted from
     a channel at rest by < 0.6 m/s; the DoD curve's spread comes from the residual
-    oscillation (seed Sec. 10.1), see :func:`inkjet.evaluation.dod_curve`."""
+    oscillation (Bombois (2013) §10.1), see :func:`inkjet.evaluation.dod_curve`."""
     refill_half_volume: float = 60.0
     """φ_s [pL]: missing volume at which half of κ is reached; ASSUMED."""
     drop_sharpness: float = 0.3

@@ -385,7 +385,7 @@ def chapter_criteria(
         Criterion(
             "t_a reduces the neighbours' effect",
             crosstalk[delay_key] < crosstalk["t_a = 0"],
-            f"t_a = {robust.delay:.2f} µs (seed 7.93 µs; nominal design "
+            f"t_a = {robust.delay:.2f} µs (Bombois (2013): 7.93 µs; nominal design "
             f"{designs.nominal.delay:.2f} µs): neighbours change the robust drop by "
             f"{crosstalk['t_a = 0']:.2f} m/s at t_a = 0, {crosstalk[delay_key]:.2f} m/s at t_a "
             f"(removed {crosstalk['t_a = 0'] - crosstalk[delay_key]:.2f})",
@@ -423,7 +423,7 @@ class InkjetChapter:
         return (
             format_summary(self.criteria)
             + f"; y_ref part A ends at the jetting instant {self.designs.jetting:.1f} µs "
-            f"(seed ≈ 15 µs), taper {CONTINUATION_TAPERS_US[-1]:g} µs reached from "
+            f"(Bombois (2013): ≈ 15 µs), taper {CONTINUATION_TAPERS_US[-1]:g} µs reached from "
             + ", ".join(f"{t:g}" for t in CONTINUATION_TAPERS_US[:-1])
             + " µs"
         )

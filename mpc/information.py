@@ -206,7 +206,7 @@ class InformationTerms:
 
 
 class InformationConstraint:
-    """Seed (7.7) after an N-sample window, embedded in an :class:`mpc.MPC`.
+    """Bombois (2013), (7.7) after an N-sample window, embedded in an :class:`mpc.MPC`.
 
     Parameters
     ----------

@@ -1,16 +1,16 @@
-"""Reference case C5 of ``cases/README.md`` as a ready-to-run MPC problem.
+"""Reference case C5 of ``docs/cases.rst`` as a ready-to-run MPC problem.
 
 C5: x(t+1) = 0.9 x + u, y = 0.6 x + e, λ = 1; tracking cost Σ (y − ref)²,
 prediction and control horizons 5, |u| ≤ 1, |y| ≤ 1 (soft); application cost
 over 10 samples, γ = 200, α = 0.99 in the MOOSE2 convention
 N·I_F ⪰ γ χ²_α(2)/2 · V''_app.
 
-Choices this module makes and documents (the README leaves them open):
+Choices this module makes and documents (docs/cases.rst leaves them open):
 
-* **θ order.** The README's θ0 = [c, a] = [0.6, 0.9]; in casadi_oed's OE(1, 1, 1)
+* **θ order.** docs/cases.rst's θ0 = [c, a] = [0.6, 0.9]; in casadi_oed's OE(1, 1, 1)
   order [b1, f1] this is θ0 = [0.6, −0.9] (G0 = 0.6 z⁻¹/(1 − 0.9 z⁻¹)), the
   order used here.
-* **Application reference.** The README gives +1 for 3 samples then −1 for 4,
+* **Application reference.** docs/cases.rst gives +1 for 3 samples then −1 for 4,
   i.e. 7 of the 10 samples; the remaining 3 hold the last value (−1), and the
   MPC's preview beyond sample 10 holds −1 too.
 * **Application cost.** V(θ) = (1/10) Σ_{t=1}^{10} (y_t(θ) − y_t(θ0))² with y_t(θ)
@@ -147,7 +147,9 @@ class C5Problem:
     @property
     def experiment(self) -> Experiment:
         """The identification experiment: θ0, σ_e² and the window N."""
-        return Experiment.from_plant(Plant(self.structure, self.theta0, self.noise_variance), self.window)
+        return Experiment.from_plant(
+            Plant(self.structure, self.theta0, self.noise_variance), self.window
+        )
 
     def controller(self, information: bool = True, theta: np.ndarray | None = None) -> MPC:
         """The C5 MPC on the model θ (default θ0), with the information constraint."""

@@ -1,7 +1,7 @@
 """Reference problems with known answers, built once and reused by every test module
 (the habit of cvxpy's ``solver_test_helpers``).
 
-The numbers come from :mod:`casadi_oed.cases` (``cases/README.md``, computed
+The numbers come from :mod:`casadi_oed.cases` (``docs/cases.rst``, computed
 independently of this project); this module only turns them into the objects
 the toolbox takes — structures, ellipsoids, constraints — so that each test
 quotes the case by name and none re-types its numbers.
@@ -51,7 +51,7 @@ def c3_constraint(
     omega = np.asarray(C3.omega) if omega is None else np.asarray(omega)
     g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
     bound = factor * np.abs(g / (1 + g))
-    # Case C3 is the seed's (7.5): the ellipsoid of radius √χ_α around θ_init.
+    # Case C3 is Bombois (2013)'s (7.5): the ellipsoid of radius √χ_α around θ_init.
     return oed.RobustPerformanceConstraint(
         oed.ComplementarySensitivity(), 1.0, bound, omega, radius_factor=oed.SEED_RADIUS_FACTOR
     )

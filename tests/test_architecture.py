@@ -8,6 +8,8 @@ inside functions too — and the test below proves it on a copy of the tree.
 
 from __future__ import annotations
 
+import ast
+import re
 import shutil
 import subprocess
 import sys
@@ -153,3 +155,105 @@ def test_scripts_import_names_that_exist(folder):
                 except ImportError:
                     missing.append(f"{path.name}: from {module_name} import {name}")
     assert not missing, missing
+
+
+MAX_FUNCTION_LINES = 100
+MAX_POSITIONAL, MAX_PARAMETERS = 8, 12
+
+
+def _code_lines(function: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """Lines from the first statement after the docstring to the end of the function."""
+    body = function.body
+    first = body[0]
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+        if isinstance(first.value.value, str):
+            if len(body) == 1:
+                return 0
+            first = body[1]
+    return function.end_lineno - first.lineno + 1
+
+
+def _parameter_counts(function: ast.FunctionDef | ast.AsyncFunctionDef) -> tuple[int, int]:
+    """(parameters that can be passed by position, all parameters), self/cls not counted."""
+    arguments = function.args
+    positional = [*arguments.posonlyargs, *arguments.args]
+    if positional and positional[0].arg in ("self", "cls"):
+        positional = positional[1:]
+    return len(positional), len(positional) + len(arguments.kwonlyargs)
+
+
+def oversized_functions(source: str, name: str) -> list[str]:
+    """Every function of ``source`` over the length or parameter limits, described."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            lines = _code_lines(node)
+            positional, total = _parameter_counts(node)
+            if lines > MAX_FUNCTION_LINES or positional > MAX_POSITIONAL or total > MAX_PARAMETERS:
+                found.append(
+                    f"{name}:{node.lineno} {node.name}: {lines} lines, {positional} positional, "
+                    f"{total} parameters"
+                )
+    return found
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_functions_are_short_with_few_parameters(package):
+    """≤ 100 lines of code (docstring aside), ≤ 8 positional and ≤ 12 parameters in all."""
+    found = []
+    for path in sorted((ROOT / package).rglob("*.py")):
+        found += oversized_functions(path.read_text(encoding="utf-8"), str(path.relative_to(ROOT)))
+    assert found == []
+
+
+def test_function_limits_catch_a_long_function_and_a_long_signature():
+    long_body = "\n".join(f"    x{i} = {i}" for i in range(101))
+    source = (
+        f'def long():\n    """Doc."""\n{long_body}\n\n'
+        "def wide(a, b, c, d, e, f, g, h, i):\n    return a\n\n"
+        "def many(a, *, b, c, d, e, f, g, h, i, j, k, l, m):\n    return a\n\n"
+        "class K:\n    def fine(self, a, b, c, d, e, f, g, h):\n        return a\n"
+    )
+    found = oversized_functions(source, "m.py")
+    assert [line.split()[1] for line in found] == ["long:", "wide:", "many:"]
+    assert "101 lines" in found[0]
+
+
+STANDALONE_FOLDERS = (
+    "casadi_oed",
+    "mpc",
+    "crystallization",
+    "inkjet",
+    "docs",
+    "examples",
+    "benchmarks",
+)
+OUTSIDE_PATH = re.compile(r"DESIGN\.md|\.\./shared|\bshared/|cases/README|seed/000_")
+HISTORY = re.compile(r"\b(?:issue|item)s? ?#?\d+|\bbench_issue", re.IGNORECASE)
+
+
+def standalone_violations(text: str, name: str) -> list[str]:
+    """Lines of ``text`` that cite a path outside the repository or an issue/item number."""
+    return [
+        f"{name}:{number}: {line.strip()}"
+        for number, line in enumerate(text.splitlines(), start=1)
+        if OUTSIDE_PATH.search(line) or HISTORY.search(line)
+    ]
+
+
+def test_repository_stands_alone():
+    """No path outside the repository, no issue or item numbers, in the shipped folders."""
+    found = standalone_violations((ROOT / "README.md").read_text(encoding="utf-8"), "README.md")
+    for folder in STANDALONE_FOLDERS:
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.suffix in {".py", ".rst", ".md", ".txt", ".toml", ".cfg"} and (
+                "_build" not in path.parts
+            ):
+                text = path.read_text(encoding="utf-8")
+                found += standalone_violations(text, str(path.relative_to(ROOT)))
+    assert found == []
+
+
+def test_standalone_check_finds_outside_paths_and_issue_numbers():
+    text = "see ../shared/DESIGN.md\nfixed in issue 9, item 11\nrng seed 0 is fine\nbench_issue9_x"
+    assert [line.split(":")[1] for line in standalone_violations(text, "f")] == ["1", "2", "4"]

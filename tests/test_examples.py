@@ -22,7 +22,7 @@ def test_example_runs_and_writes_figures(script, tmp_path):
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert any(tmp_path.glob("*.png"))
-    # A failed validation is stated loudly and never followed by "passed" (issue 9, item 5).
+    # A failed validation is stated loudly and never followed by "passed".
     if "FAILED" in result.stdout:
         assert "passed" not in result.stdout.split("FAILED", 1)[1], result.stdout[-2000:]
 

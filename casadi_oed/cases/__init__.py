@@ -1,4 +1,4 @@
-"""Reference problems with known answers and the Landau benchmark (``cases/README.md``).
+"""Reference problems with known answers and the Landau benchmark (``docs/cases.rst``).
 
 - :mod:`~casadi_oed.cases.landau` — case C1, the Landau flexible transmission,
   its :class:`~casadi_oed.Plant`, noise level and identification controller;

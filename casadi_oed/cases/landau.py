@@ -1,6 +1,6 @@
 """Everything about the Landau flexible transmission (case C1), in one place.
 
-The plant data of ``cases/README.md`` (:func:`landau`, :class:`LandauCase`), the
+The plant data of ``docs/cases.rst`` (:func:`landau`, :class:`LandauCase`), the
 plant as a :class:`~casadi_oed.Plant` with the noise level the project chose
 (:func:`landau_plant`, :data:`LANDAU_NOISE_VARIANCE`), and the identification
 controller C_id designed and documented for it (:func:`landau_controller`,
@@ -10,7 +10,7 @@ The noise variance is not part of case C1; we take σ_e² = 0.1: with N = 2000 a
 unit white excitation the relative standard deviations of the parameters are
 0.7–7 %, so the uncertainty band is visible on the Bode plot yet the model is good.
 
-Conventions (DESIGN.md §3): polynomials in z⁻¹ ascending, ``b`` after the ``nk``
+Conventions (docs/conventions.rst): polynomials in z⁻¹ ascending, ``b`` after the ``nk``
 delays, θ = [a1..a4, b0, b1] (ARX order [a; b]), the loop u = r − C_id y.
 """
 
@@ -63,7 +63,7 @@ class LandauCase:
     sampling_time : float
         Ts in seconds.
     pole_moduli : tuple of float
-        The README's |p| of the two resonant pole pairs (3 digits).
+        docs/cases.rst's |p| of the two resonant pole pairs (3 digits).
     pole_frequencies : tuple of float
         Their arguments in rad/sample (4 decimals), in the order of ``pole_moduli``.
     static_gain : float
@@ -91,7 +91,7 @@ class LandauCase:
 
 
 def landau() -> LandauCase:
-    """Case C1, the Landau flexible transmission, with the README's numbers.
+    """Case C1, the Landau flexible transmission, with the numbers of docs/cases.rst.
 
     Returns
     -------
@@ -99,7 +99,7 @@ def landau() -> LandauCase:
         A0 = 1 − 1.99185 z⁻¹ + 2.20265 z⁻² − 1.84083 z⁻³ + 0.89413 z⁻⁴,
         B0 = z⁻³(0.10276 + 0.18123 z⁻¹), Ts = 0.05 s; resonant poles
         |p| = 0.986 at 0.3936 rad/sample and 0.959 at 1.4817 rad/sample;
-        static gain 1.0753 (source: ``cases/README.md``, case C1).
+        static gain 1.0753 (source: ``docs/cases.rst``, case C1).
     """
     return LandauCase(
         name="C1",
@@ -167,7 +167,7 @@ def landau_controller() -> control.TransferFunction:
     - A pure integral controller k/(1 − z⁻¹) is stable only for
       0 < k < 0.0259 and never moves the slowest closed-loop pole inside
       |z| ≈ 0.991: it leaves the 0.986 resonance *less* damped than in open
-      loop (this is the README's "barely stabilises"; see the tests).
+      loop (this is docs/cases.rst's "barely stabilises"; see the tests).
     - Adding two zeros (a PID) is enough to damp both resonant modes. The
       gains maximise the modulus margin subject to every closed-loop pole in
       |z| ≤ 0.9 (:func:`tune_landau_controller`; the pole constraint is the

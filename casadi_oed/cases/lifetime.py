@@ -1,8 +1,9 @@
-"""The project's own benchmark cases for monitoring, diagnosis and re-identification (seed ch. 8).
+"""The project's own benchmark cases for monitoring, diagnosis and re-identification
+(Bombois (2013), chapter 8).
 
-The seed's diagnosis examples are not public, so casadi-oed declares its own, on
+Bombois (2013)'s diagnosis examples are not public, so casadi-oed declares its own, on
 the Landau loop of case C1 and on a second, first-order plant. Every number is
-chosen here and documented; none comes from the seed.
+chosen here and documented; none comes from Bombois (2013).
 
 D1 — Landau loop (C1 plant, C1 controller ``landau_controller()``), Box–Jenkins
      model G = B/F (F = A0 of C1, B = B0, nk = 3), disturbance H = 1/(1 + d1 z⁻¹)
@@ -42,7 +43,7 @@ __all__ = ["DiagnosisCase", "lifetime_case_d1", "lifetime_case_d2"]
 
 @dataclass(frozen=True)
 class DiagnosisCase:
-    """A loop at commissioning and two changes of the true system (seed 8.1).
+    """A loop at commissioning and two changes of the true system (Bombois (2013) §8.1).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Reference problems with known answers (cases C2–C5 of ``cases/README.md``).
+"""Reference problems with known answers (cases C2–C5 of ``docs/cases.rst``).
 
 Each case is a frozen dataclass holding the numbers of the project's reference
 case list *exactly as tabulated there*, so that tests in every module quote the
@@ -10,8 +10,8 @@ Case C1, the Landau benchmark, lives in :mod:`casadi_oed.cases.landau` with its
 identification controller. Library modules never import this package: it is
 data for tests, examples, benchmarks and the demo (an import-linter contract).
 
-Conventions (DESIGN.md §3)
---------------------------
+Conventions (docs/conventions.rst)
+----------------------------------
 - Discrete time, frequencies ω in rad/sample on [0, π].
 - Polynomials in z⁻¹, ascending: ``(1, a1, a2)`` is 1 + a1 z⁻¹ + a2 z⁻².
 - ``b`` starts after the ``nk`` delays: B(z⁻¹) = z^-nk (b0 + b1 z⁻¹ + ...), so
@@ -51,7 +51,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class WorstCaseCase:
-    """Case C2: worst-case |T| over a prediction-error ellipsoid (seed §6.3.1).
+    """Case C2: worst-case |T| over a prediction-error ellipsoid (Bombois (2013) §6.3.1).
 
     OE plant G0 = b1 z⁻¹/(1 + f1 z⁻¹), H = 1, identified in open loop with a
     unit-variance white input; the ellipsoid is centred at θ0 with
@@ -78,7 +78,7 @@ class WorstCaseCase:
     alpha : float
         Confidence level of the ellipsoid.
     chi2_quantile : float
-        χ²_α(2) as given in the README.
+        χ²_α(2) as given in docs/cases.rst.
     information_per_sample : tuple of tuple of float
         The per-sample information matrix I_F = (1/λ) E[ψψᵀ], ψ = ∂ŷ/∂θ.
     omega : tuple of float
@@ -126,7 +126,7 @@ class LeastCostlyCase:
     Minimise the input power subject to worst-case |T(θ)| ≤ 1.05·|T(θ0)| at each
     ω of ``numpy.linspace(1e-3, π, 40)``, the ellipsoid being centred at
     θ_init = θ0 with confidence α; the input spectrum is MA with M lags (M = 1 is
-    white noise). The README says "same plant as C2": N, λ and C = 1 are those
+    white noise). docs/cases.rst says "same plant as C2": N, λ and C = 1 are those
     of case C2 (with them the white-noise power is reproduced by brute force in
     ``tests/test_cases.py``).
 
@@ -176,8 +176,8 @@ class ApplicationConstraintCase:
     """Case C4: application (Taylor) constraint with a closed-form answer.
 
     FIR y = θ1 u(t−1) + θ2 u(t−2) + e. Constraint N·I_F ⪰ (γ χ²_α(2)/2)·V'' with
-    V'' = [[1, ρ], [ρ, 1]]: **MOOSE2 convention, γ multiplying** (not the seed's
-    χ²/(2γ) of DESIGN.md §3). The minimum input power is ``min_power`` for every
+    V'' = [[1, ρ], [ρ, 1]]: **MOOSE2 convention, γ multiplying** (not Bombois (2013)'s
+    χ²/(2γ) of docs/conventions.rst). The minimum input power is ``min_power`` for every
     |ρ| ≤ cos(π/(M+1)) (M lags of an MA input spectrum); white noise needs
     ``min_power·(1 + |ρ|)``; with V'' = diag(0, 1) white noise is optimal.
 
@@ -244,7 +244,7 @@ class MPCInformationCase:
     """Case C5: MPC with an information (application) requirement.
 
     First-order OE in state space x(t+1) = a x(t) + u(t), y = c x(t) + e(t),
-    θ0 = [c, a] = [0.6, 0.9] **in that order, as given by the README** (the OE
+    θ0 = [c, a] = [0.6, 0.9] **in that order, as given by docs/cases.rst** (the OE
     polynomial form is ``b = (c,)``, ``f = (1, −a)``, ``nk = 1``, whose OE θ
     would be [0.6, −0.9]). Tracking cost Σ(y − ref)², |u| ≤ 1, |y| ≤ 1;
     application requirement N·I_F ⪰ γ χ²_α(2)/2 · V''_app (MOOSE2 convention as
@@ -270,7 +270,7 @@ class MPCInformationCase:
     application_samples : int
         Length of the application cost horizon (10).
     reference : tuple of float
-        The README's reference: +1 for 3 samples, then −1 for 4. The README
+        docs/cases.rst's reference: +1 for 3 samples, then −1 for 4. docs/cases.rst
         does not say what the remaining 3 of the 10 samples are; this is the
         pattern exactly as given.
     gamma : float
@@ -317,14 +317,14 @@ class MPCInformationCase:
 
 
 def case_c2() -> WorstCaseCase:
-    """Case C2, worst-case |T| over a PE ellipsoid, with the README's numbers.
+    """Case C2, worst-case |T| over a PE ellipsoid, with the numbers of docs/cases.rst.
 
     Returns
     -------
     WorstCaseCase
         G0 = 0.36 z⁻¹/(1 − 0.7 z⁻¹), λ = 0.1, N = 500, α = 0.95, the per-sample
         I_F and the table of |T(θ0)| and worst-case |T| at ω = 0.05, 0.3, 1, 2, 3
-        (source: ``cases/README.md``, case C2, seed §6.3.1).
+        (source: ``docs/cases.rst``, case C2, Bombois (2013) §6.3.1).
     """
     return WorstCaseCase(
         name="C2",
@@ -346,14 +346,14 @@ def case_c2() -> WorstCaseCase:
 
 
 def case_c3() -> LeastCostlyCase:
-    """Case C3, least costly open-loop input, with the README's numbers.
+    """Case C3, least costly open-loop input, with the numbers of docs/cases.rst.
 
     Returns
     -------
     LeastCostlyCase
         The plant of case C2, bound 1.05·|T(θ0)| on ``linspace(1e-3, π, 40)``,
         and the minimum powers 6.27387, 4.34174, 3.32058, 2.66646 for
-        M = 1, 2, 5, 10 (source: ``cases/README.md``, case C3).
+        M = 1, 2, 5, 10 (source: ``docs/cases.rst``, case C3).
     """
     c2 = case_c2()
     return LeastCostlyCase(
@@ -376,14 +376,14 @@ def case_c3() -> LeastCostlyCase:
 
 
 def case_c4() -> ApplicationConstraintCase:
-    """Case C4, application (Taylor) constraint in closed form, README numbers.
+    """Case C4, application (Taylor) constraint in closed form, numbers of docs/cases.rst.
 
     Returns
     -------
     ApplicationConstraintCase
         FIR θ0 = [10, −9], λ = 1, N = 500, α = 0.95, γ = 100 (MOOSE2
         convention), minimum power 0.599146, white-noise powers 0.89872 (ρ = 0.5)
-        and 1.13838 (ρ = −0.9) (source: ``cases/README.md``, case C4).
+        and 1.13838 (ρ = −0.9) (source: ``docs/cases.rst``, case C4).
     """
     return ApplicationConstraintCase(
         name="C4",
@@ -404,7 +404,7 @@ def case_c4() -> ApplicationConstraintCase:
 
 
 def case_c5() -> MPCInformationCase:
-    """Case C5, MPC with an information requirement, with the README's numbers.
+    """Case C5, MPC with an information requirement, with the numbers of docs/cases.rst.
 
     Returns
     -------
@@ -412,7 +412,7 @@ def case_c5() -> MPCInformationCase:
         x(t+1) = 0.9 x + u, y = 0.6 x + e, θ0 = [0.6, 0.9], λ = 1, horizons 5,
         |u| ≤ 1, |y| ≤ 1, application horizon 10 with reference +1 (3 samples)
         then −1 (4 samples), γ = 200, α = 0.99, MOOSE2 convention (source:
-        ``cases/README.md``, case C5).
+        ``docs/cases.rst``, case C5).
     """
     return MPCInformationCase(
         name="C5",

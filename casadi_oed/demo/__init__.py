@@ -10,8 +10,8 @@ Steps, each adding figures and a section of ``report.json`` (``--steps`` picks s
    and Nyquist plots with the uncertainty region D (6.9).
 3. ``validation`` — a controller C(θ̂) designed from the identified model (the
    fixed design rule :func:`casadi_oed.control_design.pid_for_model`) validated
-   for robust stability and worst-case performance over D (seed 6.3).
-4. ``design`` — the seed's point of chapter 7 on the same closed loop: for
+   for robust stability and worst-case performance over D (Bombois (2013) §6.3).
+4. ``design`` — Bombois (2013)'s point of chapter 7 on the same closed loop: for
    N = 500, the least costly shaped spectrum and the least costly white noise
    that meet the same robust-performance requirement (|T| ≤ γ on the designed
    U), their output perturbations y_r (Figures 7.1 and 7.2), the N white noise
@@ -19,7 +19,7 @@ Steps, each adding figures and a section of ``report.json`` (``--steps`` picks s
 
 Packages built on ``casadi_oed`` add their steps through the entry-point group
 ``casadi_oed.demo_steps`` (:mod:`casadi_oed.demo.registry`): ``mpc`` adds
-``mpc`` (the Landau benchmark under MPC, seed 7.4). No library module imports
+``mpc`` (the Landau benchmark under MPC, Bombois (2013) §7.4). No library module imports
 this package.
 """
 

@@ -2,7 +2,7 @@
 and least costly design on the identified Landau model.
 
 Both start from the identified model of the ``identification`` step (θ_init = θ̂,
-as in seed 7.2) and the controller C(θ̂) of the fixed design rule
+as in Bombois (2013) §7.2) and the controller C(θ̂) of the fixed design rule
 :func:`casadi_oed.control_design.pid_for_model`.
 """
 
@@ -178,7 +178,7 @@ def design_step(run: DemoRun) -> dict[str, Any]:
             f"N=500, cost = power of y_r + u_r: both designs hold |S| ≤ γ on the dense check: "
             f"{'pass' if both_hold else 'FAIL'}; white costs {ratio:.2f}x the shaped spectrum "
             f"(r power {white.power:.2f} vs {shaped.power:.2f}); white needs N={matching_n} "
-            f"({length_ratio:.2f}x) to be as cheap (seed Fig. 7.2: about 2x)"
+            f"({length_ratio:.2f}x) to be as cheap (Bombois (2013), Fig. 7.2: about 2x)"
         ),
         "gamma": gamma,
         "measure": requirement_measure().to_dict(),
@@ -237,7 +237,8 @@ def _plot_traces(
     figure, axes = plt.subplots(2, 1, sharey=True, figsize=(8, 5))
     plot_signals({key: traces[key] for key in keys}, sampling_time=LANDAU_SAMPLING_TIME, ax=axes)
     figure.suptitle(
-        f"Output perturbation induced by the excitation (cf. seed Figure {figure_number})"
+        "Output perturbation induced by the excitation "
+        f"(cf. Bombois (2013), Figure {figure_number})"
     )
     return save_figure(figure, output / name)
 
@@ -252,7 +253,7 @@ VALIDATION = DemoStep(
 DESIGN = DemoStep(
     "design",
     design_step,
-    "least costly shaped vs white excitation, duration trade-off (seed Figures 7.1/7.2)",
+    "least costly shaped vs white excitation, duration trade-off (Bombois (2013), Figures 7.1/7.2)",
     requires=("validation",),
     order=40,
 )

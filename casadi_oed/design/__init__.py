@@ -1,4 +1,4 @@
-"""Least costly experiment design (seed chapter 7).
+"""Least costly experiment design (Bombois (2013), chapter 7).
 
 - :mod:`~casadi_oed.design.problem` — :func:`least_costly_design`: the spectrum Φ_r
   as decision variable, the cost J_r (7.3), the constraints affine in Φ_r (7.6),

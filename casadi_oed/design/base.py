@@ -1,6 +1,6 @@
 """What every design constraint shares: its interface and the outcome of its check.
 
-A constraint (seed 7.4) is built into the cvxpy problem by ``build`` and verified
+A constraint (Bombois (2013) §7.4) is built into the cvxpy problem by ``build`` and verified
 a posteriori by ``check``; see :mod:`~casadi_oed.design.constraints`.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 
 __all__ = ["SEED_RADIUS_FACTOR", "ConstraintCheck", "DesignConstraint"]
 
-#: ``radius_factor`` of the seed's (7.5): U centred at θ_init with radius √χ_α.
+#: ``radius_factor`` of Bombois (2013)'s (7.5): U centred at θ_init with radius √χ_α.
 SEED_RADIUS_FACTOR = 1.0
 
 

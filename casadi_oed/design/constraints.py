@@ -1,4 +1,4 @@
-"""Costs and constraints of least costly experiment design (seed 7.2–7.4).
+"""Costs and constraints of least costly experiment design (Bombois (2013) §7.2–7.4).
 
 Each constraint is a small object with two faces:
 
@@ -7,7 +7,7 @@ Each constraint is a small object with two faces:
   θ_init, plus an ``update(context)`` that refreshes those numbers, so a design
   problem is compiled once and re-solved for new θ_init (DPP);
 * ``check(context, information)`` — an independent a-posteriori verification of
-  the designed P⁻¹, e.g. with the exact worst-case tool of seed 6.3 on a grid
+  the designed P⁻¹, e.g. with the exact worst-case tool of Bombois (2013) §6.3 on a grid
   ten times denser, returning the margin and the frequencies where it fails.
 
 The interface lives in :mod:`~casadi_oed.design.base` and the robust-performance
@@ -15,7 +15,7 @@ constraint (7.5)–(7.6) in :mod:`~casadi_oed.design.robust_performance`; both a
 re-exported here, so ``casadi_oed.design.constraints`` names every constraint.
 
 The design works in whitened parameter coordinates θ = θ_init + T δ, in which
-the reference information is the identity (DESIGN.md §5), so every LMI is
+the reference information is the identity (docs/conventions.rst, "Numerics"), so every LMI is
 well scaled even for the lightly damped Landau plant. ``context.transform`` is
 T and ``context.information`` the whitened X̃ = Tᵀ P⁻¹ T (a cvxpy expression).
 """
@@ -53,7 +53,7 @@ _SIGNALS = ("r", "u", "y")
 
 @dataclass
 class ApplicationConstraint(DesignConstraint):
-    """Application (Taylor) constraint (7.7) in the seed's convention (9.8)–(9.9).
+    """Application (Taylor) constraint (7.7) in Bombois (2013)'s convention (9.8)–(9.9).
 
     V(θ) ≈ ½ (θ−θ̂)ᵀ V'' (θ−θ̂) ≤ γ on U  ⇔  P⁻¹ ⪰ χ²_α(k)/(2γ) · V''.
 

@@ -1,4 +1,4 @@
-"""The experiment length N as a design variable (seed 7.2, Remark 1).
+"""The experiment length N as a design variable (Bombois (2013) §7.2, Remark 1).
 
 N and Φ_r enter (6.6) as a product, so the least costly design is solved for a
 set of N values (:func:`cost_versus_duration`); the optimal cost decreases with

@@ -4,7 +4,7 @@ A constraint is imposed on the user's grid and checked on a grid
 :data:`CHECK_DENSITY` times denser; violated peaks are located between dense
 points and added to the grid (refinement). Wherever the check or the
 refinement looks, a bound γ(ω) or a weight W(ω) must have a value
-(:class:`FrequencyBound`, issue 9, items 1–2):
+(:class:`FrequencyBound`):
 
 * a number is constant;
 * a ``control.TransferFunction`` (or ``StateSpace``, or a (num, den) pair in z⁻¹)

@@ -1,4 +1,4 @@
-"""Least costly experiment design (seed chapter 7): min J_r(Φ_r) s.t. the constraints.
+"""Least costly experiment design (Bombois (2013), chapter 7): min J_r(Φ_r) s.t. the constraints.
 
     min_c  J_r(c)                     (7.4), linear in the spectrum coefficients c
     s.t.   Φ_r(c) ≥ 0                 (exact, :mod:`casadi_oed.spectra`)

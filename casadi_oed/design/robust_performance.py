@@ -2,7 +2,7 @@
 
 Its own module because it carries the most machinery: the S-lemma LMI per
 frequency, γ(ω) given as values, a system or a function, the exact worst case
-of seed 6.3 for the a-posteriori check, and the designed ellipsoid's radius.
+of Bombois (2013) §6.3 for the a-posteriori check, and the designed ellipsoid's radius.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ class RobustPerformanceConstraint(DesignConstraint):
         U(θ̂) passes whenever θ0 ∈ U(θ̂) (probability α) and the estimated P_θ
         matches the design: every θ ∈ U(θ̂) then satisfies
         ‖θ − θ0‖ ≤ ‖θ − θ̂‖ + ‖θ̂ − θ0‖ ≤ 2√χ in the P⁻¹-norm (triangle
-        inequality). 1 is the seed's (7.5)
+        inequality). 1 is Bombois (2013)'s (7.5)
         (:data:`~casadi_oed.design.constraints.SEED_RADIUS_FACTOR`), which
         validates on U(θ̂) only about half of the time (case C3: 140/300 against
         296/300 with 2); 2 costs about 4× the excitation (radius squared).

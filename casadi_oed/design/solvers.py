@@ -1,5 +1,5 @@
 """The cvxpy solve every LMI design of the toolbox shares: Clarabel, then Clarabel
-with a small static regularisation (DESIGN.md §5)."""
+with a small static regularisation (docs/conventions.rst, "Numerics")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Keeping a loop good over its lifetime (seed chapter 8).
+"""Keeping a loop good over its lifetime (Bombois (2013), chapter 8).
 
 - :mod:`~casadi_oed.diagnosis.admissible` — the admissible set D_adm(C)
   (Definition 1), membership and the a-posteriori reliability of a decision;

@@ -1,15 +1,16 @@
-"""The admissible set D_adm(C) of Definition 1 (seed 8.2.1) and the reliability of a decision.
+"""The admissible set D_adm(C) of Definition 1 (Bombois (2013) §8.2.1) and the reliability of a
+decision.
 
 D_adm(C) is the set of plants G that C stabilises with nominal performance
 J(G, C) = sup_ω J(G, C, ω) < 1 (8.1), J the four-block measure (6.11)–(6.12)
 by default. The diagnosis rule (8.3) chooses H0 when the identified Ĝ lies in
 D_adm(C(θ_com)) and H1 otherwise.
 
-The reliability of one decision, a posteriori (seed 8.2.2), is measured two
+The reliability of one decision, a posteriori (Bombois (2013) §8.2.2), is measured two
 ways: by sampling θ ~ N(θ̂, P_θ) and counting the samples on the side of θ̂,
 and by the largest ellipsoid {(θ − θ̂)ᵀ P_θ⁻¹ (θ − θ̂) ≤ r²} lying on one side,
 whose probability χ²_k-cdf(r²) is a guaranteed lower bound of the former.
-Conventions (DESIGN.md §3): ω in rad/sample, the loop u = r − C y, θ in the
+Conventions (docs/conventions.rst): ω in rad/sample, the loop u = r − C y, θ in the
 order of the structure.
 """
 
@@ -81,7 +82,7 @@ class DecisionReliability:
 
 @dataclass(frozen=True)
 class AdmissibleSet:
-    """D_adm(C) = {G stabilised by C : J(G, C) < threshold} (Definition 1, seed 8.2.1).
+    """D_adm(C) = {G stabilised by C : J(G, C) < threshold} (Definition 1, Bombois (2013) §8.2.1).
 
     Parameters
     ----------
@@ -91,12 +92,12 @@ class AdmissibleSet:
         C(θ_com), the controller in the loop since commissioning.
     measure : Measure, optional
         J(G, C, ω); default the four-block measure (6.11) with unit weights.
-        Its weights express the commissioning requirements (seed 8.2.1).
+        Its weights express the commissioning requirements (Bombois (2013) §8.2.1).
     omega : array_like, optional
         Frequency grid in [0, π] for sup_ω (default 1000 points on [0.001, π]).
         The supremum of one plant is refined between grid points.
     threshold : float
-        The performance level (the seed takes 1, footnote 2).
+        The performance level (Bombois (2013) takes 1, footnote 2).
 
     Raises
     ------
@@ -256,7 +257,7 @@ class AdmissibleSet:
         rng: np.random.Generator | int | None = None,
         tolerance: float = 1e-3,
     ) -> DecisionReliability:
-        """A-posteriori reliability of the decision taken on θ̂ (seed 8.2.2).
+        """A-posteriori reliability of the decision taken on θ̂ (Bombois (2013) §8.2.2).
 
         Parameters
         ----------

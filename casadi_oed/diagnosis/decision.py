@@ -7,7 +7,7 @@ Pr_H0 (8.4) and the detection rate Pr_H1 (8.5); 1 − Pr_H0 is the false-alarm
 rate. :func:`diagnosis_rate` estimates the probability of deciding H1 by Monte
 Carlo (per-run seeds spawned from one ``SeedSequence``, as
 :func:`casadi_oed.run_monte_carlo`), :func:`predicted_rate` from the asymptotic
-distribution θ̂ ~ N(θ0, I(θ0, Φ_r,det)⁻¹) of seed 8.2.2: two independent paths.
+distribution θ̂ ~ N(θ0, I(θ0, Φ_r,det)⁻¹) of Bombois (2013) §8.2.2: two independent paths.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class Diagnosis:
     ----------
     hypothesis : str
         ``"H0"`` (disturbance change: retune or wait) or ``"H1"`` (plant change:
-        re-identify, seed 8.2.3).
+        re-identify, Bombois (2013) §8.2.3).
     performance : float
         J(Ĝ_N^det, C(θ_com)) (8.1).
     estimate : Estimate
@@ -215,7 +215,8 @@ def predicted_rate(
     *,
     rng: np.random.Generator | int | None = None,
 ) -> RateEstimate:
-    """Pr{G(θ̂) ∉ D_adm} for θ̂ ~ N(θ, information⁻¹), by sampling (seed 8.2.2, (8.10)–(8.11)).
+    """Pr{G(θ̂) ∉ D_adm} for θ̂ ~ N(θ, information⁻¹), by sampling (Bombois (2013) §8.2.2,
+    (8.10)–(8.11)).
 
     Parameters
     ----------

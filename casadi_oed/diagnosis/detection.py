@@ -1,4 +1,4 @@
-"""The detection constraint (8.17) of the joint diagnosis design (seed 8.3).
+"""The detection constraint (8.17) of the joint diagnosis design (Bombois (2013) §8.3).
 
 J(G(θ), C_com, ω*) ≥ 1 for every θ of Ū(θ_H1, I_1, α1) makes the diagnosis
 decide H1 with probability ≥ α1 when θ0 = θ_H1 (a sufficient condition for
@@ -43,7 +43,7 @@ class DetectionConstraint(DesignConstraint):
     alpha : float
         α1, the probability level of Ū.
     threshold : float
-        The performance level (1 in the seed).
+        The performance level (1 in Bombois (2013)).
     """
 
     measure: Measure

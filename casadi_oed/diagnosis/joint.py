@@ -17,7 +17,7 @@ run in the loop [C_com G0] (C_id = C_com) and last N samples each.
 and by the (lossless) S-lemma this holds on the ellipsoid iff
 ∃ s ≥ 0 : s (N − D) + E(I_1) ⪰ 0, E = blockdiag(I_1, −χ_α1), affine in Φ_det.
 ω* is searched over the frequencies where J(θ_H1, ω) > 1 (footnote 9). Every
-block works in coordinates whitened at its own θ (DESIGN.md §5), and every
+block works in coordinates whitened at its own θ (docs/conventions.rst, "Numerics"), and every
 solution is checked a posteriori: (8.13), (8.15) with the exact worst case on
 a 10× denser grid (failing frequencies are added and the problem re-solved),
 (8.17) with the exact best case over Ū.
@@ -190,7 +190,7 @@ class _Problem:
             constraints.append(h0.cost @ c_det <= s.beta)
             ctx0 = _copy_context(h0, h0.information(c_det))
             ctx1 = _copy_context(h1, h1.information(c_det))
-            # (8.13) and (8.15) are the seed's ellipsoid forms (radius √χ_α around
+            # (8.13) and (8.15) are Bombois (2013)'s ellipsoid forms (radius √χ_α around
             # θ_init); the rates they promise are checked by Monte Carlo in the tests.
             performance = RobustPerformanceConstraint(
                 admissible.measure,

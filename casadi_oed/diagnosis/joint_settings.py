@@ -2,7 +2,7 @@
 
 Shared by :func:`~casadi_oed.diagnosis.joint_design` and
 :func:`~casadi_oed.diagnosis.separate_designs` (the two-stage baseline); the
-meaning of every field is documented there (seed 8.3: θ_0,H0^init, θ_0,H1^init of
+meaning of every field is documented there (Bombois (2013) §8.3: θ_0,H0^init, θ_0,H1^init of
 the two-scenario initialisation, the H0 cost bound β, the levels α0, α1 of
 (8.13)/(8.17) and α_id of (8.15), the diagnosis data as prior (8.6)–(8.7)).
 """

@@ -1,10 +1,10 @@
-"""Performance monitoring from routine closed-loop data (seed 8.1).
+"""Performance monitoring from routine closed-loop data (Bombois (2013) §8.1).
 
 Two indicators, each with a confidence interval so that an alarm is a
 statistical statement rather than a heuristic threshold:
 
 * **variance monitoring** — the variances of u and y against the commissioning
-  requirements (seed 8.1: "estimating the present input/output variances and
+  requirements (Bombois (2013) §8.1: "estimating the present input/output variances and
   verifying whether the performance requirements are still satisfied"); the
   interval uses Bartlett's formula var(σ̂²) ≈ (2/N) Σ_k r(k)² with the
   autocovariance r(k) of an AR model of the signal;
@@ -269,7 +269,8 @@ def monitor_variances(
     order: int = 20,
     alpha: float = 0.95,
 ) -> dict[str, VarianceCheck]:
-    """Input/output variance monitoring against the commissioning requirements (seed 8.1).
+    """Input/output variance monitoring against the commissioning requirements (Bombois (2013)
+    §8.1).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The two-scenario initialisation of the diagnosis design (seed 8.3, footnote 7).
+"""The two-scenario initialisation of the diagnosis design (Bombois (2013) §8.3, footnote 7).
 
 Before the diagnosis experiment, both hypotheses get an a-priori estimate of θ0
 from *routine* closed-loop data (r = 0), each with part of the model fixed:
@@ -147,7 +147,7 @@ def fixed_part_estimate(
 
 @dataclass(frozen=True)
 class TwoScenarios:
-    """θ_H0 and θ_H1 of footnote 7 (seed 8.3), from the same routine data.
+    """θ_H0 and θ_H1 of footnote 7 (Bombois (2013) §8.3), from the same routine data.
 
     Attributes
     ----------

@@ -14,10 +14,10 @@ optimises it with a limited-memory Hessian.
 * :func:`design_experiment` — maximise log det P⁻¹ (D), minimise tr P (A) or
   maximise λ_min(P⁻¹) (E) within the input bounds, path constraints and an
   optional cost budget.
-* :func:`least_costly_experiment` — the least costly form of seed chapter 7
+* :func:`least_costly_experiment` — the least costly form of Bombois (2013), chapter 7
   ((7.4)–(7.7)) for a nonlinear model: minimise the excitation cost subject to
   P⁻¹ ⪰ R, a required information — an application bound
-  R = χ²_α(k)/(2γ) · V'' (seed (9.8)–(9.9), the convention of DESIGN.md §3;
+  R = χ²_α(k)/(2γ) · V'' (Bombois (2013), (9.8)–(9.9), the convention of docs/conventions.rst;
   (7.7) writes it γ² P⁻¹ ⪰ R) — and/or per-parameter variance bounds
   [P]_ii ≤ v_i.
 
@@ -28,7 +28,7 @@ the ill-conditioned informations of process models (1e13 for the C6
 crystalliser) tractable. The information is zero at zero excitation, a saddle
 of these problems: the initial profile must excite the system, and the slack
 starts from the Cholesky factor at that profile. Every design is checked a
-posteriori on an independent, tighter simulation (DESIGN.md §5).
+posteriori on an independent, tighter simulation (docs/conventions.rst, "Numerics").
 """
 
 from __future__ import annotations
@@ -444,7 +444,8 @@ def least_costly_experiment(
     theta: Any = None,
     settings: DesignSettings | None = None,
 ) -> ExperimentDesign:
-    """The cheapest input profile whose information meets ``required`` (seed (7.4)–(7.7), (9.9)).
+    """The cheapest input profile whose information meets ``required`` (Bombois (2013), (7.4)–(7.7),
+    (9.9)).
 
     min J(u) subject to P⁻¹(u) ⪰ R and/or [P(u)]_ii ≤ v_i, the input bounds of
     the model and the path constraints.

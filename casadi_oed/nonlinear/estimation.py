@@ -1,4 +1,5 @@
-"""Weighted least-squares estimation of ODE model parameters by IPOPT (seed 9.2, (9.1)–(9.2)).
+"""Weighted least-squares estimation of ODE model parameters by IPOPT (Bombois (2013) §9.2,
+(9.1)–(9.2)).
 
 Several batches (experiments with their measurements) are fitted at once by
 

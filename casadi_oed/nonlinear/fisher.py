@@ -7,7 +7,7 @@ Gaussian output noise of variances σ_j², the information about θ is
 
 summed over several experiments (batches), with the exact sensitivities of
 :meth:`ODEModel.simulate`. It is the information of the whole experiment
-(DESIGN.md §3) and its inverse is the Cramér–Rao covariance that the Monte
+(docs/conventions.rst) and its inverse is the Cramér–Rao covariance that the Monte
 Carlo of estimates reproduces (tests). The stacked weighted sensitivities R
 (P_θ⁻¹ = RᵀR) are kept: eigenvalues of P_θ⁻¹ are computed as the squared
 singular values of R, which keeps the small ones accurate when P_θ⁻¹ is

@@ -24,7 +24,7 @@ sequence, the candidates are whichever whole-batch experiments the caller
 admits (e.g. only those meeting a path constraint), I(s) is the information of
 the whole batch, and the stationarity constraints are void (there is no
 (n − 1)-prefix shared by two holds of a chain). What remains is the convex
-D-optimal design over a finite set of candidate experiments (seed ch. 6,
+D-optimal design over a finite set of candidate experiments (Bombois (2013), chapter 6,
 (6.7) for the information of each, summed over batches as in (9.2)).
 """
 
@@ -326,7 +326,7 @@ def batch_multilevel_design(
 ) -> BatchMultilevelDesign:
     """The finite-batch multilevel design: D-optimal p over whole-batch candidates.
 
-    Forgione et al.'s convex design (seed reference CS.03) with the
+    Forgione et al.'s convex design (Bombois (2013), reference CS.03) with the
     subsequence length equal to the batch (see the module): maximise
     log det Σ_s p(s) I(s) over p ≥ 0, Σ p = 1, with no stationarity
     constraint (it is void for a single batch). The optimum satisfies the

@@ -3,7 +3,7 @@
 The model's three CasADi Functions (f, h, x0 in the physical parameters) are
 stored as ``casadi.Function.serialize()`` strings, the rest as plain JSON, so
 that an :class:`~casadi_oed.Estimate` of an ODE model saves and loads losslessly
-without pickle (DESIGN.md §7).
+without pickle (docs/conventions.rst, "Errors and files").
 """
 
 from __future__ import annotations

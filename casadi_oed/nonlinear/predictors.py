@@ -11,7 +11,7 @@ where the predictor state z(t) summarises the data y(0..t−1), u(0..t−1) and
   replaced by their predictions (y(t+k) := ŷ(t+k)), i.e. with the future
   innovations set to zero: this is the optimal k-step predictor of the model
   (for a state-space model with Kalman gain K, the Kalman predictor);
-* **the information** of seed (6.7), Σ ψψᵀ/σ_e², uses ψ(t) = ∂ŷ(t|t−1, θ)/∂θ
+* **the information** of Bombois (2013), (6.7), Σ ψψᵀ/σ_e², uses ψ(t) = ∂ŷ(t|t−1, θ)/∂θ
   with the data (y, u) held fixed, propagated through the sensitivity
   S(t) = ∂z(t)/∂θ by CasADi Jacobians of f and h
   (:meth:`PredictionModel.sensitivity_function`);
@@ -31,7 +31,7 @@ Three kinds:
 * :class:`NonlinearModel` — CasADi state update x(t+1) = f(x, u, θ) and output
   y = g(x, θ) + e (output error: the predictor simulates the model).
 
-Conventions (DESIGN.md §3): discrete time, polynomials in z⁻¹ ascending, θ in
+Conventions (docs/conventions.rst): discrete time, polynomials in z⁻¹ ascending, θ in
 the order a, b, c, d, f of :mod:`casadi_oed.structures`.
 """
 
@@ -280,7 +280,7 @@ def _term(coefficients: Any, values: list[Any]) -> Any:
 class PolynomialModel(PredictionModel):
     """A :mod:`casadi_oed` polynomial structure at θ, in one-step-predictor form.
 
-    A y = B/F u + C/D e (seed 6.1) has the predictor ŷ = y − ε with
+    A y = B/F u + C/D e (Bombois (2013) §6.1) has the predictor ŷ = y − ε with
     w = (B/F) u, v = A y − w, ε = (D/C) v, realised by the shift-register
     state z = [y(t−1..t−na), u(t−1..t−nk−nb+1), w(t−1..t−nf), v(t−1..t−nd),
     ε(t−1..t−nc)], so that

@@ -1,7 +1,7 @@
 """What an experiment design asks for: required information, excitation cost, path constraints.
 
 * :class:`RequiredInformation` — P⁻¹ ⪰ R (e.g. the application bound
-  R = χ²_α(k)/(2γ) · V'' of seed (9.8)–(9.9), DESIGN.md §3) and/or variance
+  R = χ²_α(k)/(2γ) · V'' of Bombois (2013), (9.8)–(9.9), docs/conventions.rst) and/or variance
   bounds per parameter;
 * :class:`ProfileCost` — the cost of perturbing the process, input deviation
   energy plus output deviation from the nominal recipe (the analogue of (7.3)
@@ -69,10 +69,10 @@ class RequiredInformation:
 
     @classmethod
     def application(cls, hessian: Any, gamma: float, alpha: float = 0.95) -> RequiredInformation:
-        """R = χ²_α(k)/(2γ) · V'' — the application bound of seed (9.8)–(9.9).
+        """R = χ²_α(k)/(2γ) · V'' — the application bound of Bombois (2013), (9.8)–(9.9).
 
         V(θ) ≈ ½ (θ − θ̂)ᵀ V'' (θ − θ̂) stays below γ over the α-ellipsoid iff
-        P⁻¹ ⪰ χ²_α(k)/(2γ) V'' (DESIGN.md §3; the seed's (7.7) writes the same
+        P⁻¹ ⪰ χ²_α(k)/(2γ) V'' (docs/conventions.rst; Bombois (2013)'s (7.7) writes the same
         constraint as γ² P⁻¹ ⪰ R with the factors inside R).
         """
         hessian = as_float_array(hessian, "hessian", ndim=2)

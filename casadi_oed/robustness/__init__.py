@@ -1,4 +1,4 @@
-"""Controller validation over the uncertainty region D (seed 6.2–6.3).
+"""Controller validation over the uncertainty region D (Bombois (2013) §6.2–6.3).
 
 - :mod:`~casadi_oed.robustness.worst_case` — the exact worst-case performance
   J_WC(ω) of (6.13)–(6.17) per frequency (fast trust-region path by default,

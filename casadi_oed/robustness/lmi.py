@@ -10,7 +10,7 @@ max tr(N Z) s.t. tr(D Z) = 1, tr(E Z) ≤ 0, Z ⪰ 0; a maximiser x is recovered
 from the optimal Z by a rank-one decomposition (Sturm & Zhang): a vector z in the
 range of Z with zᵀ E z = 0 is a worst case, x = z[:k]/z[k]. The problem is built
 once as a DPP-compliant cvxpy problem with N and D as parameters and re-solved at
-every frequency with Clarabel (SCS only as a fallback, DESIGN.md §5).
+every frequency with Clarabel (SCS only as a fallback, docs/conventions.rst, "Numerics").
 """
 
 from __future__ import annotations

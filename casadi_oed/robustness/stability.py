@@ -1,4 +1,4 @@
-"""Robust stability over the identified uncertainty region (seed 6.3.2), exactly.
+"""Robust stability over the identified uncertainty region (Bombois (2013) §6.3.2), exactly.
 
 C stabilises every plant of D = {G(z, θ) : θ ∈ U} (6.9) iff the nominal loop is
 stable and no closed-loop pole crosses the unit circle (or escapes through
@@ -269,7 +269,7 @@ def finite_or_none(value: float) -> float | None:
 def is_robustly_stable(
     region: UncertaintyRegion, controller: Any, n_grid: int = 4096
 ) -> RobustStability:
-    """Whether C stabilises every plant of D = {G(θ) : θ ∈ U} (seed 6.3.2), exactly.
+    """Whether C stabilises every plant of D = {G(θ) : θ ∈ U} (Bombois (2013) §6.3.2), exactly.
 
     The nominal loop must be stable. Then, the roots of P(z⁻¹, θ) = A F C_den + B C_num
     being continuous in θ, some θ ∈ U destabilises the loop iff P(e^{jω}, θ) = 0 for

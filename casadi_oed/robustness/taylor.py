@@ -1,7 +1,7 @@
-"""The Taylor worst-case measure (seed (6.18), Remark of 6.3.1; (9.8)–(9.9)).
+"""The Taylor worst-case measure (Bombois (2013), (6.18), Remark of 6.3.1; (9.8)–(9.9)).
 
 For performance measures defined as a deviation V(θ) from the designed loop
-[C G(θ̂)] (Hjalmarsson's framework, seed 6.2.2 Remark 2), a second-order Taylor
+[C G(θ̂)] (Hjalmarsson's framework, Bombois (2013) §6.2.2 Remark 2), a second-order Taylor
 expansion V(θ) ≈ ½ (θ − θ̂)ᵀ V'' (θ − θ̂) turns "V ≤ ζ on U" into the LMI
 ζ P_θ⁻¹ ⪰ R, linear in ζ and in P_θ⁻¹. V'' comes from CasADi's automatic
 differentiation of the user's cost.
@@ -36,7 +36,7 @@ class TaylorWorstCase:
     hessian : numpy.ndarray, shape (k, k)
         V''(θ̂).
     gradient : numpy.ndarray, shape (k,)
-        V'(θ̂) (zero for the deviation measures of seed 6.2 Remark 2).
+        V'(θ̂) (zero for the deviation measures of Bombois (2013) §6.2 Remark 2).
     R : numpy.ndarray, shape (k, k)
         R = (χ/2) V'', the matrix of (6.18).
     cost_at_theta : float
@@ -56,9 +56,11 @@ def taylor_worst_case(
     cost: Callable[[Any], Any] | ca.Function,
     model: str = "hessian",
 ) -> TaylorWorstCase:
-    """Worst case over U of a user cost V(θ) from its CasADi Hessian (seed (6.18), (9.8)).
+    """Worst case over U of a user cost V(θ) from its CasADi Hessian (Bombois (2013), (6.18),
+    (9.8)).
 
-    Seed convention (DESIGN.md §3, (9.8)–(9.9)): V(θ) ≈ ½ (θ − θ̂)ᵀ V'' (θ − θ̂), so
+    Bombois (2013)'s convention (docs/conventions.rst, (9.8)–(9.9)): V(θ) ≈ ½ (θ − θ̂)ᵀ V'' (θ −
+    θ̂), so
     V ≤ ζ on U ⇔ ζ P_θ⁻¹ ⪰ R with R = (χ/2) V'' (6.18), and
     ζ = (χ/2) λ_max(P_θ^{1/2} V'' P_θ^{1/2}). (MOOSE2 puts the factor 2 elsewhere.)
 
@@ -70,7 +72,7 @@ def taylor_worst_case(
         V: a CasADi Function of one input of size k and scalar output, or a Python
         callable mapping a CasADi SX vector θ to a scalar SX expression.
     model : {"hessian", "quadratic"}
-        ``"hessian"``: the pure second-order term (the seed's (6.18)).
+        ``"hessian"``: the pure second-order term (Bombois (2013)'s (6.18)).
         ``"quadratic"``: V(θ̂) + V'ᵀδ + ½ δᵀV''δ, maximised exactly over U by a
         trust-region subproblem (for costs not minimal at θ̂).
 

@@ -1,6 +1,6 @@
 """Batched trust-region subproblems and ratios of quadratic forms on the unit ball.
 
-The exact worst case of seed 6.3.1 reduces, in whitened parameter coordinates
+The exact worst case of Bombois (2013) §6.3.1 reduces, in whitened parameter coordinates
 x (θ = θ̂ + L x, L Lᵀ = χ P_θ, so θ ∈ U ⇔ ‖x‖ ≤ 1), to
 
     ζ* = max_{‖x‖ ≤ 1}  n(x) / d(x),      n, d ≥ 0 quadratic in x,
@@ -219,7 +219,7 @@ def maximize_ratio_on_ball(
             gap = upper[active] - zeta[active]
             converged = gap <= tolerance * scale
             # A step that neither raises ζ nor lowers the bound is at rounding level:
-            # accept a narrow bracket now (issue 9, item 3), flag a wide one.
+            # accept a narrow bracket now, flag a wide one.
             stalled = ~improved & (upper[active] >= previous)
             if np.any(stalled & ~converged & (gap > accept_tolerance * scale)):
                 _raise_open(active[stalled & ~converged], zeta, upper, "stalled", iteration)

@@ -1,4 +1,4 @@
-"""Controller validation over the identified uncertainty region (seed 6.2–6.3).
+"""Controller validation over the identified uncertainty region (Bombois (2013) §6.2–6.3).
 
 Given the ellipsoid U = {θ : (θ − θ̂)ᵀ P_θ⁻¹ (θ − θ̂) ≤ χ} (6.8), a structure and a
 controller C, this module computes
@@ -13,10 +13,10 @@ controller C, this module computes
   stability margin (the largest scaling of U for which it still holds);
 * the Taylor worst case (6.18) of a user cost from its CasADi Hessian
   (:mod:`casadi_oed.taylor`, re-exported here);
-* the validation report of seed 6.2.2 (:func:`validate_controller`).
+* the validation report of Bombois (2013) §6.2.2 (:func:`validate_controller`).
 
 Both worst-case paths work in whitened coordinates θ = θ̂ + L x, L Lᵀ = χ P_θ,
-where U is the unit ball (DESIGN.md §5: scale before solving). Because
+where U is the unit ball (docs/conventions.rst, "Numerics": scale before solving). Because
 J(θ)² = Σ|a_i θ̃|² / |b θ̃|² (θ̃ = [θ; 1]) with b θ̃ the closed-loop characteristic
 polynomial P(e^{jω}, θ) = A F C_den + B C_num, the worst case is infinite exactly at
 the frequencies where P(e^{jω}, θ) = 0 for some θ ∈ U; both paths detect those
@@ -270,10 +270,10 @@ def _lmi_worst_case(ratio: QuadraticRatio) -> tuple[np.ndarray, np.ndarray, np.n
     return zeta, x, zeta.copy()
 
 
-# -- validation report (seed 6.2.2) -------------------------------------------------
+# -- validation report (Bombois (2013) §6.2.2) -------------------------------------------------
 @dataclass(frozen=True)
 class ValidationReport:
-    """Controller validation for stability and performance over D (seed 6.2.2).
+    """Controller validation for stability and performance over D (Bombois (2013) §6.2.2).
 
     Attributes
     ----------
@@ -397,7 +397,7 @@ def validate_controller(
     method: str = "exact",
     n_grid: int = 4096,
 ) -> ValidationReport:
-    """Validate C for stability and performance over D = {G(θ) : θ ∈ U} (seed 6.2.2).
+    """Validate C for stability and performance over D = {G(θ) : θ ∈ U} (Bombois (2013) §6.2.2).
 
     Performance is validated when J_WC(ω) < γ(ω) at each ω of the grid (6.13);
     stability when C stabilises every plant of D (:func:`is_robustly_stable`).

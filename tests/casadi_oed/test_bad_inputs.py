@@ -1,6 +1,6 @@
 """Bad inputs across the public API get a casadi_oed.errors exception naming the argument.
 
-Issue 9, items 9–12: every case below once ended in a bare ``LinAlgError``, a builtin
+Every case below once ended in a bare ``LinAlgError``, a builtin
 ``TypeError``/``ValueError``/``KeyError``, ``JSONDecodeError``, ``BadZipFile``, a silent
 success, or an error that blamed the wrong argument. Each case asserts the exception
 class (a subclass of :class:`~casadi_oed.errors.OEDError`) and that the message names
@@ -150,7 +150,7 @@ NAN_TF = control.tf([np.nan, 1.0], [1.0, 0.5], True)
 
 # (id, call on the world, exception class, words the message must contain)
 CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]] = [
-    # -- identification (items 9, 11) ------------------------------------------------
+    # -- identification ------------------------------------------------
     (
         "identify all-zero data",
         lambda w: oed.identify(OE22, _scaled(w, 0.0)),
@@ -235,7 +235,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         InputError,
         ("prior.information", "semidefinite"),
     ),
-    # -- Estimate (items 9, 10) -----------------------------------------------------
+    # -- Estimate -----------------------------------------------------
     (
         "Estimate covariance zeros",
         lambda w: _estimate(w, covariance=np.zeros((4, 4))),
@@ -291,7 +291,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         ("iterations",),
     ),
     ("Estimate metadata list", lambda w: _estimate(w, metadata=[1]), InputTypeError, ("metadata",)),
-    # -- plant, controller, data (items 9, 11) ---------------------------------------
+    # -- plant, controller, data ---------------------------------------
     (
         "Plant noise_variance text",
         lambda w: oed.Plant(OE22, THETA, noise_variance="abc"),
@@ -365,7 +365,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         InputError,
         ("N",),
     ),
-    # -- uncertainty (items 9, 11) ---------------------------------------------------
+    # -- uncertainty ---------------------------------------------------
     (
         "Ellipsoid chi2 text",
         lambda w: oed.Ellipsoid(THETA, np.eye(4), "abc"),
@@ -415,7 +415,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         InputTypeError,
         ("factor",),
     ),
-    # -- information (item 11) -------------------------------------------------------
+    # -- information -------------------------------------------------------
     (
         "information_matrix noise_variance text",
         lambda w: oed.information_matrix(oed.Experiment(OE22, THETA, "abc", 100), 1.0),
@@ -436,7 +436,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         InputError,
         ("setting", "'loop'"),
     ),
-    # -- design (item 11) ------------------------------------------------------------
+    # -- design ------------------------------------------------------------
     (
         "ApplicationConstraint gamma text",
         lambda w: oed.ApplicationConstraint(np.eye(4), gamma="x"),
@@ -500,7 +500,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         InputError,
         ("n_samples_max",),
     ),
-    # -- mpc (item 11) ---------------------------------------------------------------
+    # -- mpc ---------------------------------------------------------------
     (
         "MPCSettings output_weight text",
         lambda w: mpc.MPCSettings(output_weight="1"),
@@ -546,7 +546,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
     ("MPC.step text", lambda w: _step(w, "abc"), InputTypeError, ("y", "'abc'")),
     ("MPC.step nan", lambda w: _step(w, np.nan), InputError, ("y must be finite",)),
     ("MPC.step reference text", lambda w: _step(w, 0.0, "up"), InputTypeError, ("reference",)),
-    # -- files (item 12) -------------------------------------------------------------
+    # -- files -------------------------------------------------------------
     (
         "Estimate.load truncated",
         lambda w: oed.Estimate.load(_truncated(w, w.estimate_path, "half_estimate.json")),
@@ -696,7 +696,7 @@ def test_bad_input_raises_a_named_error(world, call, error, words):
 
 
 def test_a_truncated_file_leaves_the_original_untouched(world):
-    # Loading never rewrites what the user saved (DESIGN.md §7).
+    # Loading never rewrites what the user saved (docs/conventions.rst, "Errors and files").
     before = world.estimate_path.read_bytes()
     with pytest.raises(InputError):
         oed.Estimate.load(_truncated(world, world.estimate_path, "half_again.json"))

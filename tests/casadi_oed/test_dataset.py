@@ -1,4 +1,4 @@
-"""Dataset.merge (several experiments as one data set, issue 10) and identification on it.
+"""Dataset.merge (several experiments as one data set) and identification on it.
 
 The merged criterion is the sum over the records, each predictor started at rest
 at its record's first sample; checked against the ARX least-squares closed form

@@ -89,7 +89,7 @@ def test_a_failed_save_leaves_the_earlier_file_intact(tmp_path):
 
 
 def test_setting_is_inferred_from_the_controller_and_closed_needs_one():
-    # Issue 10: setting="closed" without C_id used to run silently as the open loop.
+    # setting="closed" without C_id used to run silently as the open loop.
     from casadi_oed.errors import InputError as _InputError
 
     plant = oed.Plant(oed.OE(nb=1, nf=1, nk=1), [0.36, -0.7], 0.1)

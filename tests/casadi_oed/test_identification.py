@@ -192,14 +192,14 @@ def test_closed_loop_without_excitation_and_simple_controller_is_not_informative
     richer = control.tf([0.3, -0.1, 0.05], [1.0, 0.0, 0.0], True)
     data = oed.simulate(plant, np.zeros(2000), controller=richer, rng=17)
     estimate = oed.identify(structure, data)
-    # Issue 9, item 15: more than a shape. θ0 lies in the 99.9 % ellipsoid
+    # More than a shape. θ0 lies in the 99.9 % ellipsoid
     # (χ²₀.₉₉₉(4) = 18.47), and the information is regular in every direction.
     offset = estimate.theta - plant.theta
     assert offset @ estimate.information @ offset < 18.47
     assert uninformative_directions(estimate.information).shape[1] == 0
 
 
-# -- issue 9, item 8: informativity decided on the steady part of the record -------------
+# -- informativity decided on the steady part of the record -------------
 OE22 = oed.OE(nb=2, nf=2, nk=1)
 OE22_THETA = np.array([0.5, 0.3, -1.2, 0.5])  # F roots at |z| = 0.71
 
@@ -211,7 +211,7 @@ def _open_loop_data(r: np.ndarray, seed: int) -> oed.Dataset:
 @pytest.mark.parametrize("seed", range(5))
 @pytest.mark.parametrize("line", [0.7, 0.0], ids=["one sinusoid", "constant"])
 def test_one_sinusoid_or_a_constant_is_not_informative_for_oe22(line, seed):
-    # OE(2, 2) in open loop needs r sufficiently rich of order nb + nf = 4 (seed 11.2):
+    # OE(2, 2) in open loop needs r sufficiently rich of order nb + nf = 4 (Bombois (2013) §11.2):
     # a sinusoid gives 2 of the 4 conditions, a constant 1. The start-up transient used
     # to make the 800-sample information look regular (λmin/λmax ~1e-3..1e-6).
     r = np.cos(line * np.arange(800))

@@ -1,4 +1,4 @@
-"""Monte Carlo check of the asymptotic theory of seed 6.1.
+"""Monte Carlo check of the asymptotic theory of Bombois (2013) §6.1.
 
 Two studies, each with fixed seeds: BJ in open loop and the Landau ARX system
 (case C1) in closed loop with the documented C_id. For each:

@@ -74,7 +74,7 @@ def test_matches_long_time_domain_simulation(closed):
 
 
 def assert_blocks_match(structure, theta, data, variance, frequency, noise_part, batches=40):
-    """Issue 9, item 14: each block of the time-domain information against (6.6).
+    """Each block of the time-domain information against (6.6).
 
     The noise part is only ~0.5 % of the norm, so a 2 % Frobenius check passes with
     its sign flipped. Every block (plant b, f; noise c, d; cross) is checked entry by
@@ -131,7 +131,7 @@ def test_bad_arguments():
 
 
 def test_stealth_information_matches_a_simulated_stealth_loop():
-    # Stealth (seed 7.4, Fig. 7.3) with G_init = G0 and an LTI C: the controller sees
+    # Stealth (Bombois (2013) §7.4, Fig. 7.3) with G_init = G0 and an LTI C: the controller sees
     # y − G0 r, so y = G0 r + S H e and u = r − C S H e. Ē ψψᵀ/σ² of that loop must
     # equal N/σ² ∫ Λ_G Λ_Gᴴ/|H|² Φ_r + M_e, M_e being the unexcited loop's information.
     from scipy.signal import lfilter

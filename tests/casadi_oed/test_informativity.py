@@ -1,4 +1,5 @@
-"""Informative data (seed 11.2, J.12): theory vs the rank of (6.6), costless identification.
+"""Informative data (Bombois (2013) §11.2, J.12): theory vs the rank of (6.6), costless
+identification.
 
 The reference rank in these tests is computed independently of
 ``casadi_oed.informativity`` and of the loop formulas of ``information.py``:

@@ -153,7 +153,7 @@ def test_batch_to_batch_learning_reaches_the_true_optimum(model, learning):
 
 
 def test_chained_prior_follows_the_seed_recursion(model):
-    # refit_all=False is the seed's literal (9.2): the last step adds the last batch's
+    # refit_all=False is Bombois (2013)'s literal (9.2): the last step adds the last batch's
     # information (at the new estimate) to the information of the chained prior.
     result = batch_to_batch(2, rng=np.random.default_rng(0), model=model, refit_all=False)
     last = result.records[-1]

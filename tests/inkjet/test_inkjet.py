@@ -189,7 +189,7 @@ def test_delay_between_neighbours_reduces_their_effect_on_a_drop(sweep):
     result = PulseDesign(1).solve(
         [(nominal["b"], nominal["f"])], (cross["b"], cross["f"]), reference
     )
-    # Seed: 7.93 µs on the real head; here ≈ 10.0 µs (the run_chapter summary reports it).
+    # Bombois (2013): 7.93 µs on the real head; here ≈ 10.0 µs (the run_chapter summary reports it).
     assert 8.0 < result.delay < 11.0
     head = Printhead(HeadParameters(), 3)
     assert neighbour_effect(head, result.zeta, result.delay) < neighbour_effect(
@@ -225,7 +225,7 @@ def test_reference_keeps_part_a_and_zeroes_part_b(sweep):
     part_a, part_b = time <= JETTING_US, time >= JETTING_US + 1.0
     np.testing.assert_allclose(reference[part_a], response[part_a], rtol=1e-12)
     assert np.all(reference[part_b] == 0.0)
-    # The residual that the seed's 15 µs split would keep is a sizeable part of y_ref.
+    # The residual that Bombois (2013)'s 15 µs split would keep is a sizeable part of y_ref.
     seed = reference_output(nominal["b"], nominal["f"])
     kept = (time > JETTING_US) & (time < 18.0)
     assert np.sum(seed[kept] ** 2) > 0.05 * np.sum(seed**2)
@@ -241,7 +241,7 @@ def test_hard_split_is_the_default_and_the_limit_of_short_tapers(sweep):
     time = 0.1 * np.arange(1000)
     response = simulate_model(nominal["b"], nominal["f"], pulse_signal(STANDARD_PULSE, time))
     hard = reference_output(nominal["b"], nominal["f"], part_a_end=JETTING_US, taper=0.0)
-    # The seed's split (Fig. 10.8): the response up to the jetting instant, zero after it.
+    # Bombois (2013)'s split (Fig. 10.8): the response up to the jetting instant, zero after it.
     np.testing.assert_array_equal(hard, np.where(time <= JETTING_US, response, 0.0))
     default = reference_output(nominal["b"], nominal["f"], part_a_end=JETTING_US)
     np.testing.assert_array_equal(default, hard)

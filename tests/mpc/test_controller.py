@@ -61,7 +61,7 @@ def do_mpc_loop(horizon, output_weight, input_weight, rate_weight, bound, steps)
 
     controller.set_tvp_fun(tvp)
     # do-mpc's setup() calls np.any on a casadi DM (its bound check), which CasADi
-    # 3.7 answers with a FutureWarning (issue 2959; issue 9, item 7). do-mpc is
+    # 3.7 answers with a FutureWarning (issue 2959). do-mpc is
     # written for the legacy behaviour: ask for it explicitly, here only.
     legacy = getattr(ca.GlobalOptions, "getNumpyMode", lambda: None)()
     if legacy is not None:

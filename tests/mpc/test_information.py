@@ -1,5 +1,5 @@
-"""mpc.InformationConstraint: the MPC that produces its own excitation (seed 7.4, C.58),
-and reference case C5 (cases/README.md).
+"""mpc.InformationConstraint: the MPC that produces its own excitation (Bombois (2013) §7.4, C.58),
+and reference case C5 (docs/cases.rst).
 
 C5 runs (mpc.reference): OE G0 = 0.6 z⁻¹/(1 − 0.9 z⁻¹), λ = 1, N_p = N_c = 5,
 |u| ≤ 1, |y| ≤ 1 soft, requirement R = γ χ²_0.99(2)/2 · V'' (MOOSE2, γ = 200),
@@ -178,7 +178,7 @@ def test_c5_requirement_met_inputs_within_bounds_and_violations_reported(c5):
     problem, log, _ = c5
     requirement = problem.requirement
     # R = γ χ²₀.₉₉(2)/2 · V''(θ0) (MOOSE2). Derived here independently of the module's
-    # Gauss–Newton (2/M) JᵀJ (issue 9, item 15: not the docstring's eigenvalues): the
+    # Gauss–Newton (2/M) JᵀJ (not the docstring's eigenvalues): the
     # full second differences of V itself, step 10⁻³ relative (V(θ0) = 0, so the two
     # Hessians coincide; truncation O(h²) ~ 1e-6, IPOPT noise / h² ~ 1e-4 measured).
     from casadi_oed.uncertainty import chi2_quantile
@@ -249,7 +249,7 @@ def test_c5_tracking_cost_against_plain_mpc(c5):
         np.sum(noise_free**2) + 2 * np.sum(noise_free * log.noise), rel=1e-9
     )
     assert 1.0 < ratio < 2.0
-    # Issue 9, item 15: where the ratio comes from. The plain MPC never excites, so
+    # Where the ratio comes from. The plain MPC never excites, so
     # its cost is Σ e² (χ²(N): within N ± 5√(2N)). Meeting R forces the excitation's
     # own cost: ψ_b(t) = x(t) (the noise-free state), y − e = b x, so
     # Σ (y − e)² = b² Σ ψ_b² ≥ b² R_bb (the information of b is Σ ψ_b²/σ², σ² = 1).

@@ -1,4 +1,4 @@
-"""The iterative scheme of seed chapter 9 with mpc.MPC in the loop (mpc.iterative)."""
+"""The iterative scheme of Bombois (2013), chapter 9 with mpc.MPC in the loop (mpc.iterative)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The re-identification hook of simulate_closed_loop (seed 9.2 under MPC)."""
+"""The re-identification hook of simulate_closed_loop (Bombois (2013) §9.2 under MPC)."""
 
 from __future__ import annotations
 

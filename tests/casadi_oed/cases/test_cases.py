@@ -1,7 +1,7 @@
 """Tests of casadi_oed.cases: the reference cases recomputed, and the Landau C_id.
 
 Every expected number is recomputed here from its definition, independently of
-the code under test where possible; the case name (C1..C5 of cases/README.md)
+the code under test where possible; the case name (C1..C5 of docs/cases.rst)
 is quoted in each test.
 """
 
@@ -188,7 +188,7 @@ def test_landau_margins_are_the_documented_ones():
 
 
 def test_landau_margins_recomputed_from_their_definitions():
-    """C1 (issue 9, item 15): the figures test_landau_margins_are_the_documented_ones
+    """C1: the figures test_landau_margins_are_the_documented_ones
     compares with the docstring, derived here without casadi_oed.loops: closed-loop
     poles by numpy.roots, gain crossovers and the bandwidth on a 2^17 grid refined by
     brentq, the delay margin from its definition min ((∠L + π) mod 2π)/ω_c."""

@@ -23,7 +23,7 @@ def test_demo_writes_report_and_figures(tmp_path, capsys):
     # C(θ̂) from the PID design method is robustly stable over the identified D.
     assert validation["report"]["stability"]["stable"] is True
     design = report["steps"]["design"]
-    # The seed's point (7.3): shaped excitation perturbs y and u less than white noise at the
+    # Bombois (2013)'s point (7.3): shaped excitation perturbs y and u less than white noise at the
     # same guarantee, and white noise needs a longer experiment to be as cheap.
     assert design["cost_ratio_white_over_shaped"] > 1.2
     assert design["white_noise_length_to_match"] > 500

@@ -116,10 +116,9 @@ def test_designed_information_matches_6_6_for_the_realised_spectrum():
 def test_refinement_fixes_a_design_solved_on_a_too_coarse_grid():
     # On three frequencies the bound holds there but not in between; the dense
     # check finds the violations and the loop adds them until the check passes.
-    # The requirement has a notch at ω = 0.8 that the coarse grid misses. (It used to
-    # be 1.05|T0| linearly interpolated from 400 frequencies onto the coarse grid: the
-    # violations came from the interpolation itself, which issue 9, item 2 removed —
-    # with γ exact between grid points, the smooth requirement holds in between.)
+    # The requirement has a notch at ω = 0.8 that the coarse grid misses. (A smooth
+    # requirement such as 1.05|T0| would not do: γ is exact between grid points, so it
+    # holds in between and the check finds nothing to add.)
     coarse = np.array([0.05, 1.5, 3.0])
 
     def notched(omega):
@@ -191,7 +190,7 @@ def test_design_round_trips_through_json(tmp_path):
 
 
 def assert_same_design(loaded, design):
-    """Every field of two designs equal, types included (issue 9, item 13)."""
+    """Every field of two designs equal, types included."""
     import dataclasses
 
     import control
@@ -329,7 +328,7 @@ def test_solver_failure_raises_solver_error_with_its_status(monkeypatch):
 
 @pytest.mark.slow
 def test_monte_carlo_validation_on_the_identified_ellipsoid():
-    # Issue 9, item 5: the *default* design (radius factor 2) validates on the
+    # The *default* design (radius factor 2) validates on the
     # identified ellipsoid U(θ̂) whenever it contains θ0. Closed loop with C_id = 0.5;
     # design for |T| ≤ 1.05 |T(θ0)|. Pass fraction must be ≥ α − 3 binomial standard
     # errors over 200 runs.
@@ -401,7 +400,7 @@ def test_stealth_design_information_is_the_stealth_formula():
     assert design.passed
 
 
-# -- issue 9, items 1–2: weights and bounds where the check and the refinement look -----
+# -- weights and bounds where the check and the refinement look -----
 def _landau():
     import control
 

@@ -112,7 +112,7 @@ def test_plot_keeps_lengths_that_cost_nothing():
 
 @pytest.mark.parametrize("measure", [oed.Sensitivity(), oed.ComplementarySensitivity()])
 def test_costless_duration_through_unbounded_worst_cases_case_c1(measure):
-    # Issue 9, item 4: the bisection starts at N = 1, where U is so large that the worst
+    # The bisection starts at N = 1, where U is so large that the worst
     # case is unbounded (some θ ∈ U destabilises the loop) or barely bounded; that is
     # "not validated", never a crash (Dinkelbach used to raise at ζ = 1.00001).
     from casadi_oed.cases import landau, landau_controller

@@ -1,7 +1,7 @@
-"""Diagnosis (seed 8.2): D_adm (Definition 1), the rule (8.3), its rates (8.4)–(8.5).
+"""Diagnosis (Bombois (2013) §8.2): D_adm (Definition 1), the rule (8.3), its rates (8.4)–(8.5).
 
 Cases D1 (Landau loop) and D2 (first-order plant) of
-``casadi_oed/cases/lifetime.py``: the project's own, the seed's examples being
+``casadi_oed/cases/lifetime.py``: the project's own, Bombois (2013)'s examples being
 unpublished.
 """
 

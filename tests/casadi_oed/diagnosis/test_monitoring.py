@@ -1,4 +1,4 @@
-"""Monitoring (seed 8.1): the Harris index against its closed form, variance checks.
+"""Monitoring (Bombois (2013) §8.1): the Harris index against its closed form, variance checks.
 
 Plant y = b z⁻ᵈ u + v with an AR(2) disturbance v = e/A, d = 3 (declared here):
 under minimum-variance control y = F e (F the first d terms of 1/A), so η = 1;

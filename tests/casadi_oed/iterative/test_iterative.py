@@ -1,4 +1,5 @@
-"""Iterative model/controller improvement, seed chapter 9: cost (9.7)–(9.9), problem (9.12),
+"""Iterative model/controller improvement, Bombois (2013), chapter 9: cost (9.7)–(9.9), problem
+(9.12),
 the scheme with and without the receding-horizon redesign."""
 
 from __future__ import annotations
@@ -210,7 +211,7 @@ def test_scheme_runs_the_redesign_and_the_baseline_keeps_its_controller(initial,
     after interval 1, each true T_i within T_max (V_i ≤ γ_i holds here, α = 0.95).
 
     Measured and NOT asserted (benchmarks/bench_iterative.py d2, benchmarks/README.md):
-    on this first-order plant with the seed's objective (9.12) the *true* Σ T_i of the
+    on this first-order plant with Bombois (2013)'s objective (9.12) the *true* Σ T_i of the
     scheme is above the baseline's (40 paired seeds, β_y = 1: +33 % without, +48 % with
     the redesign): γ_i is the α-quantile bound χ²_α(k) λ_max(P_i V'')/2, ≈ 7× the mean
     V_i here, so (9.12) buys excitation (Σ J 0.0030 against the baseline's 0.0015) whose

@@ -1,6 +1,6 @@
-"""Tests of the controller-validation tools (seed 6.2–6.3, issue 3).
+"""Tests of the controller-validation tools (Bombois (2013) §6.2–6.3).
 
-Reference case C2 (cases/README.md) for both worst-case paths; 50 random
+Reference case C2 (docs/cases.rst) for both worst-case paths; 50 random
 problems against each other and against a brute-force search over U; robust
 stability against the closed-loop poles of 10⁴ sampled plants per case; the
 Taylor measure (6.18) against its closed form; the validation report.
@@ -255,7 +255,7 @@ def test_dinkelbach_certificate_and_non_convergence():
 
 
 def test_dinkelbach_stalled_at_rounding_returns_its_bracket_wide_stall_raises():
-    """Issue 9, item 3: on Landau with a 64× larger ellipsoid one frequency used to raise
+    """On Landau with a 64× larger ellipsoid one frequency used to raise
     "did not converge ... ζ = 3852.53, upper bound 3852.53" (gap 8e-12 against 1e-12).
     A bracket narrowed to rounding level is an answer; an open one still raises."""
     c1 = landau()
@@ -454,7 +454,7 @@ def test_ill_posed_loop_through_infinity():
 
 def test_landau_identification_controller_over_an_ellipsoid():
     """C1 (lightly damped, |p| = 0.986) with the project's C_id: both paths agree after
-    whitening (DESIGN.md §5); the stability margin matches brute force."""
+    whitening (docs/conventions.rst, "Numerics"); the stability margin matches brute force."""
     c1 = landau()
     structure = ARX(na=4, nb=2, nk=c1.nk)
     rng = np.random.default_rng(12)
