@@ -1,4 +1,4 @@
-"""Experiment design over input profiles: D/A/E criteria and the least costly form (seed 7, 9).
+"""Experiment design over input profiles: D/A/E criteria and the least costly form (Bombois (2013) chapters 7, 9).
 
 The decision variables are the values of an input profile (the knots of a
 :class:`~casadi_oed.nonlinear.profiles.PiecewiseConstant` or
