@@ -1,4 +1,6 @@
-"""Experiment design over input profiles: D/A/E criteria and the least costly form (Bombois (2013) chapters 7, 9).
+"""Experiment design over input profiles: D/A/E criteria and the least costly form.
+
+Bombois (2013) chapters 7 and 9.
 
 The decision variables are the values of an input profile (the knots of a
 :class:`~casadi_oed.nonlinear.profiles.PiecewiseConstant` or
