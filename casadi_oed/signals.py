@@ -91,7 +91,7 @@ def _register_sequence(order: int, length: int) -> np.ndarray:
 
 
 def prbs(
-    N: int,
+    n_samples: int,
     *,
     band: float = 1.0,
     levels: tuple[float, float] = (-1.0, 1.0),
@@ -101,7 +101,7 @@ def prbs(
 
     Parameters
     ----------
-    N : int
+    n_samples : int
         Number of samples.
     band : float, optional
         Upper band edge as a fraction of Nyquist: each bit is held
@@ -116,7 +116,7 @@ def prbs(
     -------
     numpy.ndarray, shape (N,)
     """
-    n = _length(N)
+    n = _length(n_samples)
     if not (isinstance(band, int | float) and 0.0 < band <= 1.0):
         raise InputError(f"band must be in (0, 1] (fraction of Nyquist), got {band!r}")
     hold = max(1, round(1.0 / band))
@@ -140,14 +140,14 @@ def _band_limited_noise(n: int, band: tuple[float, float], rng: np.random.Genera
 
 
 def random_gaussian(
-    N: int,
+    n_samples: int,
     *,
     band: tuple[float, float] = (0.0, 1.0),
     rms: float = 1.0,
     rng: np.random.Generator | int | None = None,
 ) -> np.ndarray:
     """Gaussian noise with its power in ``band`` (fractions of Nyquist), RMS ``rms``."""
-    n = _length(N)
+    n = _length(n_samples)
     if not (isinstance(rms, int | float) and np.isfinite(rms) and rms > 0):
         raise InputError(f"rms must be finite and > 0, got {rms!r}")
     x = _band_limited_noise(n, _band(band), _generator(rng))
@@ -155,14 +155,14 @@ def random_gaussian(
 
 
 def random_binary(
-    N: int,
+    n_samples: int,
     *,
     band: tuple[float, float] = (0.0, 1.0),
     levels: tuple[float, float] = (-1.0, 1.0),
     rng: np.random.Generator | int | None = None,
 ) -> np.ndarray:
     """A random binary signal: the sign of band-limited Gaussian noise (``idinput`` 'rbs')."""
-    n = _length(N)
+    n = _length(n_samples)
     low, high = _levels(levels)
     x = _band_limited_noise(n, _band(band), _generator(rng))
     return np.where(x >= 0.0, high, low)
@@ -176,7 +176,7 @@ def _schroeder(amplitudes: np.ndarray) -> np.ndarray:
 
 
 def multisine(
-    N: int,
+    n_samples: int,
     frequencies: Any,
     amplitudes: Any = None,
     *,
@@ -189,7 +189,7 @@ def multisine(
 
     Parameters
     ----------
-    N : int
+    n_samples : int
     frequencies : array_like
         ω_i in rad/sample, in [0, π]. For a periodic signal take ω_i = 2π k_i/N.
     amplitudes : array_like, optional
@@ -210,7 +210,7 @@ def multisine(
     -------
     numpy.ndarray, shape (N,)
     """
-    n = _length(N)
+    n = _length(n_samples)
     omega = np.atleast_1d(as_float_array(frequencies, "frequencies", ndim=None)).ravel()
     if omega.size == 0 or np.any((omega < 0) | (omega > np.pi)):
         raise InputError(f"frequencies must be a non-empty set in [0, π] rad/sample, got {omega}")

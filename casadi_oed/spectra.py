@@ -69,7 +69,7 @@ class Spectrum(ABC):
 
     @abstractmethod
     def realize(
-        self, coefficients: Any, N: int, rng: np.random.Generator | int | None = None
+        self, coefficients: Any, n_samples: int, rng: np.random.Generator | int | None = None
     ) -> np.ndarray:
         """A signal r(t), t = 0..N−1, with this spectrum."""
 
@@ -185,28 +185,32 @@ class MASpectrum(Spectrum):
     def realize(
         self,
         coefficients: Any,
-        N: int,
+        n_samples: int,
         rng: np.random.Generator | int | None = None,
         periodic: bool = False,
     ) -> np.ndarray:
         """r = L(q) w with w unit white noise (``periodic=False``), or one period of a
         random-phase multisine whose periodogram equals Φ_r exactly at the N DFT
         frequencies 2πk/N (``periodic=True``)."""
-        if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
-            raise InputError(f"N must be a positive integer, got {N!r}")
+        if (
+            isinstance(n_samples, bool)
+            or not isinstance(n_samples, int | np.integer)
+            or n_samples < 1
+        ):
+            raise InputError(f"N must be a positive integer, got {n_samples!r}")
         generator = _generator(rng)
         if not periodic:
             factor = self.spectral_factor(coefficients)
-            white = generator.standard_normal(N + factor.size - 1)
+            white = generator.standard_normal(n_samples + factor.size - 1)
             return lfilter(factor, [1.0], white)[factor.size - 1 :]
-        omega = 2.0 * np.pi * np.arange(N // 2 + 1) / N
+        omega = 2.0 * np.pi * np.arange(n_samples // 2 + 1) / n_samples
         density = np.clip(self.values(coefficients, omega), 0.0, None)
         phases = generator.uniform(0.0, 2.0 * np.pi, omega.size)
         phases[0] = 0.0
-        if N % 2 == 0:
+        if n_samples % 2 == 0:
             phases[-1] = 0.0
-        spectrum = np.sqrt(N * density) * np.exp(1j * phases)
-        return np.fft.irfft(spectrum, N)
+        spectrum = np.sqrt(n_samples * density) * np.exp(1j * phases)
+        return np.fft.irfft(spectrum, n_samples)
 
 
 class WhiteSpectrum(MASpectrum):
@@ -275,7 +279,7 @@ class MultisineSpectrum(Spectrum):
     def realize(
         self,
         coefficients: Any,
-        N: int,
+        n_samples: int,
         rng: np.random.Generator | int | None = None,
         iterations: int = 300,
     ) -> np.ndarray:
@@ -288,7 +292,9 @@ class MultisineSpectrum(Spectrum):
         ``rng`` is unused (the signal is deterministic) and is
         accepted for a uniform interface.
         """
-        return multisine(N, self.frequencies, self.amplitudes(coefficients), iterations=iterations)
+        return multisine(
+            n_samples, self.frequencies, self.amplitudes(coefficients), iterations=iterations
+        )
 
 
 @dataclass(frozen=True)
@@ -326,10 +332,10 @@ class DesignedSpectrum:
         return self.parametrization.power(self.coefficients)
 
     def realize(
-        self, N: int, rng: np.random.Generator | int | None = None, **options: Any
+        self, n_samples: int, rng: np.random.Generator | int | None = None, **options: Any
     ) -> np.ndarray:
         """A signal r(t), t = 0..N−1, with this spectrum."""
-        return self.parametrization.realize(self.coefficients, N, rng, **options)
+        return self.parametrization.realize(self.coefficients, n_samples, rng, **options)
 
 
 def check_spectrum(spectrum: Any) -> Spectrum:
