@@ -16,8 +16,10 @@ asks for information on the same kinetics the batch-to-batch learning estimates.
 (:class:`~crystallization.plant.TruePlant`, stepped by an :class:`mpc.Simulator`:
 one CVODES call per 60 s hold, from the state the previous one reached) gives S
 with noise; the MPC gets the plant's state (state feedback: the moments and C are
-taken as known, e.g. from a state estimator — a simplification) and the
-preview of S_ref, and returns the next temperature. The input bounds
+taken as known, e.g. from a state estimator — a simplification; the measured
+S then does not enter the prediction) and the preview of S_ref, and returns the
+next temperature. Past the end of the batch the preview is
+:func:`batch_reference`'s: the recipe's final temperature held. The input bounds
 303.15–323.15 K are hard; the metastable zone enters as the soft output bound
 S ≤ S_max = 0.073, the metastable limit at 323.15 K and the smallest one over
 the temperature range (a conservative constant bound, since the MPC's output
@@ -36,7 +38,7 @@ import numpy as np
 
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.experiment import Experiment
-from casadi_oed.nonlinear import NonlinearModel, ODEModel
+from casadi_oed.nonlinear import NonlinearModel, ODEModel, PiecewiseLinear
 from mpc import MPC, InformationConstraint, InformationSettings, MPCSettings, Simulator
 from mpc.dimensions import check_shapes
 
@@ -47,12 +49,15 @@ from .recipe import RecipeSettings
 __all__ = [
     "METASTABLE_SUPERSATURATION",
     "ClosedLoopBatch",
+    "batch_reference",
     "run_closed_loop",
     "sampled_model",
     "tracking_settings",
 ]
 
 SAMPLING_INTERVAL = 60.0
+#: Prediction horizon N_p of :func:`tracking_settings` (samples of 60 s).
+TRACKING_HORIZON = 8
 
 
 def _smallest_metastable_supersaturation() -> float:
@@ -123,7 +128,7 @@ def sampled_model(
     )
 
 
-def tracking_settings(horizon: int = 8) -> MPCSettings:
+def tracking_settings(horizon: int = TRACKING_HORIZON) -> MPCSettings:
     """MPC settings of the supersaturation tracking (weights in units of S = 0.001, 1 K)."""
     return MPCSettings(
         prediction_horizon=horizon,
@@ -136,6 +141,54 @@ def tracking_settings(horizon: int = 8) -> MPCSettings:
         slack_weight=1e6,
         slack_quadratic_weight=1e8,
     )
+
+
+def batch_reference(
+    model: ODEModel, profile: PiecewiseLinear, theta: Any = None, horizon: int = TRACKING_HORIZON
+) -> np.ndarray:
+    """S_ref of a recipe at 60 … 1800 s, then ``horizon`` samples with its last T held.
+
+    Over its last ``horizon`` steps the MPC predicts past the end of the batch.
+    Holding S at its final value there (the MPC pads a short preview so) needs
+    ever faster cooling as the crystals grow: for a learned recipe that ends
+    near 38 °C cooling at 1 K/min, the plan past the batch runs at the
+    1.5 K/min limit into the 30 °C bound, and the optimum gives up the tracking
+    of the batch's last minutes for that unreachable tail (RMS(S − S_ref) 1.2e-3
+    with the learned kinetics, against 1e-5 – 6e-5 on the other recipes). The
+    tail here is what the model predicts with the recipe's final temperature
+    held: reachable by holding T, so the last minutes are tracked like the rest.
+
+    Parameters
+    ----------
+    model : ODEModel
+        The C6 model whose S is the reference.
+    profile : PiecewiseLinear
+        The recipe's temperature profile over 0 … 1800 s.
+    theta : array_like, optional
+        θ of ``model`` (nominal by default).
+    horizon : int
+        Samples past the batch end (the MPC's prediction horizon).
+
+    Returns
+    -------
+    numpy.ndarray, shape (30 + horizon,)
+        The batch's 30 values (as ``model.simulate`` gives them), then the tail.
+    """
+    if not isinstance(profile, PiecewiseLinear):
+        raise InputTypeError(f"profile must be a PiecewiseLinear, got {type(profile).__name__}")
+    if not isinstance(horizon, int) or horizon < 1:
+        raise InputError(f"horizon must be an integer >= 1, got {horizon!r}")
+    row = list(model.output_names).index("S")
+    times = np.arange(SAMPLING_INTERVAL, C6_DURATION + 1e-9, SAMPLING_INTERVAL)
+    batch = model.simulate(profile, times, theta).outputs[:, row]
+    # The recipe's final temperature held past the batch end.
+    end = C6_DURATION + horizon * SAMPLING_INTERVAL
+    held = PiecewiseLinear(
+        np.append(profile.times, end), np.vstack([profile.values, profile.values[-1:]])
+    )
+    after = np.arange(1, horizon + 1) * SAMPLING_INTERVAL + C6_DURATION
+    tail = model.simulate(held, np.concatenate([times, after]), theta).outputs[times.size :, row]
+    return np.concatenate([batch, tail])
 
 
 @dataclass(frozen=True)
@@ -191,13 +244,16 @@ def run_closed_loop(
     requirement: Any = None,
     information_settings: InformationSettings | None = None,
 ) -> ClosedLoopBatch:
-    """One batch of the plant under the MPC tracking ``reference`` (S at 60 … 1800 s).
+    """One batch of the plant under the MPC tracking ``reference`` (S from 60 s on).
 
     Parameters
     ----------
     model : ODEModel
         The C6 model of the MPC (its θ the kinetics, e.g. the learned ones).
-    reference : array_like, shape (30,)
+    reference : array_like, shape (30,) or (30 + k,)
+        S_ref at 60 … 1800 s; values past 1800 s are the preview the MPC's
+        horizon sees beyond the batch (:func:`batch_reference`; without them
+        the MPC holds the last value).
     rng : numpy.random.Generator
         Noise of the measured S.
     plant : TruePlant, optional
@@ -220,8 +276,8 @@ def run_closed_loop(
     plant = plant or TruePlant()
     times = np.arange(SAMPLING_INTERVAL, C6_DURATION + 1e-9, SAMPLING_INTERVAL)
     reference = np.asarray(reference, dtype=float).ravel()
-    if reference.size != times.size:
-        raise InputError(f"reference must hold {times.size} values, got {reference.size}")
+    if reference.size < times.size:
+        raise InputError(f"reference must hold at least {times.size} values, got {reference.size}")
     sampled = sampled_model(model)
     theta = model.check_theta(theta)
     information = None
@@ -255,7 +311,13 @@ def run_closed_loop(
         supersaturation.append(measured)
         state = np.concatenate([simulator.state / scale, [u]])
     return _batch(
-        times, temperatures, supersaturation, reference, solve_times, failures, information
+        times,
+        temperatures,
+        supersaturation,
+        reference[: times.size],
+        solve_times,
+        failures,
+        information,
     )
 
 

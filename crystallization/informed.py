@@ -482,7 +482,8 @@ def informed_study(
     plain_information : array_like
         Its window information at θ (the MPC's convention, :class:`mpc.InformationTracker`).
     reference : array_like
-        S_ref at 60 … 1800 s.
+        S_ref at 60 … 1800 s, optionally followed by the preview past the batch
+        end (:func:`~crystallization.closed_loop.batch_reference`).
     rng : numpy.random.Generator
     prior : Prior
         Of the Monte Carlo refits (9.1).

@@ -39,7 +39,9 @@ from mpc import InformationTracker
 from .batches import LearningResult, batch_to_batch
 from .closed_loop import (
     METASTABLE_SUPERSATURATION,
+    TRACKING_HORIZON,
     ClosedLoopBatch,
+    batch_reference,
     run_closed_loop,
     sampled_model,
 )
@@ -57,7 +59,7 @@ from .ilc import ILCResult, run_ilc, tracking_error
 from .informed import InformedStudy, informed_study
 from .model import c6b_model
 from .plant import TruePlant, learning_model, nominal_prior
-from .recipe import PATH_INTERVAL, Recipe, RecipeOptimizer, RecipeSettings, recipe_quality
+from .recipe import Recipe, RecipeOptimizer, RecipeSettings, recipe_quality
 from .report import (
     format_table,
     informed_report,
@@ -201,15 +203,17 @@ def closed_loop_step(
     """NMPC with the nominal and the learned kinetics; with ``informed``, the informed batch."""
     model, plant = case.model, case.plant
     last = learning.records[-1]
-    times = np.arange(PATH_INTERVAL, 1800.0 + 1e-9, PATH_INTERVAL)
-    row = list(model.output_names).index("S")
-    reference = model.simulate(last.recipe.profile, times, last.theta).outputs[:, row]
+    # S_ref over the batch, then the recipe's last temperature held over the
+    # horizon past its end (batch_reference: a held S_ref there is unreachable
+    # for a recipe that ends cold and fast).
+    preview = batch_reference(model, last.recipe.profile, last.theta)
+    reference = preview[: preview.size - TRACKING_HORIZON]
     # What the learned recipe's open loop achieves against the same reference.
     open_loop = tracking_error(plant, last.recipe.profile, reference)
     runs = {
-        _NOMINAL_RUN: run_closed_loop(model, reference, rng=rng, plant=plant),
+        _NOMINAL_RUN: run_closed_loop(model, preview, rng=rng, plant=plant),
         _LEARNED_RUN: run_closed_loop(
-            model, reference, rng=rng, plant=plant, theta=learning.final.theta
+            model, preview, rng=rng, plant=plant, theta=learning.final.theta
         ),
     }
     study = None
@@ -223,7 +227,7 @@ def closed_loop_step(
             model,
             plain,
             _information_requirement(model, plain, 1.0, 1e-3, learning.final.theta),
-            reference,
+            preview,
             rng=rng,
             prior=nominal_prior(model),
             theta=learning.final.theta,
@@ -312,13 +316,17 @@ def _batch_criteria(
             f"ILC gap {100 * ilc.gaps[-1]:.2f} % vs learning {100 * learning.gaps[-1]:.2f} % "
             "at the last batch",
         ),
+        # A target, not a probability: it holds on every learned recipe (the error
+        # × 0.20–0.40 of the open loop's over the demo's seeds 0–9, the larger
+        # factors where the nominal model's S bias meets the 1.5 K/min limit).
         Criterion(
-            "NMPC with the nominal kinetics cuts the S error of the kinetic mismatch, "
-            "within S_max and the rate limit",
+            "NMPC with the nominal kinetics at least halves the S error of the kinetic "
+            "mismatch, within S_max and the rate limit",
             nominal_run.tracking_error < 0.5 * ilc.tracking_errors[0]
             and nominal_run.max_supersaturation <= METASTABLE_SUPERSATURATION
             and nominal_run.max_cooling_rate <= case.settings.max_cooling_rate,
-            f"RMS(S − S_ref) {nominal_run.tracking_error:.2e} (nominal kinetics), "
+            f"RMS(S − S_ref) {nominal_run.tracking_error:.2e} (nominal kinetics, "
+            f"× {nominal_run.tracking_error / ilc.tracking_errors[0]:.2f}), "
             f"{closed_loop.runs[_LEARNED_RUN].tracking_error:.2e} (learned) vs open loop "
             f"{ilc.tracking_errors[0]:.2e} (nominal recipe against its own prediction); max S "
             f"{nominal_run.max_supersaturation:.4f} ≤ {METASTABLE_SUPERSATURATION:.4f}; max "

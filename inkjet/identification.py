@@ -25,9 +25,10 @@ raises NotInformativeError, and its Gauss–Newton from the IV start stops with
 "no decrease" on many of these records. We therefore identify on every 8th
 sample (Ts_id = 0.8 µs, input averaged over the block), start from a
 trust-region least-squares fit of the same criterion, let ``identify``
-finish (covariance (6.7)), and map the model to Ts = 0.1 µs through its
-zero-order-hold equivalent (:func:`to_fast_rate`), the covariance by the delta
-method. The validation fit is computed at 10 MHz on the fast model.
+finish (covariance (6.7), up to :data:`MAX_ITERATIONS` iterations), and map
+the model to Ts = 0.1 µs through its zero-order-hold equivalent
+(:func:`to_fast_rate`), the covariance by the delta method. The validation fit
+is computed at 10 MHz on the fast model.
 """
 
 from __future__ import annotations
@@ -55,12 +56,22 @@ __all__ = [
 MODEL_ORDER = 6
 DECIMATION = 8
 """Identification runs on every 8th sample (Ts_id = 0.8 µs), see the module docstring."""
-_SETTINGS = oed.IdentificationSettings(informativity_tolerance=1e-13)
+MAX_ITERATIONS = 300
+"""Gauss–Newton iterations of :func:`casadi_oed.identify` from the trust-region start.
+
+It converges in 1–25 on almost every record; on a few it crawls along a flat
+valley of the OE(6, 6) criterion from a start already at its minimum (105
+iterations on one 20 kHz cross-talk record, the cost unchanged to 5 digits).
+Stopping at 100 there sent the record to the next decimation (Ts_id = 1.0 µs),
+whose model fits fresh data two points worse (94.9 % against 97.1 %)."""
+_SETTINGS = oed.IdentificationSettings(max_iterations=MAX_ITERATIONS, informativity_tolerance=1e-13)
 NOISE_STD = 3e-4
 """PAINT noise [bar/µs], both sensors; ASSUMED: 0.03 % of the ≈ 1 bar/µs peak of the
-direct signal, "small" as in seed Sec. 10.2 (model uncertainty negligible). The
-cross-talk signal is ≈ 12 % of the direct one, so at 1e-3 its NRMSE fit on fresh
-data is capped near 92 % by the noise alone; at 3e-4 the cap is ≈ 97 %."""
+direct signal, "small" as in Bombois (2013) §10.2 (model uncertainty negligible). The
+cross-talk signal is ≈ 12 % of the direct one; at 3e-4 the noise alone caps its
+NRMSE fit on fresh data at ≈ 99.4 % (G_d: 99.9 %). The ≈ 97 % both models reach
+is the error of the linear OE(6, 6) model of the nonlinear channel: the same
+fit on noise-free validation data, and no higher from a record twice as long."""
 
 
 def simulate_model(numerator: np.ndarray, denominator: np.ndarray, u: np.ndarray) -> np.ndarray:

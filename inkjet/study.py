@@ -318,6 +318,9 @@ def _identification_criteria(identification: Identification) -> list[Criterion]:
         identification.cross_fits,
         identification.contained,
     )
+    # Targets, not probabilities: the validation fits are 95.9–97.5 % (G_d) and
+    # 96.4–97.5 % (G_c) over the demo's seeds 0–9, limited by the linear model's
+    # error on the nonlinear channel, not by the noise (inkjet.identification.NOISE_STD).
     return [
         Criterion("fit G_d >= 95%", min(direct) >= 95, f"min {min(direct):.1f}%"),
         Criterion("fit G_c >= 95%", min(cross) >= 95, f"min {min(cross):.1f}%"),

@@ -16,6 +16,8 @@ from crystallization import c6_linear_cooling
 from crystallization.batches import batch_to_batch
 from crystallization.closed_loop import (
     METASTABLE_SUPERSATURATION,
+    TRACKING_HORIZON,
+    batch_reference,
     run_closed_loop,
     sampled_model,
 )
@@ -240,3 +242,35 @@ def test_crystallization_demo_step_is_registered():
     steps = available_steps()
     assert "crystallization" in steps
     assert steps["crystallization"].run.__module__ == "crystallization.main"
+
+
+def test_batch_reference_tail_lets_the_mpc_track_a_recipe_that_ends_cold(model):
+    # A learned recipe that ends near 38 °C cooling at 1 K/min: with S_ref held
+    # past the batch end the MPC's horizon runs into the 30 °C bound and gives up
+    # the last minutes; with the recipe's final T held there it tracks them.
+    plant = TruePlant()
+    truth = plant.theta(model)
+    rates = [0, 0, 0, -0.060, -0.137, -0.204, -0.355, -0.624, -0.898, -1.017]
+    profile = cooling_profile(rates)
+    reference = batch_reference(model, profile, truth)
+    assert reference.shape == (TIMES.size + TRACKING_HORIZON,)
+    np.testing.assert_array_equal(
+        reference[: TIMES.size], model.simulate(profile, TIMES, truth).outputs[:, 2]
+    )
+    # Holding T lets the crystals grow the supersaturation down: the tail falls.
+    assert np.all(np.diff(reference[TIMES.size - 1 :]) < 0)
+    held_s = run_closed_loop(
+        model, reference[: TIMES.size], rng=np.random.default_rng(0), plant=plant, theta=truth
+    )
+    held_t = run_closed_loop(
+        model, reference, rng=np.random.default_rng(0), plant=plant, theta=truth
+    )
+    assert held_t.failures == 0 and held_s.failures == 0
+    np.testing.assert_array_equal(held_t.reference, reference[: TIMES.size])
+    assert held_t.tracking_error < 2e-4 < 5e-4 < held_s.tracking_error
+    with pytest.raises(InputError, match="horizon"):
+        batch_reference(model, profile, truth, horizon=0)
+    with pytest.raises(InputTypeError, match="profile"):
+        batch_reference(model, PiecewiseConstant(np.array([0.0, 1800.0]), [320.0]), truth)
+    with pytest.raises(InputError, match="at least 30"):
+        run_closed_loop(model, reference[:29], rng=np.random.default_rng(0), plant=plant)
