@@ -48,6 +48,7 @@ from .recipe import RecipeSettings
 
 __all__ = [
     "METASTABLE_SUPERSATURATION",
+    "TRACKING_HORIZON",
     "ClosedLoopBatch",
     "batch_reference",
     "run_closed_loop",

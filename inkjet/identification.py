@@ -47,6 +47,7 @@ from .pulse import STANDARD_PULSE, pulse_length, pulse_train
 from .simulator import SAMPLING_TIME_US, Printhead
 
 __all__ = [
+    "MAX_ITERATIONS",
     "ChannelModels",
     "identify_at",
     "identify_sweep",
