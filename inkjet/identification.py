@@ -1,10 +1,10 @@
-"""Identification of G_d and G_c and the DoD model set D_DoD (seed Sec. 10.2).
+"""Identification of G_d and G_c and the DoD model set D_DoD (Bombois (2013) §10.2).
 
 Per DoD frequency f, channel n of a three-channel head jets a train of standard
 pulses at the mean rate f, with random start times (inside the free time of
 each period) and amplitudes (± 15 %): the operating point (mean refill) is the
 one of a periodic train, but the spectrum is filled between the harmonics of f
-(a strictly periodic train, seed footnote 2, is informative only at them, too
+(a strictly periodic train, Bombois (2013), footnote 2, is informative only at them, too
 sparse above 50 kHz to locate a first resonance near 72 kHz). The record starts
 from a channel at rest with the refill at its operating value (found by a
 warm-up run). The PAINT signals y_n and y_{n+1}, with white measurement noise,
@@ -409,7 +409,7 @@ def identify_sweep(
     rng: np.random.Generator,
     **experiment: Any,
 ) -> tuple[list[ChannelModels], ModelSet]:
-    """Identify G_d, G_c at every DoD frequency and build D_DoD (seed Sec. 10.2)."""
+    """Identify G_d, G_c at every DoD frequency and build D_DoD (Bombois (2013) §10.2)."""
     frequencies = np.asarray(dod_frequencies, dtype=float)
     if frequencies.ndim != 1 or frequencies.size < 2:
         raise InputError("dod_frequencies must list at least two frequencies [kHz]")
