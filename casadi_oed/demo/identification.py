@@ -18,6 +18,7 @@ from ..cases.landau import (
     landau_controller_margins,
     landau_plant,
 )
+from ..criteria import Criterion, format_summary
 from ..experiment import Dataset, Experiment, Plant, simulate
 from ..identification import identify
 from ..information import information_matrix
@@ -138,9 +139,20 @@ def identification_step(run: DemoRun) -> dict[str, Any]:
     inside = bool(ellipsoid.contains(plant.theta))
     run.estimate = estimate
     return {
-        "summary": (
-            f"theta0 in U: {inside}; residuals white: {residuals.white}, "
-            f"independent of u: {residuals.independent}"
+        "summary": format_summary(
+            [
+                Criterion("theta0 in U", inside, "probability 0.95, ellipsoid (6.8)"),
+                Criterion(
+                    "residuals white",
+                    bool(residuals.white),
+                    f"probability {residuals.alpha:g}, the test level",
+                ),
+                Criterion(
+                    "residuals independent of u",
+                    bool(residuals.independent),
+                    f"probability {residuals.alpha:g}, the test level",
+                ),
+            ]
         ),
         "theta": estimate.theta.tolist(),
         "standard_deviation": np.sqrt(np.diag(estimate.covariance)).tolist(),

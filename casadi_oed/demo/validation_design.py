@@ -21,6 +21,7 @@ from ..cases.landau import (
     landau_controller,
 )
 from ..control_design import pid_for_model
+from ..criteria import Criterion, format_summary
 from ..design import Design, least_costly_design
 from ..design.constraints import ExcitationCost, RobustPerformanceConstraint
 from ..design.duration import cost_versus_duration, duration_to_match
@@ -106,11 +107,19 @@ def validation_step(run: DemoRun) -> dict[str, Any]:
     run.controller = controller
     hz = report.worst_frequency / (2 * np.pi * LANDAU_SAMPLING_TIME)
     return {
-        "summary": (
-            f"C(θ̂) robustly stable over D: {'pass' if report.stable else 'FAIL'}; "
-            f"worst-case |S| ≤ γ = 1.1·max|S(θ̂)|: "
-            f"{'pass' if report.worst_ratio <= 1 else 'FAIL'} (J_WC/γ = {report.worst_ratio:.3f} "
-            f"at {hz:.2f} Hz)"
+        "summary": format_summary(
+            [
+                Criterion(
+                    "C(θ̂) robustly stable over D",
+                    bool(report.stable),
+                    "every θ of the identified 95 % region",
+                ),
+                Criterion(
+                    "worst-case |S| ≤ γ = 1.1·max|S(θ̂)|",
+                    bool(report.worst_ratio <= 1),
+                    f"J_WC/γ = {report.worst_ratio:.3f} at {hz:.2f} Hz",
+                ),
+            ]
         ),
         "controller": {
             "numerator_z_inverse": tf_to_polynomials(controller)[0].tolist(),
@@ -174,11 +183,22 @@ def design_step(run: DemoRun) -> dict[str, Any]:
     both_hold = shaped.passed and white.passed
     length_ratio = matching_n / DESIGN_LENGTH
     return {
-        "summary": (
-            f"N=500, cost = power of y_r + u_r: both designs hold |S| ≤ γ on the dense check: "
-            f"{'pass' if both_hold else 'FAIL'}; white costs {ratio:.2f}x the shaped spectrum "
-            f"(r power {white.power:.2f} vs {shaped.power:.2f}); white needs N={matching_n} "
-            f"({length_ratio:.2f}x) to be as cheap (Bombois (2013), Fig. 7.2: about 2x)"
+        "summary": "N=500, cost = power of y_r + u_r: "
+        + format_summary(
+            [
+                Criterion(
+                    "both designs hold |S| ≤ γ on the dense check",
+                    bool(both_hold),
+                    "every design is checked a posteriori",
+                ),
+                Criterion(
+                    "white against shaped",
+                    None,
+                    f"white costs {ratio:.2f}x the shaped spectrum (r power {white.power:.2f} "
+                    f"vs {shaped.power:.2f}); white needs N={matching_n} ({length_ratio:.2f}x) "
+                    "to be as cheap (Bombois (2013), Fig. 7.2: about 2x)",
+                ),
+            ]
         ),
         "gamma": gamma,
         "measure": requirement_measure().to_dict(),
