@@ -73,12 +73,13 @@ class ParametricModel(ABC):
 
     @property
     def n_inputs(self) -> int:
-        """Number of inputs u (1: single-input)."""
+        """Number of inputs u (1: the polynomial structures and the CasADi predictors
+        take one input u(t))."""
         return 1
 
     @property
     def n_outputs(self) -> int:
-        """Number of outputs y (1: single-output)."""
+        """Number of outputs y (1: y = G u + H e, one predicted ŷ(t | t−1))."""
         return 1
 
     @property

@@ -121,16 +121,6 @@ class PolynomialStructure(ParametricModel):
         return self.na + self.nb + self.nc + self.nd + self.nf
 
     @property
-    def n_inputs(self) -> int:
-        """1: G(z, θ) has one input u."""
-        return 1
-
-    @property
-    def n_outputs(self) -> int:
-        """1: y = G u + H e is one output."""
-        return 1
-
-    @property
     def parameter_names(self) -> list[str]:
         """Names of the parameters in θ order, e.g. ``["a1", "a2", "b1", "b2"]``."""
         names = []

@@ -87,16 +87,6 @@ class PredictionModel(ParametricModel):
         """The θ the model holds (:attr:`theta`)."""
         return self.theta
 
-    @property
-    def n_inputs(self) -> int:
-        """1: the predictors take one input u(t) (a CasADi scalar)."""
-        return 1
-
-    @property
-    def n_outputs(self) -> int:
-        """1: the predictors predict one output ŷ(t | t−1)."""
-        return 1
-
     @abstractmethod
     def update(self, z: Any, y: Any, u: Any, theta: Any) -> Any:
         """z(t+1) = f(z(t), y(t), u(t), θ) (CasADi-compatible)."""
