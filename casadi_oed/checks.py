@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Callable, Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -10,12 +13,19 @@ from .errors import DimensionError, InputError, InputTypeError
 
 __all__ = [
     "as_count",
+    "as_flag",
     "as_float_array",
     "as_frequencies",
     "as_number",
     "as_sequence",
+    "check_fields",
+    "check_keys",
     "check_positive_definite",
+    "count",
+    "flag",
     "inverse_of_positive_definite",
+    "number",
+    "optional",
 ]
 
 
@@ -183,3 +193,95 @@ def inverse_of_positive_definite(matrix: Any, name: str) -> np.ndarray:
     matrix = check_positive_definite(matrix, name)
     inverse = np.linalg.inv(matrix)
     return 0.5 * (inverse + inverse.T)
+
+
+def as_flag(value: Any, name: str) -> bool:
+    """A boolean (Python or numpy ``bool``), or an error naming ``name``.
+
+    Text is refused even when it reads like a flag: ``"no"`` is truthy in Python,
+    so accepting strings would turn a switched-off option on.
+    """
+    if not isinstance(value, bool | np.bool_):
+        raise InputTypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+    return bool(value)
+
+
+def check_keys(mapping: Any, name: str, allowed: Any) -> dict[str, Any]:
+    """A dict whose keys are all in ``allowed``, or an error naming the unknown ones.
+
+    A misspelt key would otherwise be ignored and the default silently used; the
+    message suggests the closest allowed key.
+    """
+    if not isinstance(mapping, Mapping):
+        raise InputTypeError(f"{name} must be a dict, got {type(mapping).__name__} {mapping!r}")
+    allowed = list(allowed)
+    for key in mapping:
+        if not isinstance(key, str):
+            raise InputTypeError(f"{name} keys must be text, got {type(key).__name__} {key!r}")
+    unknown = [key for key in mapping if key not in allowed]
+    if unknown:
+        hints = []
+        for key in unknown:
+            close = difflib.get_close_matches(key, allowed, n=1)
+            hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        raise InputError(
+            f"{name} has unknown key(s) {', '.join(hints)}; "
+            f"allowed: {', '.join(map(repr, allowed))}"
+        )
+    return dict(mapping)
+
+
+Rule = Callable[[Any, str], Any]
+
+
+def number(
+    *,
+    lower: float | None = None,
+    upper: float | None = None,
+    lower_open: bool = False,
+    upper_open: bool = False,
+) -> Rule:
+    """A field rule for :func:`check_fields`: a finite real number in the given range."""
+    return partial(
+        as_number, lower=lower, upper=upper, lower_open=lower_open, upper_open=upper_open
+    )
+
+
+def count(minimum: int = 0) -> Rule:
+    """A field rule for :func:`check_fields`: an integer >= ``minimum``."""
+    return lambda value, name: as_count(value, name, minimum)
+
+
+def flag() -> Rule:
+    """A field rule for :func:`check_fields`: ``True`` or ``False``."""
+    return as_flag
+
+
+def optional(rule: Rule) -> Rule:
+    """A field rule that also accepts ``None`` (kept as ``None``)."""
+    return lambda value, name: None if value is None else rule(value, name)
+
+
+def check_fields(instance: Any, rules: Mapping[str, Rule]) -> None:
+    """Check (and normalise) fields of a (frozen) dataclass in ``__post_init__``.
+
+    Each rule is called as ``rule(value, field_name)`` and its result stored back,
+    so ``np.float64(2)`` becomes ``2.0`` and ``np.int64(3)`` becomes ``3``.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Settings:
+    ...     tolerance: float = 1e-8
+    ...     max_iterations: int = 100
+    ...     def __post_init__(self):
+    ...         check_fields(self, {"tolerance": number(lower=0, lower_open=True),
+    ...                             "max_iterations": count(1)})
+    >>> Settings(max_iterations=0)
+    Traceback (most recent call last):
+    ...
+    casadi_oed.errors.InputError: max_iterations must be an integer >= 1, got 0
+    """
+    for name, rule in rules.items():
+        object.__setattr__(instance, name, rule(getattr(instance, name), name))
