@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
+import functools
 from collections.abc import Callable, Mapping
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ __all__ = [
     "count",
     "flag",
     "inverse_of_positive_definite",
+    "known_fields",
     "number",
     "optional",
 ]
@@ -242,7 +244,7 @@ def number(
     upper_open: bool = False,
 ) -> Rule:
     """A field rule for :func:`check_fields`: a finite real number in the given range."""
-    return partial(
+    return functools.partial(
         as_number, lower=lower, upper=upper, lower_open=lower_open, upper_open=upper_open
     )
 
@@ -285,3 +287,44 @@ def check_fields(instance: Any, rules: Mapping[str, Rule]) -> None:
     """
     for name, rule in rules.items():
         object.__setattr__(instance, name, rule(getattr(instance, name), name))
+
+
+def known_fields(cls: type) -> type:
+    """Class decorator (above ``@dataclass``): a misspelt keyword names the field it missed.
+
+    Python's own message for an unexpected keyword is a bare ``TypeError``; this
+    raises :class:`InputTypeError` listing the fields and the closest one.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @known_fields
+    ... @dataclass(frozen=True)
+    ... class Options:
+    ...     horizon: int = 10
+    >>> Options(horizn=5)
+    Traceback (most recent call last):
+    ...
+    casadi_oed.errors.InputTypeError: Options got unknown keyword 'horizn' (did you mean ...
+    """
+    names = [field.name for field in dataclasses.fields(cls) if field.init]
+    original = cls.__init__
+
+    @functools.wraps(original)
+    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+        for key in kwargs:
+            if key not in names:
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise InputTypeError(
+                    f"{cls.__name__} got unknown keyword {key!r}{hint}; "
+                    f"fields: {', '.join(map(repr, names))}"
+                )
+        if len(args) > len(names):
+            raise InputTypeError(
+                f"{cls.__name__} takes at most {len(names)} positional arguments, got {len(args)}"
+            )
+        original(self, *args, **kwargs)
+
+    cls.__init__ = __init__  # type: ignore[method-assign]
+    return cls

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from casadi_oed import checks
-from casadi_oed.checks import as_flag, check_fields, check_keys, count, number, optional
+from casadi_oed.checks import (
+    as_flag,
+    check_fields,
+    check_keys,
+    count,
+    known_fields,
+    number,
+    optional,
+)
 from casadi_oed.errors import InputError, InputTypeError
 
 
@@ -80,3 +88,18 @@ def test_check_fields_normalises_numpy_scalars():
 def test_check_fields_names_the_bad_field(changes, error, words):
     with pytest.raises(error, match=words):
         _Settings(**changes)
+
+
+@known_fields
+@dataclass(frozen=True)
+class _Options:
+    horizon: int = 10
+    weight: float = 1.0
+
+
+def test_known_fields_names_a_misspelt_keyword():
+    with pytest.raises(InputTypeError, match=r"_Options got unknown keyword 'horizn'.*'horizon'"):
+        _Options(horizn=5)
+    with pytest.raises(InputTypeError, match="at most 2 positional"):
+        _Options(1, 2.0, 3)
+    assert _Options(5, weight=2.0) == _Options(horizon=5, weight=2.0)
