@@ -16,7 +16,7 @@ P = (Σ ψψᵀ/σ_e² + P_p⁻¹)⁻¹.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -432,27 +432,28 @@ def identify(
         message = str(error).rsplit(": ", 1)[0] + ": " + described
         raise NotInformativeError(message, directions, error.parameter_names, theta) from None
     with np.errstate(over="ignore", under="ignore"):
-        covariance = estimate.covariance * np.outer(scale, scale)
-        information = estimate.information / np.outer(scale, scale)
-        sigma2 = estimate.noise_variance * s_y * s_y
+        covariance = estimate["covariance"] * np.outer(scale, scale)
+        information = estimate["information"] / np.outer(scale, scale)
+        sigma2 = estimate["noise_variance"] * s_y * s_y
     # (σ̂² below the smallest normal float is an underflow: digits, then the value, are lost.)
-    underflow = estimate.noise_variance > 0 and sigma2 < np.finfo(float).tiny
+    underflow = estimate["noise_variance"] > 0 and sigma2 < np.finfo(float).tiny
     finite = np.all(np.isfinite(covariance)) and np.all(np.isfinite(information))
     if underflow or not (np.isfinite(sigma2) and finite):
         raise InputError(
             f"data are too large or too small for float64: with max|data.y| = "
             f"{np.max(np.abs(y)):.3g} and max|data.u| = {np.max(np.abs(u)):.3g} the noise "
-            f"variance ({estimate.noise_variance:.3g} x {s_y:.3g}^2) or the covariance "
+            f"variance ({estimate['noise_variance']:.3g} x {s_y:.3g}^2) or the covariance "
             "over- or underflows; rescale data.u and data.y (change their units)"
         )
-    metadata = dict(estimate.metadata, criterion=sigma2)
-    return replace(
-        estimate,
-        theta=estimate.theta * scale,
+    return Estimate(
+        structure=structure,
+        theta=estimate["theta"] * scale,
         covariance=covariance,
-        information=information,
         noise_variance=sigma2,
-        metadata=metadata,
+        n_samples=n,
+        iterations=estimate["iterations"],
+        information=information,
+        metadata=dict(estimate["metadata"], criterion=sigma2),
         sampling_time=data.sampling_time,
     )
 
@@ -478,8 +479,8 @@ def _identify_scaled(
     noise_variance: float | None,
     theta_init: np.ndarray | None,
     settings: IdentificationSettings,
-) -> Estimate:
-    """The estimate on (scaled) records; the body of :func:`identify`."""
+) -> dict[str, Any]:
+    """The estimate on (scaled) records, as the fields of an :class:`Estimate`."""
     from .initialisation import initial_estimate
 
     structure = records.structure
@@ -494,7 +495,7 @@ def _identify_scaled(
         if not structure.predictor_is_stable(theta):
             raise InputError("theta_init gives an unstable predictor (roots of C or F outside)")
     theta, iterations, eps, psi = gauss_newton(records, theta, prior, noise_variance, settings)
-    gram = psi.T @ psi
+    gram = psi @ psi.T
     sigma2 = max(float(eps @ eps) / n, 1e-32 * float(y @ y) / n)
     weight = noise_variance if noise_variance is not None else sigma2
     information = gram / weight if prior is None else gram / weight + prior.information
@@ -503,9 +504,9 @@ def _identify_scaled(
     # at t = 0 and makes a sinusoid or a constant look informative (λmin/λmax
     # ~1e-3..1e-6), while the spectrum of such data only carries 2 (or 1) directions.
     start = steady_state_start(structure, theta)
-    steady = psi[records.steady_rows(start)]
-    if steady.shape[0] >= MIN_STEADY_FACTOR * k:
-        steady_information = (steady.T @ steady) * (n / steady.shape[0]) / weight
+    steady_gram, steady_count = records.steady_gram(psi, start)
+    if steady_count >= MIN_STEADY_FACTOR * k:
+        steady_information = steady_gram * (n / steady_count) / weight
         if prior is not None:
             steady_information = steady_information + prior.information
         where = f"in steady state (samples t >= {start} of {n}, after the predictor's start-up" + (
@@ -516,22 +517,20 @@ def _identify_scaled(
     check_informative(structure, steady_information, theta, settings.informativity_tolerance, where)
     check_informative(structure, information, theta, settings.informativity_tolerance)
     covariance = np.linalg.inv(information)
-    return Estimate(
-        structure=structure,
-        theta=theta,
-        covariance=0.5 * (covariance + covariance.T),
-        noise_variance=sigma2,
-        n_samples=n,
-        iterations=iterations,
-        information=0.5 * (information + information.T),
-        metadata={
+    return {
+        "theta": theta,
+        "covariance": 0.5 * (covariance + covariance.T),
+        "noise_variance": sigma2,
+        "iterations": iterations,
+        "information": 0.5 * (information + information.T),
+        "metadata": {
             "criterion": sigma2,
             "prior": prior is not None,
             "steady_start": start,
             # MATLAB's "fit to estimation data (prediction focus)": 1-step NRMSE fit.
             "fit_percent": _prediction_fit(y, eps),
         },
-    )
+    }
 
 
 def _prediction_fit(y: np.ndarray, eps: np.ndarray) -> float | None:

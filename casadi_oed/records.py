@@ -6,18 +6,24 @@ squared prediction errors of each record, each predictor started at rest at the
 record's first sample, so that no error is computed across the seam between
 two records. Their gradients ψ(t, θ) stack the same way, and the information
 Σ ψψᵀ/σ² (6.7) is the sum of the records' informations.
+
+The search filters all records at once: they are the rows of one array, each
+record right-aligned behind zeros up to the longest one (:attr:`Records.padded`).
+A predictor at rest fed with zeros stays at rest, so each record's ε and ψ are
+those of the record alone and the padding contributes exact zeros to every sum.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
 from .errors import SolverError
 from .experiment import Dataset
-from .structures import PolynomialStructure
+from .structures import PolynomialStructure, filter_errors, predictor_radius
 
 __all__ = ["Records", "gauss_newton", "regularised_criterion"]
 
@@ -44,7 +50,9 @@ class Records:
         return cls(structure, tuple(p.u for p in parts), tuple(p.y for p in parts))
 
     def scaled(self, input_scale: float, output_scale: float) -> Records:
-        """Records of u / input_scale, y / output_scale."""
+        """Records of u / input_scale, y / output_scale (the same arrays for scales of 1)."""
+        if input_scale == 1.0 and output_scale == 1.0:
+            return self
         return Records(
             self.structure,
             tuple(u / input_scale for u in self.inputs),
@@ -59,42 +67,87 @@ class Records:
     @property
     def u(self) -> np.ndarray:
         """All inputs end to end."""
-        return np.concatenate(self.inputs)
+        return self.inputs[0] if len(self.inputs) == 1 else np.concatenate(self.inputs)
 
     @property
     def y(self) -> np.ndarray:
         """All outputs end to end."""
-        return np.concatenate(self.outputs)
+        return self.outputs[0] if len(self.outputs) == 1 else np.concatenate(self.outputs)
+
+    @cached_property
+    def padded(self) -> tuple[np.ndarray, np.ndarray]:
+        """u and y with one record per row, right-aligned behind zeros (1-D for one record)."""
+        if len(self.inputs) == 1:
+            return self.inputs[0], self.outputs[0]
+        length = max(u.size for u in self.inputs)
+        u = np.zeros((len(self.inputs), length))
+        y = np.zeros_like(u)
+        for row, (u_part, y_part) in enumerate(zip(self.inputs, self.outputs, strict=True)):
+            u[row, length - u_part.size :] = u_part
+            y[row, length - y_part.size :] = y_part
+        return u, y
+
+    def padded_errors(
+        self, polys: dict[str, np.ndarray], gradient: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """ε (shape (M,)) and ψ as rows (shape (k, M)) on :attr:`padded`, M ≥ N.
+
+        ``polys`` are the structure's checked polynomials at θ. The padding gives
+        zero entries of ε and zero columns of ψ, so sums over them are the sums
+        over the records.
+        """
+        u, y = self.padded
+        eps, psi = filter_errors(self.structure, polys, u, y, gradient)
+        if psi is None:
+            return eps.reshape(-1), None
+        return eps.reshape(-1), psi.reshape(psi.shape[0], -1)
+
+    def _compact(self, values: np.ndarray) -> np.ndarray:
+        """The entries (last axis) of a padded array that belong to the records, end to end."""
+        if len(self.inputs) == 1:
+            return values
+        length = self.padded[0].shape[-1]
+        rows = values.reshape(*values.shape[:-1], len(self.inputs), length)
+        return np.concatenate(
+            [rows[..., i, length - u.size :] for i, u in enumerate(self.inputs)], axis=-1
+        )
 
     def errors(self, theta: np.ndarray) -> np.ndarray:
         """ε(t, θ) of every record, end to end."""
-        return np.concatenate(
-            [
-                self.structure.prediction_error(theta, u, y)
-                for u, y in zip(self.inputs, self.outputs, strict=True)
-            ]
-        )
+        polys = self.structure.polynomials(theta)
+        return self._compact(self.padded_errors(polys, gradient=False)[0])
 
     def errors_and_gradients(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """ε and ψ = −∂ε/∂θ of every record, stacked."""
-        parts = [
-            self.structure.prediction_error_and_gradient(theta, u, y)
-            for u, y in zip(self.inputs, self.outputs, strict=True)
-        ]
-        return np.concatenate([p[0] for p in parts]), np.vstack([p[1] for p in parts])
+        """ε and ψ = −∂ε/∂θ (shape (N, k)) of every record, stacked."""
+        eps, psi = self.padded_errors(self.structure.polynomials(theta))
+        return self._compact(eps), self._compact(psi).T
 
-    def steady_rows(self, start: int) -> np.ndarray:
-        """Indices of the stacked rows at t ≥ ``start`` within their own record."""
-        rows, offset = [], 0
-        for u in self.inputs:
-            rows.append(offset + np.arange(min(start, u.size), u.size))
-            offset += u.size
-        return np.concatenate(rows)
+    def steady_gram(self, psi: np.ndarray, start: int) -> tuple[np.ndarray, int]:
+        """Σ ψψᵀ over the samples t ≥ ``start`` of each record, and their number.
+
+        ``psi`` is the (k, M) array of :meth:`padded_errors`.
+        """
+        if len(self.inputs) == 1:
+            steady = psi[:, start:]
+            return steady @ steady.T, steady.shape[1]
+        length = self.padded[0].shape[-1]
+        rows = psi.reshape(psi.shape[0], len(self.inputs), length)
+        gram, count = np.zeros((psi.shape[0], psi.shape[0])), 0
+        for i, u in enumerate(self.inputs):
+            steady = rows[:, i, length - u.size + min(start, u.size) :]
+            gram += steady @ steady.T
+            count += steady.shape[1]
+        return gram, count
 
 
 def regularised_criterion(eps: np.ndarray, theta: np.ndarray, prior: Any, variance: float) -> float:
     """Σ ε²/σ² + (θ − θ_prior)ᵀ P_prior⁻¹ (θ − θ_prior) (the criterion of (8.6)/(9.1))."""
-    value = float(eps @ eps) / variance
+    return _criterion(float(eps @ eps), theta, prior, variance)
+
+
+def _criterion(squares: float, theta: np.ndarray, prior: Any, variance: float) -> float:
+    """:func:`regularised_criterion` from Σ ε² = ``squares``."""
+    value = squares / variance
     if prior is not None:
         offset = theta - prior.theta
         value += float(offset @ prior.information @ offset)
@@ -110,6 +163,9 @@ def gauss_newton(
 ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
     """Damped Gauss–Newton with step halving inside the stable-predictor region.
 
+    Every record is filtered in the same call (:meth:`Records.padded_errors`);
+    the arguments are trusted (:func:`~casadi_oed.identify` checks them once).
+
     Parameters
     ----------
     records : Records
@@ -124,17 +180,20 @@ def gauss_newton(
     Returns
     -------
     tuple
-        θ, the iterations used, and ε, ψ at θ (reused for the covariance).
+        θ, the iterations used, and ε (shape (M,)), ψ (shape (k, M)) at θ in the
+        padded layout of :meth:`Records.padded_errors` (reused for the covariance).
     """
-    structure = records.structure
+    structure, n = records.structure, records.n_samples
     y_power = float(sum(y @ y for y in records.outputs))
     floor = 1e-30 * max(y_power, 1e-300)
+    polys = structure._split(theta)
     for iteration in range(1, settings.max_iterations + 1):
-        eps, psi = records.errors_and_gradients(theta)
-        variance = noise_variance or (max(float(eps @ eps) / eps.size, 1e-300) if prior else 1.0)
-        cost = regularised_criterion(eps, theta, prior, variance)
-        gradient = psi.T @ eps / variance
-        hessian = psi.T @ psi / variance
+        eps, psi = records.padded_errors(polys)
+        squares = float(eps @ eps)
+        variance = noise_variance or (max(squares / n, 1e-300) if prior else 1.0)
+        cost = _criterion(squares, theta, prior, variance)
+        gradient = psi @ eps / variance
+        hessian = psi @ psi.T / variance
         if prior is not None:
             gradient -= prior.information @ (theta - prior.theta)
             hessian += prior.information
@@ -143,23 +202,23 @@ def gauss_newton(
         step = np.linalg.lstsq(hessian / np.outer(scale, scale), gradient / scale, rcond=1e-14)[0]
         step /= scale
         predicted = float(gradient @ step)
-        if float(eps @ eps) <= floor or predicted <= settings.tolerance * cost:
+        if squares <= floor or predicted <= settings.tolerance * cost:
             return theta, iteration, eps, psi
 
         def decreases(
-            candidate: np.ndarray, variance: float = variance, cost: float = cost
+            candidate: dict[str, np.ndarray], theta: np.ndarray, bound: float = cost
         ) -> bool:
-            if not structure.predictor_is_stable(candidate):
+            if predictor_radius(candidate) >= 1.0:
                 return False
-            value = regularised_criterion(records.errors(candidate), candidate, prior, variance)
-            return value < cost
+            errors = records.padded_errors(candidate, gradient=False)[0]
+            return _criterion(float(errors @ errors), theta, prior, variance) < bound
 
-        candidate = _line_search(theta, step, decreases)
-        if candidate is None:
+        found = _line_search(structure, theta, step, decreases)
+        if found is None:
             # No decrease along the Gauss–Newton direction: we are at the minimum
             # to within rounding (typical of zero-residual, noise-free data), or the
             # minimum lies on the boundary of the stable-predictor region.
-            if predicted <= 1e-8 * cost or float(eps @ eps) <= 1e6 * floor:
+            if predicted <= 1e-8 * cost or squares <= 1e6 * floor:
                 return theta, iteration, eps, psi
             raise SolverError(
                 f"Gauss–Newton found no decrease of the criterion at iteration {iteration} "
@@ -168,7 +227,7 @@ def gauss_newton(
                 solver="gauss-newton",
                 status="line_search_failed",
             )
-        theta = candidate
+        theta, polys = found
     raise SolverError(
         f"Gauss–Newton did not converge in max_iterations={settings.max_iterations}",
         solver="gauss-newton",
@@ -176,11 +235,15 @@ def gauss_newton(
     )
 
 
-def _line_search(theta: np.ndarray, step: np.ndarray, decreases: Any) -> np.ndarray | None:
+def _line_search(
+    structure: PolynomialStructure, theta: np.ndarray, step: np.ndarray, decreases: Any
+) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
+    """Halve the step until ``decreases(polynomials, candidate)``; the θ and its polynomials."""
     length = 1.0
     for _ in range(50):
         candidate = theta + length * step
-        if decreases(candidate):
-            return candidate
+        polys = structure._split(candidate)
+        if decreases(polys, candidate):
+            return candidate, polys
         length *= 0.5
     return None

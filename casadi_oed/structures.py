@@ -34,7 +34,6 @@ from .errors import DimensionError, InputError, InputTypeError
 from .models import ParametricModel, register_model_kind
 from .polynomials import (
     max_root_modulus,
-    shift,
     tf_to_polynomials,
     to_transfer_function,
     trim_polynomial,
@@ -157,7 +156,10 @@ class PolynomialStructure(ParametricModel):
 
     def polynomials(self, theta: Any) -> dict[str, np.ndarray]:
         """Split θ into the full polynomials a, b, c, d, f (b includes the nk leading zeros)."""
-        theta = self.check_theta(theta)
+        return self._split(self.check_theta(theta))
+
+    def _split(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`polynomials` of an already checked float vector θ."""
         out: dict[str, np.ndarray] = {}
         start = 0
         for letter in _POLYNOMIALS:
@@ -291,8 +293,7 @@ class PolynomialStructure(ParametricModel):
     # -- time domain ---------------------------------------------------------------
     def predictor_is_stable(self, theta: Any, margin: float = 0.0) -> bool:
         """True when the one-step predictor filters 1/C and 1/F are stable."""
-        p = self.polynomials(theta)
-        return max(max_root_modulus(p["c"]), max_root_modulus(p["f"])) < 1.0 - margin
+        return predictor_radius(self._split(self.check_theta(theta))) < 1.0 - margin
 
     def prediction_error(self, theta: Any, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         """ε(t, θ) = H(θ)⁻¹ (y − G(θ) u) = (D/C)(A y − (B/F) u), zero initial conditions."""
@@ -308,36 +309,11 @@ class PolynomialStructure(ParametricModel):
         ψ_{c_i} = (1/C) ε(t − i); shifting commutes with the filters because all
         of them start at rest.
         """
-        p = self.polynomials(theta)
-        a, b, c, d, f = (p[x] for x in _POLYNOMIALS)
-        w = lfilter(b, f, u)
-        v = lfilter(a, [1.0], y) - w
-        eps = lfilter(d, c, v) if (self.nc or self.nd) else v
-        if not gradient:
-            return eps, None
-        psi = np.empty((eps.size, self.n_params))
-        offsets = self._offsets()
-        cf = np.convolve(c, f)
-        if self.na:
-            y_filtered = lfilter(d, c, y) if (self.nc or self.nd) else y
-            for i in range(self.na):
-                psi[:, offsets["a"] + i] = -shift(y_filtered, i + 1)
-        u_filtered = lfilter(d, cf, u)
-        for i in range(self.nb):
-            psi[:, offsets["b"] + i] = shift(u_filtered, self.nk + i)
-        if self.nc:
-            eps_filtered = lfilter([1.0], c, eps)
-            for i in range(self.nc):
-                psi[:, offsets["c"] + i] = shift(eps_filtered, i + 1)
-        if self.nd:
-            v_filtered = lfilter([1.0], c, v)
-            for i in range(self.nd):
-                psi[:, offsets["d"] + i] = -shift(v_filtered, i + 1)
-        if self.nf:
-            w_filtered = lfilter(d, cf, w)
-            for i in range(self.nf):
-                psi[:, offsets["f"] + i] = -shift(w_filtered, i + 1)
-        return eps, psi
+        polys = self._split(self.check_theta(theta))
+        u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
+        eps, psi = filter_errors(self, polys, u, y, gradient)
+        # ψ is computed as the k x N array of its columns; its transpose is the (N, k) view.
+        return eps, None if psi is None else psi.T
 
     # -- interchange -------------------------------------------------------------
     def transfer_functions(
@@ -464,3 +440,72 @@ def structure_from_dict(description: dict[str, Any]) -> PolynomialStructure:
 
 for _name in _STRUCTURES:
     register_model_kind(_name, structure_from_dict)
+
+
+def predictor_radius(polys: dict[str, np.ndarray]) -> float:
+    """Largest root modulus of C and F (the predictor poles; < 1: stable predictor)."""
+    return max(max_root_modulus(polys["c"]), max_root_modulus(polys["f"]))
+
+
+def _shifted_into(target: np.ndarray, signal: np.ndarray, lag: int) -> None:
+    """target = q^{-lag} signal along the last axis, from rest (no temporary array)."""
+    length = signal.shape[-1]
+    lag = min(lag, length)
+    target[..., :lag] = 0.0
+    target[..., lag:] = signal[..., : length - lag]
+
+
+def filter_errors(
+    structure: PolynomialStructure,
+    polys: dict[str, np.ndarray],
+    u: np.ndarray,
+    y: np.ndarray,
+    gradient: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """ε and the columns of ψ of every record at once, filtering along the last axis.
+
+    ``u`` and ``y`` hold one record per row (any leading shape); every filter
+    starts at rest at the row's first sample, so zeros in front of a record leave
+    its ε and ψ unchanged and give zero ε and ψ themselves. ``polys`` are the
+    checked polynomials (:meth:`PolynomialStructure.polynomials`).
+
+    Returns
+    -------
+    eps : numpy.ndarray, shape of ``u``
+    psi : numpy.ndarray, shape (k, *u.shape), or None without ``gradient``
+        ψ_j in row j, e.g. ψ_{b_i} = D/(C F) u(t − nk − i + 1).
+    """
+    a, b, c, d, f = (polys[x] for x in _POLYNOMIALS)
+    s = structure
+    noise = bool(s.nc or s.nd)
+    w = lfilter(b, f, u)
+    v = (lfilter(a, [1.0], y) if s.na else y) - w  # (filtering by [1] would copy y)
+    eps = lfilter(d, c, v) if noise else v
+    if not gradient:
+        return eps, None
+    psi = np.empty((s.n_params, *eps.shape))
+    offsets = s._offsets()
+    cf = np.convolve(c, f)
+    if s.na:
+        y_filtered = lfilter(d, c, y) if noise else y
+        for i in range(s.na):
+            _shifted_into(psi[offsets["a"] + i], y_filtered, i + 1)
+        psi[offsets["a"] : offsets["a"] + s.na] *= -1.0
+    u_filtered = lfilter(d, cf, u) if cf.size > 1 or d.size > 1 else u
+    for i in range(s.nb):
+        _shifted_into(psi[offsets["b"] + i], u_filtered, s.nk + i)
+    if s.nc:
+        eps_filtered = lfilter([1.0], c, eps)
+        for i in range(s.nc):
+            _shifted_into(psi[offsets["c"] + i], eps_filtered, i + 1)
+    if s.nd:
+        v_filtered = lfilter([1.0], c, v)
+        for i in range(s.nd):
+            _shifted_into(psi[offsets["d"] + i], v_filtered, i + 1)
+        psi[offsets["d"] : offsets["d"] + s.nd] *= -1.0
+    if s.nf:
+        w_filtered = lfilter(d, cf, w)
+        for i in range(s.nf):
+            _shifted_into(psi[offsets["f"] + i], w_filtered, i + 1)
+        psi[offsets["f"] : offsets["f"] + s.nf] *= -1.0
+    return eps, psi
