@@ -9,6 +9,7 @@ informative.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -85,10 +86,13 @@ def steady_state_start(structure: PolynomialStructure, theta: Any) -> int:
         return np.iinfo(np.int64).max // 2
     # Smallest t with (t + 1)^3 ρ^t <= decay: iterate t = (3 ln(t + 1) − ln decay)/(−ln ρ),
     # a contraction from t = 0 (the fixed point is approached from below).
-    rate, settle = -np.log(radius), 0.0
+    # (Python floats: 200 NumPy scalar operations would cost more than the fit of a short record.)
+    rate, settle, decay = -math.log(radius), 0.0, math.log(_TRANSIENT_DECAY)
     for _ in range(200):
-        settle = (3.0 * np.log1p(settle) - np.log(_TRANSIENT_DECAY)) / rate
-    return int(lags + np.ceil(settle))
+        previous, settle = settle, (3.0 * math.log1p(settle) - decay) / rate
+        if settle == previous:
+            break
+    return int(lags + math.ceil(settle))
 
 
 def check_informative(
