@@ -140,9 +140,13 @@ def shift(signal: np.ndarray, lag: int) -> np.ndarray:
 
 def max_root_modulus(polynomial: np.ndarray) -> float:
     """Largest |root| of the monic polynomial 1 + p1 z⁻¹ + ... (0 if constant)."""
-    trimmed = np.trim_zeros(np.asarray(polynomial, dtype=float), "b")
+    polynomial = np.asarray(polynomial, dtype=float)
+    nonzero = np.flatnonzero(polynomial)
+    trimmed = polynomial[: nonzero[-1] + 1] if nonzero.size else polynomial[:0]
     if trimmed.size <= 1:
         return 0.0
+    if trimmed.size == 2:  # the one root −p1/p0, as numpy.roots finds it
+        return float(abs(-trimmed[1] / trimmed[0]))
     return float(np.max(np.abs(np.roots(trimmed))))
 
 

@@ -447,6 +447,16 @@ def predictor_radius(polys: dict[str, np.ndarray]) -> float:
     return max(max_root_modulus(polys["c"]), max_root_modulus(polys["f"]))
 
 
+def _fir(numerator: np.ndarray, signal: np.ndarray) -> np.ndarray:
+    """lfilter(numerator, [1], signal) along the last axis, by the convolution lfilter uses."""
+    if signal.ndim == 1:
+        return np.convolve(numerator, signal)[: signal.size]
+    out = np.empty_like(signal)
+    for index in np.ndindex(signal.shape[:-1]):
+        out[index] = np.convolve(numerator, signal[index])[: signal.shape[-1]]
+    return out
+
+
 def _shifted_into(target: np.ndarray, signal: np.ndarray, lag: int) -> None:
     """target = q^{-lag} signal along the last axis, from rest (no temporary array)."""
     length = signal.shape[-1]
@@ -478,8 +488,8 @@ def filter_errors(
     a, b, c, d, f = (polys[x] for x in _POLYNOMIALS)
     s = structure
     noise = bool(s.nc or s.nd)
-    w = lfilter(b, f, u)
-    v = (lfilter(a, [1.0], y) if s.na else y) - w  # (filtering by [1] would copy y)
+    w = lfilter(b, f, u) if s.nf else _fir(b, u)
+    v = (_fir(a, y) if s.na else y) - w  # (filtering by [1] would copy y)
     eps = lfilter(d, c, v) if noise else v
     if not gradient:
         return eps, None
