@@ -38,6 +38,8 @@ for example a detached git worktree made next to this one::
     git worktree add --detach ../identify-baseline 3c5a585
     python benchmarks/bench_identify_speed.py --baseline-src ../identify-baseline
 
+The option may be repeated (one ``old <directory name>`` column per checkout).
+
 (3c5a585 is the last revision before the records of merged experiments
 entered the Gauss–Newton search.) The worker imports ``casadi_oed`` from that
 directory (it is put first on ``PYTHONPATH``); nothing of the older code is
@@ -251,7 +253,7 @@ def measure(
     workers: dict[str, WorkerProcess], sizes: list[int], rounds: int
 ) -> dict[tuple[str, int, str], list[float]]:
     """CPU seconds of every (system, N, method) over interleaved rounds."""
-    methods = [m for m in ("new", "old", "bare zero", "bare ARX") if m in workers]
+    methods = list(workers)
     times: dict[tuple[str, int, str], list[float]] = {}
     for round_index in range(rounds + 1):  # round 0 warms every worker and case up
         order = methods[round_index % len(methods) :] + methods[: round_index % len(methods)]
@@ -265,8 +267,10 @@ def measure(
     return times
 
 
-def report(times: dict[tuple[str, int, str], list[float]], sizes: list[int]) -> None:
-    methods = [m for m in ("new", "old", "bare zero", "bare ARX") if (SYSTEMS[0], sizes[0], m) in times]
+def report(
+    times: dict[tuple[str, int, str], list[float]], sizes: list[int], methods: list[str]
+) -> None:
+    """Median CPU time of every method and the ratios of ``new`` to each other one."""
     header = f"{'system':<6} {'N':>7}" + "".join(f" {m + ' [ms]':>15}" for m in methods)
     header += "".join(f" {'new/' + m:>13}" for m in methods[1:])
     print(header)
@@ -280,9 +284,8 @@ def report(times: dict[tuple[str, int, str], list[float]], sizes: list[int]) -> 
 
 
 def print_profiles(workers: dict[str, WorkerProcess], sizes: list[int]) -> None:
-    for name in ("old", "new"):
-        if name not in workers:
-            continue
+    """Phases of identify under cProfile for every code version (not the bare fits)."""
+    for name in [m for m in workers if m not in WORKER_METHODS or m == "new"]:
         print(f"\n--- cProfile of identify, {name} code: cumulative ms per call (profiled)")
         for system in SYSTEMS:
             for n in sizes:
@@ -298,7 +301,13 @@ def print_profiles(workers: dict[str, WorkerProcess], sizes: list[int]) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
-    parser.add_argument("--baseline-src", type=Path, help="root of a checkout of the old code")
+    parser.add_argument(
+        "--baseline-src",
+        type=Path,
+        action="append",
+        default=[],
+        help="root of a checkout of older code (repeat the option for several)",
+    )
     parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds (default 7)")
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     parser.add_argument("--profile", action="store_true", help="cProfile phases per N")
@@ -309,26 +318,31 @@ def main(argv: list[str] | None = None) -> None:
     if args.rounds < 1:
         parser.error("--rounds must be >= 1")
     workers = {"new": WorkerProcess(REPOSITORY)}
-    if args.baseline_src is not None:
-        if not (args.baseline_src / "casadi_oed" / "__init__.py").is_file():
-            parser.error(f"--baseline-src {args.baseline_src} holds no casadi_oed package")
-        workers["old"] = WorkerProcess(args.baseline_src.resolve())
+    baselines = {}
+    for source in args.baseline_src:
+        if not (source / "casadi_oed" / "__init__.py").is_file():
+            parser.error(f"--baseline-src {source} holds no casadi_oed package")
+        label = "old" if len(args.baseline_src) == 1 else f"old {source.resolve().name}"
+        baselines[label] = source
+        workers[label] = WorkerProcess(source.resolve())
     workers["bare zero"] = workers["bare ARX"] = workers["new"]
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
     print(f"cpus {os.cpu_count()}; OPENBLAS_NUM_THREADS={threads}; load {os.getloadavg()[0]:.2f}")
-    print(f"baseline: {args.baseline_src or '(none)'}; {args.rounds} interleaved rounds, CPU time")
+    for label, source in baselines.items():
+        print(f"{label}: casadi_oed of {source}")
+    print(f"{args.rounds} interleaved rounds, CPU time (time.process_time in each worker)")
     try:
-        if "old" in workers:
+        for label in baselines:
             worst = max(
                 relative_difference(
                     workers["new"].ask(op="estimate", system=s, n=n),
-                    workers["old"].ask(op="estimate", system=s, n=n),
+                    workers[label].ask(op="estimate", system=s, n=n),
                 )
                 for s in SYSTEMS
                 for n in args.sizes
             )
-            print(f"new against old: largest relative difference of θ̂, P, σ̂²: {worst:.2e}")
-        report(measure(workers, args.sizes, args.rounds), args.sizes)
+            print(f"new against {label}: largest relative difference of θ̂, P, σ̂²: {worst:.2e}")
+        report(measure(workers, args.sizes, args.rounds), args.sizes, list(workers))
         if args.profile:
             print_profiles(workers, args.sizes)
     finally:

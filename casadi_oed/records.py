@@ -206,7 +206,10 @@ def gauss_newton(
             return theta, iteration, eps, psi
 
         def decreases(
-            candidate: dict[str, np.ndarray], theta: np.ndarray, bound: float = cost
+            candidate: dict[str, np.ndarray],
+            theta: np.ndarray,
+            bound: float = cost,
+            variance: float = variance,
         ) -> bool:
             if predictor_radius(candidate) >= 1.0:
                 return False
