@@ -67,7 +67,8 @@ How to run
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_identification.py   # one BLAS thread
 
 SIPPY is optional (``pip install casadi-oed[bench]``); without it the SIPPY rows
-are skipped and the script says so.
+are skipped and the script says so. ``bench_identify_speed.py`` times ``identify``
+against an older checkout of itself and against the bare fits, in CPU time.
 """
 
 from __future__ import annotations
@@ -118,9 +119,9 @@ PROFILE_PHASES = {
     "initial_estimate": "linear start",
     "_instrumental_oe": "  of which IV for B, F",
     "_arma": "  of which Hannan-Rissanen for C, D",
-    "_gauss_newton": "iteration",
-    "prediction_error_and_gradient": "every eps (and psi) evaluation, line search included",
-    "_check_informative": "informativity check",
+    "gauss_newton": "iteration",
+    "filter_errors": "every eps (and psi) evaluation, line search included",
+    "check_informative": "informativity check",
 }
 
 

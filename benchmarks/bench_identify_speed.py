@@ -19,7 +19,9 @@ For N = 10³, 10⁴, 10⁵ four methods fit the same record:
   residual(θ) = lfilter(D, C, A y − lfilter(B, F, u)) and a finite-difference
   Jacobian: no start, covariance, stability or informativity checks;
 * ``bare ARX``: the same from an ARX least-squares start (A, or F, and B of an
-  ARX(na or nf, nb) fit, C = D = 1), the start's time included.
+  ARX(na or nf, nb) fit, C = D = 1), the start's time included;
+* ``bare ARX given``: the same with the ARX start computed beforehand (untimed):
+  the Levenberg–Marquardt iterations alone.
 
 Every method runs in a worker process (``new`` and the bare fits on this
 checkout, ``old`` on the baseline's), each worker times its own call with
@@ -77,7 +79,12 @@ ORDERS = {
     "BJ": {"nb": 2, "nc": 1, "nd": 1, "nf": 2, "nk": 1},
     "ARMAX": {"na": 2, "nb": 2, "nc": 1, "nk": 1},
 }
-WORKER_METHODS = {"new": "identify", "bare zero": "bare_zero", "bare ARX": "bare_arx"}
+WORKER_METHODS = {
+    "new": "identify",
+    "bare zero": "bare_zero",
+    "bare ARX": "bare_arx",
+    "bare ARX given": "bare_arx_given",
+}
 PHASES = (
     "identify",
     "initial_estimate",
@@ -148,7 +155,7 @@ class Worker:
         import casadi_oed
 
         self.oed = casadi_oed
-        self.cache: dict[tuple[str, int], Any] = {}
+        self.cache: dict[tuple[Any, ...], Any] = {}
 
     def case(self, system: str, n: int) -> tuple[Any, Any, np.ndarray, np.ndarray]:
         if (system, n) not in self.cache:
@@ -164,6 +171,10 @@ class Worker:
         residual = bare_residual(ORDERS[system], u, y)
         if operation == "bare_zero":
             return least_squares(residual, np.zeros(structure.n_params), method="lm")
+        if operation == "bare_arx_given":
+            if (system, n, "start") not in self.cache:
+                self.cache[system, n, "start"] = arx_start(ORDERS[system], u, y)
+            return least_squares(residual, self.cache[system, n, "start"], method="lm")
         return least_squares(residual, arx_start(ORDERS[system], u, y), method="lm")
 
     def handle(self, request: dict[str, Any]) -> dict[str, Any]:
@@ -325,7 +336,8 @@ def main(argv: list[str] | None = None) -> None:
         label = "old" if len(args.baseline_src) == 1 else f"old {source.resolve().name}"
         baselines[label] = source
         workers[label] = WorkerProcess(source.resolve())
-    workers["bare zero"] = workers["bare ARX"] = workers["new"]
+    for method in ("bare zero", "bare ARX", "bare ARX given"):
+        workers[method] = workers["new"]
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
     print(f"cpus {os.cpu_count()}; OPENBLAS_NUM_THREADS={threads}; load {os.getloadavg()[0]:.2f}")
     for label, source in baselines.items():
