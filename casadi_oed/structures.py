@@ -312,8 +312,9 @@ class PolynomialStructure(ParametricModel):
         polys = self._split(self.check_theta(theta))
         u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
         eps, psi = filter_errors(self, polys, u, y, gradient)
-        # ψ is computed as the k x N array of its columns; its transpose is the (N, k) view.
-        return eps, None if psi is None else psi.T
+        # ψ is computed as the k x N array of its columns (what the Gauss–Newton search
+        # uses); callers get the (N, k) array in row-major order.
+        return eps, None if psi is None else np.ascontiguousarray(psi.T)
 
     # -- interchange -------------------------------------------------------------
     def transfer_functions(
