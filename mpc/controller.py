@@ -27,9 +27,17 @@ A failed solve (an IPOPT status other than Solve_Succeeded or
 Solved_To_Acceptable_Level, non-finite numbers, or a CasADi evaluation error)
 never stops the loop: the MPC with the information constraint is retried from
 its other start (warm vs dithered), then the constraint is dropped for this
-step (plain MPC: "relax"), then the shifted previous plan is applied; each
-fallback is recorded in :attr:`MPCSolution.fallback` and
-:attr:`MPCSolution.status`, and :func:`mpc.simulate_closed_loop` logs them.
+step (plain MPC: "relax"), then the shifted previous plan is applied, moved
+into every hard bound (each move clipped to the rate bounds from the input
+before it, then to the input bounds); each fallback is recorded in
+:attr:`MPCSolution.fallback` and :attr:`MPCSolution.status`, and
+:func:`mpc.simulate_closed_loop` logs them. A problem IPOPT does not even attempt
+(Invalid_Option and the like: wrong settings, the same at every step) raises
+:class:`~casadi_oed.errors.SolverError` instead.
+
+A model whose one-step predictor is unstable (:func:`mpc.validation.check_predictor`)
+is refused by the constructor and by :meth:`MPC.update_parameters`
+(:class:`~casadi_oed.errors.UnstableModelError`).
 """
 
 from __future__ import annotations
@@ -40,17 +48,27 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.checks import as_float_array, as_number
-from casadi_oed.errors import DimensionError, InputError, InputTypeError
+from casadi_oed.checks import as_number
+from casadi_oed.errors import DimensionError, InputError, InputTypeError, SolverError
 from casadi_oed.nonlinear import PredictionModel, as_model
 
 from .dimensions import shape_of
 from .information import InformationConstraint
 from .settings import MPCSettings, MPCSolution
+from .validation import as_signal, check_predictor
 
 __all__ = ["MPC"]
 
 _ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Statuses meaning IPOPT did not attempt the problem (its set-up is wrong, the same at every
+#: step): an error, never a fallback — re-solving after Invalid_Option can crash the process.
+_NOT_ATTEMPTED = (
+    "Invalid_Option",
+    "Invalid_Problem_Definition",
+    "Not_Enough_Degrees_Of_Freedom",
+    "Insufficient_Memory",
+    "Internal_Error",
+)
 
 
 class _Program:
@@ -158,16 +176,40 @@ class _Program:
     def solve(
         self, x0: np.ndarray, parameters: np.ndarray
     ) -> tuple[np.ndarray, str, bool, int, float]:
-        """(x, status, success, iterations, objective); never raises on solver failure."""
+        """(x, status, success, iterations, objective).
+
+        A failed solve is returned (the caller falls back); a problem IPOPT did not
+        even attempt (:data:`_NOT_ATTEMPTED`, invalid options) raises.
+
+        Raises
+        ------
+        SolverError
+            IPOPT refused the problem or its options.
+        """
         try:
             result = self.solver(
                 x0=x0, p=parameters, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg
             )
         except RuntimeError as error:  # CasADi evaluation errors (NaN, ...)
-            first = str(error).strip().splitlines()[0] if str(error).strip() else "error"
+            text = str(error).strip()
+            if "Invalid options" in text:
+                raise SolverError(
+                    f"IPOPT refused the MPC's options ({text.splitlines()[-1]}); check "
+                    "SolverSettings",
+                    "ipopt",
+                    "Invalid_Option",
+                ) from error
+            first = text.splitlines()[0] if text else "error"
             return x0, f"exception: {first}", False, 0, np.nan
         stats = self.solver.stats()
         status = str(stats.get("return_status", "unknown"))
+        if status in _NOT_ATTEMPTED:
+            raise SolverError(
+                f"IPOPT did not attempt the MPC problem: return status {status} (the "
+                "SolverSettings or the problem are invalid, at every step alike)",
+                "ipopt",
+                status,
+            )
         x = np.asarray(result["x"]).ravel()
         success = status in _ACCEPTED and bool(np.all(np.isfinite(x)))
         iterations = int(np.clip(stats.get("iter_count", 0), 0, 10**6))
@@ -199,6 +241,7 @@ class MPC:
         information: InformationConstraint | None = None,
     ) -> None:
         self.model = as_model(model)
+        check_predictor(self.model)
         n_inputs, n_outputs = shape_of(self.model)
         if (n_inputs, n_outputs) != (1, 1):
             raise DimensionError(
@@ -257,7 +300,7 @@ class MPC:
         self._pending: list[float] | None = None
         self._override: np.ndarray | None = None
         self._plan: np.ndarray | None = None
-        self._u_prev = float(previous_input)
+        self._u_prev = as_number(previous_input, "previous_input")
         self._t = 0
         self._history: list[tuple[float, float]] = []
         self.last_solution: MPCSolution | None = None
@@ -284,8 +327,10 @@ class MPC:
         new θ by replaying the recorded (y, u) (a :meth:`set_state` override is
         then lost).
         """
+        theta = self.model.check_theta(theta)
+        check_predictor(self.model, theta)
         self._commit()
-        self.theta = self.model.check_theta(theta)
+        self.theta = theta
         z = self.model.initial_state()
         for y, u in self._history:
             z = np.asarray(self.model.step_function(z, y, u, self.theta)[0]).ravel()
@@ -308,7 +353,7 @@ class MPC:
 
     # -- the step ---------------------------------------------------------------------
     def _reference(self, reference: Any) -> np.ndarray:
-        values = as_float_array(np.atleast_1d(reference), "reference")
+        values = as_signal(reference, "reference")
         if values.size == 0:
             raise InputError("reference must hold at least one value")
         horizon = self.preview
@@ -409,9 +454,7 @@ class MPC:
                 iterations=iterations,
                 objective=objective,
             )
-        low, high = self.settings.input_bounds
-        plan = np.clip(warm, low, high)
-        x0 = self._pad(self._plain, plan)
+        x0 = self._pad(self._plain, self._within_bounds(warm))
         solution = self._solution(
             self._plain,
             x0,
@@ -424,6 +467,22 @@ class MPC:
             objective=np.nan,
         )
         return solution
+
+    def _within_bounds(self, plan: np.ndarray) -> np.ndarray:
+        """``plan`` moved into every hard bound: each move clipped to the rate bounds from
+        the input before it (u(t−1) first), then to the input bounds.
+
+        Holding the input is always allowed (lower rate <= 0 <= upper), so both hold
+        whenever u(t−1) is inside the input bounds; when it is not (a start outside
+        them), the input bounds win — they are physical.
+        """
+        low, high = self.settings.input_bounds
+        low_rate, high_rate = self.settings.rate_bounds
+        moved, previous = np.empty_like(plan), self._u_prev
+        for index, value in enumerate(plan):
+            value = min(max(value, previous + low_rate), previous + high_rate)
+            moved[index] = previous = min(max(value, low), high)
+        return moved
 
     def _dither(self) -> np.ndarray:
         return self.information.dither(self.settings.input_bounds, self.settings.moves)

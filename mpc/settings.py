@@ -15,8 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from casadi_oed.checks import as_number
+from casadi_oed.checks import check_fields, count, flag, known_fields, number, optional
 from casadi_oed.errors import InputError, InputTypeError
+
+from .validation import as_bounds, check_linear_solver
 
 __all__ = [
     "InformationSettings",
@@ -28,6 +30,7 @@ __all__ = [
 ]
 
 
+@known_fields
 @dataclass(frozen=True)
 class SolverSettings:
     """IPOPT settings of :class:`MPC` (output is always silenced).
@@ -54,16 +57,19 @@ class SolverSettings:
     linear_solver: str = "mumps"
 
     def __post_init__(self) -> None:
-        for name in ("tolerance", "acceptable_tolerance"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise InputError(f"{name} must be finite and > 0, got {value!r}")
-        if isinstance(self.max_iterations, bool) or not (
-            isinstance(self.max_iterations, int | np.integer) and self.max_iterations >= 0
-        ):
-            raise InputError(f"max_iterations must be an integer >= 0, got {self.max_iterations!r}")
-        if self.max_cpu_time is not None and not self.max_cpu_time > 0:
-            raise InputError(f"max_cpu_time must be > 0 or None, got {self.max_cpu_time!r}")
+        check_fields(
+            self,
+            {
+                "tolerance": number(lower=0.0, lower_open=True),
+                "acceptable_tolerance": number(lower=0.0, lower_open=True),
+                "max_iterations": count(0),
+                "max_cpu_time": optional(number(lower=0.0, lower_open=True)),
+                "warm_start": flag(),
+                # IPOPT's answer to a linear solver it lacks is Invalid_Option on the first
+                # solve and a crash of the process on the next: refuse it here.
+                "linear_solver": check_linear_solver,
+            },
+        )
 
     def options(self, quadratic: bool) -> dict[str, Any]:
         """The ``nlpsol`` options."""
@@ -91,6 +97,7 @@ class SolverSettings:
         return options
 
 
+@known_fields
 @dataclass(frozen=True)
 class MPCSettings:
     """Tracking MPC problem (see the module docstring for the cost).
@@ -132,44 +139,24 @@ class MPCSettings:
     solver: SolverSettings = field(default_factory=SolverSettings)
 
     def __post_init__(self) -> None:
-        horizon = self.prediction_horizon
-        if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
-            raise InputError(f"prediction_horizon must be an integer >= 1, got {horizon!r}")
-        control = self.control_horizon
-        if control is not None and (
-            isinstance(control, bool)
-            or not isinstance(control, int | np.integer)
-            or not 1 <= control <= horizon
-        ):
+        rules = {
+            "prediction_horizon": count(1),
+            "control_horizon": optional(count(1)),
+            "output_weight": number(lower=0.0, lower_open=True),
+            "input_target": number(),
+            "input_bounds": as_bounds,
+            "output_bounds": as_bounds,
+            "rate_bounds": as_bounds,
+        }
+        for name in ("input_weight", "rate_weight", "slack_weight", "slack_quadratic_weight"):
+            rules[name] = number(lower=0.0)
+        check_fields(self, rules)
+        horizon, control = self.prediction_horizon, self.control_horizon
+        if control is not None and control > horizon:
             raise InputError(
                 f"control_horizon must be an integer in [1, prediction_horizon={horizon}] or "
                 f"None, got {control!r}"
             )
-        weights = {"output_weight": True, "input_weight": False, "rate_weight": False}
-        weights.update(slack_weight=False, slack_quadratic_weight=False)
-        for name, strict in weights.items():
-            value = as_number(getattr(self, name), name, lower=0.0, lower_open=strict)
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "input_target", as_number(self.input_target, "input_target"))
-        for name in ("input_bounds", "output_bounds", "rate_bounds"):
-            bounds = getattr(self, name)
-            if isinstance(bounds, str) or not hasattr(bounds, "__len__"):
-                raise InputTypeError(
-                    f"{name} must be a pair (lower, upper) of numbers, got "
-                    f"{type(bounds).__name__} {bounds!r}"
-                )
-            values = np.asarray(bounds, dtype=object)
-            if values.shape != (2,) or not all(
-                isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-                for v in values
-            ):
-                raise InputTypeError(
-                    f"{name} must be a pair (lower, upper) of numbers, got {bounds!r}"
-                )
-            if np.isnan(values.astype(float)).any() or not bounds[0] < bounds[1]:
-                raise InputError(
-                    f"{name} must be (lower, upper) with lower < upper, got {bounds!r}"
-                )
         low_rate, high_rate = self.rate_bounds
         if not low_rate <= 0.0 <= high_rate:
             raise InputError(
@@ -251,6 +238,7 @@ class Pacing(enum.Enum):
     EXTRAPOLATE = "extrapolate"
 
 
+@known_fields
 @dataclass(frozen=True)
 class InformationSettings:
     """Settings of :class:`InformationConstraint`.
@@ -295,19 +283,19 @@ class InformationSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.pacing, Pacing):
             raise InputTypeError(f"pacing must be a Pacing, got {self.pacing!r}")
-        for name in ("slack_weight", "slack_quadratic_weight"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise InputError(f"{name} must be finite and >= 0, got {value!r}")
         if self.formulation is not None and not isinstance(self.formulation, PSDFormulation):
             raise InputTypeError(
                 f"formulation must be a PSDFormulation or None, got {self.formulation!r}"
             )
-        if self.dither is not None and not (np.isfinite(self.dither) and self.dither > 0):
-            raise InputError(f"dither must be > 0 or None, got {self.dither!r}")
-        if not (np.isfinite(self.lead) and 0 <= self.lead < 1):
-            raise InputError(f"lead must be in [0, 1), got {self.lead!r}")
-        if not (np.isfinite(self.backoff) and self.backoff >= 0):
-            raise InputError(f"backoff must be finite and >= 0, got {self.backoff!r}")
-        if not (np.isfinite(self.regularisation) and 0 < self.regularisation < 1):
-            raise InputError(f"regularisation must be in (0, 1), got {self.regularisation!r}")
+        check_fields(
+            self,
+            {
+                "slack_weight": number(lower=0.0),
+                "slack_quadratic_weight": number(lower=0.0),
+                "dither": optional(number(lower=0.0, lower_open=True)),
+                "regularisation": number(lower=0.0, upper=1.0, lower_open=True, upper_open=True),
+                "backoff": number(lower=0.0),
+                "lead": number(lower=0.0, upper=1.0, upper_open=True),
+                "multistart": flag(),
+            },
+        )
