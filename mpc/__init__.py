@@ -39,7 +39,13 @@ from .settings import (
     PSDFormulation,
     SolverSettings,
 )
-from .simulation import ClosedLoopError, ClosedLoopSettings, leakage, simulate_closed_loop
+from .simulation import (
+    ClosedLoopError,
+    ClosedLoopSettings,
+    DivergenceError,
+    leakage,
+    simulate_closed_loop,
+)
 from .simulator import Simulator
 from .stealth import SlackFit, Stealth, fit_excitation_to_slack
 
@@ -50,6 +56,7 @@ __all__ = [
     "ClosedLoopLog",
     "ClosedLoopSettings",
     "DiscreteFilter",
+    "DivergenceError",
     "InformationConstraint",
     "InformationRecorder",
     "InformationSettings",

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from casadi_oed.checks import as_float_array
+from casadi_oed.checks import as_float_array, as_number
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.structures import PolynomialStructure
@@ -108,8 +108,7 @@ class ApplicationCost:
 
     def jacobian(self, step: float = 1e-4) -> np.ndarray:
         """J (M × k) = ∂y_t/∂θ at θ0 by central differences with relative ``step``."""
-        if not (np.isfinite(step) and 0 < step < 1):
-            raise InputError(f"step must be in (0, 1), got {step!r}")
+        step = as_number(step, "step", lower=0.0, upper=1.0, lower_open=True, upper_open=True)
         k = self.theta0.size
         jacobian = np.empty((self.n_samples, k))
         for i in range(k):

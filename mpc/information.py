@@ -63,7 +63,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.checks import as_float_array
+from casadi_oed.checks import as_count, as_float_array, as_number
 from casadi_oed.design.constraints import ApplicationConstraint
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Experiment
@@ -150,7 +150,7 @@ class InformationTracker:
 
     def advance(self, y: float, u: float) -> None:
         """Record sample t (its ψ if in the window) and move to t + 1 with (y(t), u(t))."""
-        y, u = float(y), float(u)
+        y, u = as_number(y, "y"), as_number(u, "u")
         if self.in_window(self.t):
             self.information += np.outer(self._psi, self._psi) / self.noise_variance
         out = self.model.sensitivity_function(self.z, self.S, y, u, self.theta)
@@ -185,8 +185,7 @@ def _noise_variance(experiment: Experiment) -> float:
 
 
 def _check_integer(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    as_count(value, name, minimum)
 
 
 @dataclass

@@ -32,7 +32,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.checks import check_fields, count, known_fields
+from casadi_oed.errors import InputTypeError
 from casadi_oed.experiment import Plant
 from casadi_oed.identification import Estimate
 from casadi_oed.iterative import (
@@ -58,6 +59,7 @@ from .simulation import Reidentification, simulate_closed_loop
 __all__ = ["MPCLoop", "MPCRule", "run_iterative_mpc"]
 
 
+@known_fields
 @dataclass(frozen=True)
 class MPCRule(ControllerRule):
     """C(θ) = the linear equivalent of :class:`mpc.MPC` on the model θ (module docstring).
@@ -80,9 +82,7 @@ class MPCRule(ControllerRule):
             raise InputTypeError(
                 f"settings must be MPCSettings, got {type(self.settings).__name__}"
             )
-        length = self.length
-        if isinstance(length, bool) or not isinstance(length, int | np.integer) or length < 2:
-            raise InputError(f"length must be an integer >= 2, got {length!r}")
+        check_fields(self, {"length": count(2)})
 
     def mpc(self, structure: PolynomialStructure, theta: Any) -> MPC:
         """The MPC on the model θ (the loop's controller, the rule's settings)."""

@@ -19,8 +19,11 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_number
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.polynomials import tf_to_polynomials
+
+from .validation import as_bounds, as_signal
 
 __all__ = [
     "DiscreteFilter",
@@ -38,10 +41,12 @@ class DiscreteFilter:
     ----------
     system : control.TransferFunction (dt=True), (num, den) in z⁻¹, or a number
         Gives exactly ``scipy.signal.lfilter(num, den, x)`` from rest.
+    name : str
+        What error messages call ``system``.
     """
 
-    def __init__(self, system: Any) -> None:
-        numerator, denominator = tf_to_polynomials(system, "system")
+    def __init__(self, system: Any, *, name: str = "system") -> None:
+        numerator, denominator = tf_to_polynomials(system, name)
         size = max(numerator.size, denominator.size)
         self.numerator = np.pad(numerator, (0, size - numerator.size))
         self.denominator = np.pad(denominator, (0, size - denominator.size))
@@ -91,13 +96,8 @@ class LinearController:
     n_inputs = n_outputs = 1
 
     def __init__(self, controller: Any, input_bounds: tuple[float, float] = (-np.inf, np.inf)):
-        self.filter = DiscreteFilter(controller)
-        low, high = (float(v) for v in input_bounds)
-        if np.isnan(low) or np.isnan(high) or not low < high:
-            raise InputError(
-                f"input_bounds must be (lower, upper) with lower < upper, got {input_bounds!r}"
-            )
-        self.input_bounds = (low, high)
+        self.filter = DiscreteFilter(controller, name="controller")
+        self.input_bounds = as_bounds(input_bounds, "input_bounds")
         self.last_solution = None
 
     def reset(self) -> None:
@@ -106,8 +106,9 @@ class LinearController:
 
     def step(self, y: float, reference: Any = 0.0) -> float:
         """u(t) = sat(C (r(t+1) − y(t))) — the first reference value is the set point."""
-        target = float(np.atleast_1d(reference)[0])
-        return float(np.clip(self.filter.step(target - float(y)), *self.input_bounds))
+        target = float(as_signal(reference, "reference")[0])
+        error = target - as_number(y, "y")
+        return float(np.clip(self.filter.step(error), *self.input_bounds))
 
     __call__ = step
 
@@ -123,7 +124,12 @@ class _Callable:
         self.last_solution = None
 
     def step(self, y: float, reference: Any = 0.0) -> float:
-        return float(self.function(y, reference))
+        u = self.function(y, reference)
+        if isinstance(u, str | bytes | bool | np.bool_):
+            raise InputTypeError(
+                f"the controller must return a number, got {type(u).__name__} {u!r}"
+            )
+        return float(u)
 
 
 def as_controller(controller: Any) -> Any:
@@ -150,17 +156,7 @@ def input_bounds_of(controller: Any, input_bounds: Any = None) -> tuple[float, f
         input_bounds = getattr(settings, "input_bounds", None)
         if input_bounds is None:
             input_bounds = getattr(controller, "input_bounds", (-np.inf, np.inf))
-    try:
-        low, high = (float(value) for value in input_bounds)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"input_bounds must be (lower, upper) numbers, got {input_bounds!r}"
-        ) from None
-    if np.isnan(low) or np.isnan(high) or not low < high:
-        raise InputError(
-            f"input_bounds must be (lower, upper) with lower < upper, got {input_bounds!r}"
-        )
-    return low, high
+    return as_bounds(input_bounds, "input_bounds")
 
 
 def excitation_in_slack(

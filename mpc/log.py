@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from casadi_oed.errors import InputError
+from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.experiment import Dataset
 from casadi_oed.files import file_fields, load_arrays, required, save_arrays
 from casadi_oed.uncertainty import information_margin
@@ -212,6 +212,10 @@ class ClosedLoopLog:
     def load(cls, path: str | Path) -> ClosedLoopLog:
         """Read a file written by :meth:`save`."""
         kind = "mpc.ClosedLoopLog"
+        if not isinstance(path, str | Path):
+            raise InputTypeError(f"path must be a str or Path, got {type(path).__name__}")
+        if not Path(path).is_file():
+            raise InputError(f"path {str(path)!r} is not a file (a saved {kind}, .npz or .json)")
         header, arrays = load_arrays(path, kind)
         source = f"path {str(path)!r}"
         for name in LOG_ARRAYS:

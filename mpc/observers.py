@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from casadi_oed.checks import as_flag, check_fields, count, known_fields, number, optional
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.experiment import Dataset
 from casadi_oed.identification import Estimate, identify
@@ -57,7 +58,7 @@ class InformationRecorder:
             raise InputTypeError(
                 f"information must be an mpc.InformationTracker, got {type(tracker).__name__}"
             )
-        self.tracker, self.advance = tracker, bool(advance)
+        self.tracker, self.advance = tracker, as_flag(advance, "advance")
 
     def observe(self, step: int, log: ClosedLoopLog) -> None:
         """Record I(t) of step ``step``."""
@@ -71,6 +72,7 @@ class InformationRecorder:
             log.information[step] = self.tracker.current_information()
 
 
+@known_fields
 @dataclass(frozen=True)
 class Reidentification:
     """Re-identify the model every K samples of :func:`simulate_closed_loop` (Bombois (2013) §9.2).
@@ -86,7 +88,8 @@ class Reidentification:
     structure : casadi_oed.PolynomialStructure
         The model structure of the controller's model.
     every : int
-        K.
+        K ≥ 1 (each re-identification uses the last K samples: K must be enough
+        for the structure, or the error it raises stops the run with the log).
     prior : casadi_oed.Estimate, optional
         Prior of the first re-identification (e.g. the model the MPC starts with).
     noise_variance : float, optional
@@ -103,9 +106,10 @@ class Reidentification:
             raise InputTypeError(
                 f"structure must be a PolynomialStructure, got {type(self.structure).__name__}"
             )
-        every = self.every
-        if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
-            raise InputError(f"every must be a positive integer (K samples), got {every!r}")
+        check_fields(
+            self,
+            {"every": count(1), "noise_variance": optional(number(lower=0.0, lower_open=True))},
+        )
         if self.prior is not None and not isinstance(self.prior, Estimate):
             raise InputTypeError(f"prior must be an Estimate, got {type(self.prior).__name__}")
 

@@ -45,8 +45,8 @@ from functools import cached_property
 import numpy as np
 
 from casadi_oed.cases import case_c5
+from casadi_oed.checks import as_count, as_number
 from casadi_oed.design.constraints import ApplicationConstraint
-from casadi_oed.errors import InputError
 from casadi_oed.experiment import Experiment, Plant
 from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.structures import OE
@@ -172,8 +172,8 @@ def c5_problem(window: int = C5_WINDOW, requirement_scale: float = 1.0) -> C5Pro
     requirement_scale : float
         See :class:`C5Problem` (4 guarantees validation on the identified ellipsoid).
     """
-    if not (np.isfinite(requirement_scale) and requirement_scale >= 1.0):
-        raise InputError(f"requirement_scale must be >= 1, got {requirement_scale}")
+    window = as_count(window, "window", 1)
+    requirement_scale = as_number(requirement_scale, "requirement_scale", lower=1.0)
     case = case_c5()
     structure = OE(nb=1, nf=1, nk=case.nk)
     theta0 = np.array([*case.b, *case.f[1:]])

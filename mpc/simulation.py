@@ -13,9 +13,18 @@ One step of :func:`simulate_closed_loop` at time t:
    re-identification, the user's) is called with ``observe(t, log)``;
 4. the simulator applies u(t) and returns y(t+1).
 
+A run starts from a reset controller: its ``reset()`` (if it has one) is called
+first, so the same object run twice gives the same run (an :class:`mpc.MPC` keeps
+its current θ, the last :meth:`~mpc.MPC.update_parameters`, which is the model and
+not its state). ``ClosedLoopSettings(reset_controller=False)`` continues from the
+controller's state instead (e.g. one set with ``MPC.reset(state=...)``).
+
 An exception in the middle of a run does not lose it: the error raised carries
 the steps done so far as ``error.log`` (a casadi_oed error is re-raised with the
-attribute added; any other is wrapped in :class:`ClosedLoopError`).
+attribute added; any other is wrapped in :class:`ClosedLoopError`). A loop that
+diverges — y or u non-finite or beyond ``ClosedLoopSettings.divergence_bound``
+in magnitude — stops with :class:`DivergenceError` (a ClosedLoopError, so it
+carries the log too) at the first such step, instead of running on to overflow.
 """
 
 from __future__ import annotations
@@ -28,7 +37,15 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from casadi_oed.checks import as_float_array
+from casadi_oed.checks import (
+    as_count,
+    check_fields,
+    check_keys,
+    flag,
+    known_fields,
+    number,
+    optional,
+)
 from casadi_oed.errors import DimensionError, InputError, InputTypeError, OEDError
 
 from .controller import MPC
@@ -39,11 +56,13 @@ from .log import LOG_ARRAYS, ClosedLoopLog
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
 from .simulator import Simulator
 from .stealth import Stealth
+from .validation import as_signal
 
 __all__ = [
     "LOG_ARRAYS",
     "ClosedLoopError",
     "ClosedLoopSettings",
+    "DivergenceError",
     "Reidentification",
     "leakage",
     "simulate_closed_loop",
@@ -64,23 +83,68 @@ class ClosedLoopError(OEDError, RuntimeError):
         self.log = log
 
 
+class DivergenceError(ClosedLoopError):
+    """The closed loop diverged: y or u non-finite or beyond the divergence bound.
+
+    Attributes
+    ----------
+    log : ClosedLoopLog
+        The steps completed before the divergent one.
+    step : int
+        The step at which it was detected.
+    signal : str
+        "y" or "u".
+    value : float
+        The offending value.
+    """
+
+    def __init__(
+        self, message: str, log: ClosedLoopLog, *, step: int, signal: str, value: float
+    ) -> None:
+        super().__init__(message, log)
+        self.step, self.signal, self.value = step, signal, value
+
+
+@known_fields
 @dataclass(frozen=True)
 class ClosedLoopSettings:
-    """How :func:`simulate_closed_loop` records a run.
+    """How :func:`simulate_closed_loop` runs and records a loop.
 
     Parameters
     ----------
     sampling_time : float, optional
-        Ts in s, recorded in the log (and its :meth:`~mpc.ClosedLoopLog.dataset`).
+        Ts > 0 in s, recorded in the log (and its :meth:`~mpc.ClosedLoopLog.dataset`).
     metadata : dict
-        Stored in the log.
+        Stored in the log (text keys).
     progress : bool
         Show a progress bar (tqdm, on stderr).
+    divergence_bound : float or None
+        |y| or |u| above it (or non-finite) stops the run with
+        :class:`DivergenceError`; None: only non-finite values do. The default
+        10⁹ is far beyond any physical signal of the cases and far below
+        overflow.
+    reset_controller : bool
+        Call the controller's ``reset()`` before the first step (the module
+        docstring); False continues from its current state.
     """
 
     sampling_time: float | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
     progress: bool = False
+    divergence_bound: float | None = 1e9
+    reset_controller: bool = True
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            {
+                "sampling_time": optional(number(lower=0.0, lower_open=True)),
+                "progress": flag(),
+                "divergence_bound": optional(number(lower=0.0, lower_open=True)),
+                "reset_controller": flag(),
+            },
+        )
+        object.__setattr__(self, "metadata", check_keys(self.metadata, "metadata", self.metadata))
 
 
 class _AddedExcitation:
@@ -111,13 +175,20 @@ class _AddedExcitation:
         self.last_feedback, self.last_excitation, self.last_controller_output = y, applied, output
         return u
 
+    def reset(self) -> None:
+        """Restart the excitation and reset the controller (if it can be)."""
+        self._t = 0
+        self.last_feedback = self.last_excitation = self.last_controller_output = 0.0
+        if callable(getattr(self.controller, "reset", None)):
+            self.controller.reset()
+
     def metadata(self) -> dict[str, Any]:
         return {}
 
 
 def _series(value: Any, n: int, name: str, extra: int = 0) -> np.ndarray:
     """A signal of at least n + extra samples (scalars held, short arrays padded)."""
-    array = as_float_array(np.atleast_1d(value), name)
+    array = as_signal(value, name)
     if array.size == 1:
         return np.full(n + extra, array[0])
     if array.size < n:
@@ -137,7 +208,7 @@ def _loop(controller: Any, excitation: Any, n: int) -> Any:
                 "pass excitation=None"
             )
         return loop
-    r = np.zeros(n) if excitation is None else as_float_array(excitation, "excitation")
+    r = np.zeros(n) if excitation is None else as_signal(excitation, "excitation")
     return _AddedExcitation(loop, np.concatenate([r, np.zeros(max(0, n - r.size))])[:n])
 
 
@@ -162,6 +233,23 @@ def _observers(
             )
         found.append(observer)
     return found
+
+
+def _check_divergence(
+    log: ClosedLoopLog, t: int, signal: str, value: float, bound: float | None
+) -> None:
+    """Stop a loop whose y or u is non-finite or beyond ``bound`` (module docstring)."""
+    if np.isfinite(value) and (bound is None or abs(value) <= bound):
+        return
+    limit = "" if bound is None else f" or |{signal}| > divergence_bound={bound:g}"
+    raise DivergenceError(
+        f"the closed loop diverged at step {t}: {signal} = {value!r} (non-finite{limit}); "
+        f"the log holds the {t} steps before (error.log)",
+        log.head(t),
+        step=t,
+        signal=signal,
+        value=float(value),
+    )
 
 
 def _record(log: ClosedLoopLog, t: int, loop: Any, u: float) -> None:
@@ -242,9 +330,7 @@ def simulate_closed_loop(
         raise InputTypeError(
             f"settings must be a ClosedLoopSettings, got {type(settings).__name__}"
         )
-    if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
-        raise InputError(f"n_steps must be a positive integer, got {n_steps!r}")
-    n = int(n_steps)
+    n = as_count(n_steps, "n_steps", 1)
     simulator = Simulator(
         plant,
         noise=noise,
@@ -255,6 +341,9 @@ def simulate_closed_loop(
     e = simulator.prepare(n)
     loop = _loop(controller, excitation, n)
     check_shapes(loop.controller, "controller", simulator, "plant")
+    if settings.reset_controller:
+        # Before the observers are built: an MPC's reset gives it a new information tracker.
+        loop.reset()
     ref = _series(reference, n, "reference", extra=loop.preview + 1)
     found = _observers(loop, information, reidentify, observers)
     inner = loop.controller
@@ -271,17 +360,21 @@ def simulate_closed_loop(
     t, y = 0, simulator.reset()
     try:
         for t in tqdm(range(n), desc="closed loop", unit="step", disable=not settings.progress):
+            _check_divergence(log, t, "y", y, settings.divergence_bound)
             clock = time.perf_counter()
             u = float(loop.step(y, ref[t + 1 : t + 1 + loop.preview]))
             log.solve_time[t] = time.perf_counter() - clock
             if not np.isfinite(u):
                 raise InputError(f"the controller returned a non-finite input at step {t}: {u!r}")
+            _check_divergence(log, t, "u", u, settings.divergence_bound)
             log.y[t] = y
             _record(log, t, loop, u)
             for observer in found:
                 observer.observe(t, log)
             if t + 1 < n:
                 y = simulator.step(u)
+    except DivergenceError:
+        raise
     except OEDError as error:
         error.log = log.head(t)
         raise

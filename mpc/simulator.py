@@ -30,6 +30,8 @@ from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Plant
 from casadi_oed.nonlinear import IntegrationError, ODEModel, PredictionModel, as_model
 
+from .validation import as_generator
+
 __all__ = ["Simulator"]
 
 
@@ -183,10 +185,10 @@ class Simulator:
             plant, sampling_time, as_number(initial_input, "initial_input"), output
         )
         self._noise = None if noise is None else as_float_array(noise, "noise")
+        if noise_variance is not None:
+            noise_variance = as_number(noise_variance, "noise_variance", lower=0.0)
         variance = noise_variance if noise_variance is not None else (plant_variance or 0.0)
         if self._noise is None:
-            if not (np.isfinite(variance) and variance >= 0):
-                raise InputError(f"noise_variance must be finite and >= 0, got {variance!r}")
             if variance > 0 and rng is None:
                 raise InputError(
                     "rng is required (a Generator or a seed) when the noise variance > 0"
@@ -194,7 +196,7 @@ class Simulator:
         # σ_e² is known when it is stated, or when the noise is drawn from the Plant's.
         known = noise_variance if self._noise is not None else variance
         self.noise_variance = None if known is None else float(known)
-        self._rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self._rng = as_generator(rng)
         self.t, self.noise_used = 0, []
         self.measurement: float | None = None
 
@@ -279,6 +281,8 @@ class Simulator:
         """
         if self.measurement is None:
             raise InputError("the simulator has not started: call reset() first")
+        if isinstance(u, str | bytes | bool | np.bool_):
+            raise InputTypeError(f"u must be a number, got {type(u).__name__} {u!r}")
         value = float(u)
         if not np.isfinite(value):
             raise InputError(f"u must be a finite number, got {u!r} at step {self.t}")

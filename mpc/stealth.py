@@ -59,6 +59,7 @@ from casadi_oed.uncertainty import information_margin
 
 from .dimensions import shape_of
 from .linear import DiscreteFilter, as_controller, excitation_in_slack, input_bounds_of
+from .validation import as_bounds
 
 __all__ = ["SlackFit", "Stealth", "fit_excitation_to_slack"]
 
@@ -98,7 +99,7 @@ class Stealth:
         input_bounds: tuple[float, float] | None = None,
     ) -> None:
         self.controller = as_controller(controller)
-        self.model_filter = DiscreteFilter(g_init)
+        self.model_filter = DiscreteFilter(g_init, name="g_init")
         self.excitation = as_float_array(excitation, "excitation")
         self.input_bounds = input_bounds_of(self.controller, input_bounds)
         if np.any(np.isfinite(self.input_bounds)) and not self.model_filter.strictly_proper:
@@ -193,6 +194,7 @@ class Stealth:
 
     def step(self, y: float, reference: Any = 0.0) -> float:
         """u(t) = u_c(t) + r_a(t), u_c = C_id[y − G_init r_a](t) (r_a: r clipped to the slack)."""
+        y = as_number(y, "y")
         r = float(self.excitation[self._t]) if self._t < self.excitation.size else 0.0
         if self.model_filter.strictly_proper:
             # G_init r_a at t uses r_a up to t − 1 only: r_a(t) can wait for u_c(t).
@@ -311,7 +313,7 @@ def fit_excitation_to_slack(
             f"got {u_e.size} and {y_e.size}"
         )
     u_e, y_e = u_e[: r.size], y_e[: r.size]
-    low, high = (float(v) for v in input_bounds)
+    low, high = as_bounds(input_bounds, "input_bounds")
     target = as_number(target_margin, "target_margin")
     largest = as_number(max_scale, "max_scale", lower=0.0, lower_open=True)
     numerator, denominator = tf_to_polynomials(structure.transfer_functions(theta_init)[0], "G")

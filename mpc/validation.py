@@ -31,6 +31,7 @@ from casadi_oed.polynomials import max_root_modulus
 __all__ = [
     "IPOPT_LINEAR_SOLVERS",
     "as_bounds",
+    "as_generator",
     "as_signal",
     "available_linear_solvers",
     "check_linear_solver",
@@ -85,6 +86,22 @@ def as_signal(value: Any, name: str) -> np.ndarray:
     if array.ndim != 1:
         raise DimensionError(f"{name} must be a scalar or a vector, got shape {array.shape}")
     return array
+
+
+def as_generator(rng: Any, name: str = "rng") -> np.random.Generator:
+    """A numpy Generator from a Generator, a seed (integer >= 0) or None (fresh entropy)."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is not None and (
+        isinstance(rng, bool | np.bool_) or not isinstance(rng, int | np.integer)
+    ):
+        raise InputTypeError(
+            f"{name} must be a numpy Generator, an integer seed >= 0 or None, "
+            f"got {type(rng).__name__} {rng!r}"
+        )
+    if rng is not None and rng < 0:
+        raise InputError(f"{name} must be a numpy Generator or an integer seed >= 0, got {rng}")
+    return np.random.default_rng(rng)
 
 
 def as_bounds(value: Any, name: str) -> tuple[float, float]:
