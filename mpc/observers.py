@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from casadi_oed.checks import as_flag, check_fields, count, known_fields, number, optional
+from casadi_oed.checks import as_count, as_flag, check_fields, known_fields, number, optional
 from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.experiment import Dataset
 from casadi_oed.identification import Estimate, identify
@@ -108,10 +108,18 @@ class Reidentification:
             )
         check_fields(
             self,
-            {"every": count(1), "noise_variance": optional(number(lower=0.0, lower_open=True))},
+            {"every": _samples, "noise_variance": optional(number(lower=0.0, lower_open=True))},
         )
         if self.prior is not None and not isinstance(self.prior, Estimate):
             raise InputTypeError(f"prior must be an Estimate, got {type(self.prior).__name__}")
+
+
+def _samples(value: Any, name: str) -> int:
+    """K: an integer >= 1, the message saying what it counts."""
+    try:
+        return as_count(value, name, 1)
+    except (InputError, InputTypeError) as error:
+        raise type(error)(f"{name} must be a positive integer (K samples), got {value!r}") from None
 
 
 class Reidentifier:
