@@ -45,8 +45,9 @@ from functools import cached_property
 import numpy as np
 
 from casadi_oed.cases import case_c5
-from casadi_oed.checks import as_count, as_number
+from casadi_oed.checks import as_count, as_number, check_fields, count, known_fields, number
 from casadi_oed.design.constraints import ApplicationConstraint
+from casadi_oed.errors import InputTypeError
 from casadi_oed.experiment import Experiment, Plant
 from casadi_oed.nonlinear import PolynomialModel
 from casadi_oed.structures import OE
@@ -62,6 +63,7 @@ __all__ = ["C5_WINDOW", "C5Problem", "c5_problem"]
 C5_WINDOW = 3000
 
 
+@known_fields
 @dataclass(frozen=True)
 class C5Problem:
     """Case C5 as objects: plant, MPC settings, application cost and requirement.
@@ -107,6 +109,27 @@ class C5Problem:
         )
     )
     requirement_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.settings, MPCSettings):
+            raise InputTypeError(
+                f"settings must be MPCSettings, got {type(self.settings).__name__}"
+            )
+        if not isinstance(self.information_settings, InformationSettings):
+            raise InputTypeError(
+                "information_settings must be InformationSettings, "
+                f"got {type(self.information_settings).__name__}"
+            )
+        check_fields(
+            self,
+            {
+                "noise_variance": number(lower=0.0, lower_open=True),
+                "gamma": number(lower=0.0, lower_open=True),
+                "alpha": number(lower=0.0, upper=1.0, lower_open=True, upper_open=True),
+                "window": count(1),
+                "requirement_scale": number(lower=1.0),
+            },
+        )
 
     @property
     def plant(self) -> Plant:

@@ -9,6 +9,7 @@ booleans, NaN/inf, negative values, non-integer counts and misspelt keywords.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -946,8 +947,36 @@ ITERATIVE_CASES: list[Case] = [
     ),
 ]
 
+C5_CASES: list[Case] = [
+    (
+        "C5Problem alpha one",
+        lambda w: replace(c5_problem(window=10), alpha=1.0),
+        InputError,
+        ("alpha",),
+    ),
+    (
+        "C5Problem window text",
+        lambda w: replace(c5_problem(), window="3000"),
+        InputTypeError,
+        ("window",),
+    ),
+    (
+        "C5Problem settings dict",
+        lambda w: replace(c5_problem(), settings={}),
+        InputTypeError,
+        ("settings",),
+    ),
+    (
+        "C5Problem misspelt keyword",
+        lambda w: replace(c5_problem(), windw=10),
+        InputTypeError,
+        ("windw", "window"),
+    ),
+]
+
 CASES: list[Case] = [
     *SOLVER_CASES,
+    *C5_CASES,
     *SETTINGS_CASES,
     *MPC_CASES,
     *MODEL_CASES,
