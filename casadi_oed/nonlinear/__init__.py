@@ -20,7 +20,6 @@ from .design import (
     ExperimentDesign,
     design_experiment,
     least_costly_experiment,
-    scaled_to_requirement,
 )
 from .estimation import Batch, EstimationSettings, Estimator, estimate, simulate_batch
 from .fisher import (
@@ -44,6 +43,7 @@ from .ode import ODEModel, ODEOptions
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
 from .requirements import PathConstraints, ProfileCost, RequiredInformation, excitation_cost
+from .scaling import scaled_to_requirement
 
 __all__ = [
     "Batch",

@@ -41,9 +41,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, as_number, check_fields, count, known_fields, number
 from ..errors import DimensionError, InfeasibleDesignError, InputError, InputTypeError, SolverError
-from .fisher import BatchExperiment, fisher_information
+from .arguments import as_instance, as_optional
+from .fisher import BatchExperiment, check_identifiable, fisher_information
 from .integration import IntegratorSettings
 from .ode import ODEModel
 from .profiles import InputProfile, PiecewiseLinear, merged_grid
@@ -60,10 +61,10 @@ __all__ = [
     "ExperimentDesign",
     "design_experiment",
     "least_costly_experiment",
-    "scaled_to_requirement",
 ]
 
 
+@known_fields
 @dataclass(frozen=True)
 class DesignSettings:
     """Settings of the design NLPs.
@@ -87,6 +88,30 @@ class DesignSettings:
     check_settings: IntegratorSettings = field(
         default_factory=lambda: IntegratorSettings(abstol=1e-12, reltol=1e-12)
     )
+
+    def __post_init__(self) -> None:
+        as_instance(self.check_settings, "check_settings", IntegratorSettings)
+        check_fields(
+            self,
+            {
+                "max_iterations": count(1),
+                "tolerance": number(lower=0, upper=1, lower_open=True, upper_open=True),
+                "safety": number(lower=0, upper=1, upper_open=True),
+            },
+        )
+
+
+def _prior_information(prior_information: Any, k: int) -> np.ndarray:
+    """Information already available: a k × k symmetric positive semidefinite matrix."""
+    if prior_information is None:
+        return np.zeros((k, k))
+    prior = as_float_array(prior_information, "prior_information", ndim=2)
+    if prior.shape != (k, k):
+        raise DimensionError(f"prior_information must be {k}x{k}, got {prior.shape}")
+    prior = 0.5 * (prior + prior.T)
+    if np.linalg.eigvalsh(prior).min() < -1e-12 * max(1.0, float(np.abs(prior).max())):
+        raise InputError("prior_information must be positive semidefinite (an information)")
+    return prior
 
 
 @dataclass(frozen=True)
@@ -163,15 +188,8 @@ class _DesignProblem:
         model.check_profile(experiment.profile)
         self.model, self.experiment = model, experiment
         self.theta = model.check_theta(theta)
-        self.constraints = constraints or PathConstraints()
-        k = model.n_params
-        self.prior = (
-            np.zeros((k, k))
-            if prior_information is None
-            else as_float_array(prior_information, "prior_information", ndim=2)
-        )
-        if self.prior.shape != (k, k):
-            raise DimensionError(f"prior_information must be {k}x{k}, got {self.prior.shape}")
+        self.constraints = as_optional(constraints, "constraints", PathConstraints, PathConstraints)
+        self.prior = _prior_information(prior_information, model.n_params)
         initial = fisher_information(model, experiment, self.theta).information + self.prior
         diagonal = np.diag(initial)
         if np.any(diagonal <= 0):
@@ -180,6 +198,9 @@ class _DesignProblem:
                 f"the initial profile gives no information on {bad}: start the design from an "
                 "exciting profile (zero excitation is a saddle of the design problem)"
             )
+        # A start where a parameter combination is unidentifiable is a stationary
+        # point of every criterion: IPOPT would return it as "solved".
+        check_identifiable(initial, model.parameter_names, theta=self.theta)
         self.scale = np.sqrt(diagonal)
         self.initial_information = initial
         profile = experiment.profile
@@ -322,6 +343,7 @@ class _DesignProblem:
         experiment = self.experiment.with_profile(self.experiment.profile.with_values(values))
         checker = self.model.with_settings(settings.check_settings)
         information = fisher_information(checker, experiment, self.theta).information + self.prior
+        check_identifiable(information, self.model.parameter_names, theta=self.theta)
         return ExperimentDesign(
             experiment=experiment,
             information=information,
@@ -387,11 +409,14 @@ def design_experiment(
         Where the information is evaluated (nominal θ by default).
     settings : DesignSettings, optional
     """
-    settings = settings or DesignSettings()
+    settings = as_optional(settings, "settings", DesignSettings, DesignSettings)
     if criterion not in ("D", "A", "E"):
         raise InputError(f"criterion must be 'D', 'A' or 'E', got {criterion!r}")
     if (cost is None) != (budget is None):
         raise InputError("cost and budget go together: give both or neither")
+    if cost is not None:
+        as_instance(cost, "cost", ProfileCost)
+        budget = as_number(budget, "budget", lower=0)
     problem = _DesignProblem(model, experiment, constraints, prior_information, theta)
     k = model.n_params
     scaled_start = problem.initial_information / np.outer(problem.scale, problem.scale)
@@ -459,9 +484,12 @@ def least_costly_experiment(
     SolverError
         IPOPT failed otherwise.
     """
-    settings = settings or DesignSettings()
+    settings = as_optional(settings, "settings", DesignSettings, DesignSettings)
     if not isinstance(required, RequiredInformation):
-        raise InputTypeError("required must be a RequiredInformation")
+        raise InputTypeError(
+            f"required must be a RequiredInformation, got {type(required).__name__}"
+        )
+    as_instance(cost, "cost", ProfileCost)
     if required.size() != model.n_params:
         raise DimensionError(
             f"required information is for {required.size()} parameters, the model has "
@@ -511,63 +539,3 @@ def least_costly_experiment(
         "least costly",
     )
     return problem.result(values, cost, "least costly", required, status, iterations, settings)
-
-
-def scaled_to_requirement(
-    model: ODEModel,
-    experiment: BatchExperiment,
-    reference: InputProfile,
-    required: RequiredInformation,
-    *,
-    prior_information: Any = None,
-    theta: Any = None,
-    settings: IntegratorSettings | None = None,
-    tolerance: float = 1e-6,
-) -> tuple[InputProfile, float]:
-    """The smallest scaling s of the excitation, u_ref + s (u − u_ref), that meets ``required``.
-
-    Bisection on s with the numerical information; how a criterion-optimal
-    design is made comparable with a least costly one ("scaled to meet the
-    same bound"). Returns the scaled profile and s.
-
-    Raises
-    ------
-    InfeasibleDesignError
-        If even the largest scaling within the input bounds does not meet it.
-    """
-    checker = model if settings is None else model.with_settings(settings)
-    prior = (
-        0.0
-        if prior_information is None
-        else as_float_array(prior_information, "prior_information", ndim=2)
-    )
-    lower, upper = model.input_bounds
-    direction = experiment.profile.values - reference.values
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(direction > 0, (upper - reference.values) / direction, np.inf)
-        room = np.minimum(
-            room, np.where(direction < 0, (lower - reference.values) / direction, np.inf)
-        )
-    largest = float(np.min(room)) if np.isfinite(np.min(room)) else 1e6
-
-    def margin(s: float) -> float:
-        profile = reference.with_values(reference.values + s * direction)
-        information = fisher_information(
-            checker, experiment.with_profile(profile), theta
-        ).information
-        return required.margin(information + prior)
-
-    if margin(largest) < 0:
-        raise InfeasibleDesignError(
-            f"scaling the profile up to the input bounds (s = {largest:.3g}) does not meet the "
-            "required information",
-            constraint="required information",
-        )
-    low, high = 0.0, largest
-    while high - low > tolerance * high:
-        middle = 0.5 * (low + high)
-        if margin(middle) >= 0:
-            high = middle
-        else:
-            low = middle
-    return reference.with_values(reference.values + high * direction), high

@@ -31,14 +31,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, check_fields, count, known_fields
+from ..checks import number as number_rule
 from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..identification import Estimate, Prior
+from .arguments import as_optional
 from .fisher import BatchExperiment, check_identifiable, fisher_information
 from .integration import IntegratorSettings
 from .ode import ODEModel
 
-__all__ = ["Batch", "EstimationSettings", "Estimator", "estimate", "simulate_batch"]
+__all__ = ["Batch", "EstimationSettings", "Estimator", "batch_list", "estimate", "simulate_batch"]
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,7 @@ def simulate_batch(
     return Batch(experiment, clean + noise)
 
 
+@known_fields
 @dataclass(frozen=True)
 class EstimationSettings:
     """Settings of :class:`Estimator`.
@@ -120,10 +123,16 @@ class EstimationSettings:
             raise InputTypeError("integrator must be an IntegratorSettings")
         if self.shooting not in ("single", "multiple"):
             raise InputError(f"shooting must be 'single' or 'multiple', got {self.shooting!r}")
-        if self.max_iterations < 1 or self.knots_per_segment < 1:
-            raise InputError("max_iterations and knots_per_segment must be >= 1")
-        if not 0 < self.tolerance < 1:
-            raise InputError(f"tolerance must be in (0, 1), got {self.tolerance}")
+        fraction = number_rule(lower=0, upper=1, lower_open=True, upper_open=True)
+        check_fields(
+            self,
+            {
+                "knots_per_segment": count(1),
+                "max_iterations": count(1),
+                "tolerance": fraction,
+                "identifiability_tolerance": fraction,
+            },
+        )
 
 
 class Estimator:
@@ -151,9 +160,15 @@ class Estimator:
         )
         if not experiments:
             raise InputError("experiments must contain at least one BatchExperiment")
+        for index, experiment in enumerate(experiments):
+            if not isinstance(experiment, BatchExperiment):
+                raise InputTypeError(
+                    f"experiments[{index}] must be a BatchExperiment, got "
+                    f"{type(experiment).__name__}"
+                )
         self.model = model
         self.experiments = experiments
-        self.settings = settings or EstimationSettings()
+        self.settings = as_optional(settings, "settings", EstimationSettings, EstimationSettings)
         self._model = model.with_settings(self.settings.integrator)
         self._measured = [experiment.measured(model) for experiment in experiments]
         self.n_data = sum(
@@ -386,6 +401,22 @@ class Estimator:
         )
 
 
+def batch_list(batches: Any) -> list[Batch]:
+    """``batches`` as a non-empty list of :class:`Batch` (one Batch is a list of one)."""
+    if isinstance(batches, Batch):
+        return [batches]
+    if isinstance(batches, str | bytes) or not hasattr(batches, "__iter__"):
+        raise InputTypeError(
+            f"batches must be a Batch or a list of them, got {type(batches).__name__}"
+        )
+    batches = list(batches)
+    if not batches:
+        raise InputError("batches must hold at least one Batch, got none")
+    if not all(isinstance(b, Batch) for b in batches):
+        raise InputTypeError("batches must be Batch objects")
+    return batches
+
+
 def estimate(
     model: ODEModel,
     batches: Batch | Sequence[Batch],
@@ -395,8 +426,6 @@ def estimate(
     settings: EstimationSettings | None = None,
 ) -> Estimate:
     """Estimate θ from one or several batches at once (see :class:`Estimator`)."""
-    batches = [batches] if isinstance(batches, Batch) else list(batches)
-    if not all(isinstance(b, Batch) for b in batches):
-        raise InputTypeError("batches must be Batch objects")
+    batches = batch_list(batches)
     estimator = Estimator(model, [b.experiment for b in batches], settings)
     return estimator.fit([b.measurements for b in batches], theta_init=theta_init, prior=prior)

@@ -26,11 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, as_number
 from ..errors import DimensionError, InputError, InputTypeError, NotInformativeError
 from ..identification import Prior
+from .arguments import as_names, as_positive_vector
 from .ode import ODEModel
-from .profiles import InputProfile
+from .profiles import InputProfile, merged_grid
 
 __all__ = [
     "BatchExperiment",
@@ -67,13 +68,12 @@ class BatchExperiment:
         if not isinstance(self.profile, InputProfile):
             raise InputTypeError(f"profile must be an InputProfile, got {type(self.profile)}")
         times = as_float_array(self.sampling_times, "sampling_times")
+        merged_grid(self.profile, times)  # strictly increasing, inside the profile's span
         object.__setattr__(self, "sampling_times", times)
-        variance = np.atleast_1d(as_float_array(self.noise_variance, "noise_variance", ndim=None))
-        if variance.ndim != 1 or np.any(variance <= 0):
-            raise InputError(f"noise_variance must be positive, got {self.noise_variance}")
+        variance = as_positive_vector(self.noise_variance, "noise_variance")
         object.__setattr__(self, "noise_variance", variance)
         if self.outputs is not None:
-            object.__setattr__(self, "outputs", tuple(self.outputs))
+            object.__setattr__(self, "outputs", as_names(self.outputs, "outputs"))
 
     def with_profile(self, profile: InputProfile) -> BatchExperiment:
         """The same sampling and noise with another input profile."""
@@ -135,6 +135,8 @@ class InformationResult:
 def _prior_root(prior: Prior | None, k: int) -> np.ndarray:
     if prior is None:
         return np.zeros((0, k))
+    if not isinstance(prior, Prior):
+        raise InputTypeError(f"prior must be a Prior, got {type(prior).__name__}")
     if prior.theta.size != k:
         raise DimensionError(f"prior has {prior.theta.size} parameters, the model {k}")
     values, vectors = np.linalg.eigh(prior.information)
@@ -165,14 +167,32 @@ def fisher_information(
     """
     if not isinstance(model, ODEModel):
         raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
-    if isinstance(experiments, BatchExperiment):
-        experiments = [experiments]
+    experiments = _experiment_list(experiments)
     theta = model.check_theta(theta)
     rows = [weighted_sensitivities(model, experiment, theta) for experiment in experiments]
     rows.append(_prior_root(prior, model.n_params))
     root = np.vstack(rows)
     information = root.T @ root
     return InformationResult(0.5 * (information + information.T), root, model.parameter_names)
+
+
+def _experiment_list(experiments: Any) -> list[BatchExperiment]:
+    if isinstance(experiments, BatchExperiment):
+        return [experiments]
+    if isinstance(experiments, str | bytes) or not hasattr(experiments, "__iter__"):
+        raise InputTypeError(
+            f"experiments must be a BatchExperiment or a list of them, got "
+            f"{type(experiments).__name__}"
+        )
+    experiments = list(experiments)
+    if not experiments:
+        raise InputError("experiments must hold at least one BatchExperiment, got none")
+    for index, item in enumerate(experiments):
+        if not isinstance(item, BatchExperiment):
+            raise InputTypeError(
+                f"experiments[{index}] must be a BatchExperiment, got {type(item).__name__}"
+            )
+    return experiments
 
 
 def weighted_sensitivities(model: ODEModel, experiment: BatchExperiment, theta: Any) -> np.ndarray:
@@ -189,7 +209,12 @@ def describe_combination(direction: np.ndarray, names: Sequence[str], digits: in
     The sign is chosen so that the first coefficient shown is positive;
     coefficients below 0.5·10⁻ᵈⁱᵍⁱᵗˢ are left out.
     """
-    direction = np.asarray(direction, dtype=float)
+    direction = as_float_array(direction, "direction")
+    names = list(names)
+    if len(names) != direction.size:
+        raise DimensionError(f"names has {len(names)} entries for a direction of {direction.size}")
+    if not np.any(direction):
+        raise InputError("direction must be non-zero to describe a parameter combination")
     direction = direction / np.linalg.norm(direction)
     shown = np.flatnonzero(np.abs(direction) >= 0.5 * 10.0**-digits)
     if shown.size and direction[shown[0]] < 0:
@@ -270,6 +295,9 @@ def identifiability(
     tolerance : float
         Relative eigenvalue threshold for "cannot be identified".
     """
+    tolerance = as_number(
+        tolerance, "tolerance", lower=0, upper=1, lower_open=True, upper_open=True
+    )
     if isinstance(information, InformationResult):
         names = parameter_names or information.parameter_names
         eigenvalues = information.eigenvalues
@@ -278,6 +306,8 @@ def identifiability(
         information = information.information
     else:
         information = as_float_array(information, "information", ndim=2)
+        if information.shape[0] != information.shape[1]:
+            raise DimensionError(f"information must be square, got shape {information.shape}")
         values, vectors = np.linalg.eigh(0.5 * (information + information.T))
         eigenvalues, weakest = values, vectors[:, 0]
         names = parameter_names
@@ -285,8 +315,6 @@ def identifiability(
     names = list(names) if names else [f"theta{i + 1}" for i in range(k)]
     if len(names) != k:
         raise DimensionError(f"{len(names)} parameter names for a {k}x{k} information")
-    if not 0 < tolerance < 1:
-        raise InputError(f"tolerance must be in (0, 1), got {tolerance}")
     scale = np.sqrt(np.clip(np.diag(information), 0.0, None))
     largest = scale.max() if scale.size else 0.0
     scale = np.where(scale > 1e-150 * max(largest, 1e-300), scale, max(largest, 1.0))

@@ -7,11 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, SolverError
+from ..checks import check_fields, count, known_fields, number
+from ..errors import InputError, InputTypeError, SolverError
 
 __all__ = ["IntegrationError", "IntegratorSettings", "Trajectory"]
 
 
+@known_fields
 @dataclass(frozen=True)
 class IntegratorSettings:
     """Settings of the CasADi integrator used for every simulation of a model.
@@ -33,14 +35,12 @@ class IntegratorSettings:
     max_steps: int = 20000
 
     def __post_init__(self) -> None:
+        if not isinstance(self.method, str):
+            raise InputTypeError(f"method must be 'cvodes' or 'idas', got {self.method!r}")
         if self.method not in ("cvodes", "idas"):
             raise InputError(f"method must be 'cvodes' or 'idas', got {self.method!r}")
-        for name in ("abstol", "reltol"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and 0 < value < 1):
-                raise InputError(f"{name} must be in (0, 1), got {value}")
-        if self.max_steps < 1:
-            raise InputError(f"max_steps must be >= 1, got {self.max_steps}")
+        tolerance = number(lower=0, upper=1, lower_open=True, upper_open=True)
+        check_fields(self, {"abstol": tolerance, "reltol": tolerance, "max_steps": count(1)})
 
     def options(self) -> dict[str, Any]:
         """Options dict for ``casadi.integrator``."""

@@ -38,7 +38,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_count, as_flag, as_float_array, as_number
 from ..errors import InputError, InputTypeError, SolverError
 from ..experiment import Experiment
 from ..identification import Estimate
@@ -126,12 +126,15 @@ def subsequence_information(
     if not isinstance(model, ODEModel):
         raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
     levels = as_float_array(levels, "levels")
-    if levels.size < 2 or order < 1:
+    order = as_count(order, "order", 1)
+    if levels.size < 2:
         raise InputError("a multilevel design needs at least 2 levels and order >= 1")
-    if not (0 < sampling_interval <= hold):
-        raise InputError(
-            f"sampling_interval must be in (0, hold = {hold}], got {sampling_interval}"
-        )
+    if np.unique(levels).size != levels.size:
+        raise InputError(f"levels must be distinct, got {levels.tolist()}")
+    hold = as_number(hold, "hold", lower=0, lower_open=True)
+    sampling_interval = as_number(
+        sampling_interval, "sampling_interval", lower=0, upper=hold, lower_open=True
+    )
     subsequences = _subsequences(levels.size, order)
     edges = np.arange(order + 1) * float(hold)
     samples = np.arange(edges[-2] + sampling_interval, edges[-1] + 1e-9 * hold, sampling_interval)
@@ -191,6 +194,8 @@ class MultilevelDesign:
         """A piecewise constant input of ``n_holds`` holds drawn from the designed chain."""
         if not isinstance(rng, np.random.Generator):
             raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        n_holds = as_count(n_holds, "n_holds", 1)
+        start = as_number(start, "start")
         if n_holds < self.order:
             raise InputError(f"n_holds must be >= order = {self.order}, got {n_holds}")
         m, n = self.levels.size, self.order
@@ -244,6 +249,7 @@ def multilevel_design(
         Clarabel did not solve the convex program.
     """
     levels = as_float_array(levels, "levels")
+    order = as_count(order, "order", 1)
     subsequences, informations = subsequence_information(
         model, levels, order, hold, sampling_interval, noise_variance, outputs=outputs, theta=theta
     )
@@ -301,6 +307,7 @@ class BatchMultilevelDesign:
         """The index of one candidate drawn from p (or uniformly, for the random sequence)."""
         if not isinstance(rng, np.random.Generator):
             raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        uniform = as_flag(uniform, "uniform")
         size = self.probabilities.size
         return int(rng.integers(size) if uniform else rng.choice(size, p=self.probabilities))
 
@@ -355,6 +362,10 @@ def batch_multilevel_design(
         Clarabel did not solve the convex program.
     """
     model, theta = _model_and_theta(experiment)
+    if isinstance(candidates, str | bytes) or not hasattr(candidates, "__iter__"):
+        raise InputTypeError(
+            f"candidates must be a list of BatchExperiment, got {type(candidates).__name__}"
+        )
     experiments = tuple(candidates)
     if not experiments:
         raise InputError("candidates must hold at least one candidate BatchExperiment")

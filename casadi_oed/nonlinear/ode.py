@@ -43,9 +43,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_flag, as_float_array, known_fields
 from ..errors import DimensionError, InputError, InputTypeError
 from ..models import ParametricModel, register_model_kind
+from .arguments import as_names, as_values
 from .integration import IntegrationError, IntegratorSettings, Trajectory
 from .ode_description import column, describe, distinct_names, rebuild_arguments
 from .profiles import InputProfile, merged_grid
@@ -54,6 +55,7 @@ from .trajectories import CompiledTrajectories
 __all__ = ["ODEModel", "ODEOptions"]
 
 
+@known_fields
 @dataclass(frozen=True)
 class ODEOptions:
     """How an :class:`ODEModel` is scaled, bounded and named.
@@ -71,6 +73,15 @@ class ODEOptions:
     state_scale: Any = None
     input_bounds: tuple[Any, Any] | None = None
     name: str = "ode"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise InputTypeError(f"name must be non-empty text, got {self.name!r}")
+        bounds = self.input_bounds
+        if bounds is not None and (
+            isinstance(bounds, str | bytes) or not hasattr(bounds, "__len__") or len(bounds) != 2
+        ):
+            raise InputTypeError(f"input_bounds must be a pair (lower, upper), got {bounds!r}")
 
 
 class ODEModel(CompiledTrajectories, ParametricModel):
@@ -130,6 +141,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
             raise InputTypeError("settings must be an IntegratorSettings")
         n_all = len(self.all_parameter_names)
         if isinstance(nominal, Mapping):
+            nominal = as_values(nominal, "nominal", self.all_parameter_names)
             missing = set(self.all_parameter_names) - set(nominal)
             if missing:
                 raise InputError(f"nominal lacks values for {sorted(missing)}")
@@ -137,6 +149,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
         self.nominal = as_float_array(nominal, "nominal")
         if self.nominal.size != n_all:
             raise DimensionError(f"nominal must have {n_all} entries, got {self.nominal.size}")
+        log_parameters, fixed = as_names(log_parameters, "log_parameters"), as_names(fixed, "fixed")
         for what, group in (("log_parameters", log_parameters), ("fixed", fixed)):
             unknown = set(group) - set(self.all_parameter_names)
             if unknown:
@@ -166,8 +179,20 @@ class ODEModel(CompiledTrajectories, ParametricModel):
         n_u = len(self.input_names)
         if bounds is None:
             return np.full(n_u, -np.inf), np.full(n_u, np.inf)
-        lower = np.broadcast_to(np.asarray(bounds[0], dtype=float), (n_u,)).copy()
-        upper = np.broadcast_to(np.asarray(bounds[1], dtype=float), (n_u,)).copy()
+        ends = []
+        for end in bounds:
+            # Infinite ends are allowed (no bound), text and NaN are not.
+            if isinstance(end, str | bytes) or (
+                isinstance(end, list | tuple) and any(isinstance(v, str | bytes) for v in end)
+            ):
+                raise InputTypeError(f"input_bounds must be numbers, got {bounds!r}")
+            try:
+                ends.append(np.broadcast_to(np.asarray(end, dtype=float), (n_u,)).copy())
+            except (TypeError, ValueError) as error:
+                raise InputTypeError(
+                    f"input_bounds must be two numbers or two vectors of {n_u}, got {bounds!r}"
+                ) from error
+        lower, upper = ends
         if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
             raise InputError(f"input_bounds must satisfy lower <= upper, got {lower}, {upper}")
         return lower, upper
@@ -203,16 +228,14 @@ class ODEModel(CompiledTrajectories, ParametricModel):
     ) -> ODEModel:
         """The same model with (more) parameters fixed, optionally at new nominal values."""
         nominal = dict(zip(self.all_parameter_names, self.nominal, strict=True))
-        nominal.update(values or {})
+        nominal.update(as_values(values or {}, "values", self.all_parameter_names))
+        fixed = as_names(fixed, "fixed")
         return self._rebuild(nominal=nominal, fixed=tuple(set(self.fixed) | set(fixed)))
 
     def with_nominal(self, values: Mapping[str, float]) -> ODEModel:
         """The same model with new nominal values (e.g. a mis-specified plant)."""
         nominal = dict(zip(self.all_parameter_names, self.nominal, strict=True))
-        unknown = set(values) - set(nominal)
-        if unknown:
-            raise InputError(f"values names unknown parameters {sorted(unknown)}")
-        nominal.update(values)
+        nominal.update(as_values(values, "values", self.all_parameter_names))
         return self._rebuild(nominal=nominal)
 
     def with_settings(self, settings: IntegratorSettings) -> ODEModel:
@@ -266,7 +289,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
     def theta_from(self, values: Mapping[str, float] | None = None) -> np.ndarray:
         """θ from physical values (a mapping of some parameters; the rest nominal)."""
         physical = dict(zip(self.all_parameter_names, self.nominal, strict=True))
-        physical.update(values or {})
+        physical.update(as_values(values or {}, "values", self.all_parameter_names))
         theta = []
         for label in self.free_names:
             value = float(physical[label])
@@ -383,6 +406,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
             The integrator failed (the message names the time span and p).
         """
         self.check_profile(profile)
+        sensitivities = as_flag(sensitivities, "sensitivities")
         theta = self.check_theta(theta)
         grid, positions = merged_grid(profile, sampling_times)
         start, end = self.input_ends(profile, grid)
@@ -543,6 +567,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
         """Inverse of :meth:`to_dict`."""
         functions, keywords = rebuild_arguments(description)
         keywords["options"] = ODEOptions(**keywords["options"])
+        keywords["settings"] = IntegratorSettings(**keywords["settings"])
         return cls(*functions, **keywords)
 
     def __repr__(self) -> str:

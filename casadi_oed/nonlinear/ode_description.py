@@ -15,9 +15,8 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError, InputTypeError
-from .integration import IntegratorSettings
 
-__all__ = ["column", "describe", "distinct_names", "rebuild_arguments"]
+__all__ = ["FORMAT_VERSION", "column", "describe", "distinct_names", "rebuild_arguments"]
 
 
 def column(value: Any) -> ca.SX:
@@ -45,7 +44,7 @@ def describe(model: Any) -> dict[str, Any]:
     settings = model.settings
     return {
         "model": "ode",
-        "version": 1,
+        "version": FORMAT_VERSION,
         "name": model.name,
         "functions": {k: f.serialize() for k, f in model.base_functions.items()},
         "states": list(model.state_names),
@@ -69,11 +68,76 @@ def describe(model: Any) -> dict[str, Any]:
     }
 
 
-def rebuild_arguments(description: dict[str, Any]) -> tuple[list[Any], dict[str, Any]]:
-    """Positional and keyword arguments of ``ODEModel`` from a :func:`describe` dict."""
+#: Version of the :func:`describe` format this module writes and reads.
+FORMAT_VERSION = 1
+_FIELDS = (
+    "name",
+    "functions",
+    "states",
+    "inputs",
+    "parameters",
+    "outputs",
+    "nominal",
+    "log_parameters",
+    "fixed",
+    "state_scale",
+    "input_bounds",
+    "settings",
+)
+
+
+def _functions(description: dict[str, Any]) -> dict[str, ca.Function]:
+    serialized = description["functions"]
+    if not isinstance(serialized, dict) or set(serialized) != {"rhs", "output", "initial_state"}:
+        raise InputError(
+            "description['functions'] must hold 'rhs', 'output' and 'initial_state', got "
+            f"{sorted(serialized) if isinstance(serialized, dict) else type(serialized).__name__}"
+        )
+    functions = {}
+    for key, text in serialized.items():
+        try:
+            functions[key] = ca.Function.deserialize(text)
+        except (RuntimeError, TypeError) as error:
+            raise InputError(
+                f"description['functions'][{key!r}] is not a serialized CasADi Function "
+                "(truncated or edited?)"
+            ) from error
+    return functions
+
+
+def _check_description(description: Any) -> None:
+    if not isinstance(description, dict):
+        raise InputTypeError(
+            f"description must be a dict (ODEModel.to_dict), got {type(description).__name__}"
+        )
     if description.get("model") != "ode":
         raise InputError("description is not an ODE model (model != 'ode')")
-    functions = {k: ca.Function.deserialize(v) for k, v in description["functions"].items()}
+    version = description.get("version")
+    if version != FORMAT_VERSION:
+        raise InputError(
+            f"description has format version {version!r}; this version of casadi-oed reads "
+            f"version {FORMAT_VERSION} (saved by a newer or an older release?)"
+        )
+    missing = [key for key in _FIELDS if key not in description]
+    if missing:
+        raise InputError(f"description lacks the field(s) {', '.join(map(repr, missing))}")
+    bounds = description["input_bounds"]
+    if not isinstance(bounds, list | tuple) or len(bounds) != 2:
+        raise InputError("description['input_bounds'] must be [lower, upper]")
+    if not isinstance(description["settings"], dict):
+        raise InputError("description['settings'] must be a dict")
+
+
+def rebuild_arguments(description: dict[str, Any]) -> tuple[list[Any], dict[str, Any]]:
+    """Positional and keyword arguments of ``ODEModel`` from a :func:`describe` dict.
+
+    The settings and options come back as dicts (the caller builds them); the
+    format version and every field are checked, so that an edited or
+    truncated description is an :class:`~casadi_oed.errors.InputError`
+    naming the field, never a bare ``KeyError``.
+    """
+    _check_description(description)
+    functions = _functions(description)
     lower, upper = description["input_bounds"]
     keywords = {
         "states": description["states"],
@@ -83,7 +147,7 @@ def rebuild_arguments(description: dict[str, Any]) -> tuple[list[Any], dict[str,
         "nominal": description["nominal"],
         "log_parameters": description["log_parameters"],
         "fixed": description["fixed"],
-        "settings": IntegratorSettings(**description["settings"]),
+        "settings": dict(description["settings"]),
         "options": {
             "state_scale": description["state_scale"],
             "input_bounds": (

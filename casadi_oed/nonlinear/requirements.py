@@ -19,9 +19,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..checks import as_float_array
-from ..errors import DimensionError, InputError
+from ..checks import as_float_array, as_number, check_keys, known_fields
+from ..errors import DimensionError, InputError, InputTypeError
 from ..uncertainty import chi2_quantile
+from .arguments import as_instance, as_positive_vector, as_values
 from .fisher import BatchExperiment
 from .ode import ODEModel
 from .profiles import InputProfile, PiecewiseLinear
@@ -35,6 +36,21 @@ __all__ = [
 ]
 
 
+def _bounds_vector(value: Any, name: str) -> np.ndarray:
+    """Numbers > 0 where ``inf`` means "no bound" (as_float_array refuses inf)."""
+    if isinstance(value, str | bytes | bool) or (
+        isinstance(value, list | tuple)
+        and any(isinstance(v, str | bytes | bool) for v in np.ravel(np.asarray(value, object)))
+    ):
+        raise InputTypeError(f"{name} must be numbers (inf for none), got {value!r}")
+    try:
+        vector = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InputTypeError(f"{name} must be numbers, got {type(value).__name__}") from error
+    return vector
+
+
+@known_fields
 @dataclass(frozen=True)
 class RequiredInformation:
     """What the experiment must deliver: P⁻¹ ⪰ ``matrix`` and/or [P]_ii ≤ ``variances[i]``.
@@ -62,7 +78,7 @@ class RequiredInformation:
                 raise InputError("the required information matrix must be positive semidefinite")
             object.__setattr__(self, "matrix", matrix)
         if self.variances is not None:
-            variances = np.asarray(self.variances, dtype=float)
+            variances = _bounds_vector(self.variances, "variances")
             if variances.ndim != 1 or np.any(np.isnan(variances)) or np.any(variances <= 0):
                 raise InputError("variances must be a vector of positive bounds (inf for none)")
             object.__setattr__(self, "variances", variances)
@@ -76,8 +92,8 @@ class RequiredInformation:
         constraint as γ² P⁻¹ ⪰ R with the factors inside R).
         """
         hessian = as_float_array(hessian, "hessian", ndim=2)
-        if not (np.isfinite(gamma) and gamma > 0):
-            raise InputError(f"gamma must be finite and > 0, got {gamma}")
+        gamma = as_number(gamma, "gamma", lower=0, lower_open=True)
+        alpha = as_number(alpha, "alpha", lower=0, upper=1, lower_open=True, upper_open=True)
         return cls(matrix=chi2_quantile(alpha, hessian.shape[0]) / (2 * gamma) * hessian)
 
     def size(self) -> int:
@@ -89,6 +105,12 @@ class RequiredInformation:
 
         min of λ_min(D⁻¹(P⁻¹ − R)D⁻¹) and 1 − [P]_ii / v_i, with D = diag(P⁻¹)^½.
         """
+        information = as_float_array(information, "information", ndim=2)
+        if information.shape != (self.size(), self.size()):
+            raise DimensionError(
+                f"information must be {self.size()}x{self.size()} (the requirement's size), "
+                f"got {information.shape}"
+            )
         margins = []
         scale = np.sqrt(np.diag(information))
         if self.matrix is not None:
@@ -100,6 +122,7 @@ class RequiredInformation:
         return min(margins)
 
 
+@known_fields
 @dataclass(frozen=True)
 class ProfileCost:
     """Cost of an experiment: input deviation energy plus output deviation (cf. (7.3)).
@@ -122,7 +145,20 @@ class ProfileCost:
     input_weight: Any = 1.0
     output_weight: Mapping[str, float] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        as_instance(self.reference, "reference", InputProfile)
+        weights = as_positive_vector(self.input_weight, "input_weight", allow_zero=True)
+        object.__setattr__(self, "input_weight", weights if weights.size > 1 else weights[0])
+        # Output names are checked against the model where the cost is evaluated.
+        check_keys(self.output_weight, "output_weight", self.output_weight)
+        weights = {
+            key: as_number(value, f"output_weight[{key!r}]", lower=0)
+            for key, value in self.output_weight.items()
+        }
+        object.__setattr__(self, "output_weight", weights)
 
+
+@known_fields
 @dataclass(frozen=True)
 class PathConstraints:
     """Constraints along the experiment (the input bounds come from the model).
@@ -150,6 +186,26 @@ class PathConstraints:
             raise InputError(
                 f"monotone must be None, 'decreasing' or 'increasing', got {self.monotone!r}"
             )
+        if self.rate_limit is not None:
+            as_positive_vector(self.rate_limit, "rate_limit", allow_zero=True)
+        if self.times is not None:
+            object.__setattr__(self, "times", as_float_array(self.times, "times"))
+        check_keys(self.output_bounds, "output_bounds", self.output_bounds)
+        object.__setattr__(
+            self,
+            "output_bounds",
+            {key: _bound_pair(value, key) for key, value in self.output_bounds.items()},
+        )
+
+
+def _bound_pair(value: Any, key: str) -> tuple[float, float]:
+    name = f"output_bounds[{key!r}]"
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != 2:
+        raise InputTypeError(f"{name} must be a pair (lower, upper), got {value!r}")
+    lower, upper = (float(v) for v in _bounds_vector(list(value), name))
+    if np.isnan(lower) or np.isnan(upper) or lower > upper:
+        raise InputError(f"{name} must satisfy lower <= upper (inf for none), got {value!r}")
+    return lower, upper
 
 
 def excitation_cost(model: ODEModel, experiment: BatchExperiment, cost: ProfileCost) -> float:
@@ -180,15 +236,18 @@ def cost_expression(
         raise InputError(
             "the cost's reference profile must have the designed profile's kind and knots"
         )
-    weights = np.broadcast_to(np.asarray(cost.input_weight, dtype=float), (model.n_inputs,))
+    try:
+        weights = np.broadcast_to(np.asarray(cost.input_weight, dtype=float), (model.n_inputs,))
+    except ValueError as error:
+        raise DimensionError(
+            f"input_weight must be one number or one per input ({model.n_inputs})"
+        ) from error
     deviation = values - reference.values
     energy = _input_energy(profile, deviation)
     total = energy @ weights if numeric else ca.dot(ca.vec(energy), ca.DM(weights))
     if cost.output_weight:
         times = experiment.sampling_times
-        unknown = set(cost.output_weight) - set(model.output_names)
-        if unknown:
-            raise InputError(f"output_weight names unknown outputs {sorted(unknown)}")
+        as_values(cost.output_weight, "output_weight", model.output_names)
         nominal = model.simulate(reference, times).outputs.T
         if numeric:
             outputs = model.simulate(profile.with_values(values), times).outputs.T
