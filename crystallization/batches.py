@@ -35,9 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.checks import as_count
+from casadi_oed.errors import InputTypeError
 from casadi_oed.identification import Estimate, Prior
 from casadi_oed.nonlinear import Batch, EstimationSettings, ODEModel
+from casadi_oed.nonlinear.arguments import as_instance, as_optional
 
 from .estimation import estimate_kinetics
 from .plant import TruePlant, learning_model, nominal_prior
@@ -167,15 +169,16 @@ def batch_to_batch(
     -------
     LearningResult
     """
-    if isinstance(n_batches, bool) or not isinstance(n_batches, int | np.integer) or n_batches < 1:
-        raise InputError(f"n_batches must be an integer >= 1, got {n_batches!r}")
+    n_batches = as_count(n_batches, "n_batches", 1)
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    plant = plant or TruePlant()
-    model = model or learning_model()
-    prior = prior or nominal_prior(model)
-    if not isinstance(prior, Prior):
-        raise InputTypeError(f"prior must be a Prior, got {type(prior).__name__}")
+    plant = as_optional(plant, "plant", TruePlant, TruePlant)
+    model = as_optional(model, "model", ODEModel, learning_model)
+    prior = as_optional(prior, "prior", Prior, lambda: nominal_prior(model))
+    if recipe_settings is not None:
+        as_instance(recipe_settings, "recipe_settings", RecipeSettings)
+    if estimation_settings is not None:
+        as_instance(estimation_settings, "estimation_settings", EstimationSettings)
     if not isinstance(refit_all, bool):
         raise InputTypeError(f"refit_all must be a bool, got {type(refit_all).__name__}")
     optimizer = RecipeOptimizer(model, recipe_settings)

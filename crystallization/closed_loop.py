@@ -36,9 +36,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.checks import as_count, as_float_array, as_number
+from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.experiment import Experiment
 from casadi_oed.nonlinear import NonlinearModel, ODEModel, PiecewiseLinear
+from casadi_oed.nonlinear.arguments import as_instance, as_optional
 from mpc import MPC, InformationConstraint, InformationSettings, MPCSettings, Simulator
 from mpc.dimensions import check_shapes
 
@@ -94,8 +96,8 @@ def sampled_model(
         raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
     if "S" not in model.output_names or model.n_inputs != 1:
         raise InputError("model must be a C6 crystalliser (one input T, an output S)")
-    if not (np.isfinite(interval) and interval > 0) or substeps < 1:
-        raise InputError(f"interval must be > 0 and substeps >= 1, got {interval}, {substeps}")
+    interval = as_number(interval, "interval", lower=0, lower_open=True)
+    substeps = as_count(substeps, "substeps", 1)
     scale = ca.DM(model.state_scale)
     rhs, output = model.base_functions["rhs"], model.base_functions["output"]
     parameters = model.parameter_function
@@ -131,6 +133,7 @@ def sampled_model(
 
 def tracking_settings(horizon: int = TRACKING_HORIZON) -> MPCSettings:
     """MPC settings of the supersaturation tracking (weights in units of S = 0.001, 1 K)."""
+    horizon = as_count(horizon, "horizon", 1)
     return MPCSettings(
         prediction_horizon=horizon,
         output_weight=1e6,
@@ -177,8 +180,7 @@ def batch_reference(
     """
     if not isinstance(profile, PiecewiseLinear):
         raise InputTypeError(f"profile must be a PiecewiseLinear, got {type(profile).__name__}")
-    if not isinstance(horizon, int) or horizon < 1:
-        raise InputError(f"horizon must be an integer >= 1, got {horizon!r}")
+    horizon = as_count(horizon, "horizon", 1)
     row = list(model.output_names).index("S")
     times = np.arange(SAMPLING_INTERVAL, C6_DURATION + 1e-9, SAMPLING_INTERVAL)
     batch = model.simulate(profile, times, theta).outputs[:, row]
@@ -274,11 +276,18 @@ def run_closed_loop(
     """
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    plant = plant or TruePlant()
+    plant = as_optional(plant, "plant", TruePlant, TruePlant)
+    noise_std = as_number(noise_std, "noise_std", lower=0)
+    if settings is not None:
+        as_instance(settings, "settings", MPCSettings)
+    if information_settings is not None:
+        as_instance(information_settings, "information_settings", InformationSettings)
     times = np.arange(SAMPLING_INTERVAL, C6_DURATION + 1e-9, SAMPLING_INTERVAL)
-    reference = np.asarray(reference, dtype=float).ravel()
+    reference = as_float_array(reference, "reference", ndim=None).ravel()
     if reference.size < times.size:
-        raise InputError(f"reference must hold at least {times.size} values, got {reference.size}")
+        raise DimensionError(
+            f"reference must hold at least {times.size} values, got {reference.size}"
+        )
     sampled = sampled_model(model)
     theta = model.check_theta(theta)
     information = None

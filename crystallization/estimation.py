@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_number
 from casadi_oed.identification import Estimate, Prior
 from casadi_oed.nonlinear import (
     Batch,
@@ -28,6 +29,8 @@ from casadi_oed.nonlinear import (
     estimate,
     fisher_information,
 )
+from casadi_oed.nonlinear.arguments import as_instance
+from casadi_oed.nonlinear.estimation import batch_list
 
 from .model import C6_DURATION, C6B_DURATION
 
@@ -49,12 +52,14 @@ C6B_NOISE_VARIANCE = (0.05**2, 0.01**2, 1e-4**2)
 
 def c6_experiment(profile: InputProfile, interval: float = 60.0) -> BatchExperiment:
     """A C6 batch: C and L10 measured every ``interval`` s over the 1800 s batch."""
+    interval = as_number(interval, "interval", lower=0, upper=C6_DURATION, lower_open=True)
     times = np.arange(interval, C6_DURATION + 1e-9, interval)
     return BatchExperiment(profile, times, C6_NOISE_VARIANCE, C6_MEASURED)
 
 
 def c6b_experiment(profile: InputProfile, interval: float = 1.0) -> BatchExperiment:
     """A C6b batch: Ln, CV and C measured every ``interval`` min over the 30 min batch."""
+    interval = as_number(interval, "interval", lower=0, upper=C6B_DURATION, lower_open=True)
     times = np.arange(interval, C6B_DURATION + 1e-9, interval)
     return BatchExperiment(profile, times, C6B_NOISE_VARIANCE, C6B_MEASURED)
 
@@ -74,7 +79,8 @@ def estimate_kinetics(
     the combinations to fix (e.g. ``0.58·log kg − 0.58·log a − 0.58·log b``).
     The estimate's metadata records the identifiability report.
     """
-    batches = [batches] if isinstance(batches, Batch) else list(batches)
+    as_instance(model, "model", ODEModel)
+    batches = batch_list(batches)
     start = model.check_theta(
         theta_init if theta_init is not None else getattr(prior, "theta", None)
     )

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_number
 from casadi_oed.criteria import Criterion
 from casadi_oed.errors import (
     InfeasibleDesignError,
@@ -54,6 +55,7 @@ from casadi_oed.nonlinear import (
     scaled_to_requirement,
     simulate_batch,
 )
+from casadi_oed.nonlinear.arguments import as_instance
 
 from .estimation import c6b_experiment
 
@@ -128,8 +130,13 @@ def excitation_study(
     """
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    if variance_divisor <= 1 or budget_factor <= 0:
-        raise InputError("variance_divisor must be > 1 and budget_factor > 0")
+    as_instance(model, "model", ODEModel)
+    as_instance(recipe, "recipe", PiecewiseConstant)
+    variance_divisor = as_number(variance_divisor, "variance_divisor", lower=1, lower_open=True)
+    budget_factor = as_number(budget_factor, "budget_factor", lower=0, lower_open=True)
+    start_amplitude = as_number(start_amplitude, "start_amplitude", lower=0)
+    binary_amplitude = as_number(binary_amplitude, "binary_amplitude", lower=0)
+    min_supersaturation = as_number(min_supersaturation, "min_supersaturation")
     nominal = fisher_information(model, c6b_experiment(recipe)).information
     required = RequiredInformation(variances=np.diag(np.linalg.inv(nominal)) / variance_divisor)
     cost = ProfileCost(recipe)

@@ -30,9 +30,11 @@ import casadi as ca
 import cvxpy as cp
 import numpy as np
 
+from casadi_oed.checks import as_count, as_float_array, as_number
 from casadi_oed.design.solvers import ACCEPTED, solve_with_clarabel
-from casadi_oed.errors import InputError, InputTypeError, SolverError
+from casadi_oed.errors import DimensionError, InputError, InputTypeError, SolverError
 from casadi_oed.nonlinear import Batch, ODEModel, PiecewiseLinear
+from casadi_oed.nonlinear.arguments import as_instance, as_optional
 
 from .model import C6_DURATION, C6_TEMPERATURES, solubility
 from .plant import TruePlant, learning_model
@@ -85,17 +87,15 @@ class SupersaturationILC:
     ) -> None:
         if not isinstance(model, ODEModel):
             raise InputTypeError(f"model must be an ODEModel, got {type(model).__name__}")
-        self.settings = settings or RecipeSettings()
+        self.settings = as_optional(settings, "settings", RecipeSettings, RecipeSettings)
         self.times = np.arange(PATH_INTERVAL, C6_DURATION + 1e-9, PATH_INTERVAL)
-        self.reference = np.asarray(reference, dtype=float).ravel()
-        if self.reference.size != self.times.size or not np.all(np.isfinite(self.reference)):
-            raise InputError(
+        self.reference = as_float_array(reference, "reference", ndim=None).ravel()
+        if self.reference.size != self.times.size:
+            raise DimensionError(
                 f"reference must hold {self.times.size} finite supersaturations, "
                 f"got {self.reference.size}"
             )
-        if not (np.isfinite(input_weight) and input_weight >= 0):
-            raise InputError(f"input_weight must be finite and >= 0, got {input_weight!r}")
-        self.input_weight = float(input_weight)
+        self.input_weight = as_number(input_weight, "input_weight", lower=0)
         self.model, self.theta = model, model.check_theta(theta)
         n = self.settings.n_intervals
         rates = ca.MX.sym("rates", n)
@@ -124,10 +124,14 @@ class SupersaturationILC:
             The QP did not solve (Clarabel's status attached).
         """
         s = self.settings
-        rates = np.asarray(rates, dtype=float).ravel()
-        measured = np.asarray(measured, dtype=float).ravel()
+        rates = as_float_array(rates, "rates", ndim=None).ravel()
+        if rates.size != s.n_intervals:
+            raise DimensionError(f"rates must hold {s.n_intervals} values, got {rates.size}")
+        measured = as_float_array(measured, "measured", ndim=None).ravel()
         if measured.size != self.times.size:
-            raise InputError(f"measured must hold {self.times.size} values, got {measured.size}")
+            raise DimensionError(
+                f"measured must hold {self.times.size} values, got {measured.size}"
+            )
         _, jacobian = self.lifted(rates)
         error = self.reference - measured
         step = cp.Variable(rates.size)
@@ -226,12 +230,17 @@ def run_ilc(
     nominal_recipe : Recipe, optional
         The recipe optimised on the nominal model (solved here if not given).
     """
-    if isinstance(n_batches, bool) or not isinstance(n_batches, int | np.integer) or n_batches < 1:
-        raise InputError(f"n_batches must be an integer >= 1, got {n_batches!r}")
+    n_batches = as_count(n_batches, "n_batches", 1)
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    plant = plant or TruePlant()
-    model = model or learning_model()
+    optimum_quality = as_number(optimum_quality, "optimum_quality")
+    if optimum_quality == 0:
+        raise InputError("optimum_quality must be non-zero: the gaps are relative to |J*|")
+    input_weight = as_number(input_weight, "input_weight", lower=0)
+    plant = as_optional(plant, "plant", TruePlant, TruePlant)
+    model = as_optional(model, "model", ODEModel, learning_model)
+    if nominal_recipe is not None:
+        as_instance(nominal_recipe, "nominal_recipe", Recipe)
     optimizer = RecipeOptimizer(model, recipe_settings)
     nominal = optimizer.solve() if nominal_recipe is None else nominal_recipe
     times = np.arange(PATH_INTERVAL, C6_DURATION + 1e-9, PATH_INTERVAL)

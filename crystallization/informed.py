@@ -36,8 +36,9 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import eigh
 
+from casadi_oed.checks import as_count, as_float_array, as_number, check_positive_definite
 from casadi_oed.criteria import Criterion
-from casadi_oed.errors import InputError, SolverError
+from casadi_oed.errors import DimensionError, InputError, InputTypeError, SolverError
 from casadi_oed.identification import Prior
 from casadi_oed.nonlinear import (
     BatchExperiment,
@@ -102,15 +103,15 @@ def growth_requirement(
     parameters : sequence of str
         Names of the bounded parameters.
     """
-    information = np.asarray(information, dtype=float)
+    information = as_float_array(information, "information", ndim=2)
     names = list(names)
     if information.shape != (len(names), len(names)):
-        raise InputError(f"information must be {len(names)}x{len(names)}")
-    if not (np.isfinite(divisor) and divisor > 1):
-        raise InputError(f"divisor must be > 1, got {divisor!r}")
+        raise DimensionError(f"information must be {len(names)}x{len(names)}")
+    divisor = as_number(divisor, "divisor", lower=1, lower_open=True)
     unknown = [p for p in parameters if p not in names]
     if unknown or not parameters:
         raise InputError(f"parameters must be some of {names}, got {list(parameters)}")
+    information = check_positive_definite(information, "information")
     variances = np.diag(np.linalg.inv(information))
     requirement = np.zeros_like(information)
     for name in parameters:
@@ -121,7 +122,14 @@ def growth_requirement(
 
 def reachable_multiple(information: Any, requirement: Any) -> float:
     """The largest t with ``information`` ⪰ t · ``requirement`` (≥ 1: the requirement is met)."""
-    largest = float(eigh(np.asarray(requirement), np.asarray(information), eigvals_only=True).max())
+    information = check_positive_definite(information, "information")
+    requirement = as_float_array(requirement, "requirement", ndim=2)
+    if requirement.shape != information.shape:
+        raise DimensionError(
+            f"requirement must have the information's shape {information.shape}, got "
+            f"{requirement.shape}"
+        )
+    largest = float(eigh(requirement, information, eigvals_only=True).max())
     return np.inf if largest <= 0 else 1.0 / largest
 
 
@@ -265,6 +273,15 @@ def window_information(model: ODEModel, temperatures: Any, theta: Any = None) ->
     return fisher_information(model, _window_experiment(temperatures, times), theta).information
 
 
+def _check_common(rng: Any, prior: Any, plant: Any) -> None:
+    if not isinstance(rng, np.random.Generator):
+        raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if not isinstance(prior, Prior):
+        raise InputTypeError(f"prior must be a Prior, got {type(prior).__name__}")
+    if plant is not None and not isinstance(plant, TruePlant):
+        raise InputTypeError(f"plant must be a TruePlant, got {type(plant).__name__}")
+
+
 def growth_monte_carlo(
     model: ODEModel,
     temperatures: Any,
@@ -286,8 +303,8 @@ def growth_monte_carlo(
     SolverError
         A fit failed (IPOPT's status attached by the estimator).
     """
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 2:
-        raise InputError(f"runs must be an integer >= 2, got {runs!r}")
+    runs = as_count(runs, "runs", 2)
+    _check_common(rng, prior, plant)
     plant = plant or TruePlant()
     times = SAMPLING_INTERVAL * np.arange(1, _N + 1)
     experiment = _window_experiment(temperatures, times)
@@ -496,8 +513,13 @@ def informed_study(
     runs : int
         Monte Carlo refits per batch.
     """
+    if not isinstance(plain, ClosedLoopBatch):
+        raise InputTypeError(f"plain must be a ClosedLoopBatch, got {type(plain).__name__}")
+    _check_common(rng, prior, plant)
+    divisor = as_number(divisor, "divisor", lower=1, lower_open=True)
+    runs = as_count(runs, "runs", 2)
     plant = plant or TruePlant()
-    plain_information = np.asarray(plain_information, dtype=float)
+    plain_information = as_float_array(plain_information, "plain_information", ndim=2)
     theta = model.check_theta(theta)
     old = best_open_loop(model, plain_information, plain.temperatures, theta)
     old_check = reachable_multiple(

@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from casadi_oed.demo import DemoStep
-from casadi_oed.plotting import save_figure
+from casadi_oed.files import atomic_write
+from casadi_oed.nonlinear.arguments import as_output_folder
 
 from .plots import (
     plot_closed_loop_batch,
@@ -36,7 +37,24 @@ from .plots import (
 )
 from .study import CrystallizationStudy, run_steps
 
-__all__ = ["CRYSTALLIZATION_STEP", "demo_step", "main", "run_study", "write_figures"]
+__all__ = ["CRYSTALLIZATION_STEP", "demo_step", "main", "run_study", "save_figure", "write_figures"]
+
+
+def save_figure(figure: Any, path: Path, *, dpi: int = 110) -> str:
+    """Lay out, write (atomically: a crash never leaves half a figure) and close ``figure``.
+
+    Returns the file name, for the report.
+    """
+    import matplotlib.pyplot as plt
+
+    if figure.get_layout_engine() is None:
+        figure.tight_layout()
+    path = Path(path)
+    atomic_write(
+        path, lambda handle: figure.savefig(handle, format="png", dpi=dpi, bbox_inches="tight")
+    )
+    plt.close(figure)
+    return path.name
 
 
 def write_figures(study: CrystallizationStudy, output: Path) -> list[str]:
@@ -81,8 +99,12 @@ def run_study(
     ilc_batches: int = 5,
     full: bool = True,
 ) -> dict[str, Any]:
-    """The study; writes the figures into ``output`` and returns the report (see the module)."""
-    output = Path(output)
+    """The study; writes the figures into ``output`` and returns the report (see the module).
+
+    ``output`` is checked (and made) before the study runs, so that a path that
+    cannot hold the figures does not cost the minutes of the study.
+    """
+    output = as_output_folder(output)
     output.mkdir(parents=True, exist_ok=True)
     study = run_steps(rng, n_batches=n_batches, ilc_batches=ilc_batches, full=full)
     return study.report(write_figures(study, output))
@@ -111,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     arguments = parser.parse_args(argv)
     result = run_study(arguments.output, np.random.default_rng(arguments.seed), full=True)
-    (arguments.output / "crystallization_report.json").write_text(json.dumps(result, indent=2))
+    text = json.dumps(result, indent=2).encode()
+    atomic_write(arguments.output / "crystallization_report.json", lambda h: h.write(text))
     print(result["table_text"])
     print(result["summary"])
     return 0

@@ -31,6 +31,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from casadi_oed.checks import as_count, as_float_array, as_number, check_keys
+from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.nonlinear import (
     IntegratorSettings,
     ODEModel,
@@ -46,6 +48,7 @@ __all__ = [
     "c6_model",
     "c6b_hold_profile",
     "c6b_model",
+    "check_c6_kinetics",
     "metastable_limit",
     "solubility",
 ]
@@ -87,13 +90,49 @@ C6B_INITIAL_STATE = (1478.01, 22995.8, 1.80086e6, 2.48516e8, 0.15862)
 C6B_DURATION = 30.0
 
 
+#: Absolute zero in °C: no temperature of these models lies below it.
+ABSOLUTE_ZERO_CELSIUS = -273.15
+#: The C6 activation energies Eb/R, Eg/R (K) may be zero; the other kinetics must be > 0.
+_ACTIVATION_ENERGIES = ("Eb/R", "Eg/R")
+
+
+def check_c6_kinetics(values: Any, name: str) -> dict[str, float]:
+    """C6 kinetic values by name: known names (did-you-mean), positive, activation energies >= 0.
+
+    A misspelt name would otherwise leave the nominal value in place silently.
+    """
+    values = check_keys(values, name, C6_NOMINAL)
+    checked = {}
+    for key, value in values.items():
+        zero_allowed = key in _ACTIVATION_ENERGIES
+        checked[key] = as_number(value, f"{name}[{key!r}]", lower=0, lower_open=not zero_allowed)
+    return checked
+
+
+def _check_celsius(celsius: Any) -> None:
+    """Refuse text and temperatures below absolute zero; CasADi symbols pass unchecked."""
+    if isinstance(celsius, ca.SX | ca.MX | ca.DM):
+        return
+    if isinstance(celsius, str | bytes):
+        raise InputTypeError(f"celsius must be a temperature in °C, got text {celsius!r}")
+    values = as_float_array(celsius, "celsius", ndim=None)
+    if np.any(values < ABSOLUTE_ZERO_CELSIUS):
+        raise InputError(
+            f"celsius must be >= {ABSOLUTE_ZERO_CELSIUS} (absolute zero), got {np.min(values):g}"
+        )
+
+
 def solubility(celsius: Any) -> Any:
     """Cs(T) of C6, g/g solvent, T in °C (reference case C6)."""
+    _check_celsius(celsius)
+    celsius = np.asarray(celsius, dtype=float) if isinstance(celsius, list | tuple) else celsius
     return 6.29e-2 + 2.46e-3 * celsius - 7.14e-6 * celsius**2
 
 
 def metastable_limit(celsius: Any) -> Any:
     """Metastable limit Cm(T) of C6, g/g solvent, T in °C (reference case C6)."""
+    _check_celsius(celsius)
+    celsius = np.asarray(celsius, dtype=float) if isinstance(celsius, list | tuple) else celsius
     return 7.76e-2 + 2.46e-3 * celsius - 8.10e-6 * celsius**2
 
 
@@ -157,7 +196,7 @@ def c6_model(
     settings : IntegratorSettings, optional
     """
     values = dict(C6_NOMINAL)
-    values.update(nominal or {})
+    values.update(check_c6_kinetics({} if nominal is None else nominal, "nominal"))
     initial = [*C6_SEED_MOMENTS, C6_INITIAL_NUCLEI, 0.0, 0.0, 0.0, C6_INITIAL_CONCENTRATION]
     scale = [*C6_SEED_MOMENTS, 100.0, 1e4, 1e6, 1e8, 0.1]
     return ODEModel(
@@ -182,6 +221,7 @@ def c6_model(
 
 def c6_linear_cooling(n_intervals: int = 30) -> PiecewiseLinear:
     """The nominal C6 recipe: T linear from 323.15 to 303.15 K over 1800 s."""
+    n_intervals = as_count(n_intervals, "n_intervals", 1)
     times = np.linspace(0.0, C6_DURATION, n_intervals + 1)
     return PiecewiseLinear(times, np.linspace(*C6_TEMPERATURES, n_intervals + 1))
 
@@ -238,7 +278,9 @@ def c6b_model(
     settings : IntegratorSettings, optional
     """
     values = dict(C6B_NOMINAL)
-    values.update(nominal or {})
+    # kb and k1 are negative (activation terms): any finite number, but a known name.
+    checked = check_keys({} if nominal is None else nominal, "nominal", C6B_NOMINAL)
+    values.update({k: as_number(v, f"nominal[{k!r}]") for k, v in checked.items()})
     if log_parameters is None:
         log_parameters = [n for n, v in C6B_NOMINAL.items() if v > 0]
     return ODEModel(
@@ -263,5 +305,13 @@ def c6b_hold_profile(
     temperatures: Sequence[float] = (28.08, 34.88, 32.65, 21.80),
 ) -> PiecewiseConstant:
     """Equal holds over the 30 min batch (default: the known-answer run of C6b)."""
-    times = np.linspace(0.0, C6B_DURATION, len(temperatures) + 1)
-    return PiecewiseConstant(times, list(temperatures))
+    temperatures = as_float_array(temperatures, "temperatures")
+    if temperatures.size == 0:
+        raise InputError("temperatures must hold at least one hold temperature (°C), got none")
+    if np.any(temperatures < ABSOLUTE_ZERO_CELSIUS):
+        raise InputError(
+            f"temperatures (°C) must be >= {ABSOLUTE_ZERO_CELSIUS} (absolute zero), got "
+            f"{temperatures.min():g}"
+        )
+    times = np.linspace(0.0, C6B_DURATION, temperatures.size + 1)
+    return PiecewiseConstant(times, temperatures)

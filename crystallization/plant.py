@@ -26,12 +26,14 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import known_fields
 from casadi_oed.errors import InputTypeError
 from casadi_oed.identification import Prior
 from casadi_oed.nonlinear import Batch, InputProfile, IntegratorSettings, ODEModel, Trajectory
+from casadi_oed.nonlinear.arguments import as_instance
 
 from .estimation import C6_MEASURED, C6_NOISE_VARIANCE, c6_experiment
-from .model import C6_NOMINAL, c6_model
+from .model import C6_NOMINAL, c6_model, check_c6_kinetics
 
 __all__ = ["LEARNED", "TRUE_KINETICS", "TruePlant", "learning_model", "nominal_prior"]
 
@@ -56,10 +58,11 @@ def learning_model(nominal: Mapping[str, float] | None = None) -> ODEModel:
 
 def nominal_prior(model: ODEModel | None = None) -> Prior:
     """The prior before the first batch: θ_1 = nominal, P_1 = diag(:data:`PRIOR_SPREAD`)²."""
-    model = model or learning_model()
+    model = learning_model() if model is None else as_instance(model, "model", ODEModel)
     return Prior(model.nominal_theta, np.diag(1.0 / np.square(PRIOR_SPREAD)))
 
 
+@known_fields
 @dataclass(frozen=True)
 class TruePlant:
     """The plant: C6 with ``kinetics`` (default :data:`TRUE_KINETICS`) and measurement noise.
@@ -77,6 +80,10 @@ class TruePlant:
         default_factory=lambda: IntegratorSettings(abstol=1e-11, reltol=1e-11)
     )
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kinetics", check_c6_kinetics(self.kinetics, "kinetics"))
+        as_instance(self.settings, "settings", IntegratorSettings)
+
     @property
     def model(self) -> ODEModel:
         """The plant as an ODE model (all parameters fixed at the true values)."""
@@ -84,6 +91,7 @@ class TruePlant:
 
     def theta(self, model: ODEModel) -> np.ndarray:
         """The true θ0 in ``model``'s coordinates (e.g. :func:`learning_model`)."""
+        as_instance(model, "model", ODEModel)
         return model.theta_from(dict(self.kinetics))
 
     def trajectory(self, profile: InputProfile, times: Any) -> Trajectory:

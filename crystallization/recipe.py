@@ -34,8 +34,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
+from casadi_oed.checks import as_float_array, as_number, check_fields, count, known_fields, number
+from casadi_oed.errors import (
+    DimensionError,
+    InfeasibleDesignError,
+    InputError,
+    InputTypeError,
+    SolverError,
+)
 from casadi_oed.nonlinear import ODEModel, PiecewiseLinear
+from casadi_oed.nonlinear.arguments import as_instance, as_optional
 
 from .model import C6_DURATION, C6_TEMPERATURES
 
@@ -46,6 +54,7 @@ PATH_INTERVAL = 60.0
 _ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
+@known_fields
 @dataclass(frozen=True)
 class RecipeSettings:
     """The recipe problem.
@@ -76,18 +85,18 @@ class RecipeSettings:
     tolerance: float = 1e-8
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_intervals, bool) or not (
-            isinstance(self.n_intervals, int | np.integer) and self.n_intervals >= 1
-        ):
-            raise InputError(f"n_intervals must be an integer >= 1, got {self.n_intervals!r}")
-        for name in ("max_cooling_rate", "nucleation_penalty", "smoothing", "min_supersaturation"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise InputError(f"{name} must be finite and >= 0, got {value!r}")
-        if self.max_cooling_rate == 0:
-            raise InputError("max_cooling_rate must be > 0 (K/min)")
-        if self.max_iterations < 1 or not 0 < self.tolerance < 1:
-            raise InputError("max_iterations must be >= 1 and tolerance in (0, 1)")
+        check_fields(
+            self,
+            {
+                "n_intervals": count(1),
+                "max_cooling_rate": number(lower=0, lower_open=True),
+                "nucleation_penalty": number(lower=0),
+                "min_supersaturation": number(lower=0),
+                "smoothing": number(lower=0),
+                "max_iterations": count(1),
+                "tolerance": number(lower=0, upper=1, lower_open=True, upper_open=True),
+            },
+        )
 
     @property
     def knots(self) -> np.ndarray:
@@ -97,10 +106,10 @@ class RecipeSettings:
 
 def cooling_profile(rates: Any, settings: RecipeSettings | None = None) -> PiecewiseLinear:
     """The temperature profile (K) of cooling rates ``rates`` (K/min) from 323.15 K."""
-    settings = settings or RecipeSettings()
-    rates = np.asarray(rates, dtype=float).ravel()
-    if rates.size != settings.n_intervals or not np.all(np.isfinite(rates)):
-        raise InputError(
+    settings = as_optional(settings, "settings", RecipeSettings, RecipeSettings)
+    rates = as_float_array(rates, "rates", ndim=None).ravel()
+    if rates.size != settings.n_intervals:
+        raise DimensionError(
             f"rates must hold {settings.n_intervals} finite cooling rates (K/min), got {rates}"
         )
     steps = np.diff(settings.knots) / 60.0 * rates
@@ -144,8 +153,10 @@ def recipe_quality(
     InputError
         A profile outside the input bounds.
     """
+    as_instance(model, "model", ODEModel)
     if not isinstance(profile, PiecewiseLinear):
         raise InputTypeError(f"profile must be a PiecewiseLinear, got {type(profile).__name__}")
+    nucleation_penalty = as_number(nucleation_penalty, "nucleation_penalty", lower=0)
     outputs = model.simulate(profile, _path_times(), theta).outputs
     names = list(model.output_names)
     size = float(outputs[-1, names.index("L10")])
@@ -212,7 +223,7 @@ class RecipeOptimizer:
         if missing:
             raise InputError(f"model must be a C6 crystalliser; it lacks outputs {sorted(missing)}")
         self.model = model
-        self.settings = settings or RecipeSettings()
+        self.settings = as_optional(settings, "settings", RecipeSettings, RecipeSettings)
         self._build()
 
     def _build(self) -> None:
@@ -280,7 +291,7 @@ class RecipeOptimizer:
         linear = -(max(C6_TEMPERATURES) - min(C6_TEMPERATURES)) / (C6_DURATION / 60.0)
         if start is None:
             start = np.full(s.n_intervals, max(linear, -s.max_cooling_rate))
-        start = np.clip(np.asarray(start, dtype=float).ravel(), -s.max_cooling_rate, 0.0)
+        start = np.clip(as_float_array(start, "start", ndim=None).ravel(), -s.max_cooling_rate, 0.0)
         if start.size != s.n_intervals:
             raise InputError(f"start must hold {s.n_intervals} cooling rates, got {start.size}")
         lower = np.concatenate(

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from casadi_oed import Experiment
+from casadi_oed.checks import as_count
 from casadi_oed.criteria import Criterion, format_summary
 from casadi_oed.errors import InputTypeError
 from casadi_oed.identification import Estimate
@@ -506,6 +507,10 @@ def run_steps(
     rng = _check_rng(rng)
     if not isinstance(full, bool):
         raise InputTypeError(f"full must be a bool, got {type(full).__name__}")
+    n_batches, ilc_batches = (
+        as_count(n_batches, "n_batches", 1),
+        as_count(ilc_batches, "ilc_batches", 1),
+    )
     case = StudyCase.default()
     batches = compare_batches(case, n_batches, ilc_batches, rng=rng)
     closed_loop = closed_loop_step(case, batches.learning, rng=rng, informed=full)

@@ -428,7 +428,7 @@ CASES = [
     (
         "batch_to_batch n_batches fraction",
         lambda w: batch_to_batch(2.5, rng=RNG),
-        InputError,
+        InputTypeError,
         ("n_batches",),
     ),
     ("batch_to_batch rng seed", lambda w: batch_to_batch(1, rng=0), InputTypeError, ("rng",)),
