@@ -34,10 +34,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from casadi_oed.checks import as_count, as_float_array, as_number
 from casadi_oed.errors import DimensionError, InputError, SolverError
+from casadi_oed.nonlinear.arguments import as_optional
 
 from .identification import simulate_model
-from .pulse import STANDARD_PULSE, PulseBounds, pulse_signal
+from .pulse import STANDARD_PULSE, PulseBounds, check_zeta, pulse_signal
 from .simulator import SAMPLING_TIME_US
 
 __all__ = [
@@ -96,9 +98,12 @@ def reference_output(
     numpy.ndarray, shape (1000,)
         y_ref on the K = 100 µs horizon of (10.4).
     """
-    if not (np.isfinite(part_a_end) and 0.0 < part_a_end < HORIZON_US):
+    b, f = as_float_array(b, "b"), as_float_array(f, "f")
+    part_a_end = as_number(part_a_end, "part_a_end")
+    if not 0.0 < part_a_end < HORIZON_US:
         raise InputError(f"part_a_end must be in (0, {HORIZON_US:g}) µs, got {part_a_end}")
-    if not (np.isfinite(taper) and taper >= 0.0):
+    taper = as_number(taper, "taper")
+    if taper < 0.0:
         raise InputError(f"taper must be finite and >= 0 µs, got {taper}")
     time = SAMPLING_TIME_US * np.arange(round(HORIZON_US / SAMPLING_TIME_US))
     response = simulate_model(b, f, pulse_signal(STANDARD_PULSE, time))
@@ -158,10 +163,9 @@ class PulseDesign:
     def __init__(
         self, n_models: int, bounds: PulseBounds | None = None, max_iterations: int = 300
     ) -> None:
-        if int(n_models) != n_models or n_models < 1:
-            raise InputError(f"n_models must be an integer >= 1, got {n_models}")
-        self.n_models = int(n_models)
-        self.bounds = bounds or PulseBounds()
+        self.n_models = as_count(n_models, "n_models", 1)
+        self.bounds = as_optional(bounds, "bounds", PulseBounds, PulseBounds)
+        max_iterations = as_count(max_iterations, "max_iterations", 1)
         self.n_steps = round(HORIZON_US / SAMPLING_TIME_US)
         time = ca.DM(SAMPLING_TIME_US * np.arange(self.n_steps))
         filt = _filter_function(self.n_steps)
@@ -215,14 +219,17 @@ class PulseDesign:
     ) -> np.ndarray:
         if len(models) != self.n_models:
             raise DimensionError(f"need {self.n_models} grid models, got {len(models)}")
-        reference = np.asarray(reference, float)
+        reference = as_float_array(reference, "reference", ndim=None)
         if reference.shape != (self.n_steps,):
             raise DimensionError(f"reference must have {self.n_steps} samples")
-        if not (np.isfinite(weight) and weight >= 0):
+        weight = as_number(weight, "weight")
+        if weight < 0:
             raise InputError(f"weight λ must be finite and >= 0, got {weight}")
 
         def coefficients(model: tuple) -> tuple[np.ndarray, np.ndarray]:
-            b, f = (np.asarray(item, float) for item in model)
+            if isinstance(model, str | bytes) or len(model) != 2:
+                raise DimensionError(f"models must be (b, f) pairs of order {ORDER}")
+            b, f = (as_float_array(item, "models", ndim=None) for item in model)
             if b.size != ORDER + 1 or f.size != ORDER + 1:
                 raise DimensionError(f"models must be order {ORDER} (b, f with 7 entries)")
             return b[1:], f[1:]
@@ -244,7 +251,8 @@ class PulseDesign:
     ) -> np.ndarray:
         """J_i(ζ, t_a) of (10.4) for every grid model (normalised)."""
         p = self._parameters(models, cross, reference, weight)
-        return np.asarray(self._costs(np.asarray(zeta, float), delay, p)).ravel()
+        zeta, delay = check_zeta(zeta), as_number(delay, "delay")
+        return np.asarray(self._costs(zeta, delay, p)).ravel()
 
     def solve(
         self,

@@ -16,9 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from casadi_oed.checks import as_count, as_flag, as_float_array, as_number
 from casadi_oed.errors import InputError
+from casadi_oed.nonlinear.arguments import as_instance, as_optional
 
-from .pulse import pulse_length, pulse_train
+from .pulse import check_zeta, pulse_length, pulse_train
 from .simulator import SAMPLING_TIME_US, HeadParameters, Printhead, Simulation, drops
 
 __all__ = [
@@ -64,6 +66,15 @@ class DoDCurve:
         return self.spread / self.lone_speed if self.lone_speed > 0 else float("inf")
 
 
+def _check_head(head: Printhead, channels: int, purpose: str = "") -> None:
+    as_instance(head, "head", Printhead)
+    if head.n_channels != channels:
+        count = "one channel" if channels == 1 else f"{channels} channels"
+        raise InputError(
+            f"head must have {count}{' ' + purpose if purpose else ''}, got {head.n_channels}"
+        )
+
+
 def dod_curve(
     head: Printhead,
     zeta: np.ndarray,
@@ -91,10 +102,16 @@ def dod_curve(
         keeping only the refill state φ. The spread left is the refill effect
         alone; the difference to ``quiet=False`` is the residual oscillation's.
     """
-    if head.n_channels != 1:
-        raise InputError(f"head must have one channel for a DoD curve, got {head.n_channels}")
-    frequencies = np.asarray(frequencies, dtype=float)
-    parameters = parameters or head.parameters
+    _check_head(head, 1, "for a DoD curve")
+    zeta = check_zeta(zeta)
+    frequencies = as_float_array(frequencies, "frequencies", ndim=None).ravel()
+    if frequencies.size == 0 or np.any(frequencies <= 0):
+        raise InputError(
+            f"frequencies must hold at least one DoD frequency > 0 kHz, got {frequencies.tolist()}"
+        )
+    n_drops = as_count(n_drops, "n_drops", 1)
+    quiet = as_flag(quiet, "quiet")
+    parameters = as_optional(parameters, "parameters", HeadParameters, lambda: head.parameters)
     period_min = 1e3 / frequencies.max()
     if float(pulse_length(zeta)) > period_min:
         raise InputError(
@@ -141,9 +158,9 @@ def jetting_instant(
     parameters : HeadParameters, optional
         Another head for the same functions.
     """
-    if head.n_channels != 1:
-        raise InputError(f"head must have one channel, got {head.n_channels}")
-    parameters = parameters or head.parameters
+    _check_head(head, 1)
+    zeta = check_zeta(zeta)
+    parameters = as_optional(parameters, "parameters", HeadParameters, lambda: head.parameters)
     n = round((float(pulse_length(zeta)) + 30.0) / SAMPLING_TIME_US)
     simulation = head.simulate(pulse_train(zeta, [0.0], n), parameters=parameters)
     record = drops(simulation, np.zeros(1, dtype=int), parameters)[0]
@@ -159,8 +176,9 @@ def neighbour_effect(head: Printhead, zeta: np.ndarray, delay: float) -> float:
     a three-channel head jet the same pulse delayed by ``delay`` (t_a, the even
     channels), channel 1 jets at t = 0; the difference to channel 1 jetting alone.
     """
-    if head.n_channels != 3:
-        raise InputError(f"head must have 3 channels, got {head.n_channels}")
+    _check_head(head, 3)
+    zeta = check_zeta(zeta)
+    delay = as_number(delay, "delay", lower=0)
     n = round((float(pulse_length(zeta)) + delay + 40.0) / SAMPLING_TIME_US)
     u = np.zeros((3, n))
     u[1] = pulse_train(zeta, [0.0], n)
@@ -206,8 +224,14 @@ def placement_errors(
     substrate_speed, gap : float
         [m/s] and [m] (ASSUMED 1 m/s, 1 mm).
     """
+    as_instance(head, "head", Printhead)
+    zeta = check_zeta(zeta)
+    delay = as_number(delay, "delay", lower=0)
+    line_frequency = as_number(line_frequency, "line_frequency", lower=0, lower_open=True)
+    substrate_speed = as_number(substrate_speed, "substrate_speed", lower=0, lower_open=True)
+    gap = as_number(gap, "gap", lower=0, lower_open=True)
     bitmap = np.asarray(bitmap, dtype=bool)
-    if bitmap.shape[0] != head.n_channels:
+    if bitmap.ndim != 2 or bitmap.shape[0] != head.n_channels:
         raise InputError(f"bitmap has {bitmap.shape[0]} rows, the head {head.n_channels} channels")
     period = 1e3 / line_frequency
     n = round((bitmap.shape[1] * period + delay + 40.0) / SAMPLING_TIME_US)

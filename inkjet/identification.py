@@ -40,10 +40,12 @@ from typing import Any
 import numpy as np
 
 import casadi_oed as oed
-from casadi_oed.errors import InputError, NotInformativeError, SolverError
+from casadi_oed.checks import as_count, as_float_array, as_number, check_keys
+from casadi_oed.errors import InputError, InputTypeError, NotInformativeError, SolverError
+from casadi_oed.nonlinear.arguments import as_instance
 
 from .model_set import ModelSet, Resonance, first_resonance
-from .pulse import STANDARD_PULSE, pulse_length, pulse_train
+from .pulse import STANDARD_PULSE, check_zeta, pulse_length, pulse_train
 from .simulator import SAMPLING_TIME_US, Printhead
 
 __all__ = [
@@ -125,10 +127,20 @@ def periodic_experiment(
     -------
     (Z_d, Z_c, mean refill φ̄ [pL] of the jetting channel over the record)
     """
+    as_instance(head, "head", Printhead)
     if head.n_channels != 3:
         raise InputError(f"head must have 3 channels for Z_d and Z_c, got {head.n_channels}")
+    if not isinstance(rng, np.random.Generator):
+        raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    dod_frequency = as_number(dod_frequency, "dod_frequency")
     if not 1.0 <= dod_frequency <= 200.0:
         raise InputError(f"dod_frequency must be in [1, 200] kHz, got {dod_frequency}")
+    duration = as_number(duration, "duration", lower=0, lower_open=True)
+    warm_up = as_number(warm_up, "warm_up", lower=0, lower_open=True)
+    noise_std = as_number(noise_std, "noise_std", lower=0)
+    zeta = check_zeta(zeta)
+    amplitude_spread = as_number(amplitude_spread, "amplitude_spread", lower=0, upper=1)
+    jitter = as_number(jitter, "jitter")
     if not 0.0 <= jitter < 1.0:
         raise InputError(f"jitter must be in [0, 1), got {jitter}")
     period = 1e3 / dod_frequency
@@ -175,6 +187,8 @@ def decimate(data: oed.Dataset, factor: int = DECIMATION) -> oed.Dataset:
     The block mean is the held input a zero-order-hold model at Ts_id sees, and
     y(t_k) depends on the input before t_k only, so nk = 1 is kept.
     """
+    factor = as_count(factor, "factor", 1)
+    as_instance(data, "data", oed.Dataset)
     n = (data.n_samples // factor) * factor
     u = data.u[:n].reshape(-1, factor).mean(axis=1)
     y = data.y[:n:factor]
@@ -365,10 +379,18 @@ class ChannelModels:
     cross_identified: oed.Estimate
 
 
+_EXPERIMENT_KEYWORDS = ("duration", "warm_up", "noise_std", "zeta", "amplitude_spread", "jitter")
+
+
 def identify_at(
     head: Printhead, dod_frequency: float, rng: np.random.Generator, **experiment: Any
 ) -> ChannelModels:
-    """Identify G_d and G_c at one DoD frequency and validate them on fresh data."""
+    """Identify G_d and G_c at one DoD frequency and validate them on fresh data.
+
+    ``experiment`` are keywords of :func:`periodic_experiment` (``duration``,
+    ``noise_std``, …); a misspelt one is an error naming the closest.
+    """
+    check_keys(experiment, "experiment", _EXPERIMENT_KEYWORDS)
     direct, cross, refill = periodic_experiment(head, dod_frequency, rng, **experiment)
     identified, fast = [], []
     for data in (direct, cross):
@@ -410,7 +432,8 @@ def identify_sweep(
     **experiment: Any,
 ) -> tuple[list[ChannelModels], ModelSet]:
     """Identify G_d, G_c at every DoD frequency and build D_DoD (Bombois (2013) §10.2)."""
-    frequencies = np.asarray(dod_frequencies, dtype=float)
+    check_keys(experiment, "experiment", _EXPERIMENT_KEYWORDS)
+    frequencies = as_float_array(dod_frequencies, "dod_frequencies", ndim=None)
     if frequencies.ndim != 1 or frequencies.size < 2:
         raise InputError("dod_frequencies must list at least two frequencies [kHz]")
     models = [identify_at(head, float(f), rng, **experiment) for f in frequencies]

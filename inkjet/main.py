@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from casadi_oed.demo import DemoStep
-from casadi_oed.plotting import save_figure
+from casadi_oed.files import atomic_write
+from casadi_oed.nonlinear.arguments import as_output_folder
 
 from .identification import simulate_model
 from .plots import (
@@ -41,6 +42,7 @@ __all__ = [
     "demo_step",
     "main",
     "run_chapter",
+    "save_figure",
     "write_figures",
 ]
 
@@ -49,6 +51,23 @@ FULL_DOD_FREQUENCIES = (20.0, 30.0, 40.0, 50.0, 60.0, 70.0)
 
 FULL_GRID = (4, 4)
 """Frequency × damping points of D_DoD in the full run's robust design."""
+
+
+def save_figure(figure: Any, path: Path, *, dpi: int = 110) -> str:
+    """Lay out, write (atomically: a crash never leaves half a figure) and close ``figure``.
+
+    Returns the file name, for the report.
+    """
+    import matplotlib.pyplot as plt
+
+    if figure.get_layout_engine() is None:
+        figure.tight_layout()
+    path = Path(path)
+    atomic_write(
+        path, lambda handle: figure.savefig(handle, format="png", dpi=dpi, bbox_inches="tight")
+    )
+    plt.close(figure)
+    return path.name
 
 
 def write_figures(chapter: InkjetChapter, output: Path) -> list[str]:
@@ -89,8 +108,11 @@ def run_chapter(
     dod_frequencies: list[float],
     grid: tuple[int, int],
 ) -> dict[str, Any]:
-    """The whole chain (:func:`inkjet.study.run_steps`), its figures, its report."""
-    output = Path(output)
+    """The whole chain (:func:`inkjet.study.run_steps`), its figures, its report.
+
+    ``output`` is checked (and made) before the chain runs.
+    """
+    output = as_output_folder(output)
     output.mkdir(parents=True, exist_ok=True)
     chapter = run_steps(rng, dod_frequencies, tuple(grid))
     return chapter.report(write_figures(chapter, output))
@@ -123,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         list(FULL_DOD_FREQUENCIES),
         FULL_GRID,
     )
-    (arguments.output / "inkjet_report.json").write_text(json.dumps(result, indent=2))
+    text = json.dumps(result, indent=2).encode()
+    atomic_write(arguments.output / "inkjet_report.json", lambda handle: handle.write(text))
     print(result["summary"])
     return 0
 

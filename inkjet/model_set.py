@@ -20,7 +20,9 @@ import numpy as np
 from scipy.stats import norm
 
 import casadi_oed as oed
-from casadi_oed.errors import InputError
+from casadi_oed.checks import as_count, as_float_array, as_number, known_fields
+from casadi_oed.errors import DimensionError, InputError, InputTypeError
+from casadi_oed.nonlinear.arguments import as_instance
 
 from .simulator import SAMPLING_TIME_US, Printhead
 
@@ -34,6 +36,7 @@ linearised one by ≈ 0.1 % in frequency and ≈ 1 % in damping, far more than t
 noise-only 99 % confidence half-widths (≈ 0.01 %); ASSUMED ×2–3 of that."""
 
 
+@known_fields
 @dataclass(frozen=True)
 class Resonance:
     """A pole pair as continuous-time frequency [kHz] and damping, with covariance."""
@@ -41,6 +44,18 @@ class Resonance:
     frequency: float
     damping: float
     covariance: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "frequency", as_number(self.frequency, "frequency", lower=0, lower_open=True)
+        )
+        object.__setattr__(self, "damping", as_number(self.damping, "damping"))
+        covariance = as_float_array(self.covariance, "covariance", ndim=2)
+        if covariance.shape != (2, 2):
+            raise DimensionError(
+                f"covariance must be 2x2 (frequency, damping), got {covariance.shape}"
+            )
+        object.__setattr__(self, "covariance", covariance)
 
     @property
     def std(self) -> np.ndarray:
@@ -135,8 +150,20 @@ class ModelSet:
 
         ``models`` are :class:`inkjet.identification.ChannelModels` (typed loosely:
         that module imports this one)."""
+        confidence = as_number(
+            confidence, "confidence", lower=0, upper=1, lower_open=True, upper_open=True
+        )
+        margin = tuple(as_float_array(margin, "margin").tolist())
+        if len(margin) != 2 or min(margin) < 0:
+            raise InputError(f"margin must be two relative widths >= 0, got {margin}")
+        models = list(models)
         if len(models) < 2:
             raise InputError(f"need models at >= 2 DoD frequencies, got {len(models)}")
+        for index, item in enumerate(models):
+            if not (hasattr(item, "resonance") and hasattr(item, "dod_frequency")):
+                raise InputTypeError(
+                    f"models[{index}] must be a ChannelModels, got {type(item).__name__}"
+                )
         z = float(norm.ppf(0.5 + confidence / 2))
         points = [m.resonance for m in models]
         freq = np.array([p.frequency for p in points])
@@ -157,6 +184,7 @@ class ModelSet:
 
     def contains(self, frequency: float, damping: float) -> bool:
         """Whether a first resonance (kHz, damping) lies in D_DoD."""
+        frequency, damping = as_number(frequency, "frequency"), as_number(damping, "damping")
         return bool(
             self.frequency_bounds[0] <= frequency <= self.frequency_bounds[1]
             and self.damping_bounds[0] <= damping <= self.damping_bounds[1]
@@ -165,7 +193,8 @@ class ModelSet:
     def check_dod(self, dod_frequency: float) -> float:
         """Return f, or raise InputError when it is outside the identified range."""
         low, high = self.dod_range
-        if not (np.isfinite(dod_frequency) and low <= dod_frequency <= high):
+        dod_frequency = as_number(dod_frequency, "dod_frequency")
+        if not low <= dod_frequency <= high:
             raise InputError(
                 f"dod_frequency = {dod_frequency:g} kHz is outside the identified range "
                 f"[{low:g}, {high:g}] kHz of D_DoD"
@@ -189,10 +218,8 @@ class ModelSet:
 
     def grid(self, n_frequency: int, n_damping: int) -> list[tuple[float, float]]:
         """(frequency, damping) points of a regular grid of the box (Remark 1)."""
-        if n_frequency < 1 or n_damping < 1:
-            raise InputError(
-                f"grid sizes must be >= 1, got n_frequency={n_frequency}, n_damping={n_damping}"
-            )
+        n_frequency = as_count(n_frequency, "n_frequency", 1)
+        n_damping = as_count(n_damping, "n_damping", 1)
         freq = (
             np.linspace(*self.frequency_bounds, n_frequency)
             if n_frequency > 1
@@ -208,6 +235,7 @@ class ModelSet:
 
 def linearised_resonance(head: Printhead, refill: float) -> Resonance:
     """First resonance of the simulator's linearisation for one channel at φ = ``refill``."""
+    as_instance(head, "head", Printhead)
     if head.n_channels != 1:
         raise InputError(f"head must have one channel, got {head.n_channels}")
     eigenvalues = np.linalg.eigvals(head.linearise(refill)["A"])

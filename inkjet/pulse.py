@@ -18,12 +18,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from casadi_oed.checks import as_count, as_float_array, as_number, check_fields, known_fields
+from casadi_oed.checks import number as number_rule
 from casadi_oed.errors import DimensionError, InputError
 
 __all__ = [
     "PULSE_NAMES",
     "STANDARD_PULSE",
     "PulseBounds",
+    "check_zeta",
     "pulse_length",
     "pulse_signal",
     "pulse_train",
@@ -39,6 +42,17 @@ STANDARD_PULSE = np.array([2.0, 7.0, 2.0, 25.0, 0.0, 0.5, 0.0, 0.5, 0.0])
 SMOOTHING_US = 0.05
 
 
+def check_zeta(zeta: Any, name: str = "zeta") -> np.ndarray:
+    """ζ as a vector of 9 finite numbers (:data:`PULSE_NAMES`), or an error naming ``name``."""
+    zeta = as_float_array(zeta, name, ndim=None)
+    if zeta.shape != (9,):
+        raise DimensionError(
+            f"{name} must have 9 entries ({', '.join(PULSE_NAMES)}), got shape {zeta.shape}"
+        )
+    return zeta
+
+
+@known_fields
 @dataclass(frozen=True)
 class PulseBounds:
     """Physical limits of the pulse driver (ASSUMED, C7's orders of magnitude).
@@ -66,11 +80,14 @@ class PulseBounds:
     max_delay: float = 12.0
 
     def __post_init__(self) -> None:
-        lower, upper = np.asarray(self.lower, float), np.asarray(self.upper, float)
-        if lower.shape != (9,) or upper.shape != (9,):
-            raise DimensionError(f"lower and upper must have 9 entries ({', '.join(PULSE_NAMES)})")
+        lower, upper = check_zeta(self.lower, "lower"), check_zeta(self.upper, "upper")
         if np.any(lower > upper):
             raise InputError("every lower bound must be <= its upper bound")
+        object.__setattr__(self, "lower", tuple(lower.tolist()))
+        object.__setattr__(self, "upper", tuple(upper.tolist()))
+        positive = number_rule(lower=0, lower_open=True)
+        check_fields(self, {"max_slew_rate": positive, "max_length": positive})
+        check_fields(self, {"max_delay": number_rule(lower=0)})
 
     def check(self, zeta: Any, delay: float = 0.0) -> np.ndarray:
         """Return ζ as an array, or raise InputError naming the violated bound.
@@ -81,11 +98,8 @@ class PulseBounds:
         delay : float
             t_a [µs].
         """
-        zeta = np.asarray(zeta, dtype=float)
-        if zeta.shape != (9,):
-            raise DimensionError(
-                f"zeta must have 9 entries ({', '.join(PULSE_NAMES)}), got shape {zeta.shape}"
-            )
+        zeta = check_zeta(zeta)
+        delay = as_number(delay, "delay")
         for name, value, low, high in zip(PULSE_NAMES, zeta, self.lower, self.upper, strict=True):
             if not np.isfinite(value) or not low <= value <= high:
                 unit = "V" if name.startswith("V") else "µs"
@@ -155,8 +169,9 @@ def pulse_signal(zeta: Any, time: Any, delay: Any = 0.0) -> Any:
     """
     symbolic = isinstance(zeta, ca.MX | ca.SX) or isinstance(delay, ca.MX | ca.SX)
     if not symbolic:
-        zeta = np.asarray(zeta, dtype=float)
-        time = np.asarray(time, dtype=float)
+        zeta = check_zeta(zeta)
+        time = time if isinstance(time, ca.DM) else as_float_array(time, "time", ndim=None)
+        delay = as_number(delay, "delay")
     first = _trapezoid(time, delay, zeta[0], zeta[1], zeta[2], zeta[3], symbolic)
     start_q = delay + zeta[0] + zeta[1] + zeta[2] + zeta[4]
     second = _trapezoid(time, start_q, zeta[5], zeta[6], zeta[7], zeta[8], symbolic)
@@ -179,8 +194,10 @@ def pulse_train(
     amplitudes : array_like, optional
         Factor on each pulse's voltages (default all 1).
     """
-    zeta = np.asarray(zeta, dtype=float)
-    starts = np.asarray(starts, dtype=float)
+    zeta = check_zeta(zeta)
+    starts = as_float_array(starts, "starts", ndim=None)
+    n_samples = as_count(n_samples, "n_samples", 1)
+    delay = as_number(delay, "delay")
     length = float(pulse_length(zeta)) + 10 * SMOOTHING_US
     if starts.size > 1 and np.min(np.diff(starts)) < length - 10 * SMOOTHING_US:
         raise InputError(
@@ -189,7 +206,11 @@ def pulse_train(
         )
     time = 0.1 * np.arange(n_samples)
     u = np.zeros(n_samples)
-    factors = np.ones(starts.size) if amplitudes is None else np.asarray(amplitudes, float)
+    factors = (
+        np.ones(starts.size)
+        if amplitudes is None
+        else as_float_array(amplitudes, "amplitudes", None)
+    )
     if factors.shape != starts.shape:
         raise DimensionError(f"amplitudes must have {starts.size} entries, got {factors.shape}")
     for start, factor in zip(starts + delay, factors, strict=True):

@@ -71,7 +71,9 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from casadi_oed.errors import DimensionError, InputError, InputTypeError
+from casadi_oed.checks import as_count, as_float_array, as_number, check_keys, known_fields
+from casadi_oed.errors import DimensionError, InputError
+from casadi_oed.nonlinear.arguments import as_instance, as_optional
 
 __all__ = [
     "SAMPLING_TIME_US",
@@ -89,6 +91,7 @@ _PA_PER_BAR = 1e5
 _CHUNK = 500
 
 
+@known_fields
 @dataclass(frozen=True)
 class HeadParameters:
     """Every physical number of the printhead, with its source.
@@ -152,10 +155,11 @@ class HeadParameters:
     def __post_init__(self) -> None:
         for item in dataclasses.fields(self):
             value = getattr(self, item.name)
-            if not (np.isfinite(value) and value > 0):
-                raise InputError(f"{item.name} must be finite and > 0, got {value}")
-        if int(self.n_segments) != self.n_segments or self.n_segments < 2:
-            raise InputError(f"n_segments must be an integer >= 2, got {self.n_segments}")
+            if item.name == "n_segments":
+                checked = as_count(value, item.name, 2)
+            else:
+                checked = as_number(value, item.name, lower=0, lower_open=True)
+            object.__setattr__(self, item.name, checked)
         if not self.crosstalk < 0.5:
             raise InputError(f"crosstalk must be in (0, 0.5), got {self.crosstalk}")
         if not self.refill_shortening < 0.9:
@@ -202,14 +206,11 @@ def perturbed(parameters: HeadParameters, **factors: float) -> HeadParameters:
 
     ``perturbed(p, speed_of_sound=1.1, viscosity=0.9)``.
     """
+    as_instance(parameters, "parameters", HeadParameters)
     changes = {}
-    for name, factor in factors.items():
-        if name not in HeadParameters._VECTOR_FIELDS:
-            raise InputError(
-                f"{name} is not a HeadParameters field; allowed: "
-                f"{', '.join(HeadParameters._VECTOR_FIELDS)}"
-            )
-        changes[name] = getattr(parameters, name) * float(factor)
+    for name, factor in check_keys(factors, "factors", HeadParameters._VECTOR_FIELDS).items():
+        factor = as_number(factor, name, lower=0, lower_open=True)
+        changes[name] = getattr(parameters, name) * factor
     return dataclasses.replace(parameters, **changes)
 
 
@@ -307,14 +308,8 @@ class Printhead:
     """
 
     def __init__(self, parameters: HeadParameters | None = None, n_channels: int = 9) -> None:
-        if parameters is None:
-            parameters = HeadParameters()
-        if not isinstance(parameters, HeadParameters):
-            raise InputTypeError(
-                f"parameters must be HeadParameters, got {type(parameters).__name__}"
-            )
-        if int(n_channels) != n_channels or n_channels < 1:
-            raise InputError(f"n_channels must be an integer >= 1, got {n_channels}")
+        parameters = as_optional(parameters, "parameters", HeadParameters, HeadParameters)
+        n_channels = as_count(n_channels, "n_channels", 1)
         self.parameters = parameters
         self.n_channels = int(n_channels)
         self.n_segments = int(parameters.n_segments)
@@ -395,8 +390,16 @@ class Printhead:
     # ------------------------------------------------------------- simulation
     def rest_state(self, refill: float | np.ndarray = 0.0) -> np.ndarray:
         """The state at rest, with the given missing volume φ [pL] per channel."""
+        refill = as_float_array(refill, "refill", ndim=None)
+        if np.any(refill < 0):
+            raise InputError(f"refill (missing volume, pL) must be >= 0, got {refill.tolist()}")
+        if refill.size not in (1, self.n_channels):
+            raise DimensionError(
+                f"refill must be one value or one per channel ({self.n_channels}), "
+                f"got {refill.size}"
+            )
         x = np.zeros((self.n_channels, self.states_per_channel))
-        x[:, -1] = refill
+        x[:, -1] = refill.ravel()
         return x.ravel()
 
     def simulate(
@@ -421,21 +424,19 @@ class Printhead:
         -------
         Simulation
         """
-        u = np.atleast_2d(np.asarray(u, dtype=float))
-        if u.shape[0] != self.n_channels:
+        u = np.atleast_2d(as_float_array(u, "u", ndim=None))
+        if u.shape[0] != self.n_channels or u.ndim != 2:
             raise DimensionError(
                 f"u must have {self.n_channels} rows (one per channel), got shape {u.shape}"
             )
-        if not np.all(np.isfinite(u)):
-            raise InputError("u contains NaN or inf")
-        parameters = parameters or self.parameters
+        parameters = as_optional(parameters, "parameters", HeadParameters, lambda: self.parameters)
         if parameters.n_segments != self.n_segments:
             raise InputError(
                 f"parameters.n_segments={parameters.n_segments} differs from the head's "
                 f"{self.n_segments}; build a new Printhead for another discretisation"
             )
         p = parameters.vector()
-        x = self.rest_state() if x0 is None else np.asarray(x0, dtype=float).ravel()
+        x = self.rest_state() if x0 is None else as_float_array(x0, "x0", ndim=None).ravel()
         if x.size != self.n_states:
             raise DimensionError(f"x0 must have {self.n_states} entries, got {x.size}")
         n = u.shape[1]
@@ -476,7 +477,7 @@ class Printhead:
             ``A, B, C`` of x(t+1) = A x(t) + B u(t), y(t) = C x(t) (ZOH, Ts = 0.1 µs,
             y the PAINT signals), and ``Ac, Bc`` in continuous time (per µs).
         """
-        parameters = parameters or self.parameters
+        parameters = as_optional(parameters, "parameters", HeadParameters, lambda: self.parameters)
         x0 = self.rest_state(refill)
         a, b, c = (
             np.asarray(m)

@@ -26,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from casadi_oed.checks import as_float_array
 from casadi_oed.criteria import Criterion, format_summary
 from casadi_oed.errors import InputError, InputTypeError
+from casadi_oed.nonlinear.arguments import as_instance
 
 from .design import CONTINUATION_TAPERS_US, DesignResult, PulseDesign, reference_output
 from .evaluation import (
@@ -146,6 +148,7 @@ def identify_channels(
     heads: Heads, dod_frequencies: Sequence[float], rng: np.random.Generator
 ) -> Identification:
     """Identify G_d and G_c at each DoD frequency and build D_DoD (§10.2)."""
+    as_instance(heads, "heads", Heads)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         models, model_set = identify_sweep(heads.three, dod_frequencies, rng)
@@ -194,6 +197,9 @@ def design_pulses(
     identification: Identification, head: Printhead, grid: tuple[int, int]
 ) -> PulseDesigns:
     """The nominal and the robust pulse on an ``grid`` of D_DoD (§10.3, (10.4))."""
+    as_instance(identification, "identification", Identification)
+    as_instance(head, "head", Printhead)
+    grid = _check_grid(grid)
     b, f = identification.nominal
     # Part A of y_ref ends at the jetting instant of this head, measured on the
     # simulator as Bombois (2013) §10.3 measures its own (≈ 15 µs) on the real head.
@@ -284,6 +290,8 @@ def _perturbed_spreads(heads: Heads, zeta: np.ndarray) -> dict[str, dict[str, fl
 
 def evaluate_pulses(designs: PulseDesigns, heads: Heads) -> PulseEvaluation:
     """DoD curves, mechanism, neighbours, perturbed heads and the printed bitmap (§10.4)."""
+    as_instance(designs, "designs", PulseDesigns)
+    as_instance(heads, "heads", Heads)
     robust = designs.robust
     pulses = {"standard": STANDARD_PULSE, "nominal": designs.nominal.zeta, "robust": robust.zeta}
     frequencies = EVALUATION_FREQUENCIES
@@ -447,6 +455,12 @@ def _check_grid(grid: Any) -> tuple[int, int]:
     return int(grid[0]), int(grid[1])
 
 
+def _check_frequencies(dod_frequencies: Any) -> None:
+    """At least two DoD frequencies, checked before the heads are built."""
+    if as_float_array(dod_frequencies, "dod_frequencies", ndim=None).size < 2:
+        raise InputError("dod_frequencies must list at least two frequencies [kHz]")
+
+
 def _check_rng(rng: Any) -> np.random.Generator:
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
@@ -477,9 +491,10 @@ def run_steps(
     -------
     InkjetChapter
     """
-    grid = _check_grid(grid)
+    grid, rng = _check_grid(grid), _check_rng(rng)
+    _check_frequencies(dod_frequencies)
     heads = Heads.build(parameters)
-    identification = identify_channels(heads, dod_frequencies, _check_rng(rng))
+    identification = identify_channels(heads, dod_frequencies, rng)
     designs = design_pulses(identification, heads.one, grid)
     evaluation = evaluate_pulses(designs, heads)
     criteria = chapter_criteria(identification, designs, evaluation)
@@ -556,6 +571,7 @@ def design_robust_pulse(
     """
     grid = _check_grid(grid)
     rng = np.random.default_rng(0) if rng is None else _check_rng(rng)
+    _check_frequencies(dod_frequencies)
     heads = Heads.build(parameters)
     identification = identify_channels(heads, dod_frequencies, rng)
     designs = design_pulses(identification, heads.one, grid)

@@ -494,7 +494,7 @@ CASES = [
     (
         "identify_at misspelt keyword",
         lambda w: identify_at(w.head3, 20.0, RNG, noise_sd=1.0),
-        InputTypeError,
+        InputError,
         ("noise_sd", "did you mean 'noise_std'"),
     ),
     (
