@@ -37,7 +37,15 @@ from .plots import (
 )
 from .study import CrystallizationStudy, run_steps
 
-__all__ = ["CRYSTALLIZATION_STEP", "demo_step", "main", "run_study", "save_figure", "write_figures"]
+__all__ = [
+    "CRYSTALLIZATION_STEP",
+    "demo_step",
+    "main",
+    "run_study",
+    "save_figure",
+    "write_figures",
+    "write_report",
+]
 
 
 def save_figure(figure: Any, path: Path, *, dpi: int = 110) -> str:
@@ -55,6 +63,12 @@ def save_figure(figure: Any, path: Path, *, dpi: int = 110) -> str:
     )
     plt.close(figure)
     return path.name
+
+
+def write_report(report: dict[str, Any], path: Path) -> Path:
+    """The report as indented JSON, written atomically (an interrupted write keeps the old one)."""
+    text = json.dumps(report, indent=2).encode()
+    return atomic_write(path, lambda handle: handle.write(text))
 
 
 def write_figures(study: CrystallizationStudy, output: Path) -> list[str]:
@@ -133,8 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     arguments = parser.parse_args(argv)
     result = run_study(arguments.output, np.random.default_rng(arguments.seed), full=True)
-    text = json.dumps(result, indent=2).encode()
-    atomic_write(arguments.output / "crystallization_report.json", lambda h: h.write(text))
+    write_report(result, arguments.output / "crystallization_report.json")
     print(result["table_text"])
     print(result["summary"])
     return 0

@@ -44,6 +44,7 @@ __all__ = [
     "run_chapter",
     "save_figure",
     "write_figures",
+    "write_report",
 ]
 
 FULL_DOD_FREQUENCIES = (20.0, 30.0, 40.0, 50.0, 60.0, 70.0)
@@ -68,6 +69,12 @@ def save_figure(figure: Any, path: Path, *, dpi: int = 110) -> str:
     )
     plt.close(figure)
     return path.name
+
+
+def write_report(report: dict[str, Any], path: Path) -> Path:
+    """The report as indented JSON, written atomically (an interrupted write keeps the old one)."""
+    text = json.dumps(report, indent=2).encode()
+    return atomic_write(path, lambda handle: handle.write(text))
 
 
 def write_figures(chapter: InkjetChapter, output: Path) -> list[str]:
@@ -145,8 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         list(FULL_DOD_FREQUENCIES),
         FULL_GRID,
     )
-    text = json.dumps(result, indent=2).encode()
-    atomic_write(arguments.output / "inkjet_report.json", lambda handle: handle.write(text))
+    write_report(result, arguments.output / "inkjet_report.json")
     print(result["summary"])
     return 0
 

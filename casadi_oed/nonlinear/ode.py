@@ -187,11 +187,18 @@ class ODEModel(CompiledTrajectories, ParametricModel):
             ):
                 raise InputTypeError(f"input_bounds must be numbers, got {bounds!r}")
             try:
-                ends.append(np.broadcast_to(np.asarray(end, dtype=float), (n_u,)).copy())
+                value = np.asarray(end, dtype=float)
             except (TypeError, ValueError) as error:
-                raise InputTypeError(
+                raise InputTypeError(f"input_bounds must be numbers, got {bounds!r}") from error
+            if value.size not in (1, n_u):
+                raise DimensionError(
                     f"input_bounds must be two numbers or two vectors of {n_u}, got {bounds!r}"
-                ) from error
+                )
+            ends.append(
+                np.broadcast_to(
+                    value.reshape(-1)[0] if value.size == 1 else value.ravel(), (n_u,)
+                ).copy()
+            )
         lower, upper = ends
         if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
             raise InputError(f"input_bounds must satisfy lower <= upper, got {lower}, {upper}")
