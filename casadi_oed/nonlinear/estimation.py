@@ -43,6 +43,7 @@ from .ode import ODEModel
 __all__ = ["Batch", "EstimationSettings", "Estimator", "batch_list", "estimate", "simulate_batch"]
 
 
+@known_fields
 @dataclass(frozen=True)
 class Batch:
     """An experiment and its measurements, one row per sampling time, one column per output."""

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import as_float_array, as_number
+from ..checks import as_float_array, as_number, known_fields
 from ..errors import DimensionError, InputError, InputTypeError, NotInformativeError
 from ..identification import Prior
 from .arguments import as_names, as_positive_vector
@@ -44,6 +44,7 @@ __all__ = [
 ]
 
 
+@known_fields
 @dataclass(frozen=True)
 class BatchExperiment:
     """One batch experiment: the input profile, when and what is measured, how noisy.

@@ -274,6 +274,18 @@ CASES = [
         ("kinetic", "did you mean 'kinetics'"),
     ),
     (
+        "TruePlant kinetics bool",
+        lambda w: TruePlant(kinetics={"b": True}),
+        InputTypeError,
+        ("kinetics['b']",),
+    ),
+    (
+        "TruePlant kinetics nan",
+        lambda w: TruePlant(kinetics={"g": np.nan}),
+        InputError,
+        ("kinetics['g']",),
+    ),
+    (
         "TruePlant.run rng seed",
         lambda w: TruePlant().run(w.profile, rng=0),
         InputTypeError,
@@ -339,6 +351,18 @@ CASES = [
         lambda w: _settings(smoothing=np.nan),
         InputError,
         ("smoothing",),
+    ),
+    (
+        "RecipeSettings min_supersaturation inf",
+        lambda w: _settings(min_supersaturation=np.inf),
+        InputError,
+        ("min_supersaturation",),
+    ),
+    (
+        "RecipeSettings n_intervals negative",
+        lambda w: _settings(n_intervals=-2),
+        InputError,
+        ("n_intervals", ">= 1"),
     ),
     (
         "RecipeSettings max_iterations fraction",

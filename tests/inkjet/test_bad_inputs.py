@@ -134,6 +134,12 @@ CASES = [
         ("n_segments", ">= 2"),
     ),
     (
+        "HeadParameters n_segments negative",
+        lambda w: HeadParameters(n_segments=-3),
+        InputError,
+        ("n_segments", ">= 2"),
+    ),
+    (
         "HeadParameters crosstalk too large",
         lambda w: HeadParameters(crosstalk=0.6),
         InputError,
@@ -291,6 +297,12 @@ CASES = [
         ("max_delay",),
     ),
     (
+        "PulseBounds max_length bool",
+        lambda w: PulseBounds(max_length=True),
+        InputTypeError,
+        ("max_length",),
+    ),
+    (
         "PulseBounds misspelt keyword",
         lambda w: PulseBounds(max_slew=10.0),
         InputTypeError,
@@ -387,6 +399,12 @@ CASES = [
         lambda w: Resonance(40.0, 0.1, np.eye(3)),
         DimensionError,
         ("covariance",),
+    ),
+    (
+        "Resonance misspelt keyword",
+        lambda w: Resonance(40.0, 0.1, covarance=np.eye(2)),
+        InputTypeError,
+        ("covarance", "did you mean 'covariance'"),
     ),
     (
         "ModelSet.grid zero",

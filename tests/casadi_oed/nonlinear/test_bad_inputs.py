@@ -279,6 +279,18 @@ CASES = [
         ("reltol",),
     ),
     (
+        "IntegratorSettings abstol inf",
+        lambda w: IntegratorSettings(abstol=np.inf),
+        InputError,
+        ("abstol",),
+    ),
+    (
+        "IntegratorSettings reltol negative",
+        lambda w: IntegratorSettings(reltol=-1e-9),
+        InputError,
+        ("reltol", "> 0"),
+    ),
+    (
         "IntegratorSettings max_steps fraction",
         lambda w: IntegratorSettings(max_steps=2.5),
         InputTypeError,
@@ -474,6 +486,18 @@ CASES = [
         ("outputs", "'z'"),
     ),
     (
+        "BatchExperiment misspelt keyword",
+        lambda w: _experiment(w, noise_varaince=0.01),
+        InputTypeError,
+        ("noise_varaince", "did you mean 'noise_variance'"),
+    ),
+    (
+        "Batch misspelt keyword",
+        lambda w: Batch(w.experiment, measurement=np.zeros((4, 1))),
+        InputTypeError,
+        ("measurement", "did you mean 'measurements'"),
+    ),
+    (
         "Batch measurements rows",
         lambda w: Batch(w.experiment, np.zeros((3, 1))),
         DimensionError,
@@ -515,6 +539,18 @@ CASES = [
         lambda w: EstimationSettings(knots_per_segment=1.5),
         InputTypeError,
         ("knots_per_segment",),
+    ),
+    (
+        "EstimationSettings tolerance nan",
+        lambda w: EstimationSettings(tolerance=np.nan),
+        InputError,
+        ("tolerance",),
+    ),
+    (
+        "EstimationSettings max_iterations bool",
+        lambda w: EstimationSettings(max_iterations=True),
+        InputTypeError,
+        ("max_iterations",),
     ),
     (
         "EstimationSettings tolerance text",
@@ -712,6 +748,18 @@ CASES = [
         ("tolerance",),
     ),
     (
+        "DesignSettings tolerance bool",
+        lambda w: DesignSettings(tolerance=True),
+        InputTypeError,
+        ("tolerance",),
+    ),
+    (
+        "DesignSettings max_iterations negative",
+        lambda w: DesignSettings(max_iterations=-3),
+        InputError,
+        ("max_iterations", ">= 1"),
+    ),
+    (
         "DesignSettings safety text",
         lambda w: DesignSettings(safety="small"),
         InputTypeError,
@@ -802,6 +850,36 @@ CASES = [
         lambda w: w.required.margin(np.eye(3)),
         DimensionError,
         ("information",),
+    ),
+    (
+        "RequiredInformation misspelt keyword",
+        lambda w: RequiredInformation(matrx=np.eye(2)),
+        InputTypeError,
+        ("matrx", "did you mean 'matrix'"),
+    ),
+    (
+        "ProfileCost misspelt keyword",
+        lambda w: ProfileCost(w.cost.reference, input_weigth=1.0),
+        InputTypeError,
+        ("input_weigth", "did you mean 'input_weight'"),
+    ),
+    (
+        "ProfileCost input_weight bool",
+        lambda w: ProfileCost(w.cost.reference, input_weight=True),
+        InputTypeError,
+        ("input_weight",),
+    ),
+    (
+        "PathConstraints misspelt keyword",
+        lambda w: PathConstraints(rate_limt=1.0),
+        InputTypeError,
+        ("rate_limt", "did you mean 'rate_limit'"),
+    ),
+    (
+        "PathConstraints rate_limit nan",
+        lambda w: PathConstraints(rate_limit=np.nan),
+        InputError,
+        ("rate_limit",),
     ),
     (
         "ProfileCost reference wrong type",
