@@ -283,9 +283,16 @@ class PulseDesign:
         p = self._parameters(models, cross, reference, weight)
         start_costs = np.asarray(self._costs(zeta_init, delay_init, p)).ravel()
         x0 = np.concatenate([zeta_init, [delay_init, start_costs.max()]])
-        solution = self._solver(
-            x0=x0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg
-        )
+        try:
+            solution = self._solver(
+                x0=x0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg
+            )
+        except RuntimeError as error:
+            raise SolverError(
+                f"IPOPT could not evaluate (10.4) over {self.n_models} grid model(s): {error}",
+                solver="ipopt",
+                status="evaluation_error",
+            ) from error
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
         if not stats.get("success", False):

@@ -290,13 +290,21 @@ class _DesignProblem:
         )
         input_lower, input_upper = self.input_bounds()
         start = np.concatenate([self.experiment.profile.values.ravel("F"), slack_start])
-        result = solver(
-            x0=start,
-            lbx=np.concatenate([input_lower, slack_bounds[0]]),
-            ubx=np.concatenate([input_upper, slack_bounds[1]]),
-            lbg=lower,
-            ubg=upper,
-        )
+        try:
+            result = solver(
+                x0=start,
+                lbx=np.concatenate([input_lower, slack_bounds[0]]),
+                ubx=np.concatenate([input_upper, slack_bounds[1]]),
+                lbg=lower,
+                ubg=upper,
+            )
+        except RuntimeError as error:
+            raise SolverError(
+                f"IPOPT could not evaluate the {criterion} design NLP of {self.model.name}: "
+                f"{str(error).splitlines()[0] if str(error) else error!r}",
+                solver="ipopt",
+                status="evaluation_error",
+            ) from error
         stats = solver.stats()
         solution = np.asarray(result["x"]).ravel()
         status = str(stats["return_status"])

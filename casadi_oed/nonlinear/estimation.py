@@ -366,7 +366,15 @@ class Estimator:
                     states = model.simulate(experiment.profile, node_times, theta_init).states
                     start.append((states / model.state_scale).ravel())
         zeros = np.zeros(self._n_constraints)
-        result = self._solver(x0=np.concatenate(start), p=parameters, lbg=zeros, ubg=zeros)
+        try:
+            result = self._solver(x0=np.concatenate(start), p=parameters, lbg=zeros, ubg=zeros)
+        except RuntimeError as error:
+            raise SolverError(
+                f"IPOPT could not evaluate the estimation NLP of {model.name}: "
+                f"{str(error).splitlines()[0] if str(error) else error!r}",
+                solver="ipopt",
+                status="evaluation_error",
+            ) from error
         stats = self._solver.stats()
         if not stats["success"]:
             raise SolverError(

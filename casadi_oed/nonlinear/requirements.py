@@ -117,7 +117,11 @@ class RequiredInformation:
             excess = (information - self.matrix) / np.outer(scale, scale)
             margins.append(float(np.linalg.eigvalsh(0.5 * (excess + excess.T)).min()))
         if self.variances is not None:
-            covariance = np.linalg.inv(information)
+            try:
+                covariance = np.linalg.inv(information)
+            except np.linalg.LinAlgError:
+                # A singular information bounds no variance: the requirement is not met.
+                return -np.inf
             margins.append(float(np.min(1.0 - np.diag(covariance) / self.variances)))
         return min(margins)
 

@@ -1066,3 +1066,10 @@ def test_a_singular_start_is_never_returned_as_solved(world):
         design_experiment(world.singular, world.experiment, criterion="D")
     assert caught.value.parameter_names == ["log a", "log b"]
     assert caught.value.directions.shape == (2, 1)
+
+
+def test_a_singular_information_does_not_meet_variance_bounds():
+    # Inverting it would be a bare LinAlgError; it bounds no variance, so the margin is −inf.
+    required = RequiredInformation(variances=[1.0, 1.0])
+    assert required.margin(np.array([[1.0, 1.0], [1.0, 1.0]])) == -np.inf
+    assert required.margin(np.diag([4.0, 2.0])) == pytest.approx(0.5)
