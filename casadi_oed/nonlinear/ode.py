@@ -194,11 +194,7 @@ class ODEModel(CompiledTrajectories, ParametricModel):
                 raise DimensionError(
                     f"input_bounds must be two numbers or two vectors of {n_u}, got {bounds!r}"
                 )
-            ends.append(
-                np.broadcast_to(
-                    value.reshape(-1)[0] if value.size == 1 else value.ravel(), (n_u,)
-                ).copy()
-            )
+            ends.append(np.broadcast_to(value.ravel(), (n_u,)).copy())
         lower, upper = ends
         if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
             raise InputError(f"input_bounds must satisfy lower <= upper, got {lower}, {upper}")
