@@ -22,7 +22,14 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
-from ..checks import as_float_array
+from ..checks import (
+    as_count,
+    as_float_array,
+    as_number,
+    check_positive_definite,
+    inverse_of_positive_definite,
+    known_fields,
+)
 from ..errors import DimensionError, InputError, InputTypeError
 from ..measures import FourBlock, Measure, QuadraticRatio, weight_response
 from ..polynomials import characteristic_polynomial, controller_response, tf_to_polynomials
@@ -80,6 +87,7 @@ class DecisionReliability:
         return dict(vars(self))
 
 
+@known_fields
 @dataclass(frozen=True)
 class AdmissibleSet:
     """D_adm(C) = {G stabilised by C : J(G, C) < threshold} (Definition 1, Bombois (2013) §8.2.1).
@@ -129,8 +137,8 @@ class AdmissibleSet:
                 f"in [{omega.min():.4g}, {omega.max():.4g}]"
             )
         object.__setattr__(self, "omega", np.sort(omega))
-        if not (np.isfinite(self.threshold) and self.threshold > 0):
-            raise InputError(f"threshold must be finite and > 0, got {self.threshold}")
+        threshold = as_number(self.threshold, "threshold", lower=0.0, lower_open=True)
+        object.__setattr__(self, "threshold", threshold)
         tf_to_polynomials(self.controller, "controller")
         object.__setattr__(self, "_ratio", self._make_ratio(self.omega))
         bound = self.lower_bound()
@@ -165,7 +173,7 @@ class AdmissibleSet:
 
     def performance_curve(self, theta: Any) -> np.ndarray:
         """J(G(θ), C, ω) on the grid, for θ of shape (k,) or many θ as rows (m, k)."""
-        theta = np.asarray(theta, dtype=float)
+        theta = as_float_array(theta, "theta", ndim=None)
         single = theta.ndim == 1
         rows = np.atleast_2d(theta)
         if rows.shape[1] != self.structure.n_params:
@@ -280,14 +288,16 @@ class AdmissibleSet:
         k = theta.size
         if covariance.shape != (k, k):
             raise DimensionError(f"covariance must be {k}x{k}, got {covariance.shape}")
-        if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
-            raise InputError(f"n_samples must be a positive integer, got {n_samples!r}")
+        # An indefinite P_θ has no Gaussian and no ellipsoid: refused, not sampled.
+        covariance = check_positive_definite(covariance, "covariance")
+        information = inverse_of_positive_definite(covariance, "covariance")
+        n_samples = as_count(n_samples, "n_samples", 1)
+        tolerance = as_number(tolerance, "tolerance", lower=0.0, upper=1.0, lower_open=True)
         generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         hypothesis = self.decide(theta)
         samples = generator.multivariate_normal(theta, covariance, size=n_samples)
         inside = self.contains_many(samples)
         same = inside if hypothesis == "H0" else ~inside
-        information = np.linalg.inv(covariance)
         radius = self._largest_radius(theta, information, hypothesis, tolerance)
         return DecisionReliability(
             hypothesis,
@@ -348,6 +358,19 @@ def best_case_performance(
     Used for the detection constraint (8.17) and the H1 side of a decision.
     """
     measure = FourBlock() if measure is None else measure
+    if not isinstance(ellipsoid, Ellipsoid):
+        raise InputTypeError(f"ellipsoid must be an Ellipsoid, got {type(ellipsoid).__name__}")
+    if not isinstance(structure, PolynomialStructure):
+        raise InputTypeError(
+            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
+        )
+    if not isinstance(measure, Measure):
+        raise InputTypeError(f"measure must be a casadi_oed Measure, got {type(measure).__name__}")
+    if ellipsoid.dimension != structure.n_params:
+        raise DimensionError(
+            f"ellipsoid has dimension {ellipsoid.dimension}, the structure "
+            f"{structure.n_params} parameters"
+        )
     omega = as_float_array(np.atleast_1d(omega), "omega")
     fraction = structure.plant_fraction(omega)
     ratio = measure.ratio(omega, controller_response(controller, omega), fraction)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_count, as_flag, as_float_array, inverse_of_positive_definite
 from ..errors import DimensionError, InputError, InputTypeError
 from ..experiment import Dataset, Plant, simulate
 from ..identification import Estimate, Prior, identify
@@ -60,6 +60,13 @@ class Diagnosis:
         }
 
 
+def _check_admissible(admissible: Any) -> None:
+    if not isinstance(admissible, AdmissibleSet):
+        raise InputTypeError(
+            f"admissible must be an AdmissibleSet, got {type(admissible).__name__}"
+        )
+
+
 def diagnose(
     data: Dataset,
     admissible: AdmissibleSet,
@@ -93,10 +100,8 @@ def diagnose(
     -------
     Diagnosis
     """
-    if not isinstance(admissible, AdmissibleSet):
-        raise InputTypeError(
-            f"admissible must be an AdmissibleSet, got {type(admissible).__name__}"
-        )
+    _check_admissible(admissible)
+    with_reliability = as_flag(with_reliability, "with_reliability")
     structure = admissible.structure if structure is None else structure
     if structure != admissible.structure:
         raise InputError(
@@ -190,8 +195,9 @@ def diagnosis_rate(
     """
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant must be a Plant, got {type(plant).__name__}")
-    if isinstance(n_runs, bool) or not isinstance(n_runs, int) or n_runs < 1:
-        raise InputError(f"n_runs must be a positive integer, got {n_runs!r}")
+    _check_admissible(admissible)
+    n_runs = as_count(n_runs, "n_runs", 1)
+    seed = as_count(seed, "seed", 0)
     start = plant.theta if theta_init is None else plant.structure.check_theta(theta_init)
     fixed = None if callable(excitation) else as_float_array(excitation, "excitation")
     children = np.random.SeedSequence(seed).spawn(n_runs)
@@ -233,12 +239,16 @@ def predicted_rate(
     RateEstimate
         Membership is decided on the grid of ``admissible`` (no refinement).
     """
+    _check_admissible(admissible)
     theta = admissible.structure.check_theta(theta)
     information = as_float_array(information, "information", ndim=2)
     if information.shape != (theta.size, theta.size):
         raise DimensionError(f"information must be {theta.size}x{theta.size}")
+    # An indefinite matrix has no Gaussian: numpy would warn and sample anyway.
+    covariance = inverse_of_positive_definite(information, "information")
+    n_samples = as_count(n_samples, "n_samples", 1)
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    samples = generator.multivariate_normal(theta, np.linalg.inv(information), size=n_samples)
+    samples = generator.multivariate_normal(theta, covariance, size=n_samples)
     curve = admissible.performance_curve(samples).max(axis=1)
     outside = ~((curve < admissible.threshold) & admissible.is_stabilised(samples))
     return _rate(outside, curve)

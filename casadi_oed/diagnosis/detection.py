@@ -15,8 +15,9 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from ..checks import check_fields, known_fields, number
 from ..design.constraints import ConstraintCheck, DesignConstraint
-from ..errors import InfeasibleDesignError
+from ..errors import InfeasibleDesignError, InputTypeError
 from ..measures import Measure
 from ..polynomials import controller_response
 from ..uncertainty import Ellipsoid, chi2_quantile
@@ -25,6 +26,7 @@ from .admissible import best_case_performance
 __all__ = ["DetectionConstraint"]
 
 
+@known_fields
 @dataclass
 class DetectionConstraint(DesignConstraint):
     """J(G(θ), C, ω*) ≥ 1 for all θ in the designed ellipsoid, (8.17).
@@ -52,6 +54,21 @@ class DetectionConstraint(DesignConstraint):
     alpha: float = 0.9
     threshold: float = 1.0
     name: str = "detection (8.17)"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.measure, Measure):
+            raise InputTypeError(
+                f"measure must be a casadi_oed Measure, got {type(self.measure).__name__}"
+            )
+        check_fields(
+            self,
+            {
+                "omega_star": number(lower=0.0, upper=np.pi),
+                "alpha": number(lower=0.0, upper=1.0, lower_open=True, upper_open=True),
+                "threshold": number(lower=0.0, lower_open=True),
+            },
+        )
+        controller_response(self.controller, np.array([self.omega_star]))
 
     def _form(self, context: Any) -> np.ndarray:
         omega = np.array([float(self.omega_star)])

@@ -31,7 +31,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_count
+from ..checks import as_float_array, check_fields, count, known_fields, optional
 from ..design import ExcitationCost, RobustPerformanceConstraint
 from ..design.constraints import SEED_RADIUS_FACTOR, ConstraintCheck, DesignConstraint
 from ..design.problem import DesignContext, SolverState, information_terms
@@ -39,11 +39,11 @@ from ..design.solvers import ACCEPTED, solve_with_clarabel
 from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..experiment import Experiment
 from ..polynomials import tf_to_polynomials
-from ..spectra import DesignedSpectrum, MASpectrum, Spectrum
+from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure
 from .admissible import AdmissibleSet
 from .detection import DetectionConstraint
-from .joint_settings import JointSettings
+from .joint_settings import LEVEL, JointSettings
 
 __all__ = [
     "DetectionConstraint",
@@ -390,6 +390,7 @@ def _raise_infeasible(setup: _Setup, candidates: np.ndarray, rounds: int) -> Non
     )
 
 
+@known_fields
 @dataclass(frozen=True)
 class JointOptions:
     """How (8.16) is parametrised and solved; shared by :func:`joint_design` and
@@ -421,8 +422,20 @@ class JointOptions:
     max_refinements: int = 5
 
     def __post_init__(self) -> None:
-        as_count(self.n_candidates, "n_candidates", 1)
-        as_count(self.max_refinements, "max_refinements", 0)
+        check_fields(
+            self,
+            {
+                "n_candidates": count(1),
+                "max_refinements": count(0),
+                "alpha0": LEVEL,
+                "alpha1": LEVEL,
+                "alpha_id": LEVEL,
+                "spectrum": optional(lambda value, name: check_spectrum(value)),
+                "omega": optional(lambda value, name: as_float_array(np.atleast_1d(value), name)),
+            },
+        )
+        if self.cost is not None and not isinstance(self.cost, ExcitationCost):
+            raise InputTypeError(f"cost must be an ExcitationCost, got {type(self.cost).__name__}")
 
 
 def _joint_settings(

@@ -14,16 +14,45 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, check_fields, flag, known_fields, number
 from ..design import ExcitationCost
 from ..errors import InputError, InputTypeError
 from ..spectra import MASpectrum, Spectrum, check_spectrum
-from ..uncertainty import chi2_quantile
 from .admissible import AdmissibleSet
 
 __all__ = ["JointSettings"]
 
+#: A probability level α in (0, 1) (α0, α1, α_id).
+LEVEL = number(lower=0.0, upper=1.0, lower_open=True, upper_open=True)
 
+
+def _real(value: Any, name: str, wanted: str) -> None:
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise InputTypeError(f"{name} must be {wanted}, got {type(value).__name__} {value!r}")
+
+
+def _positive(value: Any, name: str) -> float:
+    """A finite number > 0 (β, σ_e²)."""
+    _real(value, name, "finite and > 0")
+    if not (np.isfinite(value) and value > 0):
+        raise InputError(f"{name} must be finite and > 0, got {value!r}")
+    return float(value)
+
+
+def _positive_integer(value: Any, name: str) -> int:
+    """An integer >= 1 (N)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InputTypeError(
+            f"{name} must be a positive integer, got {type(value).__name__} {value!r}"
+        )
+    if value < 1:
+        raise InputError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+@known_fields
 @dataclass(frozen=True)
 class JointSettings:
     """The inputs of (8.16), checked once, shared by :func:`joint_design` and
@@ -74,17 +103,19 @@ class JointSettings:
             raise InputTypeError(
                 f"admissible must be an AdmissibleSet, got {type(self.admissible).__name__}"
             )
-        if not (np.isfinite(self.beta) and self.beta > 0):
-            raise InputError(f"beta must be finite and > 0, got {self.beta}")
-        n = self.N
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise InputError(f"N must be a positive integer, got {n!r}")
-        for name in ("noise_variance_h0", "noise_variance_h1"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise InputError(f"{name} must be finite and > 0, got {value!r}")
-        for value in (self.alpha0, self.alpha1, self.alpha_id):
-            chi2_quantile(value, 1)
+        check_fields(
+            self,
+            {
+                "beta": _positive,
+                "N": _positive_integer,
+                "noise_variance_h0": _positive,
+                "noise_variance_h1": _positive,
+                "alpha0": LEVEL,
+                "alpha1": LEVEL,
+                "alpha_id": LEVEL,
+                "use_prior": flag(),
+            },
+        )
         cost = ExcitationCost() if self.cost is None else self.cost
         if not isinstance(cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(cost).__name__}")
@@ -93,8 +124,6 @@ class JointSettings:
         fixed = {
             "theta_h0": structure.check_theta(self.theta_h0, "theta_h0"),
             "theta_h1": structure.check_theta(self.theta_h1, "theta_h1"),
-            "N": int(n),
-            "beta": float(self.beta),
             "spectrum": check_spectrum(MASpectrum(10) if self.spectrum is None else self.spectrum),
             "cost": cost,
             "omega": as_float_array(np.atleast_1d(omega), "omega"),

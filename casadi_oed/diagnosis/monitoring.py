@@ -16,6 +16,19 @@ statistical statement rather than a heuristic threshold:
   on the least-squares covariance of Â.
 
 Signals are mean-removed; the AR fit is ordinary least squares on t = p..N−1.
+
+Both indicators assume a stationary signal. A random walk (an integrating
+disturbance, a drift) fitted by least squares gives an A with a root just
+inside the unit circle, which looks stationary, and an index or interval
+that means nothing. The fit is therefore refused (:class:`UnstableModelError`)
+unless the augmented Dickey–Fuller test (Dickey and Fuller, 1979) rejects a
+unit root at the 5 % level: in the AR(p) regression the statistic is
+τ = −Â(1)/sd(Â(1)), Â(1) = 1 + Σ â_i the coefficient of y(t−1) in the
+differenced form Δy(t) = −A(1) y(t−1) + Σ φ_i Δy(t−i) + e(t), and its
+critical value for a mean-removed signal is −2.86. Refusing is preferred to a
+warning: the numbers returned for a non-stationary signal are not estimates
+of anything, and the remedy (difference the signal, remove the trend) is the
+user's.
 """
 
 from __future__ import annotations
@@ -27,8 +40,8 @@ import numpy as np
 from scipy import stats
 from scipy.signal import lfilter
 
-from ..checks import as_float_array
-from ..errors import DimensionError, InputError
+from ..checks import as_count, as_float_array, as_number
+from ..errors import DimensionError, InputError, InputTypeError, UnstableModelError
 
 __all__ = [
     "ARFit",
@@ -40,6 +53,8 @@ __all__ = [
 ]
 
 _IMPULSE_LENGTH = 4096
+#: 5 % critical value of the Dickey–Fuller τ for a mean-removed signal (asymptotic).
+UNIT_ROOT_CRITICAL = -2.86
 
 
 @dataclass(frozen=True)
@@ -94,17 +109,29 @@ def _check_signal(signal: Any, name: str, minimum: int) -> np.ndarray:
     return values - values.mean()
 
 
-def fit_ar(signal: Any, order: int) -> ARFit:
-    """Least-squares AR(``order``) fit of a (mean-removed) signal.
+def fit_ar(signal: Any, order: int, *, name: str = "signal") -> ARFit:
+    """Least-squares AR(``order``) fit of a (mean-removed) stationary signal.
+
+    Parameters
+    ----------
+    signal : array_like, shape (N,)
+        At least 10 ``order`` samples.
+    order : int
+        p ≥ 1.
+    name : str
+        The signal's name in error messages.
 
     Raises
     ------
+    UnstableModelError
+        If the fitted A is unstable or the signal has a unit root (module docstring).
     InputError
-        If ``order`` is not a positive integer or the fit gives an unstable A.
+        If ``order`` is not a positive integer or the signal is constant.
     """
-    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
-        raise InputError(f"order must be a positive integer, got {order!r}")
-    y = _check_signal(signal, "signal", 10 * order)
+    order = as_count(order, "order", 1)
+    y = _check_signal(signal, name, 10 * order)
+    if not np.any(y):
+        raise InputError(f"{name} is constant: it has no variance to model")
     n = y.size
     regressors = np.column_stack([-y[order - i - 1 : n - i - 1] for i in range(order)])
     target = y[order:]
@@ -113,12 +140,29 @@ def fit_ar(signal: Any, order: int) -> ARFit:
     sigma2 = float(residual @ residual) / residual.size
     a = np.concatenate([[1.0], coefficients])
     if np.abs(np.roots(a)).max(initial=0.0) >= 1.0:
-        raise InputError(
-            f"the AR({order}) fit of the signal is unstable; the signal is not stationary "
+        raise UnstableModelError(
+            f"the AR({order}) fit of {name} is unstable; {name} is not stationary "
             "(drift, integrating disturbance?): difference it or remove the trend first"
         )
-    covariance = sigma2 * np.linalg.inv(regressors.T @ regressors)
+    gram = regressors.T @ regressors
+    if np.linalg.matrix_rank(gram) < order:
+        raise InputError(f"{name} does not determine an AR({order}) model; lower the order")
+    covariance = sigma2 * np.linalg.inv(gram)
+    _check_unit_root(a, covariance, order, name)
     return ARFit(a, covariance, sigma2, n)
+
+
+def _check_unit_root(a: np.ndarray, covariance: np.ndarray, order: int, name: str) -> None:
+    level = float(a.sum())  # A(1)
+    spread = float(np.sqrt(max(covariance.sum(), 0.0)))
+    tau = -level / spread if spread > 0 else -np.inf
+    if tau > UNIT_ROOT_CRITICAL:
+        raise UnstableModelError(
+            f"{name} has a unit root (random walk, drift, integrating disturbance): the "
+            f"Dickey–Fuller statistic of its AR({order}) fit is τ = {tau:.3g} > "
+            f"{UNIT_ROOT_CRITICAL} (5 %), so stationarity is not established; difference "
+            "it or remove the trend first"
+        )
 
 
 @dataclass(frozen=True)
@@ -191,12 +235,13 @@ def harris_index(y: Any, delay: int, *, order: int = 20, alpha: float = 0.95) ->
     InputError
         Bad delay, order or level, or a non-stationary output.
     """
-    if isinstance(delay, bool) or not isinstance(delay, int | np.integer) or delay < 1:
+    if isinstance(delay, bool) or not isinstance(delay, int | np.integer):
+        raise InputTypeError(f"delay must be a positive integer (samples), got {delay!r}")
+    if delay < 1:
         raise InputError(f"delay must be a positive integer (samples), got {delay!r}")
-    if not 0 < alpha < 1:
-        raise InputError(f"alpha must be in (0, 1), got {alpha}")
-    fit = fit_ar(y, order)
-    index = _index_of(fit.a, int(delay))
+    delay, alpha = int(delay), _level(alpha)
+    fit = fit_ar(y, order, name="y")
+    index = _index_of(fit.a, delay)
     # Delta method: central differences of η(a) in the AR coefficients.
     gradient = np.empty(order)
     for i in range(order):
@@ -250,11 +295,23 @@ class VarianceCheck:
         return dict(vars(self))
 
 
-def variance_interval(signal: Any, *, order: int = 20, alpha: float = 0.95) -> tuple:
+def _level(alpha: Any) -> float:
+    if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.integer | np.floating):
+        raise InputTypeError(f"alpha must be in (0, 1), got {type(alpha).__name__} {alpha!r}")
+    if not 0 < alpha < 1:
+        raise InputError(f"alpha must be in (0, 1), got {alpha}")
+    return float(alpha)
+
+
+def variance_interval(
+    signal: Any, *, order: int = 20, alpha: float = 0.95, name: str = "signal"
+) -> tuple:
     """Sample variance and its interval by Bartlett's formula (2/N) Σ_k r(k)²."""
-    values = _check_signal(signal, "signal", 10 * order)
+    order = as_count(order, "order", 1)
+    alpha = _level(alpha)
+    values = _check_signal(signal, name, 10 * order)
     variance = float(values @ values) / values.size
-    fit = fit_ar(values, order)
+    fit = fit_ar(values, order, name=name)
     r = fit.autocovariance(_IMPULSE_LENGTH // 4)
     spread_var = 2.0 / values.size * (r[0] ** 2 + 2.0 * (r[1:] @ r[1:]))
     spread = stats.norm.ppf(0.5 + alpha / 2) * np.sqrt(spread_var)
@@ -288,19 +345,25 @@ def monitor_variances(
     -------
     dict of str to VarianceCheck
     """
-    if not isinstance(requirements, dict) or not requirements:
-        raise InputError(
+    if not isinstance(requirements, dict):
+        raise InputTypeError(
             f"requirements must be a non-empty dict like {{'y': 0.5}}, got {requirements!r}"
         )
+    if not requirements:
+        raise InputError("requirements must be a non-empty dict like {'y': 0.5}, got {}")
     signals = {"u": u, "y": y}
-    checks = {}
-    for name, bound in requirements.items():
+    for name in requirements:
         if name not in signals:
             raise InputError(f"requirements keys must be 'u' or 'y', got {name!r}")
-        if not (np.isfinite(bound) and bound > 0):
-            raise InputError(f"requirements[{name!r}] must be finite and > 0, got {bound}")
-        variance, lower, upper = variance_interval(signals[name], order=order, alpha=alpha)
-        checks[name] = VarianceCheck(
-            name, variance, lower, upper, float(bound), lower > bound, alpha
+    order, alpha = as_count(order, "order", 1), _level(alpha)
+    bounds = {
+        name: as_number(bound, f"requirements[{name!r}]", lower=0.0, lower_open=True)
+        for name, bound in requirements.items()
+    }
+    checks = {}
+    for name, bound in bounds.items():
+        variance, lower, upper = variance_interval(
+            signals[name], order=order, alpha=alpha, name=name
         )
+        checks[name] = VarianceCheck(name, variance, lower, upper, bound, lower > bound, alpha)
     return checks

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import as_count, as_number
 from ..errors import InputError, InputTypeError, NotInformativeError, SolverError
 from ..experiment import Dataset
 from ..structures import BJ, PolynomialStructure
@@ -90,8 +91,19 @@ def fixed_part_estimate(
     SolverError
         If the iteration does not converge (status attached).
     """
+    if not isinstance(structure, PolynomialStructure):
+        raise InputTypeError(
+            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
+        )
+    if not isinstance(data, Dataset):
+        raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    max_iterations = as_count(max_iterations, "max_iterations", 1)
+    tolerance = as_number(tolerance, "tolerance", lower=0.0, upper=1.0, lower_open=True)
     theta = structure.check_theta(theta_fixed, "theta_fixed").copy()
-    free = np.asarray(free, dtype=bool)
+    mask = np.asarray(free)
+    if mask.dtype != bool:
+        raise InputTypeError(f"free must be a boolean mask of {theta.size} entries, got {free!r}")
+    free = mask
     if free.shape != theta.shape or not free.any():
         raise InputError(
             f"free must be a boolean mask of {theta.size} entries with at least one True, "

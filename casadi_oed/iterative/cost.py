@@ -28,12 +28,18 @@ import casadi as ca
 import numpy as np
 
 from ..checks import as_float_array
-from ..errors import InputError
+from ..errors import InputTypeError
 from ..experiment import Plant
 from ..information import periodic_mean
-from ..polynomials import controller_response, polynomial_on_circle
+from ..polynomials import controller_response, polynomial_on_circle, tf_to_polynomials
 from ..structures import PolynomialStructure
-from .rules import ControllerRule, check_structure
+from .rules import (
+    ControllerRule,
+    check_integer,
+    check_open_unit,
+    check_positive,
+    check_structure,
+)
 
 __all__ = ["ModellingErrorCost", "modelling_error"]
 
@@ -123,7 +129,9 @@ def modelling_error(plant: Plant, ideal_controller: Any, controller: Any) -> flo
         The power (two-sided, (1/2π)∫ dω) by adaptive quadrature.
     """
     if not isinstance(plant, Plant):
-        raise InputError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
+        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
+    tf_to_polynomials(ideal_controller, "ideal_controller")
+    tf_to_polynomials(controller, "controller")
 
     def integrand(omega: np.ndarray) -> np.ndarray:
         delta = _sensitivity_difference(
@@ -177,15 +185,12 @@ class ModellingErrorCost:
     ) -> None:
         self.structure = check_structure(structure)
         self.theta_hat = structure.check_theta(theta_hat, "theta_hat")
-        if not (np.isfinite(noise_variance) and noise_variance > 0):
-            raise InputError(f"noise_variance must be finite and > 0, got {noise_variance!r}")
+        self.noise_variance = check_positive(noise_variance, "noise_variance")
         if not isinstance(rule, ControllerRule):
-            raise InputError(f"rule must be a ControllerRule, got {type(rule).__name__}")
-        if isinstance(n_grid, bool) or not isinstance(n_grid, int) or n_grid < 16:
-            raise InputError(f"n_grid must be an integer >= 16, got {n_grid!r}")
-        self.noise_variance = float(noise_variance)
+            raise InputTypeError(f"rule must be a ControllerRule, got {type(rule).__name__}")
         self.rule = rule
-        self.n_grid, self.step = n_grid, float(step)
+        self.n_grid = check_integer(n_grid, "n_grid", 16)
+        self.step = check_open_unit(step, "step")
         self.gains, self.gain_jacobian = rule.gain_jacobian(structure, self.theta_hat, step)
         self.function = self._build()
 

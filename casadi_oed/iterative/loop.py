@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import DimensionError, InputTypeError
 from ..experiment import Plant, simulate
 from ..identification import Estimate, identify
 from .problem import IterativeSettings
@@ -174,6 +175,22 @@ def measured_costs(
     (float, float)
         mean (y_unexcited − y_ideal)², and β_y mean Δy² + β_u mean Δu² + β_r mean r².
     """
+    if not isinstance(settings, IterativeSettings):
+        raise InputTypeError(f"settings must be IterativeSettings, got {type(settings).__name__}")
+    runs = {"excited": excited, "unexcited": unexcited, "ideal": ideal}
+    for name, run in runs.items():
+        parts = ("u", "y", "r") if name == "excited" else ("u", "y")
+        if not all(getattr(run, part, None) is not None for part in parts):
+            raise InputTypeError(
+                f"{name} must be a run with u and y (and r for excited): a Dataset or an "
+                f"mpc.ClosedLoopLog, got {type(run).__name__}"
+            )
+        length = np.size(run.y)
+        if np.size(run.u) != length or length != np.size(excited.y):
+            raise DimensionError(
+                f"{name} has {np.size(run.u)} inputs and {length} outputs, excited has "
+                f"{np.size(excited.y)} samples: the three runs of one interval must match"
+            )
     weights = settings.cost
     excitation = (
         weights.beta_y * np.mean((excited.y - unexcited.y) ** 2)

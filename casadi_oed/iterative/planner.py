@@ -14,14 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SolverError
+from ..checks import as_flag
+from ..errors import InputError, InputTypeError, SolverError
 from ..identification import Estimate
 from ..polynomials import transfer_function
 from ..spectra import DesignedSpectrum
 from ..structures import PolynomialStructure
 from .cost import ModellingErrorCost
 from .problem import IterativePlan, IterativeSettings, iterative_design
-from .rules import ControllerRule
+from .rules import ControllerRule, check_integer, check_positive, check_structure
 
 __all__ = ["SILENT", "IntervalPlanner", "realize_excitation"]
 
@@ -51,6 +52,9 @@ def realize_excitation(spectrum: DesignedSpectrum, n: int, rng: np.random.Genera
     SolverError
         If no lifted spectrum has a spectral factor.
     """
+    if not isinstance(spectrum, DesignedSpectrum):
+        raise InputTypeError(f"spectrum must be a DesignedSpectrum, got {type(spectrum).__name__}")
+    n = check_integer(n, "n")
     error: SolverError | None = None
     for lift in (0.0, 1e-6, 1e-4, 1e-2):
         lifted = spectrum.coefficients.copy()
@@ -111,9 +115,18 @@ class IntervalPlanner:
         n_grid: int = 1024,
         step: float = 1e-3,
     ) -> None:
-        self.structure, self.rule, self.settings = structure, rule, settings
-        self.noise_variance, self.cost = noise_variance, cost
-        self.redesign, self.updates = bool(redesign), updates
+        if not isinstance(settings, IterativeSettings):
+            raise InputTypeError(
+                f"settings must be IterativeSettings, got {type(settings).__name__}"
+            )
+        if not isinstance(cost, ModellingErrorCost):
+            raise InputTypeError(f"cost must be a ModellingErrorCost, got {type(cost).__name__}")
+        if updates not in ("every", "once"):
+            raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
+        self.structure, self.rule, self.settings = check_structure(structure), rule, settings
+        self.noise_variance = check_positive(noise_variance, "noise_variance")
+        self.cost = cost
+        self.redesign, self.updates = as_flag(redesign, "redesign"), updates
         self.n_grid, self.step = n_grid, step
         self.gains = cost.gains
         self.plan = plan

@@ -42,15 +42,21 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, check_positive_definite, known_fields
 from ..design import ExcitationCost
 from ..design.problem import DesignContext, information_terms
 from ..design.solvers import ACCEPTED, solve_with_clarabel
-from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
+from ..errors import (
+    DimensionError,
+    InfeasibleDesignError,
+    InputError,
+    InputTypeError,
+    SolverError,
+)
 from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure
 from ..uncertainty import chi2_quantile
-from .rules import check_structure
+from .rules import check_integer, check_positive, check_structure
 
 __all__ = ["IterativePlan", "IterativeSettings", "iterative_design", "smallest_gamma"]
 
@@ -58,6 +64,7 @@ _UPDATES = ("every", "once")
 _OBJECTIVES = ("bound", "expected")
 
 
+@known_fields
 @dataclass(frozen=True)
 class IterativeSettings:
     """Settings of the n-interval problem (9.12).
@@ -92,10 +99,10 @@ class IterativeSettings:
 
     def __post_init__(self) -> None:
         for name in ("n_intervals", "n_samples"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-                raise InputError(f"{name} must be a positive integer, got {value!r}")
-        values = as_float_array(np.atleast_1d(self.t_max), "t_max")
+            object.__setattr__(self, name, check_integer(getattr(self, name), name))
+        if any(isinstance(v, bool | np.bool_) for v in np.ravel(np.array(self.t_max, object))):
+            raise InputTypeError(f"t_max must be numbers (costs), got {self.t_max!r}")
+        values = np.atleast_1d(as_float_array(self.t_max, "t_max", ndim=None)).ravel()
         if values.size not in (1, self.n_intervals):
             raise InputError(
                 f"t_max must be one value or one per interval ({self.n_intervals}), "
@@ -120,6 +127,7 @@ class IterativeSettings:
 
     def tail(self, start: int) -> IterativeSettings:
         """The settings of intervals start+1..n (the receding-horizon redesign)."""
+        start = check_integer(start, "start", 0)
         if not 0 <= start < self.n_intervals:
             raise InputError(f"start must be in [0, {self.n_intervals}), got {start!r}")
         values = self.t_max_values[start:]
@@ -211,11 +219,16 @@ class IterativePlan:
 
 def smallest_gamma(information: np.ndarray, hessian: np.ndarray, alpha: float) -> float:
     """χ²_α(k)/2 · λ_max(P V''): the smallest γ with P⁻¹ ⪰ χ²_α/(2γ) V'', (9.9)."""
-    k = hessian.shape[0]
-    root = np.linalg.cholesky(0.5 * (information + information.T))
+    information = check_positive_definite(information, "information")
+    hessian = as_float_array(hessian, "hessian", ndim=2)
+    k = information.shape[0]
+    if hessian.shape != (k, k):
+        raise DimensionError(f"hessian must be {k}x{k} like information, got {hessian.shape}")
+    quantile = chi2_quantile(alpha, k)
+    root = np.linalg.cholesky(information)
     scaled = np.linalg.solve(root, np.linalg.solve(root, hessian).T)
     largest = float(np.linalg.eigvalsh(0.5 * (scaled + scaled.T)).max())
-    return 0.5 * chi2_quantile(alpha, k) * max(largest, 0.0)
+    return 0.5 * quantile * max(largest, 0.0)
 
 
 def _check_matrix(value: Any, name: str, k: int, definite: bool) -> np.ndarray:
@@ -285,8 +298,7 @@ def iterative_design(
     k = structure.n_params
     prior = _check_matrix(information, "information", k, definite=True)
     hessian = _check_matrix(hessian, "hessian", k, definite=False)
-    if not (np.isfinite(noise_variance) and noise_variance > 0):
-        raise InputError(f"noise_variance must be finite and > 0, got {noise_variance!r}")
+    noise_variance = check_positive(noise_variance, "noise_variance")
     context = DesignContext(
         structure,
         theta,

@@ -21,13 +21,46 @@ from typing import Any
 import control
 import numpy as np
 
-from ..checks import as_float_array
+from ..checks import as_float_array, known_fields
 from ..control_design import INTEGRATOR, PID_POLE_RADIUS, tune_pid
 from ..errors import InputError, InputTypeError
 from ..polynomials import transfer_function
 from ..structures import PolynomialStructure
 
 __all__ = ["ControllerRule", "PIDRule", "PolePlacementPI"]
+
+
+def _real(value: Any, name: str, wanted: str) -> None:
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise InputTypeError(f"{name} must be {wanted}, got {type(value).__name__} {value!r}")
+
+
+def check_positive(value: Any, name: str) -> float:
+    """A finite real number > 0 (not text, not a bool), or an error naming ``name``."""
+    _real(value, name, "finite and > 0")
+    if not (np.isfinite(value) and value > 0):
+        raise InputError(f"{name} must be finite and > 0, got {value!r}")
+    return float(value)
+
+
+def check_open_unit(value: Any, name: str) -> float:
+    """A real number in (0, 1) (a pole radius, a relative step), or an error naming ``name``."""
+    _real(value, name, "in (0, 1)")
+    if not 0.0 < value < 1.0:
+        raise InputError(f"{name} must be in (0, 1), got {value!r}")
+    return float(value)
+
+
+def check_integer(value: Any, name: str, minimum: int = 1) -> int:
+    """An integer >= ``minimum`` (Python or numpy, not a bool or a float)."""
+    wanted = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InputTypeError(f"{name} must be {wanted}, got {type(value).__name__} {value!r}")
+    if value < minimum:
+        raise InputError(f"{name} must be {wanted}, got {value!r}")
+    return int(value)
 
 
 def check_structure(structure: Any) -> PolynomialStructure:
@@ -87,6 +120,7 @@ class ControllerRule(ABC):
         return centre, jacobian
 
 
+@known_fields
 @dataclass(frozen=True)
 class PIDRule(ControllerRule):
     """C(θ) = :func:`~casadi_oed.control_design.tune_pid` on G(θ) = z^-nk B/(A F).
@@ -106,8 +140,7 @@ class PIDRule(ControllerRule):
     start: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.pole_radius, int | float) and 0.0 < self.pole_radius < 1.0):
-            raise InputError(f"pole_radius must be in (0, 1), got {self.pole_radius!r}")
+        object.__setattr__(self, "pole_radius", check_open_unit(self.pole_radius, "pole_radius"))
         if self.start is not None:
             start = as_float_array(self.start, "start")
             if start.shape != (3,):
@@ -122,6 +155,7 @@ class PIDRule(ControllerRule):
         return tune_pid(np.convolve(p["a"], p["f"]), p["b"][nk:], nk, self.pole_radius, start=hint)
 
 
+@known_fields
 @dataclass(frozen=True)
 class PolePlacementPI(ControllerRule):
     """C = (r0 + r1 z⁻¹)/(1 − z⁻¹) placing both closed-loop poles of G = b z⁻¹/(1 + f z⁻¹) at p.
@@ -139,8 +173,7 @@ class PolePlacementPI(ControllerRule):
     pole: float = 0.6
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.pole, int | float) and 0.0 < self.pole < 1.0):
-            raise InputError(f"pole must be in (0, 1), got {self.pole!r}")
+        object.__setattr__(self, "pole", check_open_unit(self.pole, "pole"))
 
     def gains(self, structure: PolynomialStructure, theta: Any, start: Any = None) -> np.ndarray:
         structure = check_structure(structure)

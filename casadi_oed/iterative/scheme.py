@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import as_flag, as_frequencies
 from ..design.problem import DesignContext
 from ..errors import InputError, InputTypeError
 from ..experiment import Plant
@@ -195,6 +196,12 @@ def excitation_cost(
     -------
     float
     """
+    if not isinstance(plant, Plant):
+        raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
+    if not isinstance(spectrum, DesignedSpectrum):
+        raise InputTypeError(f"spectrum must be a DesignedSpectrum, got {type(spectrum).__name__}")
+    if not isinstance(settings, IterativeSettings):
+        raise InputTypeError(f"settings must be IterativeSettings, got {type(settings).__name__}")
     context = DesignContext(
         plant.structure,
         plant.theta,
@@ -231,6 +238,8 @@ def validate_interval(
     dict
         ``worst_ratio`` (max_ω J_WC), ``stable``, ``passed``.
     """
+    if not isinstance(estimate, Estimate):
+        raise InputTypeError(f"estimate must be an Estimate, got {type(estimate).__name__}")
     report = validate_controller(
         UncertaintyRegion(estimate.ellipsoid(alpha), estimate.structure),
         controller,
@@ -292,6 +301,11 @@ def run_inputs(
         raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
     if rng is None:
         raise InputError("rng is required (a numpy Generator or a seed)")
+    seeds = int | np.integer | np.random.SeedSequence | np.random.Generator
+    if isinstance(rng, bool) or not isinstance(rng, seeds):
+        raise InputTypeError(
+            f"rng must be a numpy Generator or an integer seed, got {type(rng).__name__} {rng!r}"
+        )
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     if initial_cost is None:
         cost = ModellingErrorCost(
@@ -321,6 +335,8 @@ def _check_options(settings: Any, loop: Any, measure: Any, initial_plan: Any, up
         raise InputTypeError(f"loop must be an IntervalLoop, got {type(loop).__name__}")
     if measure is not None and not isinstance(measure, Measure):
         raise InputTypeError(f"measure must be a Measure, got {type(measure).__name__}")
+    if updates not in ("every", "once"):
+        raise InputError(f"updates must be 'every' or 'once', got {updates!r}")
     n = settings.n_intervals
     if initial_plan is not None and (
         not isinstance(initial_plan, IterativePlan)
@@ -426,7 +442,8 @@ def run_iterative(
     generator, cost = run_inputs(
         plant, initial, rule, updates=updates, rng=rng, initial_cost=initial_cost
     )
-    grid = np.logspace(-3, np.log10(np.pi), 200) if omega is None else np.asarray(omega, float)
+    redesign = as_flag(redesign, "redesign")
+    grid = np.logspace(-3, np.log10(np.pi), 200) if omega is None else as_frequencies(omega)
     structure = initial.structure
     planner = IntervalPlanner(
         structure,
