@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from scipy.signal import detrend as remove_trend
 
-from .checks import as_float_array, as_number
+from .checks import as_float_array, as_number, known_fields
 from .errors import DimensionError, InputError, InputTypeError
 from .files import file_fields, load_arrays, required, save_arrays
 from .polynomials import tf_to_polynomials
@@ -28,6 +28,7 @@ _FORMAT_VERSION = 1
 _CONTROLLER_ARRAYS = ("controller_numerator", "controller_denominator")
 
 
+@known_fields
 @dataclass(frozen=True)
 class Dataset:
     """Input–output data Z^N = {u(t), y(t)} of one experiment.
@@ -95,14 +96,7 @@ class Dataset:
         if self.controller is not None:
             object.__setattr__(self, "controller", tf_to_polynomials(self.controller, "controller"))
         if self.sampling_time is not None:
-            try:
-                ts = float(self.sampling_time)
-            except (TypeError, ValueError) as error:
-                raise InputTypeError(
-                    f"sampling_time must be a number of seconds, got {self.sampling_time!r}"
-                ) from error
-            if not (np.isfinite(ts) and ts > 0):
-                raise InputError(f"sampling_time must be finite and > 0 s, got {ts}")
+            ts = as_number(self.sampling_time, "sampling_time", lower=0.0, lower_open=True)
             object.__setattr__(self, "sampling_time", ts)
         if self.noise_variance is not None:
             variance = as_number(self.noise_variance, "noise_variance", lower=0.0)
@@ -111,7 +105,17 @@ class Dataset:
             value = getattr(self, name)
             if not (isinstance(value, tuple | list) and len(value) == 2):
                 raise InputError(f"{name} must be (input, output), two strings; got {value!r}")
+            if not all(isinstance(v, str) for v in value):
+                raise InputTypeError(f"{name} must be (input, output), two strings; got {value!r}")
             object.__setattr__(self, name, tuple(str(v) for v in value))
+        if not isinstance(self.metadata, dict):
+            raise InputTypeError(
+                f"metadata must be a dict, got {type(self.metadata).__name__} {self.metadata!r}"
+            )
+        if isinstance(self.boundaries, str | bytes) or any(
+            isinstance(b, bool | np.bool_ | str | bytes) for b in np.ravel(self.boundaries)
+        ):
+            raise InputTypeError(f"boundaries must be sample indices, got {self.boundaries!r}")
         try:
             starts = tuple(int(b) for b in self.boundaries)
         except (TypeError, ValueError):
@@ -139,7 +143,10 @@ class Dataset:
         if len(datasets) == 1 and isinstance(datasets[0], list | tuple):
             datasets = tuple(datasets[0])
         if not datasets or not all(isinstance(d, Dataset) for d in datasets):
-            raise InputTypeError("merge needs one or more Dataset objects")
+            raise InputTypeError(
+                f"merge needs one or more Dataset objects (datasets), got "
+                f"{[type(d).__name__ for d in datasets]}"
+            )
         parts = [part for d in datasets for part in d.experiments()]
         first = parts[0]
         for name in ("sampling_time", "names", "units"):

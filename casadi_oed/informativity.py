@@ -425,7 +425,7 @@ def predicted_rank(
     empty ``frequencies`` is r = 0. Raises InputError where the theory does not apply.
     """
     richness = required_richness(structure, theta, controller_id, setting)
-    omega = as_float_array(np.atleast_1d(frequencies), "frequencies")
+    omega = np.atleast_1d(as_float_array(frequencies, "frequencies", ndim=None)).ravel()
     points = excitation_points(omega, controller_id) if omega.size else 0
     return structure.n_params - max(0, richness - points)
 

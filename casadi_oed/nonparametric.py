@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .checks import as_frequencies
-from .errors import InputError, InputTypeError
+from .errors import InputError, InputTypeError, NotInformativeError
 from .experiment import Dataset
 
 __all__ = ["FrequencyResponseEstimate", "empirical_transfer_function", "spectral_analysis"]
@@ -86,6 +86,14 @@ def _instrument(data: Dataset, instrument: str | None) -> tuple[np.ndarray, str]
         raise InputError(f"instrument must be 'u' or 'r', got {instrument!r}")
     if instrument == "r" and data.r is None:
         raise InputError("instrument='r' needs the excitation r in the data (data.r is None)")
+    for name in dict.fromkeys(("u", instrument)):
+        if not np.any(getattr(data, name)):
+            raise NotInformativeError(
+                f"data.{name} is identically zero: the data hold no frequency response "
+                "(Φ_u = 0 everywhere); excite the input",
+                directions=np.zeros((0, 0)),
+                parameter_names=[],
+            )
     return (data.u if instrument == "u" else data.r), instrument
 
 
@@ -125,7 +133,9 @@ def spectral_analysis(
     x, name = _instrument(data, instrument)
     n = data.n_samples
     m = min(n // 10, 30) if lag_window is None else lag_window
-    if isinstance(m, bool) or not isinstance(m, int | np.integer) or not 1 <= m < n:
+    if isinstance(m, bool) or not isinstance(m, int | np.integer):
+        raise InputTypeError(f"lag_window must be an integer in [1, N), got {lag_window!r}")
+    if not 1 <= m < n:
         raise InputError(f"lag_window must be an integer in [1, N), got {lag_window!r}")
     omega = np.geomspace(np.pi / m / 4, np.pi, 128) if omega is None else as_frequencies(omega)
     lags = np.arange(-m, m + 1)

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DimensionError, InputError, InputTypeError
+from .checks import as_count
+from .errors import DimensionError, InputError, InputTypeError, NotInformativeError
 from .experiment import Dataset
 from .structures import ARX
 
@@ -97,10 +98,12 @@ class OrderSearch:
 
 
 def _orders(values: Iterable[int], name: str, minimum: int) -> list[int]:
-    try:
-        out = sorted({int(v) for v in values})
-    except (TypeError, ValueError) as error:
-        raise InputTypeError(f"{name} must be integers, got {values!r}") from error
+    if isinstance(values, str | bytes) or not hasattr(values, "__iter__"):
+        raise InputTypeError(f"{name} must be integers (a range or a list), got {values!r}")
+    items = list(values)
+    if any(isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer) for v in items):
+        raise InputTypeError(f"{name} must be integers, got {values!r}")
+    out = sorted({int(v) for v in items})
     if not out or out[0] < minimum:
         raise InputError(f"{name} must be a non-empty set of integers >= {minimum}, got {values!r}")
     return out
@@ -112,6 +115,19 @@ def _regressors(data: Dataset, na: int, nb: int, nk: int, start: int) -> np.ndar
     columns = [-data.y[rows - i] for i in range(1, na + 1)]
     columns += [data.u[rows - nk - j] for j in range(nb)]
     return np.column_stack(columns)
+
+
+def _check_excited(data: Dataset) -> None:
+    """u = 0 identifies no B and y = 0 no model: refuse before ranking noise."""
+    if not np.any(data.y):
+        raise InputError("data.y is identically zero: there is nothing to model")
+    if not np.any(data.u):
+        raise NotInformativeError(
+            "data.u is identically zero: no B(z) (and no delay) can be estimated, every "
+            "candidate would be ranked on the noise alone; excite the input",
+            directions=np.ones((1, 1)),
+            parameter_names=["b1"],
+        )
 
 
 def arx_order_search(
@@ -149,6 +165,7 @@ def arx_order_search(
         raise InputError("criterion='validation' needs validation data (validation=Dataset)")
     if validation is not None and not isinstance(validation, Dataset):
         raise InputTypeError(f"validation must be a Dataset, got {type(validation).__name__}")
+    _check_excited(data)
     na_values = _orders(na, "na", 0)
     nb_values = _orders(nb, "nb", 1)
     nk_values = _orders(nk, "nk", 0)
@@ -197,7 +214,6 @@ def estimate_delay(data: Dataset, *, na: int = 2, nb: int = 2, max_delay: int = 
     All delays 0..``max_delay`` are fitted on the same samples; the smallest
     loss wins (the number of parameters is the same for every nk).
     """
-    if isinstance(max_delay, bool) or not isinstance(max_delay, int) or max_delay < 0:
-        raise InputError(f"max_delay must be an integer >= 0, got {max_delay!r}")
+    max_delay = as_count(max_delay, "max_delay", 0)
     search = arx_order_search(data, [na], [nb], range(max_delay + 1), criterion="aic")
     return search.best.nk

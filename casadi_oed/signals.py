@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from .checks import as_float_array
-from .errors import InputError, InputTypeError
+from .checks import as_count, as_float_array, as_number
+from .errors import DimensionError, InputError, InputTypeError
 
 __all__ = ["crest_factor", "multisine", "prbs", "random_binary", "random_gaussian"]
 
@@ -41,25 +41,34 @@ _TAPS = {
 
 
 def _length(N: Any) -> int:
-    if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
-        raise InputError(f"N must be a positive integer, got {N!r}")
+    if isinstance(N, bool | np.bool_) or not isinstance(N, int | np.integer):
+        raise InputTypeError(
+            f"N must be a positive integer (n_samples), got {type(N).__name__} {N!r}"
+        )
+    if N < 1:
+        raise InputError(f"N must be a positive integer (n_samples), got {N!r}")
     return int(N)
 
 
 def _band(band: Any) -> tuple[float, float]:
-    try:
-        low, high = (float(v) for v in band)
-    except (TypeError, ValueError) as error:
-        raise InputTypeError(
-            f"band must be (low, high), fractions of the Nyquist frequency; got {band!r}"
-        ) from error
+    wanted = f"band must be (low, high), fractions of the Nyquist frequency; got {band!r}"
+    if isinstance(band, str | bytes) or not hasattr(band, "__len__") or len(band) != 2:
+        raise InputTypeError(wanted)
+    if any(
+        isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.number) for v in band
+    ):
+        raise InputTypeError(wanted)
+    low, high = (float(v) for v in band)
     if not 0.0 <= low < high <= 1.0:
         raise InputError(f"band must satisfy 0 <= low < high <= 1, got {band!r}")
     return low, high
 
 
 def _levels(levels: Any) -> tuple[float, float]:
-    low, high = as_float_array(levels, "levels")
+    values = as_float_array(levels, "levels")
+    if values.shape != (2,):
+        raise DimensionError(f"levels must be (low, high), two numbers; got {levels!r}")
+    low, high = values
     if not low < high:
         raise InputError(f"levels must be (low, high) with low < high, got {levels!r}")
     return float(low), float(high)
@@ -72,6 +81,8 @@ def _generator(rng: np.random.Generator | int | None) -> np.random.Generator:
 def crest_factor(signal: Any) -> float:
     """max |x| / rms(x) (√2 for a sine, 1 for a binary signal)."""
     x = as_float_array(signal, "signal")
+    if x.size == 0:
+        raise InputError("signal is empty: its crest factor is undefined")
     rms = float(np.sqrt(np.mean(x**2)))
     if rms == 0.0:
         raise InputError("signal is identically zero: its crest factor is undefined")
@@ -117,12 +128,18 @@ def prbs(
     numpy.ndarray, shape (N,)
     """
     n = _length(n_samples)
-    if not (isinstance(band, int | float) and 0.0 < band <= 1.0):
+    if isinstance(band, bool | np.bool_) or not isinstance(band, int | float | np.number):
+        raise InputTypeError(
+            f"band must be in (0, 1] (fraction of Nyquist), got {type(band).__name__} {band!r}"
+        )
+    if not 0.0 < band <= 1.0:
         raise InputError(f"band must be in (0, 1] (fraction of Nyquist), got {band!r}")
     hold = max(1, round(1.0 / band))
     bits_needed = -(-n // hold)
     if order is None:
         order = max(2, int(np.ceil(np.log2(bits_needed + 1))))
+    if isinstance(order, bool | np.bool_) or not isinstance(order, int | np.integer):
+        raise InputTypeError(f"order must be an integer in [2, 32], got {order!r}")
     if order not in _TAPS:
         raise InputError(f"order must be an integer in [2, 32], got {order!r}")
     low, high = _levels(levels)
@@ -133,9 +150,16 @@ def prbs(
 
 
 def _band_limited_noise(n: int, band: tuple[float, float], rng: np.random.Generator) -> np.ndarray:
+    frequency = np.arange(n // 2 + 1) / (n / 2)  # fraction of Nyquist of each DFT bin
+    outside = (frequency < band[0]) | (frequency > band[1])
+    if np.all(outside):
+        spacing = 2.0 / n
+        raise InputError(
+            f"band {band} contains no frequency of the DFT grid of N = {n} samples (spacing "
+            f"{spacing:.3g} of Nyquist): widen the band or use more samples"
+        )
     spectrum = np.fft.rfft(rng.standard_normal(n))
-    frequency = np.arange(spectrum.size) / (n / 2)  # fraction of Nyquist of each DFT bin
-    spectrum[(frequency < band[0]) | (frequency > band[1])] = 0.0
+    spectrum[outside] = 0.0
     return np.fft.irfft(spectrum, n)
 
 
@@ -148,8 +172,7 @@ def random_gaussian(
 ) -> np.ndarray:
     """Gaussian noise with its power in ``band`` (fractions of Nyquist), RMS ``rms``."""
     n = _length(n_samples)
-    if not (isinstance(rms, int | float) and np.isfinite(rms) and rms > 0):
-        raise InputError(f"rms must be finite and > 0, got {rms!r}")
+    rms = as_number(rms, "rms", lower=0.0, lower_open=True)
     x = _band_limited_noise(n, _band(band), _generator(rng))
     return rms * x / np.sqrt(np.mean(x**2))
 
@@ -223,6 +246,9 @@ def multisine(
         raise InputError(f"amplitudes must be {omega.size} values >= 0, got {amplitude}")
     if phases not in ("low_crest", "schroeder", "random"):
         raise InputError(f"phases must be 'low_crest', 'schroeder' or 'random', got {phases!r}")
+    iterations = as_count(iterations, "iterations", 0)
+    if rms is not None:
+        rms = as_number(rms, "rms", lower=0.0, lower_open=True)
     harmonic = np.round(omega * n / (2 * np.pi))
     on_grid = bool(np.allclose(harmonic * 2 * np.pi / n, omega, rtol=0, atol=1e-12 / n))
     if on_grid and n > 1:
@@ -267,8 +293,6 @@ def multisine(
                 best, best_crest = phi, crest
     x = signal(best)
     if rms is not None:
-        if not (isinstance(rms, int | float) and np.isfinite(rms) and rms > 0):
-            raise InputError(f"rms must be finite and > 0, got {rms!r}")
         x = rms * x / np.sqrt(np.mean(x**2))
     return x
 

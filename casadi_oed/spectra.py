@@ -23,8 +23,8 @@ import cvxpy as cp
 import numpy as np
 from scipy.signal import lfilter
 
-from .checks import as_float_array
-from .errors import InputError, InputTypeError, SolverError
+from .checks import as_float_array, check_fields, count, known_fields, number
+from .errors import DimensionError, InputError, InputTypeError, SolverError
 from .information import periodic_mean
 from .signals import multisine
 
@@ -80,13 +80,14 @@ class Spectrum(ABC):
     def _check(self, coefficients: Any) -> np.ndarray:
         values = as_float_array(coefficients, "coefficients")
         if values.size != self.n_coefficients:
-            raise InputError(
+            raise DimensionError(
                 f"coefficients must have {self.n_coefficients} entries for {self!r}, "
                 f"got {values.size}"
             )
         return values
 
 
+@known_fields
 @dataclass(frozen=True)
 class MASpectrum(Spectrum):
     """Φ_r(ω) = c_0 + 2 Σ_{m=1}^{M−1} c_m cos(mω): the spectrum of an MA(M−1) filter
@@ -108,8 +109,7 @@ class MASpectrum(Spectrum):
     rtol: float = 1e-11
 
     def __post_init__(self) -> None:
-        if isinstance(self.M, bool) or not isinstance(self.M, int | np.integer) or self.M < 1:
-            raise InputError(f"M must be a positive integer, got {self.M!r}")
+        check_fields(self, {"M": count(1), "rtol": number(lower=0.0, lower_open=True)})
 
     @property
     def n_coefficients(self) -> int:
@@ -192,12 +192,10 @@ class MASpectrum(Spectrum):
         """r = L(q) w with w unit white noise (``periodic=False``), or one period of a
         random-phase multisine whose periodogram equals Φ_r exactly at the N DFT
         frequencies 2πk/N (``periodic=True``)."""
-        if (
-            isinstance(n_samples, bool)
-            or not isinstance(n_samples, int | np.integer)
-            or n_samples < 1
-        ):
-            raise InputError(f"N must be a positive integer, got {n_samples!r}")
+        if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer):
+            raise InputTypeError(f"N must be a positive integer (n_samples), got {n_samples!r}")
+        if n_samples < 1:
+            raise InputError(f"N must be a positive integer (n_samples), got {n_samples!r}")
         generator = _generator(rng)
         if not periodic:
             factor = self.spectral_factor(coefficients)
@@ -220,6 +218,7 @@ class WhiteSpectrum(MASpectrum):
         super().__init__(M=1, rtol=rtol)
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class MultisineSpectrum(Spectrum):
     """Sum of sinusoids at given frequencies; the coefficients are their powers p_i.
@@ -237,7 +236,9 @@ class MultisineSpectrum(Spectrum):
     frequencies: Any
 
     def __post_init__(self) -> None:
-        omega = as_float_array(np.atleast_1d(self.frequencies), "frequencies")
+        omega = np.atleast_1d(as_float_array(self.frequencies, "frequencies", ndim=None))
+        if omega.ndim != 1:
+            raise DimensionError(f"frequencies must be 1-dimensional, got shape {omega.shape}")
         if omega.size == 0:
             raise InputError("frequencies must contain at least one frequency")
         if np.any(omega < 0) or np.any(omega > np.pi):
@@ -297,6 +298,7 @@ class MultisineSpectrum(Spectrum):
         )
 
 
+@known_fields
 @dataclass(frozen=True)
 class DesignedSpectrum:
     """A spectrum with its coefficients: Φ_r(ω) = Σ_m c_m b_m(ω), ready to use.

@@ -18,7 +18,13 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from scipy.stats import chi2 as chi2_distribution
 
-from .checks import as_count, as_float_array, as_number, inverse_of_positive_definite
+from .checks import (
+    as_count,
+    as_float_array,
+    as_number,
+    inverse_of_positive_definite,
+    known_fields,
+)
 from .errors import DimensionError, InputError, InputTypeError
 from .files import file_fields, read_json, required, save_json
 from .polynomials import tf_to_polynomials
@@ -61,9 +67,15 @@ def information_margin(information: Any, requirement: Any) -> np.ndarray | float
     means 10 % of the required information is missing in the weakest whitened
     direction. ``information`` may be a stack (…, k, k) (one margin each).
     """
-    required = np.asarray(requirement, dtype=float)
+    required = as_float_array(requirement, "requirement", ndim=2)
+    information = np.asarray(information, dtype=float)  # a log's stack may hold NaN rows
+    if required.shape[0] != required.shape[1] or information.shape[-2:] != required.shape:
+        raise DimensionError(
+            f"requirement must be square and match information's last two axes, got shapes "
+            f"{required.shape} and {information.shape}"
+        )
     transform = inverse_square_root(required)
-    scaled = transform @ (np.asarray(information, dtype=float) - required) @ transform.T
+    scaled = transform @ (information - required) @ transform.T
     margins = np.linalg.eigvalsh(0.5 * (scaled + np.swapaxes(scaled, -1, -2)))[..., 0]
     return float(margins) if np.ndim(margins) == 0 else margins
 
@@ -93,6 +105,7 @@ class Whitening:
         return self.center + x @ self.factor.T
 
 
+@known_fields
 @dataclass(frozen=True)
 class Ellipsoid:
     """U = {θ : (θ − center)ᵀ information (θ − center) ≤ chi2} (6.8).
@@ -194,8 +207,7 @@ class Ellipsoid:
         self, n: int, rng: np.random.Generator | int | None = None, surface: bool = False
     ) -> np.ndarray:
         """``n`` points uniformly distributed in U (or on its boundary), shape (n, k)."""
-        if n < 1:
-            raise InputError(f"n must be >= 1, got {n}")
+        n = as_count(n, "n", 1)
         generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         directions = generator.standard_normal((n, self.dimension))
         directions /= np.linalg.norm(directions, axis=1, keepdims=True)
@@ -285,6 +297,7 @@ class FrequencyEllipses:
         return (vector[..., 0] * solved[..., 0]).sum(axis=-1) <= 1.0
 
 
+@known_fields
 @dataclass(frozen=True)
 class UncertaintyRegion:
     """D = {G(z, θ) : θ ∈ U} (6.9) for a model structure.
@@ -302,6 +315,10 @@ class UncertaintyRegion:
         if not isinstance(self.ellipsoid, Ellipsoid):
             raise InputTypeError(
                 f"ellipsoid must be an Ellipsoid, got {type(self.ellipsoid).__name__}"
+            )
+        if not isinstance(self.structure, PolynomialStructure):
+            raise InputTypeError(
+                f"structure must be a PolynomialStructure, got {type(self.structure).__name__}"
             )
         if self.ellipsoid.dimension != self.structure.n_params:
             raise DimensionError(

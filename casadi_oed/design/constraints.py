@@ -28,7 +28,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_float_array, as_number
+from ..checks import as_flag, as_float_array, as_number, check_fields, known_fields, number
 from ..errors import InputError, InputTypeError
 from ..information import excitation_responses, loop_responses, periodic_mean
 from ..uncertainty import chi2_quantile
@@ -51,6 +51,7 @@ __all__ = [
 _SIGNALS = ("r", "u", "y")
 
 
+@known_fields
 @dataclass
 class ApplicationConstraint(DesignConstraint):
     """Application (Taylor) constraint (7.7) in Bombois (2013)'s convention (9.8)–(9.9).
@@ -133,6 +134,7 @@ class ApplicationConstraint(DesignConstraint):
         return ConstraintCheck(self.name, largest, largest <= 1.0 + 1e-6)
 
 
+@known_fields
 @dataclass
 class WeightedVarianceConstraint(DesignConstraint):
     """|W(ω)|² Λ_G(ω)ᴴ P_θ Λ_G(ω) ≤ γ², the frequency-wise variance of G (MOOSE2's
@@ -242,6 +244,7 @@ def _signal_responses(context: Any, signal: str, omega: np.ndarray) -> tuple[np.
     return np.abs(excitation) ** 2, context.noise_variance * np.abs(disturbance) ** 2
 
 
+@known_fields
 @dataclass
 class PowerBound(DesignConstraint):
     """Power of r, u or y at most ``upper`` (two-sided power, (1/2π)∫Φ dω).
@@ -260,6 +263,7 @@ class PowerBound(DesignConstraint):
         if self.signal not in _SIGNALS:
             raise InputError(f"signal must be one of {_SIGNALS}, got {self.signal!r}")
         self.upper = as_number(self.upper, "upper", lower=0.0, lower_open=True)
+        self.include_noise = as_flag(self.include_noise, "include_noise")
         self.name = f"power of {self.signal} <= {self.upper:g}"
 
     def _terms(self, context: Any) -> tuple[np.ndarray, float]:
@@ -297,6 +301,7 @@ class PowerBound(DesignConstraint):
         )
 
 
+@known_fields
 @dataclass(frozen=True)
 class ExcitationCost:
     """J_r = β_y P_{y_r} + β_u P_{u_r} + β_r P_r, (7.2)–(7.3).
@@ -310,8 +315,9 @@ class ExcitationCost:
     beta_r: float = 0.0
 
     def __post_init__(self) -> None:
+        check_fields(self, dict.fromkeys(("beta_y", "beta_u", "beta_r"), number(lower=0.0)))
         weights = (self.beta_y, self.beta_u, self.beta_r)
-        if any(not np.isfinite(w) or w < 0 for w in weights) or sum(weights) == 0:
+        if sum(weights) == 0:
             raise InputError(f"beta_y, beta_u, beta_r must be >= 0, not all 0, got {weights}")
 
     @classmethod

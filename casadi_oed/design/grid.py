@@ -9,6 +9,9 @@ refinement looks, a bound γ(ω) or a weight W(ω) must have a value
 * a number is constant;
 * a ``control.TransferFunction`` (or ``StateSpace``, or a (num, den) pair in z⁻¹)
   is evaluated exactly, |Γ(e^{jω})|, and a callable ``f(omega) -> values`` too;
+* complex values (a frequency response sampled on the grid, or returned by the
+  callable) mean their modulus, as for a system: a weight or a bound enters
+  every constraint through |W(e^{jω})| only;
 * values given on the user's grid are interpolated piecewise linearly in
   (log ω, log value), constant beyond the grid's ends: between two grid points
   the value stays between its neighbours. A bound γ on the performance J is
@@ -49,6 +52,17 @@ def _is_system(value: Any) -> bool:
     )
 
 
+def _modulus(value: Any) -> Any:
+    """|value| for complex numbers or arrays; anything else unchanged (checked later)."""
+    if isinstance(value, str | bytes):
+        return value
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        return value
+    return np.abs(array) if np.iscomplexobj(array) else value
+
+
 def _log_frequency(omega: np.ndarray, floor: float) -> np.ndarray:
     return np.log(np.maximum(omega, floor))
 
@@ -82,7 +96,9 @@ class FrequencyBound:
         elif callable(value):
             self.kind, self.value = "callable", value
         else:
-            values = as_float_array(np.atleast_1d(value), name)
+            values = np.atleast_1d(as_float_array(_modulus(value), name, ndim=None))
+            if values.ndim != 1:
+                raise DimensionError(f"{name} must be 1-dimensional, got shape {values.shape}")
             if values.size == 1:
                 self.kind, self.value = "constant", float(values[0])
             elif values.size != self.omega.size:
@@ -121,7 +137,8 @@ class FrequencyBound:
         if self.kind == "system":
             return np.abs(weight_response(self.value, grid, self.name))
         if self.kind == "callable":
-            values = as_float_array(np.atleast_1d(self.value(grid)), f"{self.name}(omega)")
+            values = np.atleast_1d(_modulus(self.value(grid)))
+            values = as_float_array(values, f"{self.name}(omega)")
             if values.shape != grid.shape:
                 raise DimensionError(
                     f"{self.name}(omega) must return one value per frequency, got shape "

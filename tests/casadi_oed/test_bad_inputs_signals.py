@@ -146,7 +146,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
     ("Dataset split at 0", lambda w: w.data.split(0), InputError, ("at",)),
     ("Dataset split text", lambda w: w.data.split("half"), InputTypeError, ("at",)),
     ("Dataset detrend kind", lambda w: w.data.detrend("quadratic"), InputError, ("kind",)),
-    ("Dataset merge empty", lambda w: oed.Dataset.merge(), InputError, ("datasets",)),
+    ("Dataset merge empty", lambda w: oed.Dataset.merge(), InputTypeError, ("datasets",)),
     ("Dataset merge text", lambda w: oed.Dataset.merge(w.data, "x"), InputTypeError, ("datasets",)),
     # -- signals ---------------------------------------------------------------------------
     (
@@ -213,7 +213,7 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         "random_gaussian n_samples zero",
         lambda w: signals.random_gaussian(0),
         InputError,
-        ("n_samples", ">= 1"),
+        ("n_samples", "positive integer"),
     ),
     (
         "random_binary levels equal",
