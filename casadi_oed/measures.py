@@ -40,7 +40,7 @@ from typing import Any, ClassVar
 import control
 import numpy as np
 
-from .checks import as_frequencies
+from .checks import as_frequencies, known_fields
 from .errors import DimensionError, InputError, InputTypeError
 from .polynomials import controller_response, polynomial_on_circle, tf_to_polynomials
 
@@ -290,6 +290,7 @@ def _describe(value: Any) -> Any:
     return type(value).__name__
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class Sensitivity(Measure):
     """|W / (1 + GC)|: the weighted sensitivity (6.10).
@@ -313,6 +314,7 @@ class Sensitivity(Measure):
         return np.abs(weight_response(self.weight, omega) / (1.0 + np.asarray(plant) * c))
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class ComplementarySensitivity(Measure):
     """|W G C / (1 + GC)|: the weighted complementary sensitivity.
@@ -336,6 +338,7 @@ class ComplementarySensitivity(Measure):
         return np.abs(weight_response(self.weight, omega) * gc / (1.0 + gc))
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class ProcessSensitivity(Measure):
     """|W G / (1 + GC)|: input disturbance to output.
@@ -360,6 +363,7 @@ class ProcessSensitivity(Measure):
         return np.abs(weight_response(self.weight, omega) * g / (1.0 + g * c))
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class ControlSensitivity(Measure):
     """|W C / (1 + GC)|: output disturbance (or reference) to control input.
@@ -391,6 +395,7 @@ def _weight_pair(value: Any, name: str) -> tuple[Any, Any]:
     return tuple(value)  # type: ignore[return-value]
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class FourBlock(Measure):
     """σ_max of the weighted four-block matrix (6.11)–(6.12), the default measure.
@@ -441,6 +446,7 @@ class FourBlock(Measure):
         return np.linalg.svd(left @ block @ right, compute_uv=False)[:, 0]
 
 
+@known_fields
 @dataclass(frozen=True, eq=False)
 class RelativeModelError(Measure):
     """|W (G − G0) / G|: the weighted relative distance to a reference model.

@@ -156,6 +156,21 @@ def arx_order_search(
     Returns
     -------
     OrderSearch
+
+    Raises
+    ------
+    NotInformativeError
+        If ``data.u`` is identically zero: no B (and no delay) is identifiable and
+        the ranking would order the noise.
+    InputError
+        If ``data.y`` is identically zero, or an order or criterion is not allowed.
+
+    Notes
+    -----
+    A fitted A with a root on (or outside) the unit circle is *not* refused here:
+    an integrating plant is a legitimate ARX model, and linear least squares
+    stays consistent for it. The stationarity test is where stationarity is
+    assumed, in :func:`casadi_oed.diagnosis.fit_ar` (monitoring).
     """
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
@@ -212,7 +227,8 @@ def estimate_delay(data: Dataset, *, na: int = 2, nb: int = 2, max_delay: int = 
     """The input delay nk (samples) whose ARX(na, nb, nk) fits best (``delayest``).
 
     All delays 0..``max_delay`` are fitted on the same samples; the smallest
-    loss wins (the number of parameters is the same for every nk).
+    loss wins (the number of parameters is the same for every nk). Data with
+    u = 0 have no delay to find: :class:`~casadi_oed.errors.NotInformativeError`.
     """
     max_delay = as_count(max_delay, "max_delay", 0)
     search = arx_order_search(data, [na], [nb], range(max_delay + 1), criterion="aic")

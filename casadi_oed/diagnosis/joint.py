@@ -431,9 +431,10 @@ class JointOptions:
                 "alpha1": LEVEL,
                 "alpha_id": LEVEL,
                 "spectrum": optional(lambda value, name: check_spectrum(value)),
-                "omega": optional(lambda value, name: as_float_array(np.atleast_1d(value), name)),
             },
         )
+        if self.omega is not None:  # checked here, kept as given (JointSettings converts it)
+            as_float_array(self.omega, "omega", ndim=None)
         if self.cost is not None and not isinstance(self.cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(self.cost).__name__}")
 

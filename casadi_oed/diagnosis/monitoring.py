@@ -232,8 +232,10 @@ def harris_index(y: Any, delay: int, *, order: int = 20, alpha: float = 0.95) ->
 
     Raises
     ------
-    InputError
-        Bad delay, order or level, or a non-stationary output.
+    UnstableModelError
+        A non-stationary output (an unstable AR fit, or a unit root: module docstring).
+    InputError, InputTypeError
+        Bad delay, order or level.
     """
     if isinstance(delay, bool) or not isinstance(delay, int | np.integer):
         raise InputTypeError(f"delay must be a positive integer (samples), got {delay!r}")

@@ -650,6 +650,18 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         ("weight",),
     ),
     (
+        "Sensitivity unknown keyword",
+        lambda w: oed.Sensitivity(weigth=2.0),
+        InputTypeError,
+        ("weigth", "weight"),
+    ),
+    (
+        "FourBlock unknown keyword",
+        lambda w: oed.FourBlock(lefts=(1.0, 1.0)),
+        InputTypeError,
+        ("lefts", "left"),
+    ),
+    (
         "FourBlock left single",
         lambda w: oed.FourBlock(left=1.0),
         InputTypeError,

@@ -11,7 +11,8 @@ import pytest
 from scipy.signal import lfilter
 
 import casadi_oed as oed
-from casadi_oed.diagnosis import harris_index, monitor_variances
+from casadi_oed.diagnosis import fit_ar, harris_index, monitor_variances
+from casadi_oed.errors import UnstableModelError
 
 A = np.array([1.0, -1.5, 0.7])  # AR(2) disturbance, poles at 0.837 ∠ ±0.46 rad
 B, DELAY, SIGMA2 = 0.8, 3, 0.1
@@ -114,3 +115,26 @@ def test_monitoring_refuses_bad_arguments():
         monitor_variances(np.zeros(500), np.ones(500), {"r": 1.0})
     with pytest.raises(oed.InputError, match="alpha must be in"):
         harris_index(np.random.default_rng(0).standard_normal(500), 2, alpha=1.5)
+
+
+def test_a_random_walk_is_refused_and_a_persistent_stationary_signal_is_not():
+    """The Dickey–Fuller test behind every AR fit, at its 5 % level, over 100 seeds."""
+
+    def refused(signal: np.ndarray, order: int) -> bool:
+        try:
+            fit_ar(signal, order)
+        except UnstableModelError as error:
+            assert "unit root" in str(error)
+            return True
+        return False
+
+    seeds = [np.random.default_rng(seed).standard_normal(1000) for seed in range(100)]
+    walks = sum(refused(np.cumsum(e), 5) for e in seeds)
+    persistent = sum(refused(lfilter([1.0], [1.0, -0.95], e), 5) for e in seeds)
+    long_order = sum(refused(lfilter([1.0], [1.0, -0.9], e), 20) for e in seeds)
+    # Least squares puts every walk's root just inside the circle: each one looked stationary.
+    assert walks >= 90
+    assert persistent == 0 and long_order == 0
+    # The index of a walk would be a number without meaning: refused, naming the signal.
+    with pytest.raises(UnstableModelError, match="y has a unit root"):
+        harris_index(np.cumsum(seeds[0]), 2, order=5)
