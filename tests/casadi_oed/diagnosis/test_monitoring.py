@@ -132,7 +132,7 @@ def test_a_random_walk_is_refused_and_a_persistent_stationary_signal_is_not():
     walks = sum(refused(np.cumsum(e), 5) for e in seeds)
     persistent = sum(refused(lfilter([1.0], [1.0, -0.95], e), 5) for e in seeds)
     long_order = sum(refused(lfilter([1.0], [1.0, -0.9], e), 20) for e in seeds)
-    # Least squares puts every walk's root just inside the circle: each one looked stationary.
+    # Least squares puts every walk's root just inside the circle: each would look stationary.
     assert walks >= 90
     assert persistent == 0 and long_order == 0
     # The index of a walk would be a number without meaning: refused, naming the signal.
