@@ -124,7 +124,8 @@ def test_a_random_walk_is_refused_and_a_persistent_stationary_signal_is_not():
         try:
             fit_ar(signal, order)
         except UnstableModelError as error:
-            assert "unit root" in str(error)
+            # A root of the fit on or outside the circle, or inside but not significantly.
+            assert "unit root" in str(error) or "is unstable" in str(error)
             return True
         return False
 
@@ -136,5 +137,5 @@ def test_a_random_walk_is_refused_and_a_persistent_stationary_signal_is_not():
     assert walks >= 90
     assert persistent == 0 and long_order == 0
     # The index of a walk would be a number without meaning: refused, naming the signal.
-    with pytest.raises(UnstableModelError, match="y has a unit root"):
+    with pytest.raises(UnstableModelError, match="y has a unit root|of y is unstable"):
         harris_index(np.cumsum(seeds[0]), 2, order=5)
