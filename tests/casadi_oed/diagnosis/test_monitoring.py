@@ -137,5 +137,5 @@ def test_a_random_walk_is_refused_and_a_persistent_stationary_signal_is_not():
     assert walks >= 90
     assert persistent == 0 and long_order == 0
     # The index of a walk would be a number without meaning: refused, naming the signal.
-    with pytest.raises(UnstableModelError, match="y has a unit root|of y is unstable"):
+    with pytest.raises(UnstableModelError, match=r"y has a unit root|of y is unstable"):
         harris_index(np.cumsum(seeds[0]), 2, order=5)
