@@ -39,6 +39,12 @@ def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
     """
     if isinstance(value, str | bytes) or (isinstance(value, list | tuple) and _holds_text(value)):
         raise InputTypeError(f"{name} must be numeric, got text {value!r}")
+    if isinstance(value, np.ndarray) and value.dtype.kind in "USO" and _holds_text(value):
+        raise InputTypeError(f"{name} must be numeric, got an array of text (dtype {value.dtype})")
+    if np.iscomplexobj(value) and np.any(np.imag(value) != 0):
+        # Casting would keep the real part only (NumPy's ComplexWarning): a silently
+        # different number. Callers that mean a modulus take np.abs themselves.
+        raise InputTypeError(f"{name} must be real, got complex values")
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -54,7 +60,7 @@ def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
     return array
 
 
-def _holds_text(value: list | tuple) -> bool:
+def _holds_text(value: list | tuple | np.ndarray) -> bool:
     try:
         items = np.ravel(np.asarray(value, dtype=object))
     except ValueError:  # ragged beyond what numpy can hold: the float conversion says so

@@ -103,3 +103,21 @@ def test_known_fields_names_a_misspelt_keyword():
     with pytest.raises(InputTypeError, match="at most 2 positional"):
         _Options(1, 2.0, 3)
     assert _Options(5, weight=2.0) == _Options(horizon=5, weight=2.0)
+
+
+@pytest.mark.parametrize(
+    ("value", "words"),
+    [
+        (np.array(["1.5", "2"]), "array of text"),
+        (np.array([1.0, "a"], dtype=object), "array of text"),
+        (np.array([1.0 + 2.0j]), "must be real"),
+        ([1.0, 2.0 + 1e-3j], "must be real"),
+    ],
+)
+def test_as_float_array_refuses_text_arrays_and_complex_values(value, words):
+    with pytest.raises(InputTypeError, match=f"weights must be .*{words}|{words}"):
+        checks.as_float_array(value, "weights")
+
+
+def test_as_float_array_keeps_complex_values_with_zero_imaginary_part():
+    np.testing.assert_array_equal(checks.as_float_array(np.array([1.0 + 0j]), "x"), [1.0])
