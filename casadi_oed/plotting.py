@@ -302,13 +302,22 @@ def save_figure(figure: Any, path: str | Path, *, dpi: int = 110) -> str:
     """Lay out, write and close ``figure``; return the file name (for reports).
 
     A figure without a layout engine gets ``tight_layout``; the bounding box is
-    fitted to everything drawn, so no label is clipped either way.
+    fitted to everything drawn, so no label is clipped either way. The file is
+    written atomically (:func:`casadi_oed.files.atomic_write`): an interrupted
+    save keeps the earlier figure rather than leaving half a PNG. The format
+    follows the suffix (``.png`` when there is none).
     """
+    import matplotlib.pyplot as plt
+
+    from .files import atomic_write
+
     if figure.get_layout_engine() is None:
         figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=dpi, bbox_inches="tight")
-    import matplotlib.pyplot as plt
-
+    image_format = path.suffix.lstrip(".").lower() or "png"
+    atomic_write(
+        path,
+        lambda handle: figure.savefig(handle, format=image_format, dpi=dpi, bbox_inches="tight"),
+    )
     plt.close(figure)
     return path.name

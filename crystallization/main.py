@@ -25,6 +25,7 @@ import numpy as np
 from casadi_oed.demo import DemoStep
 from casadi_oed.files import atomic_write
 from casadi_oed.nonlinear.arguments import as_output_folder
+from casadi_oed.plotting import save_figure
 
 from .plots import (
     plot_closed_loop_batch,
@@ -46,23 +47,6 @@ __all__ = [
     "write_figures",
     "write_report",
 ]
-
-
-def save_figure(figure: Any, path: Path, *, dpi: int = 110) -> str:
-    """Lay out, write (atomically: a crash never leaves half a figure) and close ``figure``.
-
-    Returns the file name, for the report.
-    """
-    import matplotlib.pyplot as plt
-
-    if figure.get_layout_engine() is None:
-        figure.tight_layout()
-    path = Path(path)
-    atomic_write(
-        path, lambda handle: figure.savefig(handle, format="png", dpi=dpi, bbox_inches="tight")
-    )
-    plt.close(figure)
-    return path.name
 
 
 def write_report(report: dict[str, Any], path: Path) -> Path:
