@@ -298,7 +298,7 @@ class Dataset:
         Files without a sampling time or a noise variance load with ``None``.
         """
         kind = "casadi_oed.Dataset"
-        header, arrays = load_arrays(path, kind)
+        header, arrays = load_arrays(path, kind, versions=(_FORMAT_VERSION,))
         source = f"path {str(path)!r}"
         for name in ("u", "y"):
             required(arrays, name, path, kind)

@@ -1,45 +1,183 @@
 """Saving results: JSON/NPZ only (never pickle), written atomically.
 
-A file is first written next to its destination and then renamed over it, so
-a crash or a full disk never leaves a user's earlier result half overwritten.
+A file is first written to a temporary file of a unique name in its destination
+folder, flushed to disk and then renamed over the destination, so a crash, a full
+disk or another process saving to the same path never leaves a reader with a
+half-written or mixed file, and never destroys a user's earlier result.
+Loaders check the kind of result, its format version and the lengths of its
+arrays; every error names the user's path.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import tempfile
 import zipfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, InputTypeError
 
 __all__ = [
     "atomic_write",
+    "check_destination",
+    "check_version",
     "field_error",
     "file_fields",
+    "json_text",
     "load_arrays",
     "read_json",
+    "read_npz",
     "required",
     "save_arrays",
     "save_json",
 ]
 
 
-def atomic_write(path: str | Path, writer: Callable[[IO[bytes]], Any]) -> Path:
-    """Call ``writer(handle)`` on a temporary file, then rename it to ``path``."""
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+# Read once: the temporary file is created private (0600); the saved file gets the
+# permissions an ordinary ``open(path, "w")`` would have given it.
+_FILE_MODE = 0o666 & ~_umask()
+
+
+def check_destination(path: str | Path, name: str = "path") -> Path:
+    """``path`` as a Path a file can be written to, or an InputError naming it.
+
+    Refused: a path that is an existing folder, a path whose folder does not exist
+    or is a file. ``name`` is the argument named in the message.
+    """
     path = Path(path)
-    temporary = path.with_name(path.name + ".partial")
-    try:
-        with open(temporary, "wb") as handle:
-            writer(handle)
-        temporary.replace(path)
-    finally:
-        temporary.unlink(missing_ok=True)
+    if path.is_dir():
+        raise InputError(f"{name}={str(path)!r} is a folder; give the path of a file in it")
+    folder = path.parent
+    if not folder.exists():
+        blocker = next((p for p in folder.parents if p.exists() and not p.is_dir()), None)
+        if blocker is not None:
+            raise InputError(f"{name}={str(path)!r}: {str(blocker)!r} is a file, not a folder")
+        raise InputError(f"{name}={str(path)!r}: the folder {str(folder)!r} does not exist")
+    if not folder.is_dir():
+        raise InputError(f"{name}={str(path)!r}: {str(folder)!r} is a file, not a folder")
     return path
+
+
+def _sync_folder(folder: Path) -> None:
+    """Make the rename itself durable (best effort: not every system can open a folder)."""
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(descriptor)
+    except OSError:
+        pass
+    finally:
+        os.close(descriptor)
+
+
+def atomic_write(path: str | Path, writer: Callable[[IO[bytes]], Any]) -> Path:
+    """Call ``writer(handle)`` on a temporary file, then rename it to ``path``.
+
+    The temporary file has a unique name in the folder of ``path`` (so processes
+    saving to one path at once never share it); it is flushed and synced to disk
+    before :func:`os.replace` puts it in place in one step, and removed if anything
+    fails. A reader sees the earlier file or the new one, never a mix.
+
+    Raises
+    ------
+    InputError
+        If ``path`` is a folder, or its folder does not exist or is a file.
+    OSError
+        What the writer or the system raised (e.g. a full disk); a system error
+        names ``path``, never the temporary file.
+    """
+    path = check_destination(path)
+    try:
+        descriptor, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as error:
+        error.filename, error.filename2 = str(path), None
+        raise
+    try:
+        with os.fdopen(descriptor, "wb") as handle:
+            writer(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(name, _FILE_MODE)
+        os.replace(name, path)
+    except BaseException as error:
+        Path(name).unlink(missing_ok=True)
+        if isinstance(error, OSError) and name in (error.filename, error.filename2):
+            error.filename, error.filename2 = str(path), None
+        raise
+    _sync_folder(path.parent)
+    return path
+
+
+def _json_problem(value: Any, where: str) -> tuple[str, Any] | None:
+    """The first place in ``value`` JSON cannot hold exactly, and the value found there."""
+    if value is None or isinstance(value, str | bool):
+        return None
+    if isinstance(value, float):  # numpy.float64 is a float and writes exactly
+        return None if math.isfinite(value) else (where, value)
+    if isinstance(value, int):
+        return None
+    if isinstance(value, dict):
+        for key, item in value.items():
+            if not isinstance(key, str):
+                return f"{where} key {key!r}", key
+            found = _json_problem(item, f"{where}[{key!r}]")
+            if found is not None:
+                return found
+        return None
+    if isinstance(value, list | tuple):
+        for index, item in enumerate(value):
+            found = _json_problem(item, f"{where}[{index}]")
+            if found is not None:
+                return found
+        return None
+    return where, value
+
+
+def json_text(content: dict[str, Any], path: Any) -> str:
+    """``content`` as standard JSON text (``allow_nan=False``), or a named error.
+
+    Raises
+    ------
+    InputError
+        If a float in ``content`` is NaN or infinite (standard JSON has neither).
+    InputTypeError
+        If ``content`` holds a value JSON cannot hold (a date, a set, bytes, a numpy
+        scalar other than float64, an object) or a dict key that is not a string.
+        Both messages name the file and the key, e.g. ``metadata['when']``.
+    """
+    for key, value in content.items():
+        found = _json_problem(value, key)
+        if found is None:
+            continue
+        where, bad = found
+        prefix = f"cannot save to {str(path)!r}: {where}"
+        if isinstance(bad, float):
+            raise InputError(
+                f"{prefix} is {bad!r}; JSON has no NaN or infinity (store None, or a finite number)"
+            )
+        if " key " in where:
+            raise InputTypeError(f"{prefix} is a {type(bad).__name__}; keys must be str")
+        raise InputTypeError(
+            f"{prefix} = {bad!r} is a {type(bad).__name__}, which JSON cannot hold; allowed: "
+            "str, int, float, bool, None, and lists and dicts (str keys) of them (convert "
+            "numpy scalars with int() or float())"
+        )
+    return json.dumps(content, allow_nan=False)
 
 
 def save_json(path: str | Path, content: dict[str, Any]) -> Path:
@@ -47,7 +185,7 @@ def save_json(path: str | Path, content: dict[str, Any]) -> Path:
     path = Path(path)
     if path.suffix != ".json":
         raise InputError(f"path must end in .json, got {path.name!r}")
-    text = json.dumps(content).encode()
+    text = json_text(content, path).encode()
     return atomic_write(path, lambda handle: handle.write(text))
 
 
@@ -77,6 +215,8 @@ def _decode(path: Path, text: str, kind: str) -> Any:
 
 
 def _read_text(path: Path, kind: str) -> str:
+    if path.is_dir():
+        raise InputError(f"path {str(path)!r} is a folder; it should be a file holding a {kind}")
     try:
         return path.read_text(encoding="utf-8")
     except UnicodeDecodeError as error:
@@ -85,19 +225,59 @@ def _read_text(path: Path, kind: str) -> str:
         ) from error
 
 
-def read_json(path: str | Path, kind: str) -> dict[str, Any]:
+def check_version(
+    path: Any, content: dict[str, Any], kind: str, versions: Collection[int | None]
+) -> int | None:
+    """The ``version`` field of ``content``, or an InputError if this code cannot read it.
+
+    ``versions`` lists the format versions the loader reads; ``None`` among them
+    accepts files without a ``version`` field (written before the kind had one).
+    The message names the file, the version found and the versions supported.
+    """
+    version = content.get("version")
+    known = sorted(v for v in versions if v is not None)
+    if (version is None and None in versions) or (
+        isinstance(version, int) and not isinstance(version, bool) and version in versions
+    ):
+        return version
+    found = "no format version" if "version" not in content else f"format version {version!r}"
+    newer = isinstance(version, int) and not isinstance(version, bool) and version > max(known)
+    hint = " (written by a newer casadi-oed? update it to read this file)" if newer else ""
+    raise InputError(
+        f"path {str(path)!r} holds a {kind} of {found}; this casadi-oed reads versions "
+        f"{known}{hint}"
+    )
+
+
+def read_json(
+    path: str | Path, kind: str, *, versions: Collection[int | None] | None = None
+) -> dict[str, Any]:
     """Read a JSON file written by :func:`save_json` and check its ``kind`` field.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    kind : str
+        The ``kind`` field it must hold.
+    versions : collection of int or None, optional
+        Format versions the caller reads (see :func:`check_version`); not checked
+        if omitted.
 
     Raises
     ------
     InputError
-        If the file is not valid JSON (e.g. truncated) or does not hold a ``kind``;
-        the message names the file, the kind expected and what was found.
+        If the file is not valid JSON (e.g. truncated), does not hold a ``kind``,
+        is of another format version or is a folder; the message names the file,
+        the kind expected and what was found.
     FileNotFoundError
         If there is no such file.
     """
     path = Path(path)
-    return _check_kind(path, _decode(path, _read_text(path, kind), kind), kind)
+    content = _check_kind(path, _decode(path, _read_text(path, kind), kind), kind)
+    if versions is not None:
+        check_version(path, content, kind, versions)
+    return content
 
 
 def required(content: dict[str, Any], key: str, path: Any, kind: str) -> Any:
@@ -153,50 +333,102 @@ def save_arrays(path: str | Path, header: dict[str, Any], arrays: dict[str, np.n
     """
     path = Path(path)
     if path.suffix == ".npz":
-        text = json.dumps(header)
+        text = json_text(header, path)
         return atomic_write(path, lambda handle: np.savez(handle, header=text, **arrays))
     if path.suffix == ".json":
+        json_text(header, path)  # names what the header cannot hold; arrays are clean
         content = dict(header, arrays={k: _json_array(np.asarray(v)) for k, v in arrays.items()})
         encoded = json.dumps(content, allow_nan=False).encode()
         return atomic_write(path, lambda handle: handle.write(encoded))
     raise InputError(f"path must end in .npz or .json, got {path.name!r}")
 
 
-def load_arrays(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read a file of :func:`save_arrays` (never with pickle); check its ``kind``.
+def read_npz(path: str | Path, kind: str) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file, read without pickle.
 
     Raises
     ------
     InputError
-        If the file is truncated or corrupt, holds another kind of result, lacks
-        a field, or holds an object array (which would need pickle); the message
+        If the file is a folder, is not an intact ``.npz`` archive (truncated, text)
+        or holds an array that needs pickle; the message names the file and ``kind``.
+    FileNotFoundError
+        If there is no such file.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"path {str(path)!r} is a folder; it should be a file holding a {kind}")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            if not isinstance(archive, np.lib.npyio.NpzFile):
+                raise InputError(
+                    f"path {str(path)!r} should hold a {kind} as an .npz archive, found a "
+                    "single .npy array"
+                )
+            return {name: archive[name] for name in archive.files}
+    except (zipfile.BadZipFile, EOFError, OSError) as error:
+        if isinstance(error, FileNotFoundError):
+            raise
+        raise InputError(
+            f"path {str(path)!r} should hold a {kind} as an .npz archive, found a "
+            f"truncated or corrupt file ({error})"
+        ) from error
+    except ValueError as error:
+        if isinstance(error, InputError):
+            raise
+        raise InputError(
+            f"path {str(path)!r} should hold a {kind} as an .npz archive of numeric arrays, "
+            f"found a file that cannot be read without pickle (text, or an object array)"
+        ) from error
+
+
+def _check_lengths(path: Path, kind: str, arrays: dict[str, np.ndarray], names: Any) -> None:
+    lengths = {n: len(arrays[n]) for n in names if n in arrays and np.ndim(arrays[n]) > 0}
+    if len(set(lengths.values())) > 1:
+        first = next(iter(lengths))
+        odd = next(n for n in lengths if lengths[n] != lengths[first])
+        raise InputError(
+            f"path {str(path)!r}: array {odd!r} of the {kind} has {lengths[odd]} entries but "
+            f"{first!r} has {lengths[first]}; all of {sorted(lengths)} must have the same length"
+        )
+
+
+def load_arrays(
+    path: str | Path,
+    kind: str,
+    *,
+    versions: Collection[int | None] | None = None,
+    same_length: Collection[str] = (),
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read a file of :func:`save_arrays` (never with pickle); check its ``kind``.
+
+    Parameters
+    ----------
+    path : str or Path
+        An ``.npz`` or ``.json`` file.
+    kind : str
+        The ``kind`` field its header must hold.
+    versions : collection of int or None, optional
+        Format versions the caller reads (see :func:`check_version`).
+    same_length : collection of str, optional
+        Arrays that, where present, must have the same length (first axis).
+
+    Raises
+    ------
+    InputError
+        If the file is truncated or corrupt, holds another kind of result or
+        format version, lacks a field, holds arrays of different lengths among
+        ``same_length`` or an object array (which would need pickle); the message
         names the file, the kind expected and what was found.
     """
     path = Path(path)
     if path.suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                if "header" not in archive.files:
-                    raise InputError(
-                        f"path {str(path)!r} should hold a {kind}, found an .npz archive "
-                        f"without a header (arrays {sorted(archive.files)})"
-                    )
-                header = _check_kind(path, _decode(path, str(archive["header"]), kind), kind)
-                arrays = {k: archive[k] for k in archive.files if k != "header"}
-        except (zipfile.BadZipFile, EOFError, OSError) as error:
-            if isinstance(error, FileNotFoundError):
-                raise
+        arrays = read_npz(path, kind)
+        if "header" not in arrays:
             raise InputError(
-                f"path {str(path)!r} should hold a {kind} as an .npz archive, found a "
-                f"truncated or corrupt file ({error})"
-            ) from error
-        except ValueError as error:
-            if isinstance(error, InputError):
-                raise
-            raise InputError(
-                f"path {str(path)!r} should hold a {kind} with numeric arrays, found an "
-                f"array that cannot be read without pickle ({error})"
-            ) from error
+                f"path {str(path)!r} should hold a {kind}, found an .npz archive "
+                f"without a header (arrays {sorted(arrays)})"
+            )
+        header = _check_kind(path, _decode(path, str(arrays.pop("header")), kind), kind)
     elif path.suffix == ".json":
         header = _check_kind(path, _decode(path, _read_text(path, kind), kind), kind)
         stored = required(header, "arrays", path, kind)
@@ -209,10 +441,13 @@ def load_arrays(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[str, 
         header = {k: v for k, v in header.items() if k != "arrays"}
     else:
         raise InputError(f"path must end in .npz or .json, got {path.name!r}")
+    if versions is not None:
+        check_version(path, header, kind, versions)
     for name, array in arrays.items():
         if array.dtype.kind not in "biuf":
             raise InputError(
                 f"path {str(path)!r}: array {name!r} of the {kind} should be numeric, "
                 f"found dtype {array.dtype}"
             )
+    _check_lengths(path, kind, arrays, same_length)
     return header, arrays

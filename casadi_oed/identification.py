@@ -318,7 +318,8 @@ class Estimate:
             values an Estimate cannot have (e.g. a covariance that is not positive
             definite); the message names the file.
         """
-        return cls.from_dict(read_json(path, "casadi_oed.Estimate"), f"path {str(path)!r}")
+        content = read_json(path, "casadi_oed.Estimate", versions=(1,))
+        return cls.from_dict(content, f"path {str(path)!r}")
 
 
 def identify(

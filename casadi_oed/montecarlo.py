@@ -8,35 +8,48 @@ are bitwise identical. A trial's exceptions are caught and retried; a dying
 worker process (``os._exit``, segfault, OOM killer) only costs the runs in
 flight, which are re-run in halves until the culprit is alone: only then is it
 charged an attempt. Runs failing every attempt are listed in ``failures``.
+
+Ctrl-C stops a study promptly, serial or parallel (pending work is cancelled and
+the worker processes are ended), and raises :class:`MonteCarloInterrupted`, a
+:class:`KeyboardInterrupt` carrying the finished runs as a result marked
+``interrupted`` (also saved to ``checkpoint=`` if given). The interrupt keeps
+propagating rather than returning the partial result, so a script that does not
+expect it stops as Ctrl-C promises instead of computing its statistics over a
+fraction of the runs; a caller that wants the partial result catches it.
 """
 
 from __future__ import annotations
 
-import json
+import difflib
 import numbers
+import signal
+import threading
 import traceback
 import warnings
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass
 from os import PathLike
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
 
+from .checks import as_flag
 from .errors import DimensionError, InputError, InputTypeError, MonteCarloError
-from .files import atomic_write
+from .files import atomic_write, check_destination, json_text
+from .montecarlo_files import FORMAT, load_fields
 
 if TYPE_CHECKING:
     from distributed import Client
 
-__all__ = ["MonteCarloResult", "run_monte_carlo"]
+__all__ = ["MonteCarloInterrupted", "MonteCarloResult", "run_monte_carlo"]
 
 _OK, _FAILED, _BAD = "ok", "failed", "bad"
-_FORMAT = "casadi_oed.MonteCarloResult"
-_META = ("n_runs", "seed_entropy", "seed_spawn_key", "failures")
+_META = ("n_runs", "seed_entropy", "seed_spawn_key", "failures", "interrupted")
 
 
 def _entropy(value: Any) -> int | tuple[int, ...]:
@@ -62,6 +75,9 @@ class MonteCarloResult:
         Number of runs requested.
     seed_spawn_key : tuple of int
         Spawn key of the root ``SeedSequence`` (empty for an integer seed).
+    interrupted : bool
+        True if Ctrl-C stopped the study: runs neither in ``indices`` nor in
+        ``failures`` were not finished.
     """
 
     runs: list[dict[str, np.ndarray]]
@@ -70,13 +86,16 @@ class MonteCarloResult:
     seed_entropy: int | tuple[int, ...]
     n_runs: int
     seed_spawn_key: tuple[int, ...] = ()
+    interrupted: bool = False
 
     def __len__(self) -> int:
         """Number of successful runs."""
         return len(self.runs)
 
     def __repr__(self) -> str:
-        return f"MonteCarloResult(n_runs={self.n_runs}, ok={len(self)}, failed={[*self.failures]})"
+        stopped = ", interrupted=True" if self.interrupted else ""
+        failed = [*self.failures]
+        return f"MonteCarloResult(n_runs={self.n_runs}, ok={len(self)}, failed={failed}{stopped})"
 
     def stack(self, key: str) -> np.ndarray:
         """Stack one output over the successful runs.
@@ -107,15 +126,16 @@ class MonteCarloResult:
         Parameters
         ----------
         path : str or path-like
-            File to write; metadata and failures are a JSON string inside it.
+            File to write; metadata and failures are a JSON string inside it. An
+            existing file is replaced atomically.
         """
-        meta = {"format": _FORMAT, "keys": [[*run] for run in self.runs]}
+        meta = {"format": FORMAT, "version": 1, "keys": [[*run] for run in self.runs]}
         meta |= {name: getattr(self, name) for name in _META}
+        meta["failures"] = {str(k): v for k, v in self.failures.items()}
         arrays = {
             f"r{j}_{m}": v for j, run in enumerate(self.runs) for m, v in enumerate(run.values())
         }
-        # Atomic replace: a crash while saving never destroys an earlier result file.
-        header = np.array(json.dumps(meta))
+        header = np.array(json_text(meta, path))
         atomic_write(path, lambda fh: np.savez(fh, meta=header, indices=self.indices, **arrays))
 
     @classmethod
@@ -131,17 +151,34 @@ class MonteCarloResult:
         -------
         MonteCarloResult
             Bitwise equal to the saved one.
+
+        Raises
+        ------
+        InputError
+            If the file is not an intact saved MonteCarloResult of a version this
+            code reads (truncated, another kind of file, a missing field or run,
+            indices that do not match the runs); the message names the file.
+        FileNotFoundError
+            If there is no such file.
         """
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"][()])) if "meta" in data.files else {}
-            if meta.get("format") != _FORMAT:
-                raise InputError(f"path={str(path)!r} is not a saved MonteCarloResult")
-            keys = meta["keys"]
-            runs = [{k: data[f"r{j}_{m}"] for m, k in enumerate(ks)} for j, ks in enumerate(keys)]
-            indices = data["indices"]
-        failures = {int(k): v for k, v in meta["failures"].items()}
-        entropy, spawn_key = _entropy(meta["seed_entropy"]), tuple(meta["seed_spawn_key"])
-        return cls(runs, indices, failures, entropy, int(meta["n_runs"]), spawn_key)
+        return cls(**load_fields(Path(path)))
+
+
+class MonteCarloInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a Monte Carlo study; ``result`` holds the runs that finished.
+
+    A :class:`KeyboardInterrupt`, so code that does not catch it stops as Ctrl-C
+    promises; ``except MonteCarloInterrupted as stop: stop.result`` keeps the work.
+
+    Attributes
+    ----------
+    result : MonteCarloResult
+        The finished runs and failures, with ``interrupted=True``.
+    """
+
+    def __init__(self, message: str, result: MonteCarloResult) -> None:
+        super().__init__(message)
+        self.result = result
 
 
 def _attempt(trial: Callable, seq: np.random.SeedSequence, index: int) -> tuple[int, str, Any]:
@@ -163,6 +200,17 @@ def _attempt(trial: Callable, seq: np.random.SeedSequence, index: int) -> tuple[
     return index, _OK, run
 
 
+def _worker_attempt(trial: Callable, seq: np.random.SeedSequence, index: int) -> tuple:
+    """:func:`_attempt` in a worker process, which leaves Ctrl-C to the main process.
+
+    A Ctrl-C in a terminal reaches every process of the group; a worker that died of
+    it would look like a crash to be re-run. The main process stops the workers.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return _attempt(trial, seq, index)
+
+
 class _Ledger:
     """Bookkeeping of the attempts, results and failures of a study."""
 
@@ -171,6 +219,7 @@ class _Ledger:
         self.runs: dict[int, dict[str, np.ndarray]] = {}
         self.failures: dict[int, str] = {}
         self.attempts: dict[int, int] = {}
+        self.interrupted = False  # set by the SIGINT handler of the main process
 
     def record(self, index: int, status: str, payload: Any) -> bool:
         """Book one attempt of run ``index``; return True if it must be tried again."""
@@ -199,12 +248,14 @@ def _run_joblib(trial, seqs, ledger: _Ledger, n_jobs: int, backend: str) -> None
         parallel = Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")
         try:
             for index, status, payload in parallel(
-                delayed(_attempt)(trial, seqs[i], i) for i in group
+                delayed(_worker_attempt)(trial, seqs[i], i) for i in group
             ):
                 pending.discard(index)
                 if ledger.record(index, status, payload):
                     again.append(index)
         except BrokenProcessPool as exc:  # a worker died: keep what is done
+            if ledger.interrupted:
+                raise KeyboardInterrupt from exc
             lost = sorted(pending)
             if len(lost) == 1:  # the culprit is known
                 if ledger.record(lost[0], _FAILED, f"worker process died: {exc!r}"):
@@ -246,6 +297,85 @@ def _integer(name: str, value: Any, allowed: str, ok: Callable[[int], bool]) -> 
         raise InputError(f"{name}={value!r} is not allowed: {name} must be {allowed}")
 
 
+def _check_backend(backend: Any) -> None:
+    from joblib.parallel import BACKENDS
+
+    if not isinstance(backend, str):
+        raise InputTypeError(f"backend must be a joblib backend name, got {backend!r}")
+    if backend not in BACKENDS:
+        close = difflib.get_close_matches(backend, list(BACKENDS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise InputError(
+            f"backend={backend!r} is not a joblib backend{hint}; allowed: {[*BACKENDS]}"
+        )
+
+
+def _check_checkpoint(checkpoint: Any) -> Path | None:
+    if checkpoint is None:
+        return None
+    if not isinstance(checkpoint, str | PathLike):
+        raise InputTypeError(f"checkpoint must be a path or None, got {checkpoint!r}")
+    return check_destination(checkpoint, "checkpoint")
+
+
+@contextmanager
+def _catching_interrupts(ledger: _Ledger) -> Iterator[None]:
+    """Note a Ctrl-C in ``ledger`` before it raises, so a worker pool broken by the
+    same Ctrl-C is not mistaken for a crash. Only the main thread receives signals;
+    a handler other than Python's default one is left alone."""
+    main = threading.current_thread() is threading.main_thread()
+    if not main or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        ledger.interrupted = True
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _execute(trial, seqs, ledger: _Ledger, n_jobs: int, client, options: dict) -> None:
+    """Every run, serially, with joblib or on dask; a Ctrl-C marks the ledger interrupted."""
+    try:
+        with _catching_interrupts(ledger):
+            if client is not None:
+                _run_dask(trial, seqs, ledger, client, options["retries"])
+                return
+            from joblib import effective_n_jobs
+
+            if effective_n_jobs(n_jobs) > 1:
+                _run_joblib(trial, seqs, ledger, n_jobs, options["backend"])
+                return
+            for i in range(len(seqs)):  # serially, in this process
+                retry = True
+                while retry:  # the ledger says whether run i gets another attempt
+                    retry = ledger.record(*_attempt(trial, seqs[i], i))
+    except KeyboardInterrupt:
+        ledger.interrupted = True
+    except BaseException:
+        if not ledger.interrupted:
+            raise
+        # the worker pool died of the Ctrl-C (joblib may wrap it): keep the finished runs
+
+
+def _interrupted(result: MonteCarloResult, checkpoint: Path | None) -> MonteCarloInterrupted:
+    where = ""
+    if checkpoint is not None:
+        result.save(checkpoint)
+        where = f"; saved to {str(checkpoint)!r}"
+    finished = len(result) + len(result.failures)
+    return MonteCarloInterrupted(
+        f"Monte Carlo study interrupted after {finished} of {result.n_runs} runs "
+        f"({len(result)} succeeded){where}; the exception's .result holds them",
+        result,
+    )
+
+
 def run_monte_carlo(
     trial: Callable[[np.random.Generator, int], Mapping[str, Any]],
     n_runs: int,
@@ -257,6 +387,7 @@ def run_monte_carlo(
     retries: int = 2,
     backend: str = "loky",
     raise_on_failure: bool = False,
+    checkpoint: str | PathLike[str] | None = None,
 ) -> MonteCarloResult:
     """Run ``trial`` ``n_runs`` times with independent, reproducible generators.
 
@@ -288,6 +419,9 @@ def run_monte_carlo(
         If runs still fail, raise :class:`~casadi_oed.errors.MonteCarloError`
         (carrying the partial result) instead of warning. Either way all the
         other runs complete first.
+    checkpoint : str or path-like, optional
+        File where the finished runs are saved (:meth:`MonteCarloResult.save`) if
+        the study is interrupted; its folder is checked before any run starts.
 
     Returns
     -------
@@ -297,12 +431,16 @@ def run_monte_carlo(
     Raises
     ------
     InputError
-        ``n_runs < 1``, ``retries < 0``, ``n_jobs == 0`` or a negative seed.
+        ``n_runs < 1``, ``retries < 0``, ``n_jobs == 0``, a negative seed, an
+        unknown backend or a checkpoint that cannot be written.
     InputTypeError
         ``trial`` not callable or not returning a mapping of str to numeric
         values; arguments of the wrong type.
     MonteCarloError
         With ``raise_on_failure=True``, when runs failed every attempt.
+    MonteCarloInterrupted
+        On Ctrl-C (a :class:`KeyboardInterrupt`), after the pending runs are
+        cancelled and the workers stopped; ``.result`` holds the finished runs.
     """
     if not callable(trial):
         raise InputTypeError(f"trial must be callable trial(rng, index), got {trial!r}")
@@ -312,8 +450,10 @@ def run_monte_carlo(
         _integer("n_jobs", n_jobs, "None, >= 1, or negative as in joblib", lambda v: v != 0)
     if client is not None and not callable(getattr(client, "submit", None)):
         raise InputTypeError(f"client must be a distributed.Client, got {client!r}")
-    if not isinstance(backend, str):
-        raise InputTypeError(f"backend must be a joblib backend name, got {backend!r}")
+    _check_backend(backend)
+    progress = as_flag(progress, "progress")
+    raise_on_failure = as_flag(raise_on_failure, "raise_on_failure")
+    checkpoint = _check_checkpoint(checkpoint)
     if not isinstance(seed, np.random.SeedSequence):
         _integer("seed", seed, ">= 0, or a numpy.random.SeedSequence", lambda v: v >= 0)
         seed = np.random.SeedSequence(int(seed))
@@ -323,24 +463,18 @@ def run_monte_carlo(
         np.random.SeedSequence(root, spawn_key=(*key, i), pool_size=pool) for i in range(n_runs)
     ]
     n_jobs = -1 if n_jobs is None else int(n_jobs)
+    options = {"retries": int(retries), "backend": backend}
     with tqdm(total=n_runs, disable=not progress, desc="Monte Carlo", unit="run") as bar:
         ledger = _Ledger(int(retries), bar)
-        if client is not None:
-            _run_dask(trial, seqs, ledger, client, int(retries))
-        else:
-            from joblib import effective_n_jobs
-
-            if effective_n_jobs(n_jobs) > 1:
-                _run_joblib(trial, seqs, ledger, n_jobs, backend)
-            else:  # serially, in this process
-                for i in range(n_runs):
-                    retry = True
-                    while retry:  # the ledger says whether run i gets another attempt
-                        retry = ledger.record(*_attempt(trial, seqs[i], i))
+        _execute(trial, seqs, ledger, n_jobs, client, options)
     order = sorted(ledger.runs)
     runs, failures = [ledger.runs[i] for i in order], dict(sorted(ledger.failures.items()))
     indices = np.array(order, dtype=np.int64)
-    result = MonteCarloResult(runs, indices, failures, _entropy(root), int(n_runs), key)
+    result = MonteCarloResult(
+        runs, indices, failures, _entropy(root), int(n_runs), key, ledger.interrupted
+    )
+    if result.interrupted:
+        raise _interrupted(result, checkpoint)
     if result.failures:
         first = next(iter(result.failures.values())).strip().splitlines()[-1]
         message = (

@@ -212,6 +212,7 @@ class Ellipsoid:
         """JSON-ready dict (lossless)."""
         return {
             "kind": "casadi_oed.Ellipsoid",
+            "version": 1,
             "center": self.center.tolist(),
             "information": self.information.tolist(),
             "chi2": self.chi2,
@@ -238,8 +239,9 @@ class Ellipsoid:
 
     @classmethod
     def load(cls, path: str | Path) -> Ellipsoid:
-        """Read a file written by :meth:`save`."""
-        return cls.from_dict(read_json(path, "casadi_oed.Ellipsoid"), f"path {str(path)!r}")
+        """Read a file written by :meth:`save` (files without a version are version 1)."""
+        content = read_json(path, "casadi_oed.Ellipsoid", versions=(None, 1))
+        return cls.from_dict(content, f"path {str(path)!r}")
 
 
 @dataclass(frozen=True)

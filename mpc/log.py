@@ -212,7 +212,7 @@ class ClosedLoopLog:
     def load(cls, path: str | Path) -> ClosedLoopLog:
         """Read a file written by :meth:`save`."""
         kind = "mpc.ClosedLoopLog"
-        header, arrays = load_arrays(path, kind)
+        header, arrays = load_arrays(path, kind, versions=(1,), same_length=LOG_ARRAYS)
         source = f"path {str(path)!r}"
         for name in LOG_ARRAYS:
             required(arrays, name, path, kind)

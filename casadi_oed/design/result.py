@@ -154,7 +154,7 @@ class Design:
             If the file is not a Design, is truncated or lacks a field (names the file).
         """
         kind, source = "casadi_oed.Design", f"path {str(path)!r}"
-        content = read_json(path, kind)
+        content = read_json(path, kind, versions=(2, 3))
 
         def get(key: str) -> Any:
             return required(content, key, path, kind)

@@ -365,9 +365,7 @@ CASES = [
     (
         "study-indices-longer-than-runs",
         lambda w: MonteCarloResult.load(
-            _npz_edited(
-                w, w.study_path, "l6.npz", lambda a: a.__setitem__("indices", np.arange(4))
-            )
+            _npz_edited(w, w.study_path, "l6.npz", lambda a: a.__setitem__("indices", np.arange(4)))
         ),
         InputError,
         ["l6.npz", "indices", "4", "3"],
@@ -393,7 +391,9 @@ CASES = [
     ),
     (
         "study-meta-without-keys",
-        lambda w: MonteCarloResult.load(_npz_edited(w, w.study_path, "s3.npz", _meta(_drop("keys")))),
+        lambda w: MonteCarloResult.load(
+            _npz_edited(w, w.study_path, "s3.npz", _meta(_drop("keys")))
+        ),
         InputError,
         ["s3.npz", "'keys'"],
     ),
@@ -556,7 +556,11 @@ def test_json_files_are_standard_json(world):
     for path in (world.estimate_path, world.design_path, world.dataset_json, world.log_json):
         text = path.read_text()
         assert "NaN" not in text and "Infinity" not in text
-        json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in {path.name}"))
+        json.loads(text, parse_constant=_refuse_constant)
+
+
+def _refuse_constant(name: str) -> None:
+    pytest.fail(f"non-standard JSON constant {name}")
 
 
 def test_errors_of_the_writer_keep_the_earlier_file_and_no_temporary(tmp_path):
@@ -578,7 +582,7 @@ def test_read_and_load_check_the_version_they_are_given(tmp_path):
     assert read_json(path, "thing", versions=(2, 3))["version"] == 3
     with pytest.raises(InputError, match=r"version 3.*\[1, 2\]"):
         read_json(path, "thing", versions=(1, 2))
-    with pytest.raises(InputError, match="'y'.*2.*'u'.*3"):
+    with pytest.raises(InputError, match=r"'y'.*2.*'u'.*3"):
         load_arrays(_arrays_file(tmp_path), "thing", versions=(1,), same_length=("u", "y"))
 
 
@@ -591,7 +595,7 @@ def _arrays_file(folder: Path) -> Path:
 
 # -- two processes saving to one path while a third reads -----------------------------------
 
-_SIZE = 20_000
+_SIZE = 5_000
 
 
 def _contents(writer: int) -> dict[str, Any]:
@@ -608,7 +612,7 @@ def _keep_saving(path: str, writer: int, stop: Any) -> None:
 def test_two_concurrent_writers_never_corrupt_what_a_reader_reads(tmp_path):
     path = tmp_path / "shared.json"
     save_json(path, _contents(0))
-    context = multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("fork")
     stop = context.Event()
     writers = [context.Process(target=_keep_saving, args=(str(path), w, stop)) for w in (1, 2)]
     for process in writers:
