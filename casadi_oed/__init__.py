@@ -62,7 +62,7 @@ from .measures import (
     Sensitivity,
 )
 from .models import ParametricModel
-from .montecarlo import MonteCarloInterrupted, MonteCarloResult, run_monte_carlo
+from .montecarlo import MonteCarloResult, run_monte_carlo
 from .nonparametric import (
     FrequencyResponseEstimate,
     empirical_transfer_function,
@@ -133,7 +133,6 @@ __all__ = [
     "MASpectrum",
     "Measure",
     "MonteCarloError",
-    "MonteCarloInterrupted",
     "MonteCarloResult",
     "MultisineSpectrum",
     "NotInformativeError",

@@ -10,12 +10,14 @@ flight, which are re-run in halves until the culprit is alone: only then is it
 charged an attempt. Runs failing every attempt are listed in ``failures``.
 
 Ctrl-C stops a study promptly, serial or parallel (pending work is cancelled and
-the worker processes are ended), and raises :class:`MonteCarloInterrupted`, a
-:class:`KeyboardInterrupt` carrying the finished runs as a result marked
-``interrupted`` (also saved to ``checkpoint=`` if given). The interrupt keeps
-propagating rather than returning the partial result, so a script that does not
-expect it stops as Ctrl-C promises instead of computing its statistics over a
-fraction of the runs; a caller that wants the partial result catches it.
+the worker processes are ended), and raises :class:`KeyboardInterrupt` whose
+``result`` attribute holds the finished runs as a result marked ``interrupted``
+(also saved to ``checkpoint=`` if given). The interrupt keeps propagating rather
+than returning the partial result, so a script that does not expect it stops as
+Ctrl-C promises instead of computing its statistics over a fraction of the runs;
+it stays a plain KeyboardInterrupt so an uncaught one still ends the process with
+the SIGINT status (a shell loop around the script stops too). A caller that wants
+the partial result catches it: ``except KeyboardInterrupt as stop: stop.result``.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ from .montecarlo_files import FORMAT, load_fields
 if TYPE_CHECKING:
     from distributed import Client
 
-__all__ = ["MonteCarloInterrupted", "MonteCarloResult", "run_monte_carlo"]
+__all__ = ["MonteCarloResult", "run_monte_carlo"]
 
 _OK, _FAILED, _BAD = "ok", "failed", "bad"
 _META = ("n_runs", "seed_entropy", "seed_spawn_key", "failures", "interrupted")
@@ -162,23 +164,6 @@ class MonteCarloResult:
             If there is no such file.
         """
         return cls(**load_fields(Path(path)))
-
-
-class MonteCarloInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a Monte Carlo study; ``result`` holds the runs that finished.
-
-    A :class:`KeyboardInterrupt`, so code that does not catch it stops as Ctrl-C
-    promises; ``except MonteCarloInterrupted as stop: stop.result`` keeps the work.
-
-    Attributes
-    ----------
-    result : MonteCarloResult
-        The finished runs and failures, with ``interrupted=True``.
-    """
-
-    def __init__(self, message: str, result: MonteCarloResult) -> None:
-        super().__init__(message)
-        self.result = result
 
 
 def _attempt(trial: Callable, seq: np.random.SeedSequence, index: int) -> tuple[int, str, Any]:
@@ -363,17 +348,18 @@ def _execute(trial, seqs, ledger: _Ledger, n_jobs: int, client, options: dict) -
         # the worker pool died of the Ctrl-C (joblib may wrap it): keep the finished runs
 
 
-def _interrupted(result: MonteCarloResult, checkpoint: Path | None) -> MonteCarloInterrupted:
+def _interrupted(result: MonteCarloResult, checkpoint: Path | None) -> KeyboardInterrupt:
     where = ""
     if checkpoint is not None:
         result.save(checkpoint)
         where = f"; saved to {str(checkpoint)!r}"
     finished = len(result) + len(result.failures)
-    return MonteCarloInterrupted(
+    stop = KeyboardInterrupt(
         f"Monte Carlo study interrupted after {finished} of {result.n_runs} runs "
-        f"({len(result)} succeeded){where}; the exception's .result holds them",
-        result,
+        f"({len(result)} succeeded){where}; the exception's .result holds them"
     )
+    stop.result = result  # type: ignore[attr-defined]
+    return stop
 
 
 def run_monte_carlo(
@@ -438,9 +424,10 @@ def run_monte_carlo(
         values; arguments of the wrong type.
     MonteCarloError
         With ``raise_on_failure=True``, when runs failed every attempt.
-    MonteCarloInterrupted
-        On Ctrl-C (a :class:`KeyboardInterrupt`), after the pending runs are
-        cancelled and the workers stopped; ``.result`` holds the finished runs.
+    KeyboardInterrupt
+        On Ctrl-C, after the pending runs are cancelled and the workers stopped;
+        its ``result`` attribute is the :class:`MonteCarloResult` of the finished
+        runs (``interrupted=True``).
     """
     if not callable(trial):
         raise InputTypeError(f"trial must be callable trial(rng, index), got {trial!r}")

@@ -31,8 +31,8 @@ def _meta(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     where = f"path {str(path)!r}"
     if "meta" not in arrays:
         raise InputError(
-            f"{where} should hold a {FORMAT}, found an .npz archive without its metadata "
-            f"(arrays {sorted(arrays)[:10]})"
+            f"{where} is not a saved MonteCarloResult ({FORMAT}): an .npz archive without "
+            f"its metadata (arrays {sorted(arrays)[:10]})"
         )
     try:
         meta = json.loads(str(arrays["meta"][()]))
@@ -42,7 +42,7 @@ def _meta(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
             f"valid JSON ({error.msg} at column {error.colno})"
         ) from error
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise InputError(f"{where} should hold a {FORMAT}, found other metadata")
+        raise InputError(f"{where} is not a saved MonteCarloResult ({FORMAT}): other metadata")
     check_version(path, meta, FORMAT, VERSIONS)
     return meta
 
