@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, InputTypeError, OEDError
+from ..files import atomic_write
 from .identification import EXPERIMENT, IDENTIFICATION
 from .lifetime import LIFETIME
 from .run import DemoRun, DemoStep
@@ -130,7 +131,8 @@ def run_demo(
         report["identified_structure"] = run.estimate.structure.to_dict()
     report["steps"] = run.reports
     report["failed_steps"] = failed
-    (output / "report.json").write_text(json.dumps(report, indent=2))
+    text = json.dumps(report, indent=2).encode()
+    atomic_write(output / "report.json", lambda handle: handle.write(text))
     return report
 
 
