@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import difflib
 import numbers
+import os
 import signal
 import threading
 import traceback
@@ -185,13 +186,16 @@ def _attempt(trial: Callable, seq: np.random.SeedSequence, index: int) -> tuple[
     return index, _OK, run
 
 
-def _worker_attempt(trial: Callable, seq: np.random.SeedSequence, index: int) -> tuple:
+def _worker_attempt(
+    trial: Callable, seq: np.random.SeedSequence, index: int, parent: int
+) -> tuple[int, str, Any]:
     """:func:`_attempt` in a worker process, which leaves Ctrl-C to the main process.
 
     A Ctrl-C in a terminal reaches every process of the group; a worker that died of
-    it would look like a crash to be re-run. The main process stops the workers.
+    it would look like a crash to be re-run. The main process (``parent``, whose own
+    handler is never changed here) stops the workers.
     """
-    if threading.current_thread() is threading.main_thread():
+    if os.getpid() != parent and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     return _attempt(trial, seq, index)
 
@@ -233,7 +237,7 @@ def _run_joblib(trial, seqs, ledger: _Ledger, n_jobs: int, backend: str) -> None
         parallel = Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")
         try:
             for index, status, payload in parallel(
-                delayed(_worker_attempt)(trial, seqs[i], i) for i in group
+                delayed(_worker_attempt)(trial, seqs[i], i, os.getpid()) for i in group
             ):
                 pending.discard(index)
                 if ledger.record(index, status, payload):

@@ -26,7 +26,7 @@ N_RUNS = 400
 
 CHILD = textwrap.dedent(
     """
-    import functools, json, sys, time
+    import functools, json, os, sys, time
     from pathlib import Path
     from casadi_oed.montecarlo import run_monte_carlo
 
@@ -35,6 +35,23 @@ CHILD = textwrap.dedent(
         value = float(rng.standard_normal())
         Path(folder, f"done{index}").touch()
         return {"index": index, "value": value}
+
+    def workers_left():
+        # loky workers of this process still alive (terminated ones are gone in seconds)
+        deadline = time.monotonic() + 5.0
+        while True:
+            left = []
+            for entry in Path("/proc").iterdir():
+                try:
+                    stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                    command = (entry / "cmdline").read_bytes()
+                except (OSError, IndexError):
+                    continue
+                if int(stat[1]) == os.getpid() and stat[0] != "Z" and b"popen_loky" in command:
+                    left.append(entry.name)
+            if not left or time.monotonic() > deadline:
+                return len(left)
+            time.sleep(0.1)
 
     if __name__ == "__main__":
         folder, n_jobs, checkpoint = sys.argv[1], int(sys.argv[2]), sys.argv[3]
@@ -46,7 +63,8 @@ CHILD = textwrap.dedent(
         except KeyboardInterrupt as stop:
             result = stop.result
             print(json.dumps({"indices": result.indices.tolist(), "message": str(stop),
-                              "interrupted": result.interrupted}), flush=True)
+                              "interrupted": result.interrupted,
+                              "workers_left": workers_left()}), flush=True)
             raise
     """
 ).replace("N_RUNS", str(N_RUNS))
@@ -110,6 +128,7 @@ def test_sigint_keeps_the_finished_runs_and_stops_promptly(tmp_path, n_jobs, to_
     report = json.loads(stdout.strip().splitlines()[-1])
     kept = set(report["indices"])
     assert report["interrupted"] and "interrupted after" in report["message"]
+    assert report["workers_left"] == 0, "the workers kept running after the interrupt"
     assert 1 <= len(kept) < N_RUNS
     assert kept <= _marks(marks)  # only runs that really finished
     if n_jobs == 1:  # serially only the run in progress can be lost
