@@ -51,6 +51,14 @@ def _umask() -> int:
 _FILE_MODE = 0o666 & ~_umask()
 
 
+def _mode_of(path: Path) -> int:
+    """The permissions the saved file keeps: those of the file it replaces, if any."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        return _FILE_MODE
+
+
 def check_destination(path: str | Path, name: str = "path") -> Path:
     """``path`` as a Path a file can be written to, or an InputError naming it.
 
@@ -112,7 +120,7 @@ def atomic_write(path: str | Path, writer: Callable[[IO[bytes]], Any]) -> Path:
             writer(handle)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(name, _FILE_MODE)
+        os.chmod(name, _mode_of(path))
         os.replace(name, path)
     except BaseException as error:
         Path(name).unlink(missing_ok=True)

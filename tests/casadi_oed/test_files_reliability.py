@@ -10,6 +10,7 @@ from __future__ import annotations
 import datetime
 import json
 import multiprocessing
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -575,6 +576,17 @@ def test_errors_of_the_writer_keep_the_earlier_file_and_no_temporary(tmp_path):
         atomic_write(path, failing_writer)
     assert path.read_text() == "earlier result"
     assert [p.name for p in tmp_path.iterdir()] == ["result.json"]
+
+
+def test_a_replaced_file_keeps_its_permissions_and_a_new_one_gets_the_usual(tmp_path):
+    kept = save_json(tmp_path / "kept.json", {"kind": "thing"})
+    kept.chmod(0o640)
+    save_json(kept, {"kind": "thing", "again": True})
+    assert kept.stat().st_mode & 0o777 == 0o640
+    mask = os.umask(0o022)
+    os.umask(mask)
+    fresh = save_json(tmp_path / "fresh.json", {"kind": "thing"})
+    assert fresh.stat().st_mode & 0o777 == 0o666 & ~mask
 
 
 def test_read_and_load_check_the_version_they_are_given(tmp_path):
