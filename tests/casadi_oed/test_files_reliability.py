@@ -578,6 +578,20 @@ def test_errors_of_the_writer_keep_the_earlier_file_and_no_temporary(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["result.json"]
 
 
+def test_a_system_error_names_the_users_path_not_the_temporary_file(tmp_path, monkeypatch):
+    import casadi_oed.files as files
+
+    def refuse(source, target):
+        raise PermissionError(13, "Permission denied", str(source), str(target))
+
+    monkeypatch.setattr(files.os, "replace", refuse)
+    path = tmp_path / "result.json"
+    with pytest.raises(PermissionError) as caught:
+        save_json(path, {"kind": "thing"})
+    assert str(path) in str(caught.value) and ".tmp" not in str(caught.value)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_replaced_file_keeps_its_permissions_and_a_new_one_gets_the_usual(tmp_path):
     kept = save_json(tmp_path / "kept.json", {"kind": "thing"})
     kept.chmod(0o640)
