@@ -137,3 +137,13 @@ def test_usage_errors_of_the_installed_command_have_no_traceback(tmp_path):
         assert result.returncode == 2, result.stderr
         assert word in result.stderr and "Traceback" not in result.stderr
         assert not (tmp_path / "report.json").exists()
+
+
+def test_ctrl_c_during_the_demo_ends_with_status_130_and_no_traceback(cli, monkeypatch):
+    def interrupted(*arguments: Any, **options: Any) -> dict:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(registry, "run_demo", interrupted)
+    result = cli.run(_demo("--steps", "experiment")(cli.folder))
+    assert result.status == 130
+    assert "interrupted" in result.err and "Traceback" not in result.err
