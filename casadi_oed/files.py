@@ -239,7 +239,7 @@ def check_version(
     """The ``version`` field of ``content``, or an InputError if this code cannot read it.
 
     ``versions`` lists the format versions the loader reads; ``None`` among them
-    accepts files without a ``version`` field (written before the kind had one).
+    accepts files without a ``version`` field (the first format of a kind that had none).
     The message names the file, the version found and the versions supported.
     """
     version = content.get("version")

@@ -23,7 +23,7 @@ from .files import check_version, file_fields, read_npz, required
 __all__ = ["FORMAT", "VERSIONS", "load_fields"]
 
 FORMAT = "casadi_oed.MonteCarloResult"
-#: Format versions :func:`load_fields` reads (None: files written before the field).
+#: Format versions :func:`load_fields` reads (None: the first format, which had no version).
 VERSIONS = (None, 1)
 
 
