@@ -216,7 +216,7 @@ class ClosedLoopLog:
             raise InputTypeError(f"path must be a str or Path, got {type(path).__name__}")
         if not Path(path).is_file():
             raise InputError(f"path {str(path)!r} is not a file (a saved {kind}, .npz or .json)")
-        header, arrays = load_arrays(path, kind)
+        header, arrays = load_arrays(path, kind, versions=(1,), same_length=LOG_ARRAYS)
         source = f"path {str(path)!r}"
         for name in LOG_ARRAYS:
             required(arrays, name, path, kind)
