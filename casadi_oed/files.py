@@ -37,6 +37,7 @@ __all__ = [
     "required",
     "save_arrays",
     "save_json",
+    "save_report",
 ]
 
 
@@ -194,6 +195,32 @@ def save_json(path: str | Path, content: dict[str, Any]) -> Path:
     if path.suffix != ".json":
         raise InputError(f"path must end in .json, got {path.name!r}")
     text = json_text(content, path).encode()
+    return atomic_write(path, lambda handle: handle.write(text))
+
+
+def _report_value(value: Any) -> Any:
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)  # "nan", "inf", "-inf": visible, and still standard JSON
+    if isinstance(value, dict):
+        return {key: _report_value(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_report_value(item) for item in value]
+    return value
+
+
+def save_report(report: dict[str, Any], path: str | Path) -> Path:
+    """Write a study's report as indented standard JSON, atomically.
+
+    A report is the toolbox's own output at the end of a long run, so a
+    non-finite float does not abort the write (the run would be lost): it is
+    written as the string ``"nan"``, ``"inf"`` or ``"-inf"``, which standard JSON
+    readers accept and a reader of the report sees. Any other value JSON cannot
+    hold is a named error (:func:`json_text`).
+    """
+    path = Path(path)
+    content = _report_value(report)
+    json_text(content, path)  # names a key holding a value JSON cannot hold
+    text = json.dumps(content, indent=2, allow_nan=False).encode()
     return atomic_write(path, lambda handle: handle.write(text))
 
 

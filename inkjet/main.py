@@ -12,14 +12,13 @@ lone drop as fast as the standard one (:data:`inkjet.study.LIKE_FOR_LIKE_V_Q`).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from casadi_oed.demo import DemoStep
-from casadi_oed.files import atomic_write
+from casadi_oed.files import save_report
 from casadi_oed.nonlinear.arguments import as_output_folder
 from casadi_oed.plotting import save_figure
 
@@ -57,8 +56,7 @@ FULL_GRID = (4, 4)
 
 def write_report(report: dict[str, Any], path: Path) -> Path:
     """The report as indented JSON, written atomically (an interrupted write keeps the old one)."""
-    text = json.dumps(report, indent=2).encode()
-    return atomic_write(path, lambda handle: handle.write(text))
+    return save_report(report, path)
 
 
 def write_figures(chapter: InkjetChapter, output: Path) -> list[str]:

@@ -10,7 +10,6 @@ Landau chain) are listed here; packages built on ``casadi_oed`` — ``mpc``,
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, InputTypeError, OEDError
-from ..files import atomic_write
+from ..files import save_report
 from .identification import EXPERIMENT, IDENTIFICATION
 from .lifetime import LIFETIME
 from .run import DemoRun, DemoStep
@@ -131,8 +130,7 @@ def run_demo(
         report["identified_structure"] = run.estimate.structure.to_dict()
     report["steps"] = run.reports
     report["failed_steps"] = failed
-    text = json.dumps(report, indent=2).encode()
-    atomic_write(output / "report.json", lambda handle: handle.write(text))
+    save_report(report, output / "report.json")
     return report
 
 
