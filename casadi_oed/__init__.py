@@ -93,6 +93,7 @@ from .robustness import (
 from .signals import crest_factor, multisine, prbs, random_binary, random_gaussian
 from .spectra import DesignedSpectrum, MASpectrum, MultisineSpectrum, Spectrum, WhiteSpectrum
 from .structures import ARMAX, ARX, BJ, FIR, OE, PolynomialStructure, structure_from_dict
+from .subspace import SubspaceEstimate, SubspaceOptions, subspace_identify
 from .uncertainty import Ellipsoid, FrequencyEllipses, UncertaintyRegion
 
 try:
@@ -151,6 +152,8 @@ __all__ = [
     "Sensitivity",
     "SolverError",
     "Spectrum",
+    "SubspaceEstimate",
+    "SubspaceOptions",
     "TaylorWorstCase",
     "UncertaintyRegion",
     "UnstableModelError",
@@ -192,6 +195,7 @@ __all__ = [
     "simulate",
     "spectral_analysis",
     "structure_from_dict",
+    "subspace_identify",
     "taylor_worst_case",
     "validate_controller",
     "worst_case_performance",
