@@ -228,6 +228,21 @@ def test_one_step_prediction_errors_are_white():
     assert fraction_inside((y - estimate.simulate(u))[skip:]) < 0.8
 
 
+def test_an_unstable_predictor_gain_is_replaced_by_the_minimum_phase_one():
+    """H = 1 + 2.5/(z − 0.5) = (z + 2)/(z − 0.5) has its zero at −2 (A − KC = −2).
+
+    On the unit circle |z + 2| = 2 |z + 1/2|, so the same spectrum Λ|H|² is
+    4Λ |H'|² with the minimum-phase H' = (z + 0.5)/(z − 0.5) = 1 + 1/(z − 0.5):
+    the stable gain is K' = 1, whatever Λ.
+    """
+    from casadi_oed.subspace import _stable_gain
+
+    rng = np.random.default_rng(0)
+    innovations = rng.standard_normal((20000, 1))
+    gain = _stable_gain(np.array([[0.5]]), np.array([[1.0]]), np.array([[2.5]]), innovations)
+    assert gain == pytest.approx(np.array([[1.0]]), abs=1e-9)
+
+
 @pytest.fixture(scope="module")
 def world() -> SimpleNamespace:
     """Valid data and a valid estimate to spoil, built once."""
