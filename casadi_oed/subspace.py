@@ -39,9 +39,16 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
 from .checks import check_fields, count, flag, known_fields, number, optional
-from .errors import DimensionError, InputError, InputTypeError, NotInformativeError
+from .errors import (
+    DimensionError,
+    InputError,
+    InputTypeError,
+    NotInformativeError,
+    UnstableModelError,
+)
 from .subspace_model import SubspaceEstimate, as_signal_matrix
 
 __all__ = ["METHODS", "SubspaceEstimate", "SubspaceOptions", "subspace_identify"]
@@ -369,17 +376,13 @@ def _regress_bdk(
     if innovations is not None:
         inputs, target = np.hstack([inputs, innovations]), target - innovations
     length, q = inputs.shape
-    # The state's sensitivity Z(t) = ∂x(t)/∂[x0; vec [B K]] obeys Z(t+1) = A Z(t) + w(t)ᵀ ⊗ I.
-    driving = np.zeros((length, n, n + q * n))
-    driving[:, :, n:] = (inputs[:, None, :, None] * np.eye(n)[None, :, None, :]).reshape(
-        length, n, q * n
-    )
-    sensitivity = np.empty_like(driving)
-    state = np.hstack([np.eye(n), np.zeros((n, q * n))])
-    for t in range(length):
-        sensitivity[t] = state
-        state = a @ state + driving[t]
-    columns = [np.einsum("in,tnk->tik", c, sensitivity)]
+    # y(t) = C Aᵗ x0 + Σ_{s≥1} C A^{s−1} [B K] w(t − s): impulse responses convolved with w.
+    impulse = _output_impulse(a, c, length)
+    delayed = np.concatenate([np.zeros((1, p, n)), impulse[:-1]])
+    driven = scipy.signal.fftconvolve(delayed[:, :, None, :], inputs[:, None, :, None], axes=0)[
+        :length
+    ]
+    columns = [impulse, driven.reshape(length, p, q * n)]
     if feedthrough:
         columns.append(
             (u[past:, None, :, None] * np.eye(p)[None, :, None, :]).reshape(-1, p, m * p)
@@ -393,6 +396,22 @@ def _regress_bdk(
     d = theta[n + q * n :].reshape(m, p).T if feedthrough else np.zeros((p, m))
     k = gains[:, m:] if innovations is not None else np.zeros((n, p))
     return x_start, gains[:, :m].copy(), d, k.copy()
+
+
+def _output_impulse(a: np.ndarray, c: np.ndarray, length: int) -> np.ndarray:
+    """C Aᵗ for t = 0 … length − 1, shape (length, p, n), by repeated doubling."""
+    responses, power = c[None, :, :], a
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+        while responses.shape[0] < length:
+            responses = np.concatenate([responses, responses @ power])
+            power = power @ power
+    if not np.all(np.isfinite(responses)):
+        radius = float(np.max(np.abs(np.linalg.eigvals(a))))
+        raise UnstableModelError(
+            f"the estimated A has spectral radius {radius:.4g} >= 1 and its responses "
+            f"overflow over {length} samples; choose a lower order or longer horizons"
+        )
+    return responses[:length]
 
 
 def _stable_gain(

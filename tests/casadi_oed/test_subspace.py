@@ -24,8 +24,15 @@ from casadi_oed.errors import (
     InputTypeError,
     NotInformativeError,
     OEDError,
+    UnstableModelError,
 )
-from casadi_oed.subspace import SubspaceEstimate, SubspaceOptions, subspace_identify
+from casadi_oed.subspace import (
+    SubspaceEstimate,
+    SubspaceOptions,
+    _output_impulse,
+    _stable_gain,
+    subspace_identify,
+)
 
 
 def _rotation(radius: float, angle: float) -> np.ndarray:
@@ -158,17 +165,20 @@ def test_frequency_response_error_halves_when_the_data_are_four_times_longer(mon
 def test_innovations_covariance_matches_the_truth_within_its_sampling_error(monte_carlo):
     """Mean of Λ̂ over runs within 3 s.e. plus the degrees-of-freedom bias.
 
-    For Gaussian e, var(Λ̂_ij) = (Λ_ii Λ_jj + Λ_ij²) / N per run; the fitted
-    parameters (x0, B, D, K: k = 4 + 16 + 4 = 24 over 2 outputs) lower E Λ̂ by
-    about k / (2N) relative, allowed on top.
+    For Gaussian e, var(Λ̂_ij) = (Λ_ii Λ_jj + Λ_ij²) / N per run. The residuals
+    are those of a fitted model: n(2p + m) + pm = 28 free parameters of an
+    innovations model of order 4 with 2 inputs and 2 outputs, plus the 4 of the
+    initial state, k = 32 over p = 2 outputs, lower E Λ̂ by about (k / p) / N
+    relative, allowed on top. Each single run must also lie within 4.5 of its
+    standard deviations (100 runs × 3 entries: a larger deviation is a defect).
     """
     for n_samples, covariances in ((2000, monte_carlo.short[1]), (8000, monte_carlo.long[1])):
         mean = covariances.mean(axis=0)
         diagonal = np.diag(LAMBDA0)
         variance = (np.outer(diagonal, diagonal) + LAMBDA0**2) / n_samples
-        tolerance = 3.0 * np.sqrt(variance / monte_carlo.runs) + 12.0 / n_samples * np.abs(LAMBDA0)
+        tolerance = 3.0 * np.sqrt(variance / monte_carlo.runs) + 16.0 / n_samples * np.abs(LAMBDA0)
         assert np.all(np.abs(mean - LAMBDA0) <= tolerance), (n_samples, mean)
-        single = 4.5 * np.sqrt(variance) + 12.0 / n_samples * np.abs(LAMBDA0)
+        single = 4.5 * np.sqrt(variance) + 16.0 / n_samples * np.abs(LAMBDA0)
         assert np.all(np.abs(covariances - LAMBDA0) <= single)
 
 
@@ -235,8 +245,6 @@ def test_an_unstable_predictor_gain_is_replaced_by_the_minimum_phase_one():
     4Λ |H'|² with the minimum-phase H' = (z + 0.5)/(z − 0.5) = 1 + 1/(z − 0.5):
     the stable gain is K' = 1, whatever Λ.
     """
-    from casadi_oed.subspace import _stable_gain
-
     rng = np.random.default_rng(0)
     innovations = rng.standard_normal((20000, 1))
     gain = _stable_gain(np.array([[0.5]]), np.array([[1.0]]), np.array([[2.5]]), innovations)
@@ -385,6 +393,12 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type[OEDError], list[st
         lambda w: w.estimate.predict(w.u, w.y[:10]),
         DimensionError,
         ["y", "(400, 2)", "(10, 2)"],
+    ),
+    (
+        "estimated A unstable over the data length",
+        lambda w: _output_impulse(np.array([[2.0]]), np.array([[1.0]]), 5000),
+        UnstableModelError,
+        ["spectral radius 2", ">= 1", "5000 samples"],
     ),
     (
         "estimate with K of the wrong shape",
