@@ -127,6 +127,22 @@ def test_python_control_model_has_the_same_frequency_response():
     assert with_noise.ninputs == 4
 
 
+def test_both_projections_give_the_same_model_on_noisy_data():
+    """Orthogonal and oblique projections span the same Γ_f as N → ∞.
+
+    With B, D, K re-estimated by least squares, the two models differ by much less
+    than either differs from the truth.
+    """
+    u, y, _ = noisy_data(4000, 200)
+    responses = [
+        subspace_identify(u, y, 4, options=SubspaceOptions(past_horizon=15, method=method))
+        for method in ("moesp", "n4sid")
+    ]
+    moesp, n4sid = (estimate.frequency_response(OMEGA) for estimate in responses)
+    error = np.sqrt(np.mean(np.abs(moesp - true_response(OMEGA)) ** 2))
+    assert np.sqrt(np.mean(np.abs(moesp - n4sid) ** 2)) < 0.05 * error
+
+
 def _monte_carlo(n_samples: int, runs: int, first_seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-run summed squared frequency-response error and the innovations covariances."""
     truth = true_response(OMEGA)
