@@ -357,7 +357,7 @@ def _varx_innovations(u: np.ndarray, y: np.ndarray, past: int, feedthrough: bool
     blocks += [u[past - lag : n_samples - lag] for lag in range(0 if feedthrough else 1, past + 1)]
     regressors = np.hstack(blocks)
     target = y[past:]
-    coefficients = np.linalg.lstsq(regressors, target, rcond=None)[0]
+    coefficients = scipy.linalg.lstsq(regressors, target, lapack_driver="gelsy")[0]
     return target - regressors @ coefficients
 
 
@@ -390,7 +390,9 @@ def _regress_bdk(
     regressors = np.concatenate(columns, axis=2).reshape(length * p, -1)
     scale = np.linalg.norm(regressors, axis=0)
     scale[scale == 0] = 1.0
-    theta = np.linalg.lstsq(regressors / scale, target.reshape(-1), rcond=None)[0] / scale
+    theta = (
+        scipy.linalg.lstsq(regressors / scale, target.reshape(-1), lapack_driver="gelsy")[0] / scale
+    )
     x_start = theta[:n]
     gains = theta[n : n + q * n].reshape(q, n).T
     d = theta[n + q * n :].reshape(m, p).T if feedthrough else np.zeros((p, m))
