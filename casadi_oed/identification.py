@@ -26,8 +26,12 @@ from .checks import (
     as_count,
     as_float_array,
     as_number,
+    check_fields,
     check_positive_definite,
+    count,
     inverse_of_positive_definite,
+    known_fields,
+    number,
 )
 from .errors import DimensionError, InputError, InputTypeError, NotInformativeError
 from .experiment import Dataset
@@ -58,6 +62,7 @@ _INDEFINITE = -1e-8
 """Scaled eigenvalue below which a stored covariance or information is indefinite."""
 
 
+@known_fields
 @dataclass(frozen=True)
 class IdentificationSettings:
     """Settings of the Gauss–Newton iteration of :func:`identify`.
@@ -79,14 +84,15 @@ class IdentificationSettings:
     informativity_tolerance: float = 1e-10
 
     def __post_init__(self) -> None:
-        if self.max_iterations < 1:
-            raise InputError(f"max_iterations must be >= 1, got {self.max_iterations}")
-        if not 0 < self.tolerance < 1:
-            raise InputError(f"tolerance must be in (0, 1), got {self.tolerance}")
-        if not 0 < self.informativity_tolerance < 1:
-            raise InputError(
-                f"informativity_tolerance must be in (0, 1), got {self.informativity_tolerance}"
-            )
+        open_unit = number(lower=0.0, upper=1.0, lower_open=True, upper_open=True)
+        check_fields(
+            self,
+            {
+                "max_iterations": count(1),
+                "tolerance": open_unit,
+                "informativity_tolerance": open_unit,
+            },
+        )
 
 
 @dataclass(frozen=True)

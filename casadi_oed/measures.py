@@ -53,6 +53,7 @@ __all__ = [
     "QuadraticRatio",
     "RelativeModelError",
     "Sensitivity",
+    "check_weight",
     "weight_response",
 ]
 
@@ -102,6 +103,23 @@ def weight_response(weight: Any, omega: Any, name: str = "weight") -> np.ndarray
         f"{name} must be a number, a control.TransferFunction (dt=True), a (num, den) pair "
         f"in z^-1 or an array of values on omega, got {type(weight).__name__}"
     )
+
+
+def check_weight(weight: Any, name: str = "weight") -> Any:
+    """``weight`` unchanged if :func:`weight_response` can evaluate it, else a named error.
+
+    Called when a measure is built, so a weight given as text, a bool or NaN fails
+    there rather than at the first evaluation. Values on a grid are checked for
+    type and finiteness only (their length is checked against ``omega`` later).
+    """
+    probe = np.array([0.1]) if not isinstance(weight, list | np.ndarray) else None
+    if probe is None:
+        size = np.size(np.asarray(weight, dtype=object))
+        probe = np.linspace(0.1, 3.0, max(size, 1))
+        if size == 0:
+            raise InputError(f"{name} given as values must not be empty")
+    weight_response(weight, probe, name)
+    return weight
 
 
 def _theta_tilde(theta: Any, n: int, k: int) -> np.ndarray:
@@ -181,6 +199,10 @@ class Measure(ABC):
     """
 
     symbol: ClassVar[str] = "J"
+
+    def __post_init__(self) -> None:
+        if hasattr(self, "weight"):
+            check_weight(self.weight, "weight")
 
     @property
     def label(self) -> str:
