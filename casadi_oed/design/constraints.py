@@ -33,6 +33,7 @@ from ..errors import InputError, InputTypeError
 from ..information import excitation_responses, loop_responses, periodic_mean
 from ..uncertainty import chi2_quantile
 from .base import SEED_RADIUS_FACTOR, ConstraintCheck, DesignConstraint
+from .compiled import FrequencySlots
 from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
 from .robust_performance import RobustPerformanceConstraint
 
@@ -178,12 +179,19 @@ class WeightedVarianceConstraint(DesignConstraint):
         return gamma.on(omega) ** 2 / np.maximum(weight.on(omega) ** 2, 1e-300)
 
     def build(self, context: Any) -> list[cp.Constraint]:
-        self._parameters = [context.data(value) for value in self._scaled_gradients(context)]
-        constraints = []
+        gradients = self._scaled_gradients(context)
+        used = len(gradients)
+        count = used + context.spare_frequencies
+        # Spare slots hold a copy of the first block until refinement fills them.
+        values = [gradients[i] if i < used else gradients[0] for i in range(count)]
+        self._parameters = [context.data(value) for value in values]
+        constraints, owned = [], []
         for parameter in self._parameters:
             slack = cp.Variable((2, 2), symmetric=True)
+            owned.append([(slack, None)])
             block = cp.bmat([[slack, parameter.T], [parameter, context.information]])
             constraints += [block >> 0, cp.trace(slack) <= 1.0]
+        self.slots = FrequencySlots(owned, used)
         return constraints
 
     def _scaled_gradients(self, context: Any) -> list[np.ndarray]:
@@ -196,8 +204,16 @@ class WeightedVarianceConstraint(DesignConstraint):
         ]
 
     def update(self, context: Any) -> None:
-        for parameter, value in zip(self._parameters, self._scaled_gradients(context), strict=True):
-            parameter.value = value
+        self.load_grid(context, self)
+
+    def load_grid(self, context: Any, constraint: WeightedVarianceConstraint) -> None:
+        """Write the blocks of ``constraint`` (this one on a refined grid) into the slots."""
+        values = constraint._scaled_gradients(context)
+        if len(values) > len(self._parameters):
+            raise InputError(f"{len(values)} frequencies do not fit {len(self._parameters)} slots")
+        for i, parameter in enumerate(self._parameters):
+            parameter.value = values[i] if i < len(values) else values[0]
+        self.slots.active = len(values)
 
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
         dense = dense_grid(self.omega)

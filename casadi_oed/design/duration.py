@@ -25,11 +25,11 @@ from ..information import check_experiment
 from ..spectra import MASpectrum, Spectrum
 from .constraints import DesignConstraint, ExcitationCost
 from .problem import (
+    CompiledDesign,
     Design,
     DesignContext,
     SolverState,
     information_terms,
-    least_costly_design,
 )
 
 __all__ = ["DurationStudy", "cost_versus_duration", "costless_duration", "duration_to_match"]
@@ -173,12 +173,17 @@ def cost_versus_duration(
     costless = None
     if experiment.controller_id is not None or experiment.setting == "stealth":
         costless = costless_duration(experiment, constraints, n_samples_max=n_samples_max)
+    checked = as_sequence(
+        [] if constraints is None else constraints, "constraints", DesignConstraint
+    )
+    # One compiled problem for every N: N enters as Parameter values.
+    compiled = CompiledDesign(spectrum, cost)
     designs, costs = [], []
     for n in lengths:
         if costless is not None and n >= costless:
             costs.append(0.0)
             continue
-        design = least_costly_design(experiment.with_samples(int(n)), constraints, spectrum, cost)
+        design = compiled.design(experiment.with_samples(int(n)), checked)
         designs.append(design)
         costs.append(design.cost)
     return DurationStudy(lengths, np.array(costs), designs, costless)
@@ -211,9 +216,14 @@ def duration_to_match(
     if not (np.isfinite(target_cost) and target_cost >= 0):
         raise InputError(f"target_cost must be finite and >= 0, got {target_cost}")
     experiment = _duration_experiment(experiment)
+    checked = as_sequence(
+        [] if constraints is None else constraints, "constraints", DesignConstraint
+    )
+    # One compiled problem for every N tried: N enters as Parameter values.
+    compiled = CompiledDesign(spectrum, cost)
 
     def solve(n: int) -> Design:
-        return least_costly_design(experiment.with_samples(int(n)), constraints, spectrum, cost)
+        return compiled.design(experiment.with_samples(int(n)), checked)
 
     target = target_cost * (1.0 + rtol)
     low, high = n_samples_start, n_samples_start

@@ -16,6 +16,7 @@ fails, its frequencies are added and the problem is solved again
 
 from __future__ import annotations
 
+import copy
 import time
 import warnings
 from dataclasses import dataclass, replace
@@ -24,7 +25,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_sequence
+from ..checks import as_count, as_sequence
 from ..errors import (
     InfeasibleDesignError,
     InputError,
@@ -42,11 +43,19 @@ from ..spectra import (
     check_spectrum,
 )
 from ..structures import PolynomialStructure
+from .compiled import FrequencySlots, SlotLayoutError, solve_without_slots
 from .constraints import DesignConstraint, ExcitationCost
 from .result import Design
 from .solvers import ACCEPTED
 
-__all__ = ["Design", "DesignContext", "LeastCostlyProblem", "SolverState", "least_costly_design"]
+__all__ = [
+    "CompiledDesign",
+    "Design",
+    "DesignContext",
+    "LeastCostlyProblem",
+    "SolverState",
+    "least_costly_design",
+]
 
 
 @dataclass(frozen=True)
@@ -99,7 +108,9 @@ class SolverState:
     ``state.structure``, ``state.theta``, ...), the whitening transform T
     (θ = θ_init + T δ), the cvxpy spectrum coefficients and the whitened
     information X̃ = Tᵀ P⁻¹ T (a cvxpy expression), the solution once solved,
-    and whether θ_init-dependent numbers are cvxpy Parameters (``parametric``).
+    and whether θ_init-dependent numbers are cvxpy Parameters (``parametric``);
+    ``spare_frequencies`` is how many frequency slots beyond its grid a gridded
+    constraint allocates for refinement (:mod:`~casadi_oed.design.compiled`).
     """
 
     def __init__(
@@ -110,10 +121,12 @@ class SolverState:
         parametric: bool = True,
         information: Any = None,
         coefficients: Any = None,
+        spare_frequencies: int = 0,
     ) -> None:
         self.context = context
         self.transform = transform
         self.parametric = parametric
+        self.spare_frequencies = spare_frequencies
         self.information = information
         self.coefficients = coefficients
         self.solution: np.ndarray | None = None
@@ -194,6 +207,32 @@ def _reference_coefficients(spectrum: Spectrum) -> np.ndarray:
     return np.full(spectrum.n_coefficients, 1.0 / spectrum.n_coefficients)
 
 
+def _prepared(context: DesignContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(I_v, [I_m], T): the information terms and the whitening θ = θ_init + T δ,
+    Tᵀ I_ref T = I for the unit reference spectrum.
+
+    Raises
+    ------
+    NotInformativeError
+        If no spectrum of the family makes P⁻¹ nonsingular.
+    """
+    structure, spectrum = context.structure, context.spectrum
+    noise_part, basis = information_terms(context)
+    reference = noise_part + np.tensordot(_reference_coefficients(spectrum), basis, axes=1)
+    directions = uninformative_directions(reference, 1e-10)
+    if directions.shape[1]:
+        names = structure.parameter_names
+        raise NotInformativeError(
+            f"the spectrum {spectrum!r} cannot make P⁻¹ nonsingular for {structure!r} in "
+            f"the {context.setting} setting: {directions.shape[1]} direction(s) stay "
+            f"unidentifiable (e.g. {describe_direction(directions[:, 0], names)}); use more "
+            "lines/lags",
+            directions=directions,
+            parameter_names=names,
+        )
+    return noise_part, basis, np.linalg.inv(np.linalg.cholesky(reference)).T
+
+
 class LeastCostlyProblem:
     """The design problem compiled once; :meth:`solve` re-solves it for any θ_init.
 
@@ -223,9 +262,9 @@ class LeastCostlyProblem:
         cost: ExcitationCost,
         *,
         parametric: bool = True,
+        spare_frequencies: int = 0,
     ) -> None:
         experiment = check_experiment(experiment)
-        structure, setting = experiment.structure, experiment.setting
         spectrum = check_spectrum(spectrum)
         if not isinstance(cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(cost).__name__}")
@@ -239,22 +278,21 @@ class LeastCostlyProblem:
                 "(RobustPerformanceConstraint, ApplicationConstraint, ...), got none"
             )
         self.constraints = constraints
+        self._built_from = list(constraints)
+        # The solver objects live on private copies: a user's constraint may sit in
+        # several problems at once (the demo's shaped and white designs share theirs).
+        self._templates = [copy.copy(constraint) for constraint in constraints]
         self.cost = cost
         context = DesignContext.from_experiment(experiment, spectrum)
-        noise_part, basis = information_terms(context)
-        reference = noise_part + np.tensordot(_reference_coefficients(spectrum), basis, axes=1)
-        directions = uninformative_directions(reference, 1e-10)
-        if directions.shape[1]:
-            names = structure.parameter_names
-            raise NotInformativeError(
-                f"the spectrum {spectrum!r} cannot make P⁻¹ nonsingular for {structure!r} in "
-                f"the {setting} setting: {directions.shape[1]} direction(s) stay unidentifiable "
-                f"(e.g. {describe_direction(directions[:, 0], names)}); use more lines/lags",
-                directions=directions,
-                parameter_names=names,
-            )
-        transform = np.linalg.inv(np.linalg.cholesky(reference)).T
-        self.state = SolverState(context, transform, parametric=parametric)
+        noise_part, basis, transform = _prepared(context)
+        self.state = SolverState(
+            context,
+            transform,
+            parametric=parametric,
+            spare_frequencies=as_count(spare_frequencies, "spare_frequencies", minimum=0)
+            if parametric
+            else 0,
+        )
         self._build(noise_part, basis)
 
     @property
@@ -278,8 +316,12 @@ class LeastCostlyProblem:
         linear = self._cost_vector()
         self._cost = state.data(linear / self._cost_scale)
         constraints = list(state.spectrum.positivity(coefficients))
-        for constraint in self.constraints:
-            constraints += constraint.build(state)
+        self._blocks = []
+        for template in self._templates:
+            built = template.build(state)
+            self._blocks.append(built)
+            constraints += built
+        self._base = constraints[: len(constraints) - sum(len(b) for b in self._blocks)]
         self.problem = cp.Problem(cp.Minimize(self._cost @ coefficients), constraints)
         self._fallback: cp.Problem | None = None
         self._coefficients = coefficients
@@ -313,15 +355,82 @@ class LeastCostlyProblem:
         if not state.parametric:
             raise InputError("this problem was built with parametric=False and cannot be updated")
         state.context = state.context.with_theta(theta_init)
-        noise_part, basis = information_terms(state.context)
+        self._refresh(information_terms(state.context))
+
+    def _refresh(self, terms: tuple[np.ndarray, np.ndarray]) -> None:
+        """Every Parameter value from the information terms, the state and the constraints."""
+        state = self.state
+        noise_part, basis = terms
         self._information = (noise_part, basis)
         noise_white, basis_white = self._whiten(noise_part, basis)
         n, k = state.spectrum.n_coefficients, state.structure.n_params
         self._noise.value = noise_white
         self._basis.value = basis_white.reshape(n, k * k).T
         self._cost.value = self._cost_vector() / self._cost_scale
-        for constraint in self.constraints:
-            constraint.update(state)
+        for template, current in zip(self._templates, self.constraints, strict=True):
+            if getattr(template, "slots", None) is not None:
+                template.load_grid(state, current)
+            else:
+                template.update(state)
+
+    def accepts(self, experiment: Experiment, constraints: list[DesignConstraint]) -> bool:
+        """Can :meth:`retarget` take ``experiment`` and ``constraints`` without a rebuild?
+
+        True when only N differs from the problem's experiment and each constraint
+        is the one built or, for a constraint with frequency slots, one on a grid
+        that fits them (its :meth:`~DesignConstraint.add_frequencies` refinement).
+        """
+        context = self.context
+        if not (
+            self.state.parametric
+            and experiment.structure is context.structure
+            and np.array_equal(experiment.theta, context.theta)
+            and experiment.noise_variance == context.noise_variance
+            and experiment.controller_id is context.controller_id
+            and experiment.setting == context.setting
+            and len(constraints) == len(self._templates)
+        ):
+            return False
+        for template, built, current in zip(
+            self._templates, self._built_from, constraints, strict=True
+        ):
+            if current is built:
+                continue
+            slots = getattr(template, "slots", None)
+            if slots is None or type(current) is not type(template):
+                return False
+            if np.size(current.omega) > slots.capacity:
+                return False
+        return True
+
+    def retarget(self, n_samples: int, constraints: list[DesignConstraint]) -> None:
+        """The same problem for another N and refined constraints, without recompiling.
+
+        N enters through the Parameter values: the whitening T and every number
+        are computed as a fresh build for this N would compute them. Call only
+        when :meth:`accepts` holds.
+        """
+        state = self.state
+        self.constraints = list(constraints)
+        state.context = state.context.with_samples(n_samples)
+        noise_part, basis, state.transform = _prepared(state.context)
+        self._cost_scale = None
+        self._refresh((noise_part, basis))
+
+    def _active(self) -> list[cp.Constraint]:
+        """The constraints of the current grids (the slots in use)."""
+        active = list(self._base)
+        for template, built in zip(self._templates, self._blocks, strict=True):
+            slots = getattr(template, "slots", None)
+            if slots is None:
+                active += built
+            else:
+                per_slot = len(built) // slots.capacity
+                active += built[: slots.active * per_slot]
+        return active
+
+    def _slots(self) -> list[FrequencySlots]:
+        return [t.slots for t in self._templates if getattr(t, "slots", None) is not None]
 
     def solve(self, theta_init: Any = None, *, check: bool = True) -> Design:
         """Solve (after :meth:`update` if ``theta_init`` is given) and return the Design.
@@ -389,6 +498,8 @@ class LeastCostlyProblem:
         not throw away Clarabel's compiled problem.
         """
         attempts: list[str] = []
+        slots = self._slots()
+        spare = any(group.active < group.capacity for group in slots)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
             for label, options in (
@@ -396,22 +507,34 @@ class LeastCostlyProblem:
                 ("CLARABEL (regularised)", {"static_regularization_constant": 1e-7}),
             ):
                 try:
-                    self.problem.solve(solver=cp.CLARABEL, **options)
-                    status = self.problem.status
+                    status = self._clarabel(slots if spare else [], options)
                 except cp.error.SolverError:
                     status = "solver_error"
                 if status in ACCEPTED or status.startswith("infeasible"):
                     return status, label
                 attempts.append(f"{label}: {status}")
-            if self._fallback is None:
-                self._fallback = cp.Problem(self.problem.objective, self.problem.constraints)
+            fallback = cp.Problem(self.problem.objective, self._active())
             try:
-                self._fallback.solve(solver=cp.SCS, eps=1e-8, max_iters=50_000)
+                fallback.solve(solver=cp.SCS, eps=1e-8, max_iters=50_000)
             except cp.error.SolverError:
                 return "; ".join([*attempts, "SCS: solver_error"]), "CLARABEL/SCS"
             # The two Problem objects share their Variables: the values land where
             # solve() reads them.
-            return self._fallback.status, "SCS"
+            return fallback.status, "SCS"
+
+    def _clarabel(self, slots: list[FrequencySlots], options: dict[str, Any]) -> str:
+        """One Clarabel solve of the compiled problem, the unused slots left out."""
+        if not slots:
+            self.problem.solve(solver=cp.CLARABEL, **options)
+            return str(self.problem.status)
+        try:
+            solve_without_slots(self.problem, slots, options)
+            return str(self.problem.status)
+        except SlotLayoutError:
+            # An unexpected conic layout: solve the current grids as compiled afresh.
+            exact = cp.Problem(self.problem.objective, self._active())
+            exact.solve(solver=cp.CLARABEL, **options)
+            return str(exact.status)
 
 
 def least_costly_design(
@@ -451,29 +574,79 @@ def least_costly_design(
     """
     experiment = check_experiment(experiment)
     experiment.require_samples("least_costly_design")
-    spectrum = MASpectrum(20) if spectrum is None else spectrum
-    cost = ExcitationCost() if cost is None else cost
     constraints = as_sequence(
         [] if constraints is None else constraints, "constraints", DesignConstraint
     )
-    history: list[list[float]] = []
-    for _ in range(max_refinements + 1):
-        problem = LeastCostlyProblem(experiment, constraints, spectrum, cost)
-        design = problem.solve()
-        failing = [check.failing_omega for check in design.checks if not check.passed]
-        if not failing:
-            design.solver["refinements"] = history
-            return design
-        added = _representatives(np.concatenate(failing))
-        history.append(added.tolist())
-        constraints = [c.add_frequencies(added) for c in constraints]
-    design.solver["refinements"] = history
-    raise SolverError(
-        f"the design still violates {[c.name for c in design.checks if not c.passed]} on the "
-        f"dense check grid after max_refinements={max_refinements} refinements",
-        solver="refinement",
-        status="not_converged",
+    return CompiledDesign(spectrum, cost).design(
+        experiment, constraints, max_refinements=max_refinements
     )
+
+
+#: Frequency slots a compiled problem keeps beyond its grid for refinement: one
+#: round adds at most 20 (:func:`_representatives`).
+SPARE_FREQUENCIES = 20
+
+
+class CompiledDesign:
+    """Least costly designs of one spectrum family and cost, compiled once.
+
+    :meth:`design` is :func:`least_costly_design`; the problem compiled for
+    the first call is re-solved, with new Parameter values, for every
+    refinement round and every later call that differs only in N (the
+    duration studies), and rebuilt only when refinement outgrows its spare
+    frequency slots or the experiment's other facts change.
+    """
+
+    def __init__(
+        self, spectrum: Spectrum | None = None, cost: ExcitationCost | None = None
+    ) -> None:
+        self.spectrum = MASpectrum(20) if spectrum is None else spectrum
+        self.cost = ExcitationCost() if cost is None else cost
+        self.problem: LeastCostlyProblem | None = None
+        self.builds = 0
+
+    def solve(self, experiment: Experiment, constraints: list[DesignConstraint]) -> Design:
+        """One solve (no refinement) of the design for ``experiment`` and ``constraints``."""
+        problem = self.problem
+        if problem is not None and problem.accepts(experiment, constraints):
+            problem.retarget(experiment.n_samples, constraints)
+        else:
+            # Built on the current (possibly refined) grids, with room for more.
+            problem = LeastCostlyProblem(
+                experiment,
+                constraints,
+                self.spectrum,
+                self.cost,
+                spare_frequencies=SPARE_FREQUENCIES,
+            )
+            self.problem, self.builds = problem, self.builds + 1
+        return problem.solve()
+
+    def design(
+        self,
+        experiment: Experiment,
+        constraints: list[DesignConstraint],
+        *,
+        max_refinements: int = 10,
+    ) -> Design:
+        """The verified and refined design, as :func:`least_costly_design` returns it."""
+        history: list[list[float]] = []
+        for _ in range(max_refinements + 1):
+            design = self.solve(experiment, constraints)
+            failing = [check.failing_omega for check in design.checks if not check.passed]
+            if not failing:
+                design.solver["refinements"] = history
+                return design
+            added = _representatives(np.concatenate(failing))
+            history.append(added.tolist())
+            constraints = [c.add_frequencies(added) for c in constraints]
+        design.solver["refinements"] = history
+        raise SolverError(
+            f"the design still violates {[c.name for c in design.checks if not c.passed]} on "
+            f"the dense check grid after max_refinements={max_refinements} refinements",
+            solver="refinement",
+            status="not_converged",
+        )
 
 
 def _representatives(omega: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from ..measures import Measure
 from ..polynomials import controller_response as controller_pair
 from ..uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 from .base import ConstraintCheck, DesignConstraint
+from .compiled import FrequencySlots
 from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
 
 __all__ = ["RobustPerformanceConstraint"]
@@ -158,19 +159,33 @@ class RobustPerformanceConstraint(DesignConstraint):
     def build(self, context: Any) -> list[cp.Constraint]:
         k = context.structure.n_params
         chi2 = self.chi2(k)
-        self._parameters = [context.data(form, symmetric=True) for form in self._forms(context)]
-        multipliers = cp.Variable(self.omega.size, nonneg=True)
+        forms = self._forms(context)
+        used = forms.shape[0]
+        count = used + context.spare_frequencies
+        # Spare slots hold a copy of the first form until refinement fills them.
+        values = [forms[i] if i < used else forms[0] for i in range(count)]
+        self._parameters = [context.data(form, symmetric=True) for form in values]
+        multipliers = cp.Variable(count, nonneg=True)
+        self.slots = FrequencySlots([[(multipliers, i)] for i in range(count)], used)
         ellipsoid_form = cp.bmat(
             [[context.information, np.zeros((k, 1))], [np.zeros((1, k)), -chi2 * np.ones((1, 1))]]
         )
-        return [
-            multipliers[i] * self._parameters[i] - ellipsoid_form << 0
-            for i in range(self.omega.size)
-        ]
+        return [multipliers[i] * self._parameters[i] - ellipsoid_form << 0 for i in range(count)]
 
     def update(self, context: Any) -> None:
-        for parameter, value in zip(self._parameters, self._forms(context), strict=True):
+        self.load_grid(context, self)
+
+    def load_grid(self, context: Any, constraint: RobustPerformanceConstraint) -> None:
+        """Write the forms of ``constraint`` (this one on a refined grid) into the slots."""
+        forms = constraint._forms(context)
+        if forms.shape[0] > len(self._parameters):
+            raise InputError(
+                f"{forms.shape[0]} frequencies do not fit the {len(self._parameters)} slots"
+            )
+        for i, parameter in enumerate(self._parameters):
+            value = forms[i] if i < forms.shape[0] else forms[0]
             parameter.value = 0.5 * (value + value.T)
+        self.slots.active = forms.shape[0]
 
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
         from ..robustness.worst_case import worst_case_performance
