@@ -6,6 +6,8 @@ a posteriori by ``check``; see :mod:`~casadi_oed.design.constraints`.
 
 from __future__ import annotations
 
+import hashlib
+import pickle
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any
@@ -13,7 +15,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-__all__ = ["SEED_RADIUS_FACTOR", "ConstraintCheck", "DesignConstraint"]
+__all__ = ["SEED_RADIUS_FACTOR", "ConstraintCheck", "DesignConstraint", "fingerprint"]
 
 #: ``radius_factor`` of Bombois (2013)'s (7.5): U centred at θ_init with radius √χ_α.
 SEED_RADIUS_FACTOR = 1.0
@@ -80,3 +82,24 @@ class DesignConstraint(ABC):
     def add_frequencies(self, omega: np.ndarray) -> DesignConstraint:
         """The same constraint on a grid extended by ``omega`` (gridded constraints only)."""
         return self
+
+    def family(self) -> Any:
+        """What a compiled problem built with this constraint needs another one to share
+        before it re-solves with it: the numbers ``build`` writes as constants rather than
+        Parameters. By default every public attribute, exactly."""
+        return fingerprint(self)
+
+
+def fingerprint(value: Any) -> Any:
+    """An exact digest of ``value``'s public attributes (or of ``value``), or a
+    fresh object equal to nothing when it cannot be pickled (a lambda)."""
+    public = value
+    if hasattr(value, "__dict__"):
+        public = (type(value).__qualname__, {
+            key: item for key, item in vars(value).items()
+            if not key.startswith("_") and key != "slots"
+        })  # fmt: skip
+    try:
+        return hashlib.sha256(pickle.dumps(public)).hexdigest()
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return object()

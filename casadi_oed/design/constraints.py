@@ -206,6 +206,10 @@ class WeightedVarianceConstraint(DesignConstraint):
     def update(self, context: Any) -> None:
         self.load_grid(context, self)
 
+    def family(self) -> Any:
+        """Weight, bound and grid all enter as Parameter values (:meth:`load_grid`)."""
+        return type(self).__qualname__
+
     def load_grid(self, context: Any, constraint: WeightedVarianceConstraint) -> None:
         """Write the blocks of ``constraint`` (this one on a refined grid) into the slots."""
         values = constraint._scaled_gradients(context)

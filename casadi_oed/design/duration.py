@@ -177,7 +177,7 @@ def cost_versus_duration(
         [] if constraints is None else constraints, "constraints", DesignConstraint
     )
     # One compiled problem for every N: N enters as Parameter values.
-    compiled = CompiledDesign(spectrum, cost)
+    compiled = CompiledDesign.shared(spectrum, cost, experiment.structure, checked)
     designs, costs = [], []
     for n in lengths:
         if costless is not None and n >= costless:
@@ -220,7 +220,7 @@ def duration_to_match(
         [] if constraints is None else constraints, "constraints", DesignConstraint
     )
     # One compiled problem for every N tried: N enters as Parameter values.
-    compiled = CompiledDesign(spectrum, cost)
+    compiled = CompiledDesign.shared(spectrum, cost, experiment.structure, checked)
 
     def solve(n: int) -> Design:
         return compiled.design(experiment.with_samples(int(n)), checked)

@@ -19,32 +19,27 @@ from __future__ import annotations
 import copy
 import time
 import warnings
-from dataclasses import dataclass, replace
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
 from ..checks import as_count, as_sequence
-from ..errors import (
-    InfeasibleDesignError,
-    InputError,
-    InputTypeError,
-    NotInformativeError,
-    SolverError,
-)
+from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..experiment import Experiment
-from ..identification import describe_direction, uninformative_directions
-from ..information import check_experiment, excitation_responses, periodic_mean
-from ..spectra import (
-    DesignedSpectrum,
-    MASpectrum,
-    Spectrum,
-    check_spectrum,
-)
+from ..information import check_experiment
+from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure
+from .base import fingerprint
 from .compiled import FrequencySlots, SlotLayoutError, solve_without_slots
 from .constraints import DesignConstraint, ExcitationCost
+from .context import (
+    DesignContext,
+    SolverState,
+    information_terms,
+    prepared_terms,
+    reference_coefficients,
+)
 from .result import Design
 from .solvers import ACCEPTED
 
@@ -54,183 +49,9 @@ __all__ = [
     "DesignContext",
     "LeastCostlyProblem",
     "SolverState",
+    "information_terms",
     "least_costly_design",
 ]
-
-
-@dataclass(frozen=True)
-class DesignContext:
-    """The facts shared by the cost and the constraints of one design problem.
-
-    Structure, θ_init, σ_e², N, C_id, setting and the spectrum family — what
-    an :class:`~casadi_oed.Experiment` carries, plus the parametrisation of
-    Φ_r. Frozen: a new θ_init is a new context (:meth:`with_theta`); what a
-    solver builds lives in :class:`SolverState`.
-    """
-
-    structure: PolynomialStructure
-    theta: np.ndarray
-    noise_variance: float
-    n_samples: int
-    controller_id: Any
-    setting: str
-    spectrum: Spectrum
-
-    @classmethod
-    def from_experiment(
-        cls, experiment: Experiment, spectrum: Spectrum, n_samples: int | None = None
-    ) -> DesignContext:
-        """The context of ``experiment`` (N = ``n_samples`` when given) with ``spectrum``."""
-        length = experiment.require_samples("the design") if n_samples is None else n_samples
-        return cls(
-            experiment.structure,
-            experiment.theta,
-            experiment.noise_variance,
-            int(length),
-            experiment.controller_id,
-            experiment.setting,
-            spectrum,
-        )
-
-    def with_theta(self, theta: Any) -> DesignContext:
-        """The same problem at another θ_init (checked against the structure)."""
-        return replace(self, theta=self.structure.check_theta(theta, "theta_init"))
-
-    def with_samples(self, n_samples: int) -> DesignContext:
-        """The same problem for another N."""
-        return replace(self, n_samples=int(n_samples))
-
-
-class SolverState:
-    """What the constraints of one design are built against: facts and solver objects.
-
-    Holds the frozen :class:`DesignContext` (its facts are read through as
-    ``state.structure``, ``state.theta``, ...), the whitening transform T
-    (θ = θ_init + T δ), the cvxpy spectrum coefficients and the whitened
-    information X̃ = Tᵀ P⁻¹ T (a cvxpy expression), the solution once solved,
-    and whether θ_init-dependent numbers are cvxpy Parameters (``parametric``);
-    ``spare_frequencies`` is how many frequency slots beyond its grid a gridded
-    constraint allocates for refinement (:mod:`~casadi_oed.design.compiled`).
-    """
-
-    def __init__(
-        self,
-        context: DesignContext,
-        transform: np.ndarray,
-        *,
-        parametric: bool = True,
-        information: Any = None,
-        coefficients: Any = None,
-        spare_frequencies: int = 0,
-    ) -> None:
-        self.context = context
-        self.transform = transform
-        self.parametric = parametric
-        self.spare_frequencies = spare_frequencies
-        self.information = information
-        self.coefficients = coefficients
-        self.solution: np.ndarray | None = None
-
-    def data(self, value: np.ndarray, symmetric: bool = False) -> Any:
-        """θ_init-dependent numbers of a constraint: a cvxpy Parameter holding ``value``
-        when the problem is to be re-solved (:meth:`LeastCostlyProblem.update`),
-        otherwise a constant (compiles several times faster)."""
-        value = 0.5 * (value + value.T) if symmetric else np.asarray(value)
-        if not self.parametric:
-            return cp.Constant(value)
-        parameter = cp.Parameter(value.shape, symmetric=symmetric)
-        parameter.value = value
-        return parameter
-
-    @property
-    def structure(self) -> PolynomialStructure:
-        """The context's model structure."""
-        return self.context.structure
-
-    @property
-    def theta(self) -> np.ndarray:
-        """The context's θ_init."""
-        return self.context.theta
-
-    @property
-    def noise_variance(self) -> float:
-        """The context's σ_e²."""
-        return self.context.noise_variance
-
-    @property
-    def n_samples(self) -> int:
-        """The context's N."""
-        return self.context.n_samples
-
-    @property
-    def controller_id(self) -> Any:
-        """The context's C_id."""
-        return self.context.controller_id
-
-    @property
-    def setting(self) -> str:
-        """The context's setting."""
-        return self.context.setting
-
-    @property
-    def spectrum(self) -> Spectrum:
-        """The context's spectrum family."""
-        return self.context.spectrum
-
-
-def information_terms(context: DesignContext | SolverState) -> tuple[np.ndarray, np.ndarray]:
-    """(I_v, [I_m]): P⁻¹(c) = I_v + Σ_m c_m I_m for the context's spectrum, (6.6)."""
-    structure, theta = context.structure, context.theta
-
-    def excitation(omega: np.ndarray) -> np.ndarray:
-        f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
-        f = f["excitation"]
-        return np.einsum("wi,wj->wij", f, f.conj())
-
-    def noise(omega: np.ndarray) -> np.ndarray:
-        f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
-        return np.einsum("wi,wj->wij", f["noise"], f["noise"].conj())
-
-    scale = context.n_samples / context.noise_variance
-    basis = scale * context.spectrum.linear_map(excitation)
-    noise_part = context.n_samples * periodic_mean(noise)
-    symmetric = 0.5 * (basis + basis.transpose(0, 2, 1))
-    return 0.5 * (noise_part + noise_part.T), symmetric
-
-
-def _reference_coefficients(spectrum: Spectrum) -> np.ndarray:
-    """A spectrum of unit power exciting everything: white noise / equal lines."""
-    if isinstance(spectrum, MASpectrum):
-        reference = np.zeros(spectrum.n_coefficients)
-        reference[0] = 1.0
-        return reference
-    return np.full(spectrum.n_coefficients, 1.0 / spectrum.n_coefficients)
-
-
-def _prepared(context: DesignContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(I_v, [I_m], T): the information terms and the whitening θ = θ_init + T δ,
-    Tᵀ I_ref T = I for the unit reference spectrum.
-
-    Raises
-    ------
-    NotInformativeError
-        If no spectrum of the family makes P⁻¹ nonsingular.
-    """
-    structure, spectrum = context.structure, context.spectrum
-    noise_part, basis = information_terms(context)
-    reference = noise_part + np.tensordot(_reference_coefficients(spectrum), basis, axes=1)
-    directions = uninformative_directions(reference, 1e-10)
-    if directions.shape[1]:
-        names = structure.parameter_names
-        raise NotInformativeError(
-            f"the spectrum {spectrum!r} cannot make P⁻¹ nonsingular for {structure!r} in "
-            f"the {context.setting} setting: {directions.shape[1]} direction(s) stay "
-            f"unidentifiable (e.g. {describe_direction(directions[:, 0], names)}); use more "
-            "lines/lags",
-            directions=directions,
-            parameter_names=names,
-        )
-    return noise_part, basis, np.linalg.inv(np.linalg.cholesky(reference)).T
 
 
 class LeastCostlyProblem:
@@ -278,13 +99,14 @@ class LeastCostlyProblem:
                 "(RobustPerformanceConstraint, ApplicationConstraint, ...), got none"
             )
         self.constraints = constraints
-        self._built_from = list(constraints)
+        self._families = [constraint.family() for constraint in constraints]
+        self._structure_key = fingerprint(experiment.structure)
         # The solver objects live on private copies: a user's constraint may sit in
         # several problems at once (the demo's shaped and white designs share theirs).
         self._templates = [copy.copy(constraint) for constraint in constraints]
         self.cost = cost
         context = DesignContext.from_experiment(experiment, spectrum)
-        noise_part, basis, transform = _prepared(context)
+        noise_part, basis, transform = prepared_terms(context)
         self.state = SolverState(
             context,
             transform,
@@ -338,7 +160,7 @@ class LeastCostlyProblem:
     def _cost_vector(self) -> np.ndarray:
         linear = self.cost.linear(self.context)
         if self._cost_scale is None:
-            reference = float(linear @ _reference_coefficients(self.context.spectrum))
+            reference = float(linear @ reference_coefficients(self.context.spectrum))
             self._cost_scale = reference if reference > 0 else 1.0
         self._cost_linear = linear
         return linear
@@ -376,44 +198,40 @@ class LeastCostlyProblem:
     def accepts(self, experiment: Experiment, constraints: list[DesignConstraint]) -> bool:
         """Can :meth:`retarget` take ``experiment`` and ``constraints`` without a rebuild?
 
-        True when only N differs from the problem's experiment and each constraint
-        is the one built or, for a constraint with frequency slots, one on a grid
-        that fits them (its :meth:`~DesignConstraint.add_frequencies` refinement).
+        θ_init, σ_e², N, C_id and the setting enter only as Parameter values; the
+        structure must be the same, and each constraint of the same
+        :meth:`~DesignConstraint.family` as the one built in its place, on a grid
+        that fits its frequency slots.
         """
-        context = self.context
         if not (
             self.state.parametric
-            and experiment.structure is context.structure
-            and np.array_equal(experiment.theta, context.theta)
-            and experiment.noise_variance == context.noise_variance
-            and experiment.controller_id is context.controller_id
-            and experiment.setting == context.setting
             and len(constraints) == len(self._templates)
+            and fingerprint(experiment.structure) == self._structure_key
         ):
             return False
-        for template, built, current in zip(
-            self._templates, self._built_from, constraints, strict=True
+        for template, key, current in zip(
+            self._templates, self._families, constraints, strict=True
         ):
-            if current is built:
-                continue
-            slots = getattr(template, "slots", None)
-            if slots is None or type(current) is not type(template):
+            if current.family() != key or type(current) is not type(template):
                 return False
-            if np.size(current.omega) > slots.capacity:
+            slots = getattr(template, "slots", None)
+            if slots is not None and np.size(current.omega) > slots.capacity:
                 return False
         return True
 
-    def retarget(self, n_samples: int, constraints: list[DesignConstraint]) -> None:
-        """The same problem for another N and refined constraints, without recompiling.
+    def retarget(self, experiment: Experiment, constraints: list[DesignConstraint]) -> None:
+        """The same problem for another experiment and constraints, without recompiling.
 
-        N enters through the Parameter values: the whitening T and every number
-        are computed as a fresh build for this N would compute them. Call only
-        when :meth:`accepts` holds.
+        Every number is computed as a fresh build for ``experiment`` would
+        compute it (the whitening T included) and written into the Parameters.
+        Call only when :meth:`accepts` holds.
         """
         state = self.state
         self.constraints = list(constraints)
-        state.context = state.context.with_samples(n_samples)
-        noise_part, basis, state.transform = _prepared(state.context)
+        state.context = DesignContext.from_experiment(
+            check_experiment(experiment), state.context.spectrum
+        )
+        noise_part, basis, state.transform = prepared_terms(state.context)
         self._cost_scale = None
         self._refresh((noise_part, basis))
 
@@ -577,14 +395,16 @@ def least_costly_design(
     constraints = as_sequence(
         [] if constraints is None else constraints, "constraints", DesignConstraint
     )
-    return CompiledDesign(spectrum, cost).design(
-        experiment, constraints, max_refinements=max_refinements
-    )
+    compiled = CompiledDesign.shared(spectrum, cost, experiment.structure, constraints)
+    return compiled.design(experiment, constraints, max_refinements=max_refinements)
 
 
 #: Frequency slots a compiled problem keeps beyond its grid for refinement: one
 #: round adds at most 20 (:func:`_representatives`).
 SPARE_FREQUENCIES = 20
+#: How many compiled problems :meth:`CompiledDesign.shared` keeps (least recently used dropped).
+SHARED_PROBLEMS = 4
+_SHARED: dict[Any, CompiledDesign] = {}
 
 
 class CompiledDesign:
@@ -592,9 +412,11 @@ class CompiledDesign:
 
     :meth:`design` is :func:`least_costly_design`; the problem compiled for
     the first call is re-solved, with new Parameter values, for every
-    refinement round and every later call that differs only in N (the
-    duration studies), and rebuilt only when refinement outgrows its spare
-    frequency slots or the experiment's other facts change.
+    refinement round and every later call that differs only in numbers (N,
+    θ_init, σ_e², C_id, the setting, or a gridded constraint's bound and
+    frequencies), and rebuilt only when refinement outgrows its spare
+    frequency slots or the structure or a constraint's constants change
+    (:meth:`LeastCostlyProblem.accepts`).
     """
 
     def __init__(
@@ -605,11 +427,44 @@ class CompiledDesign:
         self.problem: LeastCostlyProblem | None = None
         self.builds = 0
 
+    @classmethod
+    def shared(
+        cls,
+        spectrum: Spectrum | None,
+        cost: ExcitationCost | None,
+        structure: PolynomialStructure,
+        constraints: list[DesignConstraint],
+    ) -> CompiledDesign:
+        """The compiled designs of this spectrum, cost, structure and constraint families
+        kept from earlier calls (the last :data:`SHARED_PROBLEMS` kinds), or new ones."""
+        spectrum = MASpectrum(20) if spectrum is None else spectrum
+        cost = ExcitationCost() if cost is None else cost
+        key = (
+            fingerprint(spectrum),
+            fingerprint(cost),
+            fingerprint(structure),
+            tuple(constraint.family() for constraint in constraints),
+        )
+        try:
+            compiled = _SHARED.pop(key, None)
+        except TypeError:  # a family that cannot be hashed: nothing is shared
+            return cls(spectrum, cost)
+        compiled = cls(spectrum, cost) if compiled is None else compiled
+        _SHARED[key] = compiled  # the most recently used last
+        while len(_SHARED) > SHARED_PROBLEMS:
+            _SHARED.pop(next(iter(_SHARED)))
+        return compiled
+
+    @staticmethod
+    def forget() -> None:
+        """Drop every compiled problem kept by :meth:`shared`."""
+        _SHARED.clear()
+
     def solve(self, experiment: Experiment, constraints: list[DesignConstraint]) -> Design:
         """One solve (no refinement) of the design for ``experiment`` and ``constraints``."""
         problem = self.problem
         if problem is not None and problem.accepts(experiment, constraints):
-            problem.retarget(experiment.n_samples, constraints)
+            problem.retarget(experiment, constraints)
         else:
             # Built on the current (possibly refined) grids, with room for more.
             problem = LeastCostlyProblem(

@@ -175,6 +175,11 @@ class RobustPerformanceConstraint(DesignConstraint):
     def update(self, context: Any) -> None:
         self.load_grid(context, self)
 
+    def family(self) -> Any:
+        """Only the ellipsoid's radius is a constant of the built LMIs; the measure,
+        controller, γ and grid enter as Parameter values (:meth:`load_grid`)."""
+        return (type(self).__qualname__, self.alpha, self.radius_factor)
+
     def load_grid(self, context: Any, constraint: RobustPerformanceConstraint) -> None:
         """Write the forms of ``constraint`` (this one on a refined grid) into the slots."""
         forms = constraint._forms(context)

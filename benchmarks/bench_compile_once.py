@@ -1,0 +1,353 @@
+"""Compile once: the least costly designs of the main job, compiled once and re-solved.
+
+What is measured
+----------------
+The designs of ``casadi-oed demo``'s design step (seed 0): the Landau closed loop
+identified by the demo's experiment, identification and validation steps (run
+here first, in-process), N = 500, the cost β_y = β_u = 1, one
+``RobustPerformanceConstraint`` (|S| ≤ 1.1 max|S(θ̂)| on 100 log-spaced
+frequencies), ``MASpectrum(20)`` (the shaped design) and ``WhiteSpectrum()``.
+
+Three comparisons, each in interleaved rounds (A, B, A, B, ...) in this one
+process, CPU time (``time.process_time``), medians and their ratio:
+
+1. **refined design against a straightforward grid solve**: ``least_costly_design``
+   end to end (solve, dense a-posteriori check, refinement until the check
+   passes) against one solve of a straightforward cvxpy formulation of the same
+   problem on the user's grid only (P⁻¹(c) written as the sum Σ c_m I_m of
+   constant matrices, one S-lemma LMI (7.6) per frequency with constant forms,
+   compiled afresh, no check, no refinement). ``least_costly_design`` is timed
+   twice: with the compiled problems forgotten before the call (its compilation
+   included, what a fresh process pays once) and with them kept (a later call
+   with other numbers);
+2. **the cost-versus-N curve** of the main job (``cost_versus_duration`` for
+   N = 125 ... 4000, the compiled problems forgotten before every round)
+   against the same curve computed as the library computed it before it
+   compiled once;
+3. **the design step** of the main job (``design_step`` of the demo, figures
+   included) with the library's functions against the same step with the
+   rebuild-every-solve functions put in their place.
+
+How "before" is obtained
+------------------------
+"Before" is a reference path kept in this file (:func:`rebuilt_design`): the
+algorithm the library ran until it compiled once — a fresh
+``LeastCostlyProblem`` (cvxpy compilation included) for every refinement round
+and for every N, with ``spare_frequencies=0``, which builds exactly the problem
+on the current grid and solves it with ``cvxpy.Problem.solve``, as before.
+Its ``duration_to_match`` and ``cost_versus_duration`` are the library's loops
+with that function inside. Both paths must give the same designs: the largest
+relative cost difference and the N found are printed (the compiled path cuts
+its unused slots out of the conic data, so Clarabel receives the same problem
+and the costs agree to the last digit or nearly).
+
+How to run
+----------
+::
+
+    python benchmarks/bench_compile_once.py              # 3 / 2 / 2 rounds, ~15 min loaded
+    python benchmarks/bench_compile_once.py --quick      # parts 1 and 2 only, 2 rounds
+    python benchmarks/bench_compile_once.py --rounds 3   # rounds of parts 2 and 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from casadi_oed import Experiment, MASpectrum
+from casadi_oed.demo import validation_design as step
+from casadi_oed.demo.registry import available_steps
+from casadi_oed.demo.run import DemoRun
+from casadi_oed.design import RobustPerformanceConstraint, least_costly_design
+from casadi_oed.design.context import DesignContext, SolverState, prepared_terms
+from casadi_oed.design.duration import cost_versus_duration, costless_duration
+from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem, _representatives
+from casadi_oed.errors import InfeasibleDesignError, SolverError
+
+LENGTHS = [125, 250, 500, 1000, 2000, 4000]
+
+
+# -- before: a fresh build per refinement round and per N ------------------------------
+
+
+def rebuilt_design(experiment: Any, constraints: Any, spectrum: Any, cost: Any) -> Any:
+    """``least_costly_design`` as it was: a new LeastCostlyProblem every round."""
+    constraints = list(constraints)
+    history: list[list[float]] = []
+    for _ in range(11):
+        problem = LeastCostlyProblem(experiment, constraints, spectrum, cost, spare_frequencies=0)
+        design = problem.solve()
+        failing = [check.failing_omega for check in design.checks if not check.passed]
+        if not failing:
+            design.solver["refinements"] = history
+            return design
+        added = _representatives(np.concatenate(failing))
+        history.append(added.tolist())
+        constraints = [c.add_frequencies(added) for c in constraints]
+    raise SolverError("refinement did not converge", solver="refinement", status="not_converged")
+
+
+def rebuilt_cost_versus_duration(
+    experiment: Any, n_samples_values: Any, constraints: Any, spectrum: Any, cost: Any
+) -> list[float]:
+    """The cost-versus-N loop of ``cost_versus_duration`` around :func:`rebuilt_design`."""
+    costless = costless_duration(experiment, constraints)
+    costs = []
+    for n in n_samples_values:
+        if costless is not None and n >= costless:
+            costs.append(0.0)
+            continue
+        costs.append(
+            rebuilt_design(experiment.with_samples(int(n)), constraints, spectrum, cost).cost
+        )
+    return costs
+
+
+def rebuilt_duration_to_match(
+    target_cost: float, *, experiment: Any, constraints: Any, spectrum: Any, cost: Any,
+    n_samples_start: int, n_samples_max: int = 10**6, rtol: float = 1e-6,
+) -> tuple[int, Any]:  # fmt: skip
+    """``duration_to_match``'s doubling and bisection around :func:`rebuilt_design`."""
+
+    def solve(n: int) -> Any:
+        return rebuilt_design(experiment.with_samples(int(n)), constraints, spectrum, cost)
+
+    target = target_cost * (1.0 + rtol)
+    low = high = n_samples_start
+    design = solve(high)
+    while design.cost > target:
+        low, high = high, 2 * high
+        if high > n_samples_max:
+            raise InfeasibleDesignError("target not reached", constraint="target cost")
+        design = solve(high)
+    best = design
+    while high - low > 1:
+        middle = (low + high) // 2
+        candidate = solve(middle)
+        if candidate.cost <= target:
+            high, best = middle, candidate
+        else:
+            low = middle
+    return high, best
+
+
+def _rebuilt_design_step_functions() -> dict[str, Callable[..., Any]]:
+    def design(*, experiment: Any, constraints: Any, spectrum: Any, cost: Any) -> Any:
+        return rebuilt_design(experiment, constraints, spectrum, cost)
+
+    def curve(*, experiment: Any, n_samples_values: Any, spectrum: Any, constraints: Any,
+              cost: Any) -> Any:  # fmt: skip
+        from casadi_oed.design.duration import DurationStudy
+
+        costs = rebuilt_cost_versus_duration(experiment, n_samples_values, constraints,
+                                             spectrum, cost)  # fmt: skip
+        return DurationStudy(np.asarray(n_samples_values), np.array(costs), [],
+                             costless_duration(experiment, constraints))  # fmt: skip
+
+    return {
+        "least_costly_design": design,
+        "duration_to_match": lambda target, **kw: rebuilt_duration_to_match(target, **kw),
+        "cost_versus_duration": curve,
+    }
+
+
+# -- the straightforward grid solve -----------------------------------------------------
+
+
+def straightforward(experiment: Any, constraint: Any, spectrum: Any, cost: Any) -> float:
+    """One solve on the user's grid: P⁻¹ as a sum of constant matrices, constant LMIs.
+
+    The whitening θ = θ_init + T δ is kept (without it Clarabel fails on this
+    lightly damped plant); everything else is the direct transcription.
+    """
+    context = DesignContext.from_experiment(experiment, spectrum)
+    noise, basis, transform = prepared_terms(context)
+    state = SolverState(context, transform, parametric=False)
+    k, m = noise.shape[0], basis.shape[0]
+    white = [transform.T @ b @ transform for b in basis]
+    coefficients = cp.Variable(m)
+    information = transform.T @ noise @ transform + sum(
+        coefficients[i] * (0.5 * (white[i] + white[i].T)) for i in range(m)
+    )
+    forms = constraint._forms(state)
+    chi2 = constraint.chi2(k)
+    multipliers = cp.Variable(len(forms), nonneg=True)
+    ellipsoid = cp.bmat(
+        [[information, np.zeros((k, 1))], [np.zeros((1, k)), -chi2 * np.ones((1, 1))]]
+    )
+    lmis = [multipliers[i] * (0.5 * (f + f.T)) - ellipsoid << 0 for i, f in enumerate(forms)]
+    linear = cost.linear(context)
+    problem = cp.Problem(
+        cp.Minimize(linear @ coefficients), list(spectrum.positivity(coefficients)) + lmis
+    )
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+        problem.solve(solver=cp.CLARABEL)
+    return float(linear @ coefficients.value)
+
+
+# -- timing -------------------------------------------------------------------------------
+
+
+def cpu(function: Callable[[], Any]) -> tuple[float, Any]:
+    """CPU seconds of ``function()`` and its value."""
+    start = time.process_time()
+    value = function()
+    return time.process_time() - start, value
+
+
+def interleaved(runs: dict[str, Callable[[], Any]], rounds: int) -> dict[str, list[Any]]:
+    """Each run once per round, in turn; per run the list of (seconds, value)."""
+    results: dict[str, list[Any]] = {name: [] for name in runs}
+    for index in range(rounds):
+        for name, run in runs.items():
+            results[name].append(cpu(run))
+            print(f"  round {index + 1}: {name:42s} {results[name][-1][0]:8.2f} s", flush=True)
+    return results
+
+
+def report(results: dict[str, list[Any]], reference: str) -> None:
+    """Medians and the ratio of each to ``reference``."""
+    base = statistics.median(seconds for seconds, _ in results[reference])
+    for name, values in results.items():
+        median = statistics.median(seconds for seconds, _ in values)
+        print(
+            f"  {name:42s} median {median:8.2f} s CPU   {reference} / this = {base / median:5.2f}x"
+        )
+
+
+def _landau_run(output: Path) -> DemoRun:
+    """The demo's experiment, identification and validation steps at seed 0."""
+    registry = available_steps()
+    run = DemoRun(output, 0, 2000, np.random.default_rng(0))
+    for name in ("experiment", "identification", "validation"):
+        run.reports[name] = registry[name].run(run)
+    return run
+
+
+def _problem(run: DemoRun) -> tuple[Experiment, list[Any]]:
+    omega, gamma = step.landau_requirement(run.estimate, run.controller)
+    constraints = [
+        RobustPerformanceConstraint(step.requirement_measure(), run.controller, gamma, omega)
+    ]
+    return (
+        Experiment.from_estimate(
+            run.estimate, step.DESIGN_LENGTH, controller_id=step.landau_controller()
+        ),
+        constraints,
+    )
+
+
+def part_refined(experiment: Any, constraints: list[Any], rounds: int) -> None:
+    """1. least_costly_design end to end against the straightforward grid solve."""
+    print("\n1. refined least_costly_design (MASpectrum(20), N = 500) against one "
+          "straightforward grid solve")  # fmt: skip
+    spectrum, cost = MASpectrum(step.SHAPED_LAGS), step.DESIGN_COST
+
+    def fresh() -> Any:
+        CompiledDesign.forget()
+        return least_costly_design(experiment, constraints, spectrum, cost)
+
+    results = interleaved(
+        {
+            "straightforward grid solve (no check)": lambda: straightforward(
+                experiment, constraints[0], spectrum, cost
+            ),
+            "least_costly_design, compiling": fresh,
+            "least_costly_design, compiled": lambda: least_costly_design(
+                experiment, constraints, spectrum, cost
+            ),
+        },
+        rounds,
+    )
+    report(results, "straightforward grid solve (no check)")
+    design = results["least_costly_design, compiled"][0][1]
+    grid_cost = results["straightforward grid solve (no check)"][0][1]
+    rounds_done = len(design.solver["refinements"])
+    print(f"  refined cost {design.cost:.10g} after {rounds_done} refinements; grid-only "
+          f"cost {grid_cost:.10g} (lower: the grid misses peaks)")  # fmt: skip
+
+
+def part_curve(experiment: Any, constraints: list[Any], rounds: int) -> None:
+    """2. the cost-versus-N curve, compiled once against rebuilt every solve."""
+    print(f"\n2. cost versus N (N = {LENGTHS}), MASpectrum(20)")
+    spectrum, cost = MASpectrum(step.SHAPED_LAGS), step.DESIGN_COST
+
+    def after() -> list[float]:
+        CompiledDesign.forget()
+        study = cost_versus_duration(experiment, LENGTHS, constraints, spectrum, cost)
+        return study.cost.tolist()
+
+    results = interleaved(
+        {
+            "before: rebuilt every solve": lambda: rebuilt_cost_versus_duration(
+                experiment, LENGTHS, constraints, spectrum, cost
+            ),
+            "after: compiled once": after,
+        },
+        rounds,
+    )
+    report(results, "before: rebuilt every solve")
+    before, now = (np.array(results[name][0][1]) for name in results)
+    difference = np.max(np.abs(now - before) / np.maximum(np.abs(before), 1e-300))
+    print(f"  costs {now.round(6).tolist()}; largest relative difference {difference:.2e}")
+
+
+def part_step(run: DemoRun, rounds: int) -> None:
+    """3. the demo's design step with the library's functions against the rebuilt ones."""
+    print("\n3. the main job's design step (casadi-oed demo --steps design --seed 0)")
+    library = {name: getattr(step, name) for name in _rebuilt_design_step_functions()}
+    state = {"rng": run.rng.bit_generator.state}
+
+    def design_step(functions: dict[str, Callable[..., Any]]) -> dict[str, Any]:
+        run.rng.bit_generator.state = state["rng"]
+        CompiledDesign.forget()
+        for name, function in functions.items():
+            setattr(step, name, function)
+        try:
+            return step.design_step(run)
+        finally:
+            for name, function in library.items():
+                setattr(step, name, function)
+
+    results = interleaved(
+        {
+            "before: rebuilt every solve": lambda: design_step(_rebuilt_design_step_functions()),
+            "after: compiled once": lambda: design_step(library),
+        },
+        rounds,
+    )
+    report(results, "before: rebuilt every solve")
+    before, now = (results[name][0][1] for name in results)
+    print(f"  white needs N = {now['white_noise_length_to_match']} (before: "
+          f"{before['white_noise_length_to_match']}); shaped cost {now['shaped']['cost']!r} "
+          f"(before: {before['shaped']['cost']!r})")  # fmt: skip
+
+
+def main() -> None:
+    """Run the three comparisons (see the module docstring)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="parts 1 and 2, 2 rounds")
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of parts 2 and 3")
+    arguments = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        run = _landau_run(Path(folder))
+        experiment, constraints = _problem(run)
+        part_refined(experiment, constraints, 2 if arguments.quick else 3)
+        part_curve(experiment, constraints, arguments.rounds)
+        if not arguments.quick:
+            part_step(run, arguments.rounds)
+
+
+if __name__ == "__main__":
+    main()
