@@ -122,16 +122,20 @@ def _reduced_dims(dims: Any, dropped: np.ndarray) -> Any:
 
 
 def solve_without_slots(
-    problem: cp.Problem, slots: list[FrequencySlots], options: dict[str, Any]
+    problem: cp.Problem,
+    slots: list[FrequencySlots],
+    options: dict[str, Any],
+    solver: str = cp.CLARABEL,
 ) -> None:
-    """Solve ``problem`` with Clarabel, leaving out every slot beyond ``active``.
+    """Solve ``problem`` with ``solver`` (a conic solver: Clarabel, SCS), leaving out
+    every slot beyond ``active``.
 
     The variable values land where ``problem.solve`` would put them (the
     left-out variables are 0). Raises ``cvxpy.error.SolverError`` as
     ``problem.solve`` does, :class:`SlotLayoutError` if the conic data does not
     have the expected layout.
     """
-    data, chain, inverse = problem.get_problem_data(cp.CLARABEL, solver_opts=options)
+    data, chain, inverse = problem.get_problem_data(solver, solver_opts=options)
     matrix, dims = sp.csc_array(data["A"]), data["dims"]
     columns = _slot_columns(inverse, slots)
     dropped = _rows_to_drop(matrix, columns, dims) if columns.size else np.zeros(0, bool)
@@ -152,7 +156,7 @@ def solve_without_slots(
 
 
 def _expanded(result: Any, keep_rows: np.ndarray, keep_columns: np.ndarray) -> Any:
-    """Clarabel's solution with zeros where the left-out slots were."""
+    """The solver's solution with zeros where the left-out slots were."""
 
     def spread(values: Any, keep: np.ndarray) -> Any:
         if values is None:
@@ -160,6 +164,13 @@ def _expanded(result: Any, keep_rows: np.ndarray, keep_columns: np.ndarray) -> A
         full = np.zeros(keep.size)
         full[keep] = np.asarray(values)
         return full
+
+    if isinstance(result, dict):  # SCS: {"x", "y", "s", "info"}
+        return result | {
+            "x": spread(result["x"], keep_columns),
+            "y": spread(result["y"], keep_rows),
+            "s": spread(result["s"], keep_rows),
+        }
 
     return SimpleNamespace(
         x=spread(result.x, keep_columns),

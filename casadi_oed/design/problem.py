@@ -331,14 +331,28 @@ class LeastCostlyProblem:
                 if status in ACCEPTED or status.startswith("infeasible"):
                     return status, label
                 attempts.append(f"{label}: {status}")
-            fallback = cp.Problem(self.problem.objective, self._active())
+            if self._fallback is None:
+                self._fallback = cp.Problem(self.problem.objective, self.problem.constraints)
             try:
-                fallback.solve(solver=cp.SCS, eps=1e-8, max_iters=50_000)
+                status = self._scs(slots if spare else [])
             except cp.error.SolverError:
                 return "; ".join([*attempts, "SCS: solver_error"]), "CLARABEL/SCS"
             # The two Problem objects share their Variables: the values land where
             # solve() reads them.
-            return fallback.status, "SCS"
+            return status, "SCS"
+
+    def _scs(self, slots: list[FrequencySlots]) -> str:
+        """The SCS fallback on its own Problem object (Clarabel's compilation stays)."""
+        options = {"eps": 1e-8, "max_iters": 50_000}
+        fallback = self._fallback
+        if slots:
+            try:
+                solve_without_slots(fallback, slots, options, cp.SCS)
+                return str(fallback.status)
+            except SlotLayoutError:
+                fallback = cp.Problem(self.problem.objective, self._active())
+        fallback.solve(solver=cp.SCS, **options)
+        return str(fallback.status)
 
     def _clarabel(self, slots: list[FrequencySlots], options: dict[str, Any]) -> str:
         """One Clarabel solve of the compiled problem, the unused slots left out."""
