@@ -64,6 +64,13 @@ class DesignConstraint(ABC):
     ``context.n_samples``, ...) and what the solver built (``context.transform``
     T, ``context.information`` X̃, ``context.coefficients``, ``context.data``,
     and after a solve ``context.solution``).
+
+    A gridded constraint may support compile-once refinement: ``build``
+    allocates ``context.spare_frequencies`` extra frequency slots and sets
+    ``self.slots`` (:class:`~casadi_oed.design.compiled.FrequencySlots`), and
+    ``load_grid(context, constraint)`` writes the numbers of ``constraint`` (the
+    same constraint on a refined grid) into them. :meth:`family` says which
+    constraints a built one can take that way.
     """
 
     name = "constraint"

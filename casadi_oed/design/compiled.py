@@ -20,7 +20,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["FrequencySlots", "SlotLayoutError", "solve_without_slots"]
+__all__ = ["FrequencySlots", "SlotLayoutError", "assign", "solve_without_slots"]
 
 
 class SlotLayoutError(RuntimeError):
@@ -47,6 +47,17 @@ class FrequencySlots:
     def capacity(self) -> int:
         """How many frequencies fit without rebuilding."""
         return len(self.owned)
+
+
+def assign(parameter: Any, value: np.ndarray) -> None:
+    """``parameter.value = value`` for a value already checked (symmetrised where the
+    Parameter is symmetric): cvxpy's own check of symmetry costs more than the
+    re-applied compilation when hundreds of LMIs are refreshed."""
+    value = np.asarray(value, dtype=float)
+    if not isinstance(parameter, cp.Parameter) or value.shape != parameter.shape:
+        parameter.value = value  # a Constant (non-parametric build) refuses; wrong shapes too
+        return
+    parameter._value = value
 
 
 def _final_columns(inverse: list[Any]) -> tuple[dict[int, int], dict[int, int], dict[int, Any]]:
@@ -172,10 +183,12 @@ def _expanded(result: Any, keep_rows: np.ndarray, keep_columns: np.ndarray) -> A
             "s": spread(result["s"], keep_rows),
         }
 
+    # No dual values: nothing reads them, and recovering them for every LMI takes
+    # about as long as the re-applied compilation.
     return SimpleNamespace(
         x=spread(result.x, keep_columns),
-        z=spread(result.z, keep_rows),
-        s=spread(result.s, keep_rows),
+        z=None,
+        s=None,
         status=result.status,
         obj_val=result.obj_val,
         solve_time=result.solve_time,

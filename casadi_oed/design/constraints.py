@@ -33,7 +33,7 @@ from ..errors import InputError, InputTypeError
 from ..information import excitation_responses, loop_responses, periodic_mean
 from ..uncertainty import chi2_quantile
 from .base import SEED_RADIUS_FACTOR, ConstraintCheck, DesignConstraint
-from .compiled import FrequencySlots
+from .compiled import FrequencySlots, assign
 from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
 from .robust_performance import RobustPerformanceConstraint
 
@@ -216,7 +216,7 @@ class WeightedVarianceConstraint(DesignConstraint):
         if len(values) > len(self._parameters):
             raise InputError(f"{len(values)} frequencies do not fit {len(self._parameters)} slots")
         for i, parameter in enumerate(self._parameters):
-            parameter.value = values[i] if i < len(values) else values[0]
+            assign(parameter, values[i] if i < len(values) else values[0])
         self.slots.active = len(values)
 
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:

@@ -12,6 +12,14 @@ controller) — the chicken-and-egg of 7.2. The problem is built once with cvxpy
 exact validation tool on a grid ten times denser; where a gridded constraint
 fails, its frequencies are added and the problem is solved again
 (:func:`least_costly_design`).
+
+Compilation by cvxpy costs several times the solve, so a problem is compiled
+once per spectrum family, cost, structure and constraint family
+(:class:`CompiledDesign`): N, θ_init, σ_e², C_id and the constraints' grids and
+bounds are Parameter values, and the frequencies refinement adds go into spare
+slots that are left out of the solver's data while unused
+(:mod:`~casadi_oed.design.compiled`). Every round, every N of the duration
+studies and every later call of the same kind re-solve that compiled problem.
 """
 
 from __future__ import annotations
@@ -67,6 +75,10 @@ class LeastCostlyProblem:
     parametric : bool
         ``False`` builds with constants instead of cvxpy Parameters: it
         compiles several times faster but cannot be updated.
+    spare_frequencies : int
+        Frequency slots each gridded constraint keeps beyond its grid, so that
+        :meth:`retarget` can take refined constraints without recompiling
+        (parametric problems only; unused slots are left out of the solver's data).
 
     The whitening transform T (θ = θ_init + T δ with Tᵀ I_ref T = I, I_ref the
     information of a unit reference spectrum) and the cost normalisation are

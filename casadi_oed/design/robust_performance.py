@@ -19,7 +19,7 @@ from ..measures import Measure
 from ..polynomials import controller_response as controller_pair
 from ..uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 from .base import ConstraintCheck, DesignConstraint
-from .compiled import FrequencySlots
+from .compiled import FrequencySlots, assign
 from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
 
 __all__ = ["RobustPerformanceConstraint"]
@@ -189,7 +189,7 @@ class RobustPerformanceConstraint(DesignConstraint):
             )
         for i, parameter in enumerate(self._parameters):
             value = forms[i] if i < forms.shape[0] else forms[0]
-            parameter.value = 0.5 * (value + value.T)
+            assign(parameter, 0.5 * (value + value.T))
         self.slots.active = forms.shape[0]
 
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
