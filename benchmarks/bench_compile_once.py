@@ -19,7 +19,7 @@ process, CPU time (``time.process_time``), medians and their ratio:
    compiled afresh, no check, no refinement). ``least_costly_design`` is timed
    twice: with the compiled problems forgotten before the call (its compilation
    included, what a fresh process pays once) and with them kept (a later call
-   with other numbers);
+   with other numbers), and so is the "before" path below;
 2. **the cost-versus-N curve** of the main job (``cost_versus_duration`` for
    N = 125 ... 4000, the compiled problems forgotten before every round)
    against the same curve computed as the library computed it before it
@@ -265,6 +265,9 @@ def part_refined(experiment: Any, constraints: list[Any], rounds: int) -> None:
             ),
             "least_costly_design, compiling": fresh,
             "least_costly_design, compiled": lambda: least_costly_design(
+                experiment, constraints, spectrum, cost
+            ),
+            "before: rebuilt every round": lambda: rebuilt_design(
                 experiment, constraints, spectrum, cost
             ),
         },

@@ -27,6 +27,7 @@ __all__ = [
     "information_terms",
     "prepared_terms",
     "reference_coefficients",
+    "unit_information_terms",
 ]
 
 
@@ -150,8 +151,9 @@ class SolverState:
         return self.context.spectrum
 
 
-def information_terms(context: DesignContext | SolverState) -> tuple[np.ndarray, np.ndarray]:
-    """(I_v, [I_m]): P⁻¹(c) = I_v + Σ_m c_m I_m for the context's spectrum, (6.6)."""
+def unit_information_terms(context: DesignContext | SolverState) -> tuple[np.ndarray, np.ndarray]:
+    """(∫ F_v F_vᴴ, [∫ F_r F_rᴴ basis_m]): the quadratures of (6.6) before N and σ_e²
+    scale them; they depend on θ_init, C_id, the setting and the spectrum only."""
     structure, theta = context.structure, context.theta
 
     def excitation(omega: np.ndarray) -> np.ndarray:
@@ -163,9 +165,21 @@ def information_terms(context: DesignContext | SolverState) -> tuple[np.ndarray,
         f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
         return np.einsum("wi,wj->wij", f["noise"], f["noise"].conj())
 
+    return periodic_mean(noise), context.spectrum.linear_map(excitation)
+
+
+def information_terms(
+    context: DesignContext | SolverState, unit: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(I_v, [I_m]): P⁻¹(c) = I_v + Σ_m c_m I_m for the context's spectrum, (6.6).
+
+    ``unit`` is :func:`unit_information_terms` of the context when already known
+    (a new N or σ_e² only rescales it).
+    """
+    noise_mean, excitation_map = unit_information_terms(context) if unit is None else unit
     scale = context.n_samples / context.noise_variance
-    basis = scale * context.spectrum.linear_map(excitation)
-    noise_part = context.n_samples * periodic_mean(noise)
+    basis = scale * excitation_map
+    noise_part = context.n_samples * noise_mean
     symmetric = 0.5 * (basis + basis.transpose(0, 2, 1))
     return 0.5 * (noise_part + noise_part.T), symmetric
 
@@ -179,7 +193,9 @@ def reference_coefficients(spectrum: Spectrum) -> np.ndarray:
     return np.full(spectrum.n_coefficients, 1.0 / spectrum.n_coefficients)
 
 
-def prepared_terms(context: DesignContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def prepared_terms(
+    context: DesignContext, unit: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(I_v, [I_m], T): the information terms and the whitening θ = θ_init + T δ,
     Tᵀ I_ref T = I for the unit reference spectrum.
 
@@ -189,7 +205,7 @@ def prepared_terms(context: DesignContext) -> tuple[np.ndarray, np.ndarray, np.n
         If no spectrum of the family makes P⁻¹ nonsingular.
     """
     structure, spectrum = context.structure, context.spectrum
-    noise_part, basis = information_terms(context)
+    noise_part, basis = information_terms(context, unit)
     reference = noise_part + np.tensordot(reference_coefficients(spectrum), basis, axes=1)
     directions = uninformative_directions(reference, 1e-10)
     if directions.shape[1]:

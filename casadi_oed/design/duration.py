@@ -84,7 +84,17 @@ def _noise_only_passes(
 ) -> bool:
     """Does r = 0 meet every constraint at the state's N (P⁻¹ = N · I_v)?"""
     state.solution = np.zeros(state.spectrum.n_coefficients)
-    return all(c.check(state, state.n_samples * noise_information).passed for c in constraints)
+    information = state.n_samples * noise_information
+
+    def passes(constraint: DesignConstraint) -> bool:
+        # Pass or fail is all the bisection needs: a constraint that can tell it
+        # without locating its violated peaks says so through ``holds``.
+        holds = getattr(constraint, "holds", None)
+        if holds is not None:
+            return bool(holds(state, information))
+        return constraint.check(state, information).passed
+
+    return all(passes(c) for c in constraints)
 
 
 def _duration_experiment(experiment: Any) -> Experiment:

@@ -47,6 +47,7 @@ from .context import (
     information_terms,
     prepared_terms,
     reference_coefficients,
+    unit_information_terms,
 )
 from .result import Design
 from .solvers import ACCEPTED
@@ -118,7 +119,8 @@ class LeastCostlyProblem:
         self._templates = [copy.copy(constraint) for constraint in constraints]
         self.cost = cost
         context = DesignContext.from_experiment(experiment, spectrum)
-        noise_part, basis, transform = prepared_terms(context)
+        self._unit, self._cost_linear_cached = unit_information_terms(context), None
+        noise_part, basis, transform = prepared_terms(context, self._unit)
         self.state = SolverState(
             context,
             transform,
@@ -170,7 +172,9 @@ class LeastCostlyProblem:
         )
 
     def _cost_vector(self) -> np.ndarray:
-        linear = self.cost.linear(self.context)
+        if self._cost_linear_cached is None:
+            self._cost_linear_cached = self.cost.linear(self.context)
+        linear = self._cost_linear_cached
         if self._cost_scale is None:
             reference = float(linear @ reference_coefficients(self.context.spectrum))
             self._cost_scale = reference if reference > 0 else 1.0
@@ -189,7 +193,8 @@ class LeastCostlyProblem:
         if not state.parametric:
             raise InputError("this problem was built with parametric=False and cannot be updated")
         state.context = state.context.with_theta(theta_init)
-        self._refresh(information_terms(state.context))
+        self._unit, self._cost_linear_cached = unit_information_terms(state.context), None
+        self._refresh(information_terms(state.context, self._unit))
 
     def _refresh(self, terms: tuple[np.ndarray, np.ndarray]) -> None:
         """Every Parameter value from the information terms, the state and the constraints."""
@@ -240,10 +245,19 @@ class LeastCostlyProblem:
         """
         state = self.state
         self.constraints = list(constraints)
-        state.context = DesignContext.from_experiment(
-            check_experiment(experiment), state.context.spectrum
+        previous = state.context
+        state.context = context = DesignContext.from_experiment(
+            check_experiment(experiment), previous.spectrum
         )
-        noise_part, basis, state.transform = prepared_terms(state.context)
+        # A new N or σ_e² only rescales the quadratures of (6.6) and leaves the cost's.
+        same = (
+            np.array_equal(context.theta, previous.theta)
+            and context.controller_id is previous.controller_id
+            and context.setting == previous.setting
+        )
+        if not same:
+            self._unit, self._cost_linear_cached = unit_information_terms(context), None
+        noise_part, basis, state.transform = prepared_terms(context, self._unit)
         self._cost_scale = None
         self._refresh((noise_part, basis))
 

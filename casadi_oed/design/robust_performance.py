@@ -164,7 +164,7 @@ class RobustPerformanceConstraint(DesignConstraint):
         count = used + context.spare_frequencies
         # Spare slots hold a copy of the first form until refinement fills them.
         values = [forms[i] if i < used else forms[0] for i in range(count)]
-        self._parameters = [context.data(form, symmetric=True) for form in values]
+        self._parameters = [context.data(0.5 * (form + form.T)) for form in values]
         multipliers = cp.Variable(count, nonneg=True)
         self.slots = FrequencySlots([[(multipliers, i)] for i in range(count)], used)
         ellipsoid_form = cp.bmat(
@@ -192,10 +192,10 @@ class RobustPerformanceConstraint(DesignConstraint):
             assign(parameter, 0.5 * (value + value.T))
         self.slots.active = forms.shape[0]
 
-    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+    def _ratio_function(self, context: Any, information: np.ndarray) -> Any:
+        """ω ↦ J_WC(ω)/γ(ω) for the ellipsoid of ``information``."""
         from ..robustness.worst_case import worst_case_performance
 
-        dense = dense_grid(self.omega)
         ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
 
         def ratio_at(grid: np.ndarray) -> np.ndarray:
@@ -207,6 +207,17 @@ class RobustPerformanceConstraint(DesignConstraint):
             )
             return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
 
+        return ratio_at
+
+    def holds(self, context: Any, information: np.ndarray) -> bool:
+        """``check(context, information).passed`` without locating the violated peaks
+        (it fails exactly when a point of the dense grid does)."""
+        ratio = self._ratio_function(context, information)(dense_grid(self.omega))
+        return bool(failing_peaks(dense_grid(self.omega), ratio).size == 0)
+
+    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+        dense = dense_grid(self.omega)
+        ratio_at = self._ratio_function(context, information)
         ratio = ratio_at(dense)
         failing = failing_peaks(dense, ratio)
         # Resonant peaks are narrow: locate each violated peak between dense points,
