@@ -12,186 +12,55 @@ controller) — the chicken-and-egg of 7.2. The problem is built once with cvxpy
 exact validation tool on a grid ten times denser; where a gridded constraint
 fails, its frequencies are added and the problem is solved again
 (:func:`least_costly_design`).
+
+Compilation by cvxpy costs several times the solve, so a problem is compiled
+once per spectrum family, cost, structure and constraint family
+(:class:`CompiledDesign`): N, θ_init, σ_e², C_id and the constraints' grids and
+bounds are Parameter values, and the frequencies refinement adds go into spare
+slots that are left out of the solver's data while unused
+(:mod:`~casadi_oed.design.compiled`). Every round, every N of the duration
+studies and every later call of the same kind re-solve that compiled problem.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 import warnings
-from dataclasses import dataclass, replace
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_sequence
-from ..errors import (
-    InfeasibleDesignError,
-    InputError,
-    InputTypeError,
-    NotInformativeError,
-    SolverError,
-)
+from ..checks import as_count, as_sequence
+from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..experiment import Experiment
-from ..identification import describe_direction, uninformative_directions
-from ..information import check_experiment, excitation_responses, periodic_mean
-from ..spectra import (
-    DesignedSpectrum,
-    MASpectrum,
-    Spectrum,
-    check_spectrum,
-)
+from ..information import check_experiment
+from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, check_spectrum
 from ..structures import PolynomialStructure
+from .base import fingerprint
+from .compiled import FrequencySlots, SlotLayoutError, solve_without_slots
 from .constraints import DesignConstraint, ExcitationCost
+from .context import (
+    DesignContext,
+    SolverState,
+    information_terms,
+    prepared_terms,
+    reference_coefficients,
+    unit_information_terms,
+)
 from .result import Design
 from .solvers import ACCEPTED
 
-__all__ = ["Design", "DesignContext", "LeastCostlyProblem", "SolverState", "least_costly_design"]
-
-
-@dataclass(frozen=True)
-class DesignContext:
-    """The facts shared by the cost and the constraints of one design problem.
-
-    Structure, θ_init, σ_e², N, C_id, setting and the spectrum family — what
-    an :class:`~casadi_oed.Experiment` carries, plus the parametrisation of
-    Φ_r. Frozen: a new θ_init is a new context (:meth:`with_theta`); what a
-    solver builds lives in :class:`SolverState`.
-    """
-
-    structure: PolynomialStructure
-    theta: np.ndarray
-    noise_variance: float
-    n_samples: int
-    controller_id: Any
-    setting: str
-    spectrum: Spectrum
-
-    @classmethod
-    def from_experiment(
-        cls, experiment: Experiment, spectrum: Spectrum, n_samples: int | None = None
-    ) -> DesignContext:
-        """The context of ``experiment`` (N = ``n_samples`` when given) with ``spectrum``."""
-        length = experiment.require_samples("the design") if n_samples is None else n_samples
-        return cls(
-            experiment.structure,
-            experiment.theta,
-            experiment.noise_variance,
-            int(length),
-            experiment.controller_id,
-            experiment.setting,
-            spectrum,
-        )
-
-    def with_theta(self, theta: Any) -> DesignContext:
-        """The same problem at another θ_init (checked against the structure)."""
-        return replace(self, theta=self.structure.check_theta(theta, "theta_init"))
-
-    def with_samples(self, n_samples: int) -> DesignContext:
-        """The same problem for another N."""
-        return replace(self, n_samples=int(n_samples))
-
-
-class SolverState:
-    """What the constraints of one design are built against: facts and solver objects.
-
-    Holds the frozen :class:`DesignContext` (its facts are read through as
-    ``state.structure``, ``state.theta``, ...), the whitening transform T
-    (θ = θ_init + T δ), the cvxpy spectrum coefficients and the whitened
-    information X̃ = Tᵀ P⁻¹ T (a cvxpy expression), the solution once solved,
-    and whether θ_init-dependent numbers are cvxpy Parameters (``parametric``).
-    """
-
-    def __init__(
-        self,
-        context: DesignContext,
-        transform: np.ndarray,
-        *,
-        parametric: bool = True,
-        information: Any = None,
-        coefficients: Any = None,
-    ) -> None:
-        self.context = context
-        self.transform = transform
-        self.parametric = parametric
-        self.information = information
-        self.coefficients = coefficients
-        self.solution: np.ndarray | None = None
-
-    def data(self, value: np.ndarray, symmetric: bool = False) -> Any:
-        """θ_init-dependent numbers of a constraint: a cvxpy Parameter holding ``value``
-        when the problem is to be re-solved (:meth:`LeastCostlyProblem.update`),
-        otherwise a constant (compiles several times faster)."""
-        value = 0.5 * (value + value.T) if symmetric else np.asarray(value)
-        if not self.parametric:
-            return cp.Constant(value)
-        parameter = cp.Parameter(value.shape, symmetric=symmetric)
-        parameter.value = value
-        return parameter
-
-    @property
-    def structure(self) -> PolynomialStructure:
-        """The context's model structure."""
-        return self.context.structure
-
-    @property
-    def theta(self) -> np.ndarray:
-        """The context's θ_init."""
-        return self.context.theta
-
-    @property
-    def noise_variance(self) -> float:
-        """The context's σ_e²."""
-        return self.context.noise_variance
-
-    @property
-    def n_samples(self) -> int:
-        """The context's N."""
-        return self.context.n_samples
-
-    @property
-    def controller_id(self) -> Any:
-        """The context's C_id."""
-        return self.context.controller_id
-
-    @property
-    def setting(self) -> str:
-        """The context's setting."""
-        return self.context.setting
-
-    @property
-    def spectrum(self) -> Spectrum:
-        """The context's spectrum family."""
-        return self.context.spectrum
-
-
-def information_terms(context: DesignContext | SolverState) -> tuple[np.ndarray, np.ndarray]:
-    """(I_v, [I_m]): P⁻¹(c) = I_v + Σ_m c_m I_m for the context's spectrum, (6.6)."""
-    structure, theta = context.structure, context.theta
-
-    def excitation(omega: np.ndarray) -> np.ndarray:
-        f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
-        f = f["excitation"]
-        return np.einsum("wi,wj->wij", f, f.conj())
-
-    def noise(omega: np.ndarray) -> np.ndarray:
-        f = excitation_responses(structure, theta, context.controller_id, omega, context.setting)
-        return np.einsum("wi,wj->wij", f["noise"], f["noise"].conj())
-
-    scale = context.n_samples / context.noise_variance
-    basis = scale * context.spectrum.linear_map(excitation)
-    noise_part = context.n_samples * periodic_mean(noise)
-    symmetric = 0.5 * (basis + basis.transpose(0, 2, 1))
-    return 0.5 * (noise_part + noise_part.T), symmetric
-
-
-def _reference_coefficients(spectrum: Spectrum) -> np.ndarray:
-    """A spectrum of unit power exciting everything: white noise / equal lines."""
-    if isinstance(spectrum, MASpectrum):
-        reference = np.zeros(spectrum.n_coefficients)
-        reference[0] = 1.0
-        return reference
-    return np.full(spectrum.n_coefficients, 1.0 / spectrum.n_coefficients)
+__all__ = [
+    "CompiledDesign",
+    "Design",
+    "DesignContext",
+    "LeastCostlyProblem",
+    "SolverState",
+    "information_terms",
+    "least_costly_design",
+]
 
 
 class LeastCostlyProblem:
@@ -207,6 +76,10 @@ class LeastCostlyProblem:
     parametric : bool
         ``False`` builds with constants instead of cvxpy Parameters: it
         compiles several times faster but cannot be updated.
+    spare_frequencies : int
+        Frequency slots each gridded constraint keeps beyond its grid, so that
+        :meth:`retarget` can take refined constraints without recompiling
+        (parametric problems only; unused slots are left out of the solver's data).
 
     The whitening transform T (θ = θ_init + T δ with Tᵀ I_ref T = I, I_ref the
     information of a unit reference spectrum) and the cost normalisation are
@@ -223,9 +96,9 @@ class LeastCostlyProblem:
         cost: ExcitationCost,
         *,
         parametric: bool = True,
+        spare_frequencies: int = 0,
     ) -> None:
         experiment = check_experiment(experiment)
-        structure, setting = experiment.structure, experiment.setting
         spectrum = check_spectrum(spectrum)
         if not isinstance(cost, ExcitationCost):
             raise InputTypeError(f"cost must be an ExcitationCost, got {type(cost).__name__}")
@@ -239,22 +112,23 @@ class LeastCostlyProblem:
                 "(RobustPerformanceConstraint, ApplicationConstraint, ...), got none"
             )
         self.constraints = constraints
+        self._families = [constraint.family() for constraint in constraints]
+        self._structure_key = fingerprint(experiment.structure)
+        # The solver objects live on private copies: a user's constraint may sit in
+        # several problems at once (the demo's shaped and white designs share theirs).
+        self._templates = [copy.copy(constraint) for constraint in constraints]
         self.cost = cost
         context = DesignContext.from_experiment(experiment, spectrum)
-        noise_part, basis = information_terms(context)
-        reference = noise_part + np.tensordot(_reference_coefficients(spectrum), basis, axes=1)
-        directions = uninformative_directions(reference, 1e-10)
-        if directions.shape[1]:
-            names = structure.parameter_names
-            raise NotInformativeError(
-                f"the spectrum {spectrum!r} cannot make P⁻¹ nonsingular for {structure!r} in "
-                f"the {setting} setting: {directions.shape[1]} direction(s) stay unidentifiable "
-                f"(e.g. {describe_direction(directions[:, 0], names)}); use more lines/lags",
-                directions=directions,
-                parameter_names=names,
-            )
-        transform = np.linalg.inv(np.linalg.cholesky(reference)).T
-        self.state = SolverState(context, transform, parametric=parametric)
+        self._unit, self._cost_linear_cached = unit_information_terms(context), None
+        noise_part, basis, transform = prepared_terms(context, self._unit)
+        self.state = SolverState(
+            context,
+            transform,
+            parametric=parametric,
+            spare_frequencies=as_count(spare_frequencies, "spare_frequencies", minimum=0)
+            if parametric
+            else 0,
+        )
         self._build(noise_part, basis)
 
     @property
@@ -278,8 +152,12 @@ class LeastCostlyProblem:
         linear = self._cost_vector()
         self._cost = state.data(linear / self._cost_scale)
         constraints = list(state.spectrum.positivity(coefficients))
-        for constraint in self.constraints:
-            constraints += constraint.build(state)
+        self._blocks = []
+        for template in self._templates:
+            built = template.build(state)
+            self._blocks.append(built)
+            constraints += built
+        self._base = constraints[: len(constraints) - sum(len(b) for b in self._blocks)]
         self.problem = cp.Problem(cp.Minimize(self._cost @ coefficients), constraints)
         self._fallback: cp.Problem | None = None
         self._coefficients = coefficients
@@ -294,9 +172,11 @@ class LeastCostlyProblem:
         )
 
     def _cost_vector(self) -> np.ndarray:
-        linear = self.cost.linear(self.context)
+        if self._cost_linear_cached is None:
+            self._cost_linear_cached = self.cost.linear(self.context)
+        linear = self._cost_linear_cached
         if self._cost_scale is None:
-            reference = float(linear @ _reference_coefficients(self.context.spectrum))
+            reference = float(linear @ reference_coefficients(self.context.spectrum))
             self._cost_scale = reference if reference > 0 else 1.0
         self._cost_linear = linear
         return linear
@@ -313,15 +193,88 @@ class LeastCostlyProblem:
         if not state.parametric:
             raise InputError("this problem was built with parametric=False and cannot be updated")
         state.context = state.context.with_theta(theta_init)
-        noise_part, basis = information_terms(state.context)
+        self._unit, self._cost_linear_cached = unit_information_terms(state.context), None
+        self._refresh(information_terms(state.context, self._unit))
+
+    def _refresh(self, terms: tuple[np.ndarray, np.ndarray]) -> None:
+        """Every Parameter value from the information terms, the state and the constraints."""
+        state = self.state
+        noise_part, basis = terms
         self._information = (noise_part, basis)
         noise_white, basis_white = self._whiten(noise_part, basis)
         n, k = state.spectrum.n_coefficients, state.structure.n_params
         self._noise.value = noise_white
         self._basis.value = basis_white.reshape(n, k * k).T
         self._cost.value = self._cost_vector() / self._cost_scale
-        for constraint in self.constraints:
-            constraint.update(state)
+        for template, current in zip(self._templates, self.constraints, strict=True):
+            if getattr(template, "slots", None) is not None:
+                template.load_grid(state, current)
+            else:
+                template.update(state)
+
+    def accepts(self, experiment: Experiment, constraints: list[DesignConstraint]) -> bool:
+        """Can :meth:`retarget` take ``experiment`` and ``constraints`` without a rebuild?
+
+        θ_init, σ_e², N, C_id and the setting enter only as Parameter values; the
+        structure must be the same, and each constraint of the same
+        :meth:`~DesignConstraint.family` as the one built in its place, on a grid
+        that fits its frequency slots.
+        """
+        if not (
+            self.state.parametric
+            and len(constraints) == len(self._templates)
+            and fingerprint(experiment.structure) == self._structure_key
+        ):
+            return False
+        for template, key, current in zip(
+            self._templates, self._families, constraints, strict=True
+        ):
+            if current.family() != key or type(current) is not type(template):
+                return False
+            slots = getattr(template, "slots", None)
+            if slots is not None and np.size(current.omega) > slots.capacity:
+                return False
+        return True
+
+    def retarget(self, experiment: Experiment, constraints: list[DesignConstraint]) -> None:
+        """The same problem for another experiment and constraints, without recompiling.
+
+        Every number is computed as a fresh build for ``experiment`` would
+        compute it (the whitening T included) and written into the Parameters.
+        Call only when :meth:`accepts` holds.
+        """
+        state = self.state
+        self.constraints = list(constraints)
+        previous = state.context
+        state.context = context = DesignContext.from_experiment(
+            check_experiment(experiment), previous.spectrum
+        )
+        # A new N or σ_e² only rescales the quadratures of (6.6) and leaves the cost's.
+        same = (
+            np.array_equal(context.theta, previous.theta)
+            and context.controller_id is previous.controller_id
+            and context.setting == previous.setting
+        )
+        if not same:
+            self._unit, self._cost_linear_cached = unit_information_terms(context), None
+        noise_part, basis, state.transform = prepared_terms(context, self._unit)
+        self._cost_scale = None
+        self._refresh((noise_part, basis))
+
+    def _active(self) -> list[cp.Constraint]:
+        """The constraints of the current grids (the slots in use)."""
+        active = list(self._base)
+        for template, built in zip(self._templates, self._blocks, strict=True):
+            slots = getattr(template, "slots", None)
+            if slots is None:
+                active += built
+            else:
+                per_slot = len(built) // slots.capacity
+                active += built[: slots.active * per_slot]
+        return active
+
+    def _slots(self) -> list[FrequencySlots]:
+        return [t.slots for t in self._templates if getattr(t, "slots", None) is not None]
 
     def solve(self, theta_init: Any = None, *, check: bool = True) -> Design:
         """Solve (after :meth:`update` if ``theta_init`` is given) and return the Design.
@@ -389,6 +342,8 @@ class LeastCostlyProblem:
         not throw away Clarabel's compiled problem.
         """
         attempts: list[str] = []
+        slots = self._slots()
+        spare = any(group.active < group.capacity for group in slots)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
             for label, options in (
@@ -396,8 +351,7 @@ class LeastCostlyProblem:
                 ("CLARABEL (regularised)", {"static_regularization_constant": 1e-7}),
             ):
                 try:
-                    self.problem.solve(solver=cp.CLARABEL, **options)
-                    status = self.problem.status
+                    status = self._clarabel(slots if spare else [], options)
                 except cp.error.SolverError:
                     status = "solver_error"
                 if status in ACCEPTED or status.startswith("infeasible"):
@@ -406,12 +360,39 @@ class LeastCostlyProblem:
             if self._fallback is None:
                 self._fallback = cp.Problem(self.problem.objective, self.problem.constraints)
             try:
-                self._fallback.solve(solver=cp.SCS, eps=1e-8, max_iters=50_000)
+                status = self._scs(slots if spare else [])
             except cp.error.SolverError:
                 return "; ".join([*attempts, "SCS: solver_error"]), "CLARABEL/SCS"
             # The two Problem objects share their Variables: the values land where
             # solve() reads them.
-            return self._fallback.status, "SCS"
+            return status, "SCS"
+
+    def _scs(self, slots: list[FrequencySlots]) -> str:
+        """The SCS fallback on its own Problem object (Clarabel's compilation stays)."""
+        options = {"eps": 1e-8, "max_iters": 50_000}
+        fallback = self._fallback
+        if slots:
+            try:
+                solve_without_slots(fallback, slots, options, cp.SCS)
+                return str(fallback.status)
+            except SlotLayoutError:
+                fallback = cp.Problem(self.problem.objective, self._active())
+        fallback.solve(solver=cp.SCS, **options)
+        return str(fallback.status)
+
+    def _clarabel(self, slots: list[FrequencySlots], options: dict[str, Any]) -> str:
+        """One Clarabel solve of the compiled problem, the unused slots left out."""
+        if not slots:
+            self.problem.solve(solver=cp.CLARABEL, **options)
+            return str(self.problem.status)
+        try:
+            solve_without_slots(self.problem, slots, options)
+            return str(self.problem.status)
+        except SlotLayoutError:
+            # An unexpected conic layout: solve the current grids as compiled afresh.
+            exact = cp.Problem(self.problem.objective, self._active())
+            exact.solve(solver=cp.CLARABEL, **options)
+            return str(exact.status)
 
 
 def least_costly_design(
@@ -451,29 +432,116 @@ def least_costly_design(
     """
     experiment = check_experiment(experiment)
     experiment.require_samples("least_costly_design")
-    spectrum = MASpectrum(20) if spectrum is None else spectrum
-    cost = ExcitationCost() if cost is None else cost
     constraints = as_sequence(
         [] if constraints is None else constraints, "constraints", DesignConstraint
     )
-    history: list[list[float]] = []
-    for _ in range(max_refinements + 1):
-        problem = LeastCostlyProblem(experiment, constraints, spectrum, cost)
-        design = problem.solve()
-        failing = [check.failing_omega for check in design.checks if not check.passed]
-        if not failing:
-            design.solver["refinements"] = history
-            return design
-        added = _representatives(np.concatenate(failing))
-        history.append(added.tolist())
-        constraints = [c.add_frequencies(added) for c in constraints]
-    design.solver["refinements"] = history
-    raise SolverError(
-        f"the design still violates {[c.name for c in design.checks if not c.passed]} on the "
-        f"dense check grid after max_refinements={max_refinements} refinements",
-        solver="refinement",
-        status="not_converged",
-    )
+    compiled = CompiledDesign.shared(spectrum, cost, experiment.structure, constraints)
+    return compiled.design(experiment, constraints, max_refinements=max_refinements)
+
+
+#: Frequency slots a compiled problem keeps beyond its grid for refinement: one
+#: round adds at most 20 (:func:`_representatives`).
+SPARE_FREQUENCIES = 20
+#: How many compiled problems :meth:`CompiledDesign.shared` keeps (least recently used dropped).
+SHARED_PROBLEMS = 4
+_SHARED: dict[Any, CompiledDesign] = {}
+
+
+class CompiledDesign:
+    """Least costly designs of one spectrum family and cost, compiled once.
+
+    :meth:`design` is :func:`least_costly_design`; the problem compiled for
+    the first call is re-solved, with new Parameter values, for every
+    refinement round and every later call that differs only in numbers (N,
+    θ_init, σ_e², C_id, the setting, or a gridded constraint's bound and
+    frequencies), and rebuilt only when refinement outgrows its spare
+    frequency slots or the structure or a constraint's constants change
+    (:meth:`LeastCostlyProblem.accepts`).
+    """
+
+    def __init__(
+        self, spectrum: Spectrum | None = None, cost: ExcitationCost | None = None
+    ) -> None:
+        self.spectrum = MASpectrum(20) if spectrum is None else spectrum
+        self.cost = ExcitationCost() if cost is None else cost
+        self.problem: LeastCostlyProblem | None = None
+        self.builds = 0
+
+    @classmethod
+    def shared(
+        cls,
+        spectrum: Spectrum | None,
+        cost: ExcitationCost | None,
+        structure: PolynomialStructure,
+        constraints: list[DesignConstraint],
+    ) -> CompiledDesign:
+        """The compiled designs of this spectrum, cost, structure and constraint families
+        kept from earlier calls (the last :data:`SHARED_PROBLEMS` kinds), or new ones."""
+        spectrum = MASpectrum(20) if spectrum is None else spectrum
+        cost = ExcitationCost() if cost is None else cost
+        key = (
+            fingerprint(spectrum),
+            fingerprint(cost),
+            fingerprint(structure),
+            tuple(constraint.family() for constraint in constraints),
+        )
+        try:
+            compiled = _SHARED.pop(key, None)
+        except TypeError:  # a family that cannot be hashed: nothing is shared
+            return cls(spectrum, cost)
+        compiled = cls(spectrum, cost) if compiled is None else compiled
+        _SHARED[key] = compiled  # the most recently used last
+        while len(_SHARED) > SHARED_PROBLEMS:
+            _SHARED.pop(next(iter(_SHARED)))
+        return compiled
+
+    @staticmethod
+    def forget() -> None:
+        """Drop every compiled problem kept by :meth:`shared`."""
+        _SHARED.clear()
+
+    def solve(self, experiment: Experiment, constraints: list[DesignConstraint]) -> Design:
+        """One solve (no refinement) of the design for ``experiment`` and ``constraints``."""
+        problem = self.problem
+        if problem is not None and problem.accepts(experiment, constraints):
+            problem.retarget(experiment, constraints)
+        else:
+            # Built on the current (possibly refined) grids, with room for more.
+            problem = LeastCostlyProblem(
+                experiment,
+                constraints,
+                self.spectrum,
+                self.cost,
+                spare_frequencies=SPARE_FREQUENCIES,
+            )
+            self.problem, self.builds = problem, self.builds + 1
+        return problem.solve()
+
+    def design(
+        self,
+        experiment: Experiment,
+        constraints: list[DesignConstraint],
+        *,
+        max_refinements: int = 10,
+    ) -> Design:
+        """The verified and refined design, as :func:`least_costly_design` returns it."""
+        history: list[list[float]] = []
+        for _ in range(max_refinements + 1):
+            design = self.solve(experiment, constraints)
+            failing = [check.failing_omega for check in design.checks if not check.passed]
+            if not failing:
+                design.solver["refinements"] = history
+                return design
+            added = _representatives(np.concatenate(failing))
+            history.append(added.tolist())
+            constraints = [c.add_frequencies(added) for c in constraints]
+        design.solver["refinements"] = history
+        raise SolverError(
+            f"the design still violates {[c.name for c in design.checks if not c.passed]} on "
+            f"the dense check grid after max_refinements={max_refinements} refinements",
+            solver="refinement",
+            status="not_converged",
+        )
 
 
 def _representatives(omega: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from ..measures import Measure
 from ..polynomials import controller_response as controller_pair
 from ..uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 from .base import ConstraintCheck, DesignConstraint
+from .compiled import FrequencySlots, assign
 from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
 
 __all__ = ["RobustPerformanceConstraint"]
@@ -158,24 +159,43 @@ class RobustPerformanceConstraint(DesignConstraint):
     def build(self, context: Any) -> list[cp.Constraint]:
         k = context.structure.n_params
         chi2 = self.chi2(k)
-        self._parameters = [context.data(form, symmetric=True) for form in self._forms(context)]
-        multipliers = cp.Variable(self.omega.size, nonneg=True)
+        forms = self._forms(context)
+        used = forms.shape[0]
+        count = used + context.spare_frequencies
+        # Spare slots hold a copy of the first form until refinement fills them.
+        values = [forms[i] if i < used else forms[0] for i in range(count)]
+        self._parameters = [context.data(0.5 * (form + form.T)) for form in values]
+        multipliers = cp.Variable(count, nonneg=True)
+        self.slots = FrequencySlots([[(multipliers, i)] for i in range(count)], used)
         ellipsoid_form = cp.bmat(
             [[context.information, np.zeros((k, 1))], [np.zeros((1, k)), -chi2 * np.ones((1, 1))]]
         )
-        return [
-            multipliers[i] * self._parameters[i] - ellipsoid_form << 0
-            for i in range(self.omega.size)
-        ]
+        return [multipliers[i] * self._parameters[i] - ellipsoid_form << 0 for i in range(count)]
 
     def update(self, context: Any) -> None:
-        for parameter, value in zip(self._parameters, self._forms(context), strict=True):
-            parameter.value = 0.5 * (value + value.T)
+        self.load_grid(context, self)
 
-    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+    def family(self) -> Any:
+        """Only the ellipsoid's radius is a constant of the built LMIs; the measure,
+        controller, γ and grid enter as Parameter values (:meth:`load_grid`)."""
+        return (type(self).__qualname__, self.alpha, self.radius_factor)
+
+    def load_grid(self, context: Any, constraint: RobustPerformanceConstraint) -> None:
+        """Write the forms of ``constraint`` (this one on a refined grid) into the slots."""
+        forms = constraint._forms(context)
+        if forms.shape[0] > len(self._parameters):
+            raise InputError(
+                f"{forms.shape[0]} frequencies do not fit the {len(self._parameters)} slots"
+            )
+        for i, parameter in enumerate(self._parameters):
+            value = forms[i] if i < forms.shape[0] else forms[0]
+            assign(parameter, 0.5 * (value + value.T))
+        self.slots.active = forms.shape[0]
+
+    def _ratio_function(self, context: Any, information: np.ndarray) -> Any:
+        """ω ↦ J_WC(ω)/γ(ω) for the ellipsoid of ``information``."""
         from ..robustness.worst_case import worst_case_performance
 
-        dense = dense_grid(self.omega)
         ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
 
         def ratio_at(grid: np.ndarray) -> np.ndarray:
@@ -187,6 +207,17 @@ class RobustPerformanceConstraint(DesignConstraint):
             )
             return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
 
+        return ratio_at
+
+    def holds(self, context: Any, information: np.ndarray) -> bool:
+        """``check(context, information).passed`` without locating the violated peaks
+        (it fails exactly when a point of the dense grid does)."""
+        ratio = self._ratio_function(context, information)(dense_grid(self.omega))
+        return bool(failing_peaks(dense_grid(self.omega), ratio).size == 0)
+
+    def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
+        dense = dense_grid(self.omega)
+        ratio_at = self._ratio_function(context, information)
         ratio = ratio_at(dense)
         failing = failing_peaks(dense, ratio)
         # Resonant peaks are narrow: locate each violated peak between dense points,
