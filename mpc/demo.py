@@ -36,6 +36,13 @@ each criterion of the summary promises: validation, probability ≥ α for each
 run; information ⪰ R and |u| ≤ 1.5, by construction (the MPC's information and
 input constraints; the stealth r's rehearsed margin and its clipping to the slack).
 
+``casadi-oed demo --quick`` (:attr:`casadi_oed.demo.DemoRun.quick`) runs the step
+over N = :data:`QUICK_MPC_LENGTH` = 2000 samples, which halves the time of the
+closed-loop runs: the design then asks twice the excitation power, which
+|u| ≤ 1.5 still lets through (the stealth r is scaled about 3× and clipped on
+about 70 % of the steps to carry R; the MPC-produced excitation meets R with
+|u| at the bound), and every criterion still holds.
+
 The step registers itself with ``casadi-oed demo`` through the entry-point
 group ``casadi_oed.demo_steps`` (``pyproject.toml``): ``mpc`` imports
 ``casadi_oed``, never the reverse.
@@ -80,6 +87,7 @@ from .stealth import SlackFit, Stealth, fit_excitation_to_slack
 __all__ = [
     "MPC_LENGTH",
     "MPC_STEP",
+    "QUICK_MPC_LENGTH",
     "MPCRuns",
     "StealthDesign",
     "design_stealth",
@@ -94,6 +102,9 @@ __all__ = [
 #: which validates on the identified U with probability α) asks 4× the information of the
 #: (7.5) radius; 4× the samples carry it at the same excitation power under |u| ≤ 1.5.
 MPC_LENGTH = 4000
+#: N of ``casadi-oed demo --quick``: the shortest round window the criteria hold on
+#: with room (1000 samples leave too little slack under |u| ≤ 1.5 for the stealth r).
+QUICK_MPC_LENGTH = 2000
 #: MPC: prediction 20 samples (1 s), 10 free moves, Δu weight 0.1, |u| ≤ 1.5.
 PREDICTION_HORIZON, CONTROL_HORIZON, RATE_WEIGHT, INPUT_BOUND = 20, 10, 0.1, 1.5
 STEALTH_LAGS = 20
@@ -110,7 +121,7 @@ class StealthDesign:
     Attributes
     ----------
     experiment : casadi_oed.Experiment
-        θ_init = θ̂, σ̂_e², N = :data:`MPC_LENGTH`, ``setting="stealth"``.
+        θ_init = θ̂, σ̂_e², N (:data:`MPC_LENGTH` unless quick), ``setting="stealth"``.
     design : casadi_oed.Design
     controller : control.TransferFunction
         C(θ̂) of the fixed design rule.
@@ -141,17 +152,18 @@ class MPCRuns:
         return {"stealth": self.stealth, "mpc_excitation": self.mpc_excitation}
 
 
-def design_stealth(estimate: Estimate) -> StealthDesign:
+def design_stealth(estimate: Estimate, n_samples: int = MPC_LENGTH) -> StealthDesign:
     """Φ_r of least cost P_{y_r} + P_{u_r} meeting |S(θ, C(θ̂))| ≤ γ on U (stealth setting).
 
     The radius is the one that carries the guarantee (radius factor 2 of
     :class:`~casadi_oed.design.constraints.RobustPerformanceConstraint`): the
     re-identified model then validates on its own U with probability ≥ α.
+    ``n_samples`` is the window N of the experiment (default :data:`MPC_LENGTH`).
     """
     controller = designed_controller(estimate)
     omega, gamma = landau_requirement(estimate, controller)
     constraint = RobustPerformanceConstraint(requirement_measure(), controller, gamma, omega)
-    experiment = Experiment.from_estimate(estimate, MPC_LENGTH, setting="stealth")
+    experiment = Experiment.from_estimate(estimate, n_samples, setting="stealth")
     design = least_costly_design(
         constraints=[constraint],
         spectrum=MASpectrum(STEALTH_LAGS),
@@ -170,9 +182,10 @@ def run_loops(estimate: Estimate, designed: StealthDesign, rng: np.random.Genera
     carries R (:func:`mpc.fit_excitation_to_slack`, rehearsed on a record of routine
     operation with independent noise: the stealth loop of Bombois (2013) §7.4 is
     untouched by r, so no controller run is needed), then clipped to the MPC's
-    slack by :class:`mpc.Stealth`.
+    slack by :class:`mpc.Stealth`. The runs are N = ``designed.experiment.n_samples`` long.
     """
     plant, experiment = landau_plant(), designed.experiment
+    length = experiment.n_samples
     requirement = designed.design.information
     model = PolynomialModel.from_estimate(estimate)
     settings = MPCSettings(
@@ -181,19 +194,17 @@ def run_loops(estimate: Estimate, designed: StealthDesign, rng: np.random.Genera
         rate_weight=RATE_WEIGHT,
         input_bounds=(-INPUT_BOUND, INPUT_BOUND),
     )
-    noise = np.sqrt(plant.noise_variance) * rng.standard_normal(MPC_LENGTH)
+    noise = np.sqrt(plant.noise_variance) * rng.standard_normal(length)
     # Progress bars for a person, not for CI logs.
     options = ClosedLoopSettings(sampling_time=LANDAU_SAMPLING_TIME, progress=sys.stderr.isatty())
     common = {"noise": noise, "noise_variance": plant.noise_variance, "settings": options}
 
     def run(controller: Any, **extra: Any) -> ClosedLoopLog:
-        return simulate_closed_loop(plant, controller, MPC_LENGTH, **common, **extra)
+        return simulate_closed_loop(plant, controller, length, **common, **extra)
 
     plain = run(MPC(model, settings), information=InformationTracker(experiment))
-    designed_r = designed.design.realize(MPC_LENGTH, rng, periodic=True)
-    routine = simulate_closed_loop(
-        plant, MPC(model, settings), MPC_LENGTH, rng=rng, settings=options
-    )
+    designed_r = designed.design.realize(length, rng, periodic=True)
+    routine = simulate_closed_loop(plant, MPC(model, settings), length, rng=rng, settings=options)
     fit = fit_excitation_to_slack(
         designed_r,
         routine,
@@ -280,7 +291,9 @@ def run_criteria(result: dict[str, Any], label: str) -> list[Criterion]:
         ),
         Criterion(f"{label}: information ⪰ design's R", margin >= 0, f"margin {margin:.3g}"),
         Criterion(
-            f"{label}: |u| ≤ {INPUT_BOUND:g}", above == 0, f"{above} of {MPC_LENGTH} steps above"
+            f"{label}: |u| ≤ {INPUT_BOUND:g}",
+            above == 0,
+            f"{above} of {result['solver']['n_steps']} steps above",
         ),
         Criterion(f"{label}: extra cost", None, f"{result['excitation_cost']:.0f}"),
     ]
@@ -293,8 +306,9 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     ----------
     run : casadi_oed.demo.DemoRun
         The demo run: its folder, its seed (``run.step_rng("mpc")`` draws the
-        noise and the realisation of r) and the identified Landau model
-        (θ_init = θ̂).
+        noise and the realisation of r), the identified Landau model
+        (θ_init = θ̂) and ``run.quick`` (N = :data:`QUICK_MPC_LENGTH` instead of
+        :data:`MPC_LENGTH`).
 
     Returns
     -------
@@ -306,7 +320,8 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     # A generator of its own: the step's numbers do not depend on which steps ran before it.
     output, rng = run.output, run.step_rng("mpc")
     estimate: Estimate = run.require("estimate", "identification")
-    designed = design_stealth(estimate)
+    window = QUICK_MPC_LENGTH if run.quick else MPC_LENGTH
+    designed = design_stealth(estimate, window)
     designed.design.save(output / "mpc_stealth_design.json")
     runs = run_loops(estimate, designed, rng)
     files = []
@@ -328,12 +343,12 @@ def mpc_step(run: DemoRun) -> dict[str, Any]:
     design = designed.design
     return {
         "summary": (
-            f"N={MPC_LENGTH} under MPC, designed for the radius that validates the "
+            f"N={window} under MPC, designed for the radius that validates the "
             f"re-identified model on its U with probability ≥ α = 0.95 (information and "
             f"|u| by construction). " + format_summary(criteria)
         ),
         "gamma": designed.gamma,
-        "window": MPC_LENGTH,
+        "window": window,
         "mpc": {
             "prediction_horizon": PREDICTION_HORIZON,
             "control_horizon": CONTROL_HORIZON,

@@ -1,5 +1,41 @@
-"""Shared test configuration: headless plotting."""
+"""Shared test configuration: headless plotting, and the main job run once for the session."""
+
+import contextlib
+import io
+import json
+from types import SimpleNamespace
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
+
+#: The main job as the tests run it: ``casadi-oed demo --samples 1500 --seed 3 --quick``.
+MAIN_JOB_ARGUMENTS = ("--samples", "1500", "--seed", "3", "--quick")
+
+
+@pytest.fixture(scope="session")
+def main_job(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
+    """One run of ``casadi-oed demo`` through its CLI, shared by the tests that check it.
+
+    The whole chain runs once per session (the demo, CLI and ``mpc`` step tests
+    read its report, files and printed output) at the reduced size of ``--quick``
+    (the ``mpc`` window N = 2000, see :mod:`mpc.demo`) and N = 1500 identification
+    samples.
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``status`` (the exit status), ``output`` (the folder), ``report`` (the
+        parsed ``report.json``), ``out`` and ``err`` (what the CLI printed).
+    """
+    from casadi_oed.demo.cli import main
+
+    output = tmp_path_factory.mktemp("main_job")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(["demo", "--output", str(output), *MAIN_JOB_ARGUMENTS])
+    report = json.loads((output / "report.json").read_text())
+    return SimpleNamespace(
+        status=status, output=output, report=report, out=out.getvalue(), err=err.getvalue()
+    )

@@ -48,6 +48,11 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="comma-separated steps to run (default all; required steps are added)",
     )
+    demo.add_argument(
+        "--quick",
+        action="store_true",
+        help="reduced sizes for a fast check of the whole chain (mpc window N = 2000)",
+    )
     demo.add_argument("--list", action="store_true", help="list the demo steps and exit")
     demo.add_argument(
         "--quiet", action="store_true", help="no progress lines on stderr (the summary stays)"
@@ -91,6 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=arguments.seed,
             steps=arguments.steps,
             progress=None if arguments.quiet else _progress,
+            quick=arguments.quick,
         )
         print(f"casadi-oed demo: report and figures written to {arguments.output.resolve()}")
         for step in report["steps"]:

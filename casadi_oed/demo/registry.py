@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import as_flag
 from ..errors import InputError, InputTypeError, OEDError
 from .identification import EXPERIMENT, IDENTIFICATION
 from .lifetime import LIFETIME
@@ -70,6 +71,7 @@ def run_demo(
     seed: int = 0,
     steps: Sequence[str] | None = None,
     progress: Callable[[str], None] | None = None,
+    quick: bool = False,
 ) -> dict[str, Any]:
     """Run the demo steps and write their figures and ``report.json`` into ``output``.
 
@@ -87,6 +89,10 @@ def run_demo(
         the steps they require are added.
     progress : callable, optional
         Called with a line of text before each step (the CLI prints it).
+    quick : bool
+        Reduced sizes for a fast check (:attr:`DemoRun.quick`; ``--quick`` of the
+        CLI): the ``mpc`` step identifies over N = 2000 samples instead of 4000.
+        The report records it under ``"quick"``.
 
     Returns
     -------
@@ -102,11 +108,12 @@ def run_demo(
     matplotlib.use("Agg", force=False)
     if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 100:
         raise InputError(f"n_samples must be an integer >= 100, got {n_samples!r}")
+    quick = as_flag(quick, "quick")
     registry = available_steps()
     plan = _plan(registry, steps)
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
-    run = DemoRun(output, seed, n_samples, np.random.default_rng(seed))
+    run = DemoRun(output, seed, n_samples, np.random.default_rng(seed), quick=quick)
     failed: list[str] = []
     for index, name in enumerate(plan, start=1):
         missing = [need for need in registry[name].requires if need in failed]
@@ -125,6 +132,7 @@ def run_demo(
         "case": "C1 Landau flexible transmission",
         "seed": seed,
         "n_samples": n_samples,
+        "quick": quick,
     }
     if run.estimate is not None:
         report["identified_structure"] = run.estimate.structure.to_dict()

@@ -37,6 +37,11 @@ class DemoRun:
         C(θ̂) of the fixed design rule (set by the ``validation`` step).
     reports : dict
         The reports of the steps run so far, by name.
+    quick : bool
+        Reduced sizes for a fast check of the whole chain (``casadi-oed demo
+        --quick``, keyword only): a step that has a long experiment runs a
+        shorter one on which its criteria still hold, and says so in its
+        summary; the Landau chain's own sizes do not change. Default False.
     """
 
     output: Path
@@ -48,6 +53,7 @@ class DemoRun:
     estimate: Estimate | None = None
     controller: Any = None
     reports: dict[str, dict[str, Any]] = field(default_factory=dict)
+    quick: bool = field(default=False, kw_only=True)
 
     def step_rng(self, name: str) -> np.random.Generator:
         """A generator of its own for step ``name``, from the run's seed and the name.

@@ -16,6 +16,15 @@ three of its standard deviations away from the truth. The records are long
 O(1/N) while the standard error of the mean over n runs is O(1/√(nN)): at
 N = 2000 the bias of BJ's b1 was already 3 standard errors of a 1200-run mean. The coverage interval
 [0.92, 0.98] is ±4.8 binomial standard errors at n = 1200.
+
+The run count each check needs: the Frobenius check binds — a sampling standard
+deviation below 5 % needs n ≥ (‖P‖²_F + (tr P)²)/‖P‖²_F / 0.05², which is
+2.53/0.0025 = 1013 for BJ and 2.45/0.0025 = 979 for Landau (the test asserts it at
+the n it runs); the coverage interval at 3 binomial standard errors needs
+n ≥ 0.95·0.05·(3/0.03)² = 475; the 10 % check of the mean of (6.7) is far less
+noisy than the sample covariance. The bias bound is 3 standard errors of the
+n-run mean, so it widens as n falls: a smaller n would loosen it, and n = 1200
+(≥ 1013 with room) is kept.
 """
 
 from dataclasses import dataclass

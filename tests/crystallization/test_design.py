@@ -71,6 +71,12 @@ def test_admissible_sequences_counts_against_the_recipe_by_hand():
 
 
 def test_multilevel_excitation_beats_the_random_sequence_in_monte_carlo():
+    """The multilevel design of C6b against a random admissible sequence, by Monte Carlo.
+
+    Run count: the agreement bounds are 3 standard errors of a log det of an n-run
+    3×3 covariance, 3·√(6/(n − 1)) = 0.83 at n = 80, widening as n falls, so the
+    80 runs are kept.
+    """
     model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
     recipe = PiecewiseConstant(EDGES, RECIPE)
     excitation = multilevel_excitation(model, recipe, (-2.0, 2.0))

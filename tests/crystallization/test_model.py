@@ -114,6 +114,12 @@ def test_c6b_estimation_with_kg_fixed_recovers_a_mismatched_plant():
 
 @pytest.mark.slow
 def test_c6b_monte_carlo_matches_the_information():
+    """Whitened Monte Carlo covariance and coverage of C6b against the information.
+
+    Run count: both bounds are 3 standard errors of the run count (variance
+    3·√(2/199) = 30 %, coverage 3·√(0.95·0.05/200) = 0.046), widening as the count
+    falls, so the 200 runs are kept.
+    """
     runs = 200
     model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
     experiment = BatchExperiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)

@@ -1,27 +1,35 @@
-"""The ``mpc`` step of ``casadi-oed demo`` (mpc.demo), on its own."""
+"""The ``mpc`` step of ``casadi-oed demo`` (mpc.demo), in the session's main job.
 
-import json
+The step is checked in the run of the ``main_job`` fixture (``tests/conftest.py``:
+``--samples 1500 --seed 3 --quick``), at the quick window N = QUICK_MPC_LENGTH =
+2000 instead of MPC_LENGTH = 4000. What the shorter window keeps: the design asks
+the same information R of half the samples, so twice the excitation power per
+sample, and |u| ≤ 1.5 is what limits it. At N = 2000 that bound still binds for
+both excitations — the stealth r must be scaled up (its unscaled rehearsal misses
+R, the scale is > 1) and is clipped on many steps, and the MPC-produced excitation
+reaches |u| = 1.5 — so each criterion still depends on the feature it checks: without
+the slack fit the stealth margin is the negative unscaled one, without the clipping
+|u| exceeds 1.5, and without the information constraint the margin is that of the
+unexcited loop, which is asserted negative (far below R). At N = 1000 the slack is
+too small for the stealth r at all (the fit raises), so 2000 is the shortest round
+window on which the step's criteria hold.
+"""
 
 import numpy as np
 import pytest
 
 import casadi_oed as oed
 import mpc
-from casadi_oed.cases import landau_controller, landau_plant
+from casadi_oed.cases import landau_plant
 from casadi_oed.demo import DemoRun
-from mpc.demo import MPC_LENGTH, STEALTH_TARGET_MARGIN, mpc_step
+from mpc.demo import MPC_LENGTH, QUICK_MPC_LENGTH, STEALTH_TARGET_MARGIN, mpc_step
 
 
-def test_mpc_step_reidentifies_and_validates(tmp_path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    rng = np.random.default_rng(0)
+def test_mpc_step_reidentifies_and_validates(main_job):
+    tmp_path = main_job.output
     plant = landau_plant()
-    data = oed.simulate(plant, rng.standard_normal(2000), controller=landau_controller(), rng=rng)
-    estimate = oed.identify(plant.structure, data)
-    report = mpc_step(DemoRun(tmp_path, 0, 2000, rng, estimate=estimate))
-    json.dumps({k: v for k, v in report.items()})  # JSON-ready
+    estimate = oed.Estimate.load(tmp_path / "estimate.json")
+    report = main_job.report["steps"]["mpc"]  # read back from report.json: JSON-ready
     for name in report["files"]:
         assert (tmp_path / name).exists(), name
     for name in ("stealth", "mpc_excitation"):
@@ -51,8 +59,13 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
     assert stealth["information_margin_at_theta_init"] >= 0.0
     verdict = "pass" if stealth["information_margin_at_theta_init"] >= 0 else "FAIL"
     assert f"information ⪰ design's R: {verdict}" in report["summary"]
-    assert f"|u| ≤ {bound:g}: pass (0 of {MPC_LENGTH} steps above)" in report["summary"]
-    assert report["window"] == MPC_LENGTH
+    assert f"|u| ≤ {bound:g}: pass (0 of {QUICK_MPC_LENGTH} steps above)" in report["summary"]
+    assert report["window"] == QUICK_MPC_LENGTH
+    # The bound binds for the MPC-produced excitation too, and without an excitation
+    # the loop collects far less than R: the information criterion rests on the constraint.
+    assert report["mpc_excitation"]["max_abs_input"] == pytest.approx(bound, abs=1e-6)
+    plain = mpc.ClosedLoopLog.load(tmp_path / "mpc_plain.npz")
+    assert plain.n_steps == QUICK_MPC_LENGTH and plain.information_margin()[-1] < 0
     # "validated" and "worst_case_over_gamma" are asserted, not just
     # reported. Recomputed from the saved re-identified models with the independent
     # S-lemma LMI path (the demo uses the exact trust-region path) at the demo's
@@ -88,3 +101,22 @@ def test_mpc_step_reidentifies_and_validates(tmp_path):
         assert result["validated"] == (stable and ratio < 1.0)
         verdict = "pass" if result["validated"] else "FAIL"
         assert f"validated (|S| ≤ γ over U): {verdict}" in report["summary"]
+
+
+class _Stop(Exception):
+    """Raised by the stand-in design to stop the step once it knows its window."""
+
+
+def test_the_step_runs_over_mpc_length_unless_quick(tmp_path, monkeypatch):
+    windows = []
+
+    def design(estimate, n_samples):
+        windows.append(n_samples)
+        raise _Stop
+
+    monkeypatch.setattr(mpc.demo, "design_stealth", design)
+    estimate = object()
+    for quick in (False, True):
+        with pytest.raises(_Stop):
+            mpc_step(DemoRun(tmp_path, 0, 2000, None, estimate=estimate, quick=quick))
+    assert windows == [MPC_LENGTH, QUICK_MPC_LENGTH] == [4000, 2000]

@@ -288,6 +288,11 @@ def c5_trial(rng, index, u, problem):
 
 @pytest.mark.slow
 def test_c5_monte_carlo_identified_model_inside_the_application_set(c5):
+    """θ̂ lands in the application set with probability ≥ α (Bombois (2013) (7.7)).
+
+    Run count: the threshold is α − 3 binomial standard errors of the run count
+    (0.95 − 0.065 at 100 runs), lower for fewer runs, so the 100 runs are kept.
+    """
     from functools import partial
 
     problem, log, _ = c5
@@ -317,6 +322,12 @@ def test_c5_monte_carlo_identified_model_inside_the_application_set(c5):
 
 @pytest.mark.slow
 def test_c5_monte_carlo_whole_identified_ellipsoid_inside_with_twice_the_radius():
+    """With 4R the whole identified U(θ̂) is inside the application set w.p. ≥ α.
+
+    Run count: the threshold is α − 3 binomial standard errors of the run count
+    (0.885 at 100 runs), lower for fewer runs, so the 100 runs are kept; the
+    window of 6000 samples is what carries 4R under |u| ≤ 1, not a Monte Carlo size.
+    """
     # Asking the MPC for 4R (twice the radius, mpc.reference.C5Problem.requirement_scale)
     # puts the whole identified U(θ̂) inside the unchanged application set whenever
     # θ0 ∈ U(θ̂), i.e. with probability α: literal containment, at α − 3 SE.

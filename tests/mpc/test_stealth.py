@@ -240,6 +240,14 @@ def noise_information(study, repeats, rng):
 
 @pytest.mark.slow
 def test_stealth_information_formula_matches_the_monte_carlo_covariance():
+    """The Monte Carlo covariance of θ̂ against (I_r + M_e)⁻¹ of Bombois (2013) §7.4.
+
+    Run count: the 15 % Frobenius bound is to be at least 3 sampling standard
+    deviations, √((‖P‖²_F + (tr P)²)/n)/‖P‖_F ≤ 0.05 (asserted as ``sampling``).
+    For this P, (‖P‖²_F + (tr P)²)/‖P‖²_F = 2.24, so n ≥ 2.24/0.05² = 896; 920 runs
+    give 0.0493. The saturated fraction (> 0.2, measured about 0.5) is a mean over
+    all samples and needs no more.
+    """
     hessian = np.array([[3.4468, -2.4934], [-2.4934, 6.3054]])
     constraint = oed.ApplicationConstraint.moose2(hessian, 20.0, 0.95)
     design = oed.least_costly_design(
@@ -254,7 +262,7 @@ def test_stealth_information_formula_matches_the_monte_carlo_covariance():
     np.testing.assert_allclose(excitation, design.information, rtol=1e-8)
     m_e = noise_information(study, 40, np.random.default_rng(11))
     predicted = np.linalg.inv(excitation + m_e)
-    runs = 1000
+    runs = 920
     result = run_monte_carlo(study, runs, seed=99, n_jobs=2, progress=False)
     assert len(result) == runs and not result.failures
     theta = result.stack("theta")

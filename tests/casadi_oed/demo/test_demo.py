@@ -1,18 +1,20 @@
-"""The main job: ``casadi-oed demo`` writes its report and figures."""
+"""The main job: ``casadi-oed demo`` writes its report and figures.
 
-import json
+The run is the session's ``main_job`` fixture (``tests/conftest.py``): the whole
+chain through the CLI with ``--samples 1500 --seed 3 --quick``, shared with the
+registry and ``mpc`` step tests.
+"""
 
 import numpy as np
 import pytest
 
-from casadi_oed.demo.cli import main
 
-
-def test_demo_writes_report_and_figures(tmp_path, capsys):
-    assert main(["demo", "--output", str(tmp_path), "--samples", "1500", "--seed", "3"]) == 0
-    report = json.loads((tmp_path / "report.json").read_text())
+def test_demo_writes_report_and_figures(main_job):
+    assert main_job.status == 0
+    report, output = main_job.report, main_job.output
     identification = report["steps"]["identification"]
     assert report["n_samples"] == 1500
+    assert report["quick"] is True and report["failed_steps"] == []
     # The identified θ̂ is within a few standard deviations of the Landau θ0.
     theta = np.array(identification["theta"])
     theta0 = np.array(report["steps"]["experiment"]["plant"]["theta0"])
@@ -43,5 +45,10 @@ def test_demo_writes_report_and_figures(tmp_path, capsys):
         assert run["measured_cost"] == pytest.approx(run["total_cost"], rel=0.2)
     for step in report["steps"].values():
         for name in step["files"]:
-            assert (tmp_path / name).stat().st_size > 1000
-    assert "report and figures written" in capsys.readouterr().out
+            assert (output / name).stat().st_size > 1000
+    assert "report and figures written" in main_job.out
+    # One progress line per step, in run order, and every step's summary printed.
+    steps = list(report["steps"])
+    for index, name in enumerate(steps, start=1):
+        assert f"[{index}/{len(steps)}] {name}: " in main_job.err
+        assert f"  {name}: {report['steps'][name]['summary']}" in main_job.out

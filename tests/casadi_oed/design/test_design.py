@@ -328,6 +328,11 @@ def test_solver_failure_raises_solver_error_with_its_status(monkeypatch):
 
 @pytest.mark.slow
 def test_monte_carlo_validation_on_the_identified_ellipsoid():
+    """The default design validates on U(θ̂) in at least α − 3 s.e. of the runs.
+
+    Run count: the threshold is α − 3 binomial standard errors of the run count
+    (0.95 − 0.046 at 200 runs), lower for fewer runs, so the 200 runs are kept.
+    """
     # The *default* design (radius factor 2) validates on the
     # identified ellipsoid U(θ̂) whenever it contains θ0. Closed loop with C_id = 0.5;
     # design for |T| ≤ 1.05 |T(θ0)|. Pass fraction must be ≥ α − 3 binomial standard

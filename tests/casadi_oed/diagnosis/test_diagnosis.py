@@ -91,6 +91,12 @@ def test_decision_reliability_sampling_is_above_its_guaranteed_bound():
 @pytest.mark.parametrize("name", CASES)
 @pytest.mark.parametrize("change", ["plant_change", "disturbance_change"])
 def test_monte_carlo_rates_meet_alpha_and_the_asymptotic_prediction(name, change):
+    """Monte Carlo rates of (8.4)/(8.5) against α and the asymptotic prediction.
+
+    Run count: both bounds are 3 binomial standard errors of the N_RUNS-run rate
+    (3·√(0.9·0.1/200) = 0.064 around α), so they widen as the count falls: a
+    smaller count would loosen them, and N_RUNS = 200 is kept.
+    """
     case = CASES[name]()
     admissible = _admissible(case)
     plant = getattr(case, change)

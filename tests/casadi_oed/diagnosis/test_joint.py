@@ -109,6 +109,11 @@ def test_joint_design_information_matches_6_6_and_meets_alpha(problem):
 
 @pytest.mark.slow
 def test_designed_r_det_detects_the_true_change_by_monte_carlo(problem):
+    """The designed r_det's detection and false-alarm rates on the true systems.
+
+    Run count: the bounds are α ∓ 3 binomial standard errors of the N_RUNS-run rate
+    (0.064 at 200), widening as the count falls, so N_RUNS = 200 is kept.
+    """
     p = problem
     bound = 3 * np.sqrt(ALPHA * (1 - ALPHA) / N_RUNS)
 

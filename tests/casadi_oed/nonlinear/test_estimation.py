@@ -147,6 +147,14 @@ def whitened_covariance_eigenvalues(errors, covariance):
 
 @pytest.mark.slow
 def test_monte_carlo_covariance_and_coverage_match_the_information():
+    """Monte Carlo covariance, coverage and bias against the Cramér–Rao information.
+
+    Run count: the eigenvalue check (15 %) at 3 standard errors of a variance,
+    3·√(2/n) ≤ 0.15, needs n ≥ 800; the coverage and bias bounds are 3 standard
+    errors of the n-run mean (binomial √(0.95·0.05/n), √(P_ii/n)), so they widen as
+    n falls — fixed at their n = 1000 widths they would be 2.7 standard errors at
+    n = 800. The 1000 runs are what the coverage and bias bounds need and are kept.
+    """
     runs = 1000
     model = decay()
     experiment = BatchExperiment(HOLD, TIMES, noise_variance=0.05**2)

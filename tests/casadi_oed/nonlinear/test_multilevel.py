@@ -105,6 +105,16 @@ def test_bad_arguments_are_named():
 
 @pytest.mark.slow
 def test_monte_carlo_covariance_of_multilevel_design_is_smaller_than_random(design):
+    """The designed profile's Monte Carlo covariance is smaller than a random profile's.
+
+    Run count: the log-det threshold 3·√(6/n) rises as n falls (0.60 at n = 150);
+    the measured reduction is log 5.0 = 1.61 (seed 7), 8 of its standard errors.
+    The trace comparison has no margin of its own: the standard error of log tr
+    of an n-run covariance is √(2 tr(Σ²)/n)/tr Σ ≤ √(2/n), so that of the difference
+    of two is at most √(4/n) — 0.16 at n = 150, against the measured log ratio
+    log 1.50 = 0.41 (2.5 of them; 2 of them at n = 100). The trace comparison is
+    what needs the 150 runs, which are kept.
+    """
     holds, runs = 16, 150
     model = hammerstein()
     times = np.arange(0.25, holds + 1e-9, 0.25)
