@@ -37,11 +37,12 @@ run; information ⪰ R and |u| ≤ 1.5, by construction (the MPC's information a
 input constraints; the stealth r's rehearsed margin and its clipping to the slack).
 
 ``casadi-oed demo --quick`` (:attr:`casadi_oed.demo.DemoRun.quick`) runs the step
-over N = :data:`QUICK_MPC_LENGTH` = 2000 samples, which halves the time of the
-closed-loop runs: the design then asks twice the excitation power, which
-|u| ≤ 1.5 still lets through (the stealth r is scaled about 3× and clipped on
-about 70 % of the steps to carry R; the MPC-produced excitation meets R with
-|u| at the bound), and every criterion still holds.
+over N = :data:`QUICK_MPC_LENGTH` = 3000 samples, a quarter less of every
+closed-loop run: the design then asks 4/3 of the excitation power, which
+|u| ≤ 1.5 still lets through (at seed 3 the stealth r is scaled 1.54× and clipped
+on 39 % of the steps to carry R; the MPC-produced excitation meets R with |u| at
+the bound), and every criterion still holds. At N = 2000 it no longer does for
+every seed: at seed 3 even 4× the stealth r misses R.
 
 The step registers itself with ``casadi-oed demo`` through the entry-point
 group ``casadi_oed.demo_steps`` (``pyproject.toml``): ``mpc`` imports
@@ -102,9 +103,9 @@ __all__ = [
 #: which validates on the identified U with probability α) asks 4× the information of the
 #: (7.5) radius; 4× the samples carry it at the same excitation power under |u| ≤ 1.5.
 MPC_LENGTH = 4000
-#: N of ``casadi-oed demo --quick``: the shortest round window the criteria hold on
-#: with room (1000 samples leave too little slack under |u| ≤ 1.5 for the stealth r).
-QUICK_MPC_LENGTH = 2000
+#: N of ``casadi-oed demo --quick``: a shorter window on which the criteria still hold
+#: with room (at 2000 samples |u| ≤ 1.5 leaves too little slack for the stealth r at seed 3).
+QUICK_MPC_LENGTH = 3000
 #: MPC: prediction 20 samples (1 s), 10 free moves, Δu weight 0.1, |u| ≤ 1.5.
 PREDICTION_HORIZON, CONTROL_HORIZON, RATE_WEIGHT, INPUT_BOUND = 20, 10, 0.1, 1.5
 STEALTH_LAGS = 20

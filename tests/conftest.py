@@ -20,7 +20,7 @@ def main_job(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
 
     The whole chain runs once per session (the demo, CLI and ``mpc`` step tests
     read its report, files and printed output) at the reduced size of ``--quick``
-    (the ``mpc`` window N = 2000, see :mod:`mpc.demo`) and N = 1500 identification
+    (the ``mpc`` window N = 3000, see :mod:`mpc.demo`) and N = 1500 identification
     samples.
 
     Returns

@@ -51,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--quick",
         action="store_true",
-        help="reduced sizes for a fast check of the whole chain (mpc window N = 2000)",
+        help="reduced sizes for a fast check of the whole chain (mpc window N = 3000)",
     )
     demo.add_argument("--list", action="store_true", help="list the demo steps and exit")
     demo.add_argument(

@@ -91,7 +91,7 @@ def run_demo(
         Called with a line of text before each step (the CLI prints it).
     quick : bool
         Reduced sizes for a fast check (:attr:`DemoRun.quick`; ``--quick`` of the
-        CLI): the ``mpc`` step identifies over N = 2000 samples instead of 4000.
+        CLI): the ``mpc`` step identifies over N = 3000 samples instead of 4000.
         The report records it under ``"quick"``.
 
     Returns

@@ -2,17 +2,18 @@
 
 The step is checked in the run of the ``main_job`` fixture (``tests/conftest.py``:
 ``--samples 1500 --seed 3 --quick``), at the quick window N = QUICK_MPC_LENGTH =
-2000 instead of MPC_LENGTH = 4000. What the shorter window keeps: the design asks
-the same information R of half the samples, so twice the excitation power per
-sample, and |u| ≤ 1.5 is what limits it. At N = 2000 that bound still binds for
+3000 instead of MPC_LENGTH = 4000. What the shorter window keeps: the design asks
+the same information R of fewer samples, so 4/3 of the excitation power per
+sample, and |u| ≤ 1.5 is what limits it. At N = 3000 that bound still binds for
 both excitations — the stealth r must be scaled up (its unscaled rehearsal misses
-R, the scale is > 1) and is clipped on many steps, and the MPC-produced excitation
-reaches |u| = 1.5 — so each criterion still depends on the feature it checks: without
-the slack fit the stealth margin is the negative unscaled one, without the clipping
-|u| exceeds 1.5, and without the information constraint the margin is that of the
-unexcited loop, which is asserted negative (far below R). At N = 1000 the slack is
-too small for the stealth r at all (the fit raises), so 2000 is the shortest round
-window on which the step's criteria hold.
+R: margin −0.24, scale 1.54) and is clipped on 1171 steps, and the MPC-produced
+excitation reaches |u| = 1.5 — so each criterion still depends on the feature it
+checks: without the slack fit the stealth margin is the negative unscaled one,
+without the clipping |u| exceeds 1.5, and without the information constraint the
+margin is that of the unexcited loop, asserted negative (−0.97). The validation
+criteria keep their margin (J_WC/γ = 0.944 and 0.943). At N = 2000 the slack is too
+small for the stealth r at this seed (even 4× r misses R, the fit raises), so 3000
+is the shorter window the step's criteria hold on.
 """
 
 import numpy as np
@@ -119,4 +120,4 @@ def test_the_step_runs_over_mpc_length_unless_quick(tmp_path, monkeypatch):
     for quick in (False, True):
         with pytest.raises(_Stop):
             mpc_step(DemoRun(tmp_path, 0, 2000, None, estimate=estimate, quick=quick))
-    assert windows == [MPC_LENGTH, QUICK_MPC_LENGTH] == [4000, 2000]
+    assert windows == [MPC_LENGTH, QUICK_MPC_LENGTH] == [4000, 3000]
