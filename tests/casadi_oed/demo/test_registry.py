@@ -132,3 +132,12 @@ def test_step_generators_depend_on_the_seed_and_the_name_only(tmp_path):
         first.step_rng("inkjet").random()
         != DemoRun(tmp_path, 8, 200, None).step_rng("inkjet").random()
     )
+
+
+def test_quick_is_a_flag_and_defaults_to_the_full_sizes(tmp_path):
+    from casadi_oed.demo import run_demo
+
+    with pytest.raises(InputTypeError, match="quick must be True or False, got str 'no'"):
+        run_demo(tmp_path, quick="no")
+    assert not (tmp_path / "report.json").exists()
+    assert DemoRun(tmp_path, 0, 200, None).quick is False
