@@ -245,8 +245,8 @@ def test_stealth_information_formula_matches_the_monte_carlo_covariance():
     Run count: the 15 % Frobenius bound is to be at least 3 sampling standard
     deviations, √((‖P‖²_F + (tr P)²)/n)/‖P‖_F ≤ 0.05 (asserted as ``sampling``).
     For this P, (‖P‖²_F + (tr P)²)/‖P‖²_F = 2.24, so n ≥ 2.24/0.05² = 896; 920 runs
-    give 0.0493 (measured error 0.023). The saturated fraction (> 0.2, measured 0.56) is a mean over
-    all samples and needs no more.
+    give 0.0493 (measured error 0.023). The saturated fraction (> 0.2, measured
+    0.56) is a mean over all samples and needs no more.
     """
     hessian = np.array([[3.4468, -2.4934], [-2.4934, 6.3054]])
     constraint = oed.ApplicationConstraint.moose2(hessian, 20.0, 0.95)
