@@ -65,6 +65,13 @@ def test_minimum_variance_control_gives_index_one_and_the_closed_form_variance()
 
 @pytest.mark.parametrize("gain", [0.3, 0.8])
 def test_harris_index_interval_covers_the_closed_form_at_its_level(gain):
+    """Harris index: Monte Carlo mean and interval coverage against the closed form.
+
+    Run count: the mean bound is 3 standard errors of the N_RUNS-run mean plus the
+    fixed bias allowance, and the coverage bound 3 binomial standard errors
+    (3·√(0.95·0.05/200) = 0.046); both widen as the count falls, so N_RUNS = 200
+    is kept.
+    """
     plant, controller = _plant(), gain
     exact, _ = _closed_form(gain)
     assert 0.2 < exact < 0.95
@@ -87,6 +94,12 @@ def test_harris_index_interval_covers_the_closed_form_at_its_level(gain):
 
 
 def test_variance_monitoring_interval_and_alarm():
+    """Variance interval coverage and the alarm rate at the requirement, by Monte Carlo.
+
+    Run count: both bounds are 3 binomial standard errors of the N_RUNS-run rate
+    (0.046 for the coverage, 0.033 for the alarm rate at 200 runs), widening as
+    the count falls, so N_RUNS = 200 is kept.
+    """
     plant, controller = _plant(), 0.8
     _, variance = _closed_form(0.8)
     children = np.random.SeedSequence(8).spawn(N_RUNS)
