@@ -70,6 +70,11 @@ def _parsers() -> tuple[argparse.ArgumentParser, argparse.ArgumentParser]:
         default=None,
         help="comma-separated steps to run (default all; required steps are added)",
     )
+    demo.add_argument(
+        "--quick",
+        action="store_true",
+        help="reduced sizes for a fast check of the whole chain (mpc window N = 3000)",
+    )
     demo.add_argument("--list", action="store_true", help="list the demo steps and exit")
     demo.add_argument(
         "--quiet", action="store_true", help="no progress lines on stderr (the summary stays)"
@@ -166,6 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=arguments.seed,
             steps=arguments.steps,
             progress=None if arguments.quiet else _progress,
+            quick=arguments.quick,
         )
     except KeyboardInterrupt:
         print("casadi-oed demo: interrupted; the steps that finished left their figures in "
