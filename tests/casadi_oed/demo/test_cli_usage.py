@@ -28,8 +28,12 @@ REPOSITORY = Path(__file__).resolve().parents[3]
 def _recorder(calls: list[dict[str, Any]]) -> Callable[..., dict[str, Any]]:
     """Stands in for ``run_demo``: records the call and does what it does before a step."""
 
-    def run_demo(output: Any, *, n_samples: int, seed: int, steps: Any, progress: Any) -> dict:
-        calls.append({"output": output, "n_samples": n_samples, "seed": seed, "steps": steps})
+    def run_demo(
+        output: Any, *, n_samples: int, seed: int, steps: Any, progress: Any, quick: bool = False
+    ) -> dict:
+        calls.append(
+            {"output": output, "n_samples": n_samples, "seed": seed, "steps": steps, "quick": quick}
+        )
         registry._plan(registry.available_steps(), steps)
         Path(output).mkdir(parents=True, exist_ok=True)
         np.random.default_rng(seed)
@@ -125,7 +129,7 @@ def test_valid_flags_reach_the_demo_and_leave_no_probe_file(cli):
     assert result.status == 0, result.err
     (call,) = result.calls
     assert call["steps"] == ["identification"] and call["seed"] == 0
-    assert call["n_samples"] == 100
+    assert call["n_samples"] == 100 and call["quick"] is False
     assert list((cli.folder / "out").iterdir()) == []
 
 
