@@ -39,3 +39,14 @@ def main_job(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
     return SimpleNamespace(
         status=status, output=output, report=report, out=out.getvalue(), err=err.getvalue()
     )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Keep the tests that read the shared main job on one pytest-xdist worker.
+
+    With ``--dist loadgroup`` a group runs on a single worker, so the session
+    fixture (the whole demo) runs once, not once per worker.
+    """
+    for item in items:
+        if "main_job" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("main_job"))
