@@ -193,19 +193,29 @@ class RobustPerformanceConstraint(DesignConstraint):
         self.slots.active = forms.shape[0]
 
     def _ratio_function(self, context: Any, information: np.ndarray) -> Any:
-        """ω ↦ J_WC(ω)/γ(ω) for the ellipsoid of ``information``."""
-        from ..robustness.worst_case import worst_case_performance
+        """ω ↦ J_WC(ω)/γ(ω) for the ellipsoid of ``information``.
+
+        The region, its checks and γ's description are prepared once: the check
+        and its peak searches evaluate the same ellipsoid many times.
+        """
+        from ..robustness.worst_case import WorstCaseFunction
 
         ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
+        worst_case = WorstCaseFunction(
+            UncertaintyRegion(ellipsoid, context.structure), self.controller, self.measure
+        )
+        bound = self._bound()
+        reference: list[np.ndarray] = []  # J(θ_init) on γ's own grid, computed once
+
+        def nominal(at: np.ndarray) -> np.ndarray:
+            if at is not bound.omega:
+                return self.nominal(context, at)
+            if not reference:
+                reference.append(self.nominal(context, at))
+            return reference[0]
 
         def ratio_at(grid: np.ndarray) -> np.ndarray:
-            result = worst_case_performance(
-                UncertaintyRegion(ellipsoid, context.structure),
-                self.controller,
-                grid,
-                measure=self.measure,
-            )
-            return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
+            return worst_case(grid).value / bound.on(grid, nominal)
 
         return ratio_at
 

@@ -22,6 +22,7 @@ from .stability import (
 from .taylor import TaylorWorstCase, taylor_worst_case
 from .worst_case import (
     ValidationReport,
+    WorstCaseFunction,
     WorstCasePerformance,
     measure_ratio,
     validate_controller,
@@ -40,5 +41,6 @@ __all__ = [
     "parametric_closed_loop_polynomial",
     "taylor_worst_case",
     "validate_controller",
+    "WorstCaseFunction",
     "worst_case_performance",
 ]

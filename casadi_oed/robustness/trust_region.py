@@ -72,12 +72,15 @@ def maximize_quadratic_on_ball(
     size = np.where(size > 0, size, 1.0)
     s_min = np.maximum(-top, 0.0)
 
+    zero_q = q_hat == 0.0
+
     def secular(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         denominator = gap + s[..., None]
         with np.errstate(divide="ignore", invalid="ignore"):
-            x_hat = np.where(q_hat == 0.0, 0.0, q_hat / denominator)
-            slope = np.where(q_hat == 0.0, 0.0, x_hat**2 / denominator)
-        return x_hat, np.sum(x_hat**2, axis=-1), np.sum(slope, axis=-1)
+            x_hat = np.where(zero_q, 0.0, q_hat / denominator)
+            square = x_hat**2
+            slope = np.where(zero_q, 0.0, square / denominator)
+        return x_hat, square.sum(axis=-1), slope.sum(axis=-1)
 
     # Start left of the root: ψ(s) ≥ q̂_i²/(gap_i + s)² ≥ 1 for s ≤ |q̂_i| − gap_i.
     shape = top.shape
@@ -86,21 +89,24 @@ def maximize_quadratic_on_ball(
     boundary = psi_min >= 1.0  # otherwise interior (λ = 0) or the hard case at s = 0
     # Newton on the problems still moving only (flattened batch, compressed each step).
     flat_gap, flat_q = gap.reshape(-1, gap.shape[-1]), q_hat.reshape(-1, gap.shape[-1])
+    flat_zero = zero_q.reshape(-1, gap.shape[-1])
     active = np.flatnonzero(boundary.reshape(-1))
-    for _ in range(_NEWTON_STEPS):
-        if active.size == 0:
-            break
-        denominator = flat_gap[active] + s[active, None]
-        q_active = flat_q[active]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_part = np.where(q_active == 0.0, 0.0, q_active / denominator)
-            psi = np.sum(x_part**2, axis=-1)
-            slope = np.sum(np.where(q_active == 0.0, 0.0, x_part**2 / denominator), axis=-1)
+    resolution = 4 * np.finfo(float).eps
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(_NEWTON_STEPS):
+            if active.size == 0:
+                break
+            denominator = flat_gap[active] + s[active, None]
+            zero_active = flat_zero[active]
+            x_part = np.where(zero_active, 0.0, flat_q[active] / denominator)
+            square = x_part**2
+            psi = square.sum(axis=-1)
+            slope = np.where(zero_active, 0.0, square / denominator).sum(axis=-1)
             # h(s) = ψ^{-1/2} − 1, h'(s) = ψ^{-3/2} Σ q̂²/(gap + s)³ = ψ^{-3/2} slope.
             step = psi * (np.sqrt(psi) - 1.0) / slope
-        moving = (psi > 1.0) & np.isfinite(step) & (step > 4 * np.finfo(float).eps * s[active])
-        active = active[moving]
-        s[active] += step[moving]
+            moving = (psi > 1.0) & np.isfinite(step) & (step > resolution * s[active])
+            active = active[moving]
+            s[active] += step[moving]
     s = s.reshape(shape)
     s = np.where(boundary, s, s_min)
     x_hat, psi, _ = secular(s)

@@ -50,6 +50,7 @@ from .trust_region import maximize_quadratic_on_ball, maximize_ratio_on_ball
 
 __all__ = [
     "ValidationReport",
+    "WorstCaseFunction",
     "WorstCasePerformance",
     "measure_ratio",
     "validate_controller",
@@ -116,6 +117,37 @@ class WorstCasePerformance:
         }
 
 
+def _checked_measure(measure: Measure | None) -> Measure:
+    measure = FourBlock() if measure is None else measure
+    if not isinstance(measure, Measure):
+        raise InputTypeError(
+            f"measure must be a casadi_oed Measure (FourBlock, Sensitivity, ...), got "
+            f"{type(measure).__name__}"
+        )
+    return measure
+
+
+def _checked_omega(omega: Any) -> np.ndarray:
+    omega = as_float_array(np.atleast_1d(omega), "omega")
+    if np.any(omega < 0) or np.any(omega > np.pi):
+        raise InputError(
+            f"omega must lie in [0, π] rad/sample, got range [{omega.min()}, {omega.max()}]"
+        )
+    return omega
+
+
+def _ratio_on(
+    structure: PolynomialStructure,
+    center: np.ndarray,
+    controller: Any,
+    omega: np.ndarray,
+    measure: Measure,
+) -> QuadraticRatio:
+    fraction = structure.plant_fraction(omega)
+    nominal = (fraction[0] @ center) / (1.0 + fraction[1] @ center)
+    return measure.ratio(omega, controller_response(controller, omega), fraction, nominal)
+
+
 def measure_ratio(
     region: UncertaintyRegion,
     controller: Any,
@@ -128,20 +160,87 @@ def measure_ratio(
     stability check); used by it and by the experiment-design constraint (7.6).
     """
     U, structure = check_region(region, controller)
-    measure = FourBlock() if measure is None else measure
-    if not isinstance(measure, Measure):
-        raise InputTypeError(
-            f"measure must be a casadi_oed Measure (FourBlock, Sensitivity, ...), got "
-            f"{type(measure).__name__}"
+    measure = _checked_measure(measure)
+    omega = _checked_omega(omega)
+    return _ratio_on(structure, U.center, controller, omega, measure)
+
+
+class WorstCaseFunction:
+    """ω ↦ J_WC(ω) (6.13) over one region, for one controller and measure (SISO).
+
+    :func:`worst_case_performance` as a function of the frequencies only: the
+    inputs, the nominal stability of the loop and the whitening of U are checked
+    and computed once, so that evaluating it many times on a few frequencies
+    (a peak search) costs only the per-frequency work; the values are those of
+    :func:`worst_case_performance` on the same frequencies, to the last digit.
+    Each frequency is solved on its own (the batched iterations drop converged
+    frequencies), so a value depends on which other frequencies share the call
+    only through the rounding of the batched linear algebra (relative 1e-15).
+
+    Parameters
+    ----------
+    region, controller, measure, method
+        As for :func:`worst_case_performance`.
+
+    Raises
+    ------
+    UnstableModelError
+        If C does not stabilise G(θ̂).
+    """
+
+    def __init__(
+        self,
+        region: UncertaintyRegion,
+        controller: Any,
+        measure: Measure | None = None,
+        method: str = "exact",
+    ) -> None:
+        if method not in _METHODS:
+            raise InputError(f"method must be one of {_METHODS}, got {method!r}")
+        self.ellipsoid, self.structure = check_region(region, controller)
+        self.measure = _checked_measure(measure)
+        self.controller, self.method = controller, method
+        check_nominal_stability(self.structure, controller, self.ellipsoid.center)
+        self._whitening = self.ellipsoid.whitening()
+
+    def __call__(self, omega: Any) -> WorstCasePerformance:
+        """J_WC on ``omega`` (array_like, shape (n,), in [0, π] rad/sample)."""
+        U, measure = self.ellipsoid, self.measure
+        ratio = _ratio_on(self.structure, U.center, self.controller, _checked_omega(omega), measure)
+        whitening = self._whitening
+        nominal = ratio.evaluate(U.center)
+        white = ratio.congruence(whitening.transform)
+        scale = np.linalg.norm(white.denominator, axis=1)
+        if np.any(scale == 0.0):
+            raise InputError(
+                f"the measure {type(measure).__name__} is undefined (zero denominator for every "
+                f"θ) at omega = {ratio.omega[scale == 0.0][0]}"
+            )
+        white = QuadraticRatio(
+            white.omega, white.numerator / scale[:, None, None], white.denominator / scale[:, None]
         )
-    omega = as_float_array(np.atleast_1d(omega), "omega")
-    if np.any(omega < 0) or np.any(omega > np.pi):
-        raise InputError(
-            f"omega must lie in [0, π] rad/sample, got range [{omega.min()}, {omega.max()}]"
+        system = two_equations(white.denominator)
+        rho2, x_root, _ = min_norm_root(white.denominator, system)
+        unbounded = rho2 <= 1.0
+        value = np.full(ratio.omega.size, np.inf)
+        upper = np.full(ratio.omega.size, np.inf)
+        x = np.where(unbounded[:, None], x_root, 0.0)
+        bounded = np.flatnonzero(~unbounded)
+        if bounded.size:
+            part = QuadraticRatio(
+                white.omega[bounded], white.numerator[bounded], white.denominator[bounded]
+            )
+            if self.method == "exact":
+                floor = _denominator_floor(tuple(piece[bounded] for piece in system))
+                zeta, x_part, zeta_upper = _exact_worst_case(part, floor)
+            else:
+                zeta, x_part, zeta_upper = _lmi_worst_case(part)
+            value[bounded] = np.sqrt(zeta)
+            upper[bounded] = np.sqrt(zeta_upper)
+            x[bounded] = x_part
+        return WorstCasePerformance(
+            ratio.omega, value, whitening.theta(x), nominal, self.method, measure, upper
         )
-    fraction = structure.plant_fraction(omega)
-    nominal = (fraction[0] @ U.center) / (1.0 + fraction[1] @ U.center)
-    return measure.ratio(omega, controller_response(controller, omega), fraction, nominal)
 
 
 def worst_case_performance(
@@ -156,6 +255,8 @@ def worst_case_performance(
     J(θ)² is a ratio of quadratic forms in θ̃ = [θ; 1] (:mod:`casadi_oed.measures`),
     so the constraint J² < ζ on U (6.16) is, by the S-lemma, *equivalent* to the
     LMI (6.17) ∃ τ ≥ 0 : A(ζ) − τ B ⪯ 0 and J_WC = sqrt(ζ_opt) of (6.15).
+    Evaluated many times for one region (a peak search), :class:`WorstCaseFunction`
+    gives the same values without repeating the checks.
 
     Parameters
     ----------
@@ -190,44 +291,11 @@ def worst_case_performance(
     """
     if method not in _METHODS:
         raise InputError(f"method must be one of {_METHODS}, got {method!r}")
-    measure = FourBlock() if measure is None else measure
-    ratio = measure_ratio(region, controller, omega, measure)
-    U, structure = region.ellipsoid, region.structure
-    check_nominal_stability(structure, controller, U.center)
-    whitening = U.whitening()
-    nominal = ratio.evaluate(U.center)
-    white = ratio.congruence(whitening.transform)
-    scale = np.linalg.norm(white.denominator, axis=1)
-    if np.any(scale == 0.0):
-        raise InputError(
-            f"the measure {type(measure).__name__} is undefined (zero denominator for every "
-            f"θ) at omega = {ratio.omega[scale == 0.0][0]}"
-        )
-    white = QuadraticRatio(
-        white.omega, white.numerator / scale[:, None, None], white.denominator / scale[:, None]
-    )
-    system = two_equations(white.denominator)
-    rho2, x_root, _ = min_norm_root(white.denominator, system)
-    unbounded = rho2 <= 1.0
-    value = np.full(ratio.omega.size, np.inf)
-    upper = np.full(ratio.omega.size, np.inf)
-    x = np.where(unbounded[:, None], x_root, 0.0)
-    bounded = np.flatnonzero(~unbounded)
-    if bounded.size:
-        part = QuadraticRatio(
-            white.omega[bounded], white.numerator[bounded], white.denominator[bounded]
-        )
-        if method == "exact":
-            floor = _denominator_floor(tuple(piece[bounded] for piece in system))
-            zeta, x_part, zeta_upper = _exact_worst_case(part, floor)
-        else:
-            zeta, x_part, zeta_upper = _lmi_worst_case(part)
-        value[bounded] = np.sqrt(zeta)
-        upper[bounded] = np.sqrt(zeta_upper)
-        x[bounded] = x_part
-    return WorstCasePerformance(
-        ratio.omega, value, whitening.theta(x), nominal, method, measure, upper
-    )
+    # The input errors in the order of measure_ratio, before the stability check.
+    check_region(region, controller)
+    _checked_measure(measure)
+    _checked_omega(omega)
+    return WorstCaseFunction(region, controller, measure, method)(omega)
 
 
 def _exact_worst_case(
