@@ -33,6 +33,7 @@ __all__ = [
     "RobustStability",
     "TaylorWorstCase",
     "ValidationReport",
+    "WorstCaseFunction",
     "WorstCasePerformance",
     "ellipsoid_form",
     "is_robustly_stable",
@@ -41,6 +42,5 @@ __all__ = [
     "parametric_closed_loop_polynomial",
     "taylor_worst_case",
     "validate_controller",
-    "WorstCaseFunction",
     "worst_case_performance",
 ]
