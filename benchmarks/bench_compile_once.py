@@ -57,14 +57,16 @@ import statistics
 import tempfile
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
-from casadi_oed import Experiment, MASpectrum
+from casadi_oed import Experiment, MASpectrum, WhiteSpectrum
 from casadi_oed.demo import validation_design as step
 from casadi_oed.demo.registry import available_steps
 from casadi_oed.demo.run import DemoRun
@@ -73,6 +75,8 @@ from casadi_oed.design.context import DesignContext, SolverState, prepared_terms
 from casadi_oed.design.duration import cost_versus_duration, costless_duration
 from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem, _representatives
 from casadi_oed.errors import InfeasibleDesignError, SolverError
+from casadi_oed.robustness import worst_case_performance
+from casadi_oed.uncertainty import Ellipsoid, UncertaintyRegion
 
 LENGTHS = [125, 250, 500, 1000, 2000, 4000]
 
@@ -197,6 +201,36 @@ def straightforward(experiment: Any, constraint: Any, spectrum: Any, cost: Any) 
 
 
 # -- timing -------------------------------------------------------------------------------
+
+
+def per_call_ratio_function(self: Any, context: Any, information: np.ndarray) -> Any:
+    """The check's ω ↦ J_WC(ω)/γ(ω) as the library computed it before it prepared the
+    region once: every evaluation (each step of a peak search) builds the region and
+    calls ``worst_case_performance``, which checks the inputs, the nominal stability
+    and whitens U again."""
+    ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
+
+    def ratio_at(grid: np.ndarray) -> np.ndarray:
+        result = worst_case_performance(
+            UncertaintyRegion(ellipsoid, context.structure),
+            self.controller,
+            grid,
+            measure=self.measure,
+        )
+        return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
+
+    return ratio_at
+
+
+@contextmanager
+def per_call_checks() -> Iterator[None]:
+    """The robust-performance check with :func:`per_call_ratio_function` inside."""
+    library = RobustPerformanceConstraint._ratio_function
+    RobustPerformanceConstraint._ratio_function = per_call_ratio_function
+    try:
+        yield
+    finally:
+        RobustPerformanceConstraint._ratio_function = library
 
 
 def cpu(function: Callable[[], Any]) -> tuple[float, Any]:
@@ -327,28 +361,85 @@ def part_step(run: DemoRun, rounds: int) -> None:
         {
             "before: rebuilt every solve": lambda: design_step(_rebuilt_design_step_functions()),
             "after: compiled once": lambda: design_step(library),
+            "compiled once, checks per call": lambda: per_call(lambda: design_step(library)),
         },
         rounds,
     )
     report(results, "before: rebuilt every solve")
-    before, now = (results[name][0][1] for name in results)
+    report(
+        {
+            name: results[name]
+            for name in ("compiled once, checks per call", "after: compiled once")
+        },
+        "compiled once, checks per call",
+    )
+    before, now, checks = (results[name][0][1] for name in results)
+    print(f"  the same report with the checks per call: {repr(checks) == repr(now)}")
     print(f"  white needs N = {now['white_noise_length_to_match']} (before: "
           f"{before['white_noise_length_to_match']}); shaped cost {now['shaped']['cost']!r} "
           f"(before: {before['shaped']['cost']!r})")  # fmt: skip
 
 
+def per_call(function: Callable[[], Any]) -> Any:
+    """``function()`` with the per-call robust-performance check."""
+    with per_call_checks():
+        return function()
+
+
+def part_checks(experiment: Any, constraints: list[Any], rounds: int) -> None:
+    """4. the a-posteriori checks of the design step's designs, prepared against per call."""
+    print("\n4. the dense checks and peak searches of the design step (replayed)")
+    recorded: list[tuple[Any, Any, Any, np.ndarray]] = []
+    library = RobustPerformanceConstraint.check
+
+    def record(self: Any, context: Any, information: np.ndarray) -> Any:
+        facts = SimpleNamespace(theta=context.theta.copy(), structure=context.structure)
+        recorded.append((self, facts, information.copy(), library(self, facts, information)))
+        return recorded[-1][3]
+
+    RobustPerformanceConstraint.check = record
+    try:
+        for spectrum in (MASpectrum(step.SHAPED_LAGS), WhiteSpectrum()):
+            CompiledDesign.forget()
+            least_costly_design(experiment, constraints, spectrum, step.DESIGN_COST)
+    finally:
+        RobustPerformanceConstraint.check = library
+
+    def replay() -> list[Any]:
+        return [c.check(facts, info) for c, facts, info, _ in recorded]
+
+    results = interleaved(
+        {"before: per call": lambda: per_call(replay), "after: region prepared once": replay},
+        rounds,
+    )
+    report(results, "before: per call")
+    same = all(
+        repr(a) == repr(b) == repr(r[3])
+        for a, b, r in zip(results["before: per call"][0][1], replay(), recorded, strict=True)
+    )
+    print(f"  {len(recorded)} checks (both designs, every refinement round); identical: {same}")
+
+
 def main() -> None:
-    """Run the three comparisons (see the module docstring)."""
+    """Run the four comparisons (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help="parts 1 and 2, 2 rounds")
-    parser.add_argument("--rounds", type=int, default=2, help="rounds of parts 2 and 3")
+    parser.add_argument("--quick", action="store_true", help="parts 1, 2 and 4, 2 rounds")
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of parts 2, 3 and 4")
+    parser.add_argument(
+        "--parts", type=int, nargs="+", default=[1, 2, 3, 4], help="which parts to run"
+    )
     arguments = parser.parse_args()
+    parts = set(arguments.parts) - ({3} if arguments.quick else set())
     with tempfile.TemporaryDirectory() as folder:
         run = _landau_run(Path(folder))
         experiment, constraints = _problem(run)
-        part_refined(experiment, constraints, 2 if arguments.quick else 3)
-        part_curve(experiment, constraints, arguments.rounds)
-        if not arguments.quick:
+        if 1 in parts:
+            part_refined(experiment, constraints, 2 if arguments.quick else 3)
+        if 2 in parts:
+            part_curve(experiment, constraints, arguments.rounds)
+        if 4 in parts:
+            part_checks(experiment, constraints, arguments.rounds + 1)
+        if 3 in parts:
             part_step(run, arguments.rounds)
 
 
