@@ -374,7 +374,8 @@ def part_step(run: DemoRun, rounds: int) -> None:
         "compiled once, checks per call",
     )
     before, now, checks = (results[name][0][1] for name in results)
-    print(f"  the same report with the checks per call: {repr(checks) == repr(now)}")
+    print(f"  checks per call: white needs N = {checks['white_noise_length_to_match']}, shaped "
+          f"cost {checks['shaped']['cost']!r}")  # fmt: skip
     print(f"  white needs N = {now['white_noise_length_to_match']} (before: "
           f"{before['white_noise_length_to_match']}); shaped cost {now['shaped']['cost']!r} "
           f"(before: {before['shaped']['cost']!r})")  # fmt: skip
