@@ -34,7 +34,7 @@ import numpy as np
 from ..checks import as_float_array
 from ..errors import DimensionError, InputError, InputTypeError
 from ..measures import FourBlock, Measure, QuadraticRatio
-from ..polynomials import controller_response
+from ..polynomials import polynomial_on_circle, tf_to_polynomials
 from ..structures import PolynomialStructure
 from ..uncertainty import UncertaintyRegion
 from .stability import (
@@ -139,13 +139,16 @@ def _checked_omega(omega: Any) -> np.ndarray:
 def _ratio_on(
     structure: PolynomialStructure,
     center: np.ndarray,
-    controller: Any,
+    controller: tuple[np.ndarray, np.ndarray],
     omega: np.ndarray,
     measure: Measure,
 ) -> QuadraticRatio:
+    """The ratio on ``omega``; ``controller`` as its polynomials (``tf_to_polynomials``),
+    evaluated as :func:`~casadi_oed.polynomials.controller_response` does."""
     fraction = structure.plant_fraction(omega)
     nominal = (fraction[0] @ center) / (1.0 + fraction[1] @ center)
-    return measure.ratio(omega, controller_response(controller, omega), fraction, nominal)
+    response = tuple(polynomial_on_circle(part, omega) for part in controller)
+    return measure.ratio(omega, response, fraction, nominal)
 
 
 def measure_ratio(
@@ -162,7 +165,8 @@ def measure_ratio(
     U, structure = check_region(region, controller)
     measure = _checked_measure(measure)
     omega = _checked_omega(omega)
-    return _ratio_on(structure, U.center, controller, omega, measure)
+    polynomials = tf_to_polynomials(controller, "controller")
+    return _ratio_on(structure, U.center, polynomials, omega, measure)
 
 
 class WorstCaseFunction:
@@ -200,13 +204,15 @@ class WorstCaseFunction:
         self.ellipsoid, self.structure = check_region(region, controller)
         self.measure = _checked_measure(measure)
         self.controller, self.method = controller, method
+        self._controller = tf_to_polynomials(controller, "controller")
         check_nominal_stability(self.structure, controller, self.ellipsoid.center)
         self._whitening = self.ellipsoid.whitening()
 
     def __call__(self, omega: Any) -> WorstCasePerformance:
         """J_WC on ``omega`` (array_like, shape (n,), in [0, π] rad/sample)."""
         U, measure = self.ellipsoid, self.measure
-        ratio = _ratio_on(self.structure, U.center, self.controller, _checked_omega(omega), measure)
+        omega = _checked_omega(omega)
+        ratio = _ratio_on(self.structure, U.center, self._controller, omega, measure)
         whitening = self._whitening
         nominal = ratio.evaluate(U.center)
         white = ratio.congruence(whitening.transform)
