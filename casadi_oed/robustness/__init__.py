@@ -22,6 +22,7 @@ from .stability import (
 from .taylor import TaylorWorstCase, taylor_worst_case
 from .worst_case import (
     ValidationReport,
+    WorstCaseFunction,
     WorstCasePerformance,
     measure_ratio,
     validate_controller,
@@ -32,6 +33,7 @@ __all__ = [
     "RobustStability",
     "TaylorWorstCase",
     "ValidationReport",
+    "WorstCaseFunction",
     "WorstCasePerformance",
     "ellipsoid_form",
     "is_robustly_stable",
