@@ -37,6 +37,7 @@ from .settings import (
     MPCSolution,
     Pacing,
     PSDFormulation,
+    SolverMethod,
     SolverSettings,
 )
 from .simulation import ClosedLoopError, ClosedLoopSettings, leakage, simulate_closed_loop
@@ -70,6 +71,7 @@ __all__ = [
     "Reidentifier",
     "Simulator",
     "SlackFit",
+    "SolverMethod",
     "SolverSettings",
     "Stealth",
     "excitation_in_slack",

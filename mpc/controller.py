@@ -46,7 +46,8 @@ from casadi_oed.nonlinear import PredictionModel, as_model
 
 from .dimensions import shape_of
 from .information import InformationConstraint
-from .settings import MPCSettings, MPCSolution
+from .qp import QuadraticSolver, is_convex_qp
+from .settings import MPCSettings, MPCSolution, SolverMethod
 
 __all__ = ["MPC"]
 
@@ -137,18 +138,13 @@ class _Program:
             self.terms = terms
         x = ca.vertcat(*variables)
         g = ca.vertcat(*constraints) if constraints else ca.SX(0, 1)
-        quadratic = (
-            information is None
-            and bool(ca.is_quadratic(cost, x))
-            and (g.numel() == 0 or bool(ca.is_linear(g, x)))
-        )
+        quadratic = information is None and is_convex_qp(cost, g, x)
         self.quadratic = quadratic
-        self.solver = ca.nlpsol(
-            "mpc",
-            "ipopt",
-            {"x": x, "p": parameters, "f": cost, "g": g},
-            s.solver.options(quadratic),
-        )
+        problem = {"x": x, "p": parameters, "f": cost, "g": g}
+        if quadratic and s.solver.method is SolverMethod.AUTO:
+            self.solver = QuadraticSolver(problem, max_iterations=s.solver.max_iterations)
+        else:
+            self.solver = ca.nlpsol("mpc", "ipopt", problem, s.solver.options(quadratic))
         self.lbx, self.ubx = np.concatenate(lower), np.concatenate(upper)
         self.lbg = np.concatenate(g_low) if g_low else np.zeros(0)
         self.ubg = np.concatenate(g_up) if g_up else np.zeros(0)

@@ -24,8 +24,19 @@ __all__ = [
     "MPCSolution",
     "PSDFormulation",
     "Pacing",
+    "SolverMethod",
     "SolverSettings",
 ]
+
+
+class SolverMethod(enum.Enum):
+    """Which solver :class:`MPC` uses for its problem without the information constraint."""
+
+    #: A QP solver (qpOASES, :mod:`mpc.qp`) when that problem is a convex QP
+    #: (a prediction affine in u), IPOPT otherwise.
+    AUTO = "auto"
+    #: IPOPT always (told its Hessian and Jacobians are constant for a QP).
+    NLP = "nlp"
 
 
 @dataclass(frozen=True)
@@ -44,6 +55,11 @@ class SolverSettings:
         Start from the shifted previous plan (otherwise from u(t−1) held).
     linear_solver : str
         ``ipopt.linear_solver`` (MUMPS ships with CasADi).
+    method : SolverMethod
+        AUTO (default): the plain MPC of a model affine in u as a QP (qpOASES,
+        exact, hot-started; ``max_iterations`` bounds its working-set changes)
+        and IPOPT for the rest; NLP: IPOPT for everything. The information
+        constraint is always solved by IPOPT.
     """
 
     tolerance: float = 1e-8
@@ -52,8 +68,11 @@ class SolverSettings:
     max_cpu_time: float | None = None
     warm_start: bool = True
     linear_solver: str = "mumps"
+    method: SolverMethod = SolverMethod.AUTO
 
     def __post_init__(self) -> None:
+        if not isinstance(self.method, SolverMethod):
+            raise InputTypeError(f"method must be a SolverMethod, got {self.method!r}")
         for name in ("tolerance", "acceptable_tolerance"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):

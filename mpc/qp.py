@@ -1,0 +1,129 @@
+"""The plain MPC as a convex QP: qpOASES through CasADi's ``qpsol``, built once, hot-started.
+
+Without the information constraint and with a prediction that is affine in the
+planned inputs (a :class:`~casadi_oed.nonlinear.LinearModel`, a
+:class:`~casadi_oed.nonlinear.PolynomialModel`, or any model that is), the MPC
+of :mod:`mpc.controller` is a convex quadratic program in x = (u, s): the cost is
+a sum of weighted squares of affine functions of x plus σ₁ Σ s_k, the soft
+output bounds ŷ(t+k) ≤ y_max + s_k and y_min − s_k ≤ ŷ(t+k) and the hard rate
+bounds are affine in x, and the input bounds and s ≥ 0 are bounds on x. The QP
+is the NLP of :mod:`mpc.controller` itself — the same CasADi expressions of the
+cost and the constraints, the same bounds — handed to ``qpsol``, which reads
+the Hessian, the gradient and the constraint Jacobian off them; with the
+model's θ, the state, y(t), u(t−1) and the reference as parameters, a step
+only evaluates these matrices at new numbers.
+
+The solver is qpOASES (ships with the CasADi wheel), an online active-set
+method: its solution is exact up to rounding (no interior-point tolerance), and
+from the second call on it hot-starts from the previous step's active set,
+which a receding horizon changes little. After a failed solve the next one
+starts cold (a failed hot start leaves qpOASES's working set undefined).
+
+:class:`QuadraticSolver` has the calling convention of a CasADi ``nlpsol``
+(``x0``, ``p``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` in; ``x``, ``f`` out) and
+reports its outcome in IPOPT's words ("Solve_Succeeded", or ``"qpoases: "``
+and the solver's own status when it fails), so a failed QP takes the same
+fallback path as a failed NLP.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from typing import Any
+
+import casadi as ca
+
+__all__ = ["QP_SOLVER", "QuadraticSolver", "is_convex_qp"]
+
+#: The CasADi ``qpsol`` plugin of the plain MPC.
+QP_SOLVER = "qpoases"
+
+# qpOASES's "reliable" preset: full ratio tests and refactorisations, for an
+# exact solution also when the slack weights make the Hessian badly scaled.
+_OPTIONS: dict[str, Any] = {
+    "printLevel": "none",
+    "sparse": False,
+    "schur": False,
+    "hessian_type": "semidef",
+    "enableRegularisation": True,
+    "error_on_fail": False,
+    "print_time": False,
+}
+
+
+def is_convex_qp(cost: ca.SX, constraints: ca.SX, variables: ca.SX) -> bool:
+    """Whether ``cost`` is quadratic and ``constraints`` affine in ``variables``.
+
+    The MPC's cost is a non-negative combination of squares of its predictions
+    and of the variables, plus a linear slack term, so quadratic means convex.
+    """
+    if not bool(ca.is_quadratic(cost, variables)):
+        return False
+    return constraints.numel() == 0 or bool(ca.is_linear(constraints, variables))
+
+
+class QuadraticSolver:
+    """The MPC's QP, solved by ``qpsol`` with the calling convention of an ``nlpsol``.
+
+    Parameters
+    ----------
+    problem : dict
+        ``{"x": ..., "p": ..., "f": ..., "g": ...}`` in CasADi SX, f quadratic
+        and g affine in x (see :func:`is_convex_qp`).
+    max_iterations : int
+        Bound on qpOASES's working-set changes per solve (``nWSR``).
+
+    Notes
+    -----
+    One instance keeps qpOASES's memory between calls: calls in sequence
+    hot-start from each other.
+    """
+
+    def __init__(self, problem: dict[str, ca.SX], *, max_iterations: int = 500) -> None:
+        self._problem = problem
+        self._options = {**_OPTIONS, "nWSR": max(int(max_iterations), 1)}
+        self._solver = self._build()
+        self._stats: dict[str, Any] = {"return_status": "not solved", "iter_count": 0}
+
+    def _build(self) -> ca.Function:
+        # qpOASES prints its copyright notice (through CasADi's Python stdout)
+        # whenever it allocates a problem, whatever its print level: when the
+        # Function is built and at its first call.
+        self._fresh = True
+        with contextlib.redirect_stdout(io.StringIO()):
+            return ca.qpsol("mpc_qp", QP_SOLVER, self._problem, self._options)
+
+    def __call__(self, **arguments: Any) -> dict[str, Any]:
+        """Solve at ``p`` within the bounds; keyword arguments as for ``nlpsol``.
+
+        Raises
+        ------
+        RuntimeError
+            What CasADi raises when the matrices cannot be evaluated (NaN, ...).
+        """
+        try:
+            if self._fresh:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    result = self._solver(**arguments)
+                self._fresh = False
+            else:
+                result = self._solver(**arguments)
+        except RuntimeError:
+            self._failed("exception")
+            raise
+        raw = self._solver.stats()
+        iterations = int(raw.get("iter_count", 0) or 0)
+        if bool(raw.get("success", False)):
+            self._stats = {"return_status": "Solve_Succeeded", "iter_count": iterations}
+        else:
+            self._failed(str(raw.get("return_status", "unknown")), iterations)
+        return result
+
+    def _failed(self, status: str, iterations: int = 0) -> None:
+        self._stats = {"return_status": f"{QP_SOLVER}: {status}", "iter_count": iterations}
+        self._solver = self._build()  # a fresh memory: the next solve starts cold
+
+    def stats(self) -> dict[str, Any]:
+        """``return_status`` ("Solve_Succeeded" or the failure) and ``iter_count``."""
+        return dict(self._stats)
