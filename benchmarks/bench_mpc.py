@@ -7,8 +7,9 @@ an MPC on the OE model at θ0 with |u| ≤ 1 (hard), |y| ≤ 1 (soft, σ₁ = σ
 output weight 1, tracking a square reference of amplitude 0.5 and period 40
 samples, with N_p = N_c ∈ {5, 20, 40}:
 
-* **plain**: the MPC without the information constraint (a QP; IPOPT is told
-  its Hessian and Jacobians are constant);
+* **plain**: the MPC without the information constraint (a convex QP, solved
+  by qpOASES, :mod:`mpc.qp`; ``benchmarks/bench_mpc_qp.py`` compares it with
+  IPOPT and do-mpc);
 * **information**: the same MPC with C5's requirement R = γ χ²_0.99(2)/2 · V''
   over a window of 3000 samples (Cholesky formulation, schedule pacing), so the
   constraint is active at every measured step.

@@ -96,7 +96,11 @@ def do_mpc_controller(horizon: int) -> Any:
     controller.settings.t_step = 1.0
     controller.settings.n_robust = 0
     controller.settings.store_full_solution = False
-    controller.settings.nlpsol_opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+    controller.settings.nlpsol_opts = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "ipopt.sb": "yes",
+    }
     y = ca.dot(ca.DM(C), x)
     controller.set_objective(
         lterm=OUTPUT_WEIGHT * (y - ref) ** 2 + INPUT_WEIGHT * u**2,
@@ -177,7 +181,9 @@ def measure(horizon: int, steps: int, block: int, warmup: int) -> dict[str, Any]
             loop.run(size)
         done += size
     u = {name: np.array(loop.u) for name, loop in loops.items()}
-    result: dict[str, Any] = {name: float(np.median(loop.times[warmup:])) for name, loop in loops.items()}
+    result: dict[str, Any] = {
+        name: float(np.median(loop.times[warmup:])) for name, loop in loops.items()
+    }
     result["horizon"] = horizon
     result["qp_ipopt"] = float(np.max(np.abs(u["QP"] - u["IPOPT"])))
     result["qp_do_mpc"] = float(np.max(np.abs(u["QP"] - u["do-mpc"])))

@@ -19,9 +19,11 @@ its tolerance).
 The NLP is built once as CasADi SX expressions (``nlpsol`` with
 ``expand=True``); the state, y(t), u(t−1), the reference preview, θ and the
 information terms are NLP *parameters*, so a step only updates numbers. IPOPT
-is warm-started from the shifted previous solution. When the problem is a QP
-(linear model, no information constraint) IPOPT is told its Hessian and
-Jacobians are constant.
+is warm-started from the shifted previous solution. When the problem is a
+convex QP (a prediction affine in u, no information constraint) the same
+expressions go to qpOASES instead (:mod:`mpc.qp`: exact, hot-started from the
+previous active set); ``SolverSettings(method=SolverMethod.NLP)`` keeps IPOPT
+for it, told that its Hessian and Jacobians are constant.
 
 A failed solve (an IPOPT status other than Solve_Succeeded or
 Solved_To_Acceptable_Level, non-finite numbers, or a CasADi evaluation error)
@@ -46,7 +48,7 @@ from casadi_oed.nonlinear import PredictionModel, as_model
 
 from .dimensions import shape_of
 from .information import InformationConstraint
-from .qp import QuadraticSolver, is_convex_qp
+from .qp import QuadraticSolver, is_quadratic_program
 from .settings import MPCSettings, MPCSolution, SolverMethod
 
 __all__ = ["MPC"]
@@ -138,7 +140,7 @@ class _Program:
             self.terms = terms
         x = ca.vertcat(*variables)
         g = ca.vertcat(*constraints) if constraints else ca.SX(0, 1)
-        quadratic = information is None and is_convex_qp(cost, g, x)
+        quadratic = information is None and is_quadratic_program(cost, g, x)
         self.quadratic = quadratic
         problem = {"x": x, "p": parameters, "f": cost, "g": g}
         if quadratic and s.solver.method is SolverMethod.AUTO:

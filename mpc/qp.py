@@ -34,7 +34,7 @@ from typing import Any
 
 import casadi as ca
 
-__all__ = ["QP_SOLVER", "QuadraticSolver", "is_convex_qp"]
+__all__ = ["QP_SOLVER", "QuadraticSolver", "is_quadratic_program"]
 
 #: The CasADi ``qpsol`` plugin of the plain MPC.
 QP_SOLVER = "qpoases"
@@ -52,11 +52,12 @@ _OPTIONS: dict[str, Any] = {
 }
 
 
-def is_convex_qp(cost: ca.SX, constraints: ca.SX, variables: ca.SX) -> bool:
+def is_quadratic_program(cost: ca.SX, constraints: ca.SX, variables: ca.SX) -> bool:
     """Whether ``cost`` is quadratic and ``constraints`` affine in ``variables``.
 
-    The MPC's cost is a non-negative combination of squares of its predictions
-    and of the variables, plus a linear slack term, so quadratic means convex.
+    Convexity is not checked: the MPC's cost is a non-negative combination of
+    squares of its predictions and of the variables plus a linear slack term,
+    so for it quadratic means convex.
     """
     if not bool(ca.is_quadratic(cost, variables)):
         return False
@@ -69,8 +70,8 @@ class QuadraticSolver:
     Parameters
     ----------
     problem : dict
-        ``{"x": ..., "p": ..., "f": ..., "g": ...}`` in CasADi SX, f quadratic
-        and g affine in x (see :func:`is_convex_qp`).
+        ``{"x": ..., "p": ..., "f": ..., "g": ...}`` in CasADi SX, f convex
+        quadratic and g affine in x (see :func:`is_quadratic_program`).
     max_iterations : int
         Bound on qpOASES's working-set changes per solve (``nWSR``).
 

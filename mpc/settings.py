@@ -41,7 +41,7 @@ class SolverMethod(enum.Enum):
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """IPOPT settings of :class:`MPC` (output is always silenced).
+    """Solver settings of :class:`MPC`: IPOPT's, and when to use a QP solver (output silenced).
 
     Parameters
     ----------
@@ -221,7 +221,9 @@ class MPCSolution:
     information_slack : float
         s of the information constraint (nan when it was not active).
     status : str
-        IPOPT's return status of the solve whose plan is used (or the fallback).
+        IPOPT's return status of the solve whose plan is used, "Solve_Succeeded"
+        for a solved QP, "qpoases: " and its status for a failed one (or the
+        fallback).
     success : bool
         Whether a solve succeeded (False: the previous plan was applied).
     fallback : str
@@ -229,7 +231,7 @@ class MPCSolution:
     solve_time : float
         Wall time of the whole step's solving, seconds.
     iterations : int
-        IPOPT iterations, summed over the attempts.
+        IPOPT iterations (qpOASES working-set changes), summed over the attempts.
     cost : float
         NLP objective of the used plan (nan for the previous plan).
     information_active : bool

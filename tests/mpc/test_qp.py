@@ -7,7 +7,7 @@ import pytest
 import casadi_oed as oed
 import mpc
 from casadi_oed.errors import InputTypeError
-from mpc.qp import QuadraticSolver, is_convex_qp
+from mpc.qp import QuadraticSolver, is_quadratic_program
 
 A = np.array([[1.5, -0.7], [1.0, 0.0]])
 B = np.array([1.0, 0.0])
@@ -196,8 +196,8 @@ def test_the_qp_solver_prints_nothing(capsys):
 
 def test_convexity_check_and_method_setting():
     x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
-    assert is_convex_qp(ca.sumsqr(x - p) + p**4 * x[0], x[0] + x[1], x)
-    assert not is_convex_qp(ca.sumsqr(x) + x[0] ** 3, ca.SX(0, 1), x)
-    assert not is_convex_qp(ca.sumsqr(x), x[0] * x[1], x)
+    assert is_quadratic_program(ca.sumsqr(x - p) + p**4 * x[0], x[0] + x[1], x)
+    assert not is_quadratic_program(ca.sumsqr(x) + x[0] ** 3, ca.SX(0, 1), x)
+    assert not is_quadratic_program(ca.sumsqr(x), x[0] * x[1], x)
     with pytest.raises(InputTypeError, match="method must be a SolverMethod"):
         mpc.SolverSettings(method="nlp")
