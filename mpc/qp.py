@@ -33,14 +33,18 @@ import io
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 __all__ = ["QP_SOLVER", "QuadraticSolver", "is_quadratic_program"]
 
 #: The CasADi ``qpsol`` plugin of the plain MPC.
 QP_SOLVER = "qpoases"
 
-# qpOASES's "reliable" preset: full ratio tests and refactorisations, for an
-# exact solution also when the slack weights make the Hessian badly scaled.
+_CONSTANT = ("lbx", "ubx", "lbg", "ubg")
+_DEFAULT = ca.DM()  # an empty input: CasADi's default value
+
+# Dense (the condensed Hessian is), and semidefinite with regularisation: a
+# linear slack penalty alone (σ₂ = 0) leaves the Hessian singular in the slacks.
 _OPTIONS: dict[str, Any] = {
     "printLevel": "none",
     "sparse": False,
@@ -85,6 +89,8 @@ class QuadraticSolver:
         self._problem = problem
         self._options = {**_OPTIONS, "nWSR": max(int(max_iterations), 1)}
         self._solver = self._build()
+        self._names: tuple[str, ...] = tuple(self._solver.name_in())
+        self._cache: dict[str, tuple[Any, ca.DM]] = {}
         self._stats: dict[str, Any] = {"return_status": "not solved", "iter_count": 0}
 
     def _build(self) -> ca.Function:
@@ -98,18 +104,24 @@ class QuadraticSolver:
     def __call__(self, **arguments: Any) -> dict[str, Any]:
         """Solve at ``p`` within the bounds; keyword arguments as for ``nlpsol``.
 
+        Returns
+        -------
+        dict
+            ``x`` (numpy array) and ``f`` (float) of the solution.
+
         Raises
         ------
         RuntimeError
             What CasADi raises when the matrices cannot be evaluated (NaN, ...).
         """
+        values = self._inputs(arguments)
         try:
             if self._fresh:
                 with contextlib.redirect_stdout(io.StringIO()):
-                    result = self._solver(**arguments)
+                    outputs = self._solver.call(values)
                 self._fresh = False
             else:
-                result = self._solver(**arguments)
+                outputs = self._solver.call(values)
         except RuntimeError:
             self._failed("exception")
             raise
@@ -119,7 +131,30 @@ class QuadraticSolver:
             self._stats = {"return_status": "Solve_Succeeded", "iter_count": iterations}
         else:
             self._failed(str(raw.get("return_status", "unknown")), iterations)
-        return result
+        return {"x": np.array(outputs[0].nonzeros()), "f": float(outputs[1])}
+
+    def _inputs(self, arguments: dict[str, Any]) -> list[ca.DM]:
+        # Converting a numpy array to a DM costs tens of microseconds, as much as
+        # qpOASES's hot start itself: the bounds, the same arrays at every step
+        # (the controller never changes them in place), are converted once per
+        # array object.
+        unknown = set(arguments) - set(self._names)
+        if unknown:
+            raise TypeError(f"unknown argument(s) {sorted(unknown)}; allowed: {self._names}")
+        values = []
+        for name in self._names:
+            value = arguments.get(name)
+            if value is None:
+                values.append(_DEFAULT)
+                continue
+            if name in _CONSTANT:
+                cached = self._cache.get(name)
+                if cached is None or cached[0] is not value:
+                    cached = self._cache[name] = (value, ca.DM(np.asarray(value, dtype=float)))
+                values.append(cached[1])
+            else:
+                values.append(ca.DM(np.asarray(value, dtype=float)))
+        return values
 
     def _failed(self, status: str, iterations: int = 0) -> None:
         self._stats = {"return_status": f"{QP_SOLVER}: {status}", "iter_count": iterations}

@@ -149,11 +149,11 @@ class FailingCall:
     def __init__(self, function, failing_calls):
         self.function, self.failing_calls, self.calls = function, failing_calls, 0
 
-    def __call__(self, **arguments):
+    def call(self, values):
         self.calls += 1
         if self.calls in self.failing_calls:
             raise RuntimeError("forced failure of the QP")
-        return self.function(**arguments)
+        return self.function.call(values)
 
     def stats(self):
         return self.function.stats()
