@@ -86,20 +86,38 @@ class QuadraticSolver:
     """
 
     def __init__(self, problem: dict[str, ca.SX], *, max_iterations: int = 500) -> None:
-        self._problem = problem
+        # The problem is kept as a CasADi Function, which pickles (SX does not):
+        # a controller can be sent to the workers of a parallel Monte Carlo.
+        self._definition = ca.Function(
+            "mpc_qp_problem", [problem["x"], problem["p"]], [problem["f"], problem["g"]]
+        )
         self._options = {**_OPTIONS, "nWSR": max(int(max_iterations), 1)}
+        self._start()
+
+    def _start(self) -> None:
         self._solver = self._build()
         self._names: tuple[str, ...] = tuple(self._solver.name_in())
         self._cache: dict[str, tuple[Any, ca.DM]] = {}
         self._stats: dict[str, Any] = {"return_status": "not solved", "iter_count": 0}
 
+    def __getstate__(self) -> dict[str, Any]:
+        return {"definition": self._definition, "options": self._options}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._definition, self._options = state["definition"], state["options"]
+        self._start()
+
     def _build(self) -> ca.Function:
+        definition = self._definition
+        x = ca.SX.sym("x", definition.size1_in(0))
+        p = ca.SX.sym("p", definition.size1_in(1))
+        f, g = definition(x, p)
         # qpOASES prints its copyright notice (through CasADi's Python stdout)
         # whenever it allocates a problem, whatever its print level: when the
         # Function is built and at its first call.
         self._fresh = True
         with contextlib.redirect_stdout(io.StringIO()):
-            return ca.qpsol("mpc_qp", QP_SOLVER, self._problem, self._options)
+            return ca.qpsol("mpc_qp", QP_SOLVER, {"x": x, "p": p, "f": f, "g": g}, self._options)
 
     def __call__(self, **arguments: Any) -> dict[str, Any]:
         """Solve at ``p`` within the bounds; keyword arguments as for ``nlpsol``.

@@ -1,5 +1,7 @@
 """mpc.MPC's plain problem as a QP (mpc.qp): the same inputs as IPOPT, and failures that show."""
 
+import pickle
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -201,3 +203,16 @@ def test_convexity_check_and_method_setting():
     assert not is_quadratic_program(ca.sumsqr(x), x[0] * x[1], x)
     with pytest.raises(InputTypeError, match="method must be a SolverMethod"):
         mpc.SolverSettings(method="nlp")
+
+
+def test_a_controller_with_its_qp_pickles_and_solves_the_same_after(capsys):
+    # Parallel Monte Carlo runs send controllers to worker processes.
+    settings = settings_for(mpc.SolverMethod.AUTO)
+    controller = mpc.MPC(mpc.PolynomialModel(STRUCTURE, THETA), settings)
+    controller.step(0.2, 1.4)
+    copy = pickle.loads(pickle.dumps(controller))
+    assert isinstance(copy._plain.solver, QuadraticSolver)
+    for y in (0.3, 0.5, 0.9):
+        assert copy.step(y, 1.4) == pytest.approx(controller.step(y, 1.4), abs=1e-12)
+    assert copy.last_solution.success
+    assert capsys.readouterr().out == ""
