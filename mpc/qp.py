@@ -20,7 +20,8 @@ which a receding horizon changes little. After a failed solve the next one
 starts cold (a failed hot start leaves qpOASES's working set undefined).
 
 :class:`QuadraticSolver` has the calling convention of a CasADi ``nlpsol``
-(``x0``, ``p``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` in; ``x``, ``f`` out) and
+(``x0``, ``p``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` in — ``x0`` accepted and not
+read, qpOASES starts from its previous working set; ``x``, ``f`` out) and
 reports its outcome in IPOPT's words ("Solve_Succeeded", or ``"qpoases: "``
 and the solver's own status when it fails), so a failed QP takes the same
 fallback path as a failed NLP.
@@ -170,8 +171,11 @@ class QuadraticSolver:
                 if cached is None or cached[0] is not value:
                     cached = self._cache[name] = (value, ca.DM(np.asarray(value, dtype=float)))
                 values.append(cached[1])
+            elif name == "x0":
+                # qpOASES hot-starts from its own working set: it reads no primal start.
+                values.append(_DEFAULT)
             else:
-                values.append(ca.DM(np.asarray(value, dtype=float)))
+                values.append(np.asarray(value, dtype=float))  # CasADi's own conversion
         return values
 
     def _failed(self, status: str, iterations: int = 0) -> None:
