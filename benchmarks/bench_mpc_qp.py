@@ -24,10 +24,12 @@ Each controller runs its own copy of the loop; the three loops advance in
 interleaved blocks of ``--block`` steps (QP, IPOPT, do-mpc, QP, ...) so that all
 three see the same machine load. Timed: CPU time (``time.process_time``) of
 each ``step`` / ``make_step`` call, the first ``--warmup`` steps dropped.
-Printed per N: medians per step, the ratios do-mpc/QP and IPOPT/QP, and the
+Printed per N: medians per step, the ratios do-mpc/QP and IPOPT/QP, the
 largest differences of the applied inputs, |u_QP − u_IPOPT| and
 |u_QP − u_do-mpc| over all steps (the loops are deterministic, so equal
-controllers give equal trajectories). Aims: do-mpc/QP ≥ 10 at N = 20 and
+controllers give equal trajectories), and the number of steps of the QP loop
+with |u| at its bound and with y at its soft bound (the linear penalty is
+exact: an active soft bound holds with equality). Aims: do-mpc/QP ≥ 10 at N = 20 and
 |u_QP − u_IPOPT| ≤ 10⁻⁶ at every N.
 
 How to run
@@ -188,7 +190,8 @@ def measure(horizon: int, steps: int, block: int, warmup: int) -> dict[str, Any]
     result["qp_ipopt"] = float(np.max(np.abs(u["QP"] - u["IPOPT"])))
     result["qp_do_mpc"] = float(np.max(np.abs(u["QP"] - u["do-mpc"])))
     result["input_active"] = int(np.sum(np.abs(u["QP"]) >= INPUT_BOUND - 1e-9))
-    result["output_above"] = int(np.sum(_outputs(u["QP"]) > OUTPUT_UPPER + 1e-9))
+    # The linear penalty is exact here: the soft bound holds with equality when active.
+    result["output_at_bound"] = int(np.sum(_outputs(u["QP"]) >= OUTPUT_UPPER - 1e-6))
     return result
 
 
@@ -213,7 +216,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     header = (
         f"{'N':>3} | {'QP':>7} {'IPOPT':>7} {'do-mpc':>7} | {'do-mpc/QP':>9} {'IPOPT/QP':>8} | "
-        f"{'max|u_QP-u_IPOPT|':>17} {'max|u_QP-u_do-mpc|':>18} | {'|u|=bound':>9} {'y>bound':>7}"
+        f"{'max|u_QP-u_IPOPT|':>17} {'max|u_QP-u_do-mpc|':>18} | {'|u|=bound':>9} {'y=bound':>7}"
     )
     print(header)
     print("-" * len(header))
@@ -222,7 +225,7 @@ def main(argv: list[str] | None = None) -> None:
             f"{row['horizon']:>3} | {1e3 * row['QP']:>7.3f} {1e3 * row['IPOPT']:>7.3f} "
             f"{1e3 * row['do-mpc']:>7.3f} | {row['do-mpc'] / row['QP']:>9.1f} "
             f"{row['IPOPT'] / row['QP']:>8.1f} | {row['qp_ipopt']:>17.1e} "
-            f"{row['qp_do_mpc']:>18.1e} | {row['input_active']:>9} {row['output_above']:>7}"
+            f"{row['qp_do_mpc']:>18.1e} | {row['input_active']:>9} {row['output_at_bound']:>7}"
         )
     at_20 = next(row for row in rows if row["horizon"] == 20)
     speedup = at_20["do-mpc"] / at_20["QP"]
