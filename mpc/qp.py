@@ -36,13 +36,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from casadi_oed.errors import InputTypeError
+
 __all__ = ["QP_SOLVER", "QuadraticSolver", "is_quadratic_program"]
 
 #: The CasADi ``qpsol`` plugin of the plain MPC.
 QP_SOLVER = "qpoases"
 
 _CONSTANT = ("lbx", "ubx", "lbg", "ubg")
-_DEFAULT = ca.DM()  # an empty input: CasADi's default value
 
 # Dense (the condensed Hessian is), and semidefinite with regularisation: a
 # linear slack penalty alone (σ₂ = 0) leaves the Hessian singular in the slacks.
@@ -98,6 +99,12 @@ class QuadraticSolver:
     def _start(self) -> None:
         self._solver = self._build()
         self._names: tuple[str, ...] = tuple(self._solver.name_in())
+        # An input left out takes the solver's default (−inf/+inf bounds, zero
+        # multipliers); a positional call must spell it out.
+        self._defaults = {
+            name: ca.DM(self._solver.sparsity_in(i), self._solver.default_in(i))
+            for i, name in enumerate(self._names)
+        }
         self._cache: dict[str, tuple[Any, ca.DM]] = {}
         self._stats: dict[str, Any] = {"return_status": "not solved", "iter_count": 0}
 
@@ -159,21 +166,21 @@ class QuadraticSolver:
         # array object.
         unknown = set(arguments) - set(self._names)
         if unknown:
-            raise TypeError(f"unknown argument(s) {sorted(unknown)}; allowed: {self._names}")
+            raise InputTypeError(
+                f"QuadraticSolver got unknown argument(s) {sorted(unknown)}; allowed: {self._names}"
+            )
         values = []
         for name in self._names:
             value = arguments.get(name)
-            if value is None:
-                values.append(_DEFAULT)
+            if value is None or name == "x0":
+                # qpOASES hot-starts from its own working set: it reads no primal start.
+                values.append(self._defaults[name])
                 continue
             if name in _CONSTANT:
                 cached = self._cache.get(name)
                 if cached is None or cached[0] is not value:
                     cached = self._cache[name] = (value, ca.DM(np.asarray(value, dtype=float)))
                 values.append(cached[1])
-            elif name == "x0":
-                # qpOASES hot-starts from its own working set: it reads no primal start.
-                values.append(_DEFAULT)
             else:
                 values.append(np.asarray(value, dtype=float))  # CasADi's own conversion
         return values

@@ -203,6 +203,11 @@ def test_convexity_check_and_method_setting():
     assert not is_quadratic_program(ca.sumsqr(x), x[0] * x[1], x)
     with pytest.raises(InputTypeError, match="method must be a SolverMethod"):
         mpc.SolverSettings(method="nlp")
+    solver = QuadraticSolver({"x": x, "p": p, "f": ca.sumsqr(x - p), "g": x[0] + x[1]})
+    np.testing.assert_allclose(solver(p=2.0, lbg=-np.inf, ubg=1.0)["x"], [0.5, 0.5], atol=1e-12)
+    assert solver.stats()["return_status"] == "Solve_Succeeded"
+    with pytest.raises(InputTypeError, match="lam_x"):
+        solver(p=1.0, lam_x=[0.0, 0.0])
 
 
 def test_a_controller_with_its_qp_pickles_and_solves_the_same_after(capsys):
