@@ -72,7 +72,10 @@ class SolverSettings:
 
     def __post_init__(self) -> None:
         if not isinstance(self.method, SolverMethod):
-            raise InputTypeError(f"method must be a SolverMethod, got {self.method!r}")
+            raise InputTypeError(
+                f"method must be a SolverMethod (SolverMethod.AUTO or SolverMethod.NLP), "
+                f"got {self.method!r}"
+            )
         for name in ("tolerance", "acceptable_tolerance"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
