@@ -37,6 +37,7 @@ from .settings import (
     MPCSolution,
     Pacing,
     PSDFormulation,
+    SolverMethod,
     SolverSettings,
 )
 from .simulation import (
@@ -77,6 +78,7 @@ __all__ = [
     "Reidentifier",
     "Simulator",
     "SlackFit",
+    "SolverMethod",
     "SolverSettings",
     "Stealth",
     "excitation_in_slack",

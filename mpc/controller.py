@@ -19,9 +19,11 @@ its tolerance).
 The NLP is built once as CasADi SX expressions (``nlpsol`` with
 ``expand=True``); the state, y(t), u(t−1), the reference preview, θ and the
 information terms are NLP *parameters*, so a step only updates numbers. IPOPT
-is warm-started from the shifted previous solution. When the problem is a QP
-(linear model, no information constraint) IPOPT is told its Hessian and
-Jacobians are constant.
+is warm-started from the shifted previous solution. When the problem is a
+convex QP (a prediction affine in u, no information constraint) the same
+expressions go to qpOASES instead (:mod:`mpc.qp`: exact, hot-started from the
+previous active set); ``SolverSettings(method=SolverMethod.NLP)`` keeps IPOPT
+for it, told that its Hessian and Jacobians are constant.
 
 A failed solve (an IPOPT status other than Solve_Succeeded or
 Solved_To_Acceptable_Level, non-finite numbers, or a CasADi evaluation error)
@@ -54,7 +56,8 @@ from casadi_oed.nonlinear import PredictionModel, as_model
 
 from .dimensions import shape_of
 from .information import InformationConstraint
-from .settings import MPCSettings, MPCSolution
+from .qp import QuadraticSolver, is_quadratic_program
+from .settings import MPCSettings, MPCSolution, SolverMethod
 from .validation import as_signal, check_predictor
 
 __all__ = ["MPC"]
@@ -155,18 +158,13 @@ class _Program:
             self.terms = terms
         x = ca.vertcat(*variables)
         g = ca.vertcat(*constraints) if constraints else ca.SX(0, 1)
-        quadratic = (
-            information is None
-            and bool(ca.is_quadratic(cost, x))
-            and (g.numel() == 0 or bool(ca.is_linear(g, x)))
-        )
+        quadratic = information is None and is_quadratic_program(cost, g, x)
         self.quadratic = quadratic
-        self.solver = ca.nlpsol(
-            "mpc",
-            "ipopt",
-            {"x": x, "p": parameters, "f": cost, "g": g},
-            s.solver.options(quadratic),
-        )
+        problem = {"x": x, "p": parameters, "f": cost, "g": g}
+        if quadratic and s.solver.method is SolverMethod.AUTO:
+            self.solver = QuadraticSolver(problem, max_iterations=s.solver.max_iterations)
+        else:
+            self.solver = ca.nlpsol("mpc", "ipopt", problem, s.solver.options(quadratic))
         self.lbx, self.ubx = np.concatenate(lower), np.concatenate(upper)
         self.lbg = np.concatenate(g_low) if g_low else np.zeros(0)
         self.ubg = np.concatenate(g_up) if g_up else np.zeros(0)

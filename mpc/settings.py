@@ -26,14 +26,25 @@ __all__ = [
     "MPCSolution",
     "PSDFormulation",
     "Pacing",
+    "SolverMethod",
     "SolverSettings",
 ]
+
+
+class SolverMethod(enum.Enum):
+    """Which solver :class:`MPC` uses for its problem without the information constraint."""
+
+    #: A QP solver (qpOASES, :mod:`mpc.qp`) when that problem is a convex QP
+    #: (a prediction affine in u), IPOPT otherwise.
+    AUTO = "auto"
+    #: IPOPT always (told its Hessian and Jacobians are constant for a QP).
+    NLP = "nlp"
 
 
 @known_fields
 @dataclass(frozen=True)
 class SolverSettings:
-    """IPOPT settings of :class:`MPC` (output is always silenced).
+    """Solver settings of :class:`MPC`: IPOPT's, and when to use a QP solver (output silenced).
 
     Parameters
     ----------
@@ -47,6 +58,11 @@ class SolverSettings:
         Start from the shifted previous plan (otherwise from u(t−1) held).
     linear_solver : str
         ``ipopt.linear_solver`` (MUMPS ships with CasADi).
+    method : SolverMethod
+        AUTO (default): the plain MPC of a model affine in u as a QP (qpOASES,
+        exact, hot-started; ``max_iterations`` bounds its working-set changes)
+        and IPOPT for the rest; NLP: IPOPT for everything. The information
+        constraint is always solved by IPOPT.
     """
 
     tolerance: float = 1e-8
@@ -55,8 +71,14 @@ class SolverSettings:
     max_cpu_time: float | None = None
     warm_start: bool = True
     linear_solver: str = "mumps"
+    method: SolverMethod = SolverMethod.AUTO
 
     def __post_init__(self) -> None:
+        if not isinstance(self.method, SolverMethod):
+            raise InputTypeError(
+                f"method must be a SolverMethod (SolverMethod.AUTO or SolverMethod.NLP), "
+                f"got {self.method!r}"
+            )
         check_fields(
             self,
             {
@@ -189,7 +211,9 @@ class MPCSolution:
     information_slack : float
         s of the information constraint (nan when it was not active).
     status : str
-        IPOPT's return status of the solve whose plan is used (or the fallback).
+        IPOPT's return status of the solve whose plan is used, "Solve_Succeeded"
+        for a solved QP, "qpoases: " and its status for a failed one (or the
+        fallback).
     success : bool
         Whether a solve succeeded (False: the previous plan was applied).
     fallback : str
@@ -197,7 +221,7 @@ class MPCSolution:
     solve_time : float
         Wall time of the whole step's solving, seconds.
     iterations : int
-        IPOPT iterations, summed over the attempts.
+        IPOPT iterations (qpOASES working-set changes), summed over the attempts.
     cost : float
         NLP objective of the used plan (nan for the previous plan).
     information_active : bool
