@@ -302,6 +302,8 @@ class MPC:
         self._t = 0
         self._history: list[tuple[float, float]] = []
         self.last_solution: MPCSolution | None = None
+        if isinstance(self._plain.solver, QuadraticSolver):
+            self._plain.solver.restart()
         if self.information is not None:
             self.information.attach(self.model)
             self.information.tracker.set_theta(self.theta)

@@ -108,6 +108,15 @@ class QuadraticSolver:
         self._cache: dict[str, tuple[Any, ca.DM]] = {}
         self._stats: dict[str, Any] = {"return_status": "not solved", "iter_count": 0}
 
+    def restart(self) -> None:
+        """Forget the working set: the next solve starts cold, as the first one did.
+
+        A controller reset calls this, so the same MPC run twice gives the same
+        moves to the last bit (a hot start from the previous run's working set
+        would differ by rounding).
+        """
+        self._start()
+
     def __getstate__(self) -> dict[str, Any]:
         return {"definition": self._definition, "options": self._options}
 

@@ -84,7 +84,7 @@ def test_an_invalid_option_status_is_a_solver_error_with_the_log():
         import casadi_oed as oed
         import mpc
         from casadi_oed.errors import SolverError
-        solver = mpc.SolverSettings()
+        solver = mpc.SolverSettings(method=mpc.SolverMethod.NLP)  # IPOPT, not the QP path
         object.__setattr__(solver, "linear_solver", "ma27")
         model = mpc.LinearModel(np.array([[0.9]]), np.array([[1.0]]), np.array([[0.6]]))
         controller = mpc.MPC(model, mpc.MPCSettings(prediction_horizon=3, solver=solver))
@@ -149,13 +149,21 @@ def test_the_fallback_keeps_the_rate_bound_when_an_excitation_moved_the_input():
     assert np.all(log.controller_output >= BOUNDS[0]) and np.all(log.u <= BOUNDS[1])
 
 
-def test_an_iteration_limit_fails_steps_without_stopping_the_loop():
-    log = mpc.simulate_closed_loop(PLANT, _bounded(max_iterations=1), 15, reference=1.0, rng=0)
+@pytest.mark.parametrize(
+    ("method", "status"),
+    [
+        (mpc.SolverMethod.NLP, "Maximum_Iterations_Exceeded"),
+        (mpc.SolverMethod.AUTO, "qpoases: Maximum number of working set recalculations"),
+    ],
+)
+def test_an_iteration_limit_fails_steps_without_stopping_the_loop(method, status):
+    controller = _bounded(max_iterations=1, method=method)
+    log = mpc.simulate_closed_loop(PLANT, controller, 15, reference=1.0, rng=0)
     failed = np.flatnonzero(~log.success)
     assert failed.size > 0
     for t in failed:
         assert log.fallback[t] == "previous plan"
-        assert "Maximum_Iterations_Exceeded" in log.status[t]
+        assert status in log.status[t]
     moves = _moves(log)
     assert np.all(moves >= RATES[0] - 1e-7) and np.all(moves <= RATES[1] + 1e-7)
     assert np.all(np.abs(log.u) <= BOUNDS[1])

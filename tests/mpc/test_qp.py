@@ -164,7 +164,13 @@ class FailingCall:
 def test_a_qp_error_falls_back_restarts_cold_and_the_loop_rejoins_ipopt():
     qp = mpc.MPC(mpc.PolynomialModel(STRUCTURE, THETA), settings_for(mpc.SolverMethod.AUTO))
     solver = qp._plain.solver
-    solver._solver = FailingCall(solver._solver, {10})
+    restart = solver.restart
+
+    def restart_then_fail_at_the_tenth_call() -> None:  # the loop resets the controller first
+        restart()
+        solver._solver = FailingCall(solver._solver, {10})
+
+    solver.restart = restart_then_fail_at_the_tenth_call
     nlp = mpc.MPC(mpc.PolynomialModel(STRUCTURE, THETA), settings_for(mpc.SolverMethod.NLP))
     reference = square(60, 1.4, 40)
     logs = []
