@@ -94,6 +94,10 @@ def _group_is_gone(group: int, timeout: float) -> bool:
     return False
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize(
     ("n_jobs", "to_group"),
     [(1, False), (1, True), (2, False), (2, True)],
@@ -112,6 +116,9 @@ def test_sigint_keeps_the_finished_runs_and_stops_promptly(tmp_path, n_jobs, to_
         text=True,
         env=environment,
         start_new_session=True,  # its own process group: a group SIGINT is a Ctrl-C
+        # As from a shell: a test runner's worker (pytest-xdist) may ignore SIGINT, and an
+        # ignored signal is inherited, so Python would install no KeyboardInterrupt handler.
+        preexec_fn=_default_sigint,
     )
     try:
         seen = _wait_for_marks(child, marks, 6)
