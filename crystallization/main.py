@@ -42,15 +42,8 @@ __all__ = [
     "demo_step",
     "main",
     "run_study",
-    "save_figure",
     "write_figures",
-    "write_report",
 ]
-
-
-def write_report(report: dict[str, Any], path: Path) -> Path:
-    """The report as indented JSON, written atomically (an interrupted write keeps the old one)."""
-    return save_report(report, path)
 
 
 def write_figures(study: CrystallizationStudy, output: Path) -> list[str]:
@@ -129,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     arguments = parser.parse_args(argv)
     result = run_study(arguments.output, np.random.default_rng(arguments.seed), full=True)
-    write_report(result, arguments.output / "crystallization_report.json")
+    save_report(result, arguments.output / "crystallization_report.json")
     print(result["table_text"])
     print(result["summary"])
     return 0

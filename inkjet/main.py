@@ -42,9 +42,7 @@ __all__ = [
     "demo_step",
     "main",
     "run_chapter",
-    "save_figure",
     "write_figures",
-    "write_report",
 ]
 
 FULL_DOD_FREQUENCIES = (20.0, 30.0, 40.0, 50.0, 60.0, 70.0)
@@ -52,11 +50,6 @@ FULL_DOD_FREQUENCIES = (20.0, 30.0, 40.0, 50.0, 60.0, 70.0)
 
 FULL_GRID = (4, 4)
 """Frequency × damping points of D_DoD in the full run's robust design."""
-
-
-def write_report(report: dict[str, Any], path: Path) -> Path:
-    """The report as indented JSON, written atomically (an interrupted write keeps the old one)."""
-    return save_report(report, path)
 
 
 def write_figures(chapter: InkjetChapter, output: Path) -> list[str]:
@@ -134,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         list(FULL_DOD_FREQUENCIES),
         FULL_GRID,
     )
-    write_report(result, arguments.output / "inkjet_report.json")
+    save_report(result, arguments.output / "inkjet_report.json")
     print(result["summary"])
     return 0
 

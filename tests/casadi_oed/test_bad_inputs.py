@@ -27,8 +27,8 @@ from casadi_oed.errors import (
     InputError,
     InputTypeError,
     NotInformativeError,
-    OEDError,
 )
+from tests.bad_input_tables import raises_named, table
 
 OE22 = oed.OE(nb=2, nf=2, nk=1)
 THETA = np.array([0.5, 0.3, -1.2, 0.5])
@@ -683,16 +683,9 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 60
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)
 
 
 def test_a_truncated_file_leaves_the_original_untouched(world):

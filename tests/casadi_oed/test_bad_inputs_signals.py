@@ -23,7 +23,6 @@ from casadi_oed.errors import (
     InputError,
     InputTypeError,
     NotInformativeError,
-    OEDError,
 )
 from casadi_oed.informativity import (
     excitation_points,
@@ -37,6 +36,7 @@ from casadi_oed.nonparametric import empirical_transfer_function, spectral_analy
 from casadi_oed.order_selection import arx_order_search, estimate_delay
 from casadi_oed.spectra import DesignedSpectrum
 from casadi_oed.uncertainty import chi2_quantile, information_margin
+from tests.bad_input_tables import raises_named, table
 
 ARX22 = oed.ARX(na=2, nb=2, nk=1)
 THETA = np.array([-1.2, 0.5, 1.0, 0.5])
@@ -771,13 +771,6 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 100
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)

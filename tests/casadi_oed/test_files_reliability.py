@@ -22,9 +22,10 @@ import pytest
 
 import casadi_oed as oed
 import mpc
-from casadi_oed.errors import InputError, InputTypeError, OEDError
+from casadi_oed.errors import InputError, InputTypeError
 from casadi_oed.files import atomic_write, load_arrays, read_json, save_json
 from casadi_oed.montecarlo import MonteCarloResult, run_monte_carlo
+from tests.bad_input_tables import raises_named, table
 
 OE22 = oed.OE(nb=2, nf=2, nk=1)
 THETA = np.array([0.5, 0.3, -1.2, 0.5])
@@ -514,17 +515,9 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 40
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
-    assert ".tmp" not in message
+    assert ".tmp" not in raises_named(world, call, error, words)
 
 
 def test_a_refused_metadata_writes_nothing_and_keeps_the_earlier_file(world):

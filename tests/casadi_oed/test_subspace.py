@@ -33,6 +33,7 @@ from casadi_oed.subspace import (
     _stable_gain,
     subspace_identify,
 )
+from tests.bad_input_tables import raises_named, table
 
 
 def _rotation(radius: float, angle: float) -> np.ndarray:
@@ -430,12 +431,6 @@ def test_there_are_enough_cases():
     assert len({case[0] for case in CASES}) == len(CASES)
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    assert issubclass(error, OEDError)
-    with pytest.raises(error) as raised:
-        call(world)
-    for word in words:
-        assert word in str(raised.value), (word, str(raised.value))
+    raises_named(world, call, error, words)

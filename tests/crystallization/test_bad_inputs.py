@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from casadi_oed.errors import DimensionError, InputError, InputTypeError, OEDError
+from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.nonlinear import Batch
 from crystallization import (
     RecipeOptimizer,
@@ -52,6 +52,7 @@ from crystallization.informed import (
     reachable_multiple,
 )
 from crystallization.main import run_study
+from tests.bad_input_tables import raises_named, table
 
 RNG = np.random.default_rng(0)
 
@@ -770,13 +771,6 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 60
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)

@@ -23,11 +23,11 @@ from casadi_oed.errors import (
     DimensionError,
     InputError,
     InputTypeError,
-    OEDError,
     UnstableModelError,
 )
 from casadi_oed.iterative import IterativeSettings
 from mpc.reference import c5_problem
+from tests.bad_input_tables import raises_named, table
 
 OE11 = oed.OE(nb=1, nf=1, nk=1)
 THETA = np.array([0.6, -0.9])
@@ -993,13 +993,6 @@ def test_there_are_enough_cases():
     assert len({case[0] for case in CASES}) == len(CASES)
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)

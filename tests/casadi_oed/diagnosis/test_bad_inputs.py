@@ -38,9 +38,9 @@ from casadi_oed.errors import (
     InputError,
     InputTypeError,
     NotInformativeError,
-    OEDError,
     UnstableModelError,
 )
+from tests.bad_input_tables import raises_named, table
 
 
 def make_world() -> SimpleNamespace:
@@ -620,13 +620,6 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 60
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)

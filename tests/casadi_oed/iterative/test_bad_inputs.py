@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import casadi_oed as oed
-from casadi_oed.errors import DimensionError, InputError, InputTypeError, OEDError
+from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.iterative import (
     IntervalPlanner,
     IterativeSettings,
@@ -32,6 +32,7 @@ from casadi_oed.iterative import (
     smallest_gamma,
     validate_interval,
 )
+from tests.bad_input_tables import raises_named, table
 
 from .rules_for_tests import FIRST_ORDER, THETA0, VARIANCE
 
@@ -573,13 +574,6 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 50
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)

@@ -19,7 +19,6 @@ from casadi_oed.errors import (
     InputError,
     InputTypeError,
     NotInformativeError,
-    OEDError,
 )
 from casadi_oed.nonlinear import (
     Batch,
@@ -49,6 +48,7 @@ from casadi_oed.nonlinear import (
     simulate_batch,
     subsequence_information,
 )
+from tests.bad_input_tables import raises_named, table
 
 
 def _rhs(x: Any, u: Any, p: Any) -> list[Any]:
@@ -1047,16 +1047,9 @@ def test_there_are_enough_cases():
     assert len(CASES) >= 100
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@table(CASES)
 def test_bad_input_raises_a_named_error(world, call, error, words):
-    with pytest.raises(error) as caught:
-        call(world)
-    assert isinstance(caught.value, OEDError)
-    message = str(caught.value)
-    for word in words:
-        assert word in message, f"{word!r} not in {message!r}"
+    raises_named(world, call, error, words)
 
 
 def test_a_singular_start_is_never_returned_as_solved(world):
