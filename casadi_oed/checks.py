@@ -41,10 +41,12 @@ def as_float_array(value: Any, name: str, ndim: int | None = 1) -> np.ndarray:
         raise InputTypeError(f"{name} must be numeric, got text {value!r}")
     if isinstance(value, np.ndarray) and value.dtype.kind in "USO" and _holds_text(value):
         raise InputTypeError(f"{name} must be numeric, got an array of text (dtype {value.dtype})")
-    if np.iscomplexobj(value) and np.any(np.imag(value) != 0):
-        # Casting would keep the real part only (NumPy's ComplexWarning): a silently
-        # different number. Callers that mean a modulus take np.abs themselves.
-        raise InputTypeError(f"{name} must be real, got complex values")
+    if np.iscomplexobj(value):
+        if np.any(np.imag(value) != 0):
+            # Casting would keep the real part only (NumPy's ComplexWarning): a silently
+            # different number. Callers that mean a modulus take np.abs themselves.
+            raise InputTypeError(f"{name} must be real, got complex values")
+        value = np.real(value)  # exactly real: nothing is lost
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:

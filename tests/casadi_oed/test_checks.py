@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import doctest
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,4 +121,6 @@ def test_as_float_array_refuses_text_arrays_and_complex_values(value, words):
 
 
 def test_as_float_array_keeps_complex_values_with_zero_imaginary_part():
-    np.testing.assert_array_equal(checks.as_float_array(np.array([1.0 + 0j]), "x"), [1.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning: nothing was discarded
+        np.testing.assert_array_equal(checks.as_float_array(np.array([1.0 + 0j]), "x"), [1.0])
