@@ -10,6 +10,7 @@ arrays; every error names the user's path.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -87,9 +88,8 @@ def _sync_folder(folder: Path) -> None:
     except OSError:
         return
     try:
-        os.fsync(descriptor)
-    except OSError:
-        pass
+        with contextlib.suppress(OSError):
+            os.fsync(descriptor)
     finally:
         os.close(descriptor)
 
@@ -157,7 +157,7 @@ def _json_problem(value: Any, where: str) -> tuple[str, Any] | None:
     return where, value
 
 
-def json_text(content: dict[str, Any], path: Any) -> str:
+def json_text(content: dict[str, Any], path: Any, *, indent: int | None = None) -> str:
     """``content`` as standard JSON text (``allow_nan=False``), or a named error.
 
     Raises
@@ -186,7 +186,7 @@ def json_text(content: dict[str, Any], path: Any) -> str:
             "str, int, float, bool, None, and lists and dicts (str keys) of them (convert "
             "numpy scalars with int() or float())"
         )
-    return json.dumps(content, allow_nan=False)
+    return json.dumps(content, allow_nan=False, indent=indent)
 
 
 def save_json(path: str | Path, content: dict[str, Any]) -> Path:
@@ -219,8 +219,7 @@ def save_report(report: dict[str, Any], path: str | Path) -> Path:
     """
     path = Path(path)
     content = _report_value(report)
-    json_text(content, path)  # names a key holding a value JSON cannot hold
-    text = json.dumps(content, indent=2, allow_nan=False).encode()
+    text = json_text(content, path, indent=2).encode()
     return atomic_write(path, lambda handle: handle.write(text))
 
 

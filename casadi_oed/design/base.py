@@ -106,7 +106,7 @@ def fingerprint(value: Any) -> Any:
             key: item for key, item in vars(value).items()
             if not key.startswith("_") and key != "slots"
         })  # fmt: skip
-    try:
+    try:  # pickle as an exact in-memory byte image to hash; nothing is ever written to a file
         return hashlib.sha256(pickle.dumps(public)).hexdigest()
     except (pickle.PicklingError, TypeError, AttributeError):
         return object()
