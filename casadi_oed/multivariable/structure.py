@@ -52,8 +52,9 @@ class MultivariableStructure(ParametricModel):
     layout of θ; :attr:`parameter_names` names every entry.
 
     The generic parts — :meth:`check_theta`, :meth:`check_signals`,
-    :meth:`check_omega`, :meth:`prediction_error` and equality through
-    :meth:`to_dict` — are implemented here; a subclass may refine them.
+    :meth:`check_omega`, :meth:`prediction_error`, :meth:`transient_length`,
+    :meth:`theta_scale` and equality through :meth:`to_dict` — are implemented
+    here; a subclass may refine them.
     """
 
     @property
@@ -74,6 +75,26 @@ class MultivariableStructure(ParametricModel):
         An experiment must be longer than this for the prediction error to use
         any data; identification asks for several times more.
         """
+
+    def transient_length(self, theta: Any) -> int:
+        """First sample from which the predictor's start-up transient has died out.
+
+        ψ(t) and ε(t) depend on the unknown signals before t = 0 only through
+        this transient; informativity is judged on the samples after it. The
+        default, :attr:`longest_lag`, is exact for predictors with finite memory
+        (ARX, FIR); structures whose predictor has poles override it.
+        """
+        return int(self.longest_lag)
+
+    def theta_scale(self, input_scale: np.ndarray, output_scale: np.ndarray) -> np.ndarray | None:
+        """Factors s (k,) such that θ/s is the model of u/input_scale, y/output_scale.
+
+        ``input_scale`` (m,) and ``output_scale`` (p,) divide each channel. The
+        prediction-error method uses this to bring data of extreme magnitude to
+        O(1) before forming Gram matrices. The default None says the structure
+        cannot rescale θ channel by channel; the data are then used as they are.
+        """
+        return None
 
     def check_theta(self, theta: Any, name: str = "theta") -> np.ndarray:
         """Return θ as a finite float vector of length :attr:`n_params` or raise.
