@@ -189,7 +189,7 @@ def _as_channels(
     value: Any, name: str, channels: int, kind: str, structure: MultivariableStructure
 ) -> np.ndarray:
     """``value`` as an (N, channels) float array; a vector is one channel."""
-    array = as_float_array(value, name)
+    array = as_float_array(value, name, ndim=None)
     if array.ndim == 1 and channels == 1:
         array = array[:, None]
     if array.ndim != 2 or array.shape[1] != channels:
