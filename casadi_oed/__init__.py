@@ -63,6 +63,14 @@ from .measures import (
 )
 from .models import ParametricModel
 from .montecarlo import MonteCarloResult, run_monte_carlo
+from .multivariable import (
+    MIMOARX,
+    FrequencyUncertainty,
+    MultivariableEstimate,
+    MultivariableSettings,
+    MultivariableStructure,
+    identify_multivariable,
+)
 from .nonparametric import (
     FrequencyResponseEstimate,
     empirical_transfer_function,
@@ -106,6 +114,7 @@ __all__ = [
     "ARX",
     "BJ",
     "FIR",
+    "MIMOARX",
     "OE",
     "SEED_RADIUS_FACTOR",
     "ApplicationConstraint",
@@ -125,6 +134,7 @@ __all__ = [
     "FourBlock",
     "FrequencyEllipses",
     "FrequencyResponseEstimate",
+    "FrequencyUncertainty",
     "IdentificationSettings",
     "InfeasibleDesignError",
     "InformativityResult",
@@ -136,6 +146,9 @@ __all__ = [
     "MonteCarloError",
     "MonteCarloResult",
     "MultisineSpectrum",
+    "MultivariableEstimate",
+    "MultivariableSettings",
+    "MultivariableStructure",
     "NotInformativeError",
     "OEDError",
     "OrderSearch",
@@ -172,6 +185,7 @@ __all__ = [
     "estimate_delay",
     "fit_percent",
     "identify",
+    "identify_multivariable",
     "information_matrix",
     "informative_without_excitation",
     "is_informative",

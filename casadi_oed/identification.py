@@ -44,6 +44,12 @@ from .identifiability import (
     uninformative_directions,
 )
 from .models import ParametricModel, check_dimensions, model_from_dict
+from .multivariable import (
+    MultivariableEstimate,
+    MultivariableSettings,
+    MultivariableStructure,
+    identify_multivariable,
+)
 from .records import Records, gauss_newton
 from .structures import PolynomialStructure
 
@@ -329,20 +335,27 @@ class Estimate:
 
 
 def identify(
-    structure: PolynomialStructure,
+    structure: PolynomialStructure | MultivariableStructure,
     data: Dataset,
     *,
     prior: Prior | Estimate | None = None,
     noise_variance: float | None = None,
     theta_init: Any = None,
-    settings: IdentificationSettings | None = None,
-) -> Estimate:
+    settings: IdentificationSettings | MultivariableSettings | None = None,
+) -> Estimate | MultivariableEstimate:
     """Prediction-error estimate θ̂_N (6.4) and its covariance (6.7).
+
+    A :class:`~casadi_oed.multivariable.MultivariableStructure` is handed to
+    :func:`~casadi_oed.multivariable.identify_multivariable` (the log det
+    criterion with the noise covariance Λ unknown; no prior), which returns a
+    :class:`~casadi_oed.multivariable.MultivariableEstimate`; an
+    IdentificationSettings is then read as the MultivariableSettings with the
+    same fields.
 
     Parameters
     ----------
-    structure : PolynomialStructure
-        Model structure (ARX, ARMAX, OE, BJ, FIR).
+    structure : PolynomialStructure or MultivariableStructure
+        Model structure (ARX, ARMAX, OE, BJ, FIR; or a multivariable one).
     data : Dataset
         Open- or closed-loop data; only ``data.u`` and ``data.y`` are used
         (direct closed-loop identification).
@@ -368,9 +381,12 @@ def identify(
     SolverError
         If the iteration does not converge.
     """
+    if isinstance(structure, MultivariableStructure):
+        return _identify_multivariable(structure, data, prior, noise_variance, theta_init, settings)
     if not isinstance(structure, PolynomialStructure):
         raise InputTypeError(
-            f"structure must be a PolynomialStructure, got {type(structure).__name__}"
+            "structure must be a PolynomialStructure or a MultivariableStructure, got "
+            f"{type(structure).__name__}"
         )
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
@@ -463,6 +479,30 @@ def identify(
         metadata=dict(estimate["metadata"], criterion=sigma2),
         sampling_time=data.sampling_time,
     )
+
+
+def _identify_multivariable(
+    structure: MultivariableStructure,
+    data: Dataset,
+    prior: Any,
+    noise_variance: Any,
+    theta_init: Any,
+    settings: Any,
+) -> MultivariableEstimate:
+    """:func:`identify` for a multivariable structure (the arguments it does not take refused)."""
+    for value, name in ((prior, "prior"), (noise_variance, "noise_variance")):
+        if value is not None:
+            raise InputError(
+                f"{name} is not available for a multivariable structure ({structure!r}): the "
+                "log det criterion estimates the noise covariance; leave it None"
+            )
+    if isinstance(settings, IdentificationSettings):
+        settings = MultivariableSettings(
+            max_iterations=settings.max_iterations,
+            tolerance=settings.tolerance,
+            informativity_tolerance=settings.informativity_tolerance,
+        )
+    return identify_multivariable(structure, data, theta_init=theta_init, settings=settings)
 
 
 _SAFE_RANGE = (2.0**-300, 2.0**300)
