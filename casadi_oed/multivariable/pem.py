@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from ..checks import check_fields, count, known_fields, number
 from ..errors import DimensionError, InputError, InputTypeError, NotInformativeError, SolverError
@@ -230,12 +229,10 @@ def _log_det(eps: np.ndarray, floor: np.ndarray) -> tuple[float, np.ndarray]:
 
 def _whitened(eps: np.ndarray, psi: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, ...]:
     """L⁻¹ε and L⁻¹ψ per sample with Λ̂ = L Lᵀ, so Σ ψ Λ̂⁻¹ ψᵀ is a plain Gram matrix."""
-    factor = np.linalg.cholesky(noise)
-    n, p, k = psi.shape
-    white_eps = solve_triangular(factor, eps.T, lower=True).T
-    stacked = psi.transpose(1, 0, 2).reshape(p, n * k)
-    white_psi = solve_triangular(factor, stacked, lower=True).reshape(p, n, k).transpose(1, 0, 2)
-    return white_eps, white_psi
+    # L is p x p (a few channels): its explicit inverse is as accurate as a
+    # triangular solve and lets one broadcast product whiten all N samples.
+    inverse = np.linalg.inv(np.linalg.cholesky(noise))
+    return eps @ inverse.T, np.matmul(inverse, psi)
 
 
 def _gauss_newton(
