@@ -35,11 +35,11 @@ class Dataset:
 
     Parameters
     ----------
-    u, y : array_like, shape (N,)
-        Measured input and output.
-    r : array_like, shape (N,), optional
+    u, y : array_like, shape (N,) or (N, m) and (N,) or (N, p)
+        Measured inputs and outputs, one column per channel.
+    r : array_like, shape like u, optional
         The excitation, when known.
-    noise : array_like, shape (N,), optional
+    noise : array_like, shape like y, optional
         The noise realisation (simulations only).
     controller : (numerator, denominator) in z⁻¹, optional
         C_id of a closed-loop experiment.
@@ -56,15 +56,25 @@ class Dataset:
     noise_variance : float, optional
         σ_e² of the noise e when it is known (a simulation: :func:`casadi_oed.simulate`
         records the plant's), ``None`` otherwise. Keyword argument.
-    names, units : tuple of 2 str
-        Name and unit of the input and of the output, for labels.
+    names, units : tuple of 2 entries
+        Names and units of the input and of the output channels, for labels:
+        (input, output). An entry is a string for a single channel and a
+        sequence of one string per channel otherwise; the default names of
+        several channels are numbered (``u1, u2, ...``) and the default units
+        are empty. :attr:`input_names`, :attr:`output_names`,
+        :attr:`input_units` and :attr:`output_units` always give one per channel.
     boundaries : tuple of int
         Samples at which a new experiment starts (empty: one experiment). Made
         by :meth:`merge`; :func:`casadi_oed.identify` never computes a
         prediction error across a boundary.
 
-    The data are single-input single-output (u and y one-dimensional):
-    :attr:`n_inputs` = :attr:`n_outputs` = 1.
+    Several channels (MATLAB's ``iddata`` with ``m`` inputs and ``p`` outputs)
+    are given as u of shape (N, m) and y of shape (N, p); r then has u's shape
+    and the noise y's. A single channel is stored as a one-dimensional array
+    (an (N, 1) column becomes (N,)), so single-input single-output data look
+    the same whichever way they were given; :attr:`input_data` and
+    :attr:`output_data` are always two-dimensional. The identification
+    controller C_id is stored only for single-input single-output data.
     """
 
     u: np.ndarray
@@ -74,26 +84,36 @@ class Dataset:
     controller: tuple[np.ndarray, np.ndarray] | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
     sampling_time: float | None = None
-    names: tuple[str, str] = ("u", "y")
-    units: tuple[str, str] = ("", "")
+    names: tuple[Any, Any] = ("u", "y")
+    units: tuple[Any, Any] = ("", "")
     boundaries: tuple[int, ...] = ()
     noise_variance: float | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
-        u = as_float_array(self.u, "u")
-        y = as_float_array(self.y, "y")
-        if u.size != y.size:
-            raise DimensionError(f"u has {u.size} samples but y has {y.size}; they must match")
+        u, y = _channels(self.u, "u"), _channels(self.y, "y")
+        if u.shape[0] != y.shape[0]:
+            raise DimensionError(
+                f"u has {u.shape[0]} samples but y has {y.shape[0]}; they must match"
+            )
         object.__setattr__(self, "u", u)
         object.__setattr__(self, "y", y)
-        for name in ("r", "noise"):
+        for name, like, what in (("r", u, "u"), ("noise", y, "y")):
             value = getattr(self, name)
             if value is not None:
-                value = as_float_array(value, name)
-                if value.size != u.size:
-                    raise DimensionError(f"{name} has {value.size} samples, u and y have {u.size}")
+                value = _channels(value, name)
+                if value.shape != like.shape:
+                    raise DimensionError(
+                        f"{name} has shape {value.shape} but {what} has {like.shape}; "
+                        "they must match"
+                    )
                 object.__setattr__(self, name, value)
         if self.controller is not None:
+            if self.n_inputs != 1 or self.n_outputs != 1:
+                raise InputError(
+                    f"controller (C_id) is stored only for single-input single-output data; "
+                    f"these data have {self.n_inputs} inputs and {self.n_outputs} outputs "
+                    "(pass controller=None)"
+                )
             object.__setattr__(self, "controller", tf_to_polynomials(self.controller, "controller"))
         if self.sampling_time is not None:
             ts = as_number(self.sampling_time, "sampling_time", lower=0.0, lower_open=True)
@@ -101,13 +121,10 @@ class Dataset:
         if self.noise_variance is not None:
             variance = as_number(self.noise_variance, "noise_variance", lower=0.0)
             object.__setattr__(self, "noise_variance", variance)
-        for name in ("names", "units"):
-            value = getattr(self, name)
-            if not (isinstance(value, tuple | list) and len(value) == 2):
-                raise InputError(f"{name} must be (input, output), two strings; got {value!r}")
-            if not all(isinstance(v, str) for v in value):
-                raise InputTypeError(f"{name} must be (input, output), two strings; got {value!r}")
-            object.__setattr__(self, name, tuple(str(v) for v in value))
+        counts = (self.n_inputs, self.n_outputs)
+        for name, default in (("names", ("u", "y")), ("units", ("", ""))):
+            value = _labels(getattr(self, name), name, counts, default)
+            object.__setattr__(self, name, value)
         if not isinstance(self.metadata, dict):
             raise InputTypeError(
                 f"metadata must be a dict, got {type(self.metadata).__name__} {self.metadata!r}"
@@ -122,11 +139,11 @@ class Dataset:
             raise InputTypeError(
                 f"boundaries must be sample indices, got {self.boundaries!r}"
             ) from None
-        edges = (0, *starts, u.size)
+        edges = (0, *starts, u.shape[0])
         integral = all(b == float(v) for b, v in zip(starts, self.boundaries, strict=True))
         if not integral or not all(a < b for a, b in itertools.pairwise(edges)):
             raise InputError(
-                f"boundaries must be increasing integer sample indices in (0, N = {u.size}), "
+                f"boundaries must be increasing integer sample indices in (0, N = {u.shape[0]}), "
                 f"got {self.boundaries!r}"
             )
         object.__setattr__(self, "boundaries", starts)
@@ -149,6 +166,12 @@ class Dataset:
             )
         parts = [part for d in datasets for part in d.experiments()]
         first = parts[0]
+        shapes = {(part.n_inputs, part.n_outputs) for part in parts}
+        if len(shapes) > 1:
+            raise DimensionError(
+                f"the data sets to merge have different channel counts (inputs, outputs): "
+                f"{sorted(shapes)}; they must agree"
+            )
         for name in ("sampling_time", "names", "units"):
             values = {getattr(part, name) for part in parts}
             if len(values) > 1:
@@ -210,6 +233,8 @@ class Dataset:
     def detrend(self, kind: str = "constant") -> Dataset:
         """u and y with their mean (``"constant"``) or best line (``"linear"``) removed.
 
+        Each channel (and each experiment of a merged data set) separately.
+
         Identification assumes signals about an operating point; r, the noise
         record and everything else are kept as they are.
         """
@@ -219,10 +244,14 @@ class Dataset:
             edges = (0, *self.boundaries, self.n_samples)
             u, y = self.u.copy(), self.y.copy()
             for start, stop in itertools.pairwise(edges):
-                u[start:stop] = remove_trend(u[start:stop], type=kind)
-                y[start:stop] = remove_trend(y[start:stop], type=kind)
+                u[start:stop] = remove_trend(u[start:stop], axis=0, type=kind)
+                y[start:stop] = remove_trend(y[start:stop], axis=0, type=kind)
             return replace(self, u=u, y=y)
-        return replace(self, u=remove_trend(self.u, type=kind), y=remove_trend(self.y, type=kind))
+        return replace(
+            self,
+            u=remove_trend(self.u, axis=0, type=kind),
+            y=remove_trend(self.y, axis=0, type=kind),
+        )
 
     def split(self, at: float | int = 0.5) -> tuple[Dataset, Dataset]:
         """(estimation, validation) parts: the first ``at`` samples (an int) or fraction.
@@ -254,18 +283,102 @@ class Dataset:
 
     @property
     def n_inputs(self) -> int:
-        """Number of inputs (1: u is one signal)."""
-        return 1
+        """Number of input channels m."""
+        return 1 if self.u.ndim == 1 else int(self.u.shape[1])
 
     @property
     def n_outputs(self) -> int:
-        """Number of outputs (1: y is one signal)."""
-        return 1
+        """Number of output channels p."""
+        return 1 if self.y.ndim == 1 else int(self.y.shape[1])
 
     @property
     def n_samples(self) -> int:
         """Number of samples N."""
-        return int(self.u.size)
+        return int(self.u.shape[0])
+
+    @property
+    def input_data(self) -> np.ndarray:
+        """The inputs as an (N, m) array (MATLAB's ``InputData``)."""
+        return self.u.reshape(self.n_samples, self.n_inputs)
+
+    @property
+    def output_data(self) -> np.ndarray:
+        """The outputs as an (N, p) array (MATLAB's ``OutputData``)."""
+        return self.y.reshape(self.n_samples, self.n_outputs)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """One name per input channel."""
+        return _per_channel(self.names[0])
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """One name per output channel."""
+        return _per_channel(self.names[1])
+
+    @property
+    def input_units(self) -> tuple[str, ...]:
+        """One unit per input channel."""
+        return _per_channel(self.units[0])
+
+    @property
+    def output_units(self) -> tuple[str, ...]:
+        """One unit per output channel."""
+        return _per_channel(self.units[1])
+
+    def require_single_channel(self, what: str) -> None:
+        """Refuse data with several channels for a single-input single-output method.
+
+        Raises
+        ------
+        DimensionError
+            Naming ``what``, the channel counts and how to pick channels.
+        """
+        if self.n_inputs != 1 or self.n_outputs != 1:
+            raise DimensionError(
+                f"{what} works on single-input single-output data, but data has "
+                f"{self.n_inputs} input(s) {list(self.input_names)} and {self.n_outputs} "
+                f"output(s) {list(self.output_names)}; pick one of each with "
+                "data.channels(inputs=..., outputs=...)"
+            )
+
+    def channels(self, inputs: Any = None, outputs: Any = None) -> Dataset:
+        """The data of some channels only (MATLAB's ``data(:, outputs, inputs)``).
+
+        Parameters
+        ----------
+        inputs, outputs : sequence of int or str, or int or str, optional
+            Channels to keep, by index or by name, in the order given; ``None``
+            keeps all of them.
+
+        Returns
+        -------
+        Dataset
+            With r sliced like u and the noise like y; names and units follow
+            the channels. The controller is kept only if the data stay
+            single-input single-output.
+        """
+        keep_u = _select(inputs, self.input_names, "inputs")
+        keep_y = _select(outputs, self.output_names, "outputs")
+
+        def pick(array: np.ndarray | None, columns: list[int], width: int) -> Any:
+            if array is None:
+                return None
+            return array.reshape(self.n_samples, width)[:, columns]
+
+        def label(values: tuple[str, ...], columns: list[int]) -> Any:
+            return tuple(values[i] for i in columns)
+
+        return replace(
+            self,
+            u=pick(self.u, keep_u, self.n_inputs),
+            y=pick(self.y, keep_y, self.n_outputs),
+            r=pick(self.r, keep_u, self.n_inputs),
+            noise=pick(self.noise, keep_y, self.n_outputs),
+            names=(label(self.input_names, keep_u), label(self.output_names, keep_y)),
+            units=(label(self.input_units, keep_u), label(self.output_units, keep_y)),
+            controller=self.controller if len(keep_u) == len(keep_y) == 1 else None,
+        )
 
     def __len__(self) -> int:
         return self.n_samples
@@ -322,9 +435,92 @@ class Dataset:
                 controller=controller,
                 metadata=header.get("metadata", {}),
                 sampling_time=header.get("sampling_time"),
-                names=tuple(header.get("names", ("u", "y"))),
-                units=tuple(header.get("units", ("", ""))),
+                names=_from_json(header.get("names", ("u", "y"))),
+                units=_from_json(header.get("units", ("", ""))),
                 boundaries=tuple(header.get("boundaries", ())),
                 noise_variance=header.get("noise_variance"),
                 **arrays,
             )
+
+
+def _channels(value: Any, name: str) -> np.ndarray:
+    """A signal as (N,) for one channel or (N, channels) for several."""
+    array = as_float_array(value, name, ndim=None)
+    if array.ndim == 2 and array.shape[1] == 1:
+        array = array[:, 0]
+    if array.ndim not in (1, 2) or array.shape[0] == 0 or array.size == 0:
+        raise DimensionError(
+            f"{name} must be an array of shape (N,) or (N, channels) with N >= 1 samples, "
+            f"got shape {array.shape}"
+        )
+    return array
+
+
+def _labels(value: Any, name: str, counts: tuple[int, int], default: tuple[str, str]) -> Any:
+    """(input, output) labels: a string for one channel, a tuple of strings otherwise."""
+    if not (isinstance(value, tuple | list) and len(value) == 2):
+        raise InputError(
+            f"{name} must be (input, output): for each a string, or one string per channel; "
+            f"got {value!r}"
+        )
+    out = []
+    for side, entry, count, fallback in zip(
+        ("input", "output"), value, counts, default, strict=True
+    ):
+        if isinstance(entry, str):
+            if count == 1:
+                out.append(entry)
+                continue
+            if entry != fallback:
+                raise InputError(
+                    f"{name} gives one {side} label {entry!r} for {count} {side} channels; "
+                    f"give {count} strings"
+                )
+            entry = tuple(f"{fallback}{i + 1}" if fallback else "" for i in range(count))
+        if not (isinstance(entry, tuple | list) and all(isinstance(v, str) for v in entry)):
+            raise InputTypeError(
+                f"{name} must be (input, output) strings, one per channel; got {value!r}"
+            )
+        if len(entry) != count:
+            raise DimensionError(
+                f"{name} gives {len(entry)} {side} label(s) for {count} {side} channel(s)"
+            )
+        out.append(entry[0] if count == 1 else tuple(entry))
+    return tuple(out)
+
+
+def _per_channel(entry: str | tuple[str, ...]) -> tuple[str, ...]:
+    return (entry,) if isinstance(entry, str) else tuple(entry)
+
+
+def _select(wanted: Any, names: tuple[str, ...], argument: str) -> list[int]:
+    """Channel indices from indices or names, refusing unknown ones by name."""
+    if wanted is None:
+        return list(range(len(names)))
+    items = [wanted] if isinstance(wanted, str | int | np.integer) else list(wanted)
+    if not items:
+        raise InputError(f"{argument} must select at least one channel, got {wanted!r}")
+    out = []
+    for item in items:
+        if isinstance(item, str):
+            if item not in names:
+                raise InputError(f"{argument}: no channel named {item!r}; channels: {list(names)}")
+            out.append(names.index(item))
+        elif isinstance(item, int | np.integer) and not isinstance(item, bool | np.bool_):
+            if not 0 <= int(item) < len(names):
+                raise InputError(
+                    f"{argument}: channel index {item} out of range 0..{len(names) - 1}"
+                )
+            out.append(int(item))
+        else:
+            raise InputTypeError(
+                f"{argument} must hold channel indices or names, got {type(item).__name__}"
+            )
+    return out
+
+
+def _from_json(labels: Any) -> Any:
+    """Labels read from JSON: lists back to tuples."""
+    if not isinstance(labels, list | tuple):
+        return labels
+    return tuple(tuple(v) if isinstance(v, list) else v for v in labels)

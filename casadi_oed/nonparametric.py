@@ -80,6 +80,7 @@ class FrequencyResponseEstimate:
 def _instrument(data: Dataset, instrument: str | None) -> tuple[np.ndarray, str]:
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    data.require_single_channel("the nonparametric estimate")
     if instrument is None:
         instrument = "r" if (data.controller is not None and data.r is not None) else "u"
     if instrument not in ("u", "r"):

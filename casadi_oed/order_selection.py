@@ -174,6 +174,7 @@ def arx_order_search(
     """
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    data.require_single_channel("select_order")
     if criterion not in CRITERIA:
         raise InputError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
     if criterion == "validation" and validation is None:

@@ -90,6 +90,7 @@ def predict(model: Any, data: Dataset, horizon: int | float = 1) -> np.ndarray:
     structure, theta = _polynomial_model(model)
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    data.require_single_channel("predict")
     k = _horizon(horizon)
     p = structure.polynomials(theta)
     plant_den = np.convolve(p["a"], p["f"])

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.linalg import toeplitz
 from scipy.stats import chi2, norm
 
-from .errors import InputError
+from .errors import InputError, InputTypeError
 from .experiment import Dataset
 
 __all__ = ["ResidualAnalysis", "residual_tests"]
@@ -97,6 +97,9 @@ def residual_tests(
     -------
     ResidualAnalysis
     """
+    if not isinstance(data, Dataset):
+        raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    data.require_single_channel("residual_tests")
     if not 0.0 < alpha < 1.0:
         raise InputError(f"alpha must be in (0, 1), got {alpha}")
     n = data.n_samples

@@ -97,6 +97,7 @@ def fixed_part_estimate(
         )
     if not isinstance(data, Dataset):
         raise InputTypeError(f"data must be a Dataset, got {type(data).__name__}")
+    data.require_single_channel("the scenario estimate")
     max_iterations = as_count(max_iterations, "max_iterations", 1)
     tolerance = as_number(tolerance, "tolerance", lower=0.0, upper=1.0, lower_open=True)
     theta = structure.check_theta(theta_fixed, "theta_fixed").copy()

@@ -81,7 +81,7 @@ def _region(w: SimpleNamespace) -> oed.UncertaintyRegion:
 CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]] = [
     # -- Dataset ---------------------------------------------------------------------------
     ("Dataset y nan", lambda w: _dataset(y=[1.0, np.nan]), InputError, ("y", "NaN")),
-    ("Dataset u 2-D", lambda w: _dataset(u=np.ones((10, 2))), DimensionError, ("u",)),
+    ("Dataset u 3-D", lambda w: _dataset(u=np.ones((10, 2, 2))), DimensionError, ("u", "(N,")),
     ("Dataset r length", lambda w: _dataset(r=np.ones(3)), DimensionError, ("r",)),
     ("Dataset noise text", lambda w: _dataset(noise="e"), InputTypeError, ("noise",)),
     (
