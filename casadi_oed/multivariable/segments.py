@@ -15,12 +15,7 @@ from ..dataset import Dataset
 from ..errors import DimensionError, InputTypeError
 from .structure import MultivariableStructure
 
-__all__ = ["channel_names", "data_segments", "markov_parameters"]
-
-
-def _matrix(values: Any) -> np.ndarray:
-    array = np.asarray(values, dtype=float)
-    return array[:, None] if array.ndim == 1 else array
+__all__ = ["data_segments", "markov_parameters"]
 
 
 def data_segments(
@@ -37,37 +32,21 @@ def data_segments(
     """
     if not isinstance(data, Dataset):
         raise InputTypeError(f"{name} must be a Dataset, got {type(data).__name__}")
-    u, y = _matrix(data.u), _matrix(data.y)
+    u, y = data.input_data, data.output_data
     if (u.shape[1], y.shape[1]) != (structure.n_inputs, structure.n_outputs):
         raise DimensionError(
-            f"{name} has {u.shape[1]} input channel(s) and {y.shape[1]} output channel(s) but "
-            f"{structure!r} has {structure.n_inputs} input(s) and {structure.n_outputs} "
-            "output(s); they must agree"
+            f"{name} has {u.shape[1]} input channel(s) {list(data.input_names)} and "
+            f"{y.shape[1]} output channel(s) {list(data.output_names)} but {structure!r} has "
+            f"{structure.n_inputs} input(s) and {structure.n_outputs} output(s); they must agree"
         )
-    cuts = list(getattr(data, "boundaries", ()) or ())
+    cuts = list(data.boundaries)
     segments = list(zip(np.split(u, cuts), np.split(y, cuts), strict=True))
     names = {
-        "inputs": channel_names(data, "input", u.shape[1]),
-        "outputs": channel_names(data, "output", y.shape[1]),
-        "sampling_time": getattr(data, "sampling_time", None),
+        "inputs": list(data.input_names),
+        "outputs": list(data.output_names),
+        "sampling_time": data.sampling_time,
     }
     return segments, names
-
-
-def channel_names(data: Any, kind: str, count: int) -> list[str]:
-    """The names of the ``kind`` ("input" or "output") channels of ``data``.
-
-    ``data.input_names`` / ``data.output_names`` when the data set names its
-    channels, the SISO ``data.names`` pair for one channel, else u1, u2, … / y1, ….
-    """
-    names = getattr(data, f"{kind}_names", None)
-    if names is not None and len(names) == count:
-        return [str(item) for item in names]
-    pair = getattr(data, "names", None)
-    if count == 1 and pair is not None and len(pair) == 2:
-        return [str(pair[0 if kind == "input" else 1])]
-    letter = "u" if kind == "input" else "y"
-    return [f"{letter}{index + 1}" for index in range(count)]
 
 
 def markov_parameters(structure: MultivariableStructure, theta: Any, count: int) -> np.ndarray:
