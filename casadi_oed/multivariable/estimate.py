@@ -291,11 +291,13 @@ class MultivariableEstimate:
         with file_fields(source, _KIND):
             return cls(
                 structure=model_from_dict(get("structure")),
-                theta=np.asarray(get("theta"), dtype=float),
-                covariance=np.asarray(get("covariance"), dtype=float),
-                noise_covariance=np.asarray(get("noise_covariance"), dtype=float),
+                theta=as_float_array(get("theta"), "theta", ndim=1),
+                covariance=as_float_array(get("covariance"), "covariance", ndim=2),
+                noise_covariance=as_float_array(
+                    get("noise_covariance"), "noise_covariance", ndim=2
+                ),
                 n_samples=get("n_samples"),
-                information=np.asarray(get("information"), dtype=float),
+                information=as_float_array(get("information"), "information", ndim=2),
                 iterations=get("iterations"),
                 metadata=content.get("metadata", {}),
                 sampling_time=content.get("sampling_time"),
