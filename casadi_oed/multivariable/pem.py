@@ -146,7 +146,7 @@ def identify_multivariable(
         theta = structure.check_theta(theta_init, "theta_init") / scale
         if not structure.predictor_is_stable(theta * scale):
             raise InputError("theta_init gives an unstable predictor")
-    fit = _gauss_newton(structure, scaled, theta, settings)
+    fit = _gauss_newton(structure, scaled, theta, settings, names["outputs"])
     theta, information, noise = fit["theta"], fit["information"], fit["noise_covariance"]
     _check_informative(structure, fit, scale, names, u_all, settings)
     with np.errstate(over="ignore", under="ignore"):
@@ -235,11 +235,26 @@ def _whitened(eps: np.ndarray, psi: np.ndarray, noise: np.ndarray) -> tuple[np.n
     return eps @ inverse.T, np.matmul(inverse, psi)
 
 
+def _check_noise(noise: np.ndarray, output_names: list[str]) -> None:
+    """Refuse a singular Λ̂: outputs whose prediction errors are exactly related."""
+    scale = np.sqrt(np.diag(noise))
+    values, vectors = np.linalg.eigh(noise / np.outer(scale, scale))
+    if values[0] > 1e-12:
+        return
+    related = [output_names[i] for i in np.flatnonzero(np.abs(vectors[:, 0]) > 0.1)]
+    raise InputError(
+        f"the prediction errors of the outputs {related} are linearly dependent (the noise "
+        f"covariance estimate is singular, smallest scaled eigenvalue {values[0]:.2g}): one "
+        "output is an exact combination of the others; remove it (data.channels(outputs=...))"
+    )
+
+
 def _gauss_newton(
     structure: MultivariableStructure,
     segments: list[Any],
     theta: np.ndarray,
     settings: MultivariableSettings,
+    output_names: list[str],
 ) -> dict[str, Any]:
     """The log det minimiser from ``theta``, with ε, whitened ψ and Σ ψ Λ̂⁻¹ ψᵀ there."""
     y = np.vstack([y for _, y in segments])
@@ -249,6 +264,7 @@ def _gauss_newton(
     eps, psi = _errors(structure, segments, theta, True)
     for iteration in range(1, settings.max_iterations + 1):
         value, noise = _log_det(eps, floor)
+        _check_noise(noise, output_names)
         white_eps, white_psi = _whitened(eps, psi, noise)
         jacobian = white_psi.reshape(-1, theta.size)
         gradient = jacobian.T @ white_eps.ravel()

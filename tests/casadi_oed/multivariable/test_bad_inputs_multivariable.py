@@ -209,6 +209,15 @@ CASES = [
         InputTypeError,
         ("MultivariableStructure",),
     ),
+    (
+        "dependent outputs",
+        lambda w: identify_multivariable(
+            MIMOARX(1, 1, 1, n_outputs=3, n_inputs=2),
+            oed.Dataset(w.u, np.column_stack([w.y, w.y[:, 0]])),
+        ),
+        InputError,
+        ("['y1', 'y3']", "linearly dependent", "remove"),
+    ),
     # MultivariableSettings
     (
         "iterations zero",

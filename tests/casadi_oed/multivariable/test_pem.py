@@ -37,6 +37,9 @@ def test_identify_returns_a_multivariable_estimate_with_its_channels():
     assert isinstance(estimate, MultivariableEstimate)
     assert (estimate.n_inputs, estimate.n_outputs, estimate.n_samples) == (2, 2, 800)
     assert estimate.metadata["input_names"] == ["force", "valve"]
+    ellipsoid = estimate.ellipsoid(0.9)
+    assert np.array_equal(ellipsoid.information, estimate.information)
+    assert ellipsoid.chi2 == pytest.approx(13.361566136511726)  # χ²_0.9(8)
     # an IdentificationSettings is read as the MultivariableSettings with the same fields
     same = oed.identify(system.STRUCTURE, data, settings=oed.IdentificationSettings())
     assert np.array_equal(same.theta, estimate.theta)
@@ -195,3 +198,11 @@ def test_frequency_uncertainty_is_the_first_order_image_of_the_covariance():
     ellipses = band.ellipses(0, 1)
     assert np.allclose(ellipses.shape, band.parameter_chi2 * band.covariance[:, 0, 1])
     assert band.parameter_chi2 == pytest.approx(13.361566136511726)  # χ²_0.9(8)
+
+
+def test_noise_free_data_give_the_true_parameters():
+    """Zero residuals: Λ̂ falls to its floor and the iteration stops at the exact θ0."""
+    u = np.random.default_rng(13).standard_normal((300, 2))
+    data = oed.Dataset(u, system.STRUCTURE.simulate(system.THETA0, u))
+    estimate = oed.identify(system.STRUCTURE, data)
+    assert np.allclose(estimate.theta, system.THETA0, rtol=0, atol=1e-12)

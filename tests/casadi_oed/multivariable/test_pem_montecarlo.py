@@ -14,15 +14,17 @@ Run counts and tolerances (fixed seeds):
   on the Tracy–Widom scale σ_TW ≈ R^(−2/3) (1 + √(k/R)) (1 + √(R/k))^(1/3). At the
   R = 200 of the usual study (k = 8) the interval is [0.64, 1.43]: a 15 % bound
   cannot be resolved. At R = 4000 it is [0.913, 1.091] with σ_TW ≈ 0.012, so
-  [0.85, 1.15] lies five σ_TW beyond either edge: R = 4000 in open loop and in
-  closed loop.
+  [0.85, 1.15] lies five σ_TW beyond either edge: R = 4000 in open loop. The
+  closed loop runs R = 2000 (to stay within the test time budget): interval
+  [0.877, 1.130], σ_TW ≈ 0.017, and the bound is the interval widened by
+  three σ_TW, [0.82, 1.18].
 * Bias: |mean θ̂ − θ0| ≤ 3 standard errors of the R-run mean (sd/√R). The
   small-sample bias of least squares is O(1/N) while that standard error is
   O(1/√(NR)); with unit noise (Λ × 25) a batched study put it at 1.1 standard errors
   of a 4000-run mean at N = 1000, with the small noise used here (signal-to-noise
   ratio ≈ 25 per output) below 0.9 ± 0.45 (20 000 batched runs).
 * Coverage of U (6.8) at α = 0.95 within 3 binomial standard errors,
-  3 √(0.95 · 0.05 / R) = 0.010 at R = 4000. The coverage is itself a finite-N
+  3 √(0.95 · 0.05 / R) = 0.010 at R = 4000 (0.015 at R = 2000). The coverage is itself a finite-N
   quantity (Λ̂ = εᵀε/N and the F rather than χ² law of the quadratic form make U
   slightly small): 20 000 batched runs gave 0.944 at N = 400, 1.6 bounds' worth of
   margin too little, and 0.950 (open loop) and 0.947 (closed loop) at N = 1000,
@@ -40,12 +42,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from scipy.linalg import eigh
+from scipy.stats import chi2
 
 import casadi_oed as oed
 from tests.casadi_oed.multivariable import _systems as system
 
 RUNS = 4000
+CLOSED_LOOP_RUNS = 2000
 FREQUENCY_RUNS = 1000
+CHI2 = chi2.ppf(0.95, 8)
 N = 1000
 OMEGA = np.array([0.2, 1.0, 2.5])
 ALPHA = 0.95
@@ -70,7 +75,8 @@ def _study(u: np.ndarray, y: np.ndarray) -> Study:
         estimate = oed.identify(system.STRUCTURE, oed.Dataset(u[run], y[run]))
         thetas.append(estimate.theta)
         covariances.append(estimate.covariance)
-        covered.append(bool(estimate.ellipsoid(ALPHA).contains(system.THETA0)))
+        offset = estimate.theta - system.THETA0
+        covered.append(bool(offset @ estimate.information @ offset <= CHI2))
         if run >= FREQUENCY_RUNS:
             continue
         uncertainty = estimate.frequency_uncertainty(OMEGA, ALPHA)
@@ -89,7 +95,7 @@ def open_loop() -> Study:
 
 @pytest.fixture(scope="module")
 def closed_loop() -> Study:
-    u, y, _ = system.closed_loop(RUNS, N, np.random.default_rng(21))
+    u, y, _ = system.closed_loop(CLOSED_LOOP_RUNS, N, np.random.default_rng(21))
     return _study(u, y)
 
 
@@ -97,17 +103,18 @@ def _generalised_eigenvalues(sample: np.ndarray, predicted: np.ndarray) -> np.nd
     return eigh(sample, predicted, eigvals_only=True)
 
 
-def _check_asymptotics(study: Study) -> None:
+def _check_asymptotics(study: Study, bounds: tuple[float, float]) -> None:
+    runs = study.theta.shape[0]
     offset = study.theta - system.THETA0
     sample = np.cov(offset.T)
-    standard_error = np.sqrt(np.diag(sample) / RUNS)
+    standard_error = np.sqrt(np.diag(sample) / runs)
     assert np.all(np.abs(offset.mean(axis=0)) <= 3 * standard_error), (
         offset.mean(axis=0) / standard_error
     )
     ratios = _generalised_eigenvalues(sample, study.covariance.mean(axis=0))
-    assert 0.85 <= ratios.min() and ratios.max() <= 1.15, ratios
+    assert bounds[0] <= ratios.min() and ratios.max() <= bounds[1], ratios
     coverage = study.covered.mean()
-    assert abs(coverage - ALPHA) <= 3 * np.sqrt(ALPHA * (1 - ALPHA) / RUNS), coverage
+    assert abs(coverage - ALPHA) <= 3 * np.sqrt(ALPHA * (1 - ALPHA) / runs), coverage
 
 
 def test_open_loop_estimates_are_least_squares(open_loop):
@@ -121,11 +128,11 @@ def test_open_loop_estimates_are_least_squares(open_loop):
 
 
 def test_open_loop_bias_covariance_and_coverage(open_loop):
-    _check_asymptotics(open_loop)
+    _check_asymptotics(open_loop, (0.85, 1.15))
 
 
 def test_closed_loop_bias_covariance_and_coverage(closed_loop):
-    _check_asymptotics(closed_loop)
+    _check_asymptotics(closed_loop, (0.82, 1.18))
 
 
 @pytest.mark.parametrize("which", ["open", "closed"])
@@ -133,11 +140,11 @@ def test_frequency_uncertainty_against_monte_carlo(open_loop, closed_loop, which
     """The per-channel covariance of (Re G_ij, Im G_ij) against the spread of G_ij(θ̂) over
     the runs (G from θ̂ in closed form), and the coverage of the |G_ij| band.
 
-    A 2 x 2 sample covariance of R = 4000 runs has generalised eigenvalues within
-    (1 ± √(2/R))² = [0.956, 1.046] of the truth; the first-order prediction, averaged over
-    the first 1000 runs, is held to 15 %. The α = 0.95 band of each |G_ij(e^{jω})| (12 of
-    them), computed in those 1000 runs, must cover |G0_ij| in a fraction within 3 binomial
-    standard errors (0.021) of 0.95.
+    A 2 x 2 sample covariance of R = 4000 (2000) runs has generalised eigenvalues within
+    (1 ± √(2/R))² = [0.956, 1.046] ([0.938, 1.065]) of the truth; the first-order
+    prediction, averaged over the first 1000 runs, is held to 15 %. The α = 0.95 band of
+    each |G_ij(e^{jω})| (12 of them), computed in those 1000 runs, must cover |G0_ij| in a
+    fraction within 3 binomial standard errors (0.021) of 0.95.
     """
     study = open_loop if which == "open" else closed_loop
     response = system.plant_response(*system.split_theta(study.theta), OMEGA)  # (R, F, 2, 2)
