@@ -216,13 +216,14 @@ class MultivariableEstimate:
         segments, _ = data_segments(self.structure, data, "data")
         parts = []
         for u, y in segments:
-            if horizon is None:
+            if horizon is None or horizon >= u.shape[0]:
+                # From rest, ŷ(t | t−k) with t < k uses no output: it is the simulation.
                 parts.append(self.structure.simulate(self.theta, u))
                 continue
             eps = self.structure.prediction_error(self.theta, u, y)
             h = markov_parameters(self.structure, self.theta, horizon)
             correction = np.zeros_like(eps)
-            for lag in range(min(horizon, eps.shape[0])):
+            for lag in range(horizon):
                 correction[lag:] += eps[: eps.shape[0] - lag] @ h[lag].T
             parts.append(y - correction)
         return np.vstack(parts)

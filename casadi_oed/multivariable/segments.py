@@ -65,5 +65,5 @@ def markov_parameters(structure: MultivariableStructure, theta: Any, count: int)
     h = np.zeros((count, p, p))
     h[0] = np.eye(p)
     for lag in range(1, count):
-        h[lag] = -sum(inverse[i] @ h[lag - i] for i in range(1, lag + 1))
+        h[lag] = -np.einsum("ijk,ikl->jl", inverse[1 : lag + 1], h[lag - 1 :: -1])
     return h

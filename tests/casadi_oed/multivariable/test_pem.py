@@ -165,6 +165,11 @@ def test_predictions_and_fits():
     two = np.zeros_like(y)
     two[1:] = -inner[:-1] @ a1.T + u[:-1] @ b1.T
     assert np.allclose(estimate.predict(data, horizon=2), two)
+    # k steps ahead from rest: for t < k no output is known yet, so ŷ is the simulation
+    far = estimate.predict(data, horizon=40)
+    assert np.allclose(far[:40], simulated[:40])
+    assert np.allclose(far[60:], simulated[60:], atol=1e-6)  # the poles are below 0.6
+    assert np.array_equal(estimate.predict(data, horizon=500), simulated)
     fits = estimate.compare(data)
     expected = 100 * (
         1 - np.linalg.norm(y - simulated, axis=0) / np.linalg.norm(y - y.mean(0), axis=0)
