@@ -63,6 +63,12 @@ from .measures import (
 )
 from .models import ParametricModel
 from .montecarlo import MonteCarloResult, run_monte_carlo
+from .multichannel_signals import (
+    MatrixMASpectrum,
+    MultisineLayout,
+    multisine_channels,
+    prbs_channels,
+)
 from .nonparametric import (
     FrequencyResponseEstimate,
     empirical_transfer_function,
@@ -70,6 +76,7 @@ from .nonparametric import (
 )
 from .order_selection import OrderSearch, arx_order_search, estimate_delay
 from .plotting import (
+    plot_bode_matrix,
     plot_bode_uncertainty,
     plot_ellipsoid,
     plot_nyquist_uncertainty,
@@ -132,9 +139,11 @@ __all__ = [
     "InputTypeError",
     "LeastCostlyProblem",
     "MASpectrum",
+    "MatrixMASpectrum",
     "Measure",
     "MonteCarloError",
     "MonteCarloResult",
+    "MultisineLayout",
     "MultisineSpectrum",
     "NotInformativeError",
     "OEDError",
@@ -179,6 +188,8 @@ __all__ = [
     "least_costly_design",
     "minimum_sinusoids",
     "multisine",
+    "multisine_channels",
+    "plot_bode_matrix",
     "plot_bode_uncertainty",
     "plot_ellipsoid",
     "plot_nyquist_uncertainty",
@@ -186,6 +197,7 @@ __all__ = [
     "plot_signals",
     "plot_spectra",
     "prbs",
+    "prbs_channels",
     "predict",
     "random_binary",
     "random_gaussian",

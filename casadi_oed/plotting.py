@@ -13,10 +13,13 @@ from typing import Any
 
 import numpy as np
 
+from .checks import as_float_array
+from .errors import DimensionError, InputError
 from .residuals import ResidualAnalysis
 from .uncertainty import Ellipsoid, UncertaintyRegion
 
 __all__ = [
+    "plot_bode_matrix",
     "plot_bode_uncertainty",
     "plot_ellipsoid",
     "plot_nyquist_uncertainty",
@@ -125,6 +128,106 @@ def plot_bode_uncertainty(
     magnitude.set_title("Identified model with its uncertainty region D")
     for axis in axes:
         axis.grid(True, which="both", alpha=0.3)
+    return axes
+
+
+def _channel_labels(names: Any, count: int, stem: str) -> list[str]:
+    if names is None:
+        return [f"{stem}{i + 1}" for i in range(count)]
+    labels = [str(name) for name in names]
+    if len(labels) != count:
+        raise DimensionError(f"{stem}_names has {len(labels)} names for {count} channels")
+    return labels
+
+
+def plot_bode_matrix(
+    omega: Any,
+    response: Any,
+    *,
+    band: tuple[Any, Any] | None = None,
+    reference: Any = None,
+    input_names: Any = None,
+    output_names: Any = None,
+    sampling_time: float | None = None,
+    axes: Any = None,
+) -> Any:
+    """Bode magnitude matrix of a multivariable model, one panel per channel G_ij.
+
+    Parameters
+    ----------
+    omega : array_like, shape (F,)
+        Frequencies in rad/sample.
+    response : array_like, shape (F, p, m)
+        G(e^{jω}) of the model: output i (row), input j (column).
+    band : (lower, upper), optional
+        |G_ij| bounds of the uncertainty region, each of shape (F, p, m), drawn
+        as a shaded band (for example the ± 1.96 s.e. band of an identified
+        model's frequency response).
+    reference : array_like, shape (F, p, m), optional
+        The true system (simulations), drawn dashed.
+    input_names, output_names : sequence of str, optional
+        Channel names for the panel titles and row labels.
+    sampling_time : float, optional
+        Label the axis in Hz instead of rad/sample.
+    axes : array of Axes, shape (p, m), optional
+
+    Returns
+    -------
+    numpy.ndarray of Axes, shape (p, m)
+    """
+    omega = as_float_array(omega, "omega")
+    values = np.asarray(response)
+    if values.ndim != 3 or values.shape[0] != omega.size:
+        raise DimensionError(
+            f"response must have shape (F, p, m) with F = {omega.size} frequencies, "
+            f"got {values.shape}"
+        )
+    _, p, m = values.shape
+    arrays = {"reference": reference}
+    if band is not None:
+        if not (isinstance(band, tuple | list) and len(band) == 2):
+            raise InputError("band must be (lower, upper), two arrays of |G| of shape (F, p, m)")
+        arrays.update(lower=band[0], upper=band[1])
+    for name, array in arrays.items():
+        if array is not None and np.shape(array) != values.shape:
+            raise DimensionError(
+                f"{name} has shape {np.shape(array)}; it must match response {values.shape}"
+            )
+    inputs = _channel_labels(input_names, m, "input")
+    outputs = _channel_labels(output_names, p, "output")
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        _, axes = plt.subplots(
+            p, m, sharex=True, squeeze=False, figsize=(3.6 * m + 1, 2.6 * p + 0.8),
+            layout="constrained",
+        )  # fmt: skip
+    axes = np.asarray(axes).reshape(p, m)
+    x = omega / (2 * np.pi * sampling_time) if sampling_time else omega
+
+    def decibel(z: Any) -> np.ndarray:
+        return 20 * np.log10(np.maximum(np.abs(z), 1e-300))
+
+    for i in range(p):
+        for j in range(m):
+            ax = axes[i, j]
+            if band is not None:
+                ax.fill_between(
+                    x, decibel(np.asarray(band[0])[:, i, j]), decibel(np.asarray(band[1])[:, i, j]),
+                    color="C0", alpha=0.25, lw=0, label="uncertainty band",
+                )  # fmt: skip
+            ax.semilogx(x, decibel(values[:, i, j]), color="C0", lw=1.8, label="model")
+            if reference is not None:
+                ax.semilogx(
+                    x, decibel(np.asarray(reference)[:, i, j]), color="k", lw=1.0,
+                    dashes=(4, 3), label="true system",
+                )  # fmt: skip
+            ax.set_title(f"{inputs[j]} → {outputs[i]}", fontsize="medium")
+            ax.grid(True, which="both", alpha=0.3)
+        axes[i, 0].set_ylabel("|G| [dB]")
+    for j in range(m):
+        axes[-1, j].set_xlabel("frequency [Hz]" if sampling_time else "ω [rad/sample]")
+    axes[0, 0].legend(loc="lower left", fontsize="small")
     return axes
 
 
