@@ -1,0 +1,187 @@
+"""do-mpc's CSTR and batch bioreactor examples as :class:`~mpc.process_model.ProcessModel` s.
+
+The equations and numbers are those of do-mpc's ``examples/CSTR`` and
+``examples/batch_reactor`` templates (model, controller, simulator), written out
+here so that the problems can be solved with :class:`mpc.ProcessMPC` and with
+do-mpc side by side.
+
+CSTR (Klatt and Engell's Van de Vusse reactor): states C_a, C_b [mol/l], T_R,
+T_K [°C]; inputs F [1/h] (feed per volume) and Q_dot [kW] (cooling); uncertain
+parameters α (activation energy factor of A → D) and β (rate factor of A → B),
+nominally 1. Goal: C_b at 0.6 mol/l with T_R ≤ 140 °C as a soft bound.
+
+Batch bioreactor: states X_s (biomass), S_s (substrate), P_s (product) [mol/l]
+and V_s (volume) [m³]; input inp, the feed flow [m³/h]; uncertain parameters
+Y_x (yield) and S_in (feed concentration). Goal: as much product as possible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .process_model import ProcessModel
+
+__all__ = [
+    "BIOREACTOR",
+    "CSTR",
+    "ProcessCase",
+    "bioreactor_model",
+    "cstr_model",
+]
+
+#: Certain parameters of do-mpc's CSTR template (their units in the comments).
+CSTR_CONSTANTS = {
+    "K0_ab": 1.287e12,  # 1/h
+    "K0_bc": 1.287e12,  # 1/h
+    "K0_ad": 9.043e9,  # l/(mol h)
+    "E_A_ab": 9758.3,  # K (E/R)
+    "E_A_bc": 9758.3,  # K
+    "E_A_ad": 8560.0,  # K
+    "H_R_ab": 4.2,  # kJ/mol A
+    "H_R_bc": -11.0,  # kJ/mol B
+    "H_R_ad": -41.85,  # kJ/mol A
+    "Rou": 0.9342,  # kg/l
+    "Cp": 3.01,  # kJ/(kg K)
+    "Cp_k": 2.0,  # kJ/(kg K)
+    "A_R": 0.215,  # m²
+    "V_R": 10.01,  # l
+    "m_k": 5.0,  # kg
+    "T_in": 130.0,  # °C
+    "K_w": 4032.0,  # kJ/(h m² K)
+    "C_A0": (5.7 + 4.5) / 2.0,  # mol/l
+}
+
+#: Certain parameters of do-mpc's batch bioreactor template.
+BIOREACTOR_CONSTANTS = {"mu_m": 0.02, "K_m": 0.05, "K_i": 5.0, "v_par": 0.004, "Y_p": 1.2}
+
+
+def cstr_model(kind: type = ca.SX) -> ProcessModel:
+    """do-mpc's CSTR: 4 states, 2 inputs (F, Q_dot), parameters (α, β), y = x."""
+    c = CSTR_CONSTANTS
+    x = kind.sym("x", 4)
+    u = kind.sym("u", 2)
+    p = kind.sym("p", 2)
+    c_a, c_b, t_r, t_k = x[0], x[1], x[2], x[3]
+    flow, q_dot = u[0], u[1]
+    alpha, beta = p[0], p[1]
+    t_dif = t_r - t_k
+    k_1 = beta * c["K0_ab"] * ca.exp(-c["E_A_ab"] / (t_r + 273.15))
+    k_2 = c["K0_bc"] * ca.exp(-c["E_A_bc"] / (t_r + 273.15))
+    k_3 = c["K0_ad"] * ca.exp(-alpha * c["E_A_ad"] / (t_r + 273.15))
+    rhs = ca.vertcat(
+        flow * (c["C_A0"] - c_a) - k_1 * c_a - k_3 * c_a**2,
+        -flow * c_b + k_1 * c_a - k_2 * c_b,
+        (k_1 * c_a * c["H_R_ab"] + k_2 * c_b * c["H_R_bc"] + k_3 * c_a**2 * c["H_R_ad"])
+        / (-c["Rou"] * c["Cp"])
+        + flow * (c["T_in"] - t_r)
+        + (c["K_w"] * c["A_R"]) * (-t_dif) / (c["Rou"] * c["Cp"] * c["V_R"]),
+        (q_dot + c["K_w"] * c["A_R"] * t_dif) / (c["m_k"] * c["Cp_k"]),
+    )
+    return ProcessModel(
+        x,
+        u,
+        rhs,
+        p=p,
+        names={
+            "x": ("C_a", "C_b", "T_R", "T_K"),
+            "u": ("F", "Q_dot"),
+            "p": ("alpha", "beta"),
+            "y": ("C_a", "C_b", "T_R", "T_K"),
+        },
+        units={
+            "x": ("mol/l", "mol/l", "°C", "°C"),
+            "u": ("1/h", "kW"),
+            "p": ("", ""),
+            "y": ("mol/l", "mol/l", "°C", "°C"),
+        },
+        nominal=[1.0, 1.0],
+    )
+
+
+def bioreactor_model(kind: type = ca.SX) -> ProcessModel:
+    """do-mpc's batch bioreactor: 4 states, 1 input (inp), parameters (Y_x, S_in), y = x."""
+    c = BIOREACTOR_CONSTANTS
+    x = kind.sym("x", 4)
+    u = kind.sym("u", 1)
+    p = kind.sym("p", 2)
+    x_s, s_s, p_s, v_s = x[0], x[1], x[2], x[3]
+    inp = u[0]
+    y_x, s_in = p[0], p[1]
+    mu_s = c["mu_m"] * s_s / (c["K_m"] + s_s + s_s**2 / c["K_i"])
+    rhs = ca.vertcat(
+        mu_s * x_s - inp / v_s * x_s,
+        -mu_s * x_s / y_x - c["v_par"] * x_s / c["Y_p"] + inp / v_s * (s_in - s_s),
+        c["v_par"] * x_s - inp / v_s * p_s,
+        inp,
+    )
+    return ProcessModel(
+        x,
+        u,
+        rhs,
+        p=p,
+        names={
+            "x": ("X_s", "S_s", "P_s", "V_s"),
+            "u": ("inp",),
+            "p": ("Y_x", "S_in"),
+            "y": ("X_s", "S_s", "P_s", "V_s"),
+        },
+        units={
+            "x": ("mol/l", "mol/l", "mol/l", "m³"),
+            "u": ("m³/h",),
+            "p": ("", "mol/l"),
+            "y": ("mol/l", "mol/l", "mol/l", "m³"),
+        },
+        nominal=[0.5, 200.0],
+    )
+
+
+@dataclass(frozen=True)
+class ProcessCase:
+    """One of do-mpc's examples: its model, initial state, sampling time and parameters.
+
+    Attributes
+    ----------
+    name : str
+    x0 : numpy.ndarray
+        The initial state of do-mpc's ``main.py``.
+    t_step : float
+        Sampling time (h).
+    parameters : numpy.ndarray
+        The plant's parameter values (do-mpc's simulator ``p_fun``).
+    scenarios : tuple of numpy.ndarray
+        The uncertainty values of do-mpc's controller template per parameter (the
+        first is the nominal one).
+    """
+
+    name: str
+    x0: Any
+    t_step: float
+    parameters: Any
+    scenarios: tuple[Any, ...]
+
+    def model(self) -> ProcessModel:
+        """The case's process model (SX)."""
+        return cstr_model() if self.name == "cstr" else bioreactor_model()
+
+
+#: do-mpc's CSTR example (x0 of its main.py, t_step 0.005 h, α = β = 1).
+CSTR = ProcessCase(
+    name="cstr",
+    x0=np.array([0.8, 0.5, 134.14, 130.0]),
+    t_step=0.005,
+    parameters=np.array([1.0, 1.0]),
+    scenarios=(np.array([1.0, 1.05, 0.95]), np.array([1.0, 1.1, 0.9])),
+)
+
+#: do-mpc's batch bioreactor example (x0 of its main.py, t_step 1 h, Y_x = 0.5, S_in = 200).
+BIOREACTOR = ProcessCase(
+    name="bioreactor",
+    x0=np.array([1.0, 0.5, 0.0, 120.0]),
+    t_step=1.0,
+    parameters=np.array([0.5, 200.0]),
+    scenarios=(np.array([0.5, 0.4, 0.3]), np.array([200.0, 220.0, 180.0])),
+)
