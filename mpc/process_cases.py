@@ -23,13 +23,26 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .process_controller import ProcessMPC
 from .process_model import ProcessModel
+from .process_settings import (
+    Bounds,
+    PathConstraint,
+    ProcessConstraints,
+    ProcessMPCSettings,
+    ProcessSolverSettings,
+    ProcessWeights,
+    References,
+)
+from .transcription import Collocation, CollocationSettings, Transcription
 
 __all__ = [
     "BIOREACTOR",
     "CSTR",
     "ProcessCase",
+    "bioreactor_controller",
     "bioreactor_model",
+    "cstr_controller",
     "cstr_model",
 ]
 
@@ -185,3 +198,78 @@ BIOREACTOR = ProcessCase(
     parameters=np.array([0.5, 200.0]),
     scenarios=(np.array([0.5, 0.4, 0.3]), np.array([200.0, 220.0, 180.0])),
 )
+
+
+def cstr_controller(
+    transcription: Transcription | None = None,
+    solver: ProcessSolverSettings | None = None,
+) -> ProcessMPC:
+    """do-mpc's CSTR controller template, written out (nominal α = β = 1).
+
+    N = 20, Δt = 0.005 h, Radau collocation of degree 2 with one element per step;
+    scaling T_R, T_K by 100, F by 100 and Q_dot by 2000; cost (C_b − 0.6)² at every
+    stage and at x_N; do-mpc's ``rterm`` F = 0.1, Q_dot = 1e-3 acts on the *scaled*
+    inputs, i.e. 0.1/100² and 1e-3/2000² on the physical rates; bounds
+    0.1 ≤ C_a, C_b ≤ 2, T_R ≥ 50, 50 ≤ T_K ≤ 140, 5 ≤ F ≤ 100, −8500 ≤ Q_dot ≤ 0;
+    T_R ≤ 140 soft (``set_nl_cons``: one slack per stage k = 0..N−1, L1 penalty 100).
+    """
+    model = cstr_model()
+    settings = ProcessMPCSettings(
+        horizon=20,
+        t_step=CSTR.t_step,
+        state_scale=[1.0, 1.0, 100.0, 100.0],
+        input_scale=[100.0, 2000.0],
+        solver=ProcessSolverSettings() if solver is None else solver,
+    )
+    tracking = [0.0, 1.0, 0.0, 0.0]
+    constraints = ProcessConstraints(
+        states=Bounds(lower=[0.1, 0.1, 50.0, 50.0], upper=[2.0, 2.0, np.inf, 140.0]),
+        inputs=Bounds(lower=[5.0, -8500.0], upper=[100.0, 0.0]),
+        path=(
+            PathConstraint(
+                model.symbols["x"][2], upper=140.0, soft=True, penalty=100.0, name="T_R"
+            ),
+        ),
+    )
+    return ProcessMPC(
+        model,
+        settings,
+        transcription=transcription or Collocation(CollocationSettings(2, 1, "radau")),
+        weights=ProcessWeights(
+            outputs=tracking, terminal=tracking, rates=[0.1 / 100.0**2, 1e-3 / 2000.0**2]
+        ),
+        references=References(outputs=[0.0, 0.6, 0.0, 0.0], states=[0.0, 0.6, 0.0, 0.0]),
+        constraints=constraints,
+    )
+
+
+def bioreactor_controller(
+    transcription: Transcription | None = None,
+    solver: ProcessSolverSettings | None = None,
+) -> ProcessMPC:
+    """do-mpc's batch bioreactor controller template, written out (nominal Y_x, S_in).
+
+    N = 20, Δt = 1 h, Radau collocation of degree 2 with two elements per step; cost
+    −P_s at every stage and at x_N, rate weight 1 on inp (no scaling); bounds
+    X_s ∈ [0, 3.7], S_s ≥ −0.01, P_s ∈ [0, 3], V_s ≥ 0, 0 ≤ inp ≤ 0.2.
+    """
+    model = bioreactor_model()
+    settings = ProcessMPCSettings(
+        horizon=20,
+        t_step=BIOREACTOR.t_step,
+        solver=ProcessSolverSettings() if solver is None else solver,
+    )
+    constraints = ProcessConstraints(
+        states=Bounds(lower=[0.0, -0.01, 0.0, 0.0], upper=[3.7, np.inf, 3.0, np.inf]),
+        inputs=Bounds(lower=[0.0], upper=[0.2]),
+    )
+    product = -model.symbols["x"][2]
+    return ProcessMPC(
+        model,
+        settings,
+        transcription=transcription or Collocation(CollocationSettings(2, 2, "radau")),
+        weights=ProcessWeights(rates=[1.0]),
+        constraints=constraints,
+        stage_cost=product,
+        terminal_cost=product,
+    )
