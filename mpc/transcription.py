@@ -240,10 +240,9 @@ class MultipleShooting(Transcription):
         self.settings = settings
 
     def symbol_kind(self, model: ProcessModel) -> type:
-        """MX for a CasADi integrator, the model's kind for RK4."""
-        if self.settings.method == "cvodes" and model.is_continuous:
-            return ca.MX
-        return type(model.symbols["x"])
+        """MX: the NLP calls the interval Function once per step instead of inlining it
+        (inlined RK4 substeps make the exact Hessian of an SX graph grow very large)."""
+        return ca.MX
 
     def n_variables(self, model: ProcessModel) -> int:
         """None: the integrator carries the step."""
@@ -256,7 +255,8 @@ class MultipleShooting(Transcription):
     def interval(self, model: ProcessModel, t_step: float, scales: dict[str, np.ndarray]) -> Any:
         """x̃_end from the integrator (or the discrete-time map) as a Function."""
         model = _check_model(model)
-        kind = self.symbol_kind(model)
+        integrated = self.settings.method == "cvodes" and model.is_continuous
+        kind = ca.MX if integrated else type(model.symbols["x"])
         n = model.n_states
         sx = ca.DM(scales["x"])
         x0 = kind.sym("x0", n)

@@ -1,0 +1,100 @@
+"""Figure of a process closed loop: every state and input against time, with the bounds."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from casadi_oed.errors import InputError, InputTypeError
+
+from .process_log import ProcessLog
+
+__all__ = ["plot_process_loop"]
+
+
+def _pick(names: list[str], wanted: Sequence[str] | None, what: str) -> list[int]:
+    if wanted is None:
+        return list(range(len(names)))
+    if isinstance(wanted, str):
+        raise InputTypeError(f"{what} must be a sequence of names, got text {wanted!r}")
+    unknown = [name for name in wanted if name not in names]
+    if unknown:
+        raise InputError(f"{what} names unknown channels {unknown}; known: {names}")
+    return [names.index(name) for name in wanted]
+
+
+def _bound_lines(axis: Any, bounds: Any, index: int) -> None:
+    if bounds is None:
+        return
+    for side, value in enumerate((bounds[0][index], bounds[1][index])):
+        if np.isfinite(value):
+            axis.axhline(value, color="r", lw=0.8, ls=":", label="bound" if side == 0 else None)
+
+
+def plot_process_loop(
+    log: ProcessLog,
+    *,
+    states: Sequence[str] | None = None,
+    inputs: Sequence[str] | None = None,
+    extra_bounds: dict[str, float] | None = None,
+    time_unit: str = "h",
+) -> Any:
+    """One axis per chosen state (true and, when it differs, the estimate) and per input.
+
+    Parameters
+    ----------
+    log : ProcessLog
+    states, inputs : sequence of str, optional
+        Channels to draw (default all).
+    extra_bounds : dict, optional
+        ``{"T_R": 140.0}``: further lines (e.g. a soft bound) on the state of that name.
+    time_unit : str
+        Label of the time axis.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Inputs are drawn as steps held over each interval; steps whose solve failed are
+        marked with a red cross on the input axes.
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(log, ProcessLog):
+        raise InputTypeError(f"log must be a ProcessLog, got {type(log).__name__}")
+    state_names = log.names.get("x", [f"x{i}" for i in range(log.x.shape[1])])
+    input_names = log.names.get("u", [f"u{i}" for i in range(log.u.shape[1])])
+    chosen_x = _pick(state_names, states, "states")
+    chosen_u = _pick(input_names, inputs, "inputs")
+    rows = len(chosen_x) + len(chosen_u)
+    figure, axes = plt.subplots(rows, 1, sharex=True, figsize=(8, 1.5 * rows + 1), squeeze=False)
+    axes = axes[:, 0]
+    units = log.units
+    for axis, index in zip(axes, chosen_x, strict=False):
+        axis.plot(log.time, log.x[:, index], lw=1.2, label="plant")
+        if not np.allclose(log.x_estimate[:, index], log.x[:, index]):
+            axis.plot(log.time, log.x_estimate[:, index], "--", lw=0.8, label="estimate")
+        _bound_lines(axis, log.bounds.get("x"), index)
+        for name, value in (extra_bounds or {}).items():
+            if name == state_names[index]:
+                axis.axhline(value, color="m", lw=0.8, ls="--", label="soft bound")
+        unit = units.get("x", [""] * len(state_names))[index]
+        axis.set_ylabel(f"{state_names[index]}" + (f" [{unit}]" if unit else ""))
+    failed = log.failures
+    for axis, index in zip(axes[len(chosen_x) :], chosen_u, strict=False):
+        axis.step(log.time, log.u[:, index], where="post", lw=1.2, color="C2", label="applied")
+        _bound_lines(axis, log.bounds.get("u"), index)
+        if failed.size:
+            axis.plot(log.time[failed], log.u[failed, index], "rx", label="failed solve")
+        unit = units.get("u", [""] * len(input_names))[index]
+        axis.set_ylabel(f"{input_names[index]}" + (f" [{unit}]" if unit else ""))
+    for axis in axes:
+        axis.grid(True, alpha=0.3)
+        _, labels = axis.get_legend_handles_labels()
+        if len(labels) > 1:
+            axis.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+    axes[-1].set_xlabel(f"time [{time_unit}]")
+    figure.align_ylabels()
+    figure.tight_layout()
+    return figure
