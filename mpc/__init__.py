@@ -19,6 +19,23 @@ never the reverse. Its parts:
 The case C5 problem lives in :mod:`mpc.reference` and the demo step in
 :mod:`mpc.demo`; the iterative scheme of Bombois (2013) chapter 9 with the MPC in
 the loop in :mod:`mpc.iterative`.
+
+Process MPC (state-space, several inputs and outputs, continuous or discrete time)
+has the same four parts:
+
+* model — :class:`ProcessModel` (:mod:`mpc.process_model`: ODE/DAE or discrete-time
+  map, named channels with units, from CasADi expressions, matrices or an
+  :class:`~casadi_oed.nonlinear.ODEModel`);
+* controller — :class:`ProcessMPC` (:mod:`mpc.process_controller`) with its settings
+  (:mod:`mpc.process_settings`), the transcriptions :class:`Collocation` and
+  :class:`MultipleShooting` (:mod:`mpc.transcription`) and the NLP built once
+  (:mod:`mpc.process_nlp`);
+* simulator — :class:`ProcessSimulator` and :func:`run_process_loop`
+  (:mod:`mpc.process_simulation`);
+* data — :class:`ProcessLog` (:mod:`mpc.process_log`); graphics —
+  :func:`plot_process_loop` (:mod:`mpc.process_graphics`).
+
+do-mpc's CSTR and batch bioreactor examples are written out in :mod:`mpc.process_cases`.
 """
 
 from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, PredictionModel
@@ -31,6 +48,22 @@ from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
+from .process_controller import ProcessMPC
+from .process_graphics import plot_process_loop
+from .process_log import ProcessLog
+from .process_model import ProcessModel
+from .process_settings import (
+    Bounds,
+    FailurePolicy,
+    PathConstraint,
+    ProcessConstraints,
+    ProcessMPCSettings,
+    ProcessSolverSettings,
+    ProcessStep,
+    ProcessWeights,
+    References,
+)
+from .process_simulation import ProcessLoopError, ProcessSimulator, run_process_loop
 from .settings import (
     InformationSettings,
     MPCSettings,
@@ -49,15 +82,26 @@ from .simulation import (
 )
 from .simulator import Simulator
 from .stealth import SlackFit, Stealth, fit_excitation_to_slack
+from .transcription import (
+    Collocation,
+    CollocationSettings,
+    MultipleShooting,
+    ShootingSettings,
+    Transcription,
+)
 
 __all__ = [
     "MPC",
     "ApplicationCost",
+    "Bounds",
     "ClosedLoopError",
     "ClosedLoopLog",
     "ClosedLoopSettings",
+    "Collocation",
+    "CollocationSettings",
     "DiscreteFilter",
     "DivergenceError",
+    "FailurePolicy",
     "InformationConstraint",
     "InformationRecorder",
     "InformationSettings",
@@ -68,26 +112,43 @@ __all__ = [
     "MPCRule",
     "MPCSettings",
     "MPCSolution",
+    "MultipleShooting",
     "NonlinearModel",
     "Observer",
     "PSDFormulation",
     "Pacing",
+    "PathConstraint",
     "PolynomialModel",
     "PredictionModel",
+    "ProcessConstraints",
+    "ProcessLog",
+    "ProcessLoopError",
+    "ProcessMPC",
+    "ProcessMPCSettings",
+    "ProcessModel",
+    "ProcessSimulator",
+    "ProcessSolverSettings",
+    "ProcessStep",
+    "ProcessWeights",
+    "References",
     "Reidentification",
     "Reidentifier",
+    "ShootingSettings",
     "Simulator",
     "SlackFit",
     "SolverMethod",
     "SolverSettings",
     "Stealth",
+    "Transcription",
     "excitation_in_slack",
     "fit_excitation_to_slack",
     "input_bounds_of",
     "leakage",
     "plot_closed_loop",
     "plot_information",
+    "plot_process_loop",
     "plot_solver",
     "run_iterative_mpc",
+    "run_process_loop",
     "simulate_closed_loop",
 ]

@@ -25,12 +25,34 @@ def _pick(names: list[str], wanted: Sequence[str] | None, what: str) -> list[int
     return [names.index(name) for name in wanted]
 
 
-def _bound_lines(axis: Any, bounds: Any, index: int) -> None:
-    if bounds is None:
-        return
-    for side, value in enumerate((bounds[0][index], bounds[1][index])):
-        if np.isfinite(value):
-            axis.axhline(value, color="r", lw=0.8, ls=":", label="bound" if side == 0 else None)
+def _bound_lines(axis: Any, bounds: Any, index: int, values: np.ndarray) -> None:
+    """Dotted bounds; the axis spans the trace and the bounds within one trace span of it
+    (a far bound would flatten the trace), a far bound is named in the label instead."""
+    low, high = (float(np.min(values)), float(np.max(values))) if values.size else (0.0, 1.0)
+    span = max(high - low, 1e-3 * max(1.0, abs(high)))
+    shown, far = [low - 0.1 * span, high + 0.1 * span], []
+    if bounds is not None:
+        for value in (bounds[0][index], bounds[1][index]):
+            if not np.isfinite(value):
+                continue
+            if low - span <= value <= high + span:
+                label = "bound" if len(shown) == 2 else None
+                axis.axhline(value, color="r", lw=0.8, ls=":", label=label)
+                shown.append(value)
+            else:
+                far.append(f"{value:g}")
+    axis.set_ylim(min(shown) - 0.05 * span, max(shown) + 0.05 * span)
+    if far:
+        axis.text(
+            0.99,
+            0.04,
+            "bounds off scale: " + ", ".join(far),
+            transform=axis.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=7,
+            color="r",
+        )
 
 
 def plot_process_loop(
@@ -75,16 +97,17 @@ def plot_process_loop(
         axis.plot(log.time, log.x[:, index], lw=1.2, label="plant")
         if not np.allclose(log.x_estimate[:, index], log.x[:, index]):
             axis.plot(log.time, log.x_estimate[:, index], "--", lw=0.8, label="estimate")
-        _bound_lines(axis, log.bounds.get("x"), index)
         for name, value in (extra_bounds or {}).items():
             if name == state_names[index]:
                 axis.axhline(value, color="m", lw=0.8, ls="--", label="soft bound")
+        extra = [v for k, v in (extra_bounds or {}).items() if k == state_names[index]]
+        _bound_lines(axis, log.bounds.get("x"), index, np.append(log.x[:, index], extra))
         unit = units.get("x", [""] * len(state_names))[index]
         axis.set_ylabel(f"{state_names[index]}" + (f" [{unit}]" if unit else ""))
     failed = log.failures
     for axis, index in zip(axes[len(chosen_x) :], chosen_u, strict=False):
         axis.step(log.time, log.u[:, index], where="post", lw=1.2, color="C2", label="applied")
-        _bound_lines(axis, log.bounds.get("u"), index)
+        _bound_lines(axis, log.bounds.get("u"), index, log.u[:, index])
         if failed.size:
             axis.plot(log.time[failed], log.u[failed, index], "rx", label="failed solve")
         unit = units.get("u", [""] * len(input_names))[index]

@@ -289,7 +289,11 @@ class ProcessSolverSettings:
     shift : bool
         With ``warm_start``, shift the previous solution by one step first.
     warm_start_duals : bool
-        Also pass the previous multipliers with ``ipopt.warm_start_init_point``.
+        Also pass the previous multipliers with ``ipopt.warm_start_init_point`` (and
+        IPOPT's warm-start bound pushes at 1e-9, so the previous point is kept).
+    barrier_start : float or None
+        ``ipopt.mu_init`` (IPOPT's default 0.1); a small value with ``warm_start_duals``
+        starts the barrier near where the previous solve ended.
     """
 
     tolerance: float = 1e-8
@@ -300,6 +304,7 @@ class ProcessSolverSettings:
     warm_start: bool = True
     shift: bool = False
     warm_start_duals: bool = False
+    barrier_start: float | None = None
 
     def __post_init__(self) -> None:
         check_fields(
@@ -313,6 +318,7 @@ class ProcessSolverSettings:
                 "warm_start": flag(),
                 "shift": flag(),
                 "warm_start_duals": flag(),
+                "barrier_start": optional_rule(number(lower=0.0, lower_open=True)),
             },
         )
 
@@ -332,6 +338,16 @@ class ProcessSolverSettings:
             options["ipopt.max_cpu_time"] = float(self.max_cpu_time)
         if self.warm_start_duals:
             options["ipopt.warm_start_init_point"] = "yes"
+            for push in (
+                "bound_push",
+                "bound_frac",
+                "slack_bound_push",
+                "slack_bound_frac",
+                "mult_bound_push",
+            ):
+                options[f"ipopt.warm_start_{push}"] = 1e-9
+        if self.barrier_start is not None:
+            options["ipopt.mu_init"] = float(self.barrier_start)
         return options
 
 

@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from casadi_oed.checks import as_count, as_float_array, as_number
-from casadi_oed.errors import InputError, InputTypeError, OEDError, SolverError
+from casadi_oed.errors import DimensionError, InputError, InputTypeError, OEDError, SolverError
 
 from .process_controller import ProcessMPC
 from .process_log import ProcessLog
@@ -206,7 +206,7 @@ def run_process_loop(
     if not isinstance(plant, ProcessSimulator):
         raise InputTypeError(f"plant must be a ProcessSimulator, got {type(plant).__name__}")
     if (plant.model.n_states, plant.n_inputs) != (controller.n_states, controller.n_inputs):
-        raise InputError(
+        raise DimensionError(
             f"plant has {plant.model.n_states} states and {plant.n_inputs} inputs but controller "
             f"has {controller.n_states} states and {controller.n_inputs} inputs"
         )
