@@ -48,23 +48,46 @@ def test_state_space_model_steps_like_its_matrices() -> None:
 
 
 def test_continuous_step_agrees_with_a_fine_rk4() -> None:
-    """The CVODES step of the CSTR against 2000 RK4 substeps."""
+    """The CVODES step of the CSTR against 2000 RK4 substeps (one CasADi mapaccum)."""
     model = cstr_model()
     f = model.functions["rhs"]
     u, p = np.array([10.0, -1000.0]), np.array([1.0, 1.0])
-    x = CSTR.x0.copy()
+    x = ca.SX.sym("x", 4)
     h = 0.005 / 2000
-    for _ in range(2000):
-        k1 = np.asarray(f(x, [], u, p)).ravel()
-        k2 = np.asarray(f(x + h / 2 * k1, [], u, p)).ravel()
-        k3 = np.asarray(f(x + h / 2 * k2, [], u, p)).ravel()
-        k4 = np.asarray(f(x + h * k3, [], u, p)).ravel()
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    k1 = f(x, [], u, p)
+    k2 = f(x + h / 2 * k1, [], u, p)
+    k3 = f(x + h / 2 * k2, [], u, p)
+    k4 = f(x + h * k3, [], u, p)
+    rk4 = ca.Function("rk4", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    reference = np.asarray(rk4.mapaccum(2000)(CSTR.x0))[:, -1]
     stepped = np.asarray(model.step_function(0.005)(CSTR.x0, u, p)).ravel()
-    np.testing.assert_allclose(stepped, x, rtol=1e-8)
+    np.testing.assert_allclose(stepped, reference, rtol=1e-8)
 
 
 def test_unknown_names_key_is_named() -> None:
     x, u = ca.SX.sym("x", 1), ca.SX.sym("u", 1)
     with pytest.raises(InputError, match="did you mean 'x'"):
         ProcessModel(x, u, -x + u, names={"xx": ("a",)})
+
+
+def test_from_ode_steps_like_the_closed_form_solution() -> None:
+    """dx/dt = −a x + b u (a = 0.5, b = 2): x(T) = x0 e^{−aT} + (b u / a)(1 − e^{−aT})."""
+    from casadi_oed.nonlinear import ODEModel
+
+    ode = ODEModel(
+        lambda x, u, p: -p[0] * x[0] + p[1] * u[0],
+        lambda x, u, p: 3.0 * x[0],
+        [0.0],
+        states=["x"],
+        inputs=["u"],
+        parameters=["a", "b"],
+        outputs=["y"],
+        nominal={"a": 0.5, "b": 2.0},
+    )
+    model = ProcessModel.from_ode(ode)
+    assert model.names["p"] == ("a", "b") and model.output_names == ("y",)
+    np.testing.assert_array_equal(model.nominal, [0.5, 2.0])
+    stepped = float(model.step_function(0.7)([1.5], [0.4], model.nominal))
+    decay = np.exp(-0.5 * 0.7)
+    assert stepped == pytest.approx(1.5 * decay + 2.0 * 0.4 / 0.5 * (1 - decay), rel=1e-9)
+    assert float(model.functions["output"]([2.0], [], [0.4], model.nominal)) == 6.0

@@ -244,3 +244,32 @@ def test_log_saves_and_loads_losslessly_and_plots(tmp_path) -> None:
     figure = plot_process_loop(log)
     assert len(figure.axes) == 4 + 2
     assert figure.axes[3].get_ylabel().startswith("T_K")
+
+
+def test_output_bounds_soft_state_bounds_and_a_terminal_constraint_hold() -> None:
+    """y = x₁ + x₂ ≤ 0.5 hard on y_1..y_N, x₂ ≤ 0.12 soft (without it x₂ reaches 0.153;
+    feasible, so it holds exactly), x_N = 0 as a terminal equality; driven towards
+    y_ref = 2 from x(0) = (0.2, 0.1)."""
+    model = ProcessModel.from_state_space(A, B, np.array([[1.0, 1.0]]))
+    x = model.symbols["x"]
+    constraints = ProcessConstraints(
+        outputs=Bounds(upper=0.5),
+        soft_states=Bounds(upper=[np.inf, 0.12]),
+        soft_penalty=1e3,
+        terminal=(PathConstraint(x, lower=0.0, upper=0.0, name="x_N = 0"),),
+    )
+    controller = ProcessMPC(
+        model,
+        ProcessMPCSettings(horizon=12, solver=TIGHT),
+        transcription=MultipleShooting(),
+        weights=ProcessWeights(outputs=1.0, inputs=0.01),
+        references=References(outputs=2.0),
+        constraints=constraints,
+    )
+    plan = controller.step([0.2, 0.1])
+    outputs = plan.states[1:] @ np.array([1.0, 1.0])
+    assert plan.success
+    assert np.max(outputs) <= 0.5 + 1e-7 and np.max(outputs) > 0.5 - 1e-4  # binding
+    assert 0.12 - 1e-4 < np.max(plan.states[:, 1]) <= 0.12 + 1e-7  # binding, held
+    assert plan.max_violation < 1e-7 and plan.penalty < 1e-4
+    np.testing.assert_allclose(plan.states[-1], 0.0, atol=1e-8)
