@@ -15,11 +15,10 @@ the identification view of Bombois (2013) §6.1: p̂ comes with its covariance).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
-
-import time
 
 import numpy as np
 
@@ -138,7 +137,8 @@ class EstimatorPrior:
         object.__setattr__(self, "parameters", parameters)
         if isinstance(self.estimated, str) or not isinstance(self.estimated, Sequence):
             raise InputTypeError(
-                f"estimated must be a sequence of parameter indices or names, got {self.estimated!r}"
+                "estimated must be a sequence of parameter indices or names, "
+                f"got {self.estimated!r}"
             )
         object.__setattr__(self, "estimated", tuple(self.estimated))
         n_e = len(self.estimated)

@@ -11,8 +11,8 @@ built from
   (:class:`Discretisation`) — the Jacobians of either are exact derivatives of
   the discrete map, by CasADi;
 * a discrete map written by hand (:meth:`EstimationModel.from_map`);
-* a process model with a sampling time (:func:`estimation_model`), any object
-  stating its CasADi symbols and expressions (see there).
+* a :class:`mpc.ProcessModel` with a sampling time (:func:`estimation_model`),
+  optionally with only some of its outputs measured.
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ import numpy as np
 
 from casadi_oed.checks import as_count, as_float_array, as_number
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
+
+from .process_model import ProcessModel
 
 __all__ = ["Discretisation", "EstimationModel", "estimation_model"]
 
@@ -237,7 +239,9 @@ class EstimationModel:
 def _parts(symbols: Any, dynamics: Any, output: Any, what: str) -> tuple[Any, ...]:
     """Checked (x, u, p, dynamics, output) columns."""
     if not isinstance(symbols, tuple | list) or len(symbols) != 3:
-        raise InputTypeError(f"symbols must be a tuple (x, u, p) of CasADi symbols, got {symbols!r}")
+        raise InputTypeError(
+            f"symbols must be a tuple (x, u, p) of CasADi symbols, got {symbols!r}"
+        )
     x, u, p = (_symbol(s, n) for s, n in zip(symbols, ("x", "u", "p"), strict=True))
     if x.numel() == 0:
         raise DimensionError("x must hold at least one state, got 0")
@@ -267,42 +271,85 @@ def _jacobian_function(transition: ca.Function, output: ca.Function) -> ca.Funct
 
 
 def estimation_model(
-    model: Any, sampling_time: float | None = None, **options: Any
+    model: Any,
+    sampling_time: float | None = None,
+    *,
+    measured: Sequence[str] | None = None,
+    **options: Any,
 ) -> EstimationModel:
-    """The :class:`EstimationModel` of a process model.
+    """The :class:`EstimationModel` of a :class:`mpc.ProcessModel` sampled every Ts.
 
-    ``model`` is an :class:`EstimationModel` (returned as it is) or any object
-    with CasADi symbol columns ``x``, ``u``, ``p`` and expressions ``rhs`` (ẋ, or
-    x⁺ when its attribute ``discrete`` is true) and ``y``; names are taken from
-    ``state_names``, ``input_names``, ``parameter_names``, ``output_names`` when
-    present. ``sampling_time`` defaults to the model's ``sampling_time``;
-    ``options`` go to :meth:`EstimationModel.from_ode` (method, substeps, tolerance).
+    Parameters
+    ----------
+    model : ProcessModel or EstimationModel
+        An EstimationModel is returned as it is (``sampling_time`` and ``measured``
+        must then be None). A process model must be an ODE or discrete-time
+        (the estimators refuse algebraic states, like do-mpc's EKF).
+    sampling_time : float
+        Ts of a continuous-time model (ignored for a discrete-time one: its map is F).
+    measured : sequence of str, optional
+        The names of the model outputs actually measured (default: all of them).
+    **options
+        ``method``, ``substeps``, ``tolerance`` of :meth:`EstimationModel.from_ode`.
     """
     if isinstance(model, EstimationModel):
+        if measured is not None or options:
+            raise InputError(
+                "measured and discretisation options need a ProcessModel, not an "
+                "EstimationModel (already sampled)"
+            )
         return model
-    missing = [name for name in ("x", "u", "p", "rhs", "y") if not hasattr(model, name)]
-    if missing:
+    if not isinstance(model, ProcessModel):
         raise InputTypeError(
-            f"model must be an EstimationModel or a process model with x, u, p, rhs and y, "
-            f"got {type(model).__name__} without {missing}"
+            f"model must be an mpc.ProcessModel or mpc.EstimationModel, got {type(model).__name__}"
         )
-    ts = getattr(model, "sampling_time", None) if sampling_time is None else sampling_time
-    if ts is None:
-        raise InputError("sampling_time must be given for a continuous-time model, got None")
+    if model.n_algebraic:
+        raise InputError(
+            f"model has {model.n_algebraic} algebraic states; the estimators take ODE or "
+            "discrete-time models (eliminate z first)"
+        )
+    y, output_names = _measured(model, measured)
     names = {
-        key: list(getattr(model, attribute))
-        for key, attribute in (
-            ("states", "state_names"),
-            ("inputs", "input_names"),
-            ("parameters", "parameter_names"),
-            ("outputs", "output_names"),
-        )
-        if getattr(model, attribute, None) is not None
+        "states": model.state_names,
+        "inputs": model.input_names,
+        "parameters": model.parameter_names,
+        "outputs": output_names,
     }
-    symbols = (model.x, model.u, model.p)
-    if bool(getattr(model, "discrete", False)):
-        return EstimationModel.from_map(symbols, model.rhs, model.y, ts, names=names)
-    return EstimationModel.from_ode(symbols, model.rhs, model.y, ts, names=names, **options)
+    s = model.symbols
+    symbols = (s["x"], s["u"], s["p"])
+    rhs = model.expressions["rhs"]
+    if not model.is_continuous:
+        ts = 1.0 if sampling_time is None else sampling_time
+        if options:
+            raise InputError(
+                f"a discrete-time model takes no discretisation options, got {options}"
+            )
+        return EstimationModel.from_map(symbols, rhs, y, ts, names=names)
+    if sampling_time is None:
+        raise InputError("sampling_time must be given for a continuous-time model, got None")
+    unknown = sorted(set(options) - {"method", "substeps", "tolerance"})
+    if unknown:
+        raise InputError(
+            f"options has unknown key(s) {unknown}; allowed: 'method', 'substeps', 'tolerance'"
+        )
+    return EstimationModel.from_ode(symbols, rhs, y, sampling_time, names=names, **options)
+
+
+def _measured(model: Any, measured: Sequence[str] | None) -> tuple[Any, tuple[str, ...]]:
+    """The output expression rows (and names) of the measured outputs."""
+    y, names = model.expressions["y"], tuple(model.output_names)
+    if measured is None:
+        return y, names
+    if isinstance(measured, str) or not all(isinstance(name, str) for name in measured):
+        raise InputTypeError(f"measured must be a sequence of output names, got {measured!r}")
+    unknown = [name for name in measured if name not in names]
+    if unknown or not measured or len(set(measured)) != len(measured):
+        raise InputError(
+            f"measured must name distinct outputs of the model, got {list(measured)}; "
+            f"outputs: {names}"
+        )
+    rows = [names.index(name) for name in measured]
+    return ca.vertcat(*[y[row] for row in rows]), tuple(measured)
 
 
 def column(value: Any, n: int, name: str) -> np.ndarray:
