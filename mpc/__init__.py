@@ -10,6 +10,11 @@ never the reverse. Its parts:
 * controller — :class:`MPC` (:mod:`mpc.controller`), its information constraint
   (:mod:`mpc.information`), the stealth wrapper (:mod:`mpc.stealth`) and the
   linear controllers (:mod:`mpc.linear`);
+* estimation — the estimators of the process loop, :class:`ExtendedKalmanFilter`
+  and :class:`MovingHorizonEstimator` on an :class:`EstimationModel`
+  (:mod:`mpc.estimation`, :mod:`mpc.mhe`, :mod:`mpc.estimation_model`), driven by
+  :func:`run_with_estimator` (:mod:`mpc.estimation_run`), and the parameter
+  scenarios of the identified ellipsoid (:mod:`mpc.scenarios`);
 * simulator — :class:`Simulator` (:mod:`mpc.simulator`: plant, noise, Ts,
   ``step(u) -> y``), driven by :func:`simulate_closed_loop`
   (:mod:`mpc.simulation`) with the observers of :mod:`mpc.observers`;
@@ -25,12 +30,24 @@ from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, P
 
 from .application import ApplicationCost
 from .controller import MPC
+from .estimation import (
+    EstimatorPrior,
+    EstimatorRecord,
+    ExtendedKalmanFilter,
+    FullStateFeedback,
+    NoiseCovariances,
+    StateEstimator,
+)
+from .estimation_model import Discretisation, EstimationModel, estimation_model
+from .estimation_run import EstimationRun, predict_open_loop, run_with_estimator
 from .graphics import plot_closed_loop, plot_information, plot_solver
 from .information import InformationConstraint, InformationTracker
 from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
+from .mhe import FailurePolicy, MHESettings, MovingHorizonEstimator
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
+from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
 from .settings import (
     InformationSettings,
     MPCSettings,
@@ -57,30 +74,45 @@ __all__ = [
     "ClosedLoopLog",
     "ClosedLoopSettings",
     "DiscreteFilter",
+    "Discretisation",
     "DivergenceError",
+    "EstimationModel",
+    "EstimationRun",
+    "EstimatorPrior",
+    "EstimatorRecord",
+    "ExtendedKalmanFilter",
+    "FailurePolicy",
+    "FullStateFeedback",
     "InformationConstraint",
     "InformationRecorder",
     "InformationSettings",
     "InformationTracker",
     "LinearController",
     "LinearModel",
+    "MHESettings",
     "MPCLoop",
     "MPCRule",
     "MPCSettings",
     "MPCSolution",
+    "MovingHorizonEstimator",
+    "NoiseCovariances",
     "NonlinearModel",
     "Observer",
     "PSDFormulation",
     "Pacing",
+    "ParameterScenarios",
     "PolynomialModel",
     "PredictionModel",
     "Reidentification",
     "Reidentifier",
+    "ScenarioMethod",
     "Simulator",
     "SlackFit",
     "SolverMethod",
     "SolverSettings",
+    "StateEstimator",
     "Stealth",
+    "estimation_model",
     "excitation_in_slack",
     "fit_excitation_to_slack",
     "input_bounds_of",
@@ -88,6 +120,9 @@ __all__ = [
     "plot_closed_loop",
     "plot_information",
     "plot_solver",
+    "predict_open_loop",
     "run_iterative_mpc",
+    "run_with_estimator",
+    "scenarios_from_ellipsoid",
     "simulate_closed_loop",
 ]

@@ -1,0 +1,160 @@
+"""A loop of plant, state estimator and input policy: the estimators beside full state feedback.
+
+:func:`run_with_estimator` drives a plant (an :class:`mpc.EstimationModel` of the
+truth, e.g. CVODES at tight tolerance, measuring the channels the estimator
+gets) with measurement noise; each step the estimator turns y(t) and u(t−1) into
+(x̂(t|t), p̂) and the policy — a controller's ``(t, x̂, p̂) -> u`` or a fixed input
+sequence (an open-loop run) — chooses u(t). The run keeps true and estimated
+states side by side (:class:`EstimationRun`), and :func:`predict_open_loop` is the
+model run from the prior without any measurement, the yardstick of what the
+correction buys.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from casadi_oed.checks import as_count, as_float_array
+from casadi_oed.criteria import Criterion
+from casadi_oed.errors import DimensionError, InputTypeError
+
+from .estimation import EstimatorRecord, StateEstimator
+from .estimation_model import EstimationModel, column
+from .scenarios import as_generator
+
+__all__ = ["EstimationRun", "predict_open_loop", "run_with_estimator"]
+
+
+@dataclass
+class EstimationRun:
+    """True and estimated trajectories of :func:`run_with_estimator` (row t: time t·Ts).
+
+    Attributes
+    ----------
+    states, estimates : numpy.ndarray, shape (T, n_x)
+        x(t) and x̂(t|t).
+    parameters : numpy.ndarray, shape (T, n_p)
+        p̂ after y(t).
+    inputs : numpy.ndarray, shape (T, n_u)
+        u(t), chosen from x̂(t|t).
+    outputs : numpy.ndarray, shape (T, n_y)
+        The noisy y(t).
+    records : list of EstimatorRecord
+    state_names : tuple of str
+    """
+
+    states: np.ndarray
+    estimates: np.ndarray
+    parameters: np.ndarray
+    inputs: np.ndarray
+    outputs: np.ndarray
+    records: list[EstimatorRecord] = field(default_factory=list)
+    state_names: tuple[str, ...] = ()
+
+    def rms_error(self, skip: int = 0) -> np.ndarray:
+        """√(mean over t ≥ skip of (x̂ − x)²) per state."""
+        skip = as_count(skip, "skip", 0)
+        if skip >= self.states.shape[0]:
+            raise DimensionError(f"skip must be below the {self.states.shape[0]} steps, got {skip}")
+        error = self.estimates[skip:] - self.states[skip:]
+        return np.sqrt(np.mean(error**2, axis=0))
+
+    def summary(self, skip: int = 0) -> list[Criterion]:
+        """RMS state errors (measurements) and whether every estimator step succeeded."""
+        rms = self.rms_error(skip)
+        failed = [record.step for record in self.records if not record.success]
+        items = [
+            Criterion(f"RMS error {name}", None, f"{value:.4g} (steps >= {skip})")
+            for name, value in zip(self.state_names, rms, strict=True)
+        ]
+        detail = "all steps succeeded" if not failed else f"failed at steps {failed}"
+        items.append(Criterion("estimator steps", not failed, detail))
+        return items
+
+
+def _policy(policy: Any, n_steps: int, n_u: int) -> Callable[[int, np.ndarray, np.ndarray], Any]:
+    if callable(policy):
+        return policy
+    inputs = as_float_array(policy, "policy", ndim=2)
+    if inputs.shape != (n_steps, n_u):
+        raise DimensionError(
+            f"policy must be a callable (t, x_hat, p_hat) -> u or inputs of shape "
+            f"({n_steps}, {n_u}), got shape {inputs.shape}"
+        )
+    return lambda t, state, parameters: inputs[t]
+
+
+def run_with_estimator(
+    plant: EstimationModel,
+    estimator: StateEstimator,
+    policy: Any,
+    n_steps: int,
+    *,
+    x0: Any,
+    parameters: Any,
+    noise_std: Any,
+    rng: np.random.Generator | int | None = None,
+) -> EstimationRun:
+    """Run plant, estimator and policy for ``n_steps`` samples.
+
+    Parameters
+    ----------
+    plant : EstimationModel
+        The truth; its outputs are what the estimator measures.
+    estimator : StateEstimator
+        ``update(y, u) -> (x̂, p̂)`` (:class:`mpc.ExtendedKalmanFilter`,
+        :class:`mpc.MovingHorizonEstimator`, :class:`mpc.FullStateFeedback`).
+    policy : callable or array_like
+        ``policy(t, x̂, p̂) -> u(t)``, or the inputs, shape (n_steps, n_u).
+    n_steps : int
+    x0, parameters : array_like
+        The plant's initial state and (true) parameters.
+    noise_std : array_like
+        Standard deviation of the white Gaussian noise on each output.
+    rng : numpy.random.Generator or int, optional
+    """
+    if not isinstance(plant, EstimationModel):
+        raise InputTypeError(f"plant must be an mpc.EstimationModel, got {type(plant).__name__}")
+    if not callable(getattr(estimator, "update", None)):
+        raise InputTypeError(
+            f"estimator must have update(y, u) (a StateEstimator), got {type(estimator).__name__}"
+        )
+    n_steps = as_count(n_steps, "n_steps", 1)
+    x = column(x0, plant.n_states, "x0")
+    p = column(parameters, plant.n_parameters, "parameters")
+    std = column(np.broadcast_to(noise_std, (plant.n_outputs,)), plant.n_outputs, "noise_std")
+    choose, generator = _policy(policy, n_steps, plant.n_inputs), as_generator(rng)
+    rows: dict[str, list[np.ndarray]] = {key: [] for key in ("x", "xh", "p", "u", "y")}
+    previous = None
+    for t in range(n_steps):
+        held = np.zeros(plant.n_inputs) if previous is None else previous
+        y = plant.measure(x, held, p) + std * generator.standard_normal(plant.n_outputs)
+        state, estimate = estimator.update(y, previous)
+        u = column(choose(t, state, estimate), plant.n_inputs, f"u({t}) of the policy")
+        for key, value in zip(rows, (x, state, estimate, u, y), strict=True):
+            rows[key].append(np.array(value, dtype=float))
+        x, previous = plant.step(x, u, p), u
+    return EstimationRun(
+        *(np.array(rows[key]) for key in rows),
+        records=list(getattr(estimator, "records", [])),
+        state_names=plant.state_names,
+    )
+
+
+def predict_open_loop(model: EstimationModel, x0: Any, parameters: Any, inputs: Any) -> np.ndarray:
+    """x(t) of ``model`` from ``x0`` under ``inputs`` (shape (T, n_u)), no correction: (T, n_x)."""
+    if not isinstance(model, EstimationModel):
+        raise InputTypeError(f"model must be an mpc.EstimationModel, got {type(model).__name__}")
+    x = column(x0, model.n_states, "x0")
+    p = column(parameters, model.n_parameters, "parameters")
+    inputs = as_float_array(inputs, "inputs", ndim=2)
+    if inputs.shape[1] != model.n_inputs:
+        raise DimensionError(f"inputs must have {model.n_inputs} columns, got {inputs.shape[1]}")
+    states = [x]
+    for u in inputs[:-1]:
+        states.append(model.step(states[-1], u, p))
+    return np.array(states)
