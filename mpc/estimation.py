@@ -201,10 +201,10 @@ class AugmentedModel:
                 f"noise must be an mpc.NoiseCovariances, got {type(noise).__name__}"
             )
         n_x, n_p, n_y = model.n_states, model.n_parameters, model.n_outputs
-        _same(prior.state.size, n_x, "prior.state", "model states")
-        _same(prior.parameters.size, n_p, "prior.parameters", "model parameters")
-        _same(noise.process.shape[0], n_x, "noise.process", "model states")
-        _same(noise.measurement.shape[0], n_y, "noise.measurement", "model outputs")
+        _same(prior.state.size, n_x, "prior.state", "states")
+        _same(prior.parameters.size, n_p, "prior.parameters", "parameters")
+        _same(noise.process.shape[0], n_x, "noise.process", "states")
+        _same(noise.measurement.shape[0], n_y, "noise.measurement", "outputs")
         self.model, self.prior, self.noise = model, prior, noise
         self.estimated = _indices(prior.estimated, model.parameter_names)
         n_e = self.estimated.size
@@ -261,7 +261,7 @@ class AugmentedModel:
 
 def _same(got: int, expected: int, name: str, what: str) -> None:
     if got != expected:
-        raise DimensionError(f"{name} has {got} entries/rows but the model has {expected} {what}")
+        raise DimensionError(f"{name} has {got} entries but the model has {expected} {what}")
 
 
 def _block(first: np.ndarray, second: np.ndarray | None, n_e: int) -> np.ndarray:

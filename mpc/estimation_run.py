@@ -45,6 +45,8 @@ class EstimationRun:
         The noisy y(t).
     records : list of EstimatorRecord
     state_names : tuple of str
+    covariances : numpy.ndarray, shape (T, n_z, n_z), optional
+        The estimator's covariance of (x̂, p̂_e) after each update, when it has one.
     """
 
     states: np.ndarray
@@ -54,6 +56,14 @@ class EstimationRun:
     outputs: np.ndarray
     records: list[EstimatorRecord] = field(default_factory=list)
     state_names: tuple[str, ...] = ()
+    covariances: np.ndarray | None = None
+
+    def state_standard_errors(self) -> np.ndarray:
+        """√diag of the state block of each covariance, shape (T, n_x) (NaN without one)."""
+        n_x = self.states.shape[1]
+        if self.covariances is None:
+            return np.full(self.states.shape, np.nan)
+        return np.sqrt(np.diagonal(self.covariances, axis1=1, axis2=2)[:, :n_x])
 
     def rms_error(self, skip: int = 0) -> np.ndarray:
         """√(mean over t ≥ skip of (x̂ − x)²) per state."""
@@ -129,12 +139,14 @@ def run_with_estimator(
     std = column(np.broadcast_to(noise_std, (plant.n_outputs,)), plant.n_outputs, "noise_std")
     choose, generator = _policy(policy, n_steps, plant.n_inputs), as_generator(rng)
     rows: dict[str, list[np.ndarray]] = {key: [] for key in ("x", "xh", "p", "u", "y")}
-    previous = None
+    previous, covariances = None, []
     for t in range(n_steps):
         held = np.zeros(plant.n_inputs) if previous is None else previous
         y = plant.measure(x, held, p) + std * generator.standard_normal(plant.n_outputs)
         state, estimate = estimator.update(y, previous)
         u = column(choose(t, state, estimate), plant.n_inputs, f"u({t}) of the policy")
+        if hasattr(estimator, "covariance"):
+            covariances.append(np.array(estimator.covariance, dtype=float))
         for key, value in zip(rows, (x, state, estimate, u, y), strict=True):
             rows[key].append(np.array(value, dtype=float))
         x, previous = plant.step(x, u, p), u
@@ -142,6 +154,7 @@ def run_with_estimator(
         *(np.array(rows[key]) for key in rows),
         records=list(getattr(estimator, "records", [])),
         state_names=plant.state_names,
+        covariances=np.array(covariances) if covariances else None,
     )
 
 
