@@ -77,7 +77,8 @@ def _matrix(value: Any, n: int, name: str, *, definite: bool) -> np.ndarray:
     """A symmetric n×n matrix, positive definite (or semidefinite), or an error naming it."""
     matrix = np.atleast_2d(np.asarray(value, dtype=float)) if _numeric(value) else value
     if not isinstance(matrix, np.ndarray):
-        raise InputTypeError(f"{name} must be a numeric {n}x{n} matrix, got {type(value).__name__}")
+        size = f" {n}x{n}" if n >= 0 else " square"
+        raise InputTypeError(f"{name} must be a numeric{size} matrix, got {type(value).__name__}")
     if matrix.shape != (n, n):
         raise DimensionError(f"{name} must be {n}x{n}, got shape {matrix.shape}")
     if not np.all(np.isfinite(matrix)):
