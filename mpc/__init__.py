@@ -39,7 +39,12 @@ from .estimation import (
     StateEstimator,
 )
 from .estimation_model import Discretisation, EstimationModel, estimation_model
-from .estimation_run import EstimationRun, predict_open_loop, run_with_estimator
+from .estimation_run import (
+    EstimationRun,
+    plot_estimation,
+    predict_open_loop,
+    run_with_estimator,
+)
 from .graphics import plot_closed_loop, plot_information, plot_solver
 from .information import InformationConstraint, InformationTracker
 from .iterative import MPCLoop, MPCRule, run_iterative_mpc
@@ -118,6 +123,7 @@ __all__ = [
     "input_bounds_of",
     "leakage",
     "plot_closed_loop",
+    "plot_estimation",
     "plot_information",
     "plot_solver",
     "predict_open_loop",

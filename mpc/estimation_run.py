@@ -12,7 +12,7 @@ correction buys.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,7 +26,7 @@ from .estimation import EstimatorRecord, StateEstimator
 from .estimation_model import EstimationModel, column
 from .scenarios import as_generator
 
-__all__ = ["EstimationRun", "predict_open_loop", "run_with_estimator"]
+__all__ = ["EstimationRun", "plot_estimation", "predict_open_loop", "run_with_estimator"]
 
 
 @dataclass
@@ -47,6 +47,9 @@ class EstimationRun:
     state_names : tuple of str
     covariances : numpy.ndarray, shape (T, n_z, n_z), optional
         The estimator's covariance of (x̂, p̂_e) after each update, when it has one.
+    estimated : tuple of int
+        Indices into p of the estimated parameters p_e (the order of the covariance).
+    parameter_names : tuple of str
     """
 
     states: np.ndarray
@@ -57,6 +60,8 @@ class EstimationRun:
     records: list[EstimatorRecord] = field(default_factory=list)
     state_names: tuple[str, ...] = ()
     covariances: np.ndarray | None = None
+    estimated: tuple[int, ...] = ()
+    parameter_names: tuple[str, ...] = ()
 
     def state_standard_errors(self) -> np.ndarray:
         """√diag of the state block of each covariance, shape (T, n_x) (NaN without one)."""
@@ -150,11 +155,14 @@ def run_with_estimator(
         for key, value in zip(rows, (x, state, estimate, u, y), strict=True):
             rows[key].append(np.array(value, dtype=float))
         x, previous = plant.step(x, u, p), u
+    augmented = getattr(estimator, "augmented", None)
     return EstimationRun(
         *(np.array(rows[key]) for key in rows),
         records=list(getattr(estimator, "records", [])),
         state_names=plant.state_names,
         covariances=np.array(covariances) if covariances else None,
+        estimated=tuple(int(i) for i in getattr(augmented, "estimated", ())),
+        parameter_names=plant.parameter_names,
     )
 
 
@@ -171,3 +179,109 @@ def predict_open_loop(model: EstimationModel, x0: Any, parameters: Any, inputs: 
     for u in inputs[:-1]:
         states.append(model.step(states[-1], u, p))
     return np.array(states)
+
+
+def plot_estimation(
+    runs: Mapping[str, EstimationRun],
+    *,
+    sampling_time: float = 1.0,
+    open_loop: np.ndarray | None = None,
+    parameter: int | None = None,
+    measured: Sequence[int] = (),
+    true_parameter: float | None = None,
+    errors: bool = False,
+    ax: Any = None,
+) -> Any:
+    """True against estimated states of runs of the same plant, one axis per state.
+
+    Parameters
+    ----------
+    runs : mapping of label -> EstimationRun
+        Runs of the same plant (the first one's true states in black, its ±2 s.e.
+        band shaded).
+    sampling_time : float
+        Ts for the time axis.
+    open_loop : numpy.ndarray, shape (T, n_x), optional
+        The prediction without correction, dashed.
+    parameter : int, optional
+        Index into p of an estimated parameter, drawn in a last axis.
+    measured : sequence of int
+        Indices of the states that are the measured outputs, in the outputs' order
+        (their measurements drawn as dots).
+    true_parameter : float, optional
+        The parameter's true value, drawn in black.
+    errors : bool
+        Draw the errors x̂ − x (and p̂ − p) around zero instead of the values.
+    ax : sequence of Axes, optional
+
+    Returns
+    -------
+    numpy.ndarray of Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if not runs or not all(isinstance(run, EstimationRun) for run in runs.values()):
+        raise InputTypeError("runs must be a non-empty mapping of label -> EstimationRun")
+    first = next(iter(runs.values()))
+    n_x = first.states.shape[1]
+    rows = n_x + (parameter is not None)
+    if ax is None:
+        _, ax = plt.subplots(rows, 1, sharex=True, figsize=(8, 1.7 * rows + 0.6))
+    axes = np.atleast_1d(ax)
+    time = np.arange(first.states.shape[0]) * sampling_time
+    errors = bool(errors)
+    for i in range(n_x):
+        truth = first.states[:, i]
+        offset = truth if errors else 0.0
+        _state_axis(axes[i], time, first, i, offset)
+        if i in measured:
+            values = first.outputs[:, list(measured).index(i)] - offset
+            axes[i].plot(time, values, ".", color="0.6", ms=3, label="measured", zorder=1)
+        if open_loop is not None:
+            axes[i].plot(time, open_loop[:, i] - offset, "--", color="0.5", label="open loop")
+        for label, run in runs.items():
+            axes[i].plot(time, run.estimates[:, i] - offset, lw=1.2, label=label)
+    if parameter is not None:
+        _parameter_axis(axes[n_x], time, runs, parameter, true_parameter, errors)
+    handles = {}
+    for axis in axes:
+        for handle, label in zip(*axis.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    axes[0].legend(handles.values(), handles.keys(), loc="best", fontsize=7, ncol=3)
+    axes[-1].set_xlabel("time")
+    return axes
+
+
+def _state_axis(axis: Any, time: np.ndarray, run: EstimationRun, i: int, offset: Any) -> None:
+    """The truth (or zero) and the first run's ±2 s.e. band on state i's axis."""
+    se = run.state_standard_errors()[:, i]
+    truth = run.states[:, i] - offset
+    axis.plot(time, truth, color="black", lw=2.0, label="true")
+    centre = run.estimates[:, i] - offset
+    axis.fill_between(time, centre - 2 * se, centre + 2 * se, alpha=0.2, lw=0, label="±2 s.e.")
+    name = run.state_names[i] if run.state_names else f"x{i}"
+    axis.set_ylabel(f"{name} error" if np.ndim(offset) else name)
+
+
+def _parameter_axis(
+    axis: Any,
+    time: np.ndarray,
+    runs: Mapping[str, EstimationRun],
+    parameter: int,
+    true_value: float | None,
+    errors: bool,
+) -> None:
+    """Estimates of p[parameter] (the first run's band), against the true value."""
+    first = next(iter(runs.values()))
+    offset = true_value if errors and true_value is not None else 0.0
+    if true_value is not None:
+        axis.axhline(true_value - offset, color="black", lw=2.0, label="true")
+    for label, run in runs.items():
+        axis.plot(time, run.parameters[:, parameter] - offset, lw=1.2, label=label)
+    if first.covariances is not None and parameter in first.estimated:
+        row = first.states.shape[1] + first.estimated.index(parameter)
+        se = np.sqrt(first.covariances[:, row, row])
+        centre = first.parameters[:, parameter] - offset
+        axis.fill_between(time, centre - 2 * se, centre + 2 * se, alpha=0.2, lw=0)
+    name = first.parameter_names[parameter] if first.parameter_names else f"p{parameter}"
+    axis.set_ylabel(f"{name} error" if offset else name)
