@@ -12,7 +12,7 @@ never the reverse. Its parts:
   linear controllers (:mod:`mpc.linear`);
 * estimation — the estimators of the process loop, :class:`ExtendedKalmanFilter`
   and :class:`MovingHorizonEstimator` on an :class:`EstimationModel`
-  (:mod:`mpc.estimation`, :mod:`mpc.mhe`, :mod:`mpc.estimation_model`), driven by
+  (:mod:`mpc.estimation`, :mod:`mpc.mhe`, :mod:`mpc.sampled_model`), driven by
   :func:`run_with_estimator` (:mod:`mpc.estimation_run`), and the parameter
   scenarios of the identified ellipsoid (:mod:`mpc.scenarios`);
 * simulator — :class:`Simulator` (:mod:`mpc.simulator`: plant, noise, Ts,
@@ -38,7 +38,6 @@ from .estimation import (
     NoiseCovariances,
     StateEstimator,
 )
-from .estimation_model import Discretisation, EstimationModel, estimation_model
 from .estimation_run import (
     EstimationRun,
     plot_estimation,
@@ -52,6 +51,7 @@ from .linear import DiscreteFilter, LinearController, excitation_in_slack, input
 from .log import ClosedLoopLog
 from .mhe import FailurePolicy, MHESettings, MovingHorizonEstimator
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
+from .sampled_model import Discretisation, EstimationModel, estimation_model
 from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
 from .settings import (
     InformationSettings,

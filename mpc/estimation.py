@@ -25,7 +25,7 @@ import numpy as np
 from casadi_oed.checks import check_positive_definite, known_fields
 from casadi_oed.errors import DimensionError, InputError, InputTypeError, SolverError
 
-from .estimation_model import EstimationModel, column, estimation_model
+from .sampled_model import EstimationModel, column, estimation_model
 
 __all__ = [
     "EstimatorPrior",

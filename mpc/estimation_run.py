@@ -23,7 +23,7 @@ from casadi_oed.criteria import Criterion
 from casadi_oed.errors import DimensionError, InputTypeError
 
 from .estimation import EstimatorRecord, StateEstimator
-from .estimation_model import EstimationModel, column
+from .sampled_model import EstimationModel, column
 from .scenarios import as_generator
 
 __all__ = ["EstimationRun", "plot_estimation", "predict_open_loop", "run_with_estimator"]

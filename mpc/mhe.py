@@ -40,7 +40,7 @@ from casadi_oed.checks import check_fields, count, flag, known_fields, number
 from casadi_oed.errors import DimensionError, InputError, InputTypeError, SolverError
 
 from .estimation import AugmentedModel, EstimatorPrior, EstimatorRecord, NoiseCovariances
-from .estimation_model import column, estimation_model
+from .sampled_model import column, estimation_model
 
 __all__ = ["FailurePolicy", "MHESettings", "MovingHorizonEstimator"]
 
