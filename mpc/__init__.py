@@ -40,6 +40,7 @@ from .estimation import (
 )
 from .estimation_run import (
     EstimationRun,
+    LoopEstimator,
     plot_estimation,
     predict_open_loop,
     run_with_estimator,
@@ -49,8 +50,9 @@ from .information import InformationConstraint, InformationTracker
 from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
-from .mhe import FailurePolicy, MHESettings, MovingHorizonEstimator
+from .mhe import MHESettings, MovingHorizonEstimator
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
+from .process_settings import FailurePolicy
 from .sampled_model import Discretisation, EstimationModel, estimation_model
 from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
 from .settings import (
@@ -94,6 +96,7 @@ __all__ = [
     "InformationTracker",
     "LinearController",
     "LinearModel",
+    "LoopEstimator",
     "MHESettings",
     "MPCLoop",
     "MPCRule",

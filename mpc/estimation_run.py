@@ -7,7 +7,9 @@ gets) with measurement noise; each step the estimator turns y(t) and u(t−1) in
 sequence (an open-loop run) — chooses u(t). The run keeps true and estimated
 states side by side (:class:`EstimationRun`), and :func:`predict_open_loop` is the
 model run from the prior without any measurement, the yardstick of what the
-correction buys.
+correction buys. :class:`LoopEstimator` plugs the same estimators into the
+process MPC's closed loop (:func:`mpc.run_process_loop`) in place of full state
+feedback.
 """
 
 from __future__ import annotations
@@ -26,7 +28,13 @@ from .estimation import EstimatorRecord, StateEstimator
 from .sampled_model import EstimationModel, column
 from .scenarios import as_generator
 
-__all__ = ["EstimationRun", "plot_estimation", "predict_open_loop", "run_with_estimator"]
+__all__ = [
+    "EstimationRun",
+    "LoopEstimator",
+    "plot_estimation",
+    "predict_open_loop",
+    "run_with_estimator",
+]
 
 
 @dataclass
@@ -91,6 +99,13 @@ class EstimationRun:
         return items
 
 
+def _check_estimator(estimator: Any) -> None:
+    if not callable(getattr(estimator, "update", None)):
+        raise InputTypeError(
+            f"estimator must have update(y, u) (a StateEstimator), got {type(estimator).__name__}"
+        )
+
+
 def _policy(policy: Any, n_steps: int, n_u: int) -> Callable[[int, np.ndarray, np.ndarray], Any]:
     if callable(policy):
         return policy
@@ -134,10 +149,7 @@ def run_with_estimator(
     """
     if not isinstance(plant, EstimationModel):
         raise InputTypeError(f"plant must be an mpc.EstimationModel, got {type(plant).__name__}")
-    if not callable(getattr(estimator, "update", None)):
-        raise InputTypeError(
-            f"estimator must have update(y, u) (a StateEstimator), got {type(estimator).__name__}"
-        )
+    _check_estimator(estimator)
     n_steps = as_count(n_steps, "n_steps", 1)
     x = column(x0, plant.n_states, "x0")
     p = column(parameters, plant.n_parameters, "parameters")
@@ -164,6 +176,52 @@ def run_with_estimator(
         estimated=tuple(int(i) for i in getattr(augmented, "estimated", ())),
         parameter_names=plant.parameter_names,
     )
+
+
+class LoopEstimator:
+    """A state estimator as the hook ``estimator(y, u_previous) -> x̂`` of the process loop.
+
+    The process loop measures every output of its plant and hands the estimator
+    the controller's u(t−1) from the first step on; this adapter passes only the
+    measured outputs on, ``None`` as the input of the first call (the prior is the
+    estimate before y(0)), and keeps p̂ (and the estimator's covariance) after
+    each step in :attr:`parameters` (:attr:`covariances`): the process loop's hook
+    carries x̂ only, the controller keeps predicting with its own p.
+
+    Parameters
+    ----------
+    estimator : StateEstimator
+    outputs : sequence of int, optional
+        Indices of the plant's outputs the estimator measures (default: all).
+    """
+
+    def __init__(self, estimator: StateEstimator, *, outputs: Sequence[int] | None = None) -> None:
+        _check_estimator(estimator)
+        if outputs is not None:
+            if isinstance(outputs, str) or not all(
+                isinstance(i, int | np.integer) and not isinstance(i, bool) and i >= 0
+                for i in outputs
+            ):
+                raise InputTypeError(f"outputs must be output indices >= 0, got {outputs!r}")
+            outputs = [int(i) for i in outputs]
+        self.estimator, self.outputs = estimator, outputs
+        self.parameters: list[np.ndarray] = []
+        self.covariances: list[np.ndarray] = []
+
+    def __call__(self, y: Any, u_previous: Any) -> np.ndarray:
+        """x̂(t|t) from the plant's y(t) and the controller's u(t−1)."""
+        y = np.asarray(y, dtype=float).ravel()
+        if self.outputs is not None:
+            if max(self.outputs) >= y.size:
+                raise DimensionError(
+                    f"outputs {self.outputs} index a y of {y.size} entries beyond its end"
+                )
+            y = y[self.outputs]
+        state, parameters = self.estimator.update(y, u_previous if self.parameters else None)
+        self.parameters.append(np.asarray(parameters, dtype=float))
+        if hasattr(self.estimator, "covariance"):
+            self.covariances.append(np.array(self.estimator.covariance, dtype=float))
+        return state
 
 
 def predict_open_loop(model: EstimationModel, x0: Any, parameters: Any, inputs: Any) -> np.ndarray:

@@ -30,7 +30,6 @@ import time
 import warnings
 from collections import deque
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 import casadi as ca
@@ -40,18 +39,10 @@ from casadi_oed.checks import check_fields, count, flag, known_fields, number
 from casadi_oed.errors import DimensionError, InputError, InputTypeError, SolverError
 
 from .estimation import AugmentedModel, EstimatorPrior, EstimatorRecord, NoiseCovariances
+from .process_settings import FailurePolicy
 from .sampled_model import column, estimation_model
 
-__all__ = ["FailurePolicy", "MHESettings", "MovingHorizonEstimator"]
-
-
-class FailurePolicy(Enum):
-    """What a moving-horizon estimator does when IPOPT does not succeed."""
-
-    RECORD = "record"
-    """Keep the warm start (the previous estimate predicted), record the failed step, warn."""
-    RAISE = "raise"
-    """Raise :class:`casadi_oed.errors.SolverError` naming the step and IPOPT's status."""
+__all__ = ["MHESettings", "MovingHorizonEstimator"]
 
 
 @known_fields
@@ -70,6 +61,9 @@ class MHESettings:
     exact_hessian : bool
         Exact Hessian (True) or IPOPT's limited-memory quasi-Newton (for CVODES models).
     on_failure : FailurePolicy
+        RECORD: keep the warm start (the previous estimate predicted), record the
+        failed step and warn; RAISE: raise :class:`casadi_oed.errors.SolverError`
+        naming the step and IPOPT's status (the policy of the process MPC).
     """
 
     horizon: int = 10

@@ -25,7 +25,8 @@ import pytest
 
 import mpc
 from casadi_oed.errors import SolverError
-from mpc.process_cases import CSTR
+from mpc.process_cases import CSTR, cstr_controller, cstr_model
+from mpc.process_simulation import ProcessSimulator, run_process_loop
 
 A = np.array([[0.9, 0.2, 0.0], [-0.1, 0.8, 0.1], [0.0, 0.05, 0.7]])
 B = np.array([[0.0], [1.0], [0.5]])
@@ -215,6 +216,29 @@ def test_mhe_on_the_cstr_tracks_the_true_states_and_beta(cstr):
     run = _cstr_run(cstr, mhe)
     _check_cstr_run(run, cstr)
     assert not mhe.failures and len(run.records) == 100
+
+
+@pytest.mark.slow
+def test_the_ekf_closes_the_process_mpc_loop_beside_full_state_feedback(cstr):
+    """do-mpc's CSTR controller on the noisy plant, fed by the EKF from C_b and T_R only."""
+    steps = 40
+    plant = ProcessSimulator(cstr_model(), CSTR.t_step, noise=[0.0, *SIGMA, 0.0], seed=3)
+    estimator = mpc.LoopEstimator(
+        mpc.ExtendedKalmanFilter(cstr["model"], cstr["prior"], cstr["noise"]), outputs=(1, 2)
+    )
+    log = run_process_loop(cstr_controller(), plant, steps, x0=CSTR.x0, estimator=estimator)
+    full = run_process_loop(
+        cstr_controller(), ProcessSimulator(cstr_model(), CSTR.t_step), steps, x0=CSTR.x0
+    )
+    assert log.success.all() and full.success.all()
+    rms = np.sqrt(np.mean((log.x_estimate - log.x)[SKIP:] ** 2, axis=0))
+    se = np.sqrt(np.mean([np.diag(P)[:4] for P in estimator.covariances[SKIP:]], axis=0))
+    assert rms[1] <= SIGMA[0] and rms[2] <= SIGMA[1], rms
+    assert rms[0] <= 3 * se[0] and rms[3] <= 3 * se[3], (rms, se)
+    # Both loops settle C_b on its reference 0.6 (the EKF's within its noise-level error).
+    assert abs(full.x[-1, 1] - 0.6) < 1e-3 and abs(log.x[-1, 1] - 0.6) < 2 * SIGMA[0]
+    beta, beta_se = estimator.parameters[-1][1], np.sqrt(estimator.covariances[-1][-1, -1])
+    assert abs(beta - 1.0) <= 3 * beta_se, (beta, beta_se)
 
 
 def test_full_state_feedback_returns_the_measured_state():
