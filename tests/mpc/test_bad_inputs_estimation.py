@@ -425,6 +425,24 @@ CASES = [
     ),
     ("run rms skip", lambda w: _run(w).rms_error(5), DimensionError, ("skip", "3")),
     (
+        "loop estimator without update",
+        lambda w: mpc.LoopEstimator(object()),
+        InputTypeError,
+        ("estimator", "update"),
+    ),
+    (
+        "loop estimator outputs text",
+        lambda w: mpc.LoopEstimator(w.ekf, outputs="C_b"),
+        InputTypeError,
+        ("outputs",),
+    ),
+    (
+        "loop estimator output beyond y",
+        lambda w: mpc.LoopEstimator(_ekf(w), outputs=(3,))([0.0, 1.0], [0.0]),
+        DimensionError,
+        ("outputs", "2 entries"),
+    ),
+    (
         "open-loop inputs columns",
         lambda w: mpc.predict_open_loop(w.model, [0.0, 0.0], [1.0], np.zeros((3, 2))),
         DimensionError,
