@@ -18,10 +18,10 @@ once; taking the MHE's smoothed z(T−N+1) as the new mean would count the windo
 data again at every slide and make p̂ overconfident). The parameter block of P̄
 grows by Q_p per step (constant parameters when Q_p = 0).
 
-The reported covariance of (x̂(T), p̂) is the EKF recursion from (z̄, P̄) along
-the solved trajectory (linearised at the MHE's estimates); on a linear model
-without bounds it is the Kalman filter's P(T|T), which the MHE's estimate then
-equals.
+The reported covariance of (x̂(T), p̂) is the EKF covariance recursion run along
+the MHE's estimates: each step, the time update linearised at the new solution's
+z(T−1) and the measurement update at its z(T). On a linear model without bounds
+it is the Kalman filter's P(T|T), and the MHE's estimate is the Kalman filter's.
 """
 
 from __future__ import annotations
@@ -307,17 +307,15 @@ class MovingHorizonEstimator:
         return EstimatorRecord(step, success, status, iterations, elapsed, cost)
 
     def _filtered(self) -> tuple[np.ndarray, np.ndarray]:
-        """z(T) and its covariance: the EKF recursion from (z̄, P̄) along the solution."""
-        aug, P = self.augmented, self.Pbar
-        n = len(self._u)
-        for j in range(n + 1):
-            z = np.concatenate([self._X[:, j], self._pe])
-            held = self._u[max(j - 1, 0)] if n else np.zeros(self.model.n_inputs)
-            if j < n:
-                P = aug.riccati(z, P, self._y[j], self._u[j])[3]
-            else:
-                P = aug.correct(z, P, self._y[j], held)[1]
-        return np.concatenate([self._X[:, -1], self._pe]), P
+        """z(T) and its covariance: one EKF step from P(T−1|T−1) along the solution."""
+        aug, n = self.augmented, len(self._u)
+        z = np.concatenate([self._X[:, -1], self._pe])
+        if not n:
+            return z, aug.correct(z, self.P, self._y[-1], np.zeros(self.model.n_inputs))[1]
+        previous = np.concatenate([self._X[:, -2], self._pe])
+        _, A, _, _ = aug.linearise(previous, self._u[-1])
+        predicted = A @ self.P @ A.T + aug.Qz
+        return z, aug.correct(z, predicted, self._y[-1], self._u[-1])[1]
 
     @property
     def state(self) -> np.ndarray:
