@@ -22,6 +22,7 @@ import casadi as ca
 import control
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 import mpc
 from casadi_oed.errors import SolverError
@@ -201,6 +202,28 @@ def _check_cstr_run(run: mpc.EstimationRun, cstr: dict) -> np.ndarray:
 def test_ekf_on_the_cstr_tracks_the_true_states_and_beta(cstr):
     ekf = mpc.ExtendedKalmanFilter(cstr["model"], cstr["prior"], cstr["noise"])
     _check_cstr_run(_cstr_run(cstr, ekf), cstr)
+
+
+@pytest.mark.slow
+def test_ekf_standard_error_of_beta_matches_a_monte_carlo(cstr):
+    """20 noise realisations of the same open-loop run (the plant is noise-free, so its
+    states are computed once): z = (β̂ − β)/s.e. is N(0, 1) if the s.e. is right, so
+    Σ z² ~ χ²(20) and must lie within its 0.1 % and 99.9 % quantiles (6.0, 45.3)."""
+    runs, steps = 20, 60
+    inputs = cstr["inputs"][:steps]
+    states = [CSTR.x0]
+    for u in inputs[:-1]:
+        states.append(cstr["plant"].step(states[-1], u, CSTR.parameters))
+    outputs = np.array([cstr["plant"].measure(x, [0.0, 0.0], CSTR.parameters) for x in states])
+    noise = np.random.default_rng(100).standard_normal((runs, steps, 2)) * SIGMA
+    scores = []
+    for run in range(runs):
+        ekf = mpc.ExtendedKalmanFilter(cstr["model"], cstr["prior"], cstr["noise"])
+        for t in range(steps):
+            ekf.update(outputs[t] + noise[run, t], inputs[t - 1] if t else None)
+        scores.append((ekf.parameters[1] - CSTR.parameters[1]) / np.sqrt(ekf.covariance[-1, -1]))
+    total = float(np.sum(np.square(scores)))
+    assert chi2.ppf(0.001, runs) <= total <= chi2.ppf(0.999, runs), scores
 
 
 @pytest.mark.slow
