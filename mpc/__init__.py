@@ -10,6 +10,11 @@ never the reverse. Its parts:
 * controller — :class:`MPC` (:mod:`mpc.controller`), its information constraint
   (:mod:`mpc.information`), the stealth wrapper (:mod:`mpc.stealth`) and the
   linear controllers (:mod:`mpc.linear`);
+* estimation — the estimators of the process loop, :class:`ExtendedKalmanFilter`
+  and :class:`MovingHorizonEstimator` on an :class:`EstimationModel`
+  (:mod:`mpc.estimation`, :mod:`mpc.mhe`, :mod:`mpc.sampled_model`), driven by
+  :func:`run_with_estimator` (:mod:`mpc.estimation_run`), and the parameter
+  scenarios of the identified ellipsoid (:mod:`mpc.scenarios`);
 * simulator — :class:`Simulator` (:mod:`mpc.simulator`: plant, noise, Ts,
   ``step(u) -> y``), driven by :func:`simulate_closed_loop`
   (:mod:`mpc.simulation`) with the observers of :mod:`mpc.observers`;
@@ -42,11 +47,27 @@ from casadi_oed.nonlinear import LinearModel, NonlinearModel, PolynomialModel, P
 
 from .application import ApplicationCost
 from .controller import MPC
+from .estimation import (
+    EstimatorPrior,
+    EstimatorRecord,
+    ExtendedKalmanFilter,
+    FullStateFeedback,
+    NoiseCovariances,
+    StateEstimator,
+)
+from .estimation_run import (
+    EstimationRun,
+    LoopEstimator,
+    plot_estimation,
+    predict_open_loop,
+    run_with_estimator,
+)
 from .graphics import plot_closed_loop, plot_information, plot_solver
 from .information import InformationConstraint, InformationTracker
 from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
+from .mhe import MHESettings, MovingHorizonEstimator
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
 from .process_controller import ProcessMPC
 from .process_graphics import plot_process_loop
@@ -64,6 +85,8 @@ from .process_settings import (
     References,
 )
 from .process_simulation import ProcessLoopError, ProcessSimulator, run_process_loop
+from .sampled_model import Discretisation, EstimationModel, estimation_model
+from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
 from .settings import (
     InformationSettings,
     MPCSettings,
@@ -100,23 +123,35 @@ __all__ = [
     "Collocation",
     "CollocationSettings",
     "DiscreteFilter",
+    "Discretisation",
     "DivergenceError",
+    "EstimationModel",
+    "EstimationRun",
+    "EstimatorPrior",
+    "EstimatorRecord",
+    "ExtendedKalmanFilter",
     "FailurePolicy",
+    "FullStateFeedback",
     "InformationConstraint",
     "InformationRecorder",
     "InformationSettings",
     "InformationTracker",
     "LinearController",
     "LinearModel",
+    "LoopEstimator",
+    "MHESettings",
     "MPCLoop",
     "MPCRule",
     "MPCSettings",
     "MPCSolution",
+    "MovingHorizonEstimator",
     "MultipleShooting",
+    "NoiseCovariances",
     "NonlinearModel",
     "Observer",
     "PSDFormulation",
     "Pacing",
+    "ParameterScenarios",
     "PathConstraint",
     "PolynomialModel",
     "PredictionModel",
@@ -133,22 +168,29 @@ __all__ = [
     "References",
     "Reidentification",
     "Reidentifier",
+    "ScenarioMethod",
     "ShootingSettings",
     "Simulator",
     "SlackFit",
     "SolverMethod",
     "SolverSettings",
+    "StateEstimator",
     "Stealth",
     "Transcription",
+    "estimation_model",
     "excitation_in_slack",
     "fit_excitation_to_slack",
     "input_bounds_of",
     "leakage",
     "plot_closed_loop",
+    "plot_estimation",
     "plot_information",
     "plot_process_loop",
     "plot_solver",
+    "predict_open_loop",
     "run_iterative_mpc",
     "run_process_loop",
+    "run_with_estimator",
+    "scenarios_from_ellipsoid",
     "simulate_closed_loop",
 ]
