@@ -371,7 +371,8 @@ def identify(
 
     Returns
     -------
-    Estimate
+    Estimate or MultivariableEstimate
+        A MultivariableEstimate for a multivariable structure.
 
     Raises
     ------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 
@@ -99,3 +100,15 @@ def test_description_round_trips_and_defines_equality():
     assert hash(copy) == hash(MIXED)
     assert copy != MIMOARX(1, 1, 1, n_outputs=2, n_inputs=2)
     assert repr(copy) == repr(MIXED)
+
+
+def test_closed_loop_simulator_agrees_with_python_control():
+    """The test's own closed-loop recursion (u = r − C_id y) against python-control's
+    feedback interconnection, noise-free; the loop is stable."""
+    rng = np.random.default_rng(4)
+    u, y, r = system.closed_loop(1, 200, rng, np.zeros((1, 200, 2)))
+    loop = control.feedback(system.plant(), system.CONTROLLER)
+    assert np.max(np.abs(loop.poles())) < 1.0
+    response = control.forced_response(loop, U=r[0].T)
+    assert np.allclose(response.outputs.T, y[0], atol=1e-12)
+    assert np.allclose(system.STRUCTURE.simulate(system.THETA0, u[0]), y[0], atol=1e-12)

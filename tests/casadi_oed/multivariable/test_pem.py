@@ -37,6 +37,10 @@ def test_identify_returns_a_multivariable_estimate_with_its_channels():
     assert isinstance(estimate, MultivariableEstimate)
     assert (estimate.n_inputs, estimate.n_outputs, estimate.n_samples) == (2, 2, 800)
     assert estimate.metadata["input_names"] == ["force", "valve"]
+    # ARX with the same regressors in every row: the least-squares start is the optimum,
+    # so the first Gauss–Newton step predicts no decrease and θ̂ is that start exactly.
+    start = system.STRUCTURE.initial_theta(data.input_data, data.output_data)
+    assert np.array_equal(estimate.theta, start) and estimate.iterations == 1
     ellipsoid = estimate.ellipsoid(0.9)
     assert np.array_equal(ellipsoid.information, estimate.information)
     assert ellipsoid.chi2 == pytest.approx(13.361566136511726)  # χ²_0.9(8)
