@@ -108,7 +108,10 @@ def identify_multivariable(
         If the channel counts of data and structure differ, or the data are too
         short for the structure's order and lags.
     InputError
-        If an output channel is zero at every sample.
+        If an output channel is zero at every sample, the prediction errors of
+        some outputs are exactly related (Λ̂ singular; the outputs are named),
+        ``theta_init`` gives an unstable predictor, or the result over- or
+        underflows float64.
     NotInformativeError
         If the data do not identify every parameter; the message names the input
         channel(s) that lack excitation and the parameter directions.
