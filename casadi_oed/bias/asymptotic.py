@@ -125,7 +125,8 @@ def spectrum_on_grid(spectrum: Any, omega: np.ndarray) -> np.ndarray:
 def _check_problem(structure: Any, plant: Any) -> None:
     if not isinstance(structure, PolynomialStructure):
         raise InputTypeError(
-            f"structure must be a PolynomialStructure (OE, ARX, ...), got {type(structure).__name__}"
+            "structure must be a PolynomialStructure (OE, ARX, ...), "
+            f"got {type(structure).__name__}"
         )
     if not isinstance(plant, Plant):
         raise InputTypeError(

@@ -44,7 +44,6 @@ import numpy as np
 
 from ..checks import (
     as_count,
-    as_frequencies,
     as_number,
     check_fields,
     count,
@@ -56,7 +55,6 @@ from ..design.constraints import ExcitationCost
 from ..design.grid import dense_grid
 from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..experiment import Plant
-from ..measures import Measure
 from ..spectra import DesignedSpectrum, MASpectrum
 from ..structures import PolynomialStructure
 from ..uncertainty import chi2_quantile
@@ -68,66 +66,15 @@ from .asymptotic import (
     measure_ratio,
 )
 from .frequency import LoopGrid, error_terms
+from .requirement import Requirement
 
-__all__ = ["BiasAwareDesign", "BiasDesignSettings", "Requirement", "bias_aware_design",
-           "variance_only_design"]  # fmt: skip
-
-
-@dataclass(frozen=True, eq=False)
-class Requirement:
-    """J(G(θ̂_N), C, ω) ≤ γ(ω) on a grid, to hold with probability α.
-
-    Parameters
-    ----------
-    measure : Measure
-        E.g. :class:`~casadi_oed.RelativeModelError` (without a reference: the
-        distance to the true G0, whose J at G0 is 0, so J(G(θ*)) is the bias).
-    omega : array_like
-        Frequencies (rad/sample, in (0, π]) of the constraint grid.
-    gamma : float or array_like
-        γ > 0, a number or one value per frequency of ``omega``.
-    controller : object
-        C of the measure (any form :func:`~casadi_oed.polynomials.controller_response`
-        takes); 1.0 for measures that do not use it.
-    alpha : float
-        Probability level.
-    """
-
-    measure: Measure
-    omega: Any
-    gamma: Any = 1.0
-    controller: Any = 1.0
-    alpha: float = 0.95
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.measure, Measure):
-            raise InputTypeError(
-                f"measure must be a casadi_oed Measure, got {type(self.measure).__name__}"
-            )
-        omega = as_frequencies(self.omega)
-        if np.any(omega <= 0) or np.any(omega > np.pi):
-            raise InputError(f"omega must lie in (0, π] (rad/sample), got {omega.min():g}..")
-        gamma = np.atleast_1d(np.asarray(self.gamma, dtype=object))
-        if gamma.size not in (1, omega.size):
-            raise InputError(f"gamma must be a number or {omega.size} values, got {gamma.size}")
-        values = np.array([as_number(g, "gamma", lower=0.0, lower_open=True) for g in gamma])
-        object.__setattr__(self, "omega", omega)
-        object.__setattr__(self, "gamma", np.broadcast_to(values, omega.shape).copy())
-        object.__setattr__(
-            self,
-            "alpha",
-            as_number(self.alpha, "alpha", lower=0.0, upper=1.0, lower_open=True, upper_open=True),
-        )
-
-    def bound(self, omega: np.ndarray) -> np.ndarray:
-        """γ on other frequencies (linear interpolation in log ω)."""
-        if np.all(self.gamma == self.gamma[0]):
-            return np.full(omega.shape, self.gamma[0])
-        return np.interp(np.log(omega), np.log(self.omega), self.gamma)
-
-    def with_omega(self, omega: np.ndarray) -> Requirement:
-        """The same requirement on another grid (γ interpolated)."""
-        return Requirement(self.measure, omega, self.bound(omega), self.controller, self.alpha)
+__all__ = [
+    "BiasAwareDesign",
+    "BiasDesignSettings",
+    "Requirement",
+    "bias_aware_design",
+    "variance_only_design",
+]
 
 
 @known_fields
@@ -223,6 +170,23 @@ class BiasAwareDesign:
             self.omega,
         )
         return at_plant
+
+    def on_plant(self, plant: Plant) -> BiasAwareDesign:
+        """The same spectrum judged on another system (e.g. a variance-only design on the
+        true one): θ*, bias and spread recomputed against ``plant``."""
+        model = asymptotic_model(
+            self.model.structure, plant, self.spectrum, controller_id=self.model.controller_id
+        )
+        requirement = self.requirement
+        bias = model.measure_bias(requirement.measure, requirement.controller, self.omega)
+        spread = model.measure_spread(
+            requirement.measure,
+            requirement.controller,
+            self.omega,
+            self.n_samples,
+            alpha=requirement.alpha,
+        )
+        return BiasAwareDesign(**{**vars(self), "model": model, "bias": bias, "spread": spread})
 
     def criteria(self) -> list[Criterion]:
         """The design's verdict and its price, as :class:`~casadi_oed.criteria.Criterion`."""
@@ -331,8 +295,12 @@ def _solve_nlp(
     slack, conditions = _requirement_constraints(problem, requirement, theta, terms)
     linear = _cost_vector(problem, loop)
     scale = float(linear @ start) if float(linear @ start) > 0 else 1.0
-    gradient_scale = 1.0 / max(float(ca.Function("v", [theta, scaled],
-        [terms.residual_variance])(theta_start, start / power)), 1e-300)  # fmt: skip
+    gradient_scale = 1.0 / max(
+        float(
+            ca.Function("v", [theta, scaled], [terms.residual_variance])(theta_start, start / power)
+        ),
+        1e-300,
+    )
     constraints = ca.vertcat(
         terms.gradient * gradient_scale,
         ca.mtimes(ca.DM(positivity), scaled) - problem.settings.spectrum_floor * scaled[0],
@@ -349,7 +317,7 @@ def _solve_nlp(
             "x": ca.vertcat(scaled, theta),
             "f": ca.dot(ca.DM(linear), coefficients) / scale,
             "g": constraints,
-        },  # fmt: skip
+        },
         {
             "ipopt.print_level": _PRINT,
             "print_time": False,
@@ -373,8 +341,11 @@ def _solve_nlp(
             f"IPOPT did not solve the bias-aware design: {status}", solver="ipopt", status=status
         )
     x = np.asarray(solution["x"]).ravel()
-    return power * x[: problem.spectrum.M], x[problem.spectrum.M :], {"status": status,
-        "iterations": stats["iter_count"]}  # fmt: skip
+    return (
+        power * x[: problem.spectrum.M],
+        x[problem.spectrum.M :],
+        {"status": status, "iterations": stats["iter_count"]},
+    )
 
 
 def _check_design(
@@ -420,8 +391,9 @@ def _check_design(
     )
     loop = LoopGrid.build(problem.plant, problem.controller_id, problem.settings.grid_points)
     cost = float(_cost_vector(problem, loop) @ coefficients)
-    return BiasAwareDesign(designed, cost, model, problem.n_samples, requirement, omega, bias,
-                           spread, rounds)  # fmt: skip
+    return BiasAwareDesign(
+        designed, cost, model, problem.n_samples, requirement, omega, bias, spread, rounds
+    )
 
 
 def _violations(design: BiasAwareDesign) -> np.ndarray:
@@ -530,8 +502,9 @@ def bias_aware_design(
         If IPOPT fails or the outer loop does not meet the requirement.
     """
     spectrum = MASpectrum(12) if spectrum is None else spectrum
-    problem = _problem(structure, plant, requirement, n_samples, spectrum, cost, controller_id,
-                       settings)  # fmt: skip
+    problem = _problem(
+        structure, plant, requirement, n_samples, spectrum, cost, controller_id, settings
+    )
     power = as_number(initial_power, "initial_power", lower=0.0, lower_open=True)
     pilot = asymptotic_model(structure, plant, power, controller_id=controller_id)
     return _design(problem, pilot.theta, _white_start(problem, pilot, power))
@@ -564,8 +537,9 @@ def variance_only_design(
         raise InputTypeError(f"plant must be a casadi_oed.Plant, got {type(plant).__name__}")
     believed = _believed_plant(structure, theta_init, plant)
     spectrum = MASpectrum(12) if spectrum is None else spectrum
-    problem = _problem(structure, believed, requirement, n_samples, spectrum, cost,
-                       controller_id, settings)  # fmt: skip
+    problem = _problem(
+        structure, believed, requirement, n_samples, spectrum, cost, controller_id, settings
+    )
     power = as_number(initial_power, "initial_power", lower=0.0, lower_open=True)
     pilot = asymptotic_model(structure, believed, power, controller_id=controller_id)
     design = _design(problem, theta_init, _white_start(problem, pilot, power))
