@@ -160,6 +160,21 @@ def levy_start(structure: PolynomialStructure, loop: LoopGrid, spectrum: np.ndar
     return theta
 
 
+def _terms_function(
+    structure: PolynomialStructure, loop: LoopGrid, spectrum: np.ndarray, theta: Any
+) -> tuple[Any, ca.Function]:
+    """The error terms on ``loop``'s grid and θ ↦ (λ̄, Ψ, Ē ψψᵀ, Q, ∇V̄) as a Function."""
+    terms = error_terms(structure, loop, theta, ca.DM(spectrum.reshape(1, -1)))
+    outputs = [
+        terms.residual_variance,
+        terms.hessian,
+        terms.gram,
+        terms.score_covariance,
+        terms.gradient,
+    ]
+    return terms, ca.Function("asymptotic_terms", [theta], outputs)
+
+
 def _solve(
     structure: PolynomialStructure,
     loop: LoopGrid,
@@ -169,19 +184,7 @@ def _solve(
 ) -> dict[str, np.ndarray]:
     """θ* by IPOPT on ``loop``'s grid, and Ψ, Ē ψψᵀ, Q, λ̄ at θ*."""
     theta = ca.MX.sym("theta", structure.n_params)
-    phi = ca.DM(spectrum.reshape(1, -1))
-    terms = error_terms(structure, loop, theta, phi)
-    evaluate = ca.Function(
-        "asymptotic_terms",
-        [theta],
-        [
-            terms.residual_variance,
-            terms.hessian,
-            terms.gram,
-            terms.score_covariance,
-            terms.gradient,
-        ],
-    )
+    terms, evaluate = _terms_function(structure, loop, spectrum, theta)
     scale = float(evaluate(start)[0])
     solver = ca.nlpsol(
         "asymptotic_model",
@@ -209,6 +212,23 @@ def _solve(
         )
     return {
         "theta": optimum,
+        "residual_variance": float(variance.item()),
+        "hessian": 0.5 * (hessian + hessian.T),
+        "gram": 0.5 * (gram + gram.T),
+        "score_covariance": 0.5 * (score + score.T),
+    }
+
+
+def _refine(
+    structure: PolynomialStructure, loop: LoopGrid, spectrum: np.ndarray, theta: np.ndarray
+) -> dict[str, Any]:
+    """One Newton step from θ on a finer grid, and the terms there (the quadrature check)."""
+    _, evaluate = _terms_function(structure, loop, spectrum, ca.MX.sym("theta", theta.size))
+    hessian, gradient = (np.asarray(v) for v in evaluate(theta)[1::3])
+    refined = theta - np.linalg.solve(hessian, gradient.ravel())
+    variance, hessian, gram, score, _ = (np.asarray(v) for v in evaluate(refined))
+    return {
+        "theta": refined,
         "residual_variance": float(variance.item()),
         "hessian": 0.5 * (hessian + hessian.T),
         "gram": 0.5 * (gram + gram.T),
@@ -269,9 +289,7 @@ def asymptotic_model(
         start = structure.check_theta(theta_init, "theta_init")
     result = _solve(structure, loop, values, start, settings)
     fine = LoopGrid.build(plant, controller_id, 2 * settings.grid_points)
-    check = _solve(
-        structure, fine, spectrum_on_grid(spectrum, fine.omega), result["theta"], settings
-    )
+    check = _refine(structure, fine, spectrum_on_grid(spectrum, fine.omega), result["theta"])
     change = _relative_change(result, check)
     if change > settings.grid_rtol:
         raise SolverError(

@@ -6,8 +6,9 @@ the informativity analysis each time; here every record is one row of an (R, N)
 array, the Gauss–Newton steps of all records are solved together (one batched
 linear solve), the step halving that keeps the criterion decreasing and the
 predictor stable is decided per record, and records stop iterating as they
-converge. The filtering itself is the structure's own (:func:`filter_errors`, a
-compiled ``lfilter`` per record, since each record has its own θ).
+converge. For OE and FIR (H = 1) the filters of all records run as one recursion
+over time on the (N, R) array, each column with its own coefficients; other
+structures use the structure's own :func:`filter_errors` record by record.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 from ..checks import as_float_array
 from ..errors import DimensionError, InputTypeError, SolverError
 from ..identification import IdentificationSettings
-from ..structures import PolynomialStructure, filter_errors, predictor_radius
+from ..structures import PolynomialStructure, filter_errors
 
 __all__ = ["BatchEstimates", "identify_batch"]
 
@@ -53,10 +54,70 @@ class BatchEstimates:
         return np.cov(self.theta, rowvar=False)
 
 
+def _all_pole(x: np.ndarray, denominator: np.ndarray) -> np.ndarray:
+    """x / F(q) along axis 0 of x (N, R), each column with its own monic F (R, n + 1).
+
+    One recursion over time for all records (numpy on the R columns): for the
+    short denominators of a model, far fewer Python steps than one ``lfilter``
+    call per record.
+    """
+    out = np.array(x, dtype=float, copy=True)
+    order = denominator.shape[1] - 1
+    coefficients = [np.ascontiguousarray(denominator[:, i]) for i in range(1, order + 1)]
+    for t in range(1, out.shape[0]):
+        row = out[t]
+        for i in range(min(order, t)):
+            row -= coefficients[i] * out[t - 1 - i]
+    return out
+
+
+def _moving_average(x: np.ndarray, numerator: np.ndarray) -> np.ndarray:
+    """B(q) x along axis 0 of x (N, R), column r with the coefficients numerator[r]."""
+    out = np.zeros_like(x)
+    for lag in range(numerator.shape[1]):
+        if lag < x.shape[0]:
+            out[lag:] += numerator[:, lag] * x[: x.shape[0] - lag]
+    return out
+
+
+def _shift(x: np.ndarray, lag: int) -> np.ndarray:
+    out = np.zeros_like(x)
+    if lag < x.shape[0]:
+        out[lag:] = x[: x.shape[0] - lag]
+    return out
+
+
+def _output_error_terms(
+    structure: PolynomialStructure, theta: np.ndarray, u: np.ndarray, y: np.ndarray, gradient: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """ε (N, R) and ψ (k, N, R) of OE/FIR structures (H = 1) for all records at once."""
+    offsets, nb, nf, nk = structure._offsets(), structure.nb, structure.nf, structure.nk
+    b = np.concatenate([np.zeros((theta.shape[0], nk)), theta[:, offsets["b"] :][:, :nb]], axis=1)
+    f = np.concatenate([np.ones((theta.shape[0], 1)), theta[:, offsets["f"] :][:, :nf]], axis=1)
+    w = _moving_average(u, b)
+    if nf:
+        w = _all_pole(w, f)
+    eps = y - w
+    if not gradient:
+        return eps, None
+    psi = np.empty((structure.n_params, *eps.shape))
+    u_filtered = _all_pole(u, f) if nf else u
+    for i in range(nb):
+        psi[offsets["b"] + i] = _shift(u_filtered, nk + i)
+    if nf:
+        w_filtered = _all_pole(w, f)
+        for i in range(nf):
+            psi[offsets["f"] + i] = -_shift(w_filtered, i + 1)
+    return eps, psi
+
+
 def _errors(
     structure: PolynomialStructure, theta: np.ndarray, u: np.ndarray, y: np.ndarray, rows: Any
 ) -> tuple[np.ndarray, np.ndarray]:
     """ε (len(rows), N) and ψ (len(rows), k, N) of the given records."""
+    if _output_error(structure):
+        eps, psi = _output_error_terms(structure, theta[rows], u[rows].T, y[rows].T, True)
+        return np.ascontiguousarray(eps.T), np.ascontiguousarray(psi.transpose(2, 0, 1))
     eps = np.empty((len(rows), u.shape[1]))
     psi = np.empty((len(rows), structure.n_params, u.shape[1]))
     for i, row in enumerate(rows):
@@ -64,16 +125,46 @@ def _errors(
     return eps, psi
 
 
+def _output_error(structure: PolynomialStructure) -> bool:
+    """OE and FIR (no A, C, D): the batched filters apply."""
+    return not (structure.na or structure.nc or structure.nd)
+
+
+def _stable(structure: PolynomialStructure, theta: np.ndarray) -> np.ndarray:
+    """Whether each row of θ has a stable predictor (roots of C and F inside the circle).
+
+    The roots are the eigenvalues of the companion matrices of all rows at once
+    (what :func:`~casadi_oed.structures.predictor_radius` computes one row at a time).
+    """
+    offsets = structure._offsets()
+    stable = np.ones(theta.shape[0], dtype=bool)
+    for letter in ("c", "f"):
+        order = getattr(structure, f"n{letter}")
+        if order == 0:
+            continue
+        coefficients = theta[:, offsets[letter] : offsets[letter] + order]
+        companion = np.zeros((theta.shape[0], order, order))
+        companion[:, 0, :] = -coefficients
+        companion[:, np.arange(1, order), np.arange(order - 1)] = 1.0
+        stable &= np.max(np.abs(np.linalg.eigvals(companion)), axis=1) < 1.0
+    return stable
+
+
 def _losses(
     structure: PolynomialStructure, theta: np.ndarray, u: np.ndarray, y: np.ndarray, rows: Any
 ) -> np.ndarray:
     """Σ ε² per record, inf where the predictor is unstable."""
     out = np.full(len(rows), np.inf)
-    for i, row in enumerate(rows):
+    stable = np.flatnonzero(_stable(structure, theta))
+    if _output_error(structure) and stable.size:
+        picked = np.asarray(rows)[stable]
+        eps, _ = _output_error_terms(structure, theta[stable], u[picked].T, y[picked].T, False)
+        out[stable] = np.einsum("tr,tr->r", eps, eps)
+        return out
+    for i in stable:
         polys = structure._split(theta[i])
-        if predictor_radius(polys) < 1.0:
-            eps, _ = filter_errors(structure, polys, u[row], y[row], gradient=False)
-            out[i] = float(eps @ eps)
+        eps, _ = filter_errors(structure, polys, u[rows[i]], y[rows[i]], gradient=False)
+        out[i] = float(eps @ eps)
     return out
 
 
@@ -96,7 +187,7 @@ def _check_records(structure: Any, u: Any, y: Any, theta_init: Any) -> tuple[np.
         raise DimensionError(
             f"theta_init must have {structure.n_params} entries per record, got {theta.shape[1]}"
         )
-    if not all(structure.predictor_is_stable(t) for t in theta):
+    if not np.all(_stable(structure, theta)):
         raise DimensionError("theta_init gives an unstable predictor (roots of C or F outside)")
     return u, y, theta
 
@@ -136,7 +227,7 @@ def identify_batch(
             f"settings must be IdentificationSettings, got {type(settings).__name__}"
         )
     u, y, theta = _check_records(structure, u, y, theta_init)
-    records, k = u.shape[0], structure.n_params
+    records = u.shape[0]
     active = np.arange(records)
     iterations = np.zeros(records, dtype=int)
     for iteration in range(1, settings.max_iterations + 1):
@@ -182,5 +273,4 @@ def identify_batch(
     sigma2 = np.einsum("rt,rt->r", eps, eps) / u.shape[1]
     gram = np.einsum("rkt,rjt->rkj", psi, psi)
     covariance = sigma2[:, None, None] * np.linalg.inv(gram)
-    del k
     return BatchEstimates(theta, sigma2, covariance, iterations)
