@@ -165,12 +165,13 @@ def test_api_reference_documents_every_public_name(build):
         "casadi_oed.nonlinear",
         "casadi_oed.cases",
         "casadi_oed.demo",
+        "casadi_oed.bias",
         "mpc",
         "inkjet",
         "crystallization",
     ):
         assert f'id="module-{module}"' in html, module
-    for package in ("robustness", "design", "nonlinear", "cases", "demo"):
+    for package in ("robustness", "design", "nonlinear", "cases", "demo", "bias"):
         names = importlib.import_module(f"casadi_oed.{package}").__all__
         absent = [
             name

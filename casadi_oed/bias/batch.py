@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import as_float_array
-from ..errors import DimensionError, InputTypeError, SolverError
+from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..identification import IdentificationSettings
 from ..structures import PolynomialStructure, filter_errors
 
@@ -188,7 +188,7 @@ def _check_records(structure: Any, u: Any, y: Any, theta_init: Any) -> tuple[np.
             f"theta_init must have {structure.n_params} entries per record, got {theta.shape[1]}"
         )
     if not np.all(_stable(structure, theta)):
-        raise DimensionError("theta_init gives an unstable predictor (roots of C or F outside)")
+        raise InputError("theta_init gives an unstable predictor (roots of C or F outside)")
     return u, y, theta
 
 

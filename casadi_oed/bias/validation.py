@@ -69,6 +69,15 @@ class ValidationRate:
         )
 
 
+def _check_spectrum(spectrum: Any) -> None:
+    if not isinstance(spectrum, DesignedSpectrum) or not isinstance(
+        spectrum.parametrization, MASpectrum
+    ):
+        raise InputTypeError(
+            f"spectrum must be a DesignedSpectrum of an MASpectrum, got {type(spectrum).__name__}"
+        )
+
+
 def simulate_records(
     plant: Plant,
     spectrum: DesignedSpectrum,
@@ -78,12 +87,7 @@ def simulate_records(
     controller_id: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """u and y (shape (R, N)) of R experiments with Gaussian excitation of ``spectrum``."""
-    if not isinstance(spectrum, DesignedSpectrum) or not isinstance(
-        spectrum.parametrization, MASpectrum
-    ):
-        raise InputTypeError(
-            f"spectrum must be a DesignedSpectrum of an MASpectrum, got {type(spectrum).__name__}"
-        )
+    _check_spectrum(spectrum)
     factor = spectrum.parametrization.spectral_factor(spectrum.coefficients)
     white = rng.standard_normal((n_runs, n_samples + factor.size - 1))
     r = lfilter(factor, [1.0], white, axis=1)[:, factor.size - 1 :]
@@ -149,6 +153,7 @@ def validation_rate(
     n_samples = as_count(n_samples, "n_samples", 2 * structure.n_params + 1)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise InputTypeError(f"seed must be an integer, got {type(seed).__name__}")
+    _check_spectrum(spectrum)
     start = asymptotic_model(structure, plant, spectrum, controller_id=controller_id).theta
     u, y = simulate_records(
         plant, spectrum, n_samples, n_runs, np.random.default_rng(seed), controller_id
