@@ -1,14 +1,15 @@
 """The least costly excitation when the model is too simple: bias and variance together.
 
 The least costly design of Bombois (2013) chapter 7 bounds the variance error of a
-full-order model. With a structure that cannot represent G0, the identified model
-converges to θ*(Φ_r) (:mod:`~casadi_oed.bias.asymptotic`), so the control measure J
-carries a bias J(G(θ*)) − J(G0) that depends on the spectrum, plus the variance
-around θ*. The design here is
+full-order model; §7.4 names its extension to reduced-order structures and the
+conclusions (chapter 13) the trade-off between variance and bias errors as open.
+With a structure that cannot represent G0, the identified model converges to
+θ*(Φ_r) (:mod:`~casadi_oed.bias.asymptotic`), so the control measure J carries a
+bias J(G(θ*)) − J(G0) that depends on the spectrum, plus the variance around θ*. The design here is
 
     min_{c, θ}  J_r(c)                                          (7.3)
     s.t.        ∂V̄/∂θ (θ, c) = 0                                θ = θ*(Φ_r(c))
-                Φ_r(ω_j; c) ≥ 0 on the quadrature grid
+                Φ_r(ω_j; c) ≥ floor · c_0 on a dense grid
                 J(θ, ω_i) + √χ²_α(k) · √(∇J(θ, ω_i)ᵀ P*(θ, c) ∇J(θ, ω_i)) ≤ γ(ω_i),
 
 P* = Ψ⁻¹ Q Ψ⁻¹ / N the sandwich covariance, one direct NLP over the MA spectrum
@@ -273,9 +274,6 @@ def _cost_vector(problem: _Problem, loop: LoopGrid) -> np.ndarray:
     return (loop.weights * gain) @ _basis(problem.spectrum, loop.omega)
 
 
-_PRINT = 0
-
-
 def _solve_nlp(
     problem: _Problem, requirement: Requirement, start: np.ndarray, theta_start: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
@@ -319,7 +317,7 @@ def _solve_nlp(
             "g": constraints,
         },
         {
-            "ipopt.print_level": _PRINT,
+            "ipopt.print_level": 0,
             "print_time": False,
             "ipopt.sb": "yes",
             "ipopt.hessian_approximation": "limited-memory",

@@ -3,7 +3,8 @@
 The covariance (6.7) and every design built on it assume that the structure
 contains the true system, so that θ̂_N − θ0 is variance only. Three data-based
 checks tell the user when this fails (Ljung (1999) §16.6, the standard model
-validation; Bombois (2013) §6.1 for the bias it implies):
+validation; Bombois (2013) §6.1, footnote 3: the full-order structure "can be
+determined iteratively using model structure validation based on residual tests"):
 
 * input–residual independence (:func:`casadi_oed.residuals.residual_tests`): a
   correlation of ε(t + τ) with u(t) beyond its band means part of the output that

@@ -106,3 +106,24 @@ def test_sandwich_covariance_matches_the_sample_and_the_full_order_formula_does_
     reported = np.linalg.eigvals(np.linalg.solve(full, estimates.covariance.mean(axis=0))).real
     np.testing.assert_allclose(reported, 1.0, atol=0.05)
     assert ratios(full).min() < 0.7, ratios(full)
+
+
+@pytest.mark.slow
+def test_closed_loop_asymptotic_model_and_sandwich_match_monte_carlo():
+    # Direct closed-loop identification with C_id = 0.1 (u = r − 0.1 y): the loop
+    # enters A_r and A_e. R = 300 runs: the eigenvalue ratios may spread over
+    # (1 ± √(4/300))² = [0.78, 1.24]; 5 % more is allowed for the finite N.
+    controller = ([0.1], [1.0])
+    model = bias.asymptotic_model(SCENARIO.structure, SCENARIO.plant, 1.0, controller_id=controller)
+    n_runs, n_samples = 300, 4000
+    white = oed.DesignedSpectrum(oed.WhiteSpectrum(), [1.0])
+    u, y = bias.simulate_records(
+        SCENARIO.plant, white, n_samples, n_runs, np.random.default_rng(3), controller
+    )
+    estimates = bias.identify_batch(SCENARIO.structure, u, y, model.theta)
+    sample = estimates.sample_covariance()
+    error = estimates.sample_mean() - model.theta
+    assert np.all(np.abs(error) <= 3.0 * np.sqrt(np.diag(sample) / n_runs))
+    ratios = np.linalg.eigvals(np.linalg.solve(model.covariance(n_samples), sample)).real
+    edge = np.sqrt(4 / n_runs)
+    assert np.all(ratios >= 0.95 * (1 - edge) ** 2) and np.all(ratios <= 1.05 * (1 + edge) ** 2)
