@@ -7,7 +7,8 @@ u = r − C_id y; two-sided spectra; P_θ⁻¹ is the information of all N sampl
 (C_id), ``controller`` the one being validated or designed.
 
 The names below are the public API; the subpackages ``robustness``, ``design``,
-``nonlinear`` hold more, and the base classes users extend are exported here:
+``nonlinear`` and ``bias`` (models too simple for the plant) hold more, and the
+base classes users extend are exported here:
 :class:`ParametricModel` (models), :class:`Measure` (performance measures),
 :class:`Spectrum` (excitation spectra), :class:`DesignConstraint` (design
 constraints). ``casadi_oed.cases`` (reference problems, the Landau benchmark)

@@ -2,7 +2,7 @@
 
 Bias. For a structure that cannot represent G0, the prediction-error estimate
 θ̂_N (6.4) converges (w.p. 1, N → ∞) to the minimiser θ* of the limit criterion
-(Ljung's convergence result, Ljung (1999) Theorem 8.2 and (8.71)). Bombois (2013)
+(Ljung's convergence result, Ljung (1999) Theorem 8.2). Bombois (2013)
 assumes a full-order structure throughout (§6.1, where (6.7) is stated under that
 assumption), names the reduced-order extension of the least costly design in §7.4
 (its reference C.28) and lists the variance–bias trade-off among the open
