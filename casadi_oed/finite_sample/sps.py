@@ -335,11 +335,11 @@ def _dual_bounds(region: SPSRegion) -> tuple[np.ndarray, np.ndarray]:
         with np.errstate(divide="ignore", invalid="ignore"):  # unbounded sums: set to inf
             return lam * h2 + lam**2 * (mu2 * c2 / denominator).sum(axis=1)
 
-    left, right = np.full(low.shape, -20.0), np.full(low.shape, 40.0)
+    left, right = np.full(low.shape, -20.0), np.full(low.shape, 25.0)
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
     a, b = right - ratio * (right - left), left + ratio * (right - left)
     fa, fb = dual(a), dual(b)
-    for _ in range(80):  # one new point a step; the bracket shrinks to 60 · 0.618^80 < 1e-14
+    for _ in range(50):  # one new point a step; the bracket shrinks to 45 · 0.618^50 < 1e-8
         lower = fa < fb
         right, left = np.where(lower, b, right), np.where(lower, left, a)
         keep, f_keep = np.where(lower, a, b), np.where(lower, fa, fb)
