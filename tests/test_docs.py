@@ -162,6 +162,7 @@ def test_api_reference_documents_every_public_name(build):
         "casadi_oed",
         "casadi_oed.robustness",
         "casadi_oed.design",
+        "casadi_oed.finite_sample",
         "casadi_oed.nonlinear",
         "casadi_oed.cases",
         "casadi_oed.demo",
@@ -170,7 +171,7 @@ def test_api_reference_documents_every_public_name(build):
         "crystallization",
     ):
         assert f'id="module-{module}"' in html, module
-    for package in ("robustness", "design", "nonlinear", "cases", "demo"):
+    for package in ("robustness", "design", "finite_sample", "nonlinear", "cases", "demo"):
         names = importlib.import_module(f"casadi_oed.{package}").__all__
         absent = [
             name
