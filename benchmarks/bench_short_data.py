@@ -15,7 +15,7 @@ the asymptotic ellipsoid at the same level, for FIR(2) at N = 10 and 20 and ARX(
 at N = 20, Gaussian noise, with the F-law coverage the ellipsoid has for FIR.
 
     python benchmarks/bench_short_data.py                       # N = 500 and 100, 1000 SPS runs
-    python benchmarks/bench_short_data.py --lengths 100 --runs 300 --sps-runs 500 --prior
+    python benchmarks/bench_short_data.py --lengths 100 --max-runs 4800 --skip-sps --prior
 """
 
 from __future__ import annotations
@@ -77,8 +77,8 @@ def part_one(n_samples: int, args: argparse.Namespace) -> None:
     loop = fs.short_data_design(
         book,
         constraint,
-        settings=fs.ScalingSettings(alpha=0.95, rtol=args.rtol),
-        runs=fs.RunSettings(n_runs=args.runs, seed=1, n_jobs=args.jobs),
+        settings=fs.ScalingSettings(alpha=0.95, rtol=args.rtol, max_runs=args.max_runs),
+        runs=fs.RunSettings(n_runs=args.runs, confidence=args.confidence, seed=1, n_jobs=args.jobs),
     )
     print(f"  short-data loop from the book's design [{time.time() - t:.0f} s]:")
     print("    " + loop.table().replace("\n", "\n    "))
@@ -154,11 +154,15 @@ def main() -> None:
     parser.add_argument("--rtol", type=float, default=0.1)
     parser.add_argument("--sps-runs", type=int, default=1000)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--max-runs", type=int, default=None, help="default 4 × --runs")
+    parser.add_argument("--confidence", type=float, default=0.95, help="of the loop's intervals")
     parser.add_argument("--prior", action="store_true")
+    parser.add_argument("--skip-sps", action="store_true")
     args = parser.parse_args()
     for n_samples in args.lengths:
         part_one(n_samples, args)
-    part_two(args)
+    if not args.skip_sps:
+        part_two(args)
 
 
 if __name__ == "__main__":
