@@ -24,17 +24,20 @@ BOOK_RATE, BOOK_RUNS = 140 / 300, 300
 
 @pytest.fixture(scope="module")
 def c3() -> SimpleNamespace:
-    """Case C3: the book's-radius design (M = 10) and its validation criterion."""
+    """Case C3 (N = 500) and the same at a short N = 100: the book's-radius and the
+    radius-2 designs (M = 10) and the validation criterion."""
     case = case_c3()
     structure, theta = oed.OE(nb=1, nf=1), np.asarray(case.theta0)
     omega = np.asarray(case.omega)
     g, _ = structure.freqresp(theta, omega)
     bound = case.relative_bound * np.abs(g / (1 + g))
-    experiment = oed.Experiment(
-        structure, theta, case.noise_variance, case.n_samples, setting="open"
-    )
 
-    def design(radius_factor: float) -> tuple[oed.Design, oed.RobustPerformanceConstraint]:
+    def design(
+        radius_factor: float, n_samples: int = case.n_samples
+    ) -> tuple[oed.Design, oed.RobustPerformanceConstraint]:
+        experiment = oed.Experiment(
+            structure, theta, case.noise_variance, n_samples, setting="open"
+        )
         constraint = oed.RobustPerformanceConstraint(
             oed.ComplementarySensitivity(), 1.0, bound, omega, radius_factor=radius_factor
         )
@@ -48,7 +51,12 @@ def c3() -> SimpleNamespace:
 
     book, constraint = design(oed.SEED_RADIUS_FACTOR)
     default, _ = design(2.0)
-    return SimpleNamespace(book=book, default=default, constraint=constraint, case=case)
+    short = SimpleNamespace(
+        book=design(oed.SEED_RADIUS_FACTOR, 100)[0], default=design(2.0, 100)[0]
+    )
+    return SimpleNamespace(
+        book=book, default=default, constraint=constraint, case=case, short=short
+    )
 
 
 def test_scaling_the_power_by_four_is_the_radius_two_design(c3):
@@ -93,14 +101,16 @@ def test_the_books_radius_validates_about_half_of_the_time(c3):
 
 
 @pytest.mark.slow
-def test_the_loop_reaches_its_target_and_costs_less_than_the_radius_two_design(c3):
-    """Target α = 0.8, 60 runs per scale (up to 120 while undecided), bisection to 50 %.
+def test_the_loop_reaches_its_target_at_short_n_and_costs_less_than_radius_two(c3):
+    """C3 at N = 100. Target α = 0.8, 60 runs per scale (up to 120 while undecided),
+    bisection to 50 %.
 
     The scale returned is certified (lower bound ≥ α); a fresh estimate with another
     seed (100 runs) is ≥ α − 3 s.e.; its cost is below the radius-2 design's."""
     alpha = 0.8
+    book, default = c3.short.book, c3.short.default
     result = fs.short_data_design(
-        c3.book,
+        book,
         c3.constraint,
         settings=fs.ScalingSettings(alpha=alpha, rtol=0.5, max_runs=120),
         runs=fs.RunSettings(n_runs=60, seed=1, n_jobs=1),
@@ -108,8 +118,8 @@ def test_the_loop_reaches_its_target_and_costs_less_than_the_radius_two_design(c
     assert result.reached and result.steps[0].scale == 1.0 and not result.steps[0].certified
     assert result.probability.interval[0] >= alpha
     assert result.design.checks[0].passed and result.design.passed
-    assert result.design.cost < c3.default.cost
-    assert result.design.cost == pytest.approx(result.scale * c3.book.cost, rel=1e-9)
+    assert result.design.cost < default.cost and result.design.n_samples == 100
+    assert result.design.cost == pytest.approx(result.scale * book.cost, rel=1e-9)
     rejected = [s.scale for s in result.steps if not s.certified]
     assert max(rejected) < result.scale <= (1 + 0.5) * max(rejected)
     fresh = fs.validation_probability(
