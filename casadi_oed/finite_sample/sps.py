@@ -14,9 +14,11 @@ For a parameter θ the m − 1 sign-perturbed sums
 
 and the unperturbed S_0(θ) (α = 1, the measured regressors) are compared through
 Z_i = ‖S_i‖²: θ belongs to the region when Z_0(θ) is not among the q largest
-(ties broken by a random permutation). If the noise is independent and symmetric
-about zero — no other assumption, Gaussian or not, any N — the region contains
-the true θ0 with probability exactly 1 − q/m. Where the asymptotic ellipsoid (6.8)
+(ties broken by a random permutation). If the true system is in the structure, the
+input does not depend on the noise (open loop), the initial conditions are known
+(:class:`SPSSettings` ``from_rest``) and the noise is independent and symmetric about
+zero — no other assumption, Gaussian or not, any N — the region contains the true θ0
+with probability exactly 1 − q/m. Where the asymptotic ellipsoid (6.8)
 of Bombois (2013) is only right as N → ∞, this region is right at every N.
 
 Z_i(θ) = g_iᵀ R̄_i⁻¹ g_i with g_i the sum, so no matrix square root is needed; the
