@@ -404,20 +404,23 @@ def check_channels_informative(
     directions = uninformative_directions(0.5 * (information + information.T), tolerance)
     if not directions.shape[1]:
         return
-    parts = []
+    groups: dict[tuple[str, ...], list[str]] = {}
     for direction in directions.T:
-        channels = [names[j] for j in _excited_inputs(structure, theta, direction)]
-        which = (
-            f"input channel(s) {', '.join(channels)} lack excitation"
-            if channels
-            else "the noise model H is not identified"
-        )
-        parts.append(
-            f"{which}: direction {describe_direction(direction, structure.parameter_names)}"
-        )
+        channels = tuple(names[j] for j in _excited_inputs(structure, theta, direction))
+        text = describe_direction(direction, structure.parameter_names)
+        groups.setdefault(channels, []).append(text)
+    parts = []
+    for channels, texts in groups.items():
+        if not channels:
+            which = "the noise model H is not identified"
+        elif len(channels) == 1:
+            which = f"input channel {channels[0]} lacks excitation"
+        else:
+            which = f"input channels {', '.join(channels)} lack excitation (jointly)"
+        parts.append(f"{which} along {len(texts)} direction(s): " + "; ".join(texts))
     raise NotInformativeError(
-        f"the experiment is not informative for {structure!r}: {len(parts)} parameter "
-        f"direction(s) cannot be identified; " + "; ".join(parts),
+        f"the experiment is not informative for {structure!r}: {directions.shape[1]} "
+        "parameter direction(s) cannot be identified; " + "; ".join(parts),
         directions=directions,
         parameter_names=structure.parameter_names,
         theta=theta,

@@ -100,21 +100,22 @@ def filter_miso_errors(
     if s.na:
         _fill(psi, 0, s.na, lfilter(d, c, y) if noise else y, 1)
         psi[: s.na] *= -1.0
-    cf = [np.convolve(c, f) for f in polys["f"]]
     for i in range(s.n_inputs):
-        u_i = u[..., i, :]
-        u_filtered = lfilter(d, cf[i], u_i) if cf[i].size > 1 or d.size > 1 else u_i
+        u_i, cf = u[..., i, :], np.convolve(c, polys["f"][i])
+        if s.nf[i]:
+            # One call filters u_i and w_i, which share D/(C F_i).
+            u_filtered, w_filtered = lfilter(d, cf, np.stack([u_i, w[i]]))
+            start = offsets["f"][i]
+            _fill(psi, start, s.nf[i], w_filtered, 1)
+            psi[start : start + s.nf[i]] *= -1.0
+        else:
+            u_filtered = lfilter(d, cf, u_i) if cf.size > 1 or d.size > 1 else u_i
         _fill(psi, offsets["b"][i], s.nb[i], u_filtered, s.nk[i])
     if s.nc:
         _fill(psi, offsets["c"], s.nc, lfilter([1.0], c, eps), 1)
     if s.nd:
         _fill(psi, offsets["d"], s.nd, lfilter([1.0], c, v), 1)
         psi[offsets["d"] : offsets["d"] + s.nd] *= -1.0
-    for i in range(s.n_inputs):
-        if s.nf[i]:
-            start = offsets["f"][i]
-            _fill(psi, start, s.nf[i], lfilter(d, cf[i], w[i]), 1)
-            psi[start : start + s.nf[i]] *= -1.0
     return eps, psi
 
 
@@ -140,11 +141,27 @@ def _regressors(columns: list[tuple[np.ndarray, int, int, float]]) -> np.ndarray
     return matrix
 
 
+def _least_squares(matrix: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """argmin ‖matrix x − target‖ by the Jacobi-scaled normal equations, lstsq if ill-posed.
+
+    The normal equations cost one Gram product, far less than the SVD behind
+    ``numpy.linalg.lstsq`` for the long regressions of the starts; they are
+    used only while the scaled Gram matrix is well conditioned (< 1e8).
+    """
+    gram = matrix.T @ matrix
+    scale = np.sqrt(np.diag(gram))
+    scale[scale == 0.0] = 1.0
+    scaled = gram / np.outer(scale, scale)
+    if np.linalg.cond(scaled) < 1e8:
+        return np.linalg.solve(scaled, (matrix.T @ target) / scale) / scale
+    return np.linalg.lstsq(matrix, target, rcond=None)[0]
+
+
 def _long_arx(structure: MISOPolynomial, u: np.ndarray, y: np.ndarray, na: int, nb: list[int]):
     """Least squares A y = Σ B_i u_i + e with the structure's delays; (A, [B_i]) full."""
     blocks = [(y, 1, na, -1.0)]
     blocks += [(u[i], structure.nk[i], nb[i], 1.0) for i in range(structure.n_inputs)]
-    theta = np.linalg.lstsq(_regressors(blocks), y, rcond=None)[0]
+    theta = _least_squares(_regressors(blocks), y)
     a, start, b = np.concatenate([[1.0], theta[:na]]), na, []
     for i, count in enumerate(nb):
         b.append(np.concatenate([np.zeros(structure.nk[i]), theta[start : start + count]]))
@@ -157,7 +174,7 @@ def _hannan_rissanen(v: np.ndarray, nc: int, nd: int) -> tuple[np.ndarray, np.nd
     order = max(_LONG_ORDER, 3 * (nc + nd))
     innovations = lfilter(_long_ar(v, order), [1.0], v)
     regressors = _regressors([(v, 1, nd, -1.0), (innovations, 1, nc, 1.0)])
-    theta = np.linalg.lstsq(regressors, v - innovations, rcond=None)[0]
+    theta = _least_squares(regressors, v - innovations)
     return stabilise(np.concatenate([[1.0], theta[nd:]])), stabilise(
         np.concatenate([[1.0], theta[:nd]])
     )
@@ -166,7 +183,7 @@ def _hannan_rissanen(v: np.ndarray, nc: int, nd: int) -> tuple[np.ndarray, np.nd
 def _long_ar(v: np.ndarray, order: int) -> np.ndarray:
     """Monic A of a least-squares AR fit A v = e (the innovations filter)."""
     order = max(1, min(order, v.size // 4))
-    theta = np.linalg.lstsq(_regressors([(v, 1, order, -1.0)]), v, rcond=None)[0]
+    theta = _least_squares(_regressors([(v, 1, order, -1.0)]), v)
     return np.concatenate([[1.0], theta])
 
 
