@@ -437,7 +437,7 @@ class MISOBJ(MISOPolynomial):
         }
 
 
-_KINDS = {cls.kind: cls for cls in (MISOARX, MISOARMAX, MISOOE, MISOBJ)}
+_KINDS = {cls.kind: cls for cls in (MISOARX, MISOARMAX, MISOOE, MISOBJ, MISOPolynomial)}
 
 
 def miso_from_dict(description: dict[str, Any]) -> MISOPolynomial:
