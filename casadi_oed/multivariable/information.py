@@ -114,8 +114,10 @@ def _hermitian(value: Any, name: str, count: int | None = None) -> np.ndarray:
         or matrix.shape[1] != matrix.shape[2]
         or (count is not None and matrix.shape[0] != count)
     ):
-        wanted = f"({count if count is not None else 'F'}, m, m)"
-        raise DimensionError(f"{name} must have shape {wanted}, got {matrix.shape}")
+        what = "lines" if count is None else f"{count} frequencies or lines"
+        raise DimensionError(
+            f"{name} must have shape (F, m, m) ({what}, m x m matrices), got {matrix.shape}"
+        )
     if not np.all(np.isfinite(matrix)):
         raise InputError(f"{name} holds NaN or infinite values")
     scale = max(float(np.abs(matrix).max()), 1e-300)
@@ -146,7 +148,13 @@ def _spectrum_on(spectrum: Any, omega: np.ndarray, m: int) -> np.ndarray:
         values = np.asarray(spectrum(omega))
         if m == 1 and values.shape in ((omega.size,), ()):
             values = np.broadcast_to(values, omega.shape)[:, None, None]
-        return _hermitian(values, "spectrum(omega)", omega.size)
+        values = _hermitian(values, "spectrum(omega)", omega.size)
+        if values.shape[1] != m:
+            raise DimensionError(
+                f"spectrum(omega) must return (F, {m}, {m}) matrices (one row and column per "
+                f"input channel), got {values.shape}"
+            )
+        return values
     if isinstance(spectrum, int | float | np.integer | np.floating):
         variance = as_number(spectrum, "spectrum", lower=0.0)
         return np.broadcast_to(variance * np.eye(m), (1, m, m))
@@ -180,7 +188,19 @@ def _controller_on(controller: Any, omega: np.ndarray, m: int, p: int) -> np.nda
         numerator, denominator = controller_response(controller, omega)
         values = (numerator / denominator)[:, None, None]
     else:
-        values = np.broadcast_to(np.asarray(controller, dtype=complex), (omega.size, m, p))
+        try:
+            gain = np.asarray(controller, dtype=complex)
+        except (TypeError, ValueError):
+            raise InputTypeError(
+                f"controller must be an {m} x {p} gain, a callable of omega, a discrete "
+                f"python-control system or None, got {type(controller).__name__}"
+            ) from None
+        if gain.shape != (m, p):
+            raise DimensionError(
+                f"controller must have the frequency response shape (F, {m}, {p}) or be an "
+                f"{m} x {p} gain (it maps the {p} output(s) to the {m} input(s)), got {gain.shape}"
+            )
+        values = np.broadcast_to(gain, (omega.size, m, p))
     if values.shape != (omega.size, m, p):
         raise DimensionError(
             f"controller must have the frequency response shape (F, {m}, {p}) (it maps the "
