@@ -22,3 +22,24 @@ __all__ = [
     "MultivariableStructure",
     "identify_multivariable",
 ]
+
+# MISO polynomial structures and the multivariable information matrix.
+from .information import (
+    LineSpectrum,
+    check_channels_informative,
+    multivariable_information,
+    multivariable_information_from_data,
+)
+from .miso import MISOARMAX, MISOARX, MISOBJ, MISOOE, MISOPolynomial
+
+__all__ += [
+    "MISOARMAX",
+    "MISOARX",
+    "MISOBJ",
+    "MISOOE",
+    "LineSpectrum",
+    "MISOPolynomial",
+    "check_channels_informative",
+    "multivariable_information",
+    "multivariable_information_from_data",
+]

@@ -386,6 +386,21 @@ def _excited_inputs(
     return np.flatnonzero((energy > 1e-6 * energy.max()) & (energy > 1e-12 * reference))
 
 
+def _direction_inputs(
+    structure: MultivariableStructure, theta: np.ndarray, direction: np.ndarray
+) -> list[int]:
+    """The inputs a direction belongs to: those whose G column it moves, and, for
+    structures that say which input owns each parameter (``input_of_parameter``,
+    e.g. b_i and f_i of a MISO structure), the owners of its weight (at B_i = 0 a
+    step in f_i leaves G unchanged yet is input i's)."""
+    inputs = set(_excited_inputs(structure, theta, direction).tolist())
+    owners = getattr(structure, "input_of_parameter", None)
+    if owners is not None:
+        weight = np.abs(direction) / np.abs(direction).max()
+        inputs |= {j for j, w in zip(owners(), weight, strict=True) if j is not None and w > 1e-3}
+    return sorted(inputs)
+
+
 def check_channels_informative(
     structure: MultivariableStructure,
     theta: Any,
@@ -399,8 +414,9 @@ def check_channels_informative(
     The directions are those whose eigenvalue of the Jacobi-scaled information is
     below ``tolerance`` times the largest. Each is attributed to the inputs j
     whose column of ΔG = Σ_k v_k ∂G/∂θ_k it changes (the plant paths the
-    excitation would have had to reveal); a direction that leaves G unchanged
-    is a noise-model direction.
+    excitation would have had to reveal) and to the inputs owning its
+    parameters when the structure says (``input_of_parameter``); a direction
+    with neither is a noise-model direction.
 
     Raises
     ------
@@ -426,7 +442,7 @@ def check_channels_informative(
         return
     groups: dict[tuple[str, ...], list[str]] = {}
     for direction in directions.T:
-        channels = tuple(names[j] for j in _excited_inputs(structure, theta, direction))
+        channels = tuple(names[j] for j in _direction_inputs(structure, theta, direction))
         text = describe_direction(direction, structure.parameter_names)
         groups.setdefault(channels, []).append(text)
     parts = []

@@ -214,6 +214,11 @@ def miso_initial_theta(structure: MISOPolynomial, u: np.ndarray, y: np.ndarray) 
     a_long, b_long = _long_arx(s, u, y, size, [size] * s.n_inputs)
     b, f, simulated = [], [], np.zeros_like(y)
     for i in range(s.n_inputs):
+        if not np.any(u[i]):
+            # Nothing to fit (the estimator reports the unexcited input by name).
+            b.append(np.zeros(s.nk[i] + s.nb[i]))
+            f.append(np.ones(1))
+            continue
         contribution = lfilter(b_long[i], a_long, u[i])
         theta = initial_estimate(OE(s.nb[i], s.nf[i], s.nk[i]), u[i], contribution)
         b.append(np.concatenate([np.zeros(s.nk[i]), theta[: s.nb[i]]]))

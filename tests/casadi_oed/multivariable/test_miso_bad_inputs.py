@@ -42,7 +42,7 @@ def world() -> SimpleNamespace:
         y=y,
         data=oed.Dataset(u, y),
         three_inputs=oed.Dataset(np.column_stack([u, u[:, 0]]), y),
-        silent=oed.Dataset(silent, y_silent, input_names=("heater", "valve")),
+        silent=oed.Dataset(silent, y_silent, names=(("heater", "valve"), "y")),
     )
 
 
