@@ -15,16 +15,13 @@ in the same order, so a one-input structure gives the SISO ε and ψ bit for bit
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
 
 from ..initialisation import initial_estimate, stabilise
 from ..structures import ARMAX, ARX, BJ, OE
-
-if TYPE_CHECKING:
-    from .miso import MISOPolynomial
 
 __all__ = ["filter_miso_errors", "miso_initial_theta"]
 
@@ -57,7 +54,7 @@ def _fill(psi: np.ndarray, start: int, count: int, signal: np.ndarray, first: in
 
 
 def filter_miso_errors(
-    structure: MISOPolynomial,
+    structure: Any,
     polys: dict[str, Any],
     u: np.ndarray,
     y: np.ndarray,
@@ -119,7 +116,7 @@ def filter_miso_errors(
     return eps, psi
 
 
-def siso_equivalent(structure: MISOPolynomial) -> Any:
+def siso_equivalent(structure: Any) -> Any:
     """The SISO structure of a one-input MISO structure (same θ layout)."""
     (nb,), (nf,), (nk,) = structure.nb, structure.nf, structure.nk
     na, nc, nd = structure.na, structure.nc, structure.nd
@@ -157,7 +154,7 @@ def _least_squares(matrix: np.ndarray, target: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(matrix, target, rcond=None)[0]
 
 
-def _long_arx(structure: MISOPolynomial, u: np.ndarray, y: np.ndarray, na: int, nb: list[int]):
+def _long_arx(structure: Any, u: np.ndarray, y: np.ndarray, na: int, nb: list[int]):
     """Least squares A y = Σ B_i u_i + e with the structure's delays; (A, [B_i]) full."""
     blocks = [(y, 1, na, -1.0)]
     blocks += [(u[i], structure.nk[i], nb[i], 1.0) for i in range(structure.n_inputs)]
@@ -187,7 +184,7 @@ def _long_ar(v: np.ndarray, order: int) -> np.ndarray:
     return np.concatenate([[1.0], theta])
 
 
-def miso_initial_theta(structure: MISOPolynomial, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+def miso_initial_theta(structure: Any, u: np.ndarray, y: np.ndarray) -> np.ndarray:
     """A predictor-stable linear start; ``u`` of shape (m, N), ``y`` of shape (N,).
 
     One input: the SISO start (:func:`casadi_oed.initialisation.initial_estimate`).
