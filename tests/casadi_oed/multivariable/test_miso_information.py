@@ -178,7 +178,7 @@ def test_mimo_information_weighs_correlated_noise_by_the_inverse_covariance(clos
     assert np.abs(diagonal - expected).max() > 1e-2 * np.abs(expected).max()
 
 
-@pytest.mark.parametrize("closed", [False, True], ids=["open", "closed"])
+@pytest.mark.parametrize("closed", [None, "tf", "pair"])
 @pytest.mark.parametrize("spectrum", ["white", "coloured"])
 @pytest.mark.parametrize(
     ("miso", "siso", "theta"),
@@ -190,7 +190,11 @@ def test_mimo_information_weighs_correlated_noise_by_the_inverse_covariance(clos
     ids=["BJ", "OE", "ARX"],
 )
 def test_one_input_one_output_is_the_siso_information(miso, siso, theta, spectrum, closed):
-    controller = control.tf([0.3, -0.1], [1, -0.5], True) if closed else None
+    controller = {
+        None: None,
+        "tf": control.tf([0.3, -0.1], [1, -0.5], True),
+        "pair": (np.array([0.3, -0.1]), np.array([1.0, -0.5])),  # the same C_id in z⁻¹
+    }[closed]
     phi = 2.0 if spectrum == "white" else (lambda omega: 1.0 + 0.8 * np.cos(omega))
     experiment = oed.Experiment(siso, theta, 0.1, 1000, controller_id=controller)
     expected = information_matrix(experiment, phi)

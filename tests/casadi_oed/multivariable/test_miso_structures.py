@@ -183,3 +183,17 @@ def test_the_linear_start_is_close_on_long_low_noise_records():
         assert structure.predictor_is_stable(start)
         plant = [i for i, name in enumerate(structure.parameter_names) if name[0] in "abf"]
         assert np.abs(start[plant] - np.asarray(theta)[plant]).max() < 0.05, structure
+
+
+def test_a_miso_estimate_predicts_as_the_siso_one_and_survives_a_file(tmp_path):
+    miso, siso, theta = SISO_PAIRS[0]
+    rng = np.random.default_rng(9)
+    data = oed.simulate(oed.Plant(siso, theta, 0.1), rng.standard_normal(600), rng=rng)
+    estimate, expected = oed.identify(miso, data), oed.identify(siso, data)
+    for horizon, siso_horizon in [(None, np.inf), (1, 1), (3, 3)]:
+        predicted = estimate.predict(data, horizon)[:, 0]
+        reference = oed.predict(expected, data, siso_horizon)
+        assert np.abs(predicted - reference).max() < 1e-9 * np.abs(reference).max()
+    loaded = type(estimate).load(estimate.save(tmp_path / "miso.json"))
+    assert loaded.structure == miso and np.array_equal(loaded.theta, estimate.theta)
+    assert np.array_equal(loaded.covariance, estimate.covariance)
