@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from ..checks import check_fields, count, known_fields, number
 from ..errors import DimensionError, InputError, InputTypeError, NotInformativeError, SolverError
@@ -109,7 +108,10 @@ def identify_multivariable(
         If the channel counts of data and structure differ, or the data are too
         short for the structure's order and lags.
     InputError
-        If an output channel is zero at every sample.
+        If an output channel is zero at every sample, the prediction errors of
+        some outputs are exactly related (Λ̂ singular; the outputs are named),
+        ``theta_init`` gives an unstable predictor, or the result over- or
+        underflows float64.
     NotInformativeError
         If the data do not identify every parameter; the message names the input
         channel(s) that lack excitation and the parameter directions.
@@ -147,7 +149,7 @@ def identify_multivariable(
         theta = structure.check_theta(theta_init, "theta_init") / scale
         if not structure.predictor_is_stable(theta * scale):
             raise InputError("theta_init gives an unstable predictor")
-    fit = _gauss_newton(structure, scaled, theta, settings)
+    fit = _gauss_newton(structure, scaled, theta, settings, names["outputs"])
     theta, information, noise = fit["theta"], fit["information"], fit["noise_covariance"]
     _check_informative(structure, fit, scale, names, u_all, settings)
     with np.errstate(over="ignore", under="ignore"):
@@ -230,12 +232,24 @@ def _log_det(eps: np.ndarray, floor: np.ndarray) -> tuple[float, np.ndarray]:
 
 def _whitened(eps: np.ndarray, psi: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, ...]:
     """L⁻¹ε and L⁻¹ψ per sample with Λ̂ = L Lᵀ, so Σ ψ Λ̂⁻¹ ψᵀ is a plain Gram matrix."""
-    factor = np.linalg.cholesky(noise)
-    n, p, k = psi.shape
-    white_eps = solve_triangular(factor, eps.T, lower=True).T
-    stacked = psi.transpose(1, 0, 2).reshape(p, n * k)
-    white_psi = solve_triangular(factor, stacked, lower=True).reshape(p, n, k).transpose(1, 0, 2)
-    return white_eps, white_psi
+    # L is p x p (a few channels): its explicit inverse is as accurate as a
+    # triangular solve and lets one broadcast product whiten all N samples.
+    inverse = np.linalg.inv(np.linalg.cholesky(noise))
+    return eps @ inverse.T, np.matmul(inverse, psi)
+
+
+def _check_noise(noise: np.ndarray, output_names: list[str]) -> None:
+    """Refuse a singular Λ̂: outputs whose prediction errors are exactly related."""
+    scale = np.sqrt(np.diag(noise))
+    values, vectors = np.linalg.eigh(noise / np.outer(scale, scale))
+    if values[0] > 1e-12:
+        return
+    related = [output_names[i] for i in np.flatnonzero(np.abs(vectors[:, 0]) > 0.1)]
+    raise InputError(
+        f"the prediction errors of the outputs {related} are linearly dependent (the noise "
+        f"covariance estimate is singular, smallest scaled eigenvalue {values[0]:.2g}): one "
+        "output is an exact combination of the others; remove it (data.channels(outputs=...))"
+    )
 
 
 def _gauss_newton(
@@ -243,6 +257,7 @@ def _gauss_newton(
     segments: list[Any],
     theta: np.ndarray,
     settings: MultivariableSettings,
+    output_names: list[str],
 ) -> dict[str, Any]:
     """The log det minimiser from ``theta``, with ε, whitened ψ and Σ ψ Λ̂⁻¹ ψᵀ there."""
     y = np.vstack([y for _, y in segments])
@@ -252,6 +267,7 @@ def _gauss_newton(
     eps, psi = _errors(structure, segments, theta, True)
     for iteration in range(1, settings.max_iterations + 1):
         value, noise = _log_det(eps, floor)
+        _check_noise(noise, output_names)
         white_eps, white_psi = _whitened(eps, psi, noise)
         jacobian = white_psi.reshape(-1, theta.size)
         gradient = jacobian.T @ white_eps.ravel()
