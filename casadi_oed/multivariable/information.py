@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import as_count, as_float_array, as_number
+from ..checks import as_count, as_float_array, as_number, known_fields
 from ..errors import DimensionError, InputError, InputTypeError, NotInformativeError
 from ..identifiability import describe_direction, uninformative_directions
 from ..information import periodic_mean
@@ -52,6 +52,7 @@ _HERMITIAN_TOLERANCE = 1e-10
 """Relative asymmetry a Hermitian (or symmetric) input matrix may have (rounding)."""
 
 
+@known_fields
 @dataclass(frozen=True)
 class LineSpectrum:
     """The matrix spectrum of a multisine r(t) = Σ_l Re(a_l e^{jω_l t}), a_l ∈ C^m.

@@ -311,6 +311,8 @@ class MISOPolynomial(MultivariableStructure):
         each input's contribution G_i u_i, to which B_i/F_i is fitted by
         instrumental variables (the SISO start of :mod:`casadi_oed.initialisation`),
         then C and D by Hannan–Rissanen on the residual. One input: the SISO start.
+        A structure with both A and F_i (only :class:`MISOPolynomial` itself) starts
+        from A = 1.
         """
         u, y = self.check_signals(u, y)
         return miso_initial_theta(self, u.T, y[:, 0])

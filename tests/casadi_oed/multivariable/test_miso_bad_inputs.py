@@ -177,6 +177,12 @@ CASES: list[tuple[str, Callable[[SimpleNamespace], Any], type, tuple[str, ...]]]
         ("power", "real"),
     ),
     (
+        "lines keyword typo",
+        lambda w: LineSpectrum(omegas=[0.5], power=np.ones((1, 1, 1))),
+        InputTypeError,
+        ("omegas", "omega"),
+    ),
+    (
         "lines amplitude shape",
         lambda w: LineSpectrum.from_amplitudes([0.5, 1.0], np.ones((3, 2))),
         DimensionError,
