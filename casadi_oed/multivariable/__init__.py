@@ -6,40 +6,39 @@ u ∈ R^m, y ∈ R^p, H monic and e white with covariance Λ (Bombois (2013) §6
 written for vectors). :func:`identify_multivariable` — also reached through
 :func:`casadi_oed.identify` — minimises log det of the sample covariance of the
 prediction errors and returns a :class:`MultivariableEstimate` with P_θ.
-:class:`MIMOARX` is the multivariable ARX structure with matrix polynomials.
+:class:`MIMOARX` is the multivariable ARX structure with matrix polynomials;
+:class:`MISOARX`, :class:`MISOARMAX`, :class:`MISOOE` and :class:`MISOBJ` the
+multiple-input single-output polynomial structures (one B_i, F_i and delay per
+input). :func:`multivariable_information` is the information matrix (6.6) in
+the frequency domain for any of them, affine in the matrix spectrum Φ_r.
 """
 
 from .estimate import FrequencyUncertainty, MultivariableEstimate
-from .mimo_arx import MIMOARX
-from .pem import MultivariableSettings, identify_multivariable
-from .structure import MultivariableStructure
-
-__all__ = [
-    "MIMOARX",
-    "FrequencyUncertainty",
-    "MultivariableEstimate",
-    "MultivariableSettings",
-    "MultivariableStructure",
-    "identify_multivariable",
-]
-
-# MISO polynomial structures and the multivariable information matrix.
 from .information import (
     LineSpectrum,
     check_channels_informative,
     multivariable_information,
     multivariable_information_from_data,
 )
+from .mimo_arx import MIMOARX
 from .miso import MISOARMAX, MISOARX, MISOBJ, MISOOE, MISOPolynomial
+from .pem import MultivariableSettings, identify_multivariable
+from .structure import MultivariableStructure
 
-__all__ += [
+__all__ = [
+    "MIMOARX",
     "MISOARMAX",
     "MISOARX",
     "MISOBJ",
     "MISOOE",
+    "FrequencyUncertainty",
     "LineSpectrum",
     "MISOPolynomial",
+    "MultivariableEstimate",
+    "MultivariableSettings",
+    "MultivariableStructure",
     "check_channels_informative",
+    "identify_multivariable",
     "multivariable_information",
     "multivariable_information_from_data",
 ]
