@@ -1,0 +1,150 @@
+"""Fast state-space recursions for the innovations predictor and its sensitivities.
+
+The one-step-ahead predictor of the innovations form (Bombois (2013) §6.1, (6.4)
+written in state space) and the derivative of its state with respect to every
+parameter obey the same linear recursion
+
+    X(t+1) = F X(t) + W(t),   X(0) = 0,   F = A − K C,
+
+with different drives W (one column per signal). :func:`run_recursion` runs it
+for all columns at once: with the complex Schur form F = Q T Qᴴ (Q unitary, T
+upper triangular) the modes z = Qᴴ X are solved from the last to the first, each
+one a first-order filter z_i(t+1) = T_ii z_i(t) + d_i(t) run by
+:func:`scipy.signal.lfilter` over every column in one call. The unitary change of
+basis keeps the recursion as well conditioned as F itself (no eigenvector
+matrix is inverted), and the loop over time runs in compiled code.
+
+The affine parametrisation of :class:`~casadi_oed.multivariable.StateSpaceStructure`
+makes every derivative ∂M/∂θ_j (M = A, B, C, D, K) a constant matrix, so the
+sensitivity drives are the tensor contractions of :func:`predictor_with_sensitivities`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+__all__ = ["predictor_with_sensitivities", "run_recursion"]
+
+
+def run_recursion(f: np.ndarray, drive: np.ndarray) -> np.ndarray:
+    """States X(t), t = 0 … N−1, of X(t+1) = F X(t) + W(t) from X(0) = 0.
+
+    Parameters
+    ----------
+    f : numpy.ndarray, shape (n, n)
+        The real state matrix F.
+    drive : numpy.ndarray, shape (n, c, N)
+        The real W(t) for c columns driven at once, time along the last axis.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, c, N)
+        X(t).
+    """
+    n = f.shape[0]
+    upper, basis = scipy.linalg.schur(f, output="real")
+    modal = _small_product(basis.T, drive)
+    states = np.empty_like(modal)
+    i = n
+    while i > 0:
+        size = 2 if i >= 2 and upper[i - 1, i - 2] != 0.0 else 1
+        block = slice(i - size, i)
+        forcing = modal[block]
+        if i < n:
+            forcing = forcing + _small_product(upper[block, i:], states[i:])
+        states[block] = _block_filter(upper[block, block], forcing)
+        i -= size
+    return _small_product(basis, states)
+
+
+def _small_product(matrix: np.ndarray, array: np.ndarray) -> np.ndarray:
+    """Σ_b M[a, b] X[b, …]: a few axpy passes, free of the threading overhead of BLAS.
+
+    BLAS is slow on these shapes (inner dimension n, the order, against an outer
+    dimension of c·N) when the machine is loaded; n² vector passes are not.
+    """
+    result = np.zeros((matrix.shape[0], *array.shape[1:]))
+    for a in range(matrix.shape[0]):
+        for b in range(matrix.shape[1]):
+            if matrix[a, b] != 0.0:
+                result[a] += matrix[a, b] * array[b]
+    return result
+
+
+def _block_filter(block: np.ndarray, forcing: np.ndarray) -> np.ndarray:
+    """z(t+1) = T z(t) + d(t) from rest for a 1 × 1 or 2 × 2 diagonal block T of the Schur form.
+
+    A 2 × 2 block (a complex pair) is (qI − T)⁻¹ = adj(qI − T) / det(qI − T): each
+    component is one second-order real filter of a combination of the forcings.
+    """
+    if block.shape[0] == 1:
+        return scipy.signal.lfilter([0.0, 1.0], [1.0, -block[0, 0]], forcing, axis=-1)
+    (a, b), (c, d) = block
+    denominator = [1.0, -(a + d), a * d - b * c]
+    first, second = forcing[0].copy(), forcing[1].copy()
+    # (q − d) d₁ + b d₂ and c d₁ + (q − a) d₂, over q² det: the one-sample shifts.
+    first[..., 1:] += (b * forcing[1] - d * forcing[0])[..., :-1]
+    second[..., 1:] += (c * forcing[0] - a * forcing[1])[..., :-1]
+    numerator = [0.0, 1.0]
+    return np.stack(
+        [
+            scipy.signal.lfilter(numerator, denominator, first, axis=-1),
+            scipy.signal.lfilter(numerator, denominator, second, axis=-1),
+        ]
+    )
+
+
+def predictor_with_sensitivities(
+    matrices: dict[str, np.ndarray],
+    jacobians: dict[str, np.ndarray],
+    u: np.ndarray,
+    y: np.ndarray,
+    *,
+    gradient: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """ε(t) and ψ(t) = ∂ŷ(t | t−1)/∂θ of the innovations predictor, from rest.
+
+    The predictor is x̂(t+1) = (A − KC) x̂ + (B − KD) u + K y, ŷ = C x̂ + D u,
+    and its sensitivity S_j = ∂x̂/∂θ_j obeys
+    S_j(t+1) = F S_j + ∂F_j x̂ + ∂(B − KD)_j u + ∂K_j y, ψ_j = ∂C_j x̂ + C S_j + ∂D_j u,
+    with ∂F_j = ∂A_j − ∂K_j C − K ∂C_j (the product rule on the affine matrices).
+
+    Parameters
+    ----------
+    matrices : dict
+        "A", "B", "C", "D", "K" at θ.
+    jacobians : dict
+        The same keys, each of shape (k, rows, columns): ∂M/∂θ_j.
+    u, y : numpy.ndarray
+        (N, m) and (N, p).
+    gradient : bool
+        Also compute ψ (``False``: ε only, ψ is ``None``).
+
+    Returns
+    -------
+    tuple
+        ε of shape (N, p) and ψ of shape (N, p, k) (or ``None``).
+    """
+    a, b, c, d, k = (matrices[key] for key in "ABCDK")
+    f = a - k @ c
+    signals = np.vstack([u.T, y.T])  # (m + p, N): time along the last axis
+    gain = np.hstack([b - k @ d, k])
+    states = run_recursion(f, (gain @ signals)[:, None, :])[:, 0, :]  # (n, N)
+    eps = y - (c @ states).T - u @ d.T
+    if not gradient:
+        return eps, None
+    ja, jb, jc, jd, jk = (jacobians[key] for key in "ABCDK")
+    n, n_params = f.shape[0], ja.shape[0]
+    df = ja - jk @ c - k @ jc
+    dgain = np.concatenate([jb - jk @ d - k @ jd, jk], axis=2)
+    # drive[a, j, t] = Σ_b ∂F_j[a, b] x̂_b(t) + Σ_b ∂gain_j[a, b] w_b(t): one matrix product.
+    weights = np.concatenate([df, dgain], axis=2).transpose(1, 0, 2).reshape(n * n_params, -1)
+    drive = (weights @ np.vstack([states, signals])).reshape(n, n_params, -1)
+    sensitivity = run_recursion(f, drive)
+    psi = _small_product(c, sensitivity)  # (p, k, N)
+    direct = np.concatenate([jc, jd], axis=2).transpose(1, 0, 2).reshape(c.shape[0] * n_params, -1)
+    psi += (direct @ np.vstack([states, u.T])).reshape(psi.shape)
+    psi = np.ascontiguousarray(psi.transpose(2, 0, 1))
+    return eps, psi
