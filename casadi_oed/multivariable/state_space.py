@@ -363,7 +363,10 @@ class StateSpaceStructure(MultivariableStructure):
         }
 
     def from_subspace(self, estimate: SubspaceEstimate) -> np.ndarray:
-        """θ of a :class:`~casadi_oed.SubspaceEstimate` of the same dimensions (:meth:`to_theta`)."""
+        """θ of a :class:`~casadi_oed.SubspaceEstimate` of the same dimensions.
+
+        The similarity transform of :meth:`to_theta` brings it into the form.
+        """
         if not isinstance(estimate, SubspaceEstimate):
             raise InputTypeError(
                 f"estimate must be a SubspaceEstimate, got {type(estimate).__name__}"
