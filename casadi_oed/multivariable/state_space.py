@@ -26,7 +26,8 @@ T B, C T⁻¹, T K) give the same G and H, so n² directions of θ are not
 identifiable and Σ ψ Λ⁻¹ ψᵀ is singular; the covariance is then the
 pseudo-inverse on the identifiable subspace, the orthogonal complement of the
 tangent of the similarity orbit at θ̂ (data-driven local coordinates, McKelvey,
-Helmersson and Ribarits (2004)) — see :func:`identifiable_covariance`. It
+Helmersson and Ribarits (2004)) — see
+:func:`casadi_oed.multivariable.state_space_fit.identifiable_covariance`. It
 avoids the conditioning of the canonical form for systems close to a
 different set of indices, at the price of a degenerate θ-ellipsoid: only
 parametrisation-invariant quantities (frequency responses, Markov parameters)
@@ -58,11 +59,7 @@ from ..subspace_model import SubspaceEstimate
 from .state_space_filter import predictor_with_sensitivities, run_recursion
 from .structure import MultivariableStructure
 
-__all__ = [
-    "StateSpaceParametrisation",
-    "StateSpaceStructure",
-    "identifiable_covariance",
-]
+__all__ = ["StateSpaceParametrisation", "StateSpaceStructure", "generic_indices"]
 
 # A change of basis into the canonical form with a condition number above this loses
 # more than half of the float64 digits: the indices do not fit the system.
@@ -555,61 +552,3 @@ def _checked_realisation(
             raise InputError(f"{key} must be finite, got NaN or inf entries")
         result[key] = array
     return result
-
-
-def identifiable_covariance(
-    structure: StateSpaceStructure, theta: Any, information: Any
-) -> np.ndarray:
-    """P_θ on the identifiable subspace: the pseudo-inverse of the information off the orbit.
-
-    For ``FULL``, θ and every similar realisation T·θ give the same G and H;
-    the tangent of that orbit at θ is spanned by (XA − AX, XB, −CX, XK, 0) for
-    the n² matrices X = E_rs. With Q an orthonormal basis of its orthogonal
-    complement (the data-driven local coordinates), P_θ = Q (Qᵀ M Q)⁻¹ Qᵀ with
-    M = Σ ψ Λ⁻¹ ψᵀ. For ``OBSERVABLE`` there is no orbit: P_θ = M⁻¹.
-
-    Raises
-    ------
-    NotInformativeError
-        If M is singular also on the identifiable subspace.
-    """
-    theta = structure.check_theta(theta)
-    information = np.asarray(information, dtype=float)
-    k = structure.n_params
-    if information.shape != (k, k):
-        raise DimensionError(f"information must be {k}x{k}, got shape {information.shape}")
-    basis = np.eye(k)
-    if structure.parametrisation is StateSpaceParametrisation.FULL:
-        basis = _orbit_complement(structure, theta)
-    reduced = basis.T @ information @ basis
-    values = np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
-    if values[0] <= 1e-12 * max(values[-1], 1e-300):
-        raise NotInformativeError(
-            f"the information matrix is singular on the identifiable subspace "
-            f"(eigenvalues {values[0]:.3g} to {values[-1]:.3g}): the data do not determine "
-            f"every parameter of {structure!r}",
-            basis @ np.linalg.eigh(reduced)[1][:, :1],
-            structure.parameter_names,
-        )
-    return basis @ np.linalg.solve(reduced, basis.T)
-
-
-def _orbit_complement(structure: StateSpaceStructure, theta: np.ndarray) -> np.ndarray:
-    mats = structure.matrices(theta)
-    n = structure.n_states
-    tangent = []
-    for r in range(n):
-        for s in range(n):
-            x = np.zeros((n, n))
-            x[r, s] = 1.0
-            moved = {
-                "A": x @ mats["A"] - mats["A"] @ x,
-                "B": x @ mats["B"],
-                "C": -mats["C"] @ x,
-                "D": np.zeros_like(mats["D"]),
-                "K": x @ mats["K"],
-            }
-            tangent.append([moved[key][row, col] for key, row, col in structure._free_entries()])
-    left, values, _ = np.linalg.svd(np.array(tangent).T, full_matrices=True)
-    rank = int(np.sum(values > 1e-10 * max(values[0], 1e-300)))
-    return left[:, rank:]
