@@ -12,6 +12,8 @@ prediction errors and returns a :class:`MultivariableEstimate` with P_θ.
 from .estimate import FrequencyUncertainty, MultivariableEstimate
 from .mimo_arx import MIMOARX
 from .pem import MultivariableSettings, identify_multivariable
+from .state_space import StateSpaceParametrisation, StateSpaceStructure
+from .state_space_fit import identifiable_covariance, identify_state_space, select_state_order
 from .structure import MultivariableStructure
 
 __all__ = [
@@ -21,4 +23,10 @@ __all__ = [
     "MultivariableSettings",
     "MultivariableStructure",
     "identify_multivariable",
+    # the innovations-form state space, its subspace start and refinement
+    "StateSpaceParametrisation",
+    "StateSpaceStructure",
+    "identifiable_covariance",
+    "identify_state_space",
+    "select_state_order",
 ]

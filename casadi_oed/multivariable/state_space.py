@@ -64,6 +64,9 @@ __all__ = ["StateSpaceParametrisation", "StateSpaceStructure", "generic_indices"
 # A change of basis into the canonical form with a condition number above this loses
 # more than half of the float64 digits: the indices do not fit the system.
 _CONDITION_LIMIT = 1e8
+# Subspace singular values below this fraction of the largest are rounding: the data
+# (noise-free) have no state direction there.
+_ROUNDING = 1e-10
 
 
 class StateSpaceParametrisation(enum.Enum):
@@ -122,6 +125,16 @@ class StateSpaceStructure(MultivariableStructure):
         self.noise_model = as_flag(noise_model, "noise_model")
         self.observability_indices = self._checked_indices(observability_indices)
         self._names, self._jacobians = self._layout()
+        # All five matrices as one affine map θ ↦ constant + θ J (one product per call).
+        constant, shapes = self._constant(), self._shapes()
+        self._flat_layout, start = {}, 0
+        for key, shape in shapes.items():
+            self._flat_layout[key] = (start, start + shape[0] * shape[1], shape)
+            start += shape[0] * shape[1]
+        self._flat_constant = np.concatenate([constant[key].ravel() for key in shapes])
+        self._flat_jacobian = np.concatenate(
+            [self._jacobians[key].reshape(self.n_params, -1) for key in shapes], axis=1
+        )
 
     def _checked_indices(self, indices: Any) -> tuple[int, ...] | None:
         if self.parametrisation is StateSpaceParametrisation.FULL:
@@ -293,10 +306,10 @@ class StateSpaceStructure(MultivariableStructure):
     def matrices(self, theta: Any) -> dict[str, np.ndarray]:
         """A, B, C, D, K at θ, as a dict of arrays."""
         theta = self.check_theta(theta)
-        constant = self._constant()
+        flat = self._flat_constant + theta @ self._flat_jacobian
         return {
-            key: constant[key] + np.tensordot(theta, self._jacobians[key], axes=1)
-            for key in constant
+            key: flat[start:stop].reshape(shape)
+            for key, (start, stop, shape) in self._flat_layout.items()
         }
 
     def jacobians(self) -> dict[str, np.ndarray]:
@@ -347,7 +360,7 @@ class StateSpaceStructure(MultivariableStructure):
                 f"observability matrix are (nearly) dependent (condition {condition:.3g}); "
                 f"choose other observability_indices, a lower n_states or "
                 f"parametrisation='full'",
-                np.eye(self._p)[[weakest]],
+                np.eye(self._p)[:, [weakest]],
                 [f"y[:, {i}]" for i in range(self._p)],
             )
         inverse = np.linalg.inv(transform)
@@ -444,14 +457,33 @@ class StateSpaceStructure(MultivariableStructure):
         """The subspace estimate (PO-MOESP, :func:`casadi_oed.subspace_identify`) in this form.
 
         Horizons: future 2⌈n/p⌉ + 2 block rows (at least n/p + 1, so that order n
-        is within reach), past the same. Raises what :func:`subspace_identify` and
-        :meth:`to_theta` raise (an order the data cannot carry, an unobservable
-        output channel).
+        is within reach), past the same.
+
+        Raises
+        ------
+        InputError
+            If the data are too short for the horizons order n needs.
+        NotInformativeError
+            If the data carry a lower order (the singular values beyond it are
+            rounding), or the estimate is not observable through the
+            observability indices (the output channel is named).
+        DimensionError
+            If u or y have another channel count than the structure.
         """
         u, y = self.check_signals(u, y)
-        return self.from_subspace(
-            subspace_identify(u, y, self.n_states, options=self.subspace_options())
-        )
+        estimate = subspace_identify(u, y, self.n_states, options=self.subspace_options())
+        values = estimate.singular_values
+        carried = int(np.sum(values > _ROUNDING * values[0]))
+        if carried < self.n_states:
+            raise NotInformativeError(
+                f"the data carry a state-space order of at most {carried}, not n_states="
+                f"{self.n_states}: the subspace singular values beyond {carried} are rounding "
+                f"({values[carried]:.3g} against {values[0]:.3g}; noise-free data of a "
+                f"lower-order system); choose n_states <= {carried}",
+                np.zeros((self.n_params, 0)),
+                self.parameter_names,
+            )
+        return self.from_subspace(estimate)
 
     def subspace_options(self) -> SubspaceOptions:
         """The subspace settings :meth:`initial_theta` uses for this structure."""

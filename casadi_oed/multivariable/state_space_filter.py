@@ -25,10 +25,12 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-__all__ = ["predictor_with_sensitivities", "run_recursion"]
+__all__ = ["modal_recursion", "predictor_with_sensitivities", "run_recursion"]
 
 
-def run_recursion(f: np.ndarray, drive: np.ndarray) -> np.ndarray:
+def run_recursion(
+    f: np.ndarray, drive: np.ndarray, schur: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """States X(t), t = 0 … N−1, of X(t+1) = F X(t) + W(t) from X(0) = 0.
 
     Parameters
@@ -37,15 +39,25 @@ def run_recursion(f: np.ndarray, drive: np.ndarray) -> np.ndarray:
         The real state matrix F.
     drive : numpy.ndarray, shape (n, c, N)
         The real W(t) for c columns driven at once, time along the last axis.
+    schur : tuple or None
+        The real Schur form (T, Q) of F when already computed.
 
     Returns
     -------
     numpy.ndarray, shape (n, c, N)
         X(t).
     """
-    n = f.shape[0]
-    upper, basis = scipy.linalg.schur(f, output="real")
-    modal = _small_product(basis.T, drive)
+    upper, basis = scipy.linalg.schur(f, output="real") if schur is None else schur
+    return _small_product(basis, modal_recursion(upper, _small_product(basis.T, drive)))
+
+
+def modal_recursion(upper: np.ndarray, modal: np.ndarray) -> np.ndarray:
+    """Z(t+1) = T Z(t) + D(t) from rest for T quasi-upper-triangular (a real Schur form).
+
+    The blocks are solved from the last to the first; each one's forcing gains
+    the coupling T[block, later] Z[later] of the modes already known.
+    """
+    n = upper.shape[0]
     states = np.empty_like(modal)
     i = n
     while i > 0:
@@ -56,7 +68,7 @@ def run_recursion(f: np.ndarray, drive: np.ndarray) -> np.ndarray:
             forcing = forcing + _small_product(upper[block, i:], states[i:])
         states[block] = _block_filter(upper[block, block], forcing)
         i -= size
-    return _small_product(basis, states)
+    return states
 
 
 def _small_product(matrix: np.ndarray, array: np.ndarray) -> np.ndarray:
@@ -131,7 +143,10 @@ def predictor_with_sensitivities(
     f = a - k @ c
     signals = np.vstack([u.T, y.T])  # (m + p, N): time along the last axis
     gain = np.hstack([b - k @ d, k])
-    states = run_recursion(f, (gain @ signals)[:, None, :])[:, 0, :]  # (n, N)
+    upper, basis = scipy.linalg.schur(f, output="real")
+    # The recursions run on the modes z = Qᵀ x̂; Qᵀ folds into the (small) input weights.
+    modes = modal_recursion(upper, (basis.T @ gain @ signals)[:, None, :])[:, 0, :]
+    states = basis @ modes  # (n, N)
     eps = y - (c @ states).T - u @ d.T
     if not gradient:
         return eps, None
@@ -139,11 +154,12 @@ def predictor_with_sensitivities(
     n, n_params = f.shape[0], ja.shape[0]
     df = ja - jk @ c - k @ jc
     dgain = np.concatenate([jb - jk @ d - k @ jd, jk], axis=2)
-    # drive[a, j, t] = Σ_b ∂F_j[a, b] x̂_b(t) + Σ_b ∂gain_j[a, b] w_b(t): one matrix product.
-    weights = np.concatenate([df, dgain], axis=2).transpose(1, 0, 2).reshape(n * n_params, -1)
-    drive = (weights @ np.vstack([states, signals])).reshape(n, n_params, -1)
-    sensitivity = run_recursion(f, drive)
-    psi = _small_product(c, sensitivity)  # (p, k, N)
+    # Modal drive[a, j, t] = Σ_b (Qᵀ ∂F_j)[a, b] x̂_b(t) + Σ_b (Qᵀ ∂gain_j)[a, b] w_b(t).
+    weights = np.einsum("ba,jbc->ajc", basis, np.concatenate([df, dgain], axis=2))
+    drive = (weights.reshape(n * n_params, -1) @ np.vstack([states, signals])).reshape(
+        n, n_params, -1
+    )
+    psi = _small_product(c @ basis, modal_recursion(upper, drive))  # C S = (C Q) Z: (p, k, N)
     direct = np.concatenate([jc, jd], axis=2).transpose(1, 0, 2).reshape(c.shape[0] * n_params, -1)
     psi += (direct @ np.vstack([states, u.T])).reshape(psi.shape)
     psi = np.ascontiguousarray(psi.transpose(2, 0, 1))
