@@ -23,7 +23,9 @@ __all__ = [
     "MultivariableSettings",
     "MultivariableStructure",
     "identify_multivariable",
-    # the innovations-form state space, its subspace start and refinement
+]
+# The innovations-form state space, its subspace start and its refinement.
+__all__ += [
     "StateSpaceParametrisation",
     "StateSpaceStructure",
     "identifiable_covariance",

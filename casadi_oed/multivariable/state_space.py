@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import as_count, as_flag, as_float_array
+from ..checks import as_count, as_flag, as_float_array, check_keys
 from ..errors import DimensionError, InputError, InputTypeError, NotInformativeError
 from ..models import register_model_kind
 from ..subspace import SubspaceOptions, subspace_identify
@@ -288,8 +288,13 @@ class StateSpaceStructure(MultivariableStructure):
         s_x[r]/s_u[c], C[r,c] by s_y[r]/s_x[c], K[r,c] by s_x[r]/s_y[c] and D[r,c]
         by s_y[r]/s_u[c].
         """
-        s_u = np.asarray(input_scale, dtype=float).reshape(self._m)
-        s_y = np.asarray(output_scale, dtype=float).reshape(self._p)
+        s_u = as_float_array(input_scale, "input_scale")
+        s_y = as_float_array(output_scale, "output_scale")
+        for name, value, size in (("input_scale", s_u, self._m), ("output_scale", s_y, self._p)):
+            if value.shape != (size,) or np.any(value <= 0):
+                raise DimensionError(
+                    f"{name} must hold {size} positive factors (one per channel), got {value!r}"
+                )
         s_x = np.ones(self.n_states)
         if self.observability_indices is not None:
             s_x = np.repeat(s_y, self.observability_indices)
@@ -517,6 +522,7 @@ class StateSpaceStructure(MultivariableStructure):
             "n_states n_inputs n_outputs parametrisation observability_indices "
             "feedthrough noise_model"
         ).split()
+        check_keys(description, "description", [*keys, "model"])
         missing = [key for key in keys if key not in description]
         if missing:
             raise InputError(f"a StateSpaceStructure description needs the keys {missing}")
@@ -575,12 +581,10 @@ def _checked_realisation(
             value = np.zeros(shapes[key]) if value is None or key == "D" else value
         if key == "K" and not structure.noise_model:
             value = np.zeros(shapes[key])
-        array = np.asarray(value, dtype=float)
+        array = as_float_array(value, key, ndim=None)
         if array.shape != shapes[key]:
             raise DimensionError(
                 f"{key} must have shape {shapes[key]} for {structure!r}, got {array.shape}"
             )
-        if not np.all(np.isfinite(array)):
-            raise InputError(f"{key} must be finite, got NaN or inf entries")
         result[key] = array
     return result

@@ -11,7 +11,6 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 import pytest
-from scipy.stats import chi2
 
 import casadi_oed as oed
 from casadi_oed.errors import DimensionError, InputError, NotInformativeError
@@ -155,7 +154,7 @@ def test_full_parametrisation_gives_the_same_response_covariance(world):
     results = []
     for structure in (canonical, full):
         theta = structure.to_theta(A2, B2, C2, None, K2)
-        eps, psi = structure.prediction_error_and_gradient(theta, u, y)
+        _, psi = structure.prediction_error_and_gradient(theta, u, y)
         white = np.linalg.inv(np.linalg.cholesky(LAMBDA))
         jacobian = np.matmul(white, psi).reshape(-1, structure.n_params)
         covariance = identifiable_covariance(structure, theta, jacobian.T @ jacobian)
