@@ -63,7 +63,7 @@ except ImportError:  # optional bench extra
 A0 = np.array([[0.7, 0.3, 0.0], [-0.3, 0.7, 0.0], [0.0, 0.0, -0.6]])
 B0 = np.array([[1.0, 0.0], [0.5, 1.0], [1.0, 1.2]])
 C0 = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, -0.8]])
-K0 = np.array([[0.4, 0.1], [0.0, 0.3], [0.2, -0.1]])
+K0 = np.array([[0.4, 0.1], [0.0, 0.3], [-0.3, 0.2]])
 LAMBDA0 = np.array([[0.5, 0.1], [0.1, 0.3]])
 ORDER, FUTURE = 3, 6
 OMEGA = np.linspace(0.02, 3.1, 40)

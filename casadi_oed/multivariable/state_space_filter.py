@@ -27,6 +27,13 @@ import scipy.signal
 
 __all__ = ["modal_recursion", "predictor_with_sensitivities", "run_recursion"]
 
+# Orders up to this, with characteristic coefficients up to the bound below, take the
+# adjugate form of the sensitivities (exact, and k/(n + m + p) times fewer filters);
+# beyond, the sums of delayed copies could cancel digits, and each parameter gets its
+# own modal recursion.
+_ADJUGATE_MAX_ORDER = 6
+_ADJUGATE_MAX_COEFFICIENT = 1e3
+
 
 def run_recursion(
     f: np.ndarray, drive: np.ndarray, schur: tuple[np.ndarray, np.ndarray] | None = None
@@ -151,16 +158,61 @@ def predictor_with_sensitivities(
     if not gradient:
         return eps, None
     ja, jb, jc, jd, jk = (jacobians[key] for key in "ABCDK")
-    n, n_params = f.shape[0], ja.shape[0]
-    df = ja - jk @ c - k @ jc
-    dgain = np.concatenate([jb - jk @ d - k @ jd, jk], axis=2)
-    # Modal drive[a, j, t] = Σ_b (Qᵀ ∂F_j)[a, b] x̂_b(t) + Σ_b (Qᵀ ∂gain_j)[a, b] w_b(t).
-    weights = np.einsum("ba,jbc->ajc", basis, np.concatenate([df, dgain], axis=2))
-    drive = (weights.reshape(n * n_params, -1) @ np.vstack([states, signals])).reshape(
-        n, n_params, -1
-    )
-    psi = _small_product(c @ basis, modal_recursion(upper, drive))  # C S = (C Q) Z: (p, k, N)
+    n_params = ja.shape[0]
+    # S_j(t+1) = F S_j + V_j s(t) with the sources s = [x̂; u; y] and V_j = [∂F_j, ∂gain_j].
+    coupling = np.concatenate([ja - jk @ c - k @ jc, jb - jk @ d - k @ jd, jk], axis=2)
+    sources = np.vstack([states, signals])
+    characteristic = np.poly(f).real
+    if (
+        f.shape[0] <= _ADJUGATE_MAX_ORDER
+        and np.max(np.abs(characteristic)) <= _ADJUGATE_MAX_COEFFICIENT
+    ):
+        psi = _adjugate_outputs(f, c, characteristic, coupling, sources)
+    else:
+        psi = _modal_outputs(upper, basis, c, coupling, sources)
     direct = np.concatenate([jc, jd], axis=2).transpose(1, 0, 2).reshape(c.shape[0] * n_params, -1)
     psi += (direct @ np.vstack([states, u.T])).reshape(psi.shape)
     psi = np.ascontiguousarray(psi.transpose(2, 0, 1))
     return eps, psi
+
+
+def _modal_outputs(
+    upper: np.ndarray, basis: np.ndarray, c: np.ndarray, coupling: np.ndarray, sources: np.ndarray
+) -> np.ndarray:
+    """C S_j for every j, (p, k, N): one modal recursion per parameter (any order)."""
+    n, n_params = upper.shape[0], coupling.shape[0]
+    weights = np.einsum("ba,jbc->ajc", basis, coupling)  # Qᵀ V_j
+    drive = (weights.reshape(n * n_params, -1) @ sources).reshape(n, n_params, -1)
+    return _small_product(c @ basis, modal_recursion(upper, drive))
+
+
+def _adjugate_outputs(
+    f: np.ndarray,
+    c: np.ndarray,
+    characteristic: np.ndarray,
+    coupling: np.ndarray,
+    sources: np.ndarray,
+) -> np.ndarray:
+    """C S_j for every j, (p, k, N), through one filter per source signal.
+
+    (qI − F)⁻¹ = adj(qI − F)/χ(q) with adj(qI − F) = Σ_{l<n} q^{n−1−l} B_l, B_0 = I,
+    B_l = F B_{l−1} + c_l I (χ(q) = qⁿ + c_1 qⁿ⁻¹ + … + c_n). With s̃ = q^{n−1}/χ(q) s —
+    the n + m + p sources filtered once, by second-order sections — every sensitivity is
+    a combination of delayed copies, S_j(t) = Σ_l B_l V_j s̃(t − l), and C S_j for all j is
+    one matrix product. The cost no longer grows with k times the order.
+    """
+    n = f.shape[0]
+    powers = [np.eye(n)]
+    for coefficient in characteristic[1:n]:
+        powers.append(f @ powers[-1] + coefficient * np.eye(n))
+    combined = np.einsum("pa,lab,jbs->pjls", c, np.array(powers), coupling)
+    sections = scipy.signal.zpk2sos([], np.linalg.eigvals(f), 1.0)
+    filtered = np.zeros_like(sources)
+    filtered[:, 1:] = scipy.signal.sosfilt(sections, sources, axis=-1)[:, :-1]
+    delayed = np.zeros((n, *sources.shape))
+    for lag in range(n):
+        delayed[lag, :, lag:] = filtered[:, : filtered.shape[1] - lag]
+    p, n_params = c.shape[0], coupling.shape[0]
+    return (combined.reshape(p * n_params, -1) @ delayed.reshape(-1, sources.shape[1])).reshape(
+        p, n_params, -1
+    )

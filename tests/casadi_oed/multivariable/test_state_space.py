@@ -21,6 +21,7 @@ from casadi_oed.multivariable import (
     identifiable_covariance,
     identify_state_space,
     select_state_order,
+    state_space_filter,
 )
 
 # A 2 x 2 system of order 2 (indices (1, 1): the canonical C is I) and one of order 3.
@@ -89,8 +90,15 @@ def test_prediction_errors_match_the_predictor_recursion(world):
     np.testing.assert_allclose(eps, expected, atol=1e-11)
 
 
-def test_psi_is_the_casadi_derivative_of_the_predictor(world):
-    """ψ = −∂ε/∂θ against CasADi's algorithmic derivative of a mapaccum over the predictor."""
+@pytest.mark.parametrize("modal", [False, True], ids=["adjugate", "modal"])
+def test_psi_is_the_casadi_derivative_of_the_predictor(world, modal, monkeypatch):
+    """ψ = −∂ε/∂θ against CasADi's algorithmic derivative of a mapaccum over the predictor.
+
+    Both ways of computing ψ are checked: the adjugate form (orders up to 6) and the
+    modal recursion per parameter (higher orders), forced here on the order-3 model.
+    """
+    if modal:
+        monkeypatch.setattr(state_space_filter, "_ADJUGATE_MAX_ORDER", 0)
     structure, n_samples = world.structure, 80
     u, y = world.u[:n_samples], world.y[:n_samples]
     theta = ca.SX.sym("theta", structure.n_params)
