@@ -228,19 +228,23 @@ def test_monte_carlo_bias_covariance_and_coverage():
       so 15 % is over 4 s.e.) and each lies within the Marchenko–Pastur edges
       (1 ± √(8/R))² widened by 0.15; the same for θ itself (k = 12, the form is
       identifiable, so θ is a parametrisation-invariant quantity too);
-    * coverage: θ0 in the 95 % ellipsoid U (6.8) of each run in 95 % ± 3·√(0.95·0.05/R)
+    * coverage: θ0 in the 95 % ellipsoid U (6.8) of each run, and |G0_ij(e^{jω})| in
+      each channel's 95 % band of the run (at both ω), in 95 % ± 3·√(0.95·0.05/R)
       = ± 4.6 % of the runs.
     """
     runs, n_samples = 200, 1000
     structure = StateSpaceStructure(2, 2, 2)
     theta0 = structure.to_theta(A2, B2, C2, None, K2)
     u, y = simulate_runs((A2, B2, C2, K2), n_samples, runs, np.random.default_rng(11))
-    thetas, covariances, inside = [], [], []
+    thetas, covariances, inside, covered = [], [], [], []
+    magnitude = np.abs(response(A2, B2, C2, 0.0, OMEGA))
     for r in range(runs):
         estimate = identify_state_space(dataset(u[r], y[r]), 2)
         thetas.append(estimate.theta)
         covariances.append(estimate.covariance)
         inside.append(estimate.ellipsoid(0.95).contains(theta0))
+        band = estimate.frequency_uncertainty(OMEGA, 0.95)
+        covered.append((band.magnitude_low <= magnitude) & (magnitude <= band.magnitude_high))
     thetas = np.array(thetas)
     predicted = np.mean(covariances, axis=0)
     gradient = structure.gradients(theta0, OMEGA)[0]  # (k, F, 2, 2)
@@ -263,6 +267,8 @@ def test_monte_carlo_bias_covariance_and_coverage():
         assert values.min() >= (1 - ratio) ** 2 - 0.15 and values.max() <= (1 + ratio) ** 2 + 0.15
     binomial = 3 * np.sqrt(0.95 * 0.05 / runs)
     assert abs(np.mean(inside) - 0.95) <= binomial
+    # Each channel's 95 % band of |G_ij(e^{jω})| covers the true magnitude as often.
+    assert np.all(np.abs(np.mean(covered, axis=0) - 0.95) <= binomial)
 
 
 def test_an_order_the_data_cannot_carry_is_a_named_error(world):
