@@ -213,6 +213,31 @@ def test_casadi_identify_dispatches_the_state_space_structure(world):
     np.testing.assert_allclose(estimate.theta, world.estimate.theta, rtol=1e-8, atol=1e-10)
 
 
+def test_one_channel_state_space_is_the_armax_model_set():
+    """SISO, the observable form of order n is ARMAX(n, n, n, nk=1): G = B/A, H = C/A.
+
+    Both estimators start from rest and minimise Σ ε², so they reach the same model:
+    G, H and σ̂² agree to the convergence tolerance of the two Gauss–Newton iterations.
+    """
+    rng = np.random.default_rng(5)
+    plant = oed.Plant(oed.ARMAX(2, 2, 2, 1), [-1.2, 0.5, 1.0, 0.4, 0.3, 0.1], 0.2)
+    data = oed.simulate(plant, rng.standard_normal(1500), rng=2)
+    armax = oed.identify(oed.ARMAX(2, 2, 2, 1), data)
+    state_space = oed.identify(StateSpaceStructure(2, 1, 1), oed.Dataset(u=data.u, y=data.y))
+    omega = np.linspace(0.1, 3.0, 7)
+    (g, h), (g_armax, h_armax) = state_space.freqresp(omega), armax.freqresp(omega)
+    np.testing.assert_allclose(g[:, 0, 0], g_armax, atol=1e-5)
+    np.testing.assert_allclose(h[:, 0, 0], h_armax, atol=1e-5)
+    np.testing.assert_allclose(state_space.noise_covariance[0, 0], armax.noise_variance, rtol=1e-9)
+
+
+def test_the_full_parametrisation_is_refused_by_the_prediction_error_method(world):
+    """n² = 4 similarity directions leave G and H unchanged: named as not identifiable."""
+    full = StateSpaceStructure(2, 2, 2, parametrisation="full")
+    with pytest.raises(NotInformativeError, match="4 parameter direction"):
+        oed.identify(full, world.data)
+
+
 @pytest.mark.slow
 def test_monte_carlo_bias_covariance_and_coverage():
     """R = 200 runs of N = 1000 samples of the order-2 system; subspace start + PEM.
