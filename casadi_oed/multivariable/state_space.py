@@ -31,7 +31,9 @@ Helmersson and Ribarits (2004)) — see
 avoids the conditioning of the canonical form for systems close to a
 different set of indices, at the price of a degenerate θ-ellipsoid: only
 parametrisation-invariant quantities (frequency responses, Markov parameters)
-have an ordinary covariance.
+have an ordinary covariance. The prediction-error method
+(:func:`casadi_oed.identify`), whose P_θ must be an inverse, therefore names the n²
+directions as not identifiable and refuses it: identify with ``OBSERVABLE``.
 
 θ layout (``OBSERVABLE``): the free rows of A (n entries each, outputs with
 ν_i > 0 in order), then the free rows of C (outputs with ν_i = 0), then B
@@ -40,8 +42,8 @@ row-major (n × m), K row-major (n × p) and, with ``feedthrough=True``, D row-m
 :attr:`StateSpaceStructure.parameter_names` are the matrix entries, e.g. ``"A[1,0]"``.
 
 Every matrix is affine in θ, so the derivatives ∂M/∂θ_j are constant tensors
-computed once; the prediction errors and their gradients ψ run through the
-Schur-form recursion of :mod:`casadi_oed.multivariable.state_space_filter`.
+computed once; the prediction errors and their exact gradients ψ run through
+the filters of :mod:`casadi_oed.multivariable.state_space_filter`.
 """
 
 from __future__ import annotations
@@ -573,14 +575,17 @@ def _as_parametrisation(value: Any) -> StateSpaceParametrisation:
 def _checked_realisation(
     structure: StateSpaceStructure, a: Any, b: Any, c: Any, d: Any, k: Any
 ) -> dict[str, np.ndarray]:
+    """The five matrices with the structure's shapes; D and K zero where not estimated."""
     shapes = structure._shapes()
     given = {"A": a, "B": b, "C": c, "D": d, "K": k}
+    dropped = {"D": not structure.feedthrough, "K": not structure.noise_model}
     result = {}
     for key, value in given.items():
-        if value is None or (key == "D" and not structure.feedthrough):
-            value = np.zeros(shapes[key]) if value is None or key == "D" else value
-        if key == "K" and not structure.noise_model:
-            value = np.zeros(shapes[key])
+        if dropped.get(key, False) or (key in dropped and value is None):
+            result[key] = np.zeros(shapes[key])
+            continue
+        if value is None:
+            raise InputTypeError(f"{key} must be an array of shape {shapes[key]}, got None")
         array = as_float_array(value, key, ndim=None)
         if array.shape != shapes[key]:
             raise DimensionError(

@@ -7,16 +7,24 @@ parameter obey the same linear recursion
     X(t+1) = F X(t) + W(t),   X(0) = 0,   F = A − K C,
 
 with different drives W (one column per signal). :func:`run_recursion` runs it
-for all columns at once: with the complex Schur form F = Q T Qᴴ (Q unitary, T
-upper triangular) the modes z = Qᴴ X are solved from the last to the first, each
-one a first-order filter z_i(t+1) = T_ii z_i(t) + d_i(t) run by
-:func:`scipy.signal.lfilter` over every column in one call. The unitary change of
-basis keeps the recursion as well conditioned as F itself (no eigenvector
+for all columns at once: with the real Schur form F = Q T Qᵀ (Q orthogonal, T
+quasi-upper-triangular) the modes z = Qᵀ X are solved block by block from the
+last to the first, each 1 × 1 block a first-order and each 2 × 2 block (a
+complex pole pair) a pair of second-order real filters run by
+:func:`scipy.signal.lfilter` over every column in one call. The orthogonal change
+of basis keeps the recursion as well conditioned as F itself (no eigenvector
 matrix is inverted), and the loop over time runs in compiled code.
 
-The affine parametrisation of :class:`~casadi_oed.multivariable.StateSpaceStructure`
-makes every derivative ∂M/∂θ_j (M = A, B, C, D, K) a constant matrix, so the
-sensitivity drives are the tensor contractions of :func:`predictor_with_sensitivities`.
+The sensitivities S_j = ∂x̂/∂θ_j of the k parameters obey S_j(t+1) = F S_j + V_j s(t)
+with the n + m + p source signals s = [x̂; u; y] and constant matrices V_j (the
+parametrisation of :class:`~casadi_oed.multivariable.StateSpaceStructure` is
+affine, so every ∂M/∂θ_j is a constant matrix). Up to order
+``_ADJUGATE_MAX_ORDER`` they are computed through the adjugate of qI − F: the
+n + m + p sources are filtered once by 1/det(qI − F) (second-order sections) and
+every C S_j is a combination of n delayed copies — one matrix product for all k,
+instead of k recursions (a finite-difference Jacobian also costs k recursions).
+Above that order, where the combinations could cancel digits, each parameter
+gets its own modal recursion.
 """
 
 from __future__ import annotations

@@ -120,6 +120,7 @@ CASES = [
         DimensionError,
         ("A must have shape (2, 2)",),
     ),
+    ("A None", lambda w: w.structure.to_theta(None, B, C), InputTypeError, ("A must be an array",)),
     (
         "B NaN",
         lambda w: w.structure.to_theta(A, np.full((2, 2), np.nan), C),
