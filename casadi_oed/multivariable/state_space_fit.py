@@ -83,7 +83,9 @@ def identify_state_space(
     Parameters
     ----------
     data : Dataset
-        u of shape (N, m), y of shape (N, p), open loop for the subspace start.
+        u of shape (N, m), y of shape (N, p), open loop for the subspace start
+        (which reads merged experiments as one record; the refinement filters
+        each experiment from rest).
     n_states : int or None
         n; ``None`` selects it with :func:`select_state_order` (up to ``max_order``).
     max_order : int
