@@ -250,27 +250,6 @@ class StateSpaceStructure(MultivariableStructure):
             f"feedthrough={self.feedthrough}, noise_model={self.noise_model})"
         )
 
-    def check_signals(self, u: Any, y: Any = None) -> tuple[np.ndarray, np.ndarray | None]:
-        """u as (N, m) and y as (N, p) float arrays, or a named error.
-
-        Raises
-        ------
-        DimensionError
-            If a signal's channel count differs from the structure's (the message
-            names the signal and both counts) or u and y have different lengths.
-        InputError, InputTypeError
-            Text, NaN or inf samples.
-        """
-        u = _as_channels(u, "u", self._m, "input", self)
-        if y is None:
-            return u, None
-        y = _as_channels(y, "y", self._p, "output", self)
-        if y.shape[0] != u.shape[0]:
-            raise DimensionError(
-                f"u has {u.shape[0]} samples but y has {y.shape[0]}; they must match"
-            )
-        return u, y
-
     def transient_length(self, theta: Any) -> int:
         """Samples until ρ(A − KC)^t < 10⁻³: the predictor's start-up has died out by then."""
         mats = self.matrices(theta)
@@ -540,21 +519,6 @@ class StateSpaceStructure(MultivariableStructure):
 
 
 register_model_kind("StateSpaceStructure", StateSpaceStructure.from_dict)
-
-
-def _as_channels(
-    value: Any, name: str, channels: int, kind: str, structure: StateSpaceStructure
-) -> np.ndarray:
-    array = as_float_array(value, name, ndim=None)
-    if array.ndim == 1 and channels == 1:
-        array = array[:, None]
-    if array.ndim != 2 or array.shape[1] != channels:
-        got = "a vector" if array.ndim == 1 else f"shape {array.shape}"
-        raise DimensionError(
-            f"{name} must have shape (N, {channels}): {structure!r} has {channels} "
-            f"{kind} channel(s), got {got}"
-        )
-    return array
 
 
 def _as_parametrisation(value: Any) -> StateSpaceParametrisation:

@@ -93,7 +93,7 @@ CASES = [
         "u three channels",
         lambda w: w.structure.prediction_error(w.theta, np.hstack([w.u, w.u[:, :1]]), w.y),
         DimensionError,
-        ("u must have shape (N, 2)", "2 input channel(s)", "(300, 3)"),
+        ("u must have shape (N, 2)", "2 input(s)", "(300, 3)"),
     ),
     (
         "y one channel",
