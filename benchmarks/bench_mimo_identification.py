@@ -7,10 +7,11 @@ inputs. On the same data and order:
 1. **Subspace.** ``casadi_oed.subspace_identify`` (PO-MOESP, then N4SID) against
    SIPPY's ``system_identification(y, u, "MOESP" | "N4SID", SS_fixed_order=3)``
    with the same horizons (future = past = 6) and D = 0. Their frequency
-   responses G_ij(e^{jω}) at 40 frequencies are compared in the units of the estimate's own uncertainty: the Mahalanobis
-   distance √(δᵀ C⁻¹ δ) of δ = (Re, Im)(G_ours − G_SIPPY) with C the first-order
-   covariance of (Re, Im) G_ij from P_θ (Bombois (2013) (6.7)) at our estimate.
-   The maximum over frequencies and channels is printed next to the 95 % radius
+   responses G_ij(e^{jω}) at 40 frequencies are compared in the units of the
+   estimate's own uncertainty: the Mahalanobis distance √(δᵀ C⁻¹ δ) of
+   δ = (Re, Im)(G_ours − G_SIPPY), with C the first-order covariance of
+   (Re, Im) G_ij from P_θ (Bombois (2013) (6.7)) at our estimate. The maximum
+   over frequencies and channels is printed next to the 95 % radius
    √χ²₂(0.95) = 2.45.
 2. **Prediction-error refinement.** Time (CPU, ``time.process_time``) of
 
