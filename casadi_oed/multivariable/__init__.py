@@ -23,6 +23,8 @@ from .information import (
 from .mimo_arx import MIMOARX
 from .miso import MISOARMAX, MISOARX, MISOBJ, MISOOE, MISOPolynomial
 from .pem import MultivariableSettings, identify_multivariable
+from .state_space import StateSpaceParametrisation, StateSpaceStructure
+from .state_space_fit import identifiable_covariance, identify_state_space, select_state_order
 from .structure import MultivariableStructure
 
 __all__ = [
@@ -37,8 +39,13 @@ __all__ = [
     "MultivariableEstimate",
     "MultivariableSettings",
     "MultivariableStructure",
+    "StateSpaceParametrisation",
+    "StateSpaceStructure",
     "check_channels_informative",
+    "identifiable_covariance",
     "identify_multivariable",
+    "identify_state_space",
     "multivariable_information",
     "multivariable_information_from_data",
+    "select_state_order",
 ]
