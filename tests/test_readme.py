@@ -38,4 +38,9 @@ def test_readme_snippets_run_and_their_results_hold(capsys):
     compare, validation = namespace["oed"].compare, namespace["validation"]
     truth = compare((plant.structure, plant.theta), validation, 1).fit
     assert abs(compare(namespace["model"], validation, 1).fit - truth) < 1.0
+    # The two-input snippet: θ̂ within 4 standard errors of the true MISO OE parameters.
+    fit = namespace["fit"]
+    error = (fit.theta - namespace["theta_miso"]) / np.sqrt(np.diag(fit.covariance))
+    assert np.max(np.abs(error)) < 4.0
+    assert namespace["bands"].magnitude_high.shape == (50, 1, 2)
     assert capsys.readouterr().out.count("\n") >= 3
