@@ -8,6 +8,7 @@ and the immersed module one converges to otherwise.
 
 from __future__ import annotations
 
+from .drawing import plot_network, save_network_figure
 from .immersion import immersed_module, immersed_modules
 from .model import Module, Network
 from .search import PredictorSelection, cheapest_set, consistent_sets
@@ -35,6 +36,8 @@ __all__ = [
     "informativity_rank",
     "instruments",
     "loops_without_delay",
+    "plot_network",
     "predictor_conditions",
+    "save_network_figure",
     "simulate_network",
 ]

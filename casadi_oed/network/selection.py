@@ -29,6 +29,7 @@ every frequency.
 from __future__ import annotations
 
 import enum
+import itertools
 from collections.abc import Iterable
 from typing import Any
 
@@ -131,7 +132,7 @@ def loops_without_delay(network: Network, target: str) -> list[list[str]]:
     found = []
     for loop in simple_cycles(network.successors(), through=target):
         closed = [*loop, loop[0]]
-        if not any(edge in delayed for edge in zip(closed, closed[1:], strict=False)):
+        if not any(edge in delayed for edge in itertools.pairwise(closed)):
             found.append(closed)
     return found
 
