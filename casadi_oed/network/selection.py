@@ -38,7 +38,7 @@ import numpy as np
 from ..criteria import Criterion
 from ..errors import InputError, InputTypeError, NotInformativeError
 from .immersion import measured_nodes
-from .model import Network
+from .model import Network, _known_node
 from .paths import describe_path, path_through, simple_cycles
 
 __all__ = [
@@ -128,6 +128,8 @@ def graph_conditions_hold(
 
 def loops_without_delay(network: Network, target: str) -> list[list[str]]:
     """The loops through ``target`` in which no module has a delay."""
+    measured_nodes(network, ())  # checks the network
+    target = _known_node(target, "target", network.nodes)
     delayed = {(m.source, m.target) for m in network.modules if m.has_delay}
     found = []
     for loop in simple_cycles(network.successors(), through=target):
@@ -145,7 +147,7 @@ def instruments(network: Network, target: str, predictor_inputs: Iterable[str]) 
     output's disturbance and would correlate with the projection).
     """
     inputs = measured_nodes(network, predictor_inputs, "predictor_inputs")
-    measured = (*inputs, target)
+    measured = (*inputs, _known_node(target, "target", network.nodes))
     return tuple(
         node
         for node in network.excited
@@ -164,6 +166,7 @@ def informativity_rank(
     """
     method = _method(method)
     inputs = measured_nodes(network, predictor_inputs, "predictor_inputs")
+    target = _known_node(target, "target", network.nodes)
     if method is Method.DIRECT:
         rows = (target, *inputs)
         noisy = [n for n in network.nodes if network.is_noisy(n)]
