@@ -51,8 +51,8 @@ CASES = [
     ("module-source-text", lambda w: Module(3, "w2", 0.5), InputTypeError, ("source", "str")),
     ("module-self-loop", lambda w: Module("w1", "w1", 0.5), InputError, ("self-loop",)),
     (
-        "module-improper",
-        lambda w: Module("w1", "w2", ([1, 2, 3], [1, 0.5])),
+        "module-den-zero-lead",
+        lambda w: Module("w1", "w2", ([1.0], [0.0, 1.0])),
         InputError,
         ("G_w2,w1",),
     ),
