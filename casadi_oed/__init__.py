@@ -69,6 +69,14 @@ from .multichannel_signals import (
     multisine_channels,
     prbs_channels,
 )
+from .multivariable import (
+    MIMOARX,
+    FrequencyUncertainty,
+    MultivariableEstimate,
+    MultivariableSettings,
+    MultivariableStructure,
+    identify_multivariable,
+)
 from .nonparametric import (
     FrequencyResponseEstimate,
     empirical_transfer_function,
@@ -113,6 +121,7 @@ __all__ = [
     "ARX",
     "BJ",
     "FIR",
+    "MIMOARX",
     "OE",
     "SEED_RADIUS_FACTOR",
     "ApplicationConstraint",
@@ -132,6 +141,7 @@ __all__ = [
     "FourBlock",
     "FrequencyEllipses",
     "FrequencyResponseEstimate",
+    "FrequencyUncertainty",
     "IdentificationSettings",
     "InfeasibleDesignError",
     "InformativityResult",
@@ -145,6 +155,9 @@ __all__ = [
     "MonteCarloResult",
     "MultisineLayout",
     "MultisineSpectrum",
+    "MultivariableEstimate",
+    "MultivariableSettings",
+    "MultivariableStructure",
     "NotInformativeError",
     "OEDError",
     "OrderSearch",
@@ -181,6 +194,7 @@ __all__ = [
     "estimate_delay",
     "fit_percent",
     "identify",
+    "identify_multivariable",
     "information_matrix",
     "informative_without_excitation",
     "is_informative",
