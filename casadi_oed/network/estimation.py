@@ -51,12 +51,15 @@ class TwoStageSettings:
     ----------
     projection_taps : int
         FIR length (lags 0 … taps − 1) of the projection of each predictor input
-        on each instrument.
+        on each instrument: long enough for the impulse responses from r to the
+        inputs to die out, short enough that the fitted noise (a fraction
+        taps × instruments / N of the unprojected part) stays small — that
+        fraction biases the estimate towards the direct regression.
     covariance_lags : int
         Lags of the Bartlett window of the sandwich covariance.
     """
 
-    projection_taps: int = 40
+    projection_taps: int = 20
     covariance_lags: int = 40
 
     def __post_init__(self) -> None:
@@ -165,7 +168,13 @@ def _project_on_instruments(signals: np.ndarray, excitation: np.ndarray, taps: i
             f"the projection needs more samples ({n}) than FIR coefficients "
             f"({regressors.shape[1]}); lower TwoStageSettings.projection_taps"
         )
-    coefficients, *_ = np.linalg.lstsq(regressors, signals, rcond=None)
+    # Normal equations: the FIR regressors of white-ish excitations are well conditioned,
+    # and this is several times faster than an SVD-based lstsq on N × (instruments · taps).
+    gram = regressors.T @ regressors
+    try:
+        coefficients = np.linalg.solve(gram, regressors.T @ signals)
+    except np.linalg.LinAlgError:
+        coefficients, *_ = np.linalg.lstsq(regressors, signals, rcond=None)
     return regressors @ coefficients
 
 
