@@ -6,8 +6,10 @@ A six-node network with loops (Bombois (2013) §11.3): the target is the module
 G_21 (w1 → w2). The script draws the graph, lists the consistent sets of
 predictor inputs for the direct and the two-stage methods and the cheapest one
 under the per-node measurement costs, and shows the module one converges to
-when a needed node is left out (the immersed module). Ends with a self-check:
-the cheapest sets' immersed module is G_21 and a set without w3 is not.
+when a needed node is left out (the immersed module); then estimates G_21 by the
+direct method from one simulated experiment. Ends with a self-check: the
+cheapest sets' immersed module is G_21, a set without w3's is not, and the
+estimate lies within 4 standard errors of the true coefficients.
 """
 
 import sys
@@ -18,15 +20,18 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np
 
+from casadi_oed.multivariable import MISOOE
 from casadi_oed.network import (
     Method,
     Module,
     Network,
     cheapest_set,
     consistent_sets,
+    identify_module,
     immersed_module,
     predictor_conditions,
     save_network_figure,
+    simulate_network,
 )
 
 OMEGA = np.array([0.1, 0.5, 1.0, 2.0])
@@ -84,8 +89,25 @@ def immersion_report(network: Network, chosen: dict) -> float:
     return gap
 
 
+def estimate(network: Network, inputs: tuple) -> float:
+    """Direct-method estimate of G_21 = 0.8 z⁻¹/(1 − 0.5 z⁻¹); the largest error in s.e."""
+    data = simulate_network(network, 2000, rng=2013)
+    # One B/F per predictor input (w1, w3, w5); G_25 is a pure gain-delay (no F).
+    structure = MISOOE(nb=[1, 1, 1], nf=[1, 1, 0])
+    fit = identify_module(
+        network, data, structure, source="w1", target="w2", predictor_inputs=inputs
+    )
+    theta = fit.estimate.theta[fit.module_parameters]
+    se = np.sqrt(np.diag(fit.covariance))
+    print(
+        f"direct estimate of G_21: b1 = {theta[0]:.4f} ± {se[0]:.4f} (0.8), "
+        f"f1 = {theta[1]:.4f} ± {se[1]:.4f} (−0.5)"
+    )
+    return float(np.max(np.abs(theta - [0.8, -0.5]) / se))
+
+
 def main(output: Path) -> None:
-    """Draw, select, immerse, check."""
+    """Draw, select, immerse, estimate, check."""
     output.mkdir(parents=True, exist_ok=True)
     network = build_network()
     chosen = select(network)
@@ -104,9 +126,13 @@ def main(output: Path) -> None:
         )
         for s in chosen.values()
     )
-    if not exact or gap < 0.05:
+    error = estimate(network, chosen[Method.DIRECT].predictor_inputs)
+    if not exact or gap < 0.05 or error > 4.0:
         raise SystemExit("self-check FAILED: the immersion does not separate the sets")
-    print("self-check passed: the cheapest sets see G_21, the set without w3 does not")
+    print(
+        "self-check passed: the cheapest sets see G_21, the set without w3 does not, "
+        f"the estimate is {error:.2f} s.e. from G_21"
+    )
 
 
 if __name__ == "__main__":

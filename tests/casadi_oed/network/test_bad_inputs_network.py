@@ -15,13 +15,17 @@ from casadi_oed.errors import (
     NotInformativeError,
     UnstableModelError,
 )
+from casadi_oed.multivariable import MISOARX, MISOOE
 from casadi_oed.network import (
     Method,
     Module,
     Network,
+    NetworkData,
+    TwoStageSettings,
     cheapest_set,
     check_predictor_inputs,
     consistent_sets,
+    identify_module,
     immersed_module,
     immersed_modules,
     informativity_rank,
@@ -40,7 +44,27 @@ NODES = ["w1", "w2", "w3", "w4", "w5", "w6"]
 @pytest.fixture(scope="module")
 def world() -> SimpleNamespace:
     network = six_node_network()
-    return SimpleNamespace(network=network, modules=list(network.modules))
+    data = simulate_network(network, 200, rng=0)
+    batch = simulate_network(network, 50, runs=2, rng=0)
+    return SimpleNamespace(network=network, modules=list(network.modules), data=data, batch=batch)
+
+
+DIRECT_INPUTS = ("w1", "w3", "w5")
+OE3 = MISOOE(nb=[1, 1, 1], nf=[1, 1, 0])
+
+
+def _identify(world, **changes):
+    arguments = {
+        "network": world.network,
+        "data": world.data,
+        "structure": OE3,
+        "source": "w1",
+        "target": "w2",
+        "predictor_inputs": DIRECT_INPUTS,
+    }
+    arguments.update(changes)
+    network, data, structure = (arguments.pop(k) for k in ("network", "data", "structure"))
+    return identify_module(network, data, structure, **arguments)
 
 
 def _net(world, **changes):
@@ -48,6 +72,108 @@ def _net(world, **changes):
 
 
 CASES = [
+    (
+        "identify-structure-inputs",
+        lambda w: _identify(w, structure=MISOOE(nb=[1, 1], nf=[1, 1])),
+        InputTypeError,
+        ("structure", "3 inputs"),
+    ),
+    (
+        "identify-structure-not-miso",
+        lambda w: _identify(w, structure="oe"),
+        InputTypeError,
+        ("structure", "MISO"),
+    ),
+    (
+        "identify-arx-direct",
+        lambda w: _identify(w, structure=MISOARX(na=1, nb=[1, 1, 1])),
+        InputError,
+        ("MISOBJ", "MISOOE"),
+    ),
+    (
+        "identify-noise-not-full-order",
+        lambda w: _identify(w, network=_net(w, noise_models={"w2": ([1.0, 0.5], [1.0])})),
+        InputError,
+        ("full-order noise model", "nc = 0"),
+    ),
+    ("identify-data-type", lambda w: _identify(w, data=w.data.w), InputTypeError, ("data",)),
+    (
+        "identify-data-runs",
+        lambda w: _identify(w, data=w.batch),
+        DimensionError,
+        ("data.w", "one run"),
+    ),
+    (
+        "identify-method-text",
+        lambda w: _identify(w, method="two-stage"),
+        InputTypeError,
+        ("method",),
+    ),
+    (
+        "identify-settings-type",
+        lambda w: _identify(w, method=Method.TWO_STAGE, settings={}),
+        InputTypeError,
+        ("settings", "TwoStageSettings"),
+    ),
+    (
+        "identify-flag-text",
+        lambda w: _identify(w, require_consistency="yes"),
+        InputTypeError,
+        ("require_consistency",),
+    ),
+    (
+        "identify-inconsistent",
+        lambda w: _identify(
+            w, predictor_inputs=["w1", "w4"], structure=MISOOE(nb=[1, 1], nf=[1, 1])
+        ),
+        InputError,
+        ("parallel paths", "w1 → w3 → w2"),
+    ),
+    (
+        "identify-not-informative",
+        lambda w: _identify(w, network=_net(w, excited=[]), method=Method.TWO_STAGE),
+        NotInformativeError,
+        ("informative",),
+    ),
+    (
+        "identify-no-instrument",
+        lambda w: _identify(
+            w, network=_net(w, excited=[]), method=Method.TWO_STAGE, require_consistency=False
+        ),
+        InputError,
+        ("no instrument",),
+    ),
+    (
+        "identify-unknown-node",
+        lambda w: _identify(w, predictor_inputs=["w1", "w3", "w7"]),
+        InputError,
+        ("predictor_inputs", "w7"),
+    ),
+    ("data-unknown-node", lambda w: w.data.column("w8"), InputError, ("w8",)),
+    (
+        "two-stage-taps-zero",
+        lambda w: TwoStageSettings(projection_taps=0),
+        InputError,
+        ("projection_taps",),
+    ),
+    (
+        "two-stage-lags-text",
+        lambda w: TwoStageSettings(covariance_lags="ten"),
+        InputTypeError,
+        ("covariance_lags",),
+    ),
+    (
+        "two-stage-typo",
+        lambda w: TwoStageSettings(projection_tap=10),
+        InputTypeError,
+        ("projection_tap", "projection_taps"),
+    ),
+    (
+        "network-data-not-network",
+        lambda w: NetworkData(("w1",), np.zeros((2, 1)), np.zeros((2, 1))).column("w2"),
+        InputError,
+        ("w2",),
+    ),
     ("module-source-text", lambda w: Module(3, "w2", 0.5), InputTypeError, ("source", "str")),
     ("module-self-loop", lambda w: Module("w1", "w1", 0.5), InputError, ("self-loop",)),
     (
