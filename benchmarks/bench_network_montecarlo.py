@@ -7,11 +7,12 @@ N = 2000 samples, white unit excitation on w1, w3, w4, w6 and unit white noise
 on every node, ``--runs`` (default 200) independent experiments per scenario:
 
 * ``direct``: predictor inputs w1, w3, w5 (the conditions hold), MISO OE;
-* ``two-stage``: the same predictor inputs, projection on r1, r3, r4, r6 (FIR,
-  20 taps), MISO OE;
-* ``two-stage without w3``: the parallel path w1 → w3 → w2 left open, so the
-  estimate tends to the immersed module G̃_21 = G_21 + G_23 G_31 (projection on
-  r1, r4).
+* ``two-stage``: the same predictor inputs, projection on r1, r3, r4, r6 (20 FIR
+  taps and 20 leads), MISO OE;
+* ``two-stage without w3``: predictor inputs w1, w5, the parallel path
+  w1 → w3 → w2 left open, so the estimate tends to the immersed module
+  G̃_21 = G_21 + G_23 G_31; only w1 and w4 excited (variance 4), projection on
+  r1, r4, MISO OE of the immersed orders.
 
 Printed per scenario and frequency: the bias of the mean of Ĝ_21 relative to
 G_21 and to G̃_21 in units of its standard error (sd / √runs; |t| < 3 is
@@ -34,9 +35,10 @@ from tests.casadi_oed.network.examples import SCENARIOS, monte_carlo
 OMEGA = np.array([0.3, 1.0, 2.0])
 
 
-def report(name: str, result: dict, runs: int) -> None:
+def report(name: str, result: dict) -> None:
     """Print bias t-values and variance ratios of one scenario."""
     estimates = result["estimates"]
+    runs = estimates.shape[0]
     mean, sd = estimates.mean(axis=0), estimates.std(axis=0, ddof=1)
     for part, take in (("Re", np.real), ("Im", np.imag)):
         error = take(estimates)
@@ -62,10 +64,11 @@ def main() -> None:
         start = time.process_time()
         result = monte_carlo(name, arguments.runs, arguments.samples, OMEGA, seed=2013)
         print(
-            f"{name}: {arguments.runs} runs, N = {arguments.samples}, "
+            f"{name}: {arguments.runs} runs ({result['failures']} not converged, left out), "
+            f"N = {arguments.samples}, "
             f"{time.process_time() - start:.0f} s CPU, ω = {OMEGA}"
         )
-        report(name, result, arguments.runs)
+        report(name, result)
 
 
 if __name__ == "__main__":

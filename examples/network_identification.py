@@ -47,7 +47,7 @@ def build_network() -> Network:
     modules = [
         Module("w1", "w2", delayed([0.8], (-0.5,))),
         Module("w1", "w3", delayed([0.6])),
-        Module("w3", "w2", delayed([0.5], (-0.3,))),
+        Module("w3", "w2", delayed([0.5], (0.3,))),
         Module("w2", "w4", delayed([0.5])),
         Module("w4", "w5", delayed([0.5], (-0.2,))),
         Module("w5", "w2", delayed([-0.3])),

@@ -10,13 +10,16 @@ fitted by prediction error.
 P_θ is (6.7) of the fit.
 
 *Two-stage*: each predictor input is first projected on the instruments r
-(:func:`casadi_oed.network.instruments`) by a long FIR least-squares fit, then
+(:func:`casadi_oed.network.instruments`) by a long FIR least-squares fit (with a
+few leads, :class:`TwoStageSettings`), then
 an output-error model is fitted with the projections as inputs. The residual
 of that fit is coloured (it holds the unprojected parts of the inputs), so P_θ
-is the sandwich M⁻¹ Q M⁻¹ with M = Σ ψ ψᵀ and Q the Bartlett-weighted sum of
-the lagged products of g_t = ψ_t ε_t, ε the structural residual
-w_j − r_j − Ĝ w_D (with the measured inputs: the projection error then drops
-out to first order, as in two-stage least squares).
+is the sandwich M⁻¹ Q M⁻¹ with M = Σ ψ ψᵀ and Q = N Σ_τ R_ψ(τ) R_ε(τ) — ψ is a
+function of r only and ε of the disturbances only, so the long-run covariance
+of ψ_t ε_t is the sum of products of their autocovariances. ε is the
+structural residual w_j − r_j − Ĝ w_D with the measured inputs: with the
+leads in the projection, the projection error drops out to first order, as in
+two-stage least squares.
 """
 
 from __future__ import annotations
@@ -55,15 +58,30 @@ class TwoStageSettings:
         inputs to die out, short enough that the fitted noise (a fraction
         taps × instruments / N of the unprojected part) stays small — that
         fraction biases the estimate towards the direct regression.
+    projection_leads : int
+        Future samples r(t + 1) … r(t + leads) also in the projection. Their
+        true coefficients are zero, but with them the projection residual is
+        orthogonal to the leads as well, which the output-error filtering of the
+        second stage reads (the error of the projection then drops out of the
+        estimate to first order, as in two-stage least squares, and the
+        sandwich covariance with the structural residual holds).
     covariance_lags : int
-        Lags of the Bartlett window of the sandwich covariance.
+        Lags τ of the autocovariances summed in the sandwich covariance.
     """
 
     projection_taps: int = 20
+    projection_leads: int = 20
     covariance_lags: int = 40
 
     def __post_init__(self) -> None:
-        check_fields(self, {"projection_taps": count(1), "covariance_lags": count(0)})
+        check_fields(
+            self,
+            {
+                "projection_taps": count(1),
+                "projection_leads": count(0),
+                "covariance_lags": count(0),
+            },
+        )
 
 
 @dataclass(frozen=True)
@@ -158,10 +176,17 @@ def _check_noise_model(
         )
 
 
-def _project_on_instruments(signals: np.ndarray, excitation: np.ndarray, taps: int) -> np.ndarray:
-    """Least-squares FIR projection of each column of ``signals`` on the excitation columns."""
+def _project_on_instruments(
+    signals: np.ndarray, excitation: np.ndarray, taps: int, leads: int
+) -> np.ndarray:
+    """Least-squares projection of each column of ``signals`` on r(t + leads) … r(t − taps + 1)."""
     n = signals.shape[0]
-    columns = [toeplitz(excitation[:, m], np.zeros(taps)) for m in range(excitation.shape[1])]
+    columns = []
+    for m in range(excitation.shape[1]):
+        columns.append(toeplitz(excitation[:, m], np.zeros(taps)))
+        if leads:
+            ahead = toeplitz(excitation[::-1, m], np.zeros(leads + 1))[::-1, 1:]
+            columns.append(ahead)
     regressors = np.hstack(columns)
     if regressors.shape[1] >= n:
         raise DimensionError(
@@ -178,6 +203,12 @@ def _project_on_instruments(signals: np.ndarray, excitation: np.ndarray, taps: i
     return regressors @ coefficients
 
 
+def _autocovariances(signal: np.ndarray, lags: int) -> np.ndarray:
+    """(1/N) Σ_t x_t x_{t−τ}ᵀ for τ = 0 … lags, shape (lags + 1, k, k)."""
+    n = signal.shape[0]
+    return np.stack([signal[lag:].T @ signal[: n - lag] / n for lag in range(lags + 1)])
+
+
 def _sandwich(
     structure: MISOPolynomial,
     theta: np.ndarray,
@@ -186,16 +217,23 @@ def _sandwich(
     y: np.ndarray,
     lags: int,
 ) -> np.ndarray:
+    """M⁻¹ Q M⁻¹ with Q = N Σ_τ R_ψ(τ) R_ε(τ): ψ (from r) and ε (from e) are independent.
+
+    The long-run covariance of g_t = ψ_t ε_t is then the sum of the products of
+    the two autocovariances, each estimated on its own (a rectangular window,
+    no Bartlett shrinkage needed).
+    """
     _, psi = structure.prediction_error_and_gradient(theta, projected, y[:, None])
     psi = psi[:, 0, :]
     residual = y - structure.simulate(theta, u)[:, 0]
-    g = psi * residual[:, None]
-    moment = g.T @ g
+    r_psi = _autocovariances(psi, lags)
+    r_eps = _autocovariances(residual[:, None], lags)[:, 0, 0]
+    moment = r_psi[0] * r_eps[0]
     for lag in range(1, lags + 1):
-        cross = g[lag:].T @ g[:-lag]
-        moment += (1.0 - lag / (lags + 1)) * (cross + cross.T)
-    bread = np.linalg.inv(psi.T @ psi)
-    covariance = bread @ moment @ bread
+        moment = moment + r_eps[lag] * (r_psi[lag] + r_psi[lag].T)
+    n = y.size
+    bread = np.linalg.inv(psi.T @ psi / n)
+    covariance = bread @ moment @ bread / n
     return (covariance + covariance.T) / 2
 
 
@@ -263,7 +301,9 @@ def identify_module(
             f"{list(network.excited)} can be projected on without correlating with w_{target}"
         )
     excitation = data.r[:, [data.column(node) for node in chosen]]
-    projected = _project_on_instruments(u, excitation, settings.projection_taps)
+    projected = _project_on_instruments(
+        u, excitation, settings.projection_taps, settings.projection_leads
+    )
     fit = identify_multivariable(structure, Dataset(projected, y), settings=pem_settings)
     covariance = _sandwich(structure, fit.theta, projected, u, y, settings.covariance_lags)
     fit = dataclasses.replace(fit, covariance=covariance, information=None)

@@ -37,6 +37,7 @@ def _t_values(result: dict, reference: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize(("name", "runs"), [("direct", 20), ("two-stage", 12)])
 def test_both_methods_are_unbiased_with_the_predicted_covariance(name, runs):
     result = monte_carlo(name, runs, N_SAMPLES, OMEGA, seed=11)
+    assert result["failures"] == 0
     assert np.max(np.abs(_t_values(result, result["true"]))) < 3.0
     empirical = _parts(result["estimates"]).var(axis=0, ddof=1)
     ratio = empirical / result["predicted_variance"].mean(axis=0)
@@ -45,7 +46,8 @@ def test_both_methods_are_unbiased_with_the_predicted_covariance(name, runs):
 
 @pytest.mark.slow
 def test_leaving_out_a_needed_node_converges_to_the_immersed_module():
-    result = monte_carlo("two-stage without w3", 12, N_SAMPLES, OMEGA, seed=5)
+    result = monte_carlo("two-stage without w3", 12, 2 * N_SAMPLES, OMEGA, seed=5)
+    assert result["failures"] == 0
     assert np.max(np.abs(_t_values(result, result["immersed"]))) < 3.0
     assert np.max(np.abs(_t_values(result, result["true"]))) > 10.0
 
