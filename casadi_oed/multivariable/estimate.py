@@ -216,13 +216,14 @@ class MultivariableEstimate:
         segments, _ = data_segments(self.structure, data, "data")
         parts = []
         for u, y in segments:
-            if horizon is None:
+            if horizon is None or horizon >= u.shape[0]:
+                # From rest, ŷ(t | t−k) with t < k uses no output: it is the simulation.
                 parts.append(self.structure.simulate(self.theta, u))
                 continue
             eps = self.structure.prediction_error(self.theta, u, y)
             h = markov_parameters(self.structure, self.theta, horizon)
             correction = np.zeros_like(eps)
-            for lag in range(min(horizon, eps.shape[0])):
+            for lag in range(horizon):
                 correction[lag:] += eps[: eps.shape[0] - lag] @ h[lag].T
             parts.append(y - correction)
         return np.vstack(parts)
@@ -291,11 +292,13 @@ class MultivariableEstimate:
         with file_fields(source, _KIND):
             return cls(
                 structure=model_from_dict(get("structure")),
-                theta=np.asarray(get("theta"), dtype=float),
-                covariance=np.asarray(get("covariance"), dtype=float),
-                noise_covariance=np.asarray(get("noise_covariance"), dtype=float),
+                theta=as_float_array(get("theta"), "theta", ndim=1),
+                covariance=as_float_array(get("covariance"), "covariance", ndim=2),
+                noise_covariance=as_float_array(
+                    get("noise_covariance"), "noise_covariance", ndim=2
+                ),
                 n_samples=get("n_samples"),
-                information=np.asarray(get("information"), dtype=float),
+                information=as_float_array(get("information"), "information", ndim=2),
                 iterations=get("iterations"),
                 metadata=content.get("metadata", {}),
                 sampling_time=content.get("sampling_time"),
