@@ -7,10 +7,18 @@ constraints. Parameters of the NLP (numbers given at each solve): x(t), u(t−1)
 the model parameters p and the references y_ref, x_ref, u_ref. The problem is
 stated in :mod:`mpc.process_settings`; z̃_N and the terminal output use u_{N−1}.
 
-The scenario structure for a later multi-stage extension is already here: the
-dynamics, costs and constraints are built per *branch* (one model parameter
-vector, its own states and transcription variables), and the nominal problem is
-the single branch of weight 1.
+The dynamics, costs and constraints are built per *branch* (one model parameter
+vector with its own states, transcription variables and inputs); the nominal
+problem is the single branch of weight 1. The multi-stage (scenario-tree)
+problem has S branches, one per parameter scenario p_s: the NLP parameter p is
+then the S × n_p block of the scenarios (row by row) followed by their weights
+w_s, the cost is Σ_s w_s J_s (the soft-constraint penalties are added unweighted,
+per branch, as do-mpc does, so the L1 penalty stays exact in every branch), every
+branch carries all constraints, and the inputs u_0..u_{R−1} of the robust
+horizon R are one set of variables shared by the branches (non-anticipativity:
+the scenario is revealed after R steps). Decision vector of S branches: the
+states of branch 1, 2, .., S, likewise the algebraic states and transcription
+variables, then the R shared inputs, the N − R inputs of each branch, the slacks.
 """
 
 from __future__ import annotations
@@ -83,6 +91,10 @@ class ProcessProblem:
     constraints : ProcessConstraints
     path, terminal : list of (casadi.Function, lower, upper, soft, ρ₁, ρ₂)
         The general constraints as Functions of (x, z, u, p).
+    n_scenarios : int
+        S, the branches (1: the nominal problem).
+    robust_horizon : int
+        R, 1 ≤ R ≤ N: the first R inputs are shared by the branches (S > 1 only).
     """
 
     def __init__(
@@ -95,8 +107,11 @@ class ProcessProblem:
         *,
         path: list[tuple[Any, ...]],
         terminal: list[tuple[Any, ...]],
+        n_scenarios: int = 1,
+        robust_horizon: int = 1,
     ) -> None:
         self.model, self.transcription, self.settings = model, transcription, settings
+        self.n_scenarios, self.robust_horizon = n_scenarios, robust_horizon
         self.costs, self.constraints = costs, constraints
         self.path, self.terminal = path, terminal
         sizes = model.sizes
@@ -117,21 +132,27 @@ class ProcessProblem:
         return {
             "x0": kind.sym("x0", s["x"]),
             "u_prev": kind.sym("u_prev", s["u"]),
-            "p": kind.sym("p", s["p"]),
+            "p": kind.sym("p", self.n_scenarios * s["p"]),
             "y_ref": kind.sym("y_ref", s["y"]),
             "x_ref": kind.sym("x_ref", s["x"]),
             "u_ref": kind.sym("u_ref", s["u"]),
-        }
+        } | ({"weights": kind.sym("weights", self.n_scenarios)} if self.n_scenarios > 1 else {})
 
-    def _branch(self, parameters: dict[str, Any]) -> dict[str, Any]:
-        """Variables, dynamics, cost and constraints of one branch (one parameter vector)."""
+    def _branch(
+        self, parameters: dict[str, Any], p: Any = None, shared: list[Any] = ()
+    ) -> dict[str, Any]:
+        """Variables, dynamics, cost and constraints of one branch (one parameter vector).
+
+        ``p`` is the branch's parameter vector (default the NLP's p), ``shared`` its first
+        inputs u_0.. taken from the other branches (non-anticipativity).
+        """
         s, kind, n_steps = self.model.sizes, self.kind, self.horizon
         x = [kind.sym(f"x_{k}", s["x"]) for k in range(n_steps + 1)]
         z = [kind.sym(f"z_{k}", s["z"]) for k in range(n_steps + 1)]
         v = [kind.sym(f"v_{k}", self.n_v) for k in range(n_steps)]
-        u = [kind.sym(f"u_{k}", s["u"]) for k in range(n_steps)]
+        u = list(shared) + [kind.sym(f"u_{k}", s["u"]) for k in range(len(shared), n_steps)]
         sx, sz, su = (ca.DM(self.scales[key]) for key in ("x", "z", "u"))
-        p = parameters["p"]
+        p = parameters["p"] if p is None else p
         rows = [x[0] - parameters["x0"] / sx]
         for k in range(n_steps):
             defects, end = self.interval(x[k], v[k], su * u[k], p)
@@ -256,23 +277,58 @@ class ProcessProblem:
         return slack, rows, lower, upper, penalty
 
     # -- assembly -------------------------------------------------------------------------
+    def _branches(self, parameters: dict[str, Any]) -> list[dict[str, Any]]:
+        """One branch per scenario; the first R inputs shared (the first branch's symbols)."""
+        n_p, n_s = self.model.sizes["p"], self.n_scenarios
+        if n_s == 1:
+            return [self._branch(parameters)]
+        p = parameters["p"]
+        first = self._branch(parameters, p[0:n_p])
+        shared = first["u"][: self.robust_horizon]
+        return [first] + [
+            self._branch(parameters, p[index * n_p : (index + 1) * n_p], shared)
+            for index in range(1, n_s)
+        ]
+
+    def _decision_blocks(self, branches: list[dict[str, Any]], slack: Any) -> list[list[Any]]:
+        """States, algebraic, inner variables, inputs (shared first) and slacks, in w's order."""
+        inputs = list(branches[0]["u"])
+        for branch in branches[1:]:
+            inputs.extend(branch["u"][self.robust_horizon :])
+        return [
+            [item for branch in branches for item in branch["x"]],
+            [item for branch in branches for item in branch["z"]],
+            [item for branch in branches for item in branch["v"]],
+            inputs,
+            [slack],
+        ]
+
     def _build(self) -> None:
         parameters = self._parameters()
-        branch = self._branch(parameters)
+        branches = self._branches(parameters)
         soft = _Soft()
-        hard_rows, hard_lower, hard_upper = self._inequalities(branch, parameters, soft)
+        hard = [self._inequalities(branch, parameters, soft) for branch in branches]
+        hard_rows = [row for rows, _, _ in hard for row in rows]
+        hard_lower = np.concatenate([item[1] for item in hard])
+        hard_upper = np.concatenate([item[2] for item in hard])
         slack, soft_rows, soft_lower, soft_upper, penalty = self._soft_rows(soft)
-        blocks = [branch["x"], branch["z"], branch["v"], branch["u"], [slack]]
+        blocks = self._decision_blocks(branches, slack)
         self.block_sizes = [int(sum(item.numel() for item in block)) for block in blocks]
         w = ca.vertcat(*[ca.vertcat(*block) for block in blocks if block])
-        equalities = branch["equalities"]
+        equalities = ca.vertcat(*[branch["equalities"] for branch in branches])
         g = ca.vertcat(equalities, *hard_rows, *soft_rows)
         n_eq = int(equalities.numel())
         self.lbg = np.concatenate([np.zeros(n_eq), hard_lower, soft_lower])
         self.ubg = np.concatenate([np.zeros(n_eq), hard_upper, soft_upper])
         p_vector = ca.vertcat(*parameters.values())
         self.parameter_sizes = {key: int(item.numel()) for key, item in parameters.items()}
-        cost = self._cost(branch, parameters) + penalty
+        if len(branches) == 1:
+            cost = self._cost(branches[0], parameters) + penalty
+        else:
+            weights = parameters["weights"]
+            cost = penalty
+            for index, branch in enumerate(branches):
+                cost += weights[index] * self._cost(branch, parameters)
         nlp = {"x": w, "p": p_vector, "f": cost, "g": g}
         self.solver = ca.nlpsol("process_mpc", "ipopt", nlp, self.settings.solver.options())
         reported, max_slack = (
@@ -280,43 +336,59 @@ class ProcessProblem:
         )
         self.penalty_function = ca.Function("penalty", [w], [reported, max_slack])
         self.n_w, self.n_g, self.n_soft = int(w.numel()), int(g.numel()), soft.size
+        self._layout()
         self._variable_bounds()
 
-    def _variable_bounds(self) -> None:
-        """lbx/ubx: state, algebraic, inner and input bounds (scaled); ε ≥ 0."""
-        model, con, n_steps = self.model, self.constraints, self.horizon
-        lower, upper = np.full(self.n_w, -np.inf), np.full(self.n_w, np.inf)
-        sizes = model.sizes
+    def _layout(self) -> None:
+        """``layout[key]``: indices into w, shape (S, stages, width), of x, z, v and u."""
+        sizes, n_s, n_steps = self.model.sizes, self.n_scenarios, self.horizon
         offsets = np.concatenate([[0], np.cumsum(self.block_sizes)])
+        layout = {}
+        for block, (key, width, stages) in enumerate(
+            (
+                ("x", sizes["x"], n_steps + 1),
+                ("z", sizes["z"], n_steps + 1),
+                ("v", self.n_v, n_steps),
+            )
+        ):
+            layout[key] = offsets[block] + np.arange(n_s * stages * width).reshape(
+                n_s, stages, width
+            )
+        width = sizes["u"]
+        shared = self.robust_horizon if n_s > 1 else n_steps
+        rows = np.empty((n_s, n_steps), dtype=int)
+        rows[:, :shared] = np.arange(shared)
+        rest = n_steps - shared
+        rows[:, shared:] = shared + np.arange(n_s * rest).reshape(n_s, rest)
+        layout["u"] = offsets[3] + rows[:, :, None] * width + np.arange(width)
+        self.layout, self.offsets = layout, offsets
+
+    def _variable_bounds(self) -> None:
+        """lbx/ubx: state, algebraic, inner and input bounds (scaled), every branch; ε ≥ 0."""
+        model, con, layout = self.model, self.constraints, self.layout
+        lower, upper = np.full(self.n_w, -np.inf), np.full(self.n_w, np.inf)
+        sizes, offsets = model.sizes, self.offsets
+        inner_x, inner_z = self.transcription.inner_indices(model)
         if con.states is not None:
             low, up = con.states.vectors(sizes["x"], "constraints.states")
-            for k in range(1, n_steps + 1):
-                start = offsets[0] + k * sizes["x"]
-                lower[start : start + sizes["x"]] = low / self.scales["x"]
-                upper[start : start + sizes["x"]] = up / self.scales["x"]
-            if self.settings.bound_collocation_points:
-                inner, _ = self.transcription.inner_indices(model)
-                for k in range(n_steps):
-                    for row in inner:
-                        index = offsets[2] + k * self.n_v + row
-                        lower[index], upper[index] = low / self.scales["x"], up / self.scales["x"]
+            lower[layout["x"][:, 1:]] = low / self.scales["x"]
+            upper[layout["x"][:, 1:]] = up / self.scales["x"]
+            if self.settings.bound_collocation_points and inner_x.size:
+                lower[layout["v"][:, :, inner_x]] = low / self.scales["x"]
+                upper[layout["v"][:, :, inner_x]] = up / self.scales["x"]
         if con.algebraic is not None and sizes["z"]:
             low, up = con.algebraic.vectors(sizes["z"], "constraints.algebraic")
-            for k in range(n_steps + 1):
-                start = offsets[1] + k * sizes["z"]
-                lower[start : start + sizes["z"]] = low / self.scales["z"]
-                upper[start : start + sizes["z"]] = up / self.scales["z"]
-            _, inner = self.transcription.inner_indices(model)
-            for k in range(n_steps):
-                for row in inner:
-                    index = offsets[2] + k * self.n_v + row
-                    lower[index], upper[index] = low / self.scales["z"], up / self.scales["z"]
+            lower[layout["z"]] = low / self.scales["z"]
+            upper[layout["z"]] = up / self.scales["z"]
+            if inner_z.size:
+                lower[layout["v"][:, :, inner_z]] = low / self.scales["z"]
+                upper[layout["v"][:, :, inner_z]] = up / self.scales["z"]
         if con.inputs is not None:
             low, up = con.inputs.vectors(sizes["u"], "constraints.inputs")
-            lower[offsets[3] : offsets[4]] = np.tile(low / self.scales["u"], n_steps)
-            upper[offsets[3] : offsets[4]] = np.tile(up / self.scales["u"], n_steps)
+            lower[layout["u"]] = low / self.scales["u"]
+            upper[layout["u"]] = up / self.scales["u"]
         lower[offsets[4] : offsets[5]] = 0.0
-        self.lbx, self.ubx, self.offsets = lower, upper, offsets
+        self.lbx, self.ubx = lower, upper
 
     # -- numbers in and out ---------------------------------------------------------------
     def parameter_vector(self, values: dict[str, np.ndarray]) -> np.ndarray:
@@ -325,34 +397,32 @@ class ProcessProblem:
 
     def initial_guess(self, x0: np.ndarray, u: np.ndarray, z0: np.ndarray) -> np.ndarray:
         """Every node and inner state at x(t), every input at ``u``, algebraic at ``z0``."""
-        n_steps = self.horizon
+        n_steps, n_s = self.horizon, self.n_scenarios
         x_scaled = x0 / self.scales["x"]
         z_scaled = z0 / self.scales["z"]
         inner = self.transcription.initial_variables(self.model, x_scaled, z_scaled)
+        n_u = self.block_sizes[3] // max(self.model.sizes["u"], 1) if self.model.sizes["u"] else 0
         return np.concatenate(
             [
-                np.tile(x_scaled, n_steps + 1),
-                np.tile(z_scaled, n_steps + 1),
-                np.tile(inner, n_steps),
-                np.tile(u / self.scales["u"], n_steps),
+                np.tile(x_scaled, n_s * (n_steps + 1)),
+                np.tile(z_scaled, n_s * (n_steps + 1)),
+                np.tile(inner, n_s * n_steps),
+                np.tile(u / self.scales["u"], n_u),
                 np.zeros(self.block_sizes[4]),
             ]
         )
 
     def shifted(self, w: np.ndarray) -> np.ndarray:
-        """``w`` moved one step ahead (the last step repeated); slacks kept."""
-        o, w, sizes = self.offsets, w.copy(), self.model.sizes
-        widths = (sizes["x"], sizes["z"], self.n_v, sizes["u"])
-        for block, width in enumerate(widths):
-            start, stop = o[block], o[block + 1]
-            if width and stop > start:
-                rows = w[start:stop].reshape(-1, width)
-                w[start:stop] = np.vstack([rows[1:], rows[-1:]]).ravel()
-        return w
+        """``w`` moved one step ahead in every branch (the last step repeated); slacks kept."""
+        moved = w.copy()
+        for key in ("x", "z", "v", "u"):
+            index = self.layout[key]
+            if index.size and index.shape[1] > 1:
+                moved[index[:, :-1]] = w[index[:, 1:]]
+        return moved
 
-    def plan(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Physical states (N + 1, n) and inputs (N, m) of ``w``."""
-        o, sizes = self.offsets, self.model.sizes
-        states = w[o[0] : o[1]].reshape(-1, sizes["x"]) * self.scales["x"]
-        inputs = w[o[3] : o[4]].reshape(-1, sizes["u"]) * self.scales["u"]
+    def plan(self, w: np.ndarray, branch: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Physical states (N + 1, n) and inputs (N, m) of ``w`` in one branch."""
+        states = w[self.layout["x"][branch]] * self.scales["x"]
+        inputs = w[self.layout["u"][branch]] * self.scales["u"]
         return states, inputs
