@@ -203,8 +203,17 @@ BIOREACTOR = ProcessCase(
 def cstr_controller(
     transcription: Transcription | None = None,
     solver: ProcessSolverSettings | None = None,
+    *,
+    scenarios: Any = None,
+    robust_horizon: int = 1,
+    soft_bound: float = 140.0,
 ) -> ProcessMPC:
     """do-mpc's CSTR controller template, written out (nominal α = β = 1).
+
+    With ``scenarios`` (a :class:`~mpc.multistage.ScenarioSet` of (α, β), e.g.
+    ``ScenarioSet.grid(model, {"alpha": CSTR.scenarios[0], "beta": CSTR.scenarios[1]})``
+    for do-mpc's robust template) it is the multi-stage MPC of robust horizon
+    ``robust_horizon``; ``soft_bound`` is the soft upper bound on T_R (do-mpc: 140 °C).
 
     N = 20, Δt = 0.005 h, Radau collocation of degree 2 with one element per step;
     scaling T_R, T_K by 100, F by 100 and Q_dot by 2000; cost (C_b − 0.6)² at every
@@ -220,6 +229,7 @@ def cstr_controller(
         state_scale=[1.0, 1.0, 100.0, 100.0],
         input_scale=[100.0, 2000.0],
         solver=ProcessSolverSettings() if solver is None else solver,
+        robust_horizon=robust_horizon,
     )
     tracking = [0.0, 1.0, 0.0, 0.0]
     constraints = ProcessConstraints(
@@ -227,7 +237,7 @@ def cstr_controller(
         inputs=Bounds(lower=[5.0, -8500.0], upper=[100.0, 0.0]),
         path=(
             PathConstraint(
-                model.symbols["x"][2], upper=140.0, soft=True, penalty=100.0, name="T_R"
+                model.symbols["x"][2], upper=soft_bound, soft=True, penalty=100.0, name="T_R"
             ),
         ),
     )
@@ -240,6 +250,7 @@ def cstr_controller(
         ),
         references=References(outputs=[0.0, 0.6, 0.0, 0.0], states=[0.0, 0.6, 0.0, 0.0]),
         constraints=constraints,
+        scenarios=scenarios,
     )
 
 

@@ -8,7 +8,11 @@ re-solves it with IPOPT for the new numbers — the state x(t), the input applie
 last, the parameters and the references — warm-started from the previous
 solution. This is the receding-horizon scheme of Bombois (2013) §7.4 for state-space
 process models, in do-mpc's shape (model, controller, simulator, data, graphics
-apart).
+apart). Given a :class:`~mpc.multistage.ScenarioSet` it is the robust
+multi-stage MPC: one prediction per parameter scenario, the weighted cost, every
+branch's constraints, the first ``settings.robust_horizon`` inputs shared; the
+scenario values are NLP parameters, so new ones (a re-identification, the
+estimator's p̂) are solved for without rebuilding.
 """
 
 from __future__ import annotations
@@ -20,8 +24,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 
+from .multistage import ScenarioSet, as_scenario_set
 from .process_model import ProcessModel
 from .process_nlp import CostTerms, ProcessProblem
 from .process_settings import (
@@ -82,6 +88,9 @@ class ProcessMPC:
     stage_cost, terminal_cost : casadi expression, optional
         Extra scalar costs ℓ(x, z, u, p) at k = 0..N−1 and m(x, z, u, p) at x_N (do-mpc's
         ``lterm`` and ``mterm``), in the model's symbols.
+    scenarios : ScenarioSet, ParameterScenarios or array_like (S, n_p), optional
+        The parameter scenarios of a multi-stage MPC (weights w_s; an array has equal
+        weights); default the nominal MPC with one parameter vector.
 
     Raises
     ------
@@ -100,10 +109,14 @@ class ProcessMPC:
         constraints: ProcessConstraints | None = None,
         stage_cost: Any = None,
         terminal_cost: Any = None,
+        scenarios: Any = None,
     ) -> None:
         if not isinstance(model, ProcessModel):
             raise InputTypeError(f"model must be a ProcessModel, got {type(model).__name__}")
         self.model = model
+        self.scenarios: ScenarioSet | None = (
+            None if scenarios is None else as_scenario_set(scenarios, model.n_parameters)
+        )
         self.settings = _typed(settings, ProcessMPCSettings, "settings")
         self.transcription = _typed(transcription, Transcription, "transcription", Collocation)
         self.weights = _typed(weights, ProcessWeights, "weights")
@@ -129,6 +142,8 @@ class ProcessMPC:
             self.constraints,
             path=self._general(self.constraints.path, "constraints.path"),
             terminal=self._general(self.constraints.terminal, "constraints.terminal"),
+            n_scenarios=self.n_scenarios,
+            robust_horizon=self.settings.robust_horizon,
         )
         self.reset()
 
@@ -197,6 +212,59 @@ class ProcessMPC:
         return self.model.n_states
 
     @property
+    def n_scenarios(self) -> int:
+        """S, the scenario branches (1 for the nominal MPC)."""
+        return 1 if self.scenarios is None else len(self.scenarios)
+
+    def set_scenarios(self, scenarios: Any) -> None:
+        """New scenario values and weights for the following solves (same S, no rebuild)."""
+        if self.scenarios is None:
+            raise InputError(
+                "set_scenarios needs a multi-stage MPC: build the controller with scenarios="
+            )
+        self.scenarios = self._same_shape(scenarios, "scenarios")
+
+    def _same_shape(self, scenarios: Any, name: str) -> ScenarioSet:
+        fitted = as_scenario_set(scenarios, self.model.n_parameters, name)
+        if len(fitted) != self.n_scenarios:
+            raise DimensionError(
+                f"{name} has shape {fitted.points.shape} but the controller was built for "
+                f"shape {self.scenarios.points.shape} ({self.n_scenarios} scenarios)"
+            )
+        return fitted
+
+    def parameter_values(self, p: Any = None, scenarios: Any = None) -> dict[str, np.ndarray]:
+        """The NLP's parameter entries ``p`` (and ``weights``) of one solve.
+
+        Nominal MPC: ``p`` or the model's nominal values. Multi-stage: ``scenarios`` (or
+        those stored); an (S, n_p) ``p`` replaces their values, a vector ``p`` (the
+        estimate p̂) moves the set so that its weighted centre Σ w_s p_s is ``p``.
+        """
+        if self.scenarios is None:
+            if scenarios is not None:
+                raise InputError(
+                    "scenarios were given but the controller is the nominal MPC: build it "
+                    "with scenarios="
+                )
+            return {"p": self.model.parameters_or_nominal(p)}
+        current = self.scenarios if scenarios is None else self._same_shape(scenarios, "scenarios")
+        if p is not None:
+            array = as_float_array(p, "p", ndim=None)
+            if array.ndim == 1:
+                current = current.moved_to(self.model.check(array, "p", "p"))
+            elif array.shape == current.points.shape:
+                current = ScenarioSet(array, current.weights)
+            else:
+                raise DimensionError(
+                    f"p has shape {array.shape} but expected ({self.model.n_parameters},) "
+                    f"(the estimate) or {current.points.shape} (the scenario values)"
+                )
+        values = {"p": current.points.ravel()}
+        if self.n_scenarios > 1:
+            values["weights"] = current.weights
+        return values
+
+    @property
     def u_previous(self) -> np.ndarray:
         """The input applied last, u(t−1) (the first rate term and rate bound use it)."""
         return self._u_previous.copy()
@@ -217,6 +285,7 @@ class ProcessMPC:
         x0: Any,
         *,
         p: Any = None,
+        scenarios: Any = None,
         references: References | None = None,
         u_previous: Any = None,
     ) -> ProcessStep:
@@ -227,7 +296,10 @@ class ProcessMPC:
         x0 : array_like, shape (n,)
             The current state x(t).
         p : array_like, optional
-            Model parameters (default: the model's nominal values).
+            Model parameters (default: the model's nominal values); for a multi-stage MPC
+            see :meth:`parameter_values`.
+        scenarios : ScenarioSet, optional
+            Multi-stage MPC: scenario values and weights of this solve (same S).
         references : References, optional
             Set points for this solve (default: those given at construction).
         u_previous : array_like, optional
@@ -240,13 +312,13 @@ class ProcessMPC:
             silently: :func:`mpc.run_process_loop` records or raises it.
         """
         x0 = self.model.check(x0, "x", "x0")
-        p = self.model.parameters_or_nominal(p)
+        parameters = self.parameter_values(p, scenarios)
         if u_previous is not None:
             self._u_previous = self.model.check(u_previous, "u", "u_previous")
         values = dict(self.references)
         if references is not None:
             values = self._fit_references(_typed(references, References, "references"))
-        values.update(x0=x0, u_prev=self._u_previous, p=p)
+        values.update(x0=x0, u_prev=self._u_previous, **parameters)
         problem, solver_settings = self.problem, self.settings.solver
         if self._w is not None and solver_settings.warm_start:
             guess = problem.shifted(self._w) if solver_settings.shift else self._w
@@ -294,12 +366,18 @@ class ProcessMPC:
             objective=float(result["f"]),
             penalty=penalty,
             max_violation=violation,
+            scenario_states=(
+                None
+                if self.n_scenarios == 1
+                else np.stack([problem.plan(w, s)[0] for s in range(self.n_scenarios)])
+            ),
         )
 
     def __repr__(self) -> str:
         return (
             f"ProcessMPC({self.model!r}, N={self.settings.horizon}, "
-            f"{self.transcription.describe()})"
+            f"{self.transcription.describe()}"
+            + (f", {self.n_scenarios} scenarios)" if self.scenarios is not None else ")")
         )
 
 

@@ -370,6 +370,10 @@ class ProcessMPCSettings:
     solver : ProcessSolverSettings
     on_failure : FailurePolicy
         What :func:`mpc.run_process_loop` does with a failed solve.
+    robust_horizon : int
+        R, 1 ≤ R ≤ N, of a multi-stage MPC (one with scenarios): the inputs u_0..u_{R−1}
+        are shared by every scenario branch (non-anticipativity); R = 1 is do-mpc's
+        ``n_robust = 1``. Unused by the nominal MPC.
     """
 
     horizon: int = 20
@@ -380,12 +384,14 @@ class ProcessMPCSettings:
     bound_collocation_points: bool = True
     solver: ProcessSolverSettings = field(default_factory=ProcessSolverSettings)
     on_failure: FailurePolicy = FailurePolicy.RECORD
+    robust_horizon: int = 1
 
     def __post_init__(self) -> None:
         check_fields(
             self,
             {
                 "horizon": count(1),
+                "robust_horizon": count(1),
                 "t_step": number(lower=0.0, lower_open=True),
                 "state_scale": _optional_array,
                 "input_scale": _optional_array,
@@ -397,6 +403,10 @@ class ProcessMPCSettings:
             value = getattr(self, name)
             if value is not None and np.any(value <= 0):
                 raise InputError(f"{name} must be positive, got {value}")
+        if self.robust_horizon > self.horizon:
+            raise InputError(
+                f"robust_horizon must lie in 1..horizon = {self.horizon}, got {self.robust_horizon}"
+            )
         if not isinstance(self.solver, ProcessSolverSettings):
             raise InputTypeError(
                 f"solver must be a ProcessSolverSettings, got {type(self.solver).__name__}"
@@ -431,6 +441,9 @@ class ProcessStep:
         The soft-constraint part of the objective, Σ ρ₁ ε + ρ₂ ε².
     max_violation : float
         The largest slack ε over the horizon (0 when every soft bound holds).
+    scenario_states : numpy.ndarray or None, shape (S, N + 1, n)
+        A multi-stage MPC's predicted states in every scenario branch (``states`` is the
+        first branch's); None for the nominal MPC.
     """
 
     u: np.ndarray
@@ -444,3 +457,4 @@ class ProcessStep:
     objective: float
     penalty: float
     max_violation: float
+    scenario_states: np.ndarray | None = None

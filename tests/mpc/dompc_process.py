@@ -75,11 +75,12 @@ def cstr_model() -> Any:
     return model
 
 
-def cstr_mpc(model: Any, nlpsol_opts: dict[str, Any] | None = None) -> Any:
-    """do-mpc's CSTR ``template_mpc`` with the nominal scenario only (α = β = 1)."""
+def cstr_mpc(model: Any, nlpsol_opts: dict[str, Any] | None = None, *, robust: bool = False) -> Any:
+    """do-mpc's CSTR ``template_mpc``: the nominal scenario only (α = β = 1), or with
+    ``robust`` their robust template (α ∈ {1, 1.05, 0.95}, β ∈ {1, 1.1, 0.9}, n_robust = 1)."""
     controller = _do_mpc().controller.MPC(model)
     s = controller.settings
-    s.n_horizon, s.n_robust, s.open_loop, s.t_step = 20, 0, 0, 0.005
+    s.n_horizon, s.n_robust, s.open_loop, s.t_step = 20, int(robust), 0, 0.005
     s.state_discretization, s.collocation_type = "collocation", "radau"
     s.collocation_deg, s.collocation_ni, s.store_full_solution = 2, 1, True
     s.nlpsol_opts = _quiet(nlpsol_opts)
@@ -101,7 +102,12 @@ def cstr_mpc(model: Any, nlpsol_opts: dict[str, Any] | None = None) -> Any:
     controller.set_nl_cons(
         "T_R", model.x["T_R"], ub=140, soft_constraint=True, penalty_term_cons=1e2
     )
-    controller.set_uncertainty_values(alpha=np.array([1.0]), beta=np.array([1.0]))
+    if robust:
+        controller.set_uncertainty_values(
+            alpha=np.array([1.0, 1.05, 0.95]), beta=np.array([1.0, 1.1, 0.9])
+        )
+    else:
+        controller.set_uncertainty_values(alpha=np.array([1.0]), beta=np.array([1.0]))
     _setup(controller)
     return controller
 
