@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from casadi_oed.checks import as_count, as_float_array
+from casadi_oed.checks import as_count, as_flag, as_float_array
 from casadi_oed.criteria import Criterion
 from casadi_oed.errors import DimensionError, InputTypeError
 
@@ -185,18 +185,28 @@ class LoopEstimator:
     the controller's u(t−1) from the first step on; this adapter passes only the
     measured outputs on, ``None`` as the input of the first call (the prior is the
     estimate before y(0)), and keeps p̂ (and the estimator's covariance) after
-    each step in :attr:`parameters` (:attr:`covariances`): the process loop's hook
-    carries x̂ only, the controller keeps predicting with its own p.
+    each step in :attr:`parameters` (:attr:`covariances`). By default the hook
+    returns x̂ only and the controller keeps predicting with its own p; with
+    ``feed_parameters`` it returns (x̂, p̂) and the controller predicts with p̂.
 
     Parameters
     ----------
     estimator : StateEstimator
     outputs : sequence of int, optional
         Indices of the plant's outputs the estimator measures (default: all).
+    feed_parameters : bool
+        Return (x̂, p̂) so that :func:`mpc.run_process_loop` hands p̂ to the controller.
     """
 
-    def __init__(self, estimator: StateEstimator, *, outputs: Sequence[int] | None = None) -> None:
+    def __init__(
+        self,
+        estimator: StateEstimator,
+        *,
+        outputs: Sequence[int] | None = None,
+        feed_parameters: bool = False,
+    ) -> None:
         _check_estimator(estimator)
+        self.feed_parameters = as_flag(feed_parameters, "feed_parameters")
         if outputs is not None:
             if isinstance(outputs, str) or not all(
                 isinstance(i, int | np.integer) and not isinstance(i, bool) and i >= 0
@@ -208,8 +218,8 @@ class LoopEstimator:
         self.parameters: list[np.ndarray] = []
         self.covariances: list[np.ndarray] = []
 
-    def __call__(self, y: Any, u_previous: Any) -> np.ndarray:
-        """x̂(t|t) from the plant's y(t) and the controller's u(t−1)."""
+    def __call__(self, y: Any, u_previous: Any) -> Any:
+        """x̂(t|t) (or (x̂, p̂) with ``feed_parameters``) from y(t) and u(t−1)."""
         y = np.asarray(y, dtype=float).ravel()
         if self.outputs is not None:
             if max(self.outputs) >= y.size:
@@ -221,7 +231,7 @@ class LoopEstimator:
         self.parameters.append(np.asarray(parameters, dtype=float))
         if hasattr(self.estimator, "covariance"):
             self.covariances.append(np.array(self.estimator.covariance, dtype=float))
-        return state
+        return (state, self.parameters[-1].copy()) if self.feed_parameters else state
 
 
 def predict_open_loop(model: EstimationModel, x0: Any, parameters: Any, inputs: Any) -> np.ndarray:

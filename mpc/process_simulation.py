@@ -184,10 +184,13 @@ def run_process_loop(
     x0 : array_like
         Initial state of the plant.
     estimator : callable, optional
-        ``estimator(y, u_previous) -> x̂`` the state given to the controller; default: full
-        state feedback (the plant's true state, as do-mpc's ``StateFeedback``).
+        ``estimator(y, u_previous) -> x̂`` the state given to the controller, or
+        ``-> (x̂, p̂)`` with the parameter estimate the controller then predicts with (a
+        multi-stage MPC moves its scenario set to centre p̂); default: full state
+        feedback (the plant's true state, as do-mpc's ``StateFeedback``).
     p : array_like, optional
-        The parameters the controller predicts with (default: the model's nominal).
+        The parameters the controller predicts with when the estimator gives none
+        (default: the model's nominal; a multi-stage MPC: its scenarios).
 
     Returns
     -------
@@ -246,6 +249,12 @@ def _one_step(
 ) -> dict[str, Any]:
     x_true = plant.x.copy()
     x_hat = x_true if estimator is None else estimator(y, controller.u_previous)
+    if isinstance(x_hat, tuple):
+        if len(x_hat) != 2:
+            raise InputTypeError(
+                f"estimator must return x̂ or a pair (x̂, p̂), got a tuple of {len(x_hat)}"
+            )
+        x_hat, p = x_hat
     result = controller.step(x_hat, p=p)
     return {
         "time": plant.time,
