@@ -34,7 +34,9 @@ has the same four parts:
 * controller — :class:`ProcessMPC` (:mod:`mpc.process_controller`) with its settings
   (:mod:`mpc.process_settings`), the transcriptions :class:`Collocation` and
   :class:`MultipleShooting` (:mod:`mpc.transcription`) and the NLP built once
-  (:mod:`mpc.process_nlp`);
+  (:mod:`mpc.process_nlp`); with a :class:`ScenarioSet` (:mod:`mpc.multistage`) it
+  is the robust multi-stage MPC, and :func:`compare_over_plants`
+  (:mod:`mpc.multistage_study`) judges a bound over plants drawn from U;
 * simulator — :class:`ProcessSimulator` and :func:`run_process_loop`
   (:mod:`mpc.process_simulation`);
 * data — :class:`ProcessLog` (:mod:`mpc.process_log`); graphics —
@@ -84,6 +86,8 @@ from .process_settings import (
     ProcessWeights,
     References,
 )
+from .multistage import ScenarioSet
+from .multistage_study import BoundStudy, compare_over_plants, plot_bound_traces
 from .process_simulation import ProcessLoopError, ProcessSimulator, run_process_loop
 from .sampled_model import Discretisation, EstimationModel, estimation_model
 from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
@@ -116,6 +120,7 @@ from .transcription import (
 __all__ = [
     "MPC",
     "ApplicationCost",
+    "BoundStudy",
     "Bounds",
     "ClosedLoopError",
     "ClosedLoopLog",
@@ -169,6 +174,7 @@ __all__ = [
     "Reidentification",
     "Reidentifier",
     "ScenarioMethod",
+    "ScenarioSet",
     "ShootingSettings",
     "Simulator",
     "SlackFit",
@@ -177,11 +183,13 @@ __all__ = [
     "StateEstimator",
     "Stealth",
     "Transcription",
+    "compare_over_plants",
     "estimation_model",
     "excitation_in_slack",
     "fit_excitation_to_slack",
     "input_bounds_of",
     "leakage",
+    "plot_bound_traces",
     "plot_closed_loop",
     "plot_estimation",
     "plot_information",
