@@ -70,6 +70,8 @@ from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
 from .mhe import MHESettings, MovingHorizonEstimator
+from .multistage import ScenarioSet
+from .multistage_study import BoundStudy, compare_over_plants, plot_bound_traces
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
 from .process_controller import ProcessMPC
 from .process_graphics import plot_process_loop
@@ -86,8 +88,6 @@ from .process_settings import (
     ProcessWeights,
     References,
 )
-from .multistage import ScenarioSet
-from .multistage_study import BoundStudy, compare_over_plants, plot_bound_traces
 from .process_simulation import ProcessLoopError, ProcessSimulator, run_process_loop
 from .sampled_model import Discretisation, EstimationModel, estimation_model
 from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
