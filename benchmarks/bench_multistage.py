@@ -99,14 +99,14 @@ def dompc_study(steps: int) -> None:
     x0 = CSTR.x0.reshape(-1, 1)
     theirs.x0, their_plant.x0 = x0, x0
     theirs.set_initial_guess()
-    cpu, state, gap = [], x0, 0.0
+    cpu, state, gap = [], x0, np.zeros(2)
     for _ in range(steps):
         result = ours.step(plant.x)
         cpu.append(result.cpu_time)
         plant.step(result.u)
         u0 = theirs.make_step(state)
         state = their_plant.make_step(u0)
-        gap = max(gap, float(np.max(np.abs(result.u - np.ravel(u0)) / [100.0, 2000.0])))
+        gap = np.maximum(gap, np.abs(result.u - np.ravel(u0)))
     ours_cpu, their_cpu = np.array(cpu), np.array(times["cpu"])
     print(
         f"robust CSTR (9 scenarios), {steps} steps: CPU per step ours median "
@@ -115,7 +115,11 @@ def dompc_study(steps: int) -> None:
         f"{np.percentile(their_cpu, 95) * 1e3:.0f} ms; ratio ours / do-mpc median "
         f"{np.median(ours_cpu) / np.median(their_cpu):.2f}, p95 "
         f"{np.percentile(ours_cpu, 95) / np.percentile(their_cpu, 95):.2f}; "
-        f"NLP variables {ours.problem.n_w} vs {theirs.n_opt_x}; max |Δu|/σ_u {gap:.1e}"
+        f"NLP variables {ours.problem.n_w} vs {theirs.n_opt_x}"
+    )
+    print(
+        f"  max |Δu| at IPOPT's default tolerance: F {gap[0]:.1e} 1/h, Q_dot {gap[1]:.1e} kW "
+        "(the cost is nearly flat in Q_dot; at tolerance 1e-12 the test finds 1e-5 of σ_u)"
     )
 
 

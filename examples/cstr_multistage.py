@@ -133,7 +133,7 @@ def main():
         upper=BOUND,
     )
     failures = report(studies)
-    figure = mpc.plot_bound_traces(studies, t_step=CSTR.t_step, name="T_R [°C]")
+    figure = mpc.plot_bound_traces(studies, t_step=CSTR.t_step, name="T_R [°C]", unit=" °C")
     figure.suptitle(f"do-mpc's CSTR, {count} plants drawn from the identified 95 % ellipsoid")
     figure.tight_layout()
     print("figure:", save_figure(figure, output / "cstr_multistage.png"))

@@ -156,8 +156,12 @@ def compare_over_plants(
     }
 
 
-def plot_bound_traces(studies: Mapping[str, BoundStudy], *, t_step: float, name: str = "T_R"):
+def plot_bound_traces(
+    studies: Mapping[str, BoundStudy], *, t_step: float, name: str = "T_R", unit: str = ""
+):
     """One panel per controller: every plant's trace, violators in red, the bound dashed.
+
+    ``name`` labels the axis, ``unit`` (e.g. ``" °C"``) follows the excess in the titles.
 
     Returns
     -------
@@ -178,7 +182,7 @@ def plot_bound_traces(studies: Mapping[str, BoundStudy], *, t_step: float, name:
         axis.axhline(study.upper, color="k", ls="--", lw=1.2, label=f"bound {study.upper:g}")
         axis.set_title(
             f"{label}: {study.violations}/{len(study.excess)} plants violate, "
-            f"max excess {study.excess.max():.3g}",
+            f"max excess {study.excess.max():.3g}{unit}",
             fontsize=9,
         )
         axis.set_xlabel("time [h]")
