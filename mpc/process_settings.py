@@ -373,7 +373,10 @@ class ProcessMPCSettings:
     robust_horizon : int
         R, 1 ≤ R ≤ N, of a multi-stage MPC (one with scenarios): the inputs u_0..u_{R−1}
         are shared by every scenario branch (non-anticipativity); R = 1 is do-mpc's
-        ``n_robust = 1``. Unused by the nominal MPC.
+        ``n_robust = 1``. Each branch keeps its parameters over the whole horizon, so
+        R > 1 means the scenario is revealed only after R steps (more cautious), not
+        do-mpc's tree of ``n_robust = R`` whose parameters may switch at every
+        branching (S^R branches). Unused by the nominal MPC.
     """
 
     horizon: int = 20
