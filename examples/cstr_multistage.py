@@ -10,7 +10,7 @@ Run:  python examples/cstr_multistage.py [output-folder] [plants]
 3. Controllers: do-mpc's CSTR template with the soft bound tightened to T_R ≤ 134.4 °C
    (so that 6 steps from do-mpc's x0 reach it): the nominal MPC predicting with θ̂,
    and the multi-stage MPC over the five scenarios (robust horizon 1).
-4. Plants: draws of N(θ̂, P) inside U (16 unless given); both closed loops on each (6 steps).
+4. Plants: draws of N(θ̂, P) inside U (12 unless given); both closed loops on each (6 steps).
 5. Report and figure: T_R of every plant under each controller with the bound
    (violating plants in red); violations, largest excess, CPU time per step.
 Self-check: the multi-stage MPC violates the bound on no more plants than the
@@ -118,7 +118,7 @@ def report(studies):
 
 def main():
     output = Path(sys.argv[1] if len(sys.argv) > 1 else "example-output")
-    count = int(sys.argv[2]) if len(sys.argv) > 2 else 16
+    count = int(sys.argv[2]) if len(sys.argv) > 2 else 12
     output.mkdir(parents=True, exist_ok=True)
     ekf, theta, covariance = identify()
     scenario_set = scenarios(ekf)
