@@ -119,7 +119,8 @@ def dompc_study(steps: int) -> None:
     )
     print(
         f"  max |Δu| at IPOPT's default tolerance: F {gap[0]:.1e} 1/h, Q_dot {gap[1]:.1e} kW "
-        "(the cost is nearly flat in Q_dot; at tolerance 1e-12 the test finds them within 1e-5 of σ_u)"
+        "(the cost is nearly flat in Q_dot; at tolerance 1e-12 the test finds them "
+        "within 1e-5 of σ_u)"
     )
 
 
