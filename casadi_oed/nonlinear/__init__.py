@@ -44,12 +44,15 @@ from .predictors import LinearModel, NonlinearModel, PolynomialModel, Prediction
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
 from .requirements import PathConstraints, ProfileCost, RequiredInformation, excitation_cost
 from .scaling import scaled_to_requirement
+from .space import DesignPoint, DesignSpace, SampleSelection, with_initial_state
 
 __all__ = [
     "Batch",
     "BatchExperiment",
     "BatchMultilevelDesign",
+    "DesignPoint",
     "DesignSettings",
+    "DesignSpace",
     "EstimationSettings",
     "Estimator",
     "ExperimentDesign",
@@ -70,6 +73,7 @@ __all__ = [
     "PredictionModel",
     "ProfileCost",
     "RequiredInformation",
+    "SampleSelection",
     "Trajectory",
     "as_model",
     "batch_multilevel_design",
@@ -86,4 +90,5 @@ __all__ = [
     "scaled_to_requirement",
     "simulate_batch",
     "subsequence_information",
+    "with_initial_state",
 ]
