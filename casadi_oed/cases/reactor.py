@@ -19,7 +19,9 @@ asserted informations differ from the exact integration's.)
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +34,7 @@ from ..nonlinear import (
     PiecewiseConstant,
 )
 
-__all__ = ["GAS_CONSTANT", "ReactorCase", "reactor_kinetics"]
+__all__ = ["GAS_CONSTANT", "ReactorCase", "reactor_kinetics", "reference_information"]
 
 #: R in J/(mol K), as in Pyomo.DoE's example (E in kJ/mol, hence the factor 1000).
 GAS_CONSTANT = 8.314
@@ -100,3 +102,78 @@ def reactor_kinetics(
     template = BatchExperiment(profile, edges, noise_variance=1e-4)
     space = DesignSpace(initial_states={"CA": (1.0, 5.0)})
     return ReactorCase(model, template, space, nominal)
+
+
+def reference_information(
+    temperatures: Any,
+    initial_concentration: float,
+    *,
+    edges: Any = None,
+    times: Any = None,
+    noise_variance: float = 1e-4,
+    tolerance: float = 1e-12,
+) -> np.ndarray:
+    """The reactor's information in (log A1, log A2, log E1, log E2), independently of CasADi.
+
+    scipy's Radau integrates the states and their sensitivity equations
+    (written out by hand) hold by hold with relative tolerance ``tolerance``.
+
+    Parameters
+    ----------
+    temperatures : array_like
+        T on each hold (K).
+    initial_concentration : float
+        CA(0) (M); CB(0) = CC(0) = 0.
+    edges : array_like, optional
+        Hold edges (default: nine points 0 … 1).
+    times : array_like, optional
+        Sampling times (default: the edges).
+    noise_variance : float
+        σ² of every measured concentration.
+    tolerance : float
+        Radau's rtol (atol is 1e-3 of it).
+    """
+    from scipy.integrate import solve_ivp
+
+    edges = np.linspace(0.0, 1.0, 9) if edges is None else np.asarray(edges, dtype=float)
+    times = edges if times is None else np.asarray(times, dtype=float)
+    temperatures = np.asarray(temperatures, dtype=float).ravel()
+    values = np.array([84.79, 371.72, 7.78, 15.05])
+
+    def rates(temperature: float) -> tuple[np.ndarray, np.ndarray]:
+        # k_i and ∂k_i/∂(log A_i, log E_i): k_i and −1000 E_i/(R T) · k_i.
+        factor = -1000.0 * values[2:] / (GAS_CONSTANT * temperature)
+        k = values[:2] * np.exp(factor)
+        return k, factor * k
+
+    def rhs(_: float, state: np.ndarray, temperature: float) -> np.ndarray:
+        x, sens = state[:3], state[3:].reshape(3, 4)
+        (k1, k2), (d1, d2) = rates(temperature)
+        jacobian = np.array([[-k1, 0.0, 0.0], [k1, -k2, 0.0], [0.0, k2, 0.0]])
+        direct = np.zeros((3, 4))
+        direct[:, 0] = np.array([-1.0, 1.0, 0.0]) * k1 * x[0]
+        direct[:, 2] = np.array([-1.0, 1.0, 0.0]) * d1 * x[0]
+        direct[:, 1] = np.array([0.0, -1.0, 1.0]) * k2 * x[1]
+        direct[:, 3] = np.array([0.0, -1.0, 1.0]) * d2 * x[1]
+        return np.concatenate([jacobian @ x, (jacobian @ sens + direct).ravel()])
+
+    state = np.concatenate([[initial_concentration, 0.0, 0.0], np.zeros(12)])
+    information = np.zeros((4, 4))
+    for index, (start, stop) in enumerate(itertools.pairwise(edges)):
+        inside = times[(times > start) & (times <= stop)]
+        solution = solve_ivp(
+            rhs,
+            (start, stop),
+            state,
+            method="Radau",
+            t_eval=np.union1d(inside, [stop]),
+            rtol=tolerance,
+            atol=1e-3 * tolerance,
+            args=(temperatures[index],),
+        )
+        for column, t in enumerate(solution.t):
+            if t in inside:
+                sens = solution.y[3:, column].reshape(3, 4)
+                information += sens.T @ sens / noise_variance
+        state = solution.y[:, -1]
+    return information

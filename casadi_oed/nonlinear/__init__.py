@@ -21,7 +21,9 @@ from .design import (
     design_experiment,
     least_costly_experiment,
 )
+from .doe import DesignResult, DoESettings, ExperimentCost, SolverRecord
 from .estimation import Batch, EstimationSettings, Estimator, estimate, simulate_batch
+from .factorial import FactorialMap, factorial_figure, factorial_map
 from .fisher import (
     BatchExperiment,
     IdentifiabilityReport,
@@ -39,29 +41,68 @@ from .multilevel import (
     multilevel_design,
     subsequence_information,
 )
+from .multistart import (
+    MultiStartResult,
+    MultiStartSettings,
+    latin_hypercube_starts,
+    multistart_design,
+)
 from .ode import ODEModel, ODEOptions
+from .optimal import optimal_design
+from .optimality import (
+    AOptimal,
+    DesignCriterion,
+    DOptimal,
+    EOptimal,
+    LeastCost,
+    ModifiedE,
+    PseudoA,
+    as_criterion,
+)
 from .predictors import LinearModel, NonlinearModel, PolynomialModel, PredictionModel, as_model
 from .profiles import InputProfile, PiecewiseConstant, PiecewiseLinear, merged_grid
 from .requirements import PathConstraints, ProfileCost, RequiredInformation, excitation_cost
+from .robust import criterion_at, ellipsoid_samples, robust_design, sigma_points
 from .scaling import scaled_to_requirement
+from .sequential import (
+    CoverageStudy,
+    SequentialResult,
+    SequentialRound,
+    SequentialSettings,
+    sequential_coverage,
+    sequential_design,
+)
 from .space import DesignPoint, DesignSpace, SampleSelection, with_initial_state
 
 __all__ = [
+    "AOptimal",
     "Batch",
     "BatchExperiment",
     "BatchMultilevelDesign",
+    "CoverageStudy",
+    "DOptimal",
+    "DesignCriterion",
     "DesignPoint",
+    "DesignResult",
     "DesignSettings",
     "DesignSpace",
+    "DoESettings",
+    "EOptimal",
     "EstimationSettings",
     "Estimator",
+    "ExperimentCost",
     "ExperimentDesign",
+    "FactorialMap",
     "IdentifiabilityReport",
     "InformationResult",
     "InputProfile",
     "IntegrationError",
     "IntegratorSettings",
+    "LeastCost",
     "LinearModel",
+    "ModifiedE",
+    "MultiStartResult",
+    "MultiStartSettings",
     "MultilevelDesign",
     "NonlinearModel",
     "ODEModel",
@@ -72,22 +113,39 @@ __all__ = [
     "PolynomialModel",
     "PredictionModel",
     "ProfileCost",
+    "PseudoA",
     "RequiredInformation",
     "SampleSelection",
+    "SequentialResult",
+    "SequentialRound",
+    "SequentialSettings",
+    "SolverRecord",
     "Trajectory",
+    "as_criterion",
     "as_model",
     "batch_multilevel_design",
     "check_identifiable",
+    "criterion_at",
     "describe_combination",
     "design_experiment",
+    "ellipsoid_samples",
     "estimate",
     "excitation_cost",
+    "factorial_figure",
+    "factorial_map",
     "fisher_information",
     "identifiability",
+    "latin_hypercube_starts",
     "least_costly_experiment",
     "merged_grid",
     "multilevel_design",
+    "multistart_design",
+    "optimal_design",
+    "robust_design",
     "scaled_to_requirement",
+    "sequential_coverage",
+    "sequential_design",
+    "sigma_points",
     "simulate_batch",
     "subsequence_information",
     "with_initial_state",

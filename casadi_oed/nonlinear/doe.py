@@ -64,6 +64,9 @@ class DoESettings:
         IPOPT's iteration limit.
     tolerance : float
         IPOPT's tolerance.
+    acceptable_change : float
+        IPOPT stops at an "acceptable" point when the objective changes by less
+        than this (relative) for five iterations.
     singular_tolerance : float
         Relative eigenvalue of the Jacobi-scaled information below which a
         start (or a design) counts as singular.
@@ -74,6 +77,7 @@ class DoESettings:
     max_iterations: int = 500
     tolerance: float = 1e-8
     singular_tolerance: float = 1e-10
+    acceptable_change: float = 1e-9
     check_settings: IntegratorSettings = field(
         default_factory=lambda: IntegratorSettings(abstol=1e-12, reltol=1e-12)
     )
@@ -87,6 +91,7 @@ class DoESettings:
                 "max_iterations": count(1),
                 "tolerance": open_unit,
                 "singular_tolerance": open_unit,
+                "acceptable_change": open_unit,
             },
         )
 
@@ -321,10 +326,25 @@ class DesignNLP:
             )
 
     # -- the NLP ---------------------------------------------------------------------------------
+    def unit_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """z = offset + span · ξ with ξ ∈ [0, 1] where the bounds are finite.
+
+        IPOPT's limited-memory Hessian starts from the identity: on variables of
+        one range (temperatures in hundreds of kelvin next to concentrations of
+        a few mol/L) it converges in a fraction of the iterations.
+        """
+        lower, upper = np.tile(self.layout.lower, self.n), np.tile(self.layout.upper, self.n)
+        finite = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
+        offset = np.where(finite, lower, 0.0)
+        span = np.where(finite, upper - lower, 1.0)
+        return offset, span
+
     def build(self, reference: np.ndarray) -> None:
         """Build the NLP with the criterion scaled at ``reference``'s information."""
         size = self.layout.size
-        z = ca.MX.sym("z", size * self.n)
+        offset, span = self.unit_map()
+        unit = ca.MX.sym("unit", size * self.n)
+        z = ca.DM(offset) + ca.DM(span) * unit
         blocks = [z[j * size : (j + 1) * size] for j in range(self.n)]
         if len(self.thetas) > 1 and not self.criterion.smooth:
             raise InputError(
@@ -350,12 +370,18 @@ class DesignNLP:
             objective = objective + formulation.objective / len(self.thetas)
             slacks.append(formulation.variables)
             constraints.extend(formulation.constraints)
+        sampling = self.layout.space.sampling
+        if sampling is not None:
+            for block in blocks:
+                _, _, _, weights = self.layout.split(block)
+                budget = np.array([float(sampling.budget)])
+                constraints.append(("sample budget", ca.sum1(weights), -np.inf * budget, budget))
         for j in range(self.n - 1):
             step = blocks[j][self.order] - blocks[j + 1][self.order]
             constraints.append(("experiment order", step, np.array([-np.inf]), np.zeros(1)))
         self.constraints = constraints
         nlp = {
-            "x": ca.vertcat(z, *slacks),
+            "x": ca.vertcat(unit, *slacks),
             "f": objective,
             "g": ca.vertcat(*[c[1] for c in constraints]) if constraints else ca.MX(0, 1),
         }
@@ -370,6 +396,11 @@ class DesignNLP:
                 "ipopt.hessian_approximation": "limited-memory",
                 "ipopt.max_iter": self.settings.max_iterations,
                 "ipopt.tol": self.settings.tolerance,
+                # The criteria are flat along the bounds (L-BFGS creeps there): stop when
+                # the objective no longer moves in its 9th digit for five iterations.
+                "ipopt.acceptable_tol": 1e3 * self.settings.tolerance,
+                "ipopt.acceptable_iter": 5,
+                "ipopt.acceptable_obj_change_tol": self.settings.acceptable_change,
                 "calc_lam_p": False,
                 "show_eval_warnings": False,
             },
@@ -383,17 +414,20 @@ class DesignNLP:
             f.initial(self.information(start, theta))
             for f, theta in zip(self.formulations, self.thetas, strict=True)
         ]
+        offset, span = self.unit_map()
         lower = np.concatenate(
-            [np.tile(self.layout.lower, self.n)] + [f.lower for f in self.formulations]
+            [(np.tile(self.layout.lower, self.n) - offset) / span]
+            + [f.lower for f in self.formulations]
         )
         upper = np.concatenate(
-            [np.tile(self.layout.upper, self.n)] + [f.upper for f in self.formulations]
+            [(np.tile(self.layout.upper, self.n) - offset) / span]
+            + [f.upper for f in self.formulations]
         )
         groups = self.constraints
         clock = time.process_time()
         try:
             result = self.solver(
-                x0=np.concatenate([start, *slack_start]),
+                x0=np.concatenate([(start - offset) / span, *slack_start]),
                 lbx=lower,
                 ubx=upper,
                 lbg=np.concatenate([g[2] for g in groups]) if groups else np.zeros(0),
@@ -414,7 +448,7 @@ class DesignNLP:
             seconds,
             bool(stats["success"]),
         )
-        solution = np.asarray(result["x"]).ravel()[: start.size]
+        solution = offset + span * np.asarray(result["x"]).ravel()[: start.size]
         if not record.success:
             self._failure(np.asarray(result["g"]).ravel(), record)
         return np.clip(
