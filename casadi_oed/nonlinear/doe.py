@@ -32,7 +32,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..checks import as_float_array, check_fields, count, known_fields, number
+from ..checks import as_float_array, check_fields, count, flag, known_fields, number
 from ..errors import InfeasibleDesignError, InputError, SolverError
 from .arguments import as_instance
 from .design_information import information_function
@@ -67,6 +67,9 @@ class DoESettings:
     acceptable_change : float
         IPOPT stops at an "acceptable" point when the objective changes by less
         than this (relative) for five iterations.
+    scale_variables : bool
+        Let IPOPT work on ξ ∈ [0, 1] with z = lower + ξ (upper − lower) where
+        the bounds are finite (see :meth:`DesignNLP.unit_map`).
     singular_tolerance : float
         Relative eigenvalue of the Jacobi-scaled information below which a
         start (or a design) counts as singular.
@@ -78,6 +81,7 @@ class DoESettings:
     tolerance: float = 1e-8
     singular_tolerance: float = 1e-10
     acceptable_change: float = 1e-9
+    scale_variables: bool = False
     check_settings: IntegratorSettings = field(
         default_factory=lambda: IntegratorSettings(abstol=1e-12, reltol=1e-12)
     )
@@ -92,6 +96,7 @@ class DoESettings:
                 "tolerance": open_unit,
                 "singular_tolerance": open_unit,
                 "acceptable_change": open_unit,
+                "scale_variables": flag(),
             },
         )
 
@@ -307,15 +312,21 @@ class DesignNLP:
 
     def check_entering(self, vector: np.ndarray) -> None:
         """Raise InputError naming design variables no information depends on."""
-        z = ca.MX.sym("z", self.layout.size)
-        information = self.function(z, self.thetas[0])
-        jacobian = ca.Function("entering", [z], [ca.jacobian(ca.vec(information), z)])
+        key = ("entering", id(self.function))
+        cache = self.model._function_cache
+        if key not in cache:
+            cache[key] = self.function.factory("entering", ["z", "theta"], ["jac:M:z"])
+        theta = self.thetas[0]
+
+        def jacobian(point: np.ndarray) -> np.ndarray:
+            return np.asarray(cache[key](point, theta))
+
         rng = np.random.default_rng(0)
         lower, upper = self.layout.lower, self.layout.upper
         inside = lower + rng.uniform(0.2, 0.8, lower.size) * (upper - lower)
         norms = 0.0
         for point in (self.blocks(vector)[0], inside):
-            norms = norms + np.linalg.norm(np.asarray(jacobian(point)), axis=0)
+            norms = norms + np.linalg.norm(jacobian(point), axis=0)
         dead = [self.layout.names[i] for i in np.flatnonzero(norms <= 1e-14 * norms.max())]
         if dead:
             raise InputError(
@@ -335,6 +346,7 @@ class DesignNLP:
         """
         lower, upper = np.tile(self.layout.lower, self.n), np.tile(self.layout.upper, self.n)
         finite = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
+        finite &= self.settings.scale_variables
         offset = np.where(finite, lower, 0.0)
         span = np.where(finite, upper - lower, 1.0)
         return offset, span

@@ -14,6 +14,7 @@ singular is a failed start, never a design.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,7 +25,7 @@ from ..checks import as_float_array, check_fields, count, flag, known_fields
 from ..errors import InputError, SolverError
 from ..montecarlo import run_monte_carlo
 from .arguments import as_optional
-from .doe import DesignNLP, DesignResult, SolverRecord
+from .doe import DesignNLP, DesignResult, DoESettings, SolverRecord
 from .fisher import BatchExperiment
 from .ode import ODEModel
 from .optimal import checked_result, design_problem, start_vector
@@ -52,6 +53,10 @@ class MultiStartSettings:
         Re-seeds of a singular start before it counts as failed.
     progress : bool
         Show the Monte Carlo engine's progress bar.
+    scale_variables : bool
+        Replaces :attr:`DoESettings.scale_variables` in every start: from starts
+        spread over the whole space, IPOPT on the unit cube fails to converge
+        less often.
     """
 
     n_starts: int = 20
@@ -59,6 +64,7 @@ class MultiStartSettings:
     n_jobs: int = 1
     max_reseeds: int = 10
     progress: bool = False
+    scale_variables: bool = True
 
     def __post_init__(self) -> None:
         check_fields(
@@ -69,6 +75,7 @@ class MultiStartSettings:
                 "n_jobs": count(1),
                 "max_reseeds": count(0),
                 "progress": flag(),
+                "scale_variables": flag(),
             },
         )
 
@@ -254,6 +261,11 @@ def multistart_design(
         raise InputError(
             f"multistart_design got unknown keywords {unknown}; allowed: {sorted(allowed)}"
         )
+    settings = as_optional(options.get("settings"), "settings", DoESettings, DoESettings)
+    options = {
+        **options,
+        "settings": dataclasses.replace(settings, scale_variables=multistart.scale_variables),
+    }
     nlp = design_problem(model, template, space, criterion, options)
     hypercube = latin_hypercube_starts(
         nlp.layout, multistart.n_starts, n_experiments=nlp.n, seed=multistart.seed

@@ -26,6 +26,7 @@ from .doe import (
     _theta_samples,
 )
 from .fisher import BatchExperiment, weighted_sensitivities
+from .integration import IntegratorSettings
 from .ode import ODEModel
 from .optimality import DesignCriterion, LeastCost, as_criterion
 from .space import DesignLayout, DesignPoint, DesignSpace
@@ -45,6 +46,15 @@ def checked_information(
     return root.T @ root
 
 
+def checking_model(model: ODEModel, settings: IntegratorSettings) -> ODEModel:
+    """``model`` with the check's integrator, built once per model and settings."""
+    key = ("checking model", settings)
+    cache = model._function_cache
+    if key not in cache:
+        cache[key] = model.with_settings(settings)
+    return cache[key]
+
+
 def rounded(point: DesignPoint, budget: int) -> DesignPoint:
     """The integer selection of the ``budget`` largest weights (ties to the earlier time)."""
     order = np.argsort(-point.weights, kind="stable")[:budget]
@@ -60,7 +70,7 @@ def checked_result(
     layout, model, settings = nlp.layout, nlp.model, nlp.settings
     sampling = layout.space.sampling
     rounding = sampling is not None and sampling.rounding
-    checker = model.with_settings(settings.check_settings)
+    checker = checking_model(model, settings.check_settings)
     points, models, experiments = [], [], []
     total, relaxed = nlp.prior.copy(), nlp.prior.copy()
     for block in nlp.blocks(vector):

@@ -14,6 +14,7 @@ should be the level, within its binomial standard error √(level(1 − level)/n
 from __future__ import annotations
 
 import functools
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -197,8 +198,14 @@ class CoverageStudy:
         return float(np.sqrt(self.level * (1 - self.level) / self.covered.shape[0]))
 
 
+@functools.lru_cache(maxsize=4)
+def _model_from(description: str) -> ODEModel:
+    """One model per process and description: its compiled integrators serve every run."""
+    return ODEModel.from_dict(json.loads(description))
+
+
 def _coverage_trial(spec: dict[str, Any], rng: np.random.Generator, index: int) -> dict[str, Any]:
-    model = ODEModel.from_dict(spec["model"])
+    model = _model_from(spec["model"])
     result = sequential_design(
         model,
         spec["template"],
@@ -228,7 +235,7 @@ def sequential_coverage(
     settings = as_optional(settings, "settings", SequentialSettings, SequentialSettings)
     n_runs = as_count(n_runs, "n_runs", 1)
     spec = {
-        "model": model.to_dict(),
+        "model": json.dumps(as_instance(model, "model", ODEModel).to_dict()),
         "template": as_instance(template, "template", BatchExperiment),
         "space": space,
         "criterion": criterion,
