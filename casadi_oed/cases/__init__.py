@@ -2,7 +2,9 @@
 
 - :mod:`~casadi_oed.cases.landau` — case C1, the Landau flexible transmission,
   its :class:`~casadi_oed.Plant`, noise level and identification controller;
-- :mod:`~casadi_oed.cases.reference` — cases C2–C5 as data.
+- :mod:`~casadi_oed.cases.reference` — cases C2–C5 as data;
+- :mod:`~casadi_oed.cases.reactor` — the reactor kinetics example of Pyomo.DoE,
+  with an independent scipy integration of its information.
 
 Data for tests, examples, benchmarks and the demo: no library module imports
 this package (an import-linter contract in ``pyproject.toml``).
@@ -21,6 +23,7 @@ from .landau import (
     landau_plant,
     tune_landau_controller,
 )
+from .reactor import ReactorCase, reactor_kinetics, reference_information
 from .reference import (
     ApplicationConstraintCase,
     LeastCostlyCase,
@@ -42,6 +45,7 @@ __all__ = [
     "LandauCase",
     "LeastCostlyCase",
     "MPCInformationCase",
+    "ReactorCase",
     "WorstCaseCase",
     "case_c2",
     "case_c3",
@@ -51,5 +55,7 @@ __all__ = [
     "landau_controller",
     "landau_controller_margins",
     "landau_plant",
+    "reactor_kinetics",
+    "reference_information",
     "tune_landau_controller",
 ]

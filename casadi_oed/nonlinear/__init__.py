@@ -9,7 +9,14 @@ continuous-time ODE models dx/dt = f(x, u, p) with input profiles
 their Fisher information and identifiability (:mod:`~casadi_oed.nonlinear.fisher`),
 IPOPT estimation (:mod:`~casadi_oed.nonlinear.estimation`) and experiment design,
 criterion-optimal and least costly (:mod:`~casadi_oed.nonlinear.design`) or
-multilevel (:mod:`~casadi_oed.nonlinear.multilevel`). Every
+multilevel (:mod:`~casadi_oed.nonlinear.multilevel`). Designs over a wider
+:class:`~casadi_oed.nonlinear.space.DesignSpace` (initial states, duration,
+sampling times) with the criteria of :mod:`~casadi_oed.nonlinear.optimality`
+are :func:`~casadi_oed.nonlinear.optimal.optimal_design` (several experiments at
+once), :func:`~casadi_oed.nonlinear.multistart.multistart_design`,
+:func:`~casadi_oed.nonlinear.robust.robust_design`,
+:func:`~casadi_oed.nonlinear.sequential.sequential_design` and
+:func:`~casadi_oed.nonlinear.factorial.factorial_map`. Every
 model derives from :class:`casadi_oed.models.ParametricModel`, so estimates and
 ellipsoids of these models are the same :class:`~casadi_oed.Estimate` /
 :class:`~casadi_oed.Ellipsoid` as for the linear core.
