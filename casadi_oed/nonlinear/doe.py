@@ -183,8 +183,11 @@ class DesignResult:
     models : tuple of ODEModel
         The model with each experiment's designed initial state.
     experiments : tuple of BatchExperiment
-        The experiments to run (only the selected sampling times when the
-        selection is rounded, else every candidate).
+        The experiments to run: the designed profile, stretched to the designed
+        duration; with a designed sampling, the candidates of weight > ½ (the
+        rounded selection is exactly the experiment whose information is
+        reported; relaxed weights are an approximate design, whose information
+        is the weighted one).
     criterion : str
     value : float
         The criterion at the checked information (the cost, least costly).
