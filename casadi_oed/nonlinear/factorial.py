@@ -144,20 +144,17 @@ def factorial_figure(
         "ME": "cond M",
         "pseudo-A": "tr M",
     }.get(result.criterion, result.criterion)
-    mesh = axis.pcolormesh(result.x, result.y, result.values, shading="nearest", cmap="viridis")
+    # A singular node (log det = −inf) is left blank and marked rather than coloured.
+    shown_values = np.ma.masked_invalid(np.where(np.isfinite(result.values), result.values, np.nan))
+    mesh = axis.pcolormesh(result.x, result.y, shown_values, shading="nearest", cmap="viridis")
     figure.colorbar(mesh, ax=axis, label=shown)
     if result.values.size <= 100:
         for i, y in enumerate(result.y):
             for j, x in enumerate(result.x):
-                axis.text(
-                    x,
-                    y,
-                    f"{result.values[i, j]:.3g}",
-                    ha="center",
-                    va="center",
-                    fontsize=7,
-                    color="white",
-                )
+                value = result.values[i, j]
+                text = f"{value:.3g}" if np.isfinite(value) else "singular"
+                colour = "white" if np.isfinite(value) else "black"
+                axis.text(x, y, text, ha="center", va="center", fontsize=7, color=colour)
     best = result.best()
     axis.plot(best[0], best[1], marker="*", color="red", markersize=14, label="best node")
     axis.legend(loc="upper right", fontsize=8)

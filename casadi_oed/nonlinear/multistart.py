@@ -15,6 +15,7 @@ singular is a failed start, never a design.
 from __future__ import annotations
 
 import dataclasses
+import uuid
 from dataclasses import dataclass
 from typing import Any
 
@@ -53,6 +54,11 @@ class MultiStartSettings:
         Re-seeds of a singular start before it counts as failed.
     progress : bool
         Show the Monte Carlo engine's progress bar.
+    screen : int
+        If larger than ``n_starts``: evaluate the criterion at this many Latin
+        hypercube points (one integration each, no optimisation) and start from
+        the ``n_starts`` best of them; singular points rank last. 0: the
+        ``n_starts`` points of the hypercube themselves.
     scale_variables : bool
         Replaces :attr:`DoESettings.scale_variables` in every start: from starts
         spread over the whole space, IPOPT on the unit cube fails to converge
@@ -65,6 +71,7 @@ class MultiStartSettings:
     max_reseeds: int = 10
     progress: bool = False
     scale_variables: bool = True
+    screen: int = 0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -76,6 +83,7 @@ class MultiStartSettings:
                 "max_reseeds": count(0),
                 "progress": flag(),
                 "scale_variables": flag(),
+                "screen": count(0),
             },
         )
 
@@ -152,6 +160,25 @@ def latin_hypercube_starts(
     return _scaled(layout, sampler.random(n_starts), n_experiments)
 
 
+def _screened(nlp: DesignNLP, multistart: MultiStartSettings) -> np.ndarray:
+    """The Latin hypercube starts, or the best ``n_starts`` of a screened larger one."""
+    size = max(multistart.screen, multistart.n_starts)
+    points = latin_hypercube_starts(nlp.layout, size, n_experiments=nlp.n, seed=multistart.seed)
+    if size == multistart.n_starts:
+        return points
+    losses = np.empty(size)
+    for index, point in enumerate(points):
+        vector = nlp.ordered(point)
+        information = nlp.information(vector, nlp.centre)
+        singular = nlp.singular_information(information) is not None
+        losses[index] = np.inf if singular else nlp.criterion.loss(information)
+    return points[np.argsort(losses, kind="stable")[: multistart.n_starts]]
+
+
+#: The design NLP of each multi-start, per worker process (a start re-uses it).
+_PROBLEMS: dict[str, DesignNLP] = {}
+
+
 class _Trial:
     """One start: re-seed while singular, then solve (picklable; rebuilds the NLP in a worker)."""
 
@@ -164,10 +191,13 @@ class _Trial:
     def problem(self) -> DesignNLP:
         if self.nlp is None:
             spec = self.spec
-            model = ODEModel.from_dict(spec["model"])
-            self.nlp = design_problem(
-                model, spec["template"], spec["space"], spec["criterion"], spec["options"]
-            )
+            if spec["token"] not in _PROBLEMS:
+                _PROBLEMS.clear()  # one multi-start at a time per process
+                model = ODEModel.from_dict(spec["model"])
+                _PROBLEMS[spec["token"]] = design_problem(
+                    model, spec["template"], spec["space"], spec["criterion"], spec["options"]
+                )
+            self.nlp = _PROBLEMS[spec["token"]]
         return self.nlp
 
     def __call__(self, rng: np.random.Generator, index: int) -> dict[str, Any]:
@@ -267,9 +297,7 @@ def multistart_design(
         "settings": dataclasses.replace(settings, scale_variables=multistart.scale_variables),
     }
     nlp = design_problem(model, template, space, criterion, options)
-    hypercube = latin_hypercube_starts(
-        nlp.layout, multistart.n_starts, n_experiments=nlp.n, seed=multistart.seed
-    )
+    hypercube = _screened(nlp, multistart)
     if starts is not None:
         given = as_float_array(starts, "starts", ndim=None)
         given = np.atleast_2d(given)
@@ -284,6 +312,7 @@ def multistart_design(
         "criterion": nlp.criterion,
         "options": options,
         "max_reseeds": multistart.max_reseeds,
+        "token": uuid.uuid4().hex,
     }
     runs = run_monte_carlo(
         _Trial(spec, starts, nlp if multistart.n_jobs == 1 else None),

@@ -32,6 +32,7 @@ from casadi_oed.nonlinear import (
     factorial_figure,
     factorial_map,
     fisher_information,
+    latin_hypercube_starts,
     multistart_design,
     optimal_design,
     robust_design,
@@ -163,9 +164,26 @@ def test_duration_and_rounded_sample_selection_within_their_bounds():
 def test_multistart_best_is_at_least_every_random_start_optimum_and_reports_reseeds():
     singular = np.zeros(4)  # u = 0: no information at all
     result = multistart_design(
-        MODEL, TEMPLATE, None, "D", multistart=MultiStartSettings(n_starts=3), starts=[singular]
+        MODEL,
+        TEMPLATE,
+        None,
+        "D",
+        multistart=MultiStartSettings(n_starts=3, screen=12),
+        starts=[singular],
     )
     assert result.reseeds[0] >= 1 and np.all(result.reseeds[1:] == 0)
+    # The screened starts are the 3 best of 12 hypercube points by the criterion.
+    screened = latin_hypercube_starts(DesignSpace().layout(MODEL, TEMPLATE), 12, seed=0)
+    scores = [
+        log10_det(
+            fisher_information(
+                MODEL, TEMPLATE.with_profile(TEMPLATE.profile.with_values(point))
+            ).information
+        )
+        for point in screened
+    ]
+    best_three = screened[np.argsort(scores)[::-1][:3]]
+    np.testing.assert_allclose(np.sort(result.starts[1:], axis=0), np.sort(best_three, axis=0))
     assert np.any(result.starts[0] != 0)  # the re-seeded start, not the singular one
     rng = np.random.default_rng(5)
     random_optima = [

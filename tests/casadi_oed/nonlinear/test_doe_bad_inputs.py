@@ -123,6 +123,12 @@ CASES = [
         ("scale_variables",),
     ),
     ("multistart starts 0", lambda w: MultiStartSettings(n_starts=0), InputError, ("n_starts",)),
+    (
+        "multistart screen negative",
+        lambda w: MultiStartSettings(screen=-1),
+        InputError,
+        ("screen",),
+    ),
     ("multistart jobs text", lambda w: MultiStartSettings(n_jobs="2"), InputTypeError, ("n_jobs",)),
     ("cost negative", lambda w: ExperimentCost(sample_cost=-1.0), InputError, ("sample_cost",)),
     (
