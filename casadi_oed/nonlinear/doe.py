@@ -32,7 +32,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..checks import as_float_array, check_fields, count, flag, known_fields, number
+from ..checks import as_float_array, check_fields, count, flag, known_fields, number, optional
 from ..errors import InfeasibleDesignError, InputError, SolverError
 from .arguments import as_instance
 from .design_information import information_function
@@ -67,9 +67,13 @@ class DoESettings:
     acceptable_change : float
         IPOPT stops at an "acceptable" point when the objective changes by less
         than this (relative) for five iterations.
-    scale_variables : bool
+    scale_variables : bool or None
         Let IPOPT work on ξ ∈ [0, 1] with z = lower + ξ (upper − lower) where
-        the bounds are finite (see :meth:`DesignNLP.unit_map`).
+        the bounds are finite (see :meth:`DesignNLP.unit_map`). None: only for
+        the criteria with slack variables (E, modified E, least costly), whose
+        order-one slacks next to design variables of order 100 (temperatures)
+        defeat the limited-memory Hessian's start; D, A and pseudo-A converge
+        in fewer iterations on the original variables.
     singular_tolerance : float
         Relative eigenvalue of the Jacobi-scaled information below which a
         start (or a design) counts as singular.
@@ -81,7 +85,7 @@ class DoESettings:
     tolerance: float = 1e-8
     singular_tolerance: float = 1e-10
     acceptable_change: float = 1e-9
-    scale_variables: bool = False
+    scale_variables: bool | None = None
     check_settings: IntegratorSettings = field(
         default_factory=lambda: IntegratorSettings(abstol=1e-12, reltol=1e-12)
     )
@@ -96,7 +100,7 @@ class DoESettings:
                 "tolerance": open_unit,
                 "singular_tolerance": open_unit,
                 "acceptable_change": open_unit,
-                "scale_variables": flag(),
+                "scale_variables": optional(flag()),
             },
         )
 
@@ -349,7 +353,8 @@ class DesignNLP:
         """
         lower, upper = np.tile(self.layout.lower, self.n), np.tile(self.layout.upper, self.n)
         finite = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
-        finite &= self.settings.scale_variables
+        scale = self.settings.scale_variables
+        finite &= (not self.criterion.smooth) if scale is None else scale
         offset = np.where(finite, lower, 0.0)
         span = np.where(finite, upper - lower, 1.0)
         return offset, span
