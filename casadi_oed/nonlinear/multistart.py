@@ -29,6 +29,7 @@ from .arguments import as_optional
 from .doe import DesignNLP, DesignResult, DoESettings, SolverRecord
 from .fisher import BatchExperiment
 from .ode import ODEModel
+from .optimality import LeastCost
 from .optimal import checked_result, design_problem, start_vector
 from .space import DesignLayout, DesignSpace
 
@@ -118,7 +119,7 @@ class MultiStartResult:
     def spread(self) -> tuple[float, float, float]:
         """(worst, median, best) criterion over the local optima found."""
         finite = self.values[np.isfinite(self.values)]
-        if self.best.criterion in ("D", "E", "pseudo-A"):
+        if self.best.criterion in ("D", "E", "pseudo-A"):  # maximised; the others minimised
             return float(finite.min()), float(np.median(finite)), float(finite.max())
         return float(finite.max()), float(np.median(finite)), float(finite.min())
 
@@ -217,11 +218,17 @@ class _Trial:
         information = nlp.information(solution, nlp.centre)
         if nlp.singular_information(information) is not None:
             return self._failed(vector, reseeds, singular=1.0)
+        value = nlp.criterion.value(information)
+        loss = nlp.criterion.loss(information)
+        if isinstance(nlp.criterion, LeastCost):  # ranked by the cost, not the margin
+            value = loss = float(
+                sum(nlp.cost.expression(nlp.layout, block) for block in nlp.blocks(solution))
+            )
         return {
             "success": 1.0,
             "singular": 0.0,
-            "loss": nlp.criterion.loss(information),
-            "value": nlp.criterion.value(information),
+            "loss": loss,
+            "value": value,
             "start": vector,
             "optimum": solution,
             "reseeds": float(reseeds),
