@@ -29,8 +29,8 @@ from .arguments import as_optional
 from .doe import DesignNLP, DesignResult, DoESettings, SolverRecord
 from .fisher import BatchExperiment
 from .ode import ODEModel
-from .optimality import LeastCost
 from .optimal import checked_result, design_problem, start_vector
+from .optimality import LeastCost
 from .space import DesignLayout, DesignSpace
 
 __all__ = ["MultiStartResult", "MultiStartSettings", "latin_hypercube_starts", "multistart_design"]
