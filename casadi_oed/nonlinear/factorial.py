@@ -71,6 +71,9 @@ def factorial_map(
 ) -> FactorialMap:
     """The criterion over the grid ``axes`` = {x name: values, y name: values}.
 
+    A node whose information is singular gets −inf (a maximised criterion) or
+    inf (a minimised one).
+
     Parameters
     ----------
     model, template, space
@@ -113,7 +116,10 @@ def factorial_map(
             vector = base.copy()
             vector[first], vector[second] = x, y
             informations[i, j] = nlp.information(vector, nlp.centre)
-            values[i, j] = nlp.criterion.value(informations[i, j])
+            # Round-off makes a singular information's criterion a finite number.
+            singular = nlp.singular_information(informations[i, j]) is not None
+            worst = -np.inf if nlp.criterion.maximise else np.inf
+            values[i, j] = worst if singular else nlp.criterion.value(informations[i, j])
     return FactorialMap(names, grids[0], grids[1], values, nlp.criterion.name, informations)
 
 
@@ -153,14 +159,14 @@ def factorial_figure(
             for j, x in enumerate(result.x):
                 value = result.values[i, j]
                 text = f"{value:.3g}" if np.isfinite(value) else "singular"
-                colour = "white" if np.isfinite(value) else "black"
+                # Dark text on the bright end of viridis, white on the dark end.
+                bright = np.isfinite(value) and mesh.norm(value) > 0.6
+                colour = "white" if np.isfinite(value) and not bright else "black"
                 axis.text(x, y, text, ha="center", va="center", fontsize=7, color=colour)
     best = result.best()
-    axis.plot(best[0], best[1], marker="*", color="red", markersize=14, label="best node")
-    axis.legend(loc="upper right", fontsize=8)
+    axis.plot(best[0], best[1], marker="*", color="red", markersize=14, markeredgecolor="white")
     axis.set_xlabel(labels[0] if labels else result.names[0])
     axis.set_ylabel(labels[1] if labels else result.names[1])
-    axis.set_title(
-        title or f"{result.criterion}-criterion over {result.names[0]} and {result.names[1]}"
-    )
+    heading = title or f"{result.criterion}-criterion over {result.names[0]} and {result.names[1]}"
+    axis.set_title(f"{heading}\nbest node (red star): {best[2]:.4g} at ({best[0]:g}, {best[1]:g})")
     return figure

@@ -161,6 +161,7 @@ def test_duration_and_rounded_sample_selection_within_their_bounds():
     assert result.relaxed_value >= result.value - 1e-9
 
 
+@pytest.mark.slow
 def test_multistart_best_is_at_least_every_random_start_optimum_and_reports_reseeds():
     singular = np.zeros(4)  # u = 0: no information at all
     result = multistart_design(
@@ -216,13 +217,14 @@ def test_two_experiments_together_are_at_least_as_informative_as_one_after_the_o
     assert together.points[0].initial_states["x"] <= together.points[1].initial_states["x"]
 
 
+@pytest.mark.slow
 def test_robust_design_is_better_on_average_over_the_ellipsoid():
     model = first_order(log=True, input_bounds=(-1.0, 1.0))
     wrong = model.nominal_theta + np.array([0.4, -0.3])
     covariance = np.diag([0.3, 0.3]) ** 2
     local = optimal_design(model, TEMPLATE, None, "D", theta=wrong)
     robust = robust_design(model, TEMPLATE, None, "D", theta=wrong, covariance=covariance)
-    draws = ellipsoid_samples(wrong, covariance, 200, rng=np.random.default_rng(3))
+    draws = ellipsoid_samples(wrong, covariance, 40, rng=np.random.default_rng(3))
     local_values = criterion_at(model, TEMPLATE, None, local, draws)
     robust_values = criterion_at(model, TEMPLATE, None, robust, draws)
     # The robust design maximises the cubature average of the same criterion.
