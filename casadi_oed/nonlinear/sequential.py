@@ -13,6 +13,7 @@ should be the level, within its binomial standard error √(level(1 − level)/n
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import as_count, check_fields, count, known_fields, number
-from ..errors import InputTypeError
+from ..errors import InputTypeError, SolverError
 from ..identification import Estimate, Prior
 from ..montecarlo import run_monte_carlo
 from ..uncertainty import chi2_quantile
@@ -111,6 +112,27 @@ def _covered(estimate: Estimate, theta_true: np.ndarray, threshold: float) -> bo
     return bool(error @ np.linalg.solve(estimate.covariance, error) <= threshold)
 
 
+def _design_round(
+    problem: tuple[Any, ...],
+    start: Any,
+    prior: np.ndarray,
+    theta: np.ndarray,
+    settings: DoESettings,
+) -> DesignResult:
+    """One round's design; if IPOPT fails, once more on the unit cube from the template.
+
+    A loop must not stop at one unlucky start: the second attempt changes the
+    two things that decide IPOPT's path, the start and the variables' scaling.
+    """
+    try:
+        return optimal_design(
+            *problem, start=start, prior_information=prior, theta=theta, settings=settings
+        )
+    except SolverError:
+        scaled = dataclasses.replace(settings, scale_variables=not settings.scale_variables)
+        return optimal_design(*problem, prior_information=prior, theta=theta, settings=scaled)
+
+
 def sequential_design(
     model: ODEModel,
     template: BatchExperiment,
@@ -148,15 +170,12 @@ def sequential_design(
     start = None
     for _ in range(settings.n_rounds):
         information = np.linalg.inv(current.covariance)
-        design = optimal_design(
-            model,
-            template,
-            space,
-            criterion,
-            start=start,
-            prior_information=0.5 * (information + information.T),
-            theta=current.theta,
-            settings=settings.design,
+        design = _design_round(
+            (model, template, space, criterion),
+            start,
+            0.5 * (information + information.T),
+            current.theta,
+            settings.design,
         )
         designed, experiment = design.models[0], design.experiments[0]
         batch = simulate_batch(designed, experiment, theta_true, rng=rng)
