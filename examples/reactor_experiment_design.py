@@ -169,7 +169,9 @@ values = {
 for label, value in values.items():
     print(f"  {label:>6}: worst {value.min():.4f}, median {np.median(value):.4f} (200 draws)")
 check(
-    "robust median ≥ local median",
+    # On this problem the expected-criterion design brings no gain over the local one
+    # (both medians agree to 1e-3 decades): the check is that it costs nothing either.
+    "robust median within 1e-3 of the local median (no gain on this problem)",
     np.median(values["robust"]) >= np.median(values["local"]) - 1e-3,
     f"{np.median(values['robust']):.4f} vs {np.median(values['local']):.4f}",
 )
