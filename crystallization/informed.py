@@ -47,7 +47,7 @@ from casadi_oed.nonlinear import (
     PiecewiseConstant,
     fisher_information,
 )
-from mpc import InformationSettings
+from mpc import InformationSettings, Sensitivities
 
 from .closed_loop import (
     METASTABLE_SUPERSATURATION,
@@ -78,9 +78,13 @@ GROWTH_PARAMETERS = ("log kg", "log g")
 #: Settings of the informed NMPC's information constraint. The receding horizon
 #: of 8 samples plans the excitation late and the realised information lags the
 #: plans, hence a reserve: R is to be met after 15 of the 30 samples (lead 0.5),
-#: aiming 25 % above it. Measured on the main study's learned kinetics: t = 1.65
-#: (RMS 1.23e-2) with lead 0.5, t = 2.14 (RMS 1.36e-2) with lead 0.3.
-INFORMED_SETTINGS = InformationSettings(dither=1.0, lead=0.5, backoff=0.25)
+#: aiming 25 % above it. The planned sensitivities are linearised once per step
+#: (:attr:`mpc.Sensitivities.LINEARISED`): about 15× less CPU per step than
+#: propagating them inside the NLP. Measured on the main study's learned
+#: kinetics: t = 2.47 (RMS 1.41e-2), exact sensitivities t = 2.34 (RMS 1.4e-2).
+INFORMED_SETTINGS = InformationSettings(
+    dither=1.0, lead=0.5, backoff=0.25, sensitivities=Sensitivities.LINEARISED
+)
 _N = round(C6_DURATION / SAMPLING_INTERVAL)
 
 

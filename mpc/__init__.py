@@ -93,6 +93,7 @@ from .settings import (
     MPCSolution,
     Pacing,
     PSDFormulation,
+    Sensitivities,
     SolverMethod,
     SolverSettings,
 )
@@ -169,6 +170,7 @@ __all__ = [
     "Reidentification",
     "Reidentifier",
     "ScenarioMethod",
+    "Sensitivities",
     "ShootingSettings",
     "Simulator",
     "SlackFit",

@@ -56,8 +56,9 @@ from casadi_oed.nonlinear import PredictionModel, as_model
 
 from .dimensions import shape_of
 from .information import InformationConstraint
+from .linearisation import PlannedSensitivities
 from .qp import QuadraticSolver, is_quadratic_program
-from .settings import MPCSettings, MPCSolution, SolverMethod
+from .settings import MPCSettings, MPCSolution, Sensitivities, SolverMethod
 from .validation import as_signal, check_predictor
 
 __all__ = ["MPC"]
@@ -72,6 +73,36 @@ _NOT_ATTEMPTED = (
     "Insufficient_Memory",
     "Internal_Error",
 )
+
+
+def _prediction(
+    model: PredictionModel, state: ca.SX, measured: ca.SX, plan: list[ca.SX], theta: ca.SX
+) -> list[ca.SX]:
+    """ŷ(t+1), ..., ŷ(t+N_p) along ``plan`` (future innovations zero)."""
+    outputs = []
+    z = ca.vec(model.update(state, measured, plan[0], theta))
+    for index in range(1, len(plan) + 1):
+        outputs.append(model.output(z, theta))
+        if index < len(plan):
+            z = ca.vec(model.update(z, outputs[-1], plan[index], theta))
+    return outputs
+
+
+def _sensitivity_prediction(
+    model: PredictionModel, start: tuple[ca.SX, ca.SX, ca.SX], plan: list[ca.SX], theta: ca.SX
+) -> tuple[list[ca.SX], list[ca.SX]]:
+    """ŷ(t+k) and ψ(t+k) along ``plan`` from (z(t), S(t), y(t)) = ``start``."""
+    state, sensitivity, measured = start
+    step = model.sensitivity_function
+    outputs, psi = [], []
+    z, sens = step(state, sensitivity, measured, plan[0], theta)[:2]
+    for index in range(1, len(plan) + 1):
+        _, _, y_hat, psi_k = step(z, sens, 0.0, 0.0, theta)
+        outputs.append(y_hat)
+        psi.append(psi_k)
+        if index < len(plan):
+            z, sens = step(z, sens, y_hat, plan[index], theta)[:2]
+    return outputs, psi
 
 
 class _Program:
@@ -91,24 +122,23 @@ class _Program:
         theta = ca.SX.sym("theta", k)
         parts = [state, measured, previous, reference, theta]
         plan = [inputs[min(i, moves - 1)] for i in range(horizon)]
-        outputs, psi = [], []
+        psi: list[ca.SX] = []
+        self.linearisation: PlannedSensitivities | None = None
         if information is None:
-            z = ca.vec(model.update(state, measured, plan[0], theta))
-            for index in range(1, horizon + 1):
-                outputs.append(model.output(z, theta))
-                if index < horizon:
-                    z = ca.vec(model.update(z, outputs[-1], plan[index], theta))
+            outputs = _prediction(model, state, measured, plan, theta)
         else:
             sensitivity = ca.SX.sym("S", nz * k)
             parts.append(sensitivity)
-            step = model.sensitivity_function
-            z, sens = step(state, sensitivity, measured, plan[0], theta)[:2]
-            for index in range(1, horizon + 1):
-                _, _, y_hat, psi_k = step(z, sens, 0.0, 0.0, theta)
-                outputs.append(y_hat)
-                psi.append(psi_k)
-                if index < horizon:
-                    z, sens = step(z, sens, y_hat, plan[index], theta)[:2]
+            outputs, psi = _sensitivity_prediction(
+                model, (state, sensitivity, measured), plan, theta
+            )
+            chosen = information.settings
+            if chosen.sensitivities is Sensitivities.LINEARISED:
+                self.linearisation = PlannedSensitivities(inputs, ca.vertcat(*parts), psi)
+                parts.append(self.linearisation.symbols)
+                # The NLP's prediction without the sensitivity recursion (as the plain one's).
+                outputs = _prediction(model, state, measured, plan, theta)
+                psi = self.linearisation.psi
         base = ca.vertcat(*parts)
         predicted = ca.vertcat(*outputs)
         s = settings
@@ -171,6 +201,11 @@ class _Program:
         self.n_x, self.moves = int(x.numel()), moves
         self.predict = ca.Function("predict", [inputs, base], [predicted])
 
+    def base_at(self, u0: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """The NLP's base parameters for start plan ``u0``: ``base``, and for linearised
+        sensitivities [ψ(u₀), ∂ψ/∂u (filled in by :meth:`solve`), u₀]."""
+        return base if self.linearisation is None else self.linearisation.at(u0, base)
+
     def solve(
         self, x0: np.ndarray, parameters: np.ndarray
     ) -> tuple[np.ndarray, str, bool, int, float]:
@@ -184,6 +219,8 @@ class _Program:
         SolverError
             IPOPT refused the problem or its options.
         """
+        if self.linearisation is not None:
+            parameters = self.linearisation.with_slope(parameters)
         try:
             result = self.solver(
                 x0=x0, p=parameters, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg
@@ -417,13 +454,13 @@ class MPC:
         attempts: list[tuple[_Program, np.ndarray, np.ndarray, str]] = []
         if info_values is not None:
             program = self._constrained
-            parameters = np.concatenate([base, info_values])
             starts = [warm, np.clip(warm + self._dither(), *self.settings.input_bounds)]
-            scored = sorted(starts, key=lambda u: self._start_slack(u, base, info_values))
-            for u0, label in zip(scored, ("", "retry from the other start"), strict=True):
-                attempts.append(
-                    (program, self._initial(program, u0, base, info_values), parameters, label)
-                )
+            # Each start with its own base parameters (linearised sensitivities: at that start).
+            starts = [(u0, program.base_at(u0, base)) for u0 in starts]
+            scored = sorted(starts, key=lambda pair: self._start_slack(*pair, info_values))
+            for (u0, full), label in zip(scored, ("", "retry from the other start"), strict=True):
+                x0 = self._initial(program, u0, full, info_values)
+                attempts.append((program, x0, np.concatenate([full, info_values]), label))
             attempts.append((self._plain, self._pad(self._plain, warm), plain_base, "plain MPC"))
         else:
             attempts.append((self._plain, self._pad(self._plain, warm), plain_base, ""))

@@ -26,6 +26,7 @@ __all__ = [
     "MPCSolution",
     "PSDFormulation",
     "Pacing",
+    "Sensitivities",
     "SolverMethod",
     "SolverSettings",
 ]
@@ -262,6 +263,21 @@ class Pacing(enum.Enum):
     EXTRAPOLATE = "extrapolate"
 
 
+class Sensitivities(enum.Enum):
+    """How the planned sensitivities ψ(t+k) enter the NLP of the information constraint."""
+
+    #: Propagated along the planned inputs inside the NLP: exact, but the NLP's
+    #: Hessian then holds second derivatives of the whole sensitivity recursion.
+    EXACT = "exact"
+    #: ψ(t+k) linearised in the planned inputs at the step's start plan (the
+    #: shifted previous plan, or it plus the dither) and kept fixed within the
+    #: step, ψ ≈ ψ(u₀) + ∂ψ/∂u (u − u₀): a Gauss–Newton-like model of the
+    #: information that is quadratic in u. The collected information is always
+    #: the exact one (:class:`mpc.InformationTracker`), so a plan's error is
+    #: corrected at the next step.
+    LINEARISED = "linearised"
+
+
 @known_fields
 @dataclass(frozen=True)
 class InformationSettings:
@@ -292,6 +308,9 @@ class InformationSettings:
         a receding horizon plans excitation late in its horizon and then
         postpones it, so the realised information lags the plans; the last
         lead·N samples are the reserve that absorbs this lag.
+    sensitivities : Sensitivities
+        EXACT (default) or LINEARISED planned sensitivities (see
+        :class:`Sensitivities`).
     """
 
     pacing: Pacing = Pacing.SCHEDULE
@@ -303,10 +322,16 @@ class InformationSettings:
     backoff: float = 0.01
     lead: float = 0.1
     multistart: bool = False
+    sensitivities: Sensitivities = Sensitivities.EXACT
 
     def __post_init__(self) -> None:
         if not isinstance(self.pacing, Pacing):
             raise InputTypeError(f"pacing must be a Pacing, got {self.pacing!r}")
+        if not isinstance(self.sensitivities, Sensitivities):
+            raise InputTypeError(
+                "sensitivities must be a Sensitivities (Sensitivities.EXACT or "
+                f"Sensitivities.LINEARISED), got {self.sensitivities!r}"
+            )
         if self.formulation is not None and not isinstance(self.formulation, PSDFormulation):
             raise InputTypeError(
                 f"formulation must be a PSDFormulation or None, got {self.formulation!r}"

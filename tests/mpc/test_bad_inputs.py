@@ -854,6 +854,12 @@ INFORMATION_CASES: list[Case] = [
         ("pacing",),
     ),
     (
+        "information settings sensitivities text",
+        lambda w: _information_settings(sensitivities="linearised"),
+        InputTypeError,
+        ("sensitivities", "Sensitivities.LINEARISED"),
+    ),
+    (
         "information settings dither negative",
         lambda w: _information_settings(dither=-1.0),
         InputError,
