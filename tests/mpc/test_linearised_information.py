@@ -22,6 +22,7 @@ def small_problem(window=60, **options):
     return mpc.MPC(mpc.PolynomialModel(STRUCTURE, THETA0), mpc_settings, constraint)
 
 
+@pytest.mark.slow
 def test_linearised_sensitivities_change_nothing_when_psi_is_affine_in_u():
     # The OE predictor's ψ is linear in the inputs: its linearisation is exact, so
     # both NLPs are the same problem and IPOPT takes the same path.
