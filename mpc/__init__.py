@@ -97,6 +97,7 @@ from .settings import (
     MPCSolution,
     Pacing,
     PSDFormulation,
+    Sensitivities,
     SolverMethod,
     SolverSettings,
 )
@@ -175,6 +176,7 @@ __all__ = [
     "Reidentifier",
     "ScenarioMethod",
     "ScenarioSet",
+    "Sensitivities",
     "ShootingSettings",
     "Simulator",
     "SlackFit",
