@@ -111,6 +111,10 @@ def test_tutorial_runs_and_its_results_hold(build, capsys):
     assert np.abs(ns["produced"].u).max() <= 1.5 + 1e-6
     out = capsys.readouterr().out
     assert "informative" in out and "minimum number of sinusoids: 0" in out
+    # 7: two-input OE — θ̂ within 4 standard errors of θ0, a band for each input.
+    error = np.abs(ns["fit"].theta - ns["theta_miso"]) / np.sqrt(np.diag(ns["fit"].covariance))
+    assert error.max() < 4.0
+    assert ns["bands"].magnitude_high.shape == (50, 1, 2)
 
 
 def test_tutorial_contains_the_readme_snippets():

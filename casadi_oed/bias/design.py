@@ -88,7 +88,10 @@ class BiasDesignSettings:
     max_rounds : int
         Solve–check rounds of the outer loop (the stopping rule of the module).
     max_iterations : int
-        IPOPT iterations per solve.
+        IPOPT iterations per solve. With the limited-memory Hessian at the
+        default tolerance a round of the undermodelled OE reference problem
+        takes from tens to about 1500 iterations (its first rounds start far
+        from the optimum), hence the generous limit.
     tolerance : float
         IPOPT tolerance.
     grid_points : int
@@ -99,7 +102,7 @@ class BiasDesignSettings:
     """
 
     max_rounds: int = 5
-    max_iterations: int = 500
+    max_iterations: int = 3000
     tolerance: float = 1e-9
     grid_points: int = 128
     spectrum_floor: float = 0.01

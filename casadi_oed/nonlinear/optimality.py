@@ -148,7 +148,7 @@ class DOptimal(DesignCriterion):
     def value(self, information: np.ndarray) -> float:
         """log10 det M (−inf if singular)."""
         sign, log = np.linalg.slogdet(0.5 * (information + information.T))
-        return float(log / np.log(10.0)) if sign > 0 else -np.inf
+        return float(log / np.log(10)) if sign > 0 else -np.inf
 
     def formulate(self, information: ca.MX, start: np.ndarray, cost: ca.MX | None) -> Formulation:
         """−log det D⁻¹MD⁻¹ (D from the start's diagonal)."""

@@ -338,7 +338,7 @@ CASES = [
         "dataset-json-short-r",
         lambda w: oed.Dataset.load(_edited(w, w.dataset_json, "l2.json", _shorten("noise"))),
         InputError,
-        ["l2.json", "noise has 199"],
+        ["l2.json", "noise has shape (199,)"],
     ),
     (
         "dataset-npz-short-u",
