@@ -81,3 +81,54 @@ def test_bias_aware_spectrum_moves_energy_to_the_upper_band_edge(designs):
     assert shares["full"] < 0.4
     peak = {key: omega[np.argmax(designs[key].spectrum(omega))] for key in ("aware", "full")}
     assert peak["aware"] > 0.9 > 0.7 > peak["full"]
+
+
+CONTROLLER_ID = ([0.1], [1.0])  # u = r − 0.1 y: the identification runs in closed loop
+
+
+@pytest.fixture(scope="module")
+def closed_loop_designs():
+    structure, plant = SCENARIO.structure, SCENARIO.plant
+    requirement, n = SCENARIO.requirement, SCENARIO.n_samples
+    pilot = bias.asymptotic_model(structure, plant, 1.0, controller_id=CONTROLLER_ID)
+    full = bias.variance_only_design(
+        structure,
+        pilot.theta,
+        plant,
+        requirement,
+        n,
+        spectrum=SPECTRUM,
+        controller_id=CONTROLLER_ID,
+    )
+    aware = bias.bias_aware_design(
+        structure, plant, requirement, n, spectrum=SPECTRUM, controller_id=CONTROLLER_ID
+    )
+    return {"aware": aware, "full": full}
+
+
+@pytest.mark.slow
+def test_bias_aware_design_validates_in_closed_loop_where_the_variance_only_design_fails(
+    closed_loop_designs,
+):
+    """The same comparison with the experiments run under C_id (R = 400, s.e. ≤ 0.025)."""
+    plant = SCENARIO.plant
+    polynomials = plant.structure.polynomials(plant.theta)
+    characteristic = polynomials["f"] + 0.1 * polynomials["b"]  # F + C_id B, both in z⁻¹
+    assert np.abs(np.roots(characteristic)).max() < 1.0  # C_id stabilises G0
+    alpha = SCENARIO.requirement.alpha
+    rates = {
+        key: bias.validation_rate(
+            SCENARIO.structure,
+            SCENARIO.plant,
+            design.spectrum,
+            SCENARIO.requirement,
+            SCENARIO.n_samples,
+            n_runs=400,
+            seed=11,
+            controller_id=CONTROLLER_ID,
+        )
+        for key, design in closed_loop_designs.items()
+    }
+    assert rates["aware"].rate + 3 * rates["aware"].standard_error >= alpha
+    assert rates["full"].rate + 3 * rates["full"].standard_error < alpha
+    assert closed_loop_designs["aware"].cost > closed_loop_designs["full"].cost
