@@ -7,7 +7,8 @@ u = r − C_id y; two-sided spectra; P_θ⁻¹ is the information of all N sampl
 (C_id), ``controller`` the one being validated or designed.
 
 The names below are the public API; the subpackages ``robustness``, ``design``,
-``nonlinear`` and ``bias`` (models too simple for the plant) hold more, and the
+``nonlinear``, ``bias`` (models too simple for the plant) and ``channel``
+(equalisation of a telecommunication channel, training sequences) hold more, and the
 base classes users extend are exported here:
 :class:`ParametricModel` (models), :class:`Measure` (performance measures),
 :class:`Spectrum` (excitation spectra), :class:`DesignConstraint` (design
@@ -97,10 +98,17 @@ from .plotting import (
 from .prediction import Comparison, compare, fit_percent, predict
 from .residuals import ResidualAnalysis, residual_tests
 from .robustness import (
+    DeconvolutionSetting,
+    Equaliser,
+    FIRWorstCaseH2,
+    H2WorstCase,
     RobustStability,
     TaylorWorstCase,
     ValidationReport,
     WorstCasePerformance,
+    fir_h2_worst_case,
+    h2_performance,
+    h2_worst_case,
     is_robustly_stable,
     taylor_worst_case,
     validate_controller,
@@ -130,19 +138,23 @@ __all__ = [
     "ComplementarySensitivity",
     "ControlSensitivity",
     "Dataset",
+    "DeconvolutionSetting",
     "Design",
     "DesignConstraint",
     "DesignedSpectrum",
     "DimensionError",
     "DurationStudy",
     "Ellipsoid",
+    "Equaliser",
     "Estimate",
     "ExcitationCost",
     "Experiment",
+    "FIRWorstCaseH2",
     "FourBlock",
     "FrequencyEllipses",
     "FrequencyResponseEstimate",
     "FrequencyUncertainty",
+    "H2WorstCase",
     "IdentificationSettings",
     "InfeasibleDesignError",
     "InformativityResult",
@@ -193,7 +205,10 @@ __all__ = [
     "duration_to_match",
     "empirical_transfer_function",
     "estimate_delay",
+    "fir_h2_worst_case",
     "fit_percent",
+    "h2_performance",
+    "h2_worst_case",
     "identify",
     "identify_multivariable",
     "information_matrix",

@@ -5,6 +5,9 @@
   the cvxpy LMI of :mod:`~casadi_oed.robustness.lmi` as the reference) and
   :func:`validate_controller`;
 - :mod:`~casadi_oed.robustness.stability` — robust stability over U;
+- :mod:`~casadi_oed.robustness.h2` — the worst-case H2 performance (6.14) of a
+  deconvolution filter over D: the frequency-wise S-procedure bound (J.13) and,
+  for an FIR channel, the exact worst case;
 - :mod:`~casadi_oed.robustness.taylor` — the Taylor (first-order) measure (6.18);
 - :mod:`~casadi_oed.robustness.trust_region` — the ball-constrained quadratic and
   ratio maximisations they share.
@@ -12,6 +15,16 @@
 All of them work in the whitened coordinates of :meth:`Ellipsoid.whitening`.
 """
 
+from .h2 import (
+    DeconvolutionSetting,
+    Equaliser,
+    FIRWorstCaseH2,
+    H2WorstCase,
+    error_spectrum_ratio,
+    fir_h2_worst_case,
+    h2_performance,
+    h2_worst_case,
+)
 from .stability import (
     RobustStability,
     ellipsoid_form,
@@ -30,12 +43,20 @@ from .worst_case import (
 )
 
 __all__ = [
+    "DeconvolutionSetting",
+    "Equaliser",
+    "FIRWorstCaseH2",
+    "H2WorstCase",
     "RobustStability",
     "TaylorWorstCase",
     "ValidationReport",
     "WorstCaseFunction",
     "WorstCasePerformance",
     "ellipsoid_form",
+    "error_spectrum_ratio",
+    "fir_h2_worst_case",
+    "h2_performance",
+    "h2_worst_case",
     "is_robustly_stable",
     "measure_ratio",
     "parametric_closed_loop_poles",
