@@ -52,7 +52,13 @@ from ..measures import QuadraticRatio
 from ..polynomials import polynomial_on_circle, tf_to_polynomials
 from ..structures import PolynomialStructure
 from ..uncertainty import UncertaintyRegion
-from .stability import check_region, check_structure, min_norm_root, two_equations
+from .stability import (
+    check_region,
+    check_structure,
+    is_robustly_stable,
+    min_norm_root,
+    two_equations,
+)
 from .trust_region import maximize_quadratic_on_ball
 from .worst_case import _denominator_floor, _exact_worst_case, _lmi_worst_case
 
@@ -169,13 +175,17 @@ class H2WorstCase:
     theta : numpy.ndarray, shape (n, k)
         The maximising θ ∈ U at each ω.
     bound : float
-        sqrt((1/2π)∫ζ_opt): J_WC(D, K) ≤ ``bound``.
+        sqrt((1/2π)∫ζ_opt): J_WC(D, K) ≤ ``bound``; ``inf`` when some θ ∈ U makes
+        the channel unstable (``channel_robustly_stable`` is False).
     nominal : float
         J(G(θ̂), K).
     nominal_spectrum : numpy.ndarray, shape (n,)
         Φ_ε(ω, θ̂).
     method : str
         ``"exact"`` or ``"lmi"``.
+    channel_robustly_stable : bool
+        Every G(θ), θ ∈ U, is stable (:func:`~casadi_oed.is_robustly_stable` of the
+        loop with C = 0; always True for an FIR channel).
     """
 
     omega: np.ndarray
@@ -185,6 +195,7 @@ class H2WorstCase:
     nominal: float
     nominal_spectrum: np.ndarray
     method: str
+    channel_robustly_stable: bool = True
 
     @property
     def variance_bound(self) -> float:
@@ -357,7 +368,7 @@ def h2_worst_case(
     SolverError
         If a worst-case solver fails (with its status).
     """
-    if method not in _METHODS:
+    if not isinstance(method, str) or method not in _METHODS:
         raise InputError(f"method must be one of {_METHODS}, got {method!r}")
     U, structure = check_region(region)
     ratio = error_spectrum_ratio(structure, equaliser, setting)
@@ -385,14 +396,17 @@ def h2_worst_case(
             zeta[bounded], x[bounded], _ = _lmi_worst_case(part)
     top, bottom = ratio.squared_parts(U.center)
     nominal_spectrum = top / bottom
+    # An unstable G(θ) has no H2 norm, although Φ_ε stays finite on the grid.
+    stable = not (structure.na or structure.nf) or is_robustly_stable(region, 0.0).stable
     return H2WorstCase(
         omega=ratio.omega,
         frequency_bound=zeta,
         theta=whitening.theta(x),
-        bound=float(np.sqrt(np.mean(zeta))),
+        bound=float(np.sqrt(np.mean(zeta))) if stable else float("inf"),
         nominal=float(np.sqrt(np.mean(nominal_spectrum))),
         nominal_spectrum=nominal_spectrum,
         method=method,
+        channel_robustly_stable=bool(stable),
     )
 
 
