@@ -34,7 +34,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..checks import as_count, as_float_array
-from ..errors import DimensionError, SolverError
+from ..errors import SolverError
 from ..robustness.h2 import DeconvolutionSetting, Equaliser, error_spectrum_ratio, h2_worst_case
 from ..robustness.stability import check_region, check_structure
 from ..structures import PolynomialStructure
@@ -261,9 +261,15 @@ def robust_equaliser(
 def equaliser_error(
     structure: PolynomialStructure, theta: Any, taps: Any, setting: DeconvolutionSetting
 ) -> float:
-    """J(θ, κ)² from the normal equations (the error variance of taps κ on channel θ)."""
+    """J(θ, κ)² = σ_u² − 2bᵀκ + κᵀAκ: the error variance of the taps κ on the channel θ.
+
+    Parameters
+    ----------
+    structure : PolynomialStructure
+    theta : array_like, shape (k,)
+    taps : array_like, shape (n_taps,)
+    setting : DeconvolutionSetting
+    """
     taps = as_float_array(taps, "taps")
     a, b = wiener_normal_equations(structure, theta, setting, taps.size)
-    if taps.shape != b.shape:
-        raise DimensionError(f"taps must have shape {b.shape}, got {taps.shape}")
     return float(setting.signal_variance - 2 * b @ taps + taps @ a @ taps)

@@ -42,13 +42,7 @@ from ..identification import identify
 from ..robustness.h2 import DeconvolutionSetting
 from ..spectra import MASpectrum
 from ..structures import PolynomialStructure
-from .equalisers import (
-    _basis,
-    _checked,
-    equaliser_error,
-    nominal_equaliser,
-    wiener_normal_equations,
-)
+from .equalisers import _basis, _checked, nominal_equaliser, wiener_normal_equations
 
 __all__ = [
     "TrainingDesign",
@@ -143,10 +137,11 @@ def equalisation_degradation(
     setting : DeconvolutionSetting
     n_taps : int
     """
-    designed = nominal_equaliser(structure, theta_hat, setting, n_taps)
-    ideal = nominal_equaliser(structure, theta_true, setting, n_taps)
-    actual = equaliser_error(structure, theta_true, designed.taps, setting)
-    return actual - equaliser_error(structure, theta_true, ideal.taps, setting)
+    a, b = wiener_normal_equations(structure, theta_true, setting, n_taps)
+    designed = nominal_equaliser(structure, theta_hat, setting, n_taps).taps
+    # κ₀ = A⁻¹b minimises the quadratic J(θ₀, ·)²: the cross term vanishes.
+    offset = designed - np.linalg.solve(a, b)
+    return float(offset @ a @ offset)
 
 
 @dataclass(frozen=True)
