@@ -167,12 +167,14 @@ def test_api_reference_documents_every_public_name(build):
         "casadi_oed.cases",
         "casadi_oed.demo",
         "casadi_oed.bias",
+        "casadi_oed.channel",
         "mpc",
         "inkjet",
         "crystallization",
     ):
         assert f'id="module-{module}"' in html, module
-    for package in ("robustness", "design", "finite_sample", "nonlinear", "cases", "demo", "bias"):
+    packages = ("robustness", "design", "finite_sample", "nonlinear", "cases", "demo", "bias")
+    for package in (*packages, "channel"):
         names = importlib.import_module(f"casadi_oed.{package}").__all__
         absent = [
             name

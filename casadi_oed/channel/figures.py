@@ -56,7 +56,7 @@ def plot_equalisation(results: dict[str, H2WorstCase], ax: Any = None) -> Any:
             label=f"{label}: nominal model (J = {result.nominal:.4g})",
         )
     ax.set_xlabel("ω [rad/sample]")
-    ax.set_ylabel("reconstruction-error spectrum Φ_ε(ω)")
+    ax.set_ylabel(r"reconstruction-error spectrum $\Phi_\varepsilon(\omega)$")
     ax.legend(fontsize="small")
     return ax
 
@@ -93,13 +93,13 @@ def plot_training_spectrum(design: TrainingDesign, ax: Any = None) -> Any:
         label=f"white, same power, ½tr(V''P) = {design.white_expected_degradation:.3g}",
     )
     ax.set_xlabel("ω [rad/sample]")
-    ax.set_ylabel("training spectrum Φ_u(ω)")
+    ax.set_ylabel(r"training spectrum $\Phi_u(\omega)$")
     ax.set_ylim(bottom=0.0)
     channel = ax.twinx()
     gain, _ = design.structure.freqresp(design.theta, omega)
     channel.plot(omega, np.abs(gain) ** 2, "k:", label="|G(θ)|² (right axis)")
-    channel.set_ylabel("|G(e^{jω}, θ)|²")
+    channel.set_ylabel(r"$|G(e^{j\omega}, \theta)|^2$")
     lines = ax.get_legend_handles_labels()
     more = channel.get_legend_handles_labels()
-    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize="small")
+    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize="small", loc="upper center")
     return ax

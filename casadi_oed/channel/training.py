@@ -11,8 +11,8 @@ application-oriented training design):
 
 (exact: κ₀ minimises the quadratic J(θ₀, ·)², so the cross term vanishes), with
 Hessian V'' = 2 Jκᵀ A(θ₀) Jκ, Jκ = ∂κ/∂θ = A⁻¹(∂b/∂θ − ∂A/∂θ κ₀) at θ₀
-(:func:`equalisation_hessian`). Since θ̂ ~ N(θ₀, P_θ) (6.5), the expected
-degradation is, to second order,
+(:func:`equalisation_hessian`). Since θ̂ ~ N(θ₀, P_θ) asymptotically
+(Bombois (2013) §6.1), the expected degradation is, to second order,
 
     E V(θ̂) ≈ ½ tr(V'' P_θ),   P_θ⁻¹ = (N/σ_v²) (1/2π)∫ Λ_G Λ_G^* Φ_u dω     (6.6)
 

@@ -75,7 +75,9 @@ def test_robust_equaliser_has_a_lower_worst_case_than_the_nominal_one():
 def test_robust_equaliser_on_an_output_error_channel():
     structure = oed.OE(nb=2, nf=1, nk=0)
     theta = np.array([1.0, 0.5, -0.5])
-    region = oed.UncertaintyRegion(oed.Ellipsoid.from_covariance(theta, 5e-4 * np.eye(3)), structure)
+    region = oed.UncertaintyRegion(
+        oed.Ellipsoid.from_covariance(theta, 5e-4 * np.eye(3)), structure
+    )
     setting = ch.DeconvolutionSetting(delay=2, noise_variance=0.02, n_grid=32)
     robust = ch.robust_equaliser(region, setting, 6)
     nominal = ch.nominal_equaliser(structure, theta, setting, 6)
@@ -83,16 +85,19 @@ def test_robust_equaliser_on_an_output_error_channel():
     assert robust.bound < oed.h2_worst_case(region, nominal, setting).bound
 
 
+S = ch.DeconvolutionSetting()
+
+
 @pytest.mark.parametrize(
     ("call", "error", "match"),
     [
-        (lambda: ch.nominal_equaliser(STRUCTURE, THETA, ch.DeconvolutionSetting(), 0), InputError, "n_taps"),
-        (lambda: ch.nominal_equaliser(STRUCTURE, THETA, ch.DeconvolutionSetting(), "8"), InputTypeError, "n_taps"),
-        (lambda: ch.nominal_equaliser(STRUCTURE, THETA[:3], ch.DeconvolutionSetting(), 4), OEDError, "theta"),
+        (lambda: ch.nominal_equaliser(STRUCTURE, THETA, S, 0), InputError, "n_taps"),
+        (lambda: ch.nominal_equaliser(STRUCTURE, THETA, S, "8"), InputTypeError, "n_taps"),
+        (lambda: ch.nominal_equaliser(STRUCTURE, THETA[:3], S, 4), OEDError, "theta"),
         (lambda: ch.nominal_equaliser(STRUCTURE, THETA, None, 4), InputTypeError, "setting"),
-        (lambda: ch.robust_equaliser(_region().ellipsoid, ch.DeconvolutionSetting(), 4), InputTypeError, "region"),
-        (lambda: ch.equaliser_error(STRUCTURE, THETA, [[1.0]], ch.DeconvolutionSetting()), InputError, "taps"),
-        (lambda: ch.equaliser_error(STRUCTURE, THETA, [1.0, np.inf], ch.DeconvolutionSetting()), InputError, "taps"),
+        (lambda: ch.robust_equaliser(_region().ellipsoid, S, 4), InputTypeError, "region"),
+        (lambda: ch.equaliser_error(STRUCTURE, THETA, [[1.0]], S), InputError, "taps"),
+        (lambda: ch.equaliser_error(STRUCTURE, THETA, [1.0, np.inf], S), InputError, "taps"),
     ],
 )  # fmt: skip
 def test_bad_inputs_are_named(call, error, match):

@@ -159,9 +159,11 @@ def test_a_region_reaching_an_unstable_channel_has_an_infinite_bound():
         (lambda r, e, s: oed.h2_worst_case(r, e, "setting"), InputTypeError, "setting"),
         (lambda r, e, s: oed.h2_worst_case(r, e, s, method="Exact"), InputError, "method"),
         (lambda r, e, s: oed.h2_worst_case(r, e, s, method=1), InputError, "method"),
-        (lambda r, e, s: oed.h2_worst_case(r, ([1.0], [1.0, -1.5]), s), UnstableModelError, "equaliser"),
+        (lambda r, e, s: oed.h2_worst_case(r, ([1.0], [1.0, -1.5]), s),
+         UnstableModelError, "equaliser"),
         (lambda r, e, s: oed.h2_worst_case(r, True, s), InputTypeError, "equaliser"),
-        (lambda r, e, s: oed.h2_performance(r.structure, [1.0, 2.0], e, s), DimensionError, r"\(2,\)"),
+        (lambda r, e, s: oed.h2_performance(r.structure, [1.0, 2.0], e, s),
+         DimensionError, r"\(2,\)"),
         (lambda r, e, s: oed.h2_performance(r.structure, [np.nan] * 4, e, s), InputError, "theta"),
         (lambda r, e, s: oed.fir_h2_worst_case(
             oed.UncertaintyRegion(oed.Ellipsoid.from_covariance([1.0, -0.5], np.eye(2)),
@@ -169,8 +171,10 @@ def test_a_region_reaching_an_unstable_channel_has_an_infinite_bound():
         (lambda r, e, s: oed.Equaliser([1.0, np.nan]), InputError, "taps"),
         (lambda r, e, s: oed.Equaliser([1.0], delay=-1), InputError, "delay"),
         (lambda r, e, s: oed.DeconvolutionSetting(n_grid=2), InputError, "n_grid"),
-        (lambda r, e, s: oed.DeconvolutionSetting(noise_variance=0.0), InputError, "noise_variance"),
-        (lambda r, e, s: oed.DeconvolutionSetting(signal_varience=1.0), InputTypeError, "signal_variance"),
+        (lambda r, e, s: oed.DeconvolutionSetting(noise_variance=0.0),
+         InputError, "noise_variance"),
+        (lambda r, e, s: oed.DeconvolutionSetting(signal_varience=1.0),
+         InputTypeError, "signal_variance"),
     ],
 )  # fmt: skip
 def test_bad_inputs_are_named(call, error, match):
