@@ -6,6 +6,9 @@
 - :mod:`~casadi_oed.channel.training` — the training sequence of least expected
   equalisation degradation at a given power (the application cost (9.8), P_θ⁻¹
   of (6.6)) and one Monte Carlo run against white noise;
+- :mod:`~casadi_oed.channel.least_costly` — the cheapest training sequence that
+  guarantees the equalisation degradation ≤ γ on U ((9.8)–(9.9), the least costly
+  design (7.4)–(7.5));
 - :mod:`~casadi_oed.channel.figures` — their figures.
 
 The problem (delay, variances, quadrature grid) is a
@@ -22,6 +25,7 @@ from .equalisers import (
     wiener_normal_equations,
 )
 from .figures import plot_equalisation, plot_training_spectrum
+from .least_costly import DegradationRequirement, LeastCostlyTraining, least_costly_training
 from .training import (
     TrainingDesign,
     TrainingSetting,
@@ -33,7 +37,9 @@ from .training import (
 
 __all__ = [
     "DeconvolutionSetting",
+    "DegradationRequirement",
     "Equaliser",
+    "LeastCostlyTraining",
     "RobustEqualiser",
     "TrainingDesign",
     "TrainingSetting",
@@ -42,6 +48,7 @@ __all__ = [
     "equalisation_degradation",
     "equalisation_hessian",
     "equaliser_error",
+    "least_costly_training",
     "nominal_equaliser",
     "plot_equalisation",
     "plot_training_spectrum",
