@@ -15,7 +15,12 @@ Channel G0 = 0.3 + z⁻¹ + 0.9 z⁻² + 0.2 z⁻³ (FIR, nk = 0), white symbols
    errors against the predictions, the ratio white/designed, the difference in
    standard errors sqrt(s_d²/R + s_w²/R) (the runs are independent), and the CPU
    time per run of each (``time.process_time``).
-2. **Bound.** On three regions (FIR channels with white-noise ellipsoids of
+2. **Guarantee.** The least costly training with V(θ̂) ≤ γ = 1e-3 on the 95 %
+   ellipsoid (:func:`casadi_oed.channel.least_costly_training`, (9.8)–(9.9)): its
+   power against the power white noise needs, and the fraction of R runs with
+   V(θ̂) ≤ γ for the design, for white noise of its power and for white noise of the
+   power that meets the guarantee.
+3. **Bound.** On three regions (FIR channels with white-noise ellipsoids of
    growing size, and an OE channel) the frequency-wise bound of
    :func:`casadi_oed.h2_worst_case` against the exact FIR worst case (where it
    exists) and the maximum over S sampled channels of D, and the worst case of
@@ -75,6 +80,41 @@ def training(runs: int) -> None:
     )
 
 
+def guarantee(runs: int) -> None:
+    setting = ch.DeconvolutionSetting(delay=3, noise_variance=0.003, n_grid=64)
+    requirement = ch.DegradationRequirement(gamma=1e-3, alpha=0.95)
+    cheapest = ch.least_costly_training(
+        STRUCTURE, THETA, setting, N_TAPS, requirement, ch.TrainingSetting(n_samples=100)
+    )
+    print(
+        f"  power {cheapest.power:.4f} (a-posteriori check passed: {cheapest.design.passed}); "
+        f"white noise needs {cheapest.white_power:.4f}: saving {cheapest.saving:.2f}"
+    )
+    white_enough = np.zeros(cheapest.spectrum.n_coefficients)
+    white_enough[0] = cheapest.white_power
+    for seed, (label, coefficients) in enumerate(
+        (
+            ("designed", None),
+            ("white, same power", cheapest.white_coefficients),
+            ("white, guaranteeing power", white_enough),
+        )
+    ):
+        children = np.random.SeedSequence([10, seed]).spawn(runs)
+        values = np.array(
+            [
+                ch.degradation_trial(
+                    np.random.default_rng(child), i, design=cheapest, coefficients=coefficients
+                )["degradation"]
+                for i, child in enumerate(children)
+            ]
+        )
+        share = np.mean(values <= requirement.gamma)
+        print(
+            f"  {label:26s}: P(V ≤ γ) = {share:.4f} ± {np.sqrt(share * (1 - share) / runs):.4f} "
+            f"(guaranteed ≥ {requirement.alpha}), mean V {values.mean():.3e}"
+        )
+
+
 def bound_cases(samples: int) -> None:
     rng = np.random.default_rng(1)
     fine = ch.DeconvolutionSetting(delay=3, n_grid=256)
@@ -123,7 +163,9 @@ def main() -> None:
     options = parser.parse_args()
     print(f"1. training sequence against white noise, {options.runs} runs each")
     training(options.runs)
-    print(f"2. worst-case H2 bound against {options.samples} sampled channels of D")
+    print(f"2. least costly training with a guaranteed equalisation, {options.runs} runs each")
+    guarantee(options.runs)
+    print(f"3. worst-case H2 bound against {options.samples} sampled channels of D")
     bound_cases(options.samples)
 
 

@@ -12,7 +12,10 @@ reconstructs u(t − 3). Bombois (2013) chapter 12 (J.13, J.22):
    the exact FIR worst case and the maximum over 20 000 sampled channels of D;
 3. the training sequence of least expected equalisation degradation for the next
    training (N = 100, power 1) against white noise of the same power, predicted and
-   in 500 Monte Carlo runs each.
+   in 500 Monte Carlo runs each;
+4. the least costly training sequence (7.4)–(7.5) that guarantees an extra error
+   variance V(θ̂) ≤ γ = 2e-3 on the 95 % ellipsoid ((9.8)–(9.9)), against the power
+   white noise needs for the same guarantee.
 
 Writes h2_channel.png; ends with a self-check.
 """
@@ -85,6 +88,17 @@ print(
     f"{degradation['white'].mean():.3e}, difference {difference / error:.1f} s.e."
 )
 
+# 4. The cheapest training sequence with a guaranteed equalisation.
+requirement = ch.DegradationRequirement(gamma=2e-3, alpha=0.95)
+cheapest = ch.least_costly_training(
+    structure, estimate.theta, design_grid, n_taps, requirement, ch.TrainingSetting(n_samples=100)
+)
+print(
+    f"least costly training for V(θ̂) ≤ {requirement.gamma:g} on U: power {cheapest.power:.3f} "
+    f"(checked: {cheapest.design.passed}), white noise needs {cheapest.white_power:.3f} "
+    f"({cheapest.saving:.2f}×)"
+)
+
 figure, axes = plt.subplots(2, 1, figsize=(8, 8), layout="constrained")
 ch.plot_equalisation(results, ax=axes[0])
 axes[0].set_title(
@@ -102,6 +116,10 @@ if not rows["robust"][0] < rows["nominal"][0] or not rows["robust"][1] < rows["n
     failures.append("the robust filter's worst case is not below the nominal filter's")
 if robust.check_gap > 1e-4:
     failures.append(f"the robust SDP's bound is off its a-posteriori check by {robust.check_gap}")
+if not cheapest.design.passed or not cheapest.saving > 1.0:
+    failures.append(
+        f"least costly training: passed {cheapest.design.passed}, saving {cheapest.saving}"
+    )
 if not difference > 3 * error:
     failures.append(
         f"the designed training is not better than white by 3 s.e. ({difference / error})"

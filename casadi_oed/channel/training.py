@@ -312,7 +312,7 @@ def design_training_sequence(
 
 
 def degradation_trial(
-    rng: np.random.Generator, index: int, *, design: TrainingDesign, coefficients: Any = None
+    rng: np.random.Generator, index: int, *, design: Any, coefficients: Any = None
 ) -> dict[str, Any]:
     """One Monte Carlo run: train, identify θ̂ (6.4), equalise with κ(θ̂), score V(θ̂).
 
@@ -327,7 +327,8 @@ def degradation_trial(
     index : int
         The run index (unused; the signature of
         :func:`~casadi_oed.montecarlo.run_monte_carlo`).
-    design : TrainingDesign
+    design : TrainingDesign or LeastCostlyTraining
+        What to train with and for (the spectrum family, N, θ₀, the setting).
     coefficients : array_like, optional
 
     Returns

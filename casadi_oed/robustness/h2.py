@@ -55,6 +55,7 @@ from ..uncertainty import UncertaintyRegion
 from .stability import (
     check_region,
     check_structure,
+    finite_or_none,
     is_robustly_stable,
     min_norm_root,
     two_equations,
@@ -201,6 +202,20 @@ class H2WorstCase:
     def variance_bound(self) -> float:
         """bound², the bound on the worst-case error variance E ε²."""
         return self.bound**2
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (``inf`` values as ``None``)."""
+        return {
+            "kind": "casadi_oed.H2WorstCase",
+            "omega": self.omega.tolist(),
+            "frequency_bound": [finite_or_none(v) for v in self.frequency_bound],
+            "theta": self.theta.tolist(),
+            "bound": finite_or_none(self.bound),
+            "nominal": self.nominal,
+            "nominal_spectrum": self.nominal_spectrum.tolist(),
+            "method": self.method,
+            "channel_robustly_stable": self.channel_robustly_stable,
+        }
 
 
 @dataclass(frozen=True)

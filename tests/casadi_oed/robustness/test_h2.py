@@ -8,6 +8,8 @@ other, and a one-parameter channel against its closed form.
 
 from __future__ import annotations
 
+import json
+
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -150,6 +152,9 @@ def test_a_region_reaching_an_unstable_channel_has_an_infinite_bound():
     result = oed.h2_worst_case(region, 0.5, oed.DeconvolutionSetting(n_grid=16))
     assert not result.channel_robustly_stable and result.bound == np.inf
     assert np.isfinite(result.nominal)
+    content = json.loads(json.dumps(result.to_dict()))
+    assert content["bound"] is None and content["channel_robustly_stable"] is False
+    np.testing.assert_array_equal(content["frequency_bound"], result.frequency_bound)
 
 
 @pytest.mark.parametrize(
