@@ -50,14 +50,16 @@ def test_white_noise_needs_the_closed_form_power_and_more_than_the_design(cheape
 
 
 def test_monte_carlo_guarantee_of_the_cheapest_sequence_against_white_noise_of_its_power(cheapest):
-    """400 runs each (fixed seeds). The fraction of runs with V(θ̂) ≤ γ estimates a
+    """1000 runs each (fixed seeds). The fraction of runs with V(θ̂) ≤ γ estimates a
     probability q with standard error sqrt(q(1 − q)/n). The design guarantees
     q ≥ α = 0.95 to first order (V ≈ ½δᵀV''δ ≤ γ δᵀP⁻¹δ/χ² on U): its fraction must not
     fall below α by more than 3 s.e. White noise of the same power misses the
     guarantee; the two fractions must differ by more than 3 s.e. of the difference
-    (independent runs: sqrt(q_d(1 − q_d)/n + q_w(1 − q_w)/n)). Measured: 0.995 and 0.935.
+    (independent runs: sqrt(q_d(1 − q_d)/n + q_w(1 − q_w)/n)). The guarantee is only
+    sufficient, so white noise comes close: 2000 runs of the benchmark give 0.9905 and
+    0.954, a gap of about 5 s.e. at n = 1000 (3 s.e. at n = 400, too few).
     """
-    n = 400
+    n = 1000
     fractions = []
     for coefficients, seed in ((None, 3), (cheapest.white_coefficients, 4)):
         trial = functools.partial(ch.degradation_trial, design=cheapest, coefficients=coefficients)
