@@ -31,7 +31,12 @@ from ..spectra import MASpectrum
 from ..structures import PolynomialStructure
 from ..uncertainty import chi2_quantile
 from .equalisers import _checked
-from .training import TrainingSetting, _information_basis, equalisation_hessian
+from .training import (
+    TrainingSetting,
+    _check_output_error,
+    _information_basis,
+    equalisation_hessian,
+)
 
 __all__ = ["DegradationRequirement", "LeastCostlyTraining", "least_costly_training"]
 
@@ -159,6 +164,7 @@ def least_costly_training(
         From :func:`~casadi_oed.least_costly_design`.
     """
     structure, theta, setting, n_taps = _checked(structure, theta, setting, n_taps)
+    _check_output_error(structure, "least_costly_training")
     requirement = DegradationRequirement() if requirement is None else requirement
     training = TrainingSetting() if training is None else training
     for name, value, kind in (

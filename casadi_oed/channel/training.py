@@ -36,7 +36,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..checks import as_float_array, check_fields, count, known_fields, number, optional
-from ..errors import InputTypeError, SolverError
+from ..errors import InputError, InputTypeError, SolverError
 from ..experiment import Plant, simulate
 from ..identification import identify
 from ..robustness.h2 import DeconvolutionSetting
@@ -83,6 +83,21 @@ class TrainingSetting:
                 "power": number(lower=0.0, lower_open=True),
                 "n_lags": optional(count(1)),
             },
+        )
+
+
+def _check_output_error(structure: PolynomialStructure, caller: str) -> None:
+    """The training model y = G u + v with white v: H = 1 (FIR or OE structures).
+
+    Raises
+    ------
+    InputError
+        If the structure has a noise model (na, nc or nd > 0).
+    """
+    if structure.na or structure.nc or structure.nd:
+        raise InputError(
+            f"{caller} needs an output-error channel model (FIR or OE: na = nc = nd = 0, "
+            f"white receiver noise), got {structure!r}"
         )
 
 
@@ -282,6 +297,7 @@ def design_training_sequence(
         from the SDP's optimum by more than 1e-4 (relative).
     """
     structure, theta, setting, n_taps = _checked(structure, theta, setting, n_taps)
+    _check_output_error(structure, "design_training_sequence")
     training = TrainingSetting() if training is None else training
     if not isinstance(training, TrainingSetting):
         raise InputTypeError(f"training must be a TrainingSetting, got {type(training).__name__}")
