@@ -154,3 +154,29 @@ def test_realised_sequence_has_the_designed_autocorrelation(design):
 def test_bad_inputs_are_named(call, error, match):
     with pytest.raises(error, match=match):
         call()
+
+
+def test_figures_draw_what_they_say(design):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax = ch.plot_training_spectrum(design)
+    assert len(ax.lines) == 2 and len(ax.figure.axes) == 2  # the channel on a twin axis
+    np.testing.assert_allclose(
+        ax.lines[0].get_ydata(), design.spectrum_values(ax.lines[0].get_xdata())
+    )
+    region = oed.UncertaintyRegion(
+        oed.Ellipsoid.from_covariance(THETA, 1e-4 * np.eye(4)), STRUCTURE
+    )
+    nominal = ch.nominal_equaliser(STRUCTURE, THETA, SETTING, N_TAPS)
+    results = {
+        "nominal": oed.h2_worst_case(region, nominal, SETTING),
+        "zero-forcing-ish": oed.h2_worst_case(region, oed.Equaliser(np.eye(N_TAPS)[3], 3), SETTING),
+    }
+    axes = ch.plot_equalisation(results)
+    assert len(axes.lines) == 4
+    np.testing.assert_allclose(axes.lines[0].get_ydata(), results["nominal"].frequency_bound)
+    assert f"{results['nominal'].bound:.4g}" in axes.get_legend().get_texts()[0].get_text()
+    plt.close("all")
