@@ -103,3 +103,23 @@ S = ch.DeconvolutionSetting()
 def test_bad_inputs_are_named(call, error, match):
     with pytest.raises(error, match=match):
         call()
+
+
+def test_robust_equaliser_matches_a_direct_minimisation_of_the_bound():
+    """An independent path: the bound (∗) is convex in the taps (a supremum of convex
+    quadratics, integrated), so a quasi-Newton search on h2_worst_case's bound from the
+    nominal taps must reach the SDP's optimum, and never go below it."""
+    from scipy.optimize import minimize
+
+    region = _region(0.01 / 10)
+    setting = ch.DeconvolutionSetting(delay=3, n_grid=24)
+    robust = ch.robust_equaliser(region, setting, 6)
+    start = ch.nominal_equaliser(STRUCTURE, THETA, setting, 6).taps
+
+    def bound(taps):
+        return oed.h2_worst_case(region, oed.Equaliser(taps, 3), setting).variance_bound
+
+    result = minimize(bound, start, method="BFGS", options={"gtol": 1e-10})
+    assert np.sqrt(result.fun) >= robust.bound * (1 - 1e-7)
+    assert np.sqrt(result.fun) == pytest.approx(robust.bound, rel=1e-5)
+    np.testing.assert_allclose(result.x, robust.equaliser.taps, atol=2e-3)
