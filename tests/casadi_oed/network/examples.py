@@ -110,3 +110,52 @@ def monte_carlo(name: str, runs: int, n_samples: int, omega, seed: int = 0) -> d
         "true": network.module("w1", "w2").frequency_response(omega),
         "immersed": immersed_module(network, "w1", "w2", inputs, omega),
     }
+
+
+# The design scenario: six_node_network() with unit noise on the target w2 and
+# noise of variance 0.1 on the other nodes, so that the excitation (not the
+# disturbances) must carry the information; G_21 by the direct method on
+# w1, w3, w5 with a MISO OE at the true orders; a variance bound on Ĝ_21.
+DESIGN_INPUTS = ("w1", "w3", "w5")
+DESIGN_OMEGA = np.linspace(0.05, np.pi, 15)
+DESIGN_VARIANCE = 1e-3
+
+
+def design_experiment(n_samples: int = 1000):
+    """The ModuleExperiment of the design scenario, θ the true modules."""
+    from casadi_oed.network import ModuleExperiment
+
+    quiet = dict.fromkeys(["w1", "w3", "w4", "w5", "w6"], 0.1)
+    network = six_node_network(noise_variances={**quiet, "w2": 1.0})
+    structure = MISOOE(nk=1, nb=[1, 1, 1], nf=[1, 1, 0])
+    modules = [network.module(node, "w2") for node in DESIGN_INPUTS]
+    theta = structure.theta_from_polynomials(
+        b=[m.numerator for m in modules], f=[m.denominator for m in modules]
+    )
+    return ModuleExperiment(network, structure, theta, "w1", "w2", DESIGN_INPUTS, n_samples)
+
+
+def design_monte_carlo(design, runs: int, seed: int, *, periodic: bool = True) -> np.ndarray:
+    """Ĝ_21 − G_21 on DESIGN_OMEGA over ``runs`` experiments with the designed excitation.
+
+    Each run draws its own excitation (``periodic`` as in NetworkDesign.excitation)
+    and noise; a run whose iteration stalls raises (none is left out silently).
+    """
+    experiment = design.experiment
+    network, n = experiment.network, experiment.n_samples
+    truth = network.module("w1", "w2").frequency_response(DESIGN_OMEGA)
+    generator = np.random.default_rng(seed)
+    errors = []
+    for _ in range(runs):
+        excitation = design.excitation(n, generator, periodic=periodic)
+        data = simulate_network(network, n, excitation=excitation, rng=generator)
+        fit = identify_module(
+            network,
+            data,
+            experiment.structure,
+            source="w1",
+            target="w2",
+            predictor_inputs=DESIGN_INPUTS,
+        )
+        errors.append(fit.frequency_response(DESIGN_OMEGA) - truth)
+    return np.array(errors)
