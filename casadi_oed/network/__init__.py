@@ -21,6 +21,7 @@ from .design import (
     single_node_designs,
     white_excitation_design,
 )
+from .design_plots import plot_network_design, save_network_design_figure
 from .drawing import plot_network, save_network_figure
 from .estimation import ModuleEstimate, TwoStageSettings, identify_module
 from .immersion import immersed_module, immersed_modules
@@ -71,7 +72,9 @@ __all__ = [
     "module_information",
     "module_information_terms",
     "plot_network",
+    "plot_network_design",
     "predictor_conditions",
+    "save_network_design_figure",
     "save_network_figure",
     "simulate_network",
     "single_node_designs",

@@ -44,7 +44,13 @@ from ..checks import as_count, as_flag, check_keys, known_fields
 from ..design.base import ConstraintCheck
 from ..design.context import reference_coefficients
 from ..design.solvers import ACCEPTED, solve_with_clarabel
-from ..errors import InfeasibleDesignError, InputError, InputTypeError, NotInformativeError
+from ..errors import (
+    InfeasibleDesignError,
+    InputError,
+    InputTypeError,
+    NotInformativeError,
+    SolverError,
+)
 from ..multivariable import check_channels_informative
 from ..spectra import DesignedSpectrum, MASpectrum, Spectrum, WhiteSpectrum
 from .bounds import BOUNDS, NetworkCost, module_parameters
@@ -55,6 +61,7 @@ from .information import (
     candidate_nodes,
     module_information_terms,
 )
+from .simulation import _rng
 
 __all__ = [
     "EXCITED_FRACTION",
@@ -133,7 +140,7 @@ class NetworkDesign:
         """
         n_samples = as_count(n_samples, "n_samples", 1)
         periodic = as_flag(periodic, "periodic")
-        generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        generator = _rng(rng)
         network = self.experiment.network
         signal = np.zeros((n_samples, len(network.excited)))
         for column, node in enumerate(network.excited):
@@ -249,8 +256,6 @@ def _solve_once(
             constraint=", ".join(b.name for b in bounds),
         )
     if status not in ACCEPTED:
-        from ..errors import SolverError
-
         raise SolverError(
             f"the network design problem was not solved: Clarabel returned {status!r}",
             solver="CLARABEL",
@@ -283,8 +288,6 @@ def _solve(
         added = np.unique(np.concatenate(failing))
         history.append(added.tolist())
         bounds = [bound.refined(added) for bound in bounds]
-    from ..errors import SolverError
-
     raise SolverError(
         f"the network design still violates {[c.name for c in checks if not c.passed]} on the "
         f"dense check grid after max_refinements={max_refinements} refinements",

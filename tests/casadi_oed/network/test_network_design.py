@@ -235,3 +235,20 @@ def test_a_noise_free_target_is_refused():
         ModuleExperiment(
             network, MISOOE(nb=[1, 1], nf=[0, 0]), [0.5, 0.4], "w1", "w2", ["w1", "w3"], 100
         )
+
+
+def test_the_figure_names_the_excited_nodes(design):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from casadi_oed.network import plot_network_design
+
+    figure = plot_network_design(design, bound=BOUND)
+    assert len(figure.axes) == 3
+    assert figure.axes[0].get_title().startswith("excited: w1, w3, w6")
+    assert [line.get_label() for line in figure.axes[1].get_lines()] == ["w1", "w3", "w6"]
+    plt.close(figure)
+    with pytest.raises(InputTypeError, match="reference must be a NetworkDesign"):
+        plot_network_design(design, reference="white")
