@@ -228,9 +228,13 @@ class NetworkCost:
     nodes: Mapping[str, float] | None = None
 
     def weights(self, network: Any, candidates: tuple[str, ...]) -> tuple[dict, dict]:
-        """(β over the candidates, α over the nodes), checked."""
+        """(β over the candidates, α over the nodes), checked.
+
+        β may name any excited node of the network (a design over fewer
+        candidates, as the single-node brute force, uses the ones it needs).
+        """
         beta_given = {} if self.excitation is None else self.excitation
-        beta_given = check_keys(beta_given, "cost.excitation", candidates)
+        beta_given = check_keys(beta_given, "cost.excitation", network.excited)
         alpha = check_keys({} if self.nodes is None else self.nodes, "cost.nodes", network.nodes)
         default = 1.0 if self.excitation is None and self.nodes is None else 0.0
         beta = {

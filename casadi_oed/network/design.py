@@ -40,7 +40,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_count, as_flag, check_keys, known_fields
+from ..checks import as_count, as_flag, known_fields
 from ..design.base import ConstraintCheck
 from ..design.context import reference_coefficients
 from ..design.solvers import ACCEPTED, solve_with_clarabel
@@ -57,6 +57,7 @@ from .bounds import BOUNDS, NetworkCost, module_parameters
 from .information import (
     InformationTerms,
     ModuleExperiment,
+    _node_spectra,
     _sources,
     candidate_nodes,
     module_information_terms,
@@ -469,14 +470,12 @@ def single_node_designs(
             f"experiment must be a ModuleExperiment, got {type(experiment).__name__}"
         )
     nodes = candidate_nodes(experiment.network, candidates)
+    spectra = _node_spectra(MASpectrum(10) if spectrum is None else spectrum, nodes)
     designs, failures = {}, {}
     for node in nodes:
-        chosen = spectrum
-        if isinstance(spectrum, Mapping):
-            chosen = {node: check_keys(spectrum, "spectrum", nodes)[node]}
         try:
             designs[node] = least_costly_network_design(
-                experiment, constraints, chosen, cost, candidates=[node]
+                experiment, constraints, spectra[node], cost, candidates=[node]
             )
         except (NotInformativeError, InfeasibleDesignError) as error:
             failures[node] = f"{type(error).__name__}: {error}"

@@ -252,3 +252,33 @@ def test_the_figure_names_the_excited_nodes(design):
     plt.close(figure)
     with pytest.raises(InputTypeError, match="reference must be a NetworkDesign"):
         plot_network_design(design, reference="white")
+
+
+def test_when_the_optimum_excites_one_node_it_is_the_brute_force_best(experiment):
+    """Under the application bound the optimum excites w1 alone: the single-node
+    brute force finds the same node at the same cost (to the solver's accuracy)."""
+    bound = ModuleApplicationBound(np.array([[2.0, 0.3], [0.3, 1.0]]), gamma=1e-3, alpha=0.9)
+    design = least_costly_network_design(experiment, bound, MASpectrum(5))
+    brute = single_node_designs(experiment, bound, MASpectrum(5))
+    assert design.excited == ("w1",)
+    assert brute.best == "w1"
+    assert design.cost == pytest.approx(brute.designs["w1"].cost, rel=1e-4)
+    assert all(brute.designs[node].cost > 10 * design.cost for node in ("w3", "w4", "w6"))
+
+
+def test_weighted_excitation_costs_move_the_optimum_and_keep_it_below_every_single_node(
+    experiment,
+):
+    """β_w1 = 50: w1's excitation is dear, so the optimum leans on the others; still
+    J(optimum) ≤ J(best single node), and J = Σ β_k P_k (the cost two ways)."""
+    cost = NetworkCost(excitation={"w1": 50.0, "w3": 1.0, "w4": 1.0, "w6": 1.0})
+    design = least_costly_network_design(experiment, BOUND, MASpectrum(5), cost)
+    brute = single_node_designs(experiment, BOUND, MASpectrum(5), cost)
+    weights = {"w1": 50.0, "w3": 1.0, "w4": 1.0, "w6": 1.0}
+    assert design.cost == pytest.approx(
+        sum(weights[n] * p for n, p in design.powers.items()), rel=1e-6
+    )
+    assert design.passed and all(single.passed for single in brute.designs.values())
+    assert design.cost <= min(single.cost for single in brute.designs.values()) * (1 + 1e-6)
+    plain = least_costly_network_design(experiment, BOUND, MASpectrum(5))
+    assert design.powers["w1"] < plain.powers["w1"]
