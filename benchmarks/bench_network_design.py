@@ -21,7 +21,8 @@ w1, w3, w4, w6 excitable with independent MA(10) spectra.
 3. An application bound on the module only: ½ δ_Gᵀ V'' δ_G ≤ γ on the 90 %
    ellipsoid (V'' = [[2, 0.3], [0.3, 1]] on b1[u1], f1[u1], γ = 10⁻³); the
    Monte Carlo satisfaction rate of ½ δ̂_Gᵀ V'' δ̂_G ≤ γ against α = 0.9
-   (s.e. √(p(1 − p)/R)), and the same for the white reference of that bound;
+   (s.e. √(p(1 − p)/R)) and against its asymptotic value from the design's
+   P_θ, and the same for the white reference of that bound;
    the brute force over single nodes for that bound (the optimum excites one
    node there: it must be the brute-force best, at the same cost).
 
@@ -125,7 +126,8 @@ def application_monte_carlo(experiment, runs: int) -> None:
         se = np.sqrt(rate * (1 - rate) / runs)
         print(
             f"  {label}: cost {chosen.cost:.4g}, excited {chosen.excited}; "
-            f"P(V <= γ) = {rate:.3f} ± {se:.3f} (required >= 0.9)"
+            f"P(V <= γ) = {rate:.3f} ± {se:.3f} (required >= 0.9, asymptotic "
+            f"{_predicted_rate(chosen.module_covariance):.4f})"
         )
     print(f"  white / least costly = {white.cost / design.cost:.3f}")
     brute = single_node_designs(experiment, bound, MASpectrum(10))
@@ -134,6 +136,17 @@ def application_monte_carlo(experiment, runs: int) -> None:
         f"  single nodes: {costs}; best {brute.best} "
         f"({brute.designs[brute.best].cost / design.cost:.6f} x the least costly design)"
     )
+
+
+def _predicted_rate(covariance: np.ndarray) -> float:
+    """P(½ δᵀ V'' δ ≤ γ) for δ ~ N(0, P_GG): Σ λ_i z_i² ≤ 1, λ = eig(½ V''^½ P V''^½)/γ,
+    by 10⁶ Gaussian draws (seed 0; s.e. < 3e-4). At an optimum where both
+    directions of the bound are active, λ_i = 1/χ²_0.9(5) and it is
+    P(χ²(2) ≤ χ²_0.9(5)) = 0.9902."""
+    root = np.linalg.cholesky(HESSIAN)
+    scales = np.linalg.eigvalsh(0.5 * root.T @ covariance @ root) / 1e-3
+    draws = np.random.default_rng(0).standard_normal((1_000_000, scales.size))
+    return float(np.mean(draws**2 @ scales <= 1.0))
 
 
 def _module_errors(design, runs: int) -> np.ndarray:

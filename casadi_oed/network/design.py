@@ -88,7 +88,8 @@ class NetworkDesign:
     candidates : tuple of str
         The nodes whose excitation was designed.
     spectra : mapping node → DesignedSpectrum
-        Φ_k of every candidate (zero for those not excited).
+        Φ_k of every candidate as solved (those below :data:`EXCITED_FRACTION`
+        hold solver round-off and get no signal in :meth:`excitation`).
     powers : mapping node → float
         (1/2π)∫ Φ_k, the excitation power of each candidate.
     excited : tuple of str
@@ -136,8 +137,11 @@ class NetworkDesign:
         One independent realisation per excited candidate (zero on the others),
         in the order of ``Network.excited``. ``periodic=True`` (MA spectra only)
         draws one period of a random-phase multisine whose periodogram is Φ_k
-        at the DFT frequencies: its sample information is M itself rather than
-        a random matrix around it, whose inverse is larger on average (Jensen).
+        at the DFT frequencies, so the excitation's part of the sample
+        information is M's without the scatter of a filtered-noise record's
+        sample spectrum (that scatter raises the mean of P_θ, by Jensen's
+        inequality, but by less than the Monte Carlo resolves at N = 1000 in
+        benchmarks/bench_network_design.py).
         """
         n_samples = as_count(n_samples, "n_samples", 1)
         periodic = as_flag(periodic, "periodic")

@@ -67,6 +67,12 @@ class ModuleExperiment:
     n_samples : int
         N ≥ 1.
 
+    Attributes
+    ----------
+    noise_variance : float
+        λ_ε, the variance of the prediction error at θ (computed; λ_target
+        when θ is the true module and noise model).
+
     Raises
     ------
     InputError, InputTypeError, DimensionError
