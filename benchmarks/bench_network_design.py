@@ -140,9 +140,9 @@ def application_monte_carlo(experiment, runs: int) -> None:
 
 def _predicted_rate(covariance: np.ndarray) -> float:
     """P(½ δᵀ V'' δ ≤ γ) for δ ~ N(0, P_GG): Σ λ_i z_i² ≤ 1, λ = eig(½ V''^½ P V''^½)/γ,
-    by 10⁶ Gaussian draws (seed 0; s.e. < 3e-4). At an optimum where both
-    directions of the bound are active, λ_i = 1/χ²_0.9(5) and it is
-    P(χ²(2) ≤ χ²_0.9(5)) = 0.9902."""
+    by 10⁶ Gaussian draws (seed 0; s.e. < 1e-4 near 0.99). It is at least
+    P(χ²(2) ≤ χ²_0.9(5)) = 0.990 whenever the bound holds (λ_i ≤ 1/χ²_0.9(5)),
+    above α = 0.9 because the ellipsoid has k = 5 dimensions and V two."""
     root = np.linalg.cholesky(HESSIAN)
     scales = np.linalg.eigvalsh(0.5 * root.T @ covariance @ root) / 1e-3
     draws = np.random.default_rng(0).standard_normal((1_000_000, scales.size))

@@ -282,3 +282,39 @@ def test_weighted_excitation_costs_move_the_optimum_and_keep_it_below_every_sing
     assert design.cost <= min(single.cost for single in brute.designs.values()) * (1 + 1e-6)
     plain = least_costly_network_design(experiment, BOUND, MASpectrum(5))
     assert design.powers["w1"] < plain.powers["w1"]
+
+
+def test_without_loops_the_information_is_the_open_loop_miso_one():
+    """w1 → w2 ← w3 with w1 = r1 + e1, w3 = r3 + e3: the inputs are open loop with the
+    diagonal spectrum Φ_u = diag(Φ_1 + λ_1, Φ_3 + λ_3), so M must equal
+    multivariable_information of the MISO structure with that spectrum (the
+    multivariable (6.6), computed by another module)."""
+    from casadi_oed.multivariable import multivariable_information
+
+    network = Network(
+        ["w1", "w2", "w3"],
+        [
+            Module("w1", "w2", ([0.0, 0.5], [1.0, -0.6])),
+            Module("w3", "w2", ([0.0, 0.4], [1.0])),
+        ],
+        noise_variances={"w1": 0.3, "w2": 2.0, "w3": 0.5},
+        excited=["w1", "w3"],
+    )
+    structure = MISOOE(nb=[1, 1], nf=[1, 0])
+    theta = [0.5, 0.4, -0.6]
+    experiment = ModuleExperiment(network, structure, theta, "w1", "w2", ["w1", "w3"], 700)
+    spectra = {
+        "w1": DesignedSpectrum(MASpectrum(2), [1.5, 0.6]),
+        "w3": DesignedSpectrum(MASpectrum(2), [0.8, -0.3]),
+    }
+    ours = module_information(experiment, spectra)
+
+    def input_spectrum(omega):
+        values = np.zeros((omega.size, 2, 2))
+        values[:, 0, 0] = spectra["w1"](omega) + 0.3
+        values[:, 1, 1] = spectra["w3"](omega) + 0.5
+        return values
+
+    reference = multivariable_information(structure, theta, 2.0, 700, input_spectrum)
+    np.testing.assert_allclose(ours, reference, rtol=1e-8, atol=1e-10 * np.abs(reference).max())
+    assert experiment.noise_variance == pytest.approx(2.0, rel=1e-10)
