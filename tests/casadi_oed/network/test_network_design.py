@@ -318,3 +318,20 @@ def test_without_loops_the_information_is_the_open_loop_miso_one():
     reference = multivariable_information(structure, theta, 2.0, 700, input_spectrum)
     np.testing.assert_allclose(ours, reference, rtol=1e-8, atol=1e-10 * np.abs(reference).max())
     assert experiment.noise_variance == pytest.approx(2.0, rel=1e-10)
+
+
+def test_richer_spectrum_families_never_cost_more(experiment, design):
+    """Nested feasible sets give ordered optima: MA(10) on every node ≤ MA(10) on w1 and
+    white elsewhere ≤ independent white on every node ≤ one common white variance."""
+    white = WhiteSpectrum()
+    mixed = least_costly_network_design(
+        experiment, BOUND, {"w1": MASpectrum(10), "w3": white, "w4": white, "w6": white}
+    )
+    independent = least_costly_network_design(experiment, BOUND, white)
+    common = white_excitation_design(experiment, BOUND)
+    tolerance = 1 + 1e-5
+    assert design.cost <= mixed.cost * tolerance
+    assert mixed.cost <= independent.cost * tolerance
+    assert independent.cost <= common.cost * tolerance
+    assert all(d.passed for d in (mixed, independent, common))
+    assert isinstance(mixed.spectra["w3"].parametrization, WhiteSpectrum)
