@@ -20,7 +20,7 @@ import numpy as np
 from ..checks import as_float_array, as_number, check_keys, known_fields
 from ..design.base import ConstraintCheck
 from ..design.grid import dense_grid, failing_peaks, local_peak
-from ..errors import InputError
+from ..errors import DimensionError, InputError
 from ..spectra import Spectrum
 from ..uncertainty import chi2_quantile
 from .information import ModuleExperiment, _sources
@@ -76,7 +76,13 @@ class ModuleVarianceBound:
         """σ²(ω) on a grid (checked finite and positive)."""
         if not callable(self.variance):
             return np.full(omega.size, self.variance)
-        values = as_float_array(np.broadcast_to(self.variance(omega), omega.shape), "variance")
+        try:
+            values = np.broadcast_to(np.asarray(self.variance(omega), dtype=float), omega.shape)
+        except (TypeError, ValueError):
+            raise DimensionError(
+                f"variance(omega) must return {omega.size} numbers (one per frequency) or one"
+            ) from None
+        values = as_float_array(values, "variance(omega)")
         if np.any(values <= 0):
             raise InputError(f"variance(omega) must be > 0, got {values.min():g}")
         return values

@@ -177,6 +177,11 @@ def test_an_excitation_that_misses_a_predictor_input_is_not_informative():
     assert not brute.designs and set(brute.failures) == {"w1", "w3"}
 
 
+def design_for(experiment):
+    """A cheap design (white spectra) for the argument checks of NetworkDesign."""
+    return least_costly_network_design(experiment, BOUND, WhiteSpectrum())
+
+
 @pytest.mark.parametrize(
     ("call", "error", "message"),
     [
@@ -204,6 +209,12 @@ def test_an_excitation_that_misses_a_predictor_input_is_not_informative():
         (lambda e: ModuleVarianceBound(-1.0, [0.5]), InputError, "variance"),
         (lambda e: ModuleVarianceBound(float("nan"), [0.5]), InputError, "variance"),
         (lambda e: ModuleVarianceBound(0.1, [4.0]), InputError, "omega"),
+        (lambda e: ModuleVarianceBound(lambda w: [1.0, 2.0], [0.1, 0.2, 0.3]), InputError,
+         r"variance\(omega\) must return 3 numbers"),
+        (lambda e: ModuleVarianceBound(lambda w: -w, [0.1, 0.2]), InputError, "must be > 0"),
+        (lambda e: ModuleApplicationBound(np.eye(2), gamma=1.0, alpha=1.5), InputError, "alpha"),
+        (lambda e: design_for(e).excitation(10, rng="seed"), InputTypeError, "rng"),
+        (lambda e: design_for(e).excitation(0), InputError, "n_samples"),
         (lambda e: ModuleApplicationBound(np.eye(2), gamma=0.0), InputError, "gamma"),
         (lambda e: least_costly_network_design(e, ModuleApplicationBound(np.eye(3), 1.0)),
          InputError, r"hessian must be 2 x 2 .*b1\[u1\]"),
