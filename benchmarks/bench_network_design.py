@@ -11,7 +11,8 @@ w1, w3, w4, w6 excitable with independent MA(10) spectra.
    (cost: total excitation power): the least costly design, white noise of one
    common variance on every candidate, and the brute force over single
    excitation nodes — cost, excited nodes, powers, CPU time of each
-   (``time.process_time``, one run each, in that order).
+   (``time.process_time``, one run each, in that order); then the same with
+   the cost the power the excitation induces in w2, and in all nodes.
 2. Monte Carlo of the least costly design: ``--runs`` identifications (fixed
    seed), each with its own excitation realisation and noise, periodic
    (random-phase multisine with periodogram Φ_k) and, separately, filtered
@@ -39,6 +40,7 @@ import numpy as np
 from casadi_oed.network import (
     ModuleApplicationBound,
     ModuleVarianceBound,
+    NetworkCost,
     least_costly_network_design,
     single_node_designs,
     white_excitation_design,
@@ -70,14 +72,14 @@ def describe(label: str, design, seconds: float) -> None:
     )
 
 
-def designs(experiment, bound) -> tuple:
-    """Part 1: least costly, white on every node, every single node."""
-    print("1. designs under Var Ĝ_21 <= 1e-3 on 15 frequencies")
-    design, seconds = timed(least_costly_network_design, experiment, bound, MASpectrum(10))
+def designs(experiment, bound, cost=None, label: str = "total excitation power") -> tuple:
+    """Part 1: least costly, white on every node, every single node, for one cost."""
+    print(f"1. designs under Var Ĝ_21 <= 1e-3 on 15 frequencies, cost: {label}")
+    design, seconds = timed(least_costly_network_design, experiment, bound, MASpectrum(10), cost)
     describe("least costly", design, seconds)
-    white, seconds = timed(white_excitation_design, experiment, bound)
+    white, seconds = timed(white_excitation_design, experiment, bound, cost)
     describe("white on every node", white, seconds)
-    brute, seconds = timed(single_node_designs, experiment, bound, MASpectrum(10))
+    brute, seconds = timed(single_node_designs, experiment, bound, MASpectrum(10), cost)
     for node, single in brute.designs.items():
         describe(f"only {node}", single, seconds / len(brute.designs))
     for node, reason in brute.failures.items():
@@ -179,7 +181,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=200)
     arguments = parser.parse_args()
     experiment = design_experiment()
-    design, _ = designs(experiment, ModuleVarianceBound(DESIGN_VARIANCE, DESIGN_OMEGA))
+    bound = ModuleVarianceBound(DESIGN_VARIANCE, DESIGN_OMEGA)
+    design, _ = designs(experiment, bound)
+    designs(experiment, bound, NetworkCost(nodes={"w2": 1.0}), "power r induces in w2")
+    every = NetworkCost(nodes=dict.fromkeys(experiment.network.nodes, 1.0))
+    designs(experiment, bound, every, "power r induces in all nodes")
     variance_monte_carlo(design, arguments.runs)
     application_monte_carlo(experiment, arguments.runs)
 

@@ -41,7 +41,7 @@ BACKOFF = 1e-3
 
 
 @known_fields
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ModuleVarianceBound:
     """Var Ĝ_target,source(e^{jω}) = E|Ĝ − G|² ≤ ``variance`` at the frequencies ``omega``.
 
@@ -137,7 +137,7 @@ class ModuleVarianceBound:
 
 
 @known_fields
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ModuleApplicationBound:
     """½ δ_Gᵀ V'' δ_G ≤ γ for θ in the α-ellipsoid of M, δ_G the module's parameters.
 

@@ -78,7 +78,7 @@ __all__ = [
 EXCITED_FRACTION = 1e-4
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NetworkDesign:
     """A least costly excitation of the network for one module.
 
@@ -163,7 +163,7 @@ class NetworkDesign:
 
 
 @known_fields
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Channel:
     """A block of decision variables: its information and cost maps, its positivity."""
 
@@ -431,7 +431,7 @@ def white_excitation_design(
     return _result(experiment, [shared], solution)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SingleNodeDesigns:
     """The brute force over the excitation location: one design per candidate node alone.
 

@@ -46,7 +46,7 @@ __all__ = ["InformationTerms", "ModuleExperiment", "module_information", "module
 
 
 @known_fields
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ModuleExperiment:
     """The direct-method estimate of one module that an experiment is designed for.
 
@@ -129,7 +129,7 @@ class ModuleExperiment:
         return gradient[:, :, 0, self.module_index]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class InformationTerms:
     """M(Φ) = ``noise`` + Σ_k Σ_m c_{k,m} ``excitation[k][m]`` (module docstring).
 
