@@ -370,11 +370,7 @@ class InformationConstraint:
         factor, fraction = ca.SX.sym("info_factor"), ca.SX.sym("info_fraction")
         scale = ca.SX.sym("info_scale")
         collected = ca.SX.sym("info_collected", k * k)
-        transform = ca.DM(self.transform)
-        planned = ca.SX.zeros(k, k)
-        for index, column in enumerate(psi):
-            whitened = transform @ column
-            planned += mask[index] * (whitened @ whitened.T)
+        planned = self._planned(psi, mask)
         total = ca.reshape(collected, k, k) + factor / self.noise_variance * planned
         requirement = ca.DM(self.whitened_requirement)
         slack = ca.SX.sym("info_slack")
@@ -417,6 +413,15 @@ class InformationConstraint:
                 "whitened_information", [inputs, base_parameters, parameters], [total]
             ),
         )
+
+    def _planned(self, psi: list[ca.SX], mask: ca.SX) -> ca.SX:
+        """Σ m_k (Tψ_k)(Tψ_k)ᵀ (a subclass may lift it into variables)."""
+        transform = ca.DM(self.transform)
+        planned = ca.SX.zeros(self.k, self.k)
+        for index, column in enumerate(psi):
+            whitened = transform @ column
+            planned += mask[index] * (whitened @ whitened.T)
+        return planned
 
     def parameter_values(self, t: int, horizon: int) -> tuple[np.ndarray, bool]:
         """[mask, φ, β, c, vec(T I_c(t) Tᵀ)] at step t, and whether the constraint is active.

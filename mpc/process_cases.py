@@ -207,6 +207,7 @@ def cstr_controller(
     scenarios: Any = None,
     robust_horizon: int = 1,
     soft_bound: float = 140.0,
+    information: Any = None,
 ) -> ProcessMPC:
     """do-mpc's CSTR controller template, written out (nominal α = β = 1).
 
@@ -221,6 +222,9 @@ def cstr_controller(
     inputs, i.e. 0.1/100² and 1e-3/2000² on the physical rates; bounds
     0.1 ≤ C_a, C_b ≤ 2, T_R ≥ 50, 50 ≤ T_K ≤ 140, 5 ≤ F ≤ 100, −8500 ≤ Q_dot ≤ 0;
     T_R ≤ 140 soft (``set_nl_cons``: one slack per stage k = 0..N−1, L1 penalty 100).
+    ``information`` (a :class:`~mpc.process_information.ProcessInformation` on α, β)
+    switches the information constraint on (:func:`cstr_information` is the one of
+    the examples).
     """
     model = cstr_model()
     settings = ProcessMPCSettings(
@@ -251,6 +255,7 @@ def cstr_controller(
         references=References(outputs=[0.0, 0.6, 0.0, 0.0], states=[0.0, 0.6, 0.0, 0.0]),
         constraints=constraints,
         scenarios=scenarios,
+        information=information,
     )
 
 

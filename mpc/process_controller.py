@@ -17,6 +17,7 @@ estimator's p̂) are solved for without rebuilding.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -28,6 +29,7 @@ from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 
 from .multistage import ScenarioSet, as_scenario_set
+from .process_information import InformationStep, InformedSolver, ProcessInformation
 from .process_model import ProcessModel
 from .process_nlp import CostTerms, ProcessProblem
 from .process_settings import (
@@ -91,6 +93,11 @@ class ProcessMPC:
     scenarios : ScenarioSet, ParameterScenarios or array_like (S, n_p), optional
         The parameter scenarios of a multi-stage MPC (weights w_s; an array has equal
         weights); default the nominal MPC with one parameter vector.
+    information : ProcessInformation, optional
+        Switches the information constraint (7.7) on (:mod:`mpc.process_information`):
+        a second NLP with the planned Fisher information is built once and solved at
+        the steps where the constraint is active; the plain NLP at the others. Nominal
+        SX models without algebraic states only.
 
     Raises
     ------
@@ -110,6 +117,7 @@ class ProcessMPC:
         stage_cost: Any = None,
         terminal_cost: Any = None,
         scenarios: Any = None,
+        information: ProcessInformation | None = None,
     ) -> None:
         if not isinstance(model, ProcessModel):
             raise InputTypeError(f"model must be a ProcessModel, got {type(model).__name__}")
@@ -134,17 +142,33 @@ class ProcessMPC:
             ),
         )
         self._check_bounds()
-        self.problem = ProcessProblem(
-            model,
-            self.transcription,
-            self.settings,
-            costs,
-            self.constraints,
-            path=self._general(self.constraints.path, "constraints.path"),
-            terminal=self._general(self.constraints.terminal, "constraints.terminal"),
-            n_scenarios=self.n_scenarios,
-            robust_horizon=self.settings.robust_horizon,
-        )
+        general = {
+            "path": self._general(self.constraints.path, "constraints.path"),
+            "terminal": self._general(self.constraints.terminal, "constraints.terminal"),
+        }
+
+        def problem(extension: Any = None, solver: Any = None) -> ProcessProblem:
+            settings = self.settings
+            if solver is not None:  # the informed NLP may have its own IPOPT settings
+                settings = dataclasses.replace(settings, solver=solver)
+            return ProcessProblem(
+                model,
+                self.transcription,
+                settings,
+                costs,
+                self.constraints,
+                **general,
+                n_scenarios=self.n_scenarios,
+                robust_horizon=self.settings.robust_horizon,
+                extension=None if extension is None else extension(model),
+            )
+
+        self.problem = problem()
+        self.informed: InformedSolver | None = None
+        if information is not None:
+            if self.scenarios is not None:
+                raise InputError("information needs the nominal MPC: build it without scenarios=")
+            self.informed = InformedSolver(information, problem)
         self.reset()
 
     # -- construction checks -----------------------------------------------------------
@@ -278,6 +302,8 @@ class ProcessMPC:
         )
         self._w: np.ndarray | None = None
         self._duals: tuple[np.ndarray, np.ndarray] | None = None
+        if getattr(self, "informed", None) is not None:
+            self.informed.reset()
 
     # -- solving ----------------------------------------------------------------------
     def step(
@@ -320,6 +346,10 @@ class ProcessMPC:
             values = self._fit_references(_typed(references, References, "references"))
         values.update(x0=x0, u_prev=self._u_previous, **parameters)
         problem, solver_settings = self.problem, self.settings.solver
+        start, cpu = time.perf_counter(), time.process_time()
+        informed = None
+        if self.informed is not None:
+            informed = self.informed.begin(x0, parameters["p"], self._u_previous)
         if self._w is not None and solver_settings.warm_start:
             guess = problem.shifted(self._w) if solver_settings.shift else self._w
         else:
@@ -332,16 +362,64 @@ class ProcessMPC:
             "lbg": problem.lbg,
             "ubg": problem.ubg,
         }
+        if informed is not None and informed.active:
+            return self._informed_step(informed, arguments, parameters["p"], (start, cpu))
         if self._duals is not None and solver_settings.warm_start_duals:
             arguments.update(lam_x0=self._duals[0], lam_g0=self._duals[1])
-        start, cpu = time.perf_counter(), time.process_time()
+        if informed is None:  # the plain MPC's timing: the solver call alone
+            start, cpu = time.perf_counter(), time.process_time()
         result = problem.solver(**arguments)
         elapsed = (time.perf_counter() - start, time.process_time() - cpu)
-        return self._record(result, elapsed)
+        return self._with_information(self._record(result, elapsed), informed)
 
-    def _record(self, result: dict[str, Any], elapsed: tuple[float, float]) -> ProcessStep:
+    def _informed_step(
+        self,
+        informed: InformationStep,
+        plain: dict[str, Any],
+        p: np.ndarray,
+        started: tuple[float, float],
+    ) -> ProcessStep:
+        """Solve the informed NLP from the plain arguments (its plain part: the next warm start)."""
+        solver = self.informed
+        arguments = solver.arguments(plain["x0"], plain["p"], p)
+        result = solver.problem.solver(**arguments)
+        solver.keep(result)
+        elapsed = (time.perf_counter() - started[0], time.process_time() - started[1])
+        stats = solver.problem.solver.stats()
+        w = np.asarray(result["x"]).ravel()
+        n_plain = self.problem.n_plain
+        plain_result = dict(result, x=w[:n_plain])
+        plain_result["lam_x"] = np.asarray(result["lam_x"]).ravel()[:n_plain]
+        plain_result["lam_g"] = np.asarray(result["lam_g"]).ravel()[: self.problem.n_g]
+        record = self._record(plain_result, elapsed, stats)
+        informed.slack = solver.relative_slack(w) if np.all(np.isfinite(w)) else np.nan
+        return self._with_information(record, informed)
+
+    @staticmethod
+    def _with_information(record: ProcessStep, informed: InformationStep | None) -> ProcessStep:
+        """The step with the information margin; a missed requirement is a failed step."""
+        if informed is None:
+            return record
+        changes: dict[str, Any] = {
+            "information_margin": informed.margin,
+            "information_active": informed.active,
+            "information_slack": informed.slack,
+        }
+        if informed.missed:
+            changes.update(
+                success=False,
+                status=(
+                    f"{record.status}; information requirement missed at the end of the "
+                    f"window: λ_min(T (P⁻¹ − R) Tᵀ) = {informed.margin:.3g} < 0"
+                ),
+            )
+        return dataclasses.replace(record, **changes)
+
+    def _record(
+        self, result: dict[str, Any], elapsed: tuple[float, float], stats: Any = None
+    ) -> ProcessStep:
         problem = self.problem
-        stats = problem.solver.stats()
+        stats = problem.solver.stats() if stats is None else stats
         w = np.asarray(result["x"]).ravel()
         finite = bool(np.all(np.isfinite(w)))
         status = str(stats.get("return_status", "unknown"))

@@ -33,7 +33,12 @@ PROCESS_LOG_ARRAYS = (
     "objective",
     "penalty",
     "max_violation",
+    "information_margin",
+    "information_active",
+    "information_slack",
 )
+#: Arrays added after the first files were written: a file without them reads as nan/False.
+_LATER = ("information_margin", "information_active", "information_slack")
 _KIND = "mpc.ProcessLog"
 
 
@@ -56,6 +61,12 @@ class ProcessLog:
     iterations, success, objective, penalty, max_violation : numpy.ndarray, shape (T,)
         IPOPT's iterations and success, the optimal cost, the soft-constraint penalty
         Σ ρ₁ ε + ρ₂ ε² and the largest slack.
+    information_margin, information_slack : numpy.ndarray, shape (T,)
+        With the information constraint (:mod:`mpc.process_information`): the margin
+        λ_min(T (I_c(t) − R) Tᵀ) of the information collected up to step t and the
+        relative shortfall of the informed NLP's plan; nan without it.
+    information_active : numpy.ndarray of bool, shape (T,)
+        Whether the informed NLP was solved at the step.
     status : list of str
         IPOPT's return status per step.
     names, units : dict
@@ -78,6 +89,9 @@ class ProcessLog:
     objective: np.ndarray
     penalty: np.ndarray
     max_violation: np.ndarray
+    information_margin: np.ndarray
+    information_active: np.ndarray
+    information_slack: np.ndarray
     status: list[str] = field(default_factory=list)
     names: dict[str, list[str]] = field(default_factory=dict)
     units: dict[str, list[str]] = field(default_factory=dict)
@@ -95,7 +109,7 @@ class ProcessLog:
                 arrays[name] = np.array(values, dtype=float).reshape(len(rows), width)
             elif name == "iterations":
                 arrays[name] = np.array(values, dtype=int)
-            elif name == "success":
+            elif name in ("success", "information_active"):
                 arrays[name] = np.array(values, dtype=bool)
             else:
                 arrays[name] = np.array(values, dtype=float)
@@ -150,9 +164,13 @@ class ProcessLog:
             raise InputError(f"path {str(path)!r} is not a file (a saved {_KIND}, .npz or .json)")
         header, arrays = load_arrays(path, _KIND, versions=(1,), same_length=PROCESS_LOG_ARRAYS)
         for name in PROCESS_LOG_ARRAYS:
+            if name in _LATER and name not in arrays:
+                fill = False if name == "information_active" else np.nan
+                arrays[name] = np.full(np.asarray(arrays["time"]).shape[0], fill)
             required(arrays, name, path, _KIND)
         with file_fields(f"path {str(path)!r}", _KIND):
             arrays["success"] = np.asarray(arrays["success"], dtype=bool)
+            arrays["information_active"] = np.asarray(arrays["information_active"], dtype=bool)
             arrays["iterations"] = np.asarray(arrays["iterations"], dtype=int)
             bounds = {
                 key: tuple(

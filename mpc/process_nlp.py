@@ -33,7 +33,7 @@ from .process_model import ProcessModel
 from .process_settings import ProcessConstraints, ProcessMPCSettings, fit_vector
 from .transcription import Transcription
 
-__all__ = ["CostTerms", "ProcessProblem"]
+__all__ = ["CostTerms", "Extension", "ProcessProblem"]
 
 
 @dataclass
@@ -46,6 +46,20 @@ class CostTerms:
     rates: np.ndarray
     stage: ca.Function | None = None
     terminal_function: ca.Function | None = None
+
+
+@dataclass
+class Extension:
+    """Terms appended to the nominal NLP: variables with bounds, parameters, rows, cost."""
+
+    variables: Any
+    lower: np.ndarray
+    upper: np.ndarray
+    parameters: Any
+    constraints: Any
+    constraint_lower: np.ndarray
+    constraint_upper: np.ndarray
+    cost: Any
 
 
 @dataclass
@@ -95,6 +109,12 @@ class ProcessProblem:
         S, the branches (1: the nominal problem).
     robust_horizon : int
         R, 1 ≤ R ≤ N: the first R inputs are shared by the branches (S > 1 only).
+    extension : object, optional
+        Extra terms of the nominal problem (the information constraint of
+        :mod:`mpc.process_information`): ``extension.terms(problem, branch, w, p)``
+        returns an :class:`Extension` whose variables, parameters, rows and cost are
+        appended after the plain ones (``n_plain`` and ``n_plain_parameters`` say where
+        they start). Without it the NLP is the plain one.
     """
 
     def __init__(
@@ -109,8 +129,10 @@ class ProcessProblem:
         terminal: list[tuple[Any, ...]],
         n_scenarios: int = 1,
         robust_horizon: int = 1,
+        extension: Any = None,
     ) -> None:
         self.model, self.transcription, self.settings = model, transcription, settings
+        self.extension = extension
         self.n_scenarios, self.robust_horizon = n_scenarios, robust_horizon
         self.costs, self.constraints = costs, constraints
         self.path, self.terminal = path, terminal
@@ -329,6 +351,16 @@ class ProcessProblem:
             cost = penalty
             for index, branch in enumerate(branches):
                 cost += weights[index] * self._cost(branch, parameters)
+        self.n_plain, self.n_plain_parameters = int(w.numel()), int(p_vector.numel())
+        extra = None
+        if self.extension is not None:
+            extra = self.extension.terms(self, branches[0], w, p_vector)
+            w = ca.vertcat(w, extra.variables)
+            p_vector = ca.vertcat(p_vector, extra.parameters)
+            g = ca.vertcat(g, extra.constraints)
+            self.lbg = np.concatenate([self.lbg, extra.constraint_lower])
+            self.ubg = np.concatenate([self.ubg, extra.constraint_upper])
+            cost = cost + extra.cost
         nlp = {"x": w, "p": p_vector, "f": cost, "g": g}
         self.solver = ca.nlpsol("process_mpc", "ipopt", nlp, self.settings.solver.options())
         reported, max_slack = (
@@ -338,6 +370,9 @@ class ProcessProblem:
         self.n_w, self.n_g, self.n_soft = int(w.numel()), int(g.numel()), soft.size
         self._layout()
         self._variable_bounds()
+        if extra is not None:
+            self.lbx[self.n_plain :] = extra.lower
+            self.ubx[self.n_plain :] = extra.upper
 
     def _layout(self) -> None:
         """``layout[key]``: indices into w, shape (S, stages, width), of x, z, v and u."""

@@ -447,6 +447,13 @@ class ProcessStep:
     scenario_states : numpy.ndarray or None, shape (S, N + 1, n)
         A multi-stage MPC's predicted states in every scenario branch (``states`` is the
         first branch's); None for the nominal MPC.
+    information_margin : float
+        With the information constraint: λ_min(T (I_c(t) − R) Tᵀ) of the information
+        collected up to this step (≥ 0: (7.7) met); nan without it or before the window.
+    information_active : bool
+        Whether the informed NLP was solved at this step.
+    information_slack : float
+        Its relative shortfall s/(cβ) (0: the plan meets the target; nan when inactive).
     """
 
     u: np.ndarray
@@ -461,3 +468,6 @@ class ProcessStep:
     penalty: float
     max_violation: float
     scenario_states: np.ndarray | None = None
+    information_margin: float = np.nan
+    information_active: bool = False
+    information_slack: float = np.nan

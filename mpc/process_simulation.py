@@ -269,5 +269,8 @@ def _one_step(
         "objective": result.objective,
         "penalty": result.penalty,
         "max_violation": result.max_violation,
+        "information_margin": result.information_margin,
+        "information_active": result.information_active,
+        "information_slack": result.information_slack,
         "status": result.status,
     }

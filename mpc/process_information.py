@@ -1,0 +1,659 @@
+"""The information constraint (7.7) of Bombois (2013) on the process MPC (several inputs, outputs).
+
+Identification model. The process model's outputs are measured with independent
+Gaussian noise of standard deviation σ_j on output j,
+
+    y(t) = h(x(t; θ), u(t−1), p) + e(t),     e(t) ~ N(0, Σ_e),  Σ_e = diag(σ_j²),
+
+x(t; θ) the model's state simulated from a known initial state x(t₀) with the
+applied inputs (an output-error predictor: the state carries no noise), θ a subset
+of the model's parameters p (named in :class:`ProcessInformation`). Its one-step
+predictor is ŷ(t|t−1, θ) = h(x(t; θ), ...) and the Fisher information of N samples
+is the time-domain sum (Bombois (2013) (6.7) for several outputs)
+
+    P_θ⁻¹ = Σ_t ψ(t)ᵀ Σ_e⁻¹ ψ(t),     ψ(t) = ∂ŷ(t|t−1, θ)/∂θ  (p × k),
+
+with ψ from the state sensitivities S(t) = ∂x(t)/∂θ: ψ = h_x S + h_θ. The
+requirement is (7.7), P_θ⁻¹ ⪰ R, for R from the intended use
+(:func:`accuracy_requirement` turns a required accuracy of each parameter into R).
+
+In the NLP. At step t, with I_c(t) the information of the window samples up to t
+(:class:`ProcessInformationTracker`, along the applied inputs, CVODES sensitivities),
+the planned samples t+1..t+N_p add Σ_k m_k ψ_kᵀ Σ_e⁻¹ ψ_k, ψ_k along the plan, and
+the constraint is the one of :mod:`mpc.information` (same pacing β(t), back-off,
+slack, whitening T and PSD formulations): c (M − β T R Tᵀ) + s T R Tᵀ ⪰ 0. The
+planned sensitivities are **exact for the transcription**: with the interval
+equations defects(x̃_k, v_k, u_k, p) = 0 and x̃_{k+1} = end(x̃_k, v_k, u_k, p) of the
+:class:`~mpc.transcription.Transcription`, the NLP carries S̃_k = ∂x̃_k/∂θ and
+V_k = ∂v_k/∂θ as variables with the differentiated equations
+
+    D_x S̃_k + D_v V_k + D_θ = 0,     S̃_{k+1} = E_x S̃_k + E_v V_k + E_θ,
+
+S̃_0 = S(t)/σ_x from the tracker (the implicit-function theorem applied to the
+transcription: for collocation these are the collocation equations of the
+variational ODE). The rows are bilinear and local to one step, so the NLP stays
+sparse. Only a nominal SX problem carries the constraint (no scenarios, no
+algebraic states).
+
+When the constraint is inactive (outside the window, or I_c(t) already meets
+β(t) R) the controller solves the plain NLP — the very one of the plain MPC — so
+that switching the constraint off reproduces the plain MPC exactly.
+
+:func:`simulated_information` recomputes P_θ⁻¹ of a closed-loop record
+independently — central finite differences of CVODES simulations at θ ± h —
+for the checks of the tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from casadi_oed.checks import as_float_array, check_fields, count, known_fields, optional
+from casadi_oed.errors import DimensionError, InputError, InputTypeError
+from casadi_oed.uncertainty import chi2_quantile, inverse_square_root
+
+from .information import InformationConstraint, _check_requirement
+from .process_model import ProcessModel
+from .process_nlp import Extension
+from .process_settings import ProcessSolverSettings
+from .settings import InformationSettings, PSDFormulation, Sensitivities
+
+__all__ = [
+    "ProcessInformation",
+    "ProcessInformationTracker",
+    "accuracy_requirement",
+    "simulated_information",
+]
+
+
+def accuracy_requirement(half_widths: Any, alpha: float = 0.95) -> np.ndarray:
+    """R of (7.7) for a required accuracy: θ_i within ±δ_i jointly with probability α.
+
+    The α-confidence ellipsoid {(θ − θ̂)ᵀ P⁻¹ (θ − θ̂) ≤ χ²_α(k)} lies inside the
+    ellipsoid Σ_i ((θ_i − θ̂_i)/δ_i)² ≤ 1 if and only if P⁻¹ ⪰ χ²_α(k) diag(1/δ_i²).
+
+    Parameters
+    ----------
+    half_widths : array_like, shape (k,)
+        δ_i > 0, in the units of θ_i.
+    alpha : float
+        Confidence level in (0, 1).
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, k)
+    """
+    delta = as_float_array(half_widths, "half_widths")
+    if np.any(delta <= 0):
+        raise InputError(f"half_widths must be > 0, got {delta}")
+    return chi2_quantile(alpha, delta.size) * np.diag(1.0 / delta**2)
+
+
+def _positive_vector(value: Any, name: str) -> np.ndarray:
+    array = np.atleast_1d(as_float_array(value, name, ndim=None)).ravel()
+    if np.any(array <= 0):
+        raise InputError(f"{name} must be standard deviations > 0, got {array}")
+    array.setflags(write=False)
+    return array
+
+
+@known_fields
+@dataclass(frozen=True)
+class ProcessInformation:
+    """The information constraint of :class:`mpc.ProcessMPC` (pass it to switch it on).
+
+    Parameters
+    ----------
+    requirement : array_like, shape (k, k)
+        R of P_θ⁻¹ ⪰ R (symmetric PSD, not zero), in the units of θ (e.g.
+        :func:`accuracy_requirement`).
+    parameters : tuple of str
+        Names of θ among the model's parameters (k of them, distinct).
+    noise : array_like, shape (p,) or scalar
+        σ_j of the measurement noise per output (> 0).
+    n_samples : int
+        N, the window length (samples t₀ .. t₀ + N − 1).
+    start : int
+        t₀, the controller's step (since :meth:`mpc.ProcessMPC.reset`) of the first
+        window sample.
+    initial_state : array_like, optional
+        The known x(t₀) of the predictor (default: the state given at step t₀).
+    settings : InformationSettings
+        Pacing, slack penalty, PSD formulation, back-off and lead of
+        :mod:`mpc.information` (``sensitivities`` must be EXACT, ``multistart``
+        False; no dither is used: ψ does not vanish at zero excitation here).
+    solver : ProcessSolverSettings, optional
+        IPOPT settings of the informed NLP (default: the controller's). With
+        ``warm_start_duals`` the informed NLP restarts from the multipliers of its
+        previous solve.
+    horizon : int, optional
+        N_I ≤ N: only the planned samples t+1..t+N_I count in the constraint (and only
+        their sensitivities are in the NLP; default N). A shorter N_I makes the NLP
+        smaller; the pacing then looks N_I steps ahead.
+    """
+
+    requirement: Any
+    parameters: tuple[str, ...]
+    noise: Any
+    n_samples: int
+    start: int = 0
+    initial_state: Any = None
+    settings: InformationSettings = field(default_factory=InformationSettings)
+    solver: ProcessSolverSettings | None = None
+    horizon: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "requirement", _check_requirement(self.requirement))
+        self.requirement.setflags(write=False)
+        names = self.parameters
+        if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+            raise InputTypeError(f"parameters must be a tuple of names (str), got {names!r}")
+        names = tuple(names)
+        if not names or len(set(names)) != len(names):
+            raise InputError(f"parameters must be distinct names, at least one, got {names!r}")
+        if len(names) != self.requirement.shape[0]:
+            raise DimensionError(
+                f"requirement has shape {self.requirement.shape} but parameters names "
+                f"{len(names)}: expected ({len(names)}, {len(names)})"
+            )
+        object.__setattr__(self, "parameters", names)
+        object.__setattr__(self, "noise", _positive_vector(self.noise, "noise"))
+        check_fields(
+            self, {"n_samples": count(1), "start": count(0), "horizon": optional(count(1))}
+        )
+        if self.initial_state is not None:
+            state = as_float_array(self.initial_state, "initial_state")
+            state.setflags(write=False)
+            object.__setattr__(self, "initial_state", state)
+        if self.solver is not None and not isinstance(self.solver, ProcessSolverSettings):
+            raise InputTypeError(
+                f"solver must be a ProcessSolverSettings or None, got {type(self.solver).__name__}"
+            )
+        if not isinstance(self.settings, InformationSettings):
+            raise InputTypeError(
+                f"settings must be an InformationSettings, got {type(self.settings).__name__}"
+            )
+        if self.settings.sensitivities is not Sensitivities.EXACT or self.settings.multistart:
+            raise InputError(
+                "settings.sensitivities must be Sensitivities.EXACT and settings.multistart "
+                "False for the process MPC (its planned sensitivities are exact and sparse)"
+            )
+
+    def indices(self, model: ProcessModel) -> np.ndarray:
+        """Positions of θ in the model's parameter vector (a named error if one is unknown)."""
+        known = model.parameter_names
+        missing = [name for name in self.parameters if name not in known]
+        if missing:
+            raise InputError(f"parameters {missing} are not the model's parameters {list(known)}")
+        return np.array([known.index(name) for name in self.parameters], dtype=int)
+
+    def noise_of(self, model: ProcessModel) -> np.ndarray:
+        """σ per output, fitted to the model's p outputs (a scalar is repeated)."""
+        if self.noise.size == 1:
+            return np.full(model.n_outputs, float(self.noise[0]))
+        if self.noise.size != model.n_outputs:
+            raise DimensionError(
+                f"noise has shape {self.noise.shape} but the model has {model.n_outputs} "
+                f"outputs: expected ({model.n_outputs},)"
+            )
+        return np.asarray(self.noise, dtype=float)
+
+
+def _output_sensitivity(model: ProcessModel, indices: np.ndarray) -> ca.Function:
+    """(x, u, p, S) ↦ ψ = h_x S + h_θ (physical units; S = ∂x/∂θ, n × k)."""
+    k = indices.size
+    x, u, p = (
+        ca.SX.sym("x", model.n_states),
+        ca.SX.sym("u", model.n_inputs),
+        ca.SX.sym("p", model.n_parameters),
+    )
+    sens = ca.SX.sym("S", model.n_states, k)
+    y = model.functions["output"](x, ca.SX(0, 1), u, p)
+    jac_p = ca.jacobian(y, p)
+    psi = ca.jacobian(y, x) @ sens + ca.horzcat(*[jac_p[:, int(i)] for i in indices])
+    return ca.Function("output_sensitivity", [x, u, p, sens], [psi])
+
+
+class ProcessInformationTracker:
+    """I_c: Σ ψ(t)ᵀ Σ_e⁻¹ ψ(t) over the window, along the applied inputs (CVODES sensitivities).
+
+    Parameters
+    ----------
+    model : ProcessModel
+    information : ProcessInformation
+    t_step : float
+        Sampling interval.
+    p : array_like
+        The parameter values ψ is evaluated at.
+    x_initial : array_like, shape (n,)
+        x(t₀), the predictor's known initial state.
+    u_initial : array_like, shape (m,)
+        u(t₀ − 1), the input held when y(t₀) is measured.
+    """
+
+    def __init__(
+        self,
+        model: ProcessModel,
+        information: ProcessInformation,
+        t_step: float,
+        *,
+        p: Any,
+        x_initial: Any,
+        u_initial: Any,
+    ) -> None:
+        self.indices = information.indices(model)
+        self.weights = 1.0 / information.noise_of(model) ** 2
+        self.n_samples = information.n_samples
+        self.p = model.check(p, "p", "p")
+        step = model.step_function(t_step)
+        x, u, q = (
+            ca.MX.sym("x", model.n_states),
+            ca.MX.sym("u", model.n_inputs),
+            ca.MX.sym("p", model.n_parameters),
+        )
+        end = step(x, u, q)
+        # ∂x⁺/∂x and ∂x⁺/∂p through CVODES's forward sensitivities.
+        self._step = ca.Function(
+            "sensitivity_step", [x, u, q], [end, ca.jacobian(end, x), ca.jacobian(end, q)]
+        )
+        self._psi = _output_sensitivity(model, self.indices)
+        self.x = model.check(x_initial, "x", "x_initial")
+        self.u = model.check(u_initial, "u", "u_initial")
+        self.sensitivity = np.zeros((model.n_states, self.indices.size))
+        self.samples = 0
+        self.information = np.zeros((self.indices.size, self.indices.size))
+
+    @property
+    def psi(self) -> np.ndarray:
+        """ψ(t) of the current sample (p × k)."""
+        return np.asarray(self._psi(self.x, self.u, self.p, self.sensitivity))
+
+    def current_information(self) -> np.ndarray:
+        """I_c including the current sample t (if it is inside the window)."""
+        if self.samples >= self.n_samples:
+            return self.information.copy()
+        psi = self.psi
+        return self.information + psi.T @ (self.weights[:, None] * psi)
+
+    def advance(self, u: Any) -> None:
+        """Record sample t and move to t + 1 with the applied input u(t)."""
+        self.information = self.current_information()
+        self.samples += 1
+        end, jac_x, jac_p = self._step(self.x, u, self.p)
+        jac_p = np.asarray(jac_p)[:, self.indices]
+        self.sensitivity = np.asarray(jac_x) @ self.sensitivity + jac_p
+        self.x, self.u = np.asarray(end).ravel(), np.asarray(u, dtype=float).ravel()
+
+
+def simulated_information(
+    model: ProcessModel,
+    information: ProcessInformation,
+    t_step: float,
+    *,
+    x_initial: Any,
+    inputs: Any,
+    p: Any = None,
+    relative_step: float = 1e-5,
+) -> np.ndarray:
+    """P_θ⁻¹ of the window from a record of applied inputs, by finite differences of simulations.
+
+    An independent path to the information (nothing shared with the MPC's
+    transcription or with :class:`ProcessInformationTracker`): the model is
+    simulated by CVODES (tolerance 1e-10) from ``x_initial`` with ``inputs`` at
+    θ ± h_i e_i, h_i = ``relative_step`` · max(1, |θ_i|), and ψ(t) = (ŷ₊ − ŷ₋)/(2 h_i).
+
+    Parameters
+    ----------
+    model : ProcessModel
+    information : ProcessInformation
+        θ, σ and N.
+    t_step : float
+    x_initial : array_like, shape (n,)
+        x(t₀).
+    inputs : array_like, shape (T, m)
+        u(t₀ − 1), u(t₀), ..., u(t₀ + N − 2) (T ≥ N: the first row is the input held
+        at the first measurement; e.g. ``log.u`` prefixed by u(t₀ − 1)).
+    p : array_like, optional
+        Parameter values (default nominal).
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, k)
+    """
+    indices = information.indices(model)
+    sigma = information.noise_of(model)
+    p = model.parameters_or_nominal(p)
+    u = as_float_array(inputs, "inputs", ndim=2)
+    n = information.n_samples
+    if u.shape[1] != model.n_inputs or u.shape[0] < n:
+        raise DimensionError(
+            f"inputs has shape {u.shape} but expected at least ({n}, {model.n_inputs})"
+        )
+    step = model.step_function(t_step, tolerance=1e-10)
+    output = model.functions["output"]
+
+    def outputs(theta_p: np.ndarray) -> np.ndarray:
+        x = model.check(x_initial, "x", "x_initial")
+        rows = []
+        for t in range(n):
+            rows.append(np.asarray(output(x, ca.DM(0, 1), u[t], theta_p)).ravel())
+            if t + 1 < n:
+                x = np.asarray(step(x, u[t + 1], theta_p)).ravel()
+        return np.array(rows)
+
+    psi = np.zeros((n, model.n_outputs, indices.size))
+    for column, index in enumerate(indices):
+        h = relative_step * max(1.0, abs(p[index]))
+        up, down = p.copy(), p.copy()
+        up[index] += h
+        down[index] -= h
+        psi[:, :, column] = (outputs(up) - outputs(down)) / (2.0 * h)
+    return np.einsum("tji,j,tjl->il", psi, 1.0 / sigma**2, psi)
+
+
+class ProcessInformationConstraint(InformationConstraint):
+    """:class:`mpc.InformationConstraint` for p outputs: one ψ column per output and sample.
+
+    Σ_k ψ_kᵀ Σ_e⁻¹ ψ_k = Σ_k Σ_j (ψ_k[j]/σ_j)ᵀ (ψ_k[j]/σ_j), so the SISO machinery
+    (schedule, whitening, slack, PSD formulation) applies with σ² = 1 and the
+    sample mask repeated over the outputs.
+    """
+
+    def __init__(self, information: ProcessInformation, n_outputs: int) -> None:
+        settings = information.settings
+        self.settings, self.information_settings = settings, information
+        self.noise_variance = 1.0
+        self.n_samples, self.start = int(information.n_samples), int(information.start)
+        self.n_outputs = int(n_outputs)
+        self.requirement = np.asarray(information.requirement, dtype=float)
+        self.k = self.requirement.shape[0]
+        self.transform = inverse_square_root(self.requirement, settings.regularisation)
+        whitened = self.transform @ self.requirement @ self.transform.T
+        self.whitened_requirement = (1.0 + settings.backoff) * 0.5 * (whitened + whitened.T)
+        formulation = settings.formulation
+        if formulation is None:
+            formulation = PSDFormulation.MINORS if self.k <= 3 else PSDFormulation.CHOLESKY
+        if formulation is PSDFormulation.MINORS and self.k > 4:
+            raise InputError(f"PSDFormulation.MINORS is limited to k <= 4 parameters, k = {self.k}")
+        self.formulation = formulation
+        self.tracker: ProcessInformationTracker | None = None
+
+    def _planned(self, psi: list[ca.SX], mask: ca.SX) -> ca.SX:
+        """The planned whitened information as k(k+1)/2 variables Q, with rows Q = Σ m (Tψ)(Tψ)ᵀ.
+
+        Lifting the sum keeps the NLP sparse: each row is a sum of per-step terms, so
+        its Hessian is block-diagonal over the steps; the PSD constraint then involves
+        Q only (the minors of a sum over all steps would couple every step with every
+        other in the Hessian).
+        """
+        k = self.k
+        planned = super()._planned(psi, mask)
+        matrix = ca.SX.zeros(k, k)
+        rows = []
+        for column in range(k):
+            for row in range(column, k):
+                matrix[row, column] = matrix[column, row] = self.aggregate[len(rows)]
+                rows.append(self.aggregate[len(rows)] - planned[row, column])
+        self.aggregate_rows = ca.vertcat(*rows)
+        self.planned_expression = planned
+        return matrix
+
+    def values_at(self, t: int, horizon: int) -> tuple[np.ndarray, bool]:
+        """Parameter values of the constraint at step t (mask repeated per output), active."""
+        values, active = self.parameter_values(t, horizon)
+        mask = np.repeat(values[:horizon], self.n_outputs)
+        return np.concatenate([mask, values[horizon:]]), active
+
+
+@dataclass
+class _Sensitivities:
+    """The lifted sensitivity variables of the NLP and the maps to fill them numerically."""
+
+    variables: Any
+    rows: Any
+    start: Any
+    columns: list[Any]
+    fill: ca.Function
+
+
+class InformationExtension:
+    """The information terms of the NLP (passed to :class:`~mpc.process_nlp.ProcessProblem`)."""
+
+    def __init__(self, information: ProcessInformation, model: ProcessModel) -> None:
+        if type(model.symbols["x"]) is not ca.SX:
+            raise InputTypeError("the information constraint needs a model built from casadi.SX")
+        if model.n_algebraic:
+            raise InputError("the information constraint needs an ODE model (no algebraic states)")
+        self.information = information
+        self.indices = information.indices(model)
+        self.sigma = information.noise_of(model)
+        self.constraint = ProcessInformationConstraint(information, model.n_outputs)
+
+    def horizon(self, problem: Any) -> int:
+        """N_I: the planned steps whose information counts (at most the MPC's N)."""
+        given = self.information.horizon
+        return problem.horizon if given is None else min(int(given), problem.horizon)
+
+    def _stage(self, problem: Any) -> tuple[ca.Function, ca.Function]:
+        """(x̃, v, u, p, S̃, V) ↦ (differentiated defects, S̃_next), and its solved form."""
+        model, k = problem.model, self.indices.size
+        n, n_v = model.n_states, problem.n_v
+        x, v = ca.SX.sym("x", n), ca.SX.sym("v", n_v)
+        u, p = ca.SX.sym("u", model.n_inputs), ca.SX.sym("p", model.n_parameters)
+        sens, inner = ca.SX.sym("S", n, k), ca.SX.sym("V", n_v, k)
+        defects, end = problem.interval(x, v, u, p)
+        theta = (
+            ca.horzcat(*[ca.jacobian(defects, p)[:, int(i)] for i in self.indices])
+            if n_v
+            else ca.SX(0, k)
+        )
+        d_x, d_v = ca.jacobian(defects, x), ca.jacobian(defects, v)
+        e_theta = ca.horzcat(*[ca.jacobian(end, p)[:, int(i)] for i in self.indices])
+        residual = d_x @ sens + d_v @ inner + theta
+        e_x, e_v = ca.jacobian(end, x), ca.jacobian(end, v)
+        following = e_x @ sens + e_v @ inner + e_theta
+        stage = ca.Function("sensitivity_stage", [x, v, u, p, sens, inner], [residual, following])
+        solved_inner = -ca.solve(d_v, d_x @ sens + theta) if n_v else ca.SX(0, k)
+        solved = ca.Function(
+            "sensitivity_fill",
+            [x, v, u, p, sens],
+            [solved_inner, e_x @ sens + e_v @ solved_inner + e_theta],
+        )
+        return stage, solved
+
+    def _sensitivities(self, problem: Any, branch: dict[str, Any]) -> _Sensitivities:
+        model, k, horizon = problem.model, self.indices.size, self.horizon(problem)
+        n, n_v = model.n_states, problem.n_v
+        stage, solved = self._stage(problem)
+        su, sx = ca.DM(problem.scales["u"]), problem.scales["x"]
+        start = ca.SX.sym("info_sensitivity", n * k)
+        states = [ca.reshape(start, n, k)] + [
+            ca.SX.sym(f"S_{j}", n, k) for j in range(1, horizon + 1)
+        ]
+        inner = [ca.SX.sym(f"V_{j}", n_v, k) for j in range(horizon)]
+        rows = []
+        for j in range(horizon):
+            args = (branch["x"][j], branch["v"][j], su * branch["u"][j], branch["p"], states[j])
+            residual, following = stage(*args, inner[j])
+            rows.extend([ca.vec(residual), ca.vec(states[j + 1] - following)])
+        psi = _output_sensitivity(model, self.indices)
+        columns = []
+        for j in range(1, horizon + 1):
+            # y(t+j) is measured at x_j with u_{j−1} held (the simulator's convention).
+            value = psi(
+                branch["physical"]["x"][j],
+                su * branch["u"][j - 1],
+                branch["p"],
+                ca.diag(ca.DM(sx)) @ states[j],
+            )
+            columns.extend(
+                value[row, :].T / float(self.sigma[row]) for row in range(model.n_outputs)
+            )
+        variables = ca.vertcat(
+            *[ca.vec(item) for item in states[1:]], *[ca.vec(item) for item in inner]
+        )
+        return _Sensitivities(variables, ca.vertcat(*rows), start, columns, solved)
+
+    def terms(self, problem: Any, branch: dict[str, Any], w: Any, p: Any) -> Extension:
+        """The Extension: lifted sensitivities, then the constraint's slack (and factor)."""
+        self.problem = problem
+        lifted = self._sensitivities(problem, branch)
+        k = self.indices.size
+        constraint = self.constraint
+        constraint.aggregate = ca.SX.sym("info_planned", k * (k + 1) // 2)
+        variables = ca.vertcat(lifted.variables, constraint.aggregate)
+        inputs = ca.vertcat(w, variables)
+        base = ca.vertcat(p, lifted.start)
+        info = constraint.build(inputs, lifted.columns, base)
+        rows = ca.vertcat(lifted.rows, constraint.aggregate_rows)
+        self.fill, self.n_lifted = lifted.fill, int(variables.numel())
+        self.whitened_information = info.whitened_information
+        mask = info.parameters[: len(lifted.columns)]
+        self.planned = ca.Function(
+            "planned",
+            [ca.vertcat(w, lifted.variables), base, mask],
+            [constraint.planned_expression],
+        )
+        n_rows = int(rows.numel())
+        return Extension(
+            variables=ca.vertcat(variables, info.variables),
+            lower=np.concatenate([np.full(self.n_lifted, -np.inf), info.lower]),
+            upper=np.concatenate([np.full(self.n_lifted, np.inf), info.upper]),
+            parameters=ca.vertcat(lifted.start, info.parameters),
+            constraints=ca.vertcat(rows, info.constraints),
+            constraint_lower=np.concatenate([np.zeros(n_rows), info.constraint_lower]),
+            constraint_upper=np.concatenate([np.zeros(n_rows), info.constraint_upper]),
+            cost=info.cost,
+        )
+
+    def lifted_guess(self, w: np.ndarray, p: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """S̃_1..S̃_N, V_0..V_{N−1} consistent with the plain part ``w`` (forward recursion)."""
+        problem, k = self.problem, self.indices.size
+        n = problem.model.n_states
+        x, u = problem.layout["x"][0], problem.layout["u"][0]
+        v = problem.layout["v"][0]
+        sens = start.reshape(n, k, order="F")
+        states, inner = [], []
+        for j in range(self.horizon(problem)):
+            solved_inner, sens = self.fill(w[x[j]], w[v[j]], w[u[j]] * problem.scales["u"], p, sens)
+            sens = np.asarray(sens)
+            states.append(sens.ravel(order="F"))
+            inner.append(np.asarray(solved_inner).ravel(order="F"))
+        return np.concatenate(states + inner)
+
+
+@dataclass
+class InformationStep:
+    """What the information constraint did at one step (merged into the ProcessStep)."""
+
+    margin: float
+    active: bool
+    slack: float = np.nan
+    missed: bool = False
+
+
+class InformedSolver:
+    """The informed NLP of a :class:`mpc.ProcessMPC`, its tracker and its bookkeeping per step.
+
+    Built once with the controller; :meth:`begin` advances the tracker to step t and
+    says whether the constraint is active, :meth:`solve` solves the informed NLP
+    from the plain warm start.
+    """
+
+    def __init__(self, information: ProcessInformation, problem_factory: Any) -> None:
+        if not isinstance(information, ProcessInformation):
+            raise InputTypeError(
+                f"information must be a ProcessInformation, got {type(information).__name__}"
+            )
+        self.information = information
+        self.extension = None
+        self.problem = problem_factory(self._extension, information.solver)
+        self.constraint = self.extension.constraint
+        self.reset()
+
+    def _extension(self, model: ProcessModel) -> InformationExtension:
+        self.extension = InformationExtension(self.information, model)
+        return self.extension
+
+    def reset(self) -> None:
+        """Back to step 0: no tracker, nothing collected."""
+        self.t = -1
+        self.constraint.tracker = None
+        self._duals: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def tracker(self) -> ProcessInformationTracker | None:
+        """The tracker of the window (None before its first step)."""
+        return self.constraint.tracker
+
+    def begin(self, x0: np.ndarray, p: np.ndarray, u_previous: np.ndarray) -> InformationStep:
+        """Move to the next step (u_previous: the input applied at the step before)."""
+        self.t += 1
+        info, problem = self.information, self.problem
+        if self.t < info.start:
+            return InformationStep(np.nan, False)
+        if self.tracker is None:
+            state = x0 if info.initial_state is None else info.initial_state
+            self.constraint.tracker = ProcessInformationTracker(
+                problem.model,
+                info,
+                problem.settings.t_step,
+                p=p,
+                x_initial=state,
+                u_initial=u_previous,
+            )
+        else:
+            self.tracker.advance(u_previous)
+        self.values, active = self.constraint.values_at(self.t, self.extension.horizon(problem))
+        margin = self.constraint.margin(self.tracker.current_information())
+        done = self.t == info.start + info.n_samples - 1
+        return InformationStep(margin, bool(active), missed=bool(done and margin < 0))
+
+    def arguments(self, guess: np.ndarray, base: np.ndarray, p: np.ndarray) -> dict[str, Any]:
+        """The informed NLP's arguments from the plain guess and parameter vector."""
+        problem, extension, constraint = self.problem, self.extension, self.constraint
+        tracker = self.tracker
+        start = (tracker.sensitivity / problem.scales["x"][:, None]).ravel(order="F")
+        lifted = extension.lifted_guess(guess, p, start)
+        parameters = np.concatenate([base, start])
+        width = self.extension.horizon(problem) * problem.model.n_outputs
+        planned = np.asarray(
+            extension.planned(np.concatenate([guess, lifted]), parameters, self.values[:width])
+        )
+        k = planned.shape[0]
+        aggregate = [planned[row, column] for column in range(k) for row in range(column, k)]
+        inputs = np.concatenate([guess, lifted, aggregate])
+        whitened = np.asarray(extension.whitened_information(inputs, parameters, self.values))
+        extra = constraint.initial_variables(whitened, self.values, width)
+        arguments = {
+            "x0": np.concatenate([inputs, extra]),
+            **self._dual_start(),
+            "p": np.concatenate([parameters, self.values]),
+            "lbx": problem.lbx,
+            "ubx": problem.ubx,
+            "lbg": problem.lbg,
+            "ubg": problem.ubg,
+        }
+        return arguments
+
+    def _dual_start(self) -> dict[str, np.ndarray]:
+        if self._duals is None or not self.problem.settings.solver.warm_start_duals:
+            return {}
+        return {"lam_x0": self._duals[0], "lam_g0": self._duals[1]}
+
+    def keep(self, result: dict[str, Any]) -> None:
+        """Keep the multipliers of a finite solution (the next informed solve's dual start)."""
+        lam_x, lam_g = (np.asarray(result[key]).ravel() for key in ("lam_x", "lam_g"))
+        if np.all(np.isfinite(lam_x)) and np.all(np.isfinite(lam_g)):
+            self._duals = (lam_x, lam_g)
+
+    def relative_slack(self, w: np.ndarray) -> float:
+        """s/(cβ) of a solution ``w`` of the informed NLP."""
+        problem = self.problem
+        index = problem.n_plain + self.extension.n_lifted
+        width = self.extension.horizon(problem) * problem.model.n_outputs
+        return self.constraint.relative_slack(float(w[index]), self.values, width)
