@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .process_controller import ProcessMPC
+from .process_information import ProcessInformation, accuracy_requirement
 from .process_model import ProcessModel
 from .process_settings import (
     Bounds,
@@ -39,10 +40,12 @@ from .transcription import Collocation, CollocationSettings, Transcription
 __all__ = [
     "BIOREACTOR",
     "CSTR",
+    "CSTR_NOISE",
     "ProcessCase",
     "bioreactor_controller",
     "bioreactor_model",
     "cstr_controller",
+    "cstr_information",
     "cstr_model",
 ]
 
@@ -198,6 +201,40 @@ BIOREACTOR = ProcessCase(
     parameters=np.array([0.5, 200.0]),
     scenarios=(np.array([0.5, 0.4, 0.3]), np.array([200.0, 220.0, 180.0])),
 )
+
+
+#: Measurement noise of the CSTR's outputs C_a, C_b [mol/l], T_R, T_K [°C] (standard
+#: deviations of a concentration analyser and of thermocouples) in the information examples.
+CSTR_NOISE = np.array([0.02, 0.02, 0.5, 0.5])
+
+
+def cstr_information(
+    n_samples: int = 40, accuracy: float = 0.01, *, horizon: int | None = 10, **options: Any
+) -> ProcessInformation:
+    """The information constraint on the CSTR's (α, β) used by the examples and benchmarks.
+
+    R = :func:`~mpc.process_information.accuracy_requirement` ([δ, δ], 0.95): after
+    the ``n_samples`` window from do-mpc's x0 (known to the predictor), α and β must
+    be known to ±δ (``accuracy``, 1 % by default: both nominal values are 1) jointly
+    with 95 % confidence, from all four outputs measured with :data:`CSTR_NOISE`.
+    The plain MPC's closed loop reaches about ±1.6 % on β in 40 samples. The planned
+    information counts over ``horizon`` = 10 of the MPC's 20 steps (a smaller NLP)
+    and the informed NLP restarts from its previous multipliers with μ₀ = 1e-5.
+    ``options`` go to :class:`~mpc.process_information.ProcessInformation`.
+    """
+    defaults: dict[str, Any] = {
+        "horizon": horizon,
+        "initial_state": CSTR.x0,
+        "solver": ProcessSolverSettings(warm_start_duals=True, barrier_start=1e-5),
+    }
+    defaults.update(options)
+    return ProcessInformation(
+        accuracy_requirement([accuracy, accuracy]),
+        ("alpha", "beta"),
+        CSTR_NOISE,
+        n_samples,
+        **defaults,
+    )
 
 
 def cstr_controller(

@@ -27,6 +27,7 @@ from .process_controller import ProcessMPC
 from .process_log import ProcessLog
 from .process_model import ProcessModel
 from .process_settings import FailurePolicy
+from .process_stealth import ProcessStealth
 
 __all__ = ["ProcessLoopError", "ProcessSimulator", "run_process_loop"]
 
@@ -164,7 +165,7 @@ def _bounds_of(controller: ProcessMPC) -> dict[str, Any]:
 
 
 def run_process_loop(
-    controller: ProcessMPC,
+    controller: ProcessMPC | ProcessStealth,
     plant: ProcessSimulator,
     steps: int,
     *,
@@ -176,7 +177,8 @@ def run_process_loop(
 
     Parameters
     ----------
-    controller : ProcessMPC
+    controller : ProcessMPC or ProcessStealth
+        (A ProcessStealth is not reset: build it with the loop's ``x0``.)
     plant : ProcessSimulator
         Reset to ``x0`` first.
     steps : int
@@ -204,8 +206,10 @@ def run_process_loop(
         When a step raises (or fails under ``FailurePolicy.RAISE``); ``.log`` keeps the
         steps before.
     """
-    if not isinstance(controller, ProcessMPC):
-        raise InputTypeError(f"controller must be a ProcessMPC, got {type(controller).__name__}")
+    if not isinstance(controller, ProcessMPC | ProcessStealth):
+        raise InputTypeError(
+            f"controller must be a ProcessMPC or ProcessStealth, got {type(controller).__name__}"
+        )
     if not isinstance(plant, ProcessSimulator):
         raise InputTypeError(f"plant must be a ProcessSimulator, got {type(plant).__name__}")
     if (plant.model.n_states, plant.n_inputs) != (controller.n_states, controller.n_inputs):
@@ -245,7 +249,11 @@ def run_process_loop(
 
 
 def _one_step(
-    controller: ProcessMPC, plant: ProcessSimulator, y: np.ndarray, estimator: Any, p: Any
+    controller: ProcessMPC | ProcessStealth,
+    plant: ProcessSimulator,
+    y: np.ndarray,
+    estimator: Any,
+    p: Any,
 ) -> dict[str, Any]:
     x_true = plant.x.copy()
     x_hat = x_true if estimator is None else estimator(y, controller.u_previous)
