@@ -40,7 +40,10 @@ has the same four parts:
 * simulator — :class:`ProcessSimulator` and :func:`run_process_loop`
   (:mod:`mpc.process_simulation`);
 * data — :class:`ProcessLog` (:mod:`mpc.process_log`); graphics —
-  :func:`plot_process_loop` (:mod:`mpc.process_graphics`).
+  :func:`plot_process_loop` (:mod:`mpc.process_graphics`);
+* information — the constraint (7.7) on the process MPC, :class:`ProcessInformation`
+  (:mod:`mpc.process_information`), and stealth excitation per input channel,
+  :class:`ProcessStealth` (:mod:`mpc.process_stealth`).
 
 do-mpc's CSTR and batch bioreactor examples are written out in :mod:`mpc.process_cases`.
 """
@@ -74,7 +77,14 @@ from .multistage import ScenarioSet
 from .multistage_study import BoundStudy, compare_over_plants, plot_bound_traces
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
 from .process_controller import ProcessMPC
-from .process_graphics import plot_process_loop
+from .process_graphics import plot_information_loops, plot_process_loop
+from .process_information import (
+    ProcessInformation,
+    ProcessInformationTracker,
+    accuracy_requirement,
+    margin_history,
+    simulated_information,
+)
 from .process_log import ProcessLog
 from .process_model import ProcessModel
 from .process_settings import (
@@ -89,6 +99,7 @@ from .process_settings import (
     References,
 )
 from .process_simulation import ProcessLoopError, ProcessSimulator, run_process_loop
+from .process_stealth import ProcessStealth
 from .sampled_model import Discretisation, EstimationModel, estimation_model
 from .scenarios import ParameterScenarios, ScenarioMethod, scenarios_from_ellipsoid
 from .settings import (
@@ -162,6 +173,8 @@ __all__ = [
     "PolynomialModel",
     "PredictionModel",
     "ProcessConstraints",
+    "ProcessInformation",
+    "ProcessInformationTracker",
     "ProcessLog",
     "ProcessLoopError",
     "ProcessMPC",
@@ -169,6 +182,7 @@ __all__ = [
     "ProcessModel",
     "ProcessSimulator",
     "ProcessSolverSettings",
+    "ProcessStealth",
     "ProcessStep",
     "ProcessWeights",
     "References",
@@ -185,16 +199,19 @@ __all__ = [
     "StateEstimator",
     "Stealth",
     "Transcription",
+    "accuracy_requirement",
     "compare_over_plants",
     "estimation_model",
     "excitation_in_slack",
     "fit_excitation_to_slack",
     "input_bounds_of",
     "leakage",
+    "margin_history",
     "plot_bound_traces",
     "plot_closed_loop",
     "plot_estimation",
     "plot_information",
+    "plot_information_loops",
     "plot_process_loop",
     "plot_solver",
     "predict_open_loop",
@@ -203,4 +220,5 @@ __all__ = [
     "run_with_estimator",
     "scenarios_from_ellipsoid",
     "simulate_closed_loop",
+    "simulated_information",
 ]

@@ -11,7 +11,7 @@ from casadi_oed.errors import InputError, InputTypeError
 
 from .process_log import ProcessLog
 
-__all__ = ["plot_process_loop"]
+__all__ = ["plot_information_loops", "plot_process_loop"]
 
 
 def _pick(names: list[str], wanted: Sequence[str] | None, what: str) -> list[int]:
@@ -117,6 +117,73 @@ def plot_process_loop(
         _, labels = axis.get_legend_handles_labels()
         if len(labels) > 1:
             axis.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+    axes[-1].set_xlabel(f"time [{time_unit}]")
+    figure.align_ylabels()
+    figure.tight_layout()
+    return figure
+
+
+def plot_information_loops(
+    logs: dict[str, ProcessLog],
+    margins: dict[str, Any],
+    *,
+    states: Sequence[str] = (),
+    time_unit: str = "h",
+) -> Any:
+    """Closed loops side by side: the information margin, chosen states and every input.
+
+    Parameters
+    ----------
+    logs : dict of str to ProcessLog
+        The loops by label (same channels).
+    margins : dict of str to array_like
+        λ_min(T (I_c(t) − R) Tᵀ) per step of each loop (e.g.
+        :func:`mpc.process_information.margin_history` or ``log.information_margin``);
+        0 is the requirement P⁻¹ ⪰ R of Bombois (2013) (7.7).
+    states : sequence of str
+        States to draw below the margin.
+    time_unit : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(logs, dict) or not logs:
+        raise InputTypeError(f"logs must be a non-empty dict of ProcessLog, got {logs!r}")
+    if set(margins) != set(logs):
+        raise InputError(
+            f"margins must have the keys of logs {sorted(logs)}, got {sorted(margins)}"
+        )
+    first = next(iter(logs.values()))
+    state_names = first.names.get("x", [f"x{i}" for i in range(first.x.shape[1])])
+    input_names = first.names.get("u", [f"u{i}" for i in range(first.u.shape[1])])
+    chosen = _pick(state_names, list(states), "states")
+    rows = 1 + len(chosen) + len(input_names)
+    figure, axes = plt.subplots(rows, 1, sharex=True, figsize=(8, 1.6 * rows + 1), squeeze=False)
+    axes = axes[:, 0]
+    for number, (label, log) in enumerate(logs.items()):
+        color = f"C{number}"
+        margin = np.asarray(margins[label], dtype=float)
+        axes[0].plot(log.time[: margin.size], margin, color=color, lw=1.2, label=label)
+        for axis, index in zip(axes[1:], chosen, strict=False):
+            axis.plot(log.time, log.x[:, index], color=color, lw=1.0)
+        for offset, index in enumerate(range(len(input_names))):
+            axis = axes[1 + len(chosen) + offset]
+            axis.step(log.time, log.u[:, index], where="post", color=color, lw=1.0)
+    axes[0].axhline(0.0, color="k", lw=0.8, ls="--", label="P⁻¹ ⪰ R met")
+    axes[0].set_ylabel("λ_min(T(P⁻¹−R)Tᵀ)")
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+    units = first.units
+    for axis, index in zip(axes[1:], chosen, strict=False):
+        unit = units.get("x", [""] * len(state_names))[index]
+        axis.set_ylabel(f"{state_names[index]}" + (f" [{unit}]" if unit else ""))
+    for offset, name in enumerate(input_names):
+        unit = units.get("u", [""] * len(input_names))[offset]
+        axes[1 + len(chosen) + offset].set_ylabel(name + (f" [{unit}]" if unit else ""))
+    for axis in axes:
+        axis.grid(True, alpha=0.3)
     axes[-1].set_xlabel(f"time [{time_unit}]")
     figure.align_ylabels()
     figure.tight_layout()

@@ -66,6 +66,7 @@ __all__ = [
     "ProcessInformation",
     "ProcessInformationTracker",
     "accuracy_requirement",
+    "margin_history",
     "simulated_information",
 ]
 
@@ -657,3 +658,42 @@ class InformedSolver:
         index = problem.n_plain + self.extension.n_lifted
         width = self.extension.horizon(problem) * problem.model.n_outputs
         return self.constraint.relative_slack(float(w[index]), self.values, width)
+
+
+def margin_history(
+    model: ProcessModel,
+    information: ProcessInformation,
+    t_step: float,
+    *,
+    x_initial: Any,
+    inputs: Any,
+    p: Any = None,
+) -> np.ndarray:
+    """λ_min(T (I_c(t) − R) Tᵀ) after each window sample t, along recorded inputs.
+
+    The margin the informed MPC logs, for any record (a plain or a stealth loop):
+    the :class:`ProcessInformationTracker` replayed over ``inputs`` (u(t₀ − 1), u(t₀),
+    ... as in :func:`simulated_information`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (min(T, N),)
+    """
+    u = as_float_array(inputs, "inputs", ndim=2)
+    if u.shape[1] != model.n_inputs:
+        raise DimensionError(f"inputs has shape {u.shape} but expected (T, {model.n_inputs})")
+    constraint = ProcessInformationConstraint(information, model.n_outputs)
+    tracker = ProcessInformationTracker(
+        model,
+        information,
+        t_step,
+        p=model.parameters_or_nominal(p),
+        x_initial=x_initial,
+        u_initial=u[0],
+    )
+    margins = []
+    for t in range(min(len(u), information.n_samples)):
+        if t:
+            tracker.advance(u[t])
+        margins.append(constraint.margin(tracker.current_information()))
+    return np.array(margins)
