@@ -29,7 +29,8 @@ from casadi_oed.checks import as_float_array
 from casadi_oed.errors import DimensionError, InputError, InputTypeError
 
 from .multistage import ScenarioSet, as_scenario_set
-from .process_information import InformationStep, InformedSolver, ProcessInformation
+from .process_information import ProcessInformation
+from .process_information_nlp import InformationStep, InformedSolver
 from .process_model import ProcessModel
 from .process_nlp import CostTerms, ProcessProblem
 from .process_settings import (
