@@ -115,6 +115,15 @@ def main() -> None:
             f"{np.median(iterations[label]):.0f}, max {np.max(iterations[label])}"
         )
     ratio = np.array(times["informed"]) / np.array(times["plain"])
+    worst = np.argsort(ratio)[::-1][:4]
+    print(
+        "largest per-step ratios (round:step, ratio, iterations informed/plain): "
+        + "; ".join(
+            f"{i // args.steps}:{i % args.steps} {ratio[i]:.2f} "
+            f"{iterations['informed'][i]}/{iterations['plain'][i]}"
+            for i in worst
+        )
+    )
     print(
         f"ratio informed / plain: median {stats['informed'][0] / stats['plain'][0]:.2f}, "
         f"p95 {stats['informed'][1] / stats['plain'][1]:.2f} (goal <= 3); "

@@ -169,7 +169,7 @@ class ProcessMPC:
         if information is not None:
             if self.scenarios is not None:
                 raise InputError("information needs the nominal MPC: build it without scenarios=")
-            self.informed = InformedSolver(information, problem)
+            self.informed = InformedSolver(information, problem, self.settings.solver.options())
         self.reset()
 
     # -- construction checks -----------------------------------------------------------
@@ -383,10 +383,8 @@ class ProcessMPC:
         """Solve the informed NLP from the plain arguments (its plain part: the next warm start)."""
         solver = self.informed
         arguments = solver.arguments(plain["x0"], plain["p"], p)
-        result = solver.problem.solver(**arguments)
-        solver.keep(result)
+        result, stats = solver.solve(arguments)
         elapsed = (time.perf_counter() - started[0], time.process_time() - started[1])
-        stats = solver.problem.solver.stats()
         w = np.asarray(result["x"]).ravel()
         n_plain = self.problem.n_plain
         plain_result = dict(result, x=w[:n_plain])

@@ -43,7 +43,7 @@ class ProcessInformationConstraint(InformationConstraint):
 
     def __init__(self, information: ProcessInformation, n_outputs: int) -> None:
         settings = information.settings
-        self.settings, self.information_settings = settings, information
+        self.settings = settings
         self.noise_variance = 1.0
         self.n_samples, self.start = int(information.n_samples), int(information.start)
         self.n_outputs = int(n_outputs)
@@ -178,6 +178,12 @@ class InformationExtension:
 
     def terms(self, problem: Any, branch: dict[str, Any], w: Any, p: Any) -> Extension:
         """The Extension: lifted sensitivities, then the constraint's slack (and factor)."""
+        if problem.kind is not ca.SX:
+            raise InputError(
+                f"the information constraint needs an NLP built from casadi.SX (a Collocation "
+                f"transcription); {problem.transcription!r} builds it from "
+                f"{problem.kind.__name__}"
+            )
         self.problem = problem
         lifted = self._sensitivities(problem, branch)
         k = self.indices.size
@@ -242,7 +248,9 @@ class InformedSolver:
     from the plain warm start.
     """
 
-    def __init__(self, information: ProcessInformation, problem_factory: Any) -> None:
+    def __init__(
+        self, information: ProcessInformation, problem_factory: Any, cold_options: dict[str, Any]
+    ) -> None:
         if not isinstance(information, ProcessInformation):
             raise InputTypeError(
                 f"information must be a ProcessInformation, got {type(information).__name__}"
@@ -251,7 +259,22 @@ class InformedSolver:
         self.extension = None
         self.problem = problem_factory(self._extension, information.solver)
         self.constraint = self.extension.constraint
+        # Without multipliers to restart from (the first informed step), a small μ₀ would
+        # start the barrier far from a central path: that step uses the controller's IPOPT
+        # settings (``cold_options``) on the same NLP.
+        self.cold = None
+        if information.solver is not None and information.solver.warm_start_duals:
+            self.cold = ca.nlpsol("process_mpc_informed", "ipopt", self.problem.nlp, cold_options)
         self.reset()
+
+    def solve(self, arguments: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Solve the informed NLP (cold at the first informed step); result and stats."""
+        solver = self.problem.solver
+        if self.cold is not None and "lam_x0" not in arguments:
+            solver = self.cold
+        result = solver(**arguments)
+        self.keep(result)
+        return result, solver.stats()
 
     def _extension(self, model: ProcessModel) -> InformationExtension:
         self.extension = InformationExtension(self.information, model)

@@ -362,6 +362,7 @@ class ProcessProblem:
             self.ubg = np.concatenate([self.ubg, extra.constraint_upper])
             cost = cost + extra.cost
         nlp = {"x": w, "p": p_vector, "f": cost, "g": g}
+        self.nlp = nlp
         self.solver = ca.nlpsol("process_mpc", "ipopt", nlp, self.settings.solver.options())
         reported, max_slack = (
             (self._reported, ca.mmax(ca.fmax(slack, 0))) if soft.size else (0, self.kind(0))

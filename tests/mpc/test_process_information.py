@@ -31,6 +31,7 @@ from mpc.process_settings import FailurePolicy
 from mpc.process_simulation import ProcessLoopError, ProcessSimulator, run_process_loop
 from mpc.process_stealth import ProcessStealth
 from mpc.settings import InformationSettings, Sensitivities
+from mpc.transcription import MultipleShooting
 from tests.bad_input_tables import raises_named, table
 
 WINDOW = 12
@@ -258,6 +259,12 @@ CASES = [
         ),
         InputError,
         ("information", "scenarios"),
+    ),
+    (
+        "multiple-shooting-refused",
+        lambda w: cstr_controller(MultipleShooting(), information=_information()),
+        InputError,
+        ("information", "Collocation", "MX"),
     ),
     (
         "simulated-inputs-shape",
