@@ -104,6 +104,12 @@ def main() -> None:
     for seed in range(args.runs):
         for label, controller in controllers.items():
             results[label].append(_run(controller, information, seed))
+        row = results["informed"][-1]
+        print(
+            f"run {seed:2d}: informed margin {row['margin']:+.4f}, plain "
+            f"{results['plain'][-1]['margin']:+.4f}",
+            flush=True,
+        )
     print(f"{args.runs} runs of {WINDOW} steps each, {time.process_time() - start:.0f} s CPU")
     chi2 = chi2_quantile(0.95, 2)
     for label, rows in results.items():
