@@ -206,14 +206,14 @@ class ProcessInformation:
 
 def output_sensitivity(model: ProcessModel, indices: np.ndarray) -> ca.Function:
     """(x, u, p, S) ↦ ψ = h_x S + h_θ (physical units; S = ∂x/∂θ, n × k)."""
-    k = indices.size
+    k, kind = indices.size, type(model.symbols["x"])
     x, u, p = (
-        ca.SX.sym("x", model.n_states),
-        ca.SX.sym("u", model.n_inputs),
-        ca.SX.sym("p", model.n_parameters),
+        kind.sym("x", model.n_states),
+        kind.sym("u", model.n_inputs),
+        kind.sym("p", model.n_parameters),
     )
-    sens = ca.SX.sym("S", model.n_states, k)
-    y = model.functions["output"](x, ca.SX(0, 1), u, p)
+    sens = kind.sym("S", model.n_states, k)
+    y = model.functions["output"](x, kind(0, 1), u, p)
     jac_p = ca.jacobian(y, p)
     psi = ca.jacobian(y, x) @ sens + ca.horzcat(*[jac_p[:, int(i)] for i in indices])
     return ca.Function("output_sensitivity", [x, u, p, sens], [psi])
@@ -246,7 +246,7 @@ class ProcessInformationTracker:
         x_initial: Any,
         u_initial: Any,
     ) -> None:
-        self.indices = information.indices(model)
+        self.model, self.indices = model, information.indices(model)
         self.weights = 1.0 / information.noise_of(model) ** 2
         self.n_samples = information.n_samples
         self.p = model.check(p, "p", "p")
@@ -282,12 +282,13 @@ class ProcessInformationTracker:
 
     def advance(self, u: Any) -> None:
         """Record sample t and move to t + 1 with the applied input u(t)."""
+        u = self.model.check(u, "u", "u")
         self.information = self.current_information()
         self.samples += 1
         end, jac_x, jac_p = self._step(self.x, u, self.p)
         jac_p = np.asarray(jac_p)[:, self.indices]
         self.sensitivity = np.asarray(jac_x) @ self.sensitivity + jac_p
-        self.x, self.u = np.asarray(end).ravel(), np.asarray(u, dtype=float).ravel()
+        self.x, self.u = np.asarray(end).ravel(), u
 
 
 def simulated_information(
