@@ -94,7 +94,8 @@ def main(output: Path) -> None:
         print(
             f"{label:8s}: λ_min(T (P⁻¹ − R) Tᵀ) after {WINDOW} samples {final[label]:+.4f} "
             f"(independent), α ± {half_widths[0]:.2%}, β ± {half_widths[1]:.2%}; "
-            f"C_b at the end {log.x[-1, 1]:.3f} mol/l, max T_R {log.x[:, 2].max():.2f} °C, "
+            f"tracking cost Σ(C_b − 0.6)² {np.sum((log.x[:, 1] - 0.6) ** 2):.3f}, "
+            f"max T_R {log.x[:, 2].max():.2f} °C, "
             f"median CPU per solve {1e3 * np.median(log.cpu_time):.0f} ms"
         )
     informed = logs["informed"]
