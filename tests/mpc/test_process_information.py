@@ -10,6 +10,7 @@ transcription nor its tracker.
 from __future__ import annotations
 
 import dataclasses
+import json
 from types import SimpleNamespace
 from typing import Any
 
@@ -121,6 +122,18 @@ def test_log_with_information_saves_and_loads(loops, tmp_path) -> None:
     loaded = ProcessLog.load(path)
     np.testing.assert_array_equal(loaded.information_margin, loops.informed.information_margin)
     np.testing.assert_array_equal(loaded.information_active, loops.informed.information_active)
+
+
+def test_log_written_before_the_information_arrays_still_loads(loops, tmp_path) -> None:
+    """A file without the information arrays (an older ProcessLog) reads as nan / False."""
+    path = loops.plain.save(tmp_path / "plain.json")
+    content = json.loads(path.read_text())
+    for name in ("information_margin", "information_active", "information_slack"):
+        del content["arrays"][name]
+    path.write_text(json.dumps(content))
+    loaded = ProcessLog.load(path)
+    assert np.isnan(loaded.information_margin).all() and not loaded.information_active.any()
+    np.testing.assert_array_equal(loaded.u, loops.plain.u)
 
 
 def test_infeasible_requirement_is_a_recorded_failed_step_or_a_named_error() -> None:
