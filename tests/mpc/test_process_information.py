@@ -21,10 +21,12 @@ from casadi_oed.errors import DimensionError, InputError, InputTypeError
 from casadi_oed.uncertainty import chi2_quantile, information_margin
 from mpc.multistage import ScenarioSet
 from mpc.process_cases import CSTR, CSTR_NOISE, cstr_controller, cstr_information, cstr_model
+from mpc.process_graphics import plot_information_loops
 from mpc.process_information import (
     ProcessInformation,
     ProcessInformationTracker,
     accuracy_requirement,
+    margin_history,
     simulated_information,
 )
 from mpc.process_log import ProcessLog
@@ -102,6 +104,15 @@ def test_informed_mpc_meets_the_requirement_the_plain_one_misses(loops) -> None:
     assert abs(loops.informed.information_margin[WINDOW - 1] - informed) < 1e-5
     assert loops.informed.success.all() and loops.informed.information_active.any()
     assert np.isnan(loops.plain.information_margin).all()
+    # margin_history replays the tracker over any record: the logged margins again.
+    replayed = margin_history(
+        cstr_model(),
+        loops.information,
+        CSTR.t_step,
+        x_initial=CSTR.x0,
+        inputs=_applied(loops.informed),
+    )
+    np.testing.assert_allclose(replayed, loops.informed.information_margin, atol=1e-9)
     # The margin grows step by step from −1 (nothing collected yet: I_c(0) = 0).
     margins = loops.informed.information_margin
     assert margins[0] == pytest.approx(-1.0, abs=1e-3) and np.all(np.diff(margins) >= -1e-12)
@@ -300,6 +311,18 @@ CASES = [
         ),
         InputError,
         ("controller", "information"),
+    ),
+    (
+        "plot-logs-not-a-dict",
+        lambda w: plot_information_loops([1], {}),
+        InputTypeError,
+        ("logs", "dict of ProcessLog"),
+    ),
+    (
+        "plot-margins-keys",
+        lambda w: plot_information_loops({"plain": None}, {"plan": [0.0]}),
+        InputError,
+        ("margins", "'plain'", "'plan'"),
     ),
 ]
 
