@@ -89,8 +89,10 @@ def test_tracker_information_equals_finite_differences_of_simulations() -> None:
     theirs = simulated_information(
         model, information, CSTR.t_step, x_initial=CSTR.x0, inputs=inputs
     )
-    # Central differences with h = 1e-5 and CVODES at 1e-10: error ≈ 1e-10/h + h² ≈ 1e-5·|ψ|.
-    np.testing.assert_allclose(ours, theirs, rtol=1e-6 * 10, atol=1e-6 * np.abs(ours).max())
+    # Central differences with h = 1e-5 of CVODES at tolerance 1e-10: the quotient's
+    # error is at most ≈ 1e-10/h = 1e-5 relative to ψ (h² terms are far smaller), so
+    # at most ≈ 2e-5 relative to the information, quadratic in ψ.
+    np.testing.assert_allclose(ours, theirs, rtol=2e-5, atol=2e-5 * np.abs(ours).max())
     assert np.linalg.eigvalsh(ours).min() > 0
 
 
