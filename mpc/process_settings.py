@@ -438,7 +438,8 @@ class ProcessStep:
         IPOPT's return status.
     iterations : int
     solve_time, cpu_time : float
-        Wall and CPU time of the solver call (s).
+        Wall and CPU time of the solver call (s); with the information constraint, of
+        the whole step (its tracker, the start values and the solve).
     objective : float
     penalty : float
         The soft-constraint part of the objective, Σ ρ₁ ε + ρ₂ ε².
