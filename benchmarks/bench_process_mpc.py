@@ -1,4 +1,4 @@
-"""Per-step solve time of ProcessMPC against do-mpc on do-mpc's CSTR, interleaved.
+"""Per-step solve time of ProcessMPC against do-mpc on do-mpc's CSTR and bioreactor, interleaved.
 
 Both controllers solve do-mpc's CSTR template (nominal α = β = 1: soft T_R ≤ 140
 with penalty 100, Radau collocation of degree 2 with one element per step,
@@ -9,9 +9,12 @@ see the same machine load. Timed is the IPOPT call alone (``nlpsol`` for ours,
 ``Optimizer.solve`` for do-mpc, which is what ``make_step`` spends its time in),
 wall and CPU (``time.process_time``); printed are the per-step median and p95 and
 the ratios ours / do-mpc (goal ≤ 1), the IPOPT iterations, the NLP sizes, and the
-closed-loop agreement of the two runs.
+closed-loop agreement of the two runs. ``--case bioreactor`` does the same on
+do-mpc's batch bioreactor template (economic cost −P_s, Radau 2 × 2, N = 20, the
+nominal scenario Y_x = 0.5, S_in = 200).
 
     PYTHONPATH=. python benchmarks/bench_process_mpc.py            # 2 rounds of 50 steps
+    PYTHONPATH=. python benchmarks/bench_process_mpc.py --case bioreactor
     PYTHONPATH=. python benchmarks/bench_process_mpc.py --steps 20 --rounds 1
     PYTHONPATH=. python benchmarks/bench_process_mpc.py --options   # IPOPT variants too
 """
@@ -24,21 +27,47 @@ from typing import Any
 
 import numpy as np
 
-from mpc.process_cases import CSTR, cstr_controller, cstr_model
+from mpc.process_cases import (
+    BIOREACTOR,
+    CSTR,
+    bioreactor_controller,
+    bioreactor_model,
+    cstr_controller,
+    cstr_model,
+)
 from mpc.process_settings import ProcessSolverSettings
 from mpc.process_simulation import ProcessSimulator
 from tests.mpc import dompc_process
 
 
-def _round(steps: int, solver: ProcessSolverSettings) -> dict[str, Any]:
+def _pair(case: str, solver: ProcessSolverSettings) -> tuple[Any, Any, Any, Any, np.ndarray]:
+    """Our controller and plant, do-mpc's controller and plant, x0 — of one template."""
+    if case == "bioreactor":
+        ours = bioreactor_controller(solver=solver)
+        plant = ProcessSimulator(bioreactor_model(), BIOREACTOR.t_step, p=BIOREACTOR.parameters)
+        model = dompc_process.bioreactor_model()
+        theirs = dompc_process.bioreactor_mpc(model)
+        scenario = {"Y_x": 0.5, "S_in": 200.0}
+        return (
+            ours,
+            plant,
+            theirs,
+            dompc_process.simulator(model, BIOREACTOR.t_step, scenario),
+            (BIOREACTOR.x0),
+        )
     ours = cstr_controller(solver=solver)
     plant = ProcessSimulator(cstr_model(), CSTR.t_step, p=CSTR.parameters)
-    plant.reset(CSTR.x0)
     model = dompc_process.cstr_model()
     theirs = dompc_process.cstr_mpc(model)
     their_plant = dompc_process.simulator(model, CSTR.t_step, {"alpha": 1.0, "beta": 1.0})
+    return ours, plant, theirs, their_plant, CSTR.x0
+
+
+def _round(case: str, steps: int, solver: ProcessSolverSettings) -> dict[str, Any]:
+    ours, plant, theirs, their_plant, start = _pair(case, solver)
+    plant.reset(start)
     times = dompc_process.timed_solver(theirs)
-    x0 = CSTR.x0.reshape(-1, 1)
+    x0 = start.reshape(-1, 1)
     theirs.x0, their_plant.x0 = x0, x0
     theirs.set_initial_guess()
     record: dict[str, list[Any]] = {key: [] for key in ("wall", "cpu", "iter", "x", "u")}
@@ -65,7 +94,7 @@ def _round(steps: int, solver: ProcessSolverSettings) -> dict[str, Any]:
     return {"ours": record, "do-mpc": their_record, "sizes": sizes}
 
 
-def _summary(label: str, rounds: list[dict[str, Any]]) -> None:
+def _summary(label: str, rounds: list[dict[str, Any]], case: str) -> None:
     print(f"\n== {label}")
     stats = {}
     for who in ("ours", "do-mpc"):
@@ -88,11 +117,10 @@ def _summary(label: str, rounds: list[dict[str, Any]]) -> None:
         print(f"ratio ours / do-mpc ({kind}): median {ratio[0]:.2f}, p95 {ratio[1]:.2f}")
     dx = max(np.max(np.abs(np.array(r["ours"]["x"]) - np.array(r["do-mpc"]["x"]))) for r in rounds)
     du = max(np.max(np.abs(np.array(r["ours"]["u"]) - np.array(r["do-mpc"]["u"]))) for r in rounds)
-    t_r = max(np.max(np.array(r["ours"]["x"])[:, 2]) for r in rounds)
-    print(
-        f"closed loops: max |Δx| {dx:.2e}, max |Δu| {du:.2e} (IPOPT tol 1e-8 on both); "
-        f"max T_R {t_r:.3f} (excess over 140: {max(0.0, t_r - 140.0):.2e})"
-    )
+    print(f"closed loops: max |Δx| {dx:.2e}, max |Δu| {du:.2e} (IPOPT's default tolerance)")
+    if case == "cstr":
+        t_r = max(np.max(np.array(r["ours"]["x"])[:, 2]) for r in rounds)
+        print(f"max T_R {t_r:.3f} (excess over 140: {max(0.0, t_r - 140.0):.2e})")
 
 
 def main() -> None:
@@ -101,6 +129,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--options", action="store_true", help="also time IPOPT variants")
+    parser.add_argument("--case", choices=("cstr", "bioreactor"), default="cstr")
     arguments = parser.parse_args()
     variants = {"IPOPT defaults (as do-mpc)": ProcessSolverSettings()}
     if arguments.options:
@@ -115,8 +144,9 @@ def main() -> None:
         )
     for label, solver in variants.items():
         start = time.perf_counter()
-        rounds = [_round(arguments.steps, solver) for _ in range(arguments.rounds)]
-        _summary(f"{label}: {arguments.rounds} × {arguments.steps} steps", rounds)
+        rounds = [_round(arguments.case, arguments.steps, solver) for _ in range(arguments.rounds)]
+        title = f"{arguments.case}, {label}: {arguments.rounds} × {arguments.steps} steps"
+        _summary(title, rounds, arguments.case)
         print(f"({time.perf_counter() - start:.0f} s)")
 
 
