@@ -309,10 +309,17 @@ def part_refined(experiment: Any, constraints: list[Any], rounds: int) -> None:
     )
     report(results, "straightforward grid solve (no check)")
     design = results["least_costly_design, compiled"][0][1]
+    before = results["before: rebuilt every round"][0][1]
     grid_cost = results["straightforward grid solve (no check)"][0][1]
-    rounds_done = len(design.solver["refinements"])
-    print(f"  refined cost {design.cost:.10g} after {rounds_done} refinements; grid-only "
-          f"cost {grid_cost:.10g} (lower: the grid misses peaks)")  # fmt: skip
+    print(f"  refined cost {design.cost:.10g} after {len(design.solver['refinements'])} "
+          f"refinements, working sets {design.solver['working_sets']} of "
+          f"{constraints[0].omega.size} frequencies; grid-only cost {grid_cost:.10g} "
+          "(lower: the grid misses peaks)")  # fmt: skip
+    print(f"  before: cost {before.cost:.10g} after {len(before.solver['refinements'])} "
+          f"refinements; relative difference {abs(design.cost / before.cost - 1):.2e}")
+    for name, found in (("after", design), ("before", before)):
+        added = [np.round(r, 5).tolist() for r in found.solver["refinements"]]
+        print(f"  frequencies added per round, {name}: {added}")
 
 
 def part_curve(experiment: Any, constraints: list[Any], rounds: int) -> None:
@@ -374,6 +381,8 @@ def part_step(run: DemoRun, rounds: int) -> None:
         "compiled once, checks per call",
     )
     before, now, checks = (results[name][0][1] for name in results)
+    shaped = (now["shaped"]["cost"], before["shaped"]["cost"])
+    print(f"  shaped cost relative difference after/before {abs(shaped[0] / shaped[1] - 1):.2e}")
     print(f"  checks per call: white needs N = {checks['white_noise_length_to_match']}, shaped "
           f"cost {checks['shaped']['cost']!r}")  # fmt: skip
     print(f"  white needs N = {now['white_noise_length_to_match']} (before: "

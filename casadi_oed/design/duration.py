@@ -80,13 +80,30 @@ class DurationStudy:
 
 
 def _noise_only_passes(
-    state: SolverState, constraints: list[DesignConstraint], noise_information: np.ndarray
+    state: SolverState,
+    constraints: list[DesignConstraint],
+    noise_information: np.ndarray,
+    candidates: list[Any] | None = None,
 ) -> bool:
-    """Does r = 0 meet every constraint at the state's N (P⁻¹ = N · I_v)?"""
+    """Does r = 0 meet every constraint at the state's N (P⁻¹ = N · I_v)?
+
+    ``candidates`` (one entry per constraint, updated in place) carries, for a
+    constraint that reports its failing dense frequencies
+    (``dense_failures``), the frequencies that failed at the largest N found
+    failing so far: a larger N shrinks the ellipsoid, so only those can fail
+    again, and only they are evaluated (the bisection of
+    :func:`costless_duration` only ever tries N above the last failing one).
+    """
     state.solution = np.zeros(state.spectrum.n_coefficients)
     information = state.n_samples * noise_information
 
-    def passes(constraint: DesignConstraint) -> bool:
+    def passes(position: int, constraint: DesignConstraint) -> bool:
+        failures = getattr(constraint, "dense_failures", None)
+        if failures is not None and candidates is not None:
+            failed = failures(state, information, candidates[position])
+            if failed.size:
+                candidates[position] = failed
+            return bool(failed.size == 0)
         # Pass or fail is all the bisection needs: a constraint that can tell it
         # without locating its violated peaks says so through ``holds``.
         holds = getattr(constraint, "holds", None)
@@ -94,7 +111,7 @@ def _noise_only_passes(
             return bool(holds(state, information))
         return constraint.check(state, information).passed
 
-    return all(passes(c) for c in constraints)
+    return all(passes(i, c) for i, c in enumerate(constraints))
 
 
 def _duration_experiment(experiment: Any) -> Experiment:
@@ -139,10 +156,11 @@ def costless_duration(
     if uninformative_directions(noise_information, 1e-10).shape[1]:
         return None
     state = SolverState(context, np.eye(structure.n_params))
+    candidates: list[Any] = [None] * len(checked)
 
     def passes(n: int) -> bool:
         state.context = context.with_samples(n)
-        return _noise_only_passes(state, checked, noise_information)
+        return _noise_only_passes(state, checked, noise_information, candidates)
 
     if not passes(n_samples_max):
         return None

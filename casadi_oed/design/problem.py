@@ -51,6 +51,14 @@ from .context import (
 )
 from .result import Design
 from .solvers import ACCEPTED
+from .working_set import (
+    ACTIVE_MARGIN,
+    WorkingMemory,
+    initial_selection,
+    restricted,
+    uses_working_set,
+    violated,
+)
 
 __all__ = [
     "CompiledDesign",
@@ -161,6 +169,9 @@ class LeastCostlyProblem:
         self.problem = cp.Problem(cp.Minimize(self._cost @ coefficients), constraints)
         self._fallback: cp.Problem | None = None
         self._coefficients = coefficients
+        # The small problems of a working set (a few LMIs of a large grid) mostly stop
+        # Clarabel with a numerical error unless regularised: those try it first.
+        self.regularised_first = False
 
     def _whiten(self, noise_part: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         transform = self.state.transform
@@ -346,10 +357,13 @@ class LeastCostlyProblem:
         spare = any(group.active < group.capacity for group in slots)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-            for label, options in (
+            attempts_in_order = (
                 ("CLARABEL", {}),
                 ("CLARABEL (regularised)", {"static_regularization_constant": 1e-7}),
-            ):
+            )
+            if self.regularised_first:
+                attempts_in_order = attempts_in_order[::-1]
+            for label, options in attempts_in_order:
                 try:
                     status = self._clarabel(slots if spare else [], options)
                 except cp.error.SolverError:
@@ -466,6 +480,7 @@ class CompiledDesign:
         self.cost = ExcitationCost() if cost is None else cost
         self.problem: LeastCostlyProblem | None = None
         self.builds = 0
+        self._memory = WorkingMemory()
 
     @classmethod
     def shared(
@@ -501,21 +516,88 @@ class CompiledDesign:
         _SHARED.clear()
 
     def solve(self, experiment: Experiment, constraints: list[DesignConstraint]) -> Design:
-        """One solve (no refinement) of the design for ``experiment`` and ``constraints``."""
+        """One solve (no refinement) of the design for ``experiment`` and ``constraints``.
+
+        A robust-performance constraint on a large grid is solved on a working set
+        of its frequencies (:mod:`~casadi_oed.design.working_set`): the same optimum,
+        with only the LMIs that bind handed to the solver.
+        """
+        constraints = list(constraints)
+        if not any(uses_working_set(c) for c in constraints):
+            return self._problem_for(experiment, constraints).solve()
+        return self._solve_on_working_sets(experiment, constraints)
+
+    def _problem_for(
+        self, experiment: Experiment, constraints: list[DesignConstraint]
+    ) -> LeastCostlyProblem:
+        """The compiled problem retargeted to ``experiment`` and ``constraints``, or a new build."""
         problem = self.problem
         if problem is not None and problem.accepts(experiment, constraints):
             problem.retarget(experiment, constraints)
-        else:
-            # Built on the current (possibly refined) grids, with room for more.
-            problem = LeastCostlyProblem(
-                experiment,
-                constraints,
-                self.spectrum,
-                self.cost,
-                spare_frequencies=SPARE_FREQUENCIES,
-            )
-            self.problem, self.builds = problem, self.builds + 1
-        return problem.solve()
+            return problem
+        # Built on the current (possibly refined) grids, with room for more.
+        problem = LeastCostlyProblem(
+            experiment,
+            constraints,
+            self.spectrum,
+            self.cost,
+            spare_frequencies=SPARE_FREQUENCIES,
+        )
+        self.problem, self.builds = problem, self.builds + 1
+        return problem
+
+    def _solve_on_working_sets(
+        self, experiment: Experiment, constraints: list[DesignConstraint]
+    ) -> Design:
+        """Constraint generation over the grids' frequencies until none is violated."""
+        context = DesignContext.from_experiment(experiment, self.spectrum)
+        selections: list[np.ndarray | None] = []
+        for position, constraint in enumerate(constraints):
+            if not uses_working_set(constraint):
+                selections.append(None)
+                continue
+            # γ ≤ J(θ_init) anywhere on the grid is reported as the whole grid reports it.
+            constraint.require_above_nominal(context)
+            memory = self._memory.recall(position)
+            selections.append(initial_selection(constraint, context, memory))
+        sizes: list[list[int]] = []
+        elapsed = 0.0
+        while True:
+            reduced = [
+                c if s is None else restricted(c, s)
+                for c, s in zip(constraints, selections, strict=True)
+            ]
+            problem = self._problem_for(experiment, reduced)
+            problem.regularised_first = True
+            try:
+                design = problem.solve(check=False)
+            finally:
+                problem.regularised_first = False
+            elapsed += design.solver["solve_time"]
+            sizes.append([int(s.size) for s in selections if s is not None])
+            grown, ratios = False, []
+            for position, (constraint, selection) in enumerate(
+                zip(constraints, selections, strict=True)
+            ):
+                if selection is None:
+                    ratios.append(None)
+                    continue
+                extra, ratio = violated(constraint, problem.state, design.information, selection)
+                ratios.append(ratio)
+                if extra.size:
+                    selections[position], grown = np.union1d(selection, extra), True
+            if not grown:
+                break
+        self._memory.remember(
+            [None if r is None else c.omega for c, r in zip(constraints, ratios, strict=True)],
+            [
+                None if r is None else c.omega[r >= 1.0 - ACTIVE_MARGIN]
+                for c, r in zip(constraints, ratios, strict=True)
+            ],
+        )
+        design.checks = [c.check(problem.state, design.information) for c in constraints]
+        design.solver |= {"solve_time": elapsed, "working_sets": sizes}
+        return design
 
     def design(
         self,

@@ -20,7 +20,7 @@ from ..polynomials import controller_response as controller_pair
 from ..uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 from .base import ConstraintCheck, DesignConstraint
 from .compiled import FrequencySlots, assign
-from .grid import FrequencyBound, dense_grid, failing_peaks, local_peak
+from .grid import FAILING_TOLERANCE, FrequencyBound, dense_grid, failing_peaks, local_peaks
 
 __all__ = ["RobustPerformanceConstraint"]
 
@@ -114,6 +114,14 @@ class RobustPerformanceConstraint(DesignConstraint):
     def bound(self, context: Any, omega: np.ndarray) -> np.ndarray:
         """γ(ω) on ``omega``, exact or interpolated relative to the nominal."""
         return self._bound().on(omega, lambda grid: self.nominal(context, grid))
+
+    def require_above_nominal(self, context: Any) -> None:
+        """Raise :class:`InfeasibleDesignError` if γ(ω) ≤ J(θ_init, ω) somewhere on the grid."""
+        ratio, _ = self._ratio(context, self.omega)
+        nominal_value = ratio.evaluate(context.theta)
+        gamma = self.bound(context, self.omega)
+        if np.any(nominal_value >= gamma):
+            self._raise_below_nominal(nominal_value, gamma)
 
     def _forms(self, context: Any) -> np.ndarray:
         """Whitened, normalised N − γ² D per frequency, shape (n, k+1, k+1)."""
@@ -225,6 +233,18 @@ class RobustPerformanceConstraint(DesignConstraint):
         ratio = self._ratio_function(context, information)(dense_grid(self.omega))
         return bool(failing_peaks(dense_grid(self.omega), ratio).size == 0)
 
+    def dense_failures(
+        self, context: Any, information: np.ndarray, candidates: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Indices of the dense check grid where J_WC/γ > 1 + 1e-6 (the check fails
+        exactly when there is one), looking only at ``candidates`` when given."""
+        dense = dense_grid(self.omega)
+        at = np.arange(dense.size) if candidates is None else np.asarray(candidates, dtype=int)
+        if at.size == 0:
+            return at
+        ratio = self._ratio_function(context, information)(dense[at])
+        return at[ratio > 1.0 + FAILING_TOLERANCE]
+
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
         dense = dense_grid(self.omega)
         ratio_at = self._ratio_function(context, information)
@@ -233,7 +253,7 @@ class RobustPerformanceConstraint(DesignConstraint):
         # Resonant peaks are narrow: locate each violated peak between dense points,
         # so that the refinement adds the maximiser itself and converges in few rounds.
         step = dense[1] - dense[0] if dense.size > 1 else 0.0
-        failing = np.array([local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in failing])
+        failing = local_peaks(ratio_at, failing, step, dense[0], dense[-1])
         index = int(np.argmax(ratio))
         return ConstraintCheck(
             self.name,
