@@ -36,10 +36,14 @@ algorithm the library ran until it compiled once — a fresh
 and for every N, with ``spare_frequencies=0``, which builds exactly the problem
 on the current grid and solves it with ``cvxpy.Problem.solve``, as before.
 Its ``duration_to_match`` and ``cost_versus_duration`` are the library's loops
-with that function inside. Both paths must give the same designs: the largest
-relative cost difference and the N found are printed (the compiled path cuts
-its unused slots out of the conic data, so Clarabel receives the same problem
-and the costs agree to the last digit or nearly).
+with that function inside, and the checks are as they were (:func:`as_before`):
+one scalar peak search per violated peak, and a ``costless_duration`` whose
+bisection evaluates the whole dense grid at every step. Both paths must give the same designs:
+the relative cost differences, the refinement rounds with the frequencies they
+added, and the N found are printed. The library solves the demo's 100-frequency
+grid on a working set of its LMIs (:mod:`casadi_oed.design.working_set`), the
+reference on the whole grid: the same optimum, so the costs agree to the
+solver's tolerances (about 1e-8 relative), not to the last digit.
 
 How to run
 ----------
@@ -70,9 +74,15 @@ from casadi_oed import Experiment, MASpectrum, WhiteSpectrum
 from casadi_oed.demo import validation_design as step
 from casadi_oed.demo.registry import available_steps
 from casadi_oed.demo.run import DemoRun
-from casadi_oed.design import RobustPerformanceConstraint, least_costly_design
+from casadi_oed.design import (
+    RobustPerformanceConstraint,
+    duration,
+    least_costly_design,
+    robust_performance,
+)
 from casadi_oed.design.context import DesignContext, SolverState, prepared_terms
 from casadi_oed.design.duration import cost_versus_duration, costless_duration
+from casadi_oed.design.grid import local_peak
 from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem, _representatives
 from casadi_oed.errors import InfeasibleDesignError, SolverError
 from casadi_oed.robustness import worst_case_performance
@@ -84,8 +94,33 @@ LENGTHS = [125, 250, 500, 1000, 2000, 4000]
 # -- before: a fresh build per refinement round and per N ------------------------------
 
 
+@contextmanager
+def as_before() -> Iterator[None]:
+    """The checks as they were: one scalar peak search per violated peak
+    (``local_peak``) and a bisection of ``costless_duration`` that evaluates the
+    whole dense grid at every step."""
+    peaks, passes = robust_performance.local_peaks, duration._noise_only_passes
+
+    def scalar_peaks(function: Any, omega: Any, step: float, lower: float, upper: float) -> Any:
+        return np.array([local_peak(function, w, step, lower, upper) for w in omega])
+
+    robust_performance.local_peaks = scalar_peaks
+    duration._noise_only_passes = lambda state, checked, noise, candidates=None: passes(
+        state, checked, noise
+    )
+    try:
+        yield
+    finally:
+        robust_performance.local_peaks, duration._noise_only_passes = peaks, passes
+
+
 def rebuilt_design(experiment: Any, constraints: Any, spectrum: Any, cost: Any) -> Any:
     """``least_costly_design`` as it was: a new LeastCostlyProblem every round."""
+    with as_before():
+        return _rebuilt_design(experiment, constraints, spectrum, cost)
+
+
+def _rebuilt_design(experiment: Any, constraints: Any, spectrum: Any, cost: Any) -> Any:
     constraints = list(constraints)
     history: list[list[float]] = []
     for _ in range(11):
@@ -105,7 +140,14 @@ def rebuilt_cost_versus_duration(
     experiment: Any, n_samples_values: Any, constraints: Any, spectrum: Any, cost: Any
 ) -> list[float]:
     """The cost-versus-N loop of ``cost_versus_duration`` around :func:`rebuilt_design`."""
-    costless = costless_duration(experiment, constraints)
+    return _rebuilt_curve(experiment, n_samples_values, constraints, spectrum, cost)[0]
+
+
+def _rebuilt_curve(
+    experiment: Any, n_samples_values: Any, constraints: Any, spectrum: Any, cost: Any
+) -> tuple[list[float], Any]:
+    with as_before():
+        costless = costless_duration(experiment, constraints)
     costs = []
     for n in n_samples_values:
         if costless is not None and n >= costless:
@@ -114,7 +156,7 @@ def rebuilt_cost_versus_duration(
         costs.append(
             rebuilt_design(experiment.with_samples(int(n)), constraints, spectrum, cost).cost
         )
-    return costs
+    return costs, costless
 
 
 def rebuilt_duration_to_match(
@@ -153,10 +195,9 @@ def _rebuilt_design_step_functions() -> dict[str, Callable[..., Any]]:
               cost: Any) -> Any:  # fmt: skip
         from casadi_oed.design.duration import DurationStudy
 
-        costs = rebuilt_cost_versus_duration(experiment, n_samples_values, constraints,
-                                             spectrum, cost)  # fmt: skip
-        return DurationStudy(np.asarray(n_samples_values), np.array(costs), [],
-                             costless_duration(experiment, constraints))  # fmt: skip
+        costs, costless = _rebuilt_curve(experiment, n_samples_values, constraints, spectrum,
+                                         cost)  # fmt: skip
+        return DurationStudy(np.asarray(n_samples_values), np.array(costs), [], costless)
 
     return {
         "least_costly_design": design,
@@ -315,8 +356,10 @@ def part_refined(experiment: Any, constraints: list[Any], rounds: int) -> None:
           f"refinements, working sets {design.solver['working_sets']} of "
           f"{constraints[0].omega.size} frequencies; grid-only cost {grid_cost:.10g} "
           "(lower: the grid misses peaks)")  # fmt: skip
-    print(f"  before: cost {before.cost:.10g} after {len(before.solver['refinements'])} "
-          f"refinements; relative difference {abs(design.cost / before.cost - 1):.2e}")
+    print(
+        f"  before: cost {before.cost:.10g} after {len(before.solver['refinements'])} "
+        f"refinements; relative difference {abs(design.cost / before.cost - 1):.2e}"
+    )
     for name, found in (("after", design), ("before", before)):
         added = [np.round(r, 5).tolist() for r in found.solver["refinements"]]
         print(f"  frequencies added per round, {name}: {added}")

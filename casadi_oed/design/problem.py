@@ -20,6 +20,10 @@ bounds are Parameter values, and the frequencies refinement adds go into spare
 slots that are left out of the solver's data while unused
 (:mod:`~casadi_oed.design.compiled`). Every round, every N of the duration
 studies and every later call of the same kind re-solve that compiled problem.
+A robust-performance constraint on a large grid loads only a working set of its
+frequencies into the slots — the LMIs that bind, found by constraint generation
+on the exact worst case (:mod:`~casadi_oed.design.working_set`) — so the solver
+handles a dozen LMIs where the grid has a hundred, for the same optimum.
 """
 
 from __future__ import annotations
