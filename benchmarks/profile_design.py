@@ -12,7 +12,9 @@ one compilation is included), and prints the CPU seconds of each part:
   (``apply_parameters``), and the conversion of the data into a Clarabel solver;
 * cutting the unused frequency slots out of the conic data;
 * the a-posteriori check on the dense grid, split into the dense pass and the
-  peak searches between grid points (``local_peak``, one frequency per call);
+  peak searches between grid points (``local_peaks``, all peaks per call);
+* the working sets' exact ratio on the whole grid after each solve, and
+  ``costless_duration``'s bisection (the curve only);
 * the quadratures of (6.6) and of the cost (``unit_information_terms``,
   ``ExcitationCost.linear``);
 * the rest (Python around it).
@@ -57,10 +59,14 @@ PARTS = [
     ("cvxpy data -> Clarabel solver", "clarabel_conif.py", "new_solver"),
     ("slots cut out of the conic data", "design/compiled.py", "_rows_to_drop"),
     ("dense check (all of it)", "design/robust_performance.py", "check"),
-    ("  of which peak searches", "design/grid.py", "local_peak"),
+    ("  of which peak searches", "design/grid.py", "local_peaks"),
+    ("working sets: exact ratio on the grid", "design/working_set.py", "violated"),
+    ("costless_duration (its bisection)", "design/duration.py", "costless_duration"),
     ("quadratures of (6.6)", "design/context.py", "unit_information_terms"),
     ("quadrature of the cost", "design/constraints.py", "linear"),
 ]
+#: Parts counted inside an earlier one (not added again to the total).
+NESTED = {"  of which peak searches"}
 
 
 def cumulative(stats: pstats.Stats, suffix: str, name: str) -> float:
@@ -85,9 +91,9 @@ def profile(label: str, call: Callable[[], Any], top: int) -> None:
     total = stats.total_tt  # type: ignore[attr-defined]
     print(f"\n{label}: {plain:.2f} s CPU unprofiled, {total:.2f} s under the profiler")
     accounted = 0.0
-    for index, (part, suffix, name) in enumerate(PARTS):
+    for part, suffix, name in PARTS:
         seconds = cumulative(stats, suffix, name)
-        accounted += seconds if index != 6 else 0.0  # the peak searches are in the check
+        accounted += 0.0 if part in NESTED else seconds
         print(f"  {part:36s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
     rest = total - accounted
     print(f"  {'the rest':36s} {rest:7.2f} s  {100 * rest / total:5.1f} %")
