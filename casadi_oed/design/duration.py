@@ -2,7 +2,11 @@
 
 N and Φ_r enter (6.6) as a product, so the least costly design is solved for a
 set of N values (:func:`cost_versus_duration`); the optimal cost decreases with
-N. With an informative enough controller C_id the noise alone, N ∫ F_v F_vᴴ,
+N. Only without the noise part of (6.6) (open loop) would P⁻¹ depend on N·Φ_r
+alone and the optimal spectrum of constraints on P⁻¹ scale exactly as 1/N; in
+closed loop N I_v breaks this, so every N is solved (each re-solving the
+compiled problem, started from the frequencies active at the previous N).
+With an informative enough controller C_id the noise alone, N ∫ F_v F_vᴴ,
 eventually satisfies every constraint: beyond :func:`costless_duration` no
 excitation is needed at all ("costless identification", J.07, J.12).
 :func:`duration_to_match` finds the N a given spectrum parametrisation needs to
