@@ -55,14 +55,7 @@ from .context import (
 )
 from .result import Design
 from .solvers import ACCEPTED
-from .working_set import (
-    ACTIVE_MARGIN,
-    WorkingMemory,
-    initial_selection,
-    restricted,
-    uses_working_set,
-    violated,
-)
+from .working_set import WorkingMemory, solve_on_working_sets, uses_working_set
 
 __all__ = [
     "CompiledDesign",
@@ -529,7 +522,10 @@ class CompiledDesign:
         constraints = list(constraints)
         if not any(uses_working_set(c) for c in constraints):
             return self._problem_for(experiment, constraints).solve()
-        return self._solve_on_working_sets(experiment, constraints)
+        context = DesignContext.from_experiment(experiment, self.spectrum)
+        return solve_on_working_sets(
+            self._problem_for, context, self._memory, experiment, constraints
+        )
 
     def _problem_for(
         self, experiment: Experiment, constraints: list[DesignConstraint]
@@ -549,59 +545,6 @@ class CompiledDesign:
         )
         self.problem, self.builds = problem, self.builds + 1
         return problem
-
-    def _solve_on_working_sets(
-        self, experiment: Experiment, constraints: list[DesignConstraint]
-    ) -> Design:
-        """Constraint generation over the grids' frequencies until none is violated."""
-        context = DesignContext.from_experiment(experiment, self.spectrum)
-        selections: list[np.ndarray | None] = []
-        for position, constraint in enumerate(constraints):
-            if not uses_working_set(constraint):
-                selections.append(None)
-                continue
-            # γ ≤ J(θ_init) anywhere on the grid is reported as the whole grid reports it.
-            constraint.require_above_nominal(context)
-            memory = self._memory.recall(position)
-            selections.append(initial_selection(constraint, context, memory))
-        sizes: list[list[int]] = []
-        elapsed = 0.0
-        while True:
-            reduced = [
-                c if s is None else restricted(c, s)
-                for c, s in zip(constraints, selections, strict=True)
-            ]
-            problem = self._problem_for(experiment, reduced)
-            problem.regularised_first = True
-            try:
-                design = problem.solve(check=False)
-            finally:
-                problem.regularised_first = False
-            elapsed += design.solver["solve_time"]
-            sizes.append([int(s.size) for s in selections if s is not None])
-            grown, ratios = False, []
-            for position, (constraint, selection) in enumerate(
-                zip(constraints, selections, strict=True)
-            ):
-                if selection is None:
-                    ratios.append(None)
-                    continue
-                extra, ratio = violated(constraint, problem.state, design.information, selection)
-                ratios.append(ratio)
-                if extra.size:
-                    selections[position], grown = np.union1d(selection, extra), True
-            if not grown:
-                break
-        self._memory.remember(
-            [None if r is None else c.omega for c, r in zip(constraints, ratios, strict=True)],
-            [
-                None if r is None else c.omega[r >= 1.0 - ACTIVE_MARGIN]
-                for c, r in zip(constraints, ratios, strict=True)
-            ],
-        )
-        design.checks = [c.check(problem.state, design.information) for c in constraints]
-        design.solver |= {"solve_time": elapsed, "working_sets": sizes}
-        return design
 
     def design(
         self,

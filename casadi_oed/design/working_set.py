@@ -25,6 +25,7 @@ duration study, the next call.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,6 +43,7 @@ __all__ = [
     "WorkingMemory",
     "initial_selection",
     "restricted",
+    "solve_on_working_sets",
     "uses_working_set",
     "violated",
 ]
@@ -152,3 +154,67 @@ def violated(
     outside = np.ones(constraint.omega.size, dtype=bool)
     outside[selection] = False
     return np.flatnonzero(outside & (ratio > 1.0 + TOLERANCE)), ratio
+
+
+def solve_on_working_sets(
+    problem_for: Callable[[Any, list[Any]], Any],
+    context: Any,
+    memory: WorkingMemory,
+    experiment: Any,
+    constraints: list[Any],
+) -> Any:
+    """Constraint generation over the grids' frequencies until none is violated.
+
+    ``problem_for(experiment, constraints)`` returns the compiled
+    :class:`~casadi_oed.design.problem.LeastCostlyProblem` for the reduced
+    constraints; ``context`` is the design context of ``experiment`` (the
+    nominal check); ``memory`` holds the frequencies that bound in earlier
+    solves and receives this solve's. Returns the
+    :class:`~casadi_oed.design.result.Design`, checked on the full grids.
+    """
+    selections: list[np.ndarray | None] = []
+    for position, constraint in enumerate(constraints):
+        if not uses_working_set(constraint):
+            selections.append(None)
+            continue
+        # γ ≤ J(θ_init) anywhere on the grid is reported as the whole grid reports it.
+        constraint.require_above_nominal(context)
+        selections.append(initial_selection(constraint, context, memory.recall(position)))
+    sizes: list[list[int]] = []
+    elapsed = 0.0
+    while True:
+        reduced = [
+            c if s is None else restricted(c, s)
+            for c, s in zip(constraints, selections, strict=True)
+        ]
+        problem = problem_for(experiment, reduced)
+        problem.regularised_first = True
+        try:
+            design = problem.solve(check=False)
+        finally:
+            problem.regularised_first = False
+        elapsed += design.solver["solve_time"]
+        sizes.append([int(s.size) for s in selections if s is not None])
+        grown, ratios = False, []
+        for position, (constraint, selection) in enumerate(
+            zip(constraints, selections, strict=True)
+        ):
+            if selection is None:
+                ratios.append(None)
+                continue
+            extra, ratio = violated(constraint, problem.state, design.information, selection)
+            ratios.append(ratio)
+            if extra.size:
+                selections[position], grown = np.union1d(selection, extra), True
+        if not grown:
+            break
+    memory.remember(
+        [None if r is None else c.omega for c, r in zip(constraints, ratios, strict=True)],
+        [
+            None if r is None else c.omega[r >= 1.0 - ACTIVE_MARGIN]
+            for c, r in zip(constraints, ratios, strict=True)
+        ],
+    )
+    design.checks = [c.check(problem.state, design.information) for c in constraints]
+    design.solver |= {"solve_time": elapsed, "working_sets": sizes}
+    return design
