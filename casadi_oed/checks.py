@@ -22,6 +22,7 @@ __all__ = [
     "check_fields",
     "check_keys",
     "check_positive_definite",
+    "check_positive_semidefinite",
     "count",
     "flag",
     "inverse_of_positive_definite",
@@ -195,6 +196,21 @@ def check_positive_definite(
             f"{name} must be symmetric positive definite, got (scaled to unit diagonal) "
             f"eigenvalues from {values[0]:.3g} to {values[-1]:.3g}"
         )
+    return matrix
+
+
+def check_positive_semidefinite(matrix: Any, name: str) -> np.ndarray:
+    """The symmetric part of a finite square ``matrix``, which must be positive semidefinite.
+
+    Eigenvalues down to −1e-9 times the largest entry (at least −1e-9) count as
+    zero: a Hessian computed by differentiation is semidefinite only to rounding.
+    """
+    matrix = as_float_array(matrix, name, ndim=2)
+    if matrix.shape[0] != matrix.shape[1]:
+        raise DimensionError(f"{name} must be square, got shape {matrix.shape}")
+    matrix = 0.5 * (matrix + matrix.T)
+    if matrix.size and np.linalg.eigvalsh(matrix).min() < -1e-9 * max(1.0, np.abs(matrix).max()):
+        raise InputError(f"{name} must be positive semidefinite")
     return matrix
 
 

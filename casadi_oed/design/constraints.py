@@ -28,7 +28,15 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_flag, as_float_array, as_number, check_fields, known_fields, number
+from ..checks import (
+    as_flag,
+    as_float_array,
+    as_number,
+    check_fields,
+    check_positive_semidefinite,
+    known_fields,
+    number,
+)
 from ..errors import InputError, InputTypeError
 from ..information import excitation_responses, loop_responses, periodic_mean
 from ..uncertainty import chi2_quantile
@@ -78,12 +86,7 @@ class ApplicationConstraint(DesignConstraint):
     name: str = "application"
 
     def __post_init__(self) -> None:
-        hessian = as_float_array(self.hessian, "hessian", ndim=2)
-        if hessian.shape[0] != hessian.shape[1]:
-            raise InputError(f"hessian must be square, got shape {hessian.shape}")
-        hessian = 0.5 * (hessian + hessian.T)
-        if np.linalg.eigvalsh(hessian).min() < -1e-9 * max(1.0, np.abs(hessian).max()):
-            raise InputError("hessian must be positive semidefinite")
+        hessian = check_positive_semidefinite(self.hessian, "hessian")
         self.gamma = as_number(self.gamma, "gamma", lower=0.0, lower_open=True)
         self.hessian = hessian
         chi2_quantile(self.alpha, 1)

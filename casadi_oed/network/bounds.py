@@ -17,7 +17,13 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..checks import as_float_array, as_number, check_keys, known_fields
+from ..checks import (
+    as_float_array,
+    as_number,
+    check_keys,
+    check_positive_semidefinite,
+    known_fields,
+)
 from ..design.base import ConstraintCheck
 from ..design.grid import dense_grid, failing_peaks, local_peak
 from ..errors import DimensionError, InputError
@@ -157,12 +163,7 @@ class ModuleApplicationBound:
     alpha: float = 0.95
 
     def __post_init__(self) -> None:
-        hessian = as_float_array(self.hessian, "hessian", ndim=2)
-        if hessian.shape[0] != hessian.shape[1]:
-            raise InputError(f"hessian must be square, got shape {hessian.shape}")
-        hessian = 0.5 * (hessian + hessian.T)
-        if np.linalg.eigvalsh(hessian).min() < -1e-9 * max(1.0, np.abs(hessian).max()):
-            raise InputError("hessian must be positive semidefinite")
+        hessian = check_positive_semidefinite(self.hessian, "hessian")
         object.__setattr__(self, "hessian", hessian)
         object.__setattr__(
             self, "gamma", as_number(self.gamma, "gamma", lower=0.0, lower_open=True)
