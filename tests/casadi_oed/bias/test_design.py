@@ -19,19 +19,23 @@ SCENARIO = bias.undermodelled_oe_scenario()
 SPECTRUM = oed.MASpectrum(8)
 
 
-@pytest.fixture(scope="module")
-def designs():
+def _designs(controller_id=None):
+    """The variance-only design (for the white-pilot model) and the bias-aware one."""
     structure, plant = SCENARIO.structure, SCENARIO.plant
     requirement, n = SCENARIO.requirement, SCENARIO.n_samples
-    pilot = bias.asymptotic_model(structure, plant, 1.0)
-    full = bias.variance_only_design(
-        structure, pilot.theta, plant, requirement, n, spectrum=SPECTRUM
-    )
-    aware = bias.bias_aware_design(structure, plant, requirement, n, spectrum=SPECTRUM)
+    loop = {"controller_id": controller_id, "spectrum": SPECTRUM}
+    pilot = bias.asymptotic_model(structure, plant, 1.0, controller_id=controller_id)
+    full = bias.variance_only_design(structure, pilot.theta, plant, requirement, n, **loop)
+    aware = bias.bias_aware_design(structure, plant, requirement, n, **loop)
     return {"aware": aware, "full": full, "full on plant": full.on_plant(plant)}
 
 
-def _rate(design):
+@pytest.fixture(scope="module")
+def designs():
+    return _designs()
+
+
+def _rate(design, controller_id=None):
     return bias.validation_rate(
         SCENARIO.structure,
         SCENARIO.plant,
@@ -40,6 +44,7 @@ def _rate(design):
         SCENARIO.n_samples,
         n_runs=400,
         seed=11,
+        controller_id=controller_id,
     )
 
 
@@ -88,22 +93,7 @@ CONTROLLER_ID = ([0.1], [1.0])  # u = r − 0.1 y: the identification runs in cl
 
 @pytest.fixture(scope="module")
 def closed_loop_designs():
-    structure, plant = SCENARIO.structure, SCENARIO.plant
-    requirement, n = SCENARIO.requirement, SCENARIO.n_samples
-    pilot = bias.asymptotic_model(structure, plant, 1.0, controller_id=CONTROLLER_ID)
-    full = bias.variance_only_design(
-        structure,
-        pilot.theta,
-        plant,
-        requirement,
-        n,
-        spectrum=SPECTRUM,
-        controller_id=CONTROLLER_ID,
-    )
-    aware = bias.bias_aware_design(
-        structure, plant, requirement, n, spectrum=SPECTRUM, controller_id=CONTROLLER_ID
-    )
-    return {"aware": aware, "full": full}
+    return _designs(CONTROLLER_ID)
 
 
 @pytest.mark.slow
@@ -116,19 +106,7 @@ def test_bias_aware_design_validates_in_closed_loop_where_the_variance_only_desi
     characteristic = polynomials["f"] + 0.1 * polynomials["b"]  # F + C_id B, both in z⁻¹
     assert np.abs(np.roots(characteristic)).max() < 1.0  # C_id stabilises G0
     alpha = SCENARIO.requirement.alpha
-    rates = {
-        key: bias.validation_rate(
-            SCENARIO.structure,
-            SCENARIO.plant,
-            design.spectrum,
-            SCENARIO.requirement,
-            SCENARIO.n_samples,
-            n_runs=400,
-            seed=11,
-            controller_id=CONTROLLER_ID,
-        )
-        for key, design in closed_loop_designs.items()
-    }
+    rates = {key: _rate(closed_loop_designs[key], CONTROLLER_ID) for key in ("aware", "full")}
     assert rates["aware"].rate + 3 * rates["aware"].standard_error >= alpha
     assert rates["full"].rate + 3 * rates["full"].standard_error < alpha
     assert closed_loop_designs["aware"].cost > closed_loop_designs["full"].cost
