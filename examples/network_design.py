@@ -23,9 +23,9 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np
 
+from casadi_oed.cases import SIX_NODES, six_node_network
 from casadi_oed.multivariable import MISOOE
 from casadi_oed.network import (
-    Module,
     ModuleExperiment,
     ModuleVarianceBound,
     Network,
@@ -43,29 +43,11 @@ OMEGA = np.linspace(0.05, np.pi, 15)
 VARIANCE = 1e-3
 
 
-def delayed(b, a=()):
-    """z⁻¹ B / A in the (numerator, denominator) convention of the toolbox."""
-    return [0.0, *b], [1.0, *a]
-
-
 def build_network() -> Network:
-    """Target G_21 with the parallel path w1 → w3 → w2 and three loops through w2;
-    unit noise on w2, variance 0.1 on the other nodes."""
-    modules = [
-        Module("w1", "w2", delayed([0.8], (-0.5,))),
-        Module("w1", "w3", delayed([0.6])),
-        Module("w3", "w2", delayed([0.5], (0.3,))),
-        Module("w2", "w4", delayed([0.5])),
-        Module("w4", "w5", delayed([0.5], (-0.2,))),
-        Module("w5", "w2", delayed([-0.3])),
-        Module("w4", "w1", delayed([0.2])),
-        Module("w6", "w3", delayed([0.5])),
-        Module("w6", "w5", delayed([0.4])),
-        Module("w5", "w6", delayed([0.3])),
-    ]
-    nodes = ["w1", "w2", "w3", "w4", "w5", "w6"]
-    variances = {node: 1.0 if node == "w2" else 0.1 for node in nodes}
-    return Network(nodes, modules, noise_variances=variances, excited=["w1", "w3", "w4", "w6"])
+    """The six-node network of :mod:`casadi_oed.cases.network`, unit noise on w2 and
+    variance 0.1 on the other nodes."""
+    variances = {node: 1.0 if node == "w2" else 0.1 for node in SIX_NODES}
+    return six_node_network(noise_variances=variances, costs=None)
 
 
 def experiment_for(network: Network) -> ModuleExperiment:

@@ -20,10 +20,10 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np
 
+from casadi_oed.cases import six_node_network
 from casadi_oed.multivariable import MISOOE
 from casadi_oed.network import (
     Method,
-    Module,
     Network,
     cheapest_set,
     consistent_sets,
@@ -37,31 +37,11 @@ from casadi_oed.network import (
 OMEGA = np.array([0.1, 0.5, 1.0, 2.0])
 
 
-def delayed(b, a=()):
-    """z⁻¹ B / A in the (numerator, denominator) convention of the toolbox."""
-    return [0.0, *b], [1.0, *a]
-
-
 def build_network() -> Network:
-    """Target G_21 with the parallel path w1 → w3 → w2 and three loops through w2."""
-    modules = [
-        Module("w1", "w2", delayed([0.8], (-0.5,))),
-        Module("w1", "w3", delayed([0.6])),
-        Module("w3", "w2", delayed([0.5], (0.3,))),
-        Module("w2", "w4", delayed([0.5])),
-        Module("w4", "w5", delayed([0.5], (-0.2,))),
-        Module("w5", "w2", delayed([-0.3])),
-        Module("w4", "w1", delayed([0.2])),
-        Module("w6", "w3", delayed([0.5])),
-        Module("w6", "w5", delayed([0.4])),
-        Module("w5", "w6", delayed([0.3])),
-    ]
-    return Network(
-        ["w1", "w2", "w3", "w4", "w5", "w6"],
-        modules,
-        excited=["w1", "w3", "w4", "w6"],
-        costs={"w1": 1, "w2": 1, "w3": 3, "w4": 1, "w5": 2, "w6": 1},
-    )
+    """Target G_21 with the parallel path w1 → w3 → w2 and three loops through w2
+    (:mod:`casadi_oed.cases.network` lists its modules; the costs are those of
+    measuring each node)."""
+    return six_node_network()
 
 
 def select(network: Network) -> dict:

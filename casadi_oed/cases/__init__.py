@@ -4,7 +4,9 @@
   its :class:`~casadi_oed.Plant`, noise level and identification controller;
 - :mod:`~casadi_oed.cases.reference` — cases C2–C5 as data;
 - :mod:`~casadi_oed.cases.reactor` — the reactor kinetics example of Pyomo.DoE,
-  with an independent scipy integration of its information.
+  with an independent scipy integration of its information;
+- :mod:`~casadi_oed.cases.network` — the six-node network with loops of the
+  network examples.
 
 Data for tests, examples, benchmarks and the demo: no library module imports
 this package (an import-linter contract in ``pyproject.toml``).
@@ -23,6 +25,7 @@ from .landau import (
     landau_plant,
     tune_landau_controller,
 )
+from .network import SIX_NODES, six_node_network
 from .reactor import ReactorCase, reactor_kinetics, reference_information
 from .reference import (
     ApplicationConstraintCase,
@@ -41,6 +44,7 @@ __all__ = [
     "LANDAU_CONTROLLER_POLE_RADIUS",
     "LANDAU_NOISE_VARIANCE",
     "LANDAU_SAMPLING_TIME",
+    "SIX_NODES",
     "ApplicationConstraintCase",
     "LandauCase",
     "LeastCostlyCase",
@@ -57,5 +61,6 @@ __all__ = [
     "landau_plant",
     "reactor_kinetics",
     "reference_information",
+    "six_node_network",
     "tune_landau_controller",
 ]
