@@ -82,41 +82,60 @@ def timings(rounds: int) -> None:
         )
 
 
-def global_starts(n_starts: int) -> None:
+def random_optima(case, n: int = 20, seed: int = 2024) -> np.ndarray:
+    """The D-optima of ``optimal_design`` from ``n`` uniformly random starts (NaN: failed)."""
+    model, template, space = case.model, case.template, case.space
+    rng = np.random.default_rng(seed)
+    layout = space.layout(model, template)
+    values = np.full(n, np.nan)
+    for i in range(n):
+        start = layout.lower + rng.uniform(size=layout.size) * (layout.upper - layout.lower)
+        try:
+            values[i] = optimal_design(model, template, space, "D", start=start).value
+        except (NotInformativeError, SolverError):
+            pass
+    return values
+
+
+def global_starts(n_starts: int, n_seeds: int) -> None:
     case = reactor_kinetics()
     model, template, space = case.model, case.template, case.space
     local = optimal_design(model, template, space, "D")
-    clock = time.perf_counter()
-    result = multistart_design(
-        model,
-        template,
-        space,
-        "D",
-        multistart=MultiStartSettings(n_starts=n_starts, seed=3, n_jobs=2),
-        starts=[local.vector],
-    )
-    wall = time.perf_counter() - clock
-    worst, median, best = result.spread
+    randoms = random_optima(case)
+    finite = randoms[np.isfinite(randoms)]
     print(
-        f"multi-start ({n_starts} + Pyomo's start, 2 processes, {wall:.1f} s wall): best "
-        f"{best:.4f}, median {median:.4f}, worst {worst:.4f}; re-seeds "
-        f"{int(result.reseeds.sum())}, failed {len(result.failures)}; Pyomo's start "
-        f"{local.value:.4f}"
+        f"20 uniformly random starts: best {finite.max():.4f}, median {np.median(finite):.4f}, "
+        f"worst {finite.min():.4f}, {int(np.sum(randoms > finite.max() - 1e-4))} at the best, "
+        f"{20 - finite.size} failed; Pyomo's start {local.value:.4f}"
     )
-    rng = np.random.default_rng(2024)
-    random_values = []
-    layout = space.layout(model, template)
-    for _ in range(20):
-        start = layout.lower + rng.uniform(size=layout.size) * (layout.upper - layout.lower)
-        try:
-            random_values.append(optimal_design(model, template, space, "D", start=start).value)
-        except (NotInformativeError, SolverError):
-            pass
-    print(
-        f"20 random starts: best {max(random_values):.4f}, median {np.median(random_values):.4f}, "
-        f"{20 - len(random_values)} failed; multi-start ≥ all: "
-        f"{result.best.value >= max(random_values) - 1e-6}"
-    )
+    for seed in range(n_seeds):
+        clock, cpu = time.perf_counter(), time.process_time()
+        result = multistart_design(
+            model,
+            template,
+            space,
+            "D",
+            multistart=MultiStartSettings(n_starts=n_starts, seed=seed, n_jobs=2),
+        )
+        wall, cpu = time.perf_counter() - clock, time.process_time() - cpu
+        values = result.values[np.isfinite(result.values)]
+        there = int(np.sum(values > result.best.value - 1e-4))
+        distinct, counts = np.unique(np.round(values, 3), return_counts=True)
+        moves = "; ".join(
+            f"{m.variable}→{m.bound}: {m.before:.4f}→{m.after:.4f}" for m in result.moves
+        )
+        print(
+            f"multi-start seed {seed} ({n_starts} Latin hypercube starts, 2 processes, "
+            f"{wall:.1f} s wall, {cpu:.1f} s CPU in the main process): best {result.best.value:.4f}"
+            f" (best of the starts alone {values.max():.4f}, {there} of "
+            f"{n_starts} starts there); ≥ all 20 random: "
+            f"{result.best.value >= finite.max() - 1e-6}; {len(result.failures)} failed, re-seeds "
+            f"{int(result.reseeds.sum())}; bound moves: {moves or 'none'}"
+        )
+        print(
+            "    local optima of the starts (log10 det × count): "
+            + ", ".join(f"{v:.3f}×{c}" for v, c in zip(distinct[::-1], counts[::-1], strict=True))
+        )
     first = result.best
     second = optimal_design(model, template, space, "D", prior_information=first.information)
     together = optimal_design(
@@ -128,23 +147,40 @@ def global_starts(n_starts: int) -> None:
     )
 
 
-def robust() -> None:
+def robust(noise_variance: float) -> None:
+    """Robust against local design over the ellipsoid of a preliminary experiment with σ²."""
     case = reactor_kinetics()
     model, template, space = case.model, case.template, case.space
-    preliminary = BatchExperiment(template.profile, template.sampling_times, 1e-2)
+    preliminary = BatchExperiment(template.profile, template.sampling_times, noise_variance)
     covariance = np.linalg.inv(fisher_information(model, preliminary).information)
     wrong = ellipsoid_samples(model.nominal_theta, covariance, 1, rng=np.random.default_rng(7))[0]
     local = optimal_design(model, template, space, "D", theta=wrong)
     sturdy = robust_design(model, template, space, "D", theta=wrong, covariance=covariance)
     draws = ellipsoid_samples(wrong, covariance, 200, rng=np.random.default_rng(8))
     truth = model.nominal_theta[None, :]
+    print(
+        f"robust design, preliminary σ = {np.sqrt(noise_variance):.2g} M (σ(θ) "
+        f"{np.round(np.sqrt(np.diag(covariance)), 3).tolist()}):"
+    )
+    values = {}
     for label, design in (("local at the wrong θ", local), ("robust", sturdy)):
-        values = criterion_at(model, template, space, design, draws)
+        values[label] = criterion_at(model, template, space, design, draws)
         at_truth = criterion_at(model, template, space, design, truth)[0]
+        v = values[label]
         print(
-            f"{label:>20}: worst {values.min():.4f}, median {np.median(values):.4f} over 200 "
-            f"draws; at θ0 {at_truth:.4f}"
+            f"{label:>22}: worst {v.min():.4f}, median {np.median(v):.4f}, mean {v.mean():.4f} "
+            f"over 200 draws; at θ0 {at_truth:.4f}; T "
+            f"{np.round(design.point.values.ravel()).astype(int).tolist()}"
         )
+    # Paired over the same draws: the mean difference and its standard error.
+    difference = values["robust"] - values["local at the wrong θ"]
+    error = difference.std(ddof=1) / np.sqrt(difference.size)
+    gain = np.median(values["robust"]) - np.median(values["local at the wrong θ"])
+    print(
+        f"{'':>22}  robust − local per draw: mean {difference.mean():.4f} ± {error:.4f} (s.e.) "
+        f"decades, median gain {gain:.4f}, "
+        f"robust better on {np.mean(difference > 0):.0%} of the draws"
+    )
 
 
 def coverage(n_runs: int) -> None:
@@ -166,14 +202,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--rounds", type=int, default=7)
-    parser.add_argument("--starts", type=int, default=40)
+    parser.add_argument("--starts", type=int, default=20)
+    parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--runs", type=int, default=100)
     arguments = parser.parse_args()
     if arguments.quick:
-        arguments.rounds, arguments.starts, arguments.runs = 3, 12, 20
+        arguments.rounds, arguments.seeds, arguments.runs = 3, 1, 20
     timings(arguments.rounds)
-    global_starts(arguments.starts)
-    robust()
+    global_starts(arguments.starts, arguments.seeds)
+    for variance in (1e-2, 1e-1, 0.2):
+        robust(variance)
     coverage(arguments.runs)
 
 

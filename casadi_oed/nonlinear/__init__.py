@@ -49,6 +49,7 @@ from .multilevel import (
     subsequence_information,
 )
 from .multistart import (
+    BoundMove,
     MultiStartResult,
     MultiStartSettings,
     latin_hypercube_starts,
@@ -86,6 +87,7 @@ __all__ = [
     "Batch",
     "BatchExperiment",
     "BatchMultilevelDesign",
+    "BoundMove",
     "CoverageStudy",
     "DOptimal",
     "DesignCriterion",

@@ -10,6 +10,17 @@ all of them. A start whose information is singular (a stationary point of every
 criterion, where IPOPT stops at once) is re-seeded, uniformly in the bounds,
 up to ``max_reseeds`` times, and the re-seeds are reported; a start that stays
 singular is a failed start, never a design.
+
+The local optima of a bound-constrained design differ mostly in which design
+variables sit on a bound: on Pyomo.DoE's reactor, in which of the eight holds
+keeps a temperature pulse while the others stay at 300 K, and the pulse of the
+best one is reached from a few per cent of the starts only. *Bound moves* make
+the multi-start find it: from each of the best few distinct local optima, a
+variable strictly inside its bounds is put on one of them (a pulse removed, as
+an exchange algorithm removes a support point), the candidates are re-solved
+best criterion first, and a move is kept if its local optimum is better, until
+no move improves or ``max_moves`` re-solves are spent (a descent over the
+active set of bounds). The accepted moves are reported.
 """
 
 from __future__ import annotations
@@ -33,7 +44,13 @@ from .optimal import checked_result, design_problem, start_vector
 from .optimality import LeastCost
 from .space import DesignLayout, DesignSpace
 
-__all__ = ["MultiStartResult", "MultiStartSettings", "latin_hypercube_starts", "multistart_design"]
+__all__ = [
+    "BoundMove",
+    "MultiStartResult",
+    "MultiStartSettings",
+    "latin_hypercube_starts",
+    "multistart_design",
+]
 
 #: IPOPT statuses a local optimum may have (their index is what a run returns).
 _STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -64,6 +81,15 @@ class MultiStartSettings:
         Replaces :attr:`DoESettings.scale_variables` in every start: from starts
         spread over the whole space, IPOPT on the unit cube fails to converge
         less often.
+    bound_moves : int
+        The best this many distinct local optima are improved by bound moves
+        (serially, in this process, after the starts); 0: none.
+    max_moves : int
+        Re-solves of the bound moves per local optimum, at most.
+    max_iterations : int
+        Caps :attr:`DoESettings.max_iterations` in every solve: a start that
+        has not converged in this many iterations (the reactor's converge in
+        20-40) is a failed start, not worth IPOPT's default 500.
     """
 
     n_starts: int = 20
@@ -73,6 +99,9 @@ class MultiStartSettings:
     progress: bool = False
     scale_variables: bool = True
     screen: int = 0
+    bound_moves: int = 3
+    max_moves: int = 6
+    max_iterations: int = 200
 
     def __post_init__(self) -> None:
         check_fields(
@@ -85,8 +114,30 @@ class MultiStartSettings:
                 "progress": flag(),
                 "scale_variables": flag(),
                 "screen": count(0),
+                "bound_moves": count(0),
+                "max_moves": count(1),
+                "max_iterations": count(1),
             },
         )
+
+
+@dataclass(frozen=True)
+class BoundMove:
+    """An accepted bound move: ``variable`` put on its ``bound`` ("lower" or "upper").
+
+    Attributes
+    ----------
+    variable : str
+        The design variable (``name#j`` for experiment j of several).
+    bound : str
+    before, after : float
+        The criterion of the local optimum moved from and of the one reached.
+    """
+
+    variable: str
+    bound: str
+    before: float
+    after: float
 
 
 @dataclass(frozen=True)
@@ -106,6 +157,8 @@ class MultiStartResult:
         The accepted start and the local optimum of each start (NaN if failed).
     failures : dict of int to str
         Start index to why it failed.
+    moves : tuple of BoundMove
+        The accepted bound moves, in the order they were made.
     """
 
     best: DesignResult
@@ -114,11 +167,13 @@ class MultiStartResult:
     starts: np.ndarray
     optima: np.ndarray
     failures: dict[int, str]
+    moves: tuple[BoundMove, ...] = ()
 
     @property
     def spread(self) -> tuple[float, float, float]:
-        """(worst, median, best) criterion over the local optima found."""
-        finite = self.values[np.isfinite(self.values)]
+        """(worst, median, best) criterion over the local optima of the starts and the moves."""
+        values = np.concatenate([self.values, [move.after for move in self.moves]])
+        finite = values[np.isfinite(values)]
         if self.best.criterion in ("D", "E", "pseudo-A"):  # maximised; the others minimised
             return float(finite.min()), float(np.median(finite)), float(finite.max())
         return float(finite.max()), float(np.median(finite)), float(finite.min())
@@ -301,7 +356,11 @@ def multistart_design(
     settings = as_optional(options.get("settings"), "settings", DoESettings, DoESettings)
     options = {
         **options,
-        "settings": dataclasses.replace(settings, scale_variables=multistart.scale_variables),
+        "settings": dataclasses.replace(
+            settings,
+            scale_variables=multistart.scale_variables,
+            max_iterations=min(settings.max_iterations, multistart.max_iterations),
+        ),
     }
     nlp = design_problem(model, template, space, criterion, options)
     hypercube = _screened(nlp, multistart)
@@ -329,16 +388,103 @@ def multistart_design(
         progress=multistart.progress,
         retries=0,
     )
-    return _collect(nlp, runs, len(starts))
+    return _collect(nlp, runs, len(starts), multistart)
 
 
-def _collect(nlp: DesignNLP, runs: Any, n_starts: int) -> MultiStartResult:
+def _scored(nlp: DesignNLP, vector: np.ndarray) -> tuple[float, float] | None:
+    """(loss, criterion) of a design vector at the centre, None if its information is singular."""
+    information = nlp.information(vector, nlp.centre)
+    if nlp.singular_information(information) is not None:
+        return None
+    return nlp.criterion.loss(information), nlp.criterion.value(information)
+
+
+def _candidates(nlp: DesignNLP, vector: np.ndarray) -> list[tuple[float, str, str, np.ndarray]]:
+    """Every variable strictly inside its bounds put on each bound: (loss, name, bound, start),
+    best first; singular candidates and those over a sample budget left out."""
+    lower, upper = np.tile(nlp.layout.lower, nlp.n), np.tile(nlp.layout.upper, nlp.n)
+    margin = 1e-3 * (upper - lower)  # closer than this to a bound counts as on it
+    inside = np.flatnonzero((vector > lower + margin) & (vector < upper - margin))
+    sampling = nlp.layout.space.sampling
+    candidates = []
+    for i in inside:
+        for bound, word in ((lower[i], "lower"), (upper[i], "upper")):
+            start = vector.copy()
+            start[i] = bound
+            if sampling is not None and any(
+                np.sum(nlp.layout.split(block)[3]) > sampling.budget + 1e-9
+                for block in nlp.blocks(start)
+            ):
+                continue
+            scored = _scored(nlp, start)
+            if scored is not None:
+                name = nlp.layout.names[i % nlp.layout.size]
+                name = f"{name}#{i // nlp.layout.size}" if nlp.n > 1 else name
+                candidates.append((scored[0], name, word, nlp.ordered(start)))
+    candidates.sort(key=lambda candidate: candidate[0])
+    return candidates
+
+
+def _descend(
+    nlp: DesignNLP, best: dict[str, Any], limit: int
+) -> tuple[dict[str, Any], list[BoundMove]]:
+    """Bound moves from one local optimum while they improve it (at most ``limit`` solves).
+
+    Every candidate is re-solved, best criterion first: the pulse removed from a
+    two-pulse optimum is worse than the optimum before the remaining pulse is re-solved.
+    """
+    moves: list[BoundMove] = []
+    solves = 0
+    improved = True
+    while improved and solves < limit:
+        improved = False
+        for _, name, word, start in _candidates(nlp, best["optimum"])[: limit - solves]:
+            solves += 1
+            try:
+                solution, record = nlp.solve(start)
+            except SolverError:
+                continue
+            scored = _scored(nlp, solution)
+            if scored is None or scored[0] >= best["loss"] - 1e-9 * abs(best["loss"]):
+                continue
+            moves.append(BoundMove(name, word, float(best["value"]), float(scored[1])))
+            best = {"loss": scored[0], "value": scored[1], "optimum": solution, "record": record}
+            improved = True
+            break
+    return best, moves
+
+
+def _distinct(optima: list[dict[str, Any]], count_: int) -> list[dict[str, Any]]:
+    """The ``count_`` best local optima whose losses differ by more than 1e-6 (relative)."""
+    kept: list[dict[str, Any]] = []
+    for optimum in sorted(optima, key=lambda o: o["loss"]):
+        if kept and abs(optimum["loss"] - kept[-1]["loss"]) <= 1e-6 * (1 + abs(optimum["loss"])):
+            continue
+        kept.append(optimum)
+        if len(kept) == count_:
+            break
+    return kept
+
+
+def _record(run: dict[str, Any]) -> SolverRecord:
+    code = int(run["status"])
+    return SolverRecord(
+        _STATUSES[code] if code >= 0 else "unknown",
+        int(run["iterations"]),
+        float(run["seconds"]),
+        True,
+    )
+
+
+def _collect(
+    nlp: DesignNLP, runs: Any, n_starts: int, multistart: MultiStartSettings
+) -> MultiStartResult:
     size = nlp.layout.size * nlp.n
     values = np.full(n_starts, np.nan)
     reseeds = np.zeros(n_starts, dtype=int)
     starts, optima = np.full((n_starts, size), np.nan), np.full((n_starts, size), np.nan)
     failures = {int(i): text.strip().splitlines()[-1] for i, text in runs.failures.items()}
-    best, best_loss = None, np.inf
+    found = []
     for index, run in zip(runs.indices, runs.runs, strict=True):
         i = int(index)
         reseeds[i] = int(run["reseeds"])
@@ -351,21 +497,23 @@ def _collect(nlp: DesignNLP, runs: Any, n_starts: int) -> MultiStartResult:
             )
             continue
         values[i], optima[i] = float(run["value"]), run["optimum"]
-        if float(run["loss"]) < best_loss:
-            best, best_loss = run, float(run["loss"])
-    if best is None:
+        found.append({**run, "loss": float(run["loss"]), "record": _record(run)})
+    if not found:
         raise SolverError(
             f"no start of the {nlp.criterion.name} multi-start reached a local optimum: "
             + "; ".join(f"start {i}: {why}" for i, why in sorted(failures.items())),
             solver="ipopt",
             status="all starts failed",
         )
-    code = int(best["status"])
-    record = SolverRecord(
-        _STATUSES[code] if code >= 0 else "unknown",
-        int(best["iterations"]),
-        float(best["seconds"]),
-        True,
+    best = min(found, key=lambda run: run["loss"])
+    moves: list[BoundMove] = []
+    if not isinstance(nlp.criterion, LeastCost):  # a cost's optimum is not a criterion's
+        for optimum in _distinct(found, multistart.bound_moves):
+            moved, accepted = _descend(nlp, optimum, multistart.max_moves)
+            moves.extend(accepted)
+            if moved["loss"] < best["loss"]:
+                best = moved
+    result = checked_result(nlp, np.asarray(best["optimum"]), best["record"], nlp.centre)
+    return MultiStartResult(
+        result, values, reseeds, starts, optima, dict(sorted(failures.items())), tuple(moves)
     )
-    result = checked_result(nlp, np.asarray(best["optimum"]), record, nlp.centre)
-    return MultiStartResult(result, values, reseeds, starts, optima, dict(sorted(failures.items())))

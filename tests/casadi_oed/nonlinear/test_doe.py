@@ -196,6 +196,33 @@ def test_multistart_best_is_at_least_every_random_start_optimum_and_reports_rese
     assert worst <= median <= best == pytest.approx(result.best.value, abs=1e-6)
 
 
+def test_bound_moves_reach_the_reactor_optimum_few_starts_find(reactor):
+    """From the local optimum with pulses on holds 1 and 6 (log10 det 19.2009), T[6] put on
+    its lower bound and re-solved reaches the single pulse on hold 1 (19.4314: the best of
+    ~300 starts, reached from 3-5 % of them); the value is checked on the Radau information."""
+    two_pulses = [300.0, 414.3, 300.0, 300.0, 300.0, 300.0, 548.7, 300.0, 5.0]
+    result = multistart_design(
+        reactor.model,
+        reactor.template,
+        reactor.space,
+        "D",
+        multistart=MultiStartSettings(n_starts=1, bound_moves=1, max_moves=2),
+        starts=[two_pulses],
+    )
+    assert result.values[0] == pytest.approx(19.2009, abs=1e-3)
+    moved = [m for m in result.moves if m.before == pytest.approx(result.values[0], abs=1e-9)]
+    assert moved and (moved[0].variable, moved[0].bound) == ("T[6]", "lower")
+    assert result.best.value == pytest.approx(19.4314, abs=1e-3)
+    assert result.best.value >= np.nanmax(result.values) + 0.2
+    temperatures = result.best.point.values.ravel()
+    assert temperatures[1] == pytest.approx(490.0, abs=5.0) and np.all(
+        temperatures[[0, 2, 3]] == 300
+    )
+    expected = reference_information(temperatures, result.best.point.initial_states["CA"])
+    assert result.best.value == pytest.approx(log10_det(expected), abs=1e-6)
+    assert result.spread[2] == pytest.approx(result.best.value, abs=1e-6)
+
+
 def test_two_experiments_together_are_at_least_as_informative_as_one_after_the_other(reactor):
     space = DesignSpace(inputs=False, initial_states={"x": (0.0, 5.0)}, duration=(1.0, 6.0))
     model, template = _relaxation_model(), _relaxation_template()
