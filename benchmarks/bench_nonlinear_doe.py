@@ -14,21 +14,23 @@ CA(0) ∈ [1, 5] M and T on 8 holds in [300, 700] K). Printed:
   against the figures measured with Pyomo.DoE on this kind of machine and
   stated with the task: ``run_doe`` 5.1–5.4 s CPU and ``compute_FIM`` on the
   2 × 2 factorial 1.53–1.66 s (the ratio uses the lower, least favourable end);
-* **global starts**: ``multistart_design`` from Pyomo's start plus a Latin
-  hypercube of ``--starts`` points against the best of 20 uniformly random
-  starts (``optimal_design``), with the spread of the local optima;
+* **global starts**: the D-optima of ``optimal_design`` from 20 uniformly random
+  starts against ``multistart_design`` (``--starts`` Latin hypercube points, its
+  bound moves, 2 processes) for ``--seeds`` hypercube seeds: the best, how many
+  starts reached it, the accepted bound moves and the spread of the local optima;
 * **two experiments** designed together (started from the sequential pair)
   against one after the other (the second with the first's information as
   prior);
 * **robust design** over the ellipsoid of a preliminary experiment with σ =
-  0.1 M, against the local design at a θ drawn from that ellipsoid: worst and
-  median log10 det over 200 draws;
+  0.1, 0.32 and 0.45 M, against the local design at a θ drawn from that
+  ellipsoid: worst, median and mean log10 det over 200 draws, and the paired
+  difference robust − local with its standard error;
 * **sequential coverage**: ``sequential_coverage`` over ``--runs`` runs (two
   designed rounds after Pyomo's start as preliminary), the fraction of runs whose
   95 % ellipsoid holds θ0 per round, against 0.95 ± 3 binomial standard errors.
 
     python benchmarks/bench_nonlinear_doe.py                 # ~10 min on 2 cores
-    python benchmarks/bench_nonlinear_doe.py --quick         # 3 rounds, 12 starts, 20 runs
+    python benchmarks/bench_nonlinear_doe.py --quick         # 3 rounds, 1 seed, 20 runs
 """
 
 from __future__ import annotations

@@ -9,14 +9,16 @@ CC measured at nine times with σ = 0.01 M (Wang and Dowling, AIChE J. 2022;
 
 1. checks the Fisher information against an independent scipy Radau
    integration of the sensitivity equations (≥ 8 digits);
-2. designs the D-optimal experiment from Pyomo's start, then from a Latin
-   hypercube of starts (parallel, through the Monte Carlo engine), against the
-   best of 20 uniformly random starts;
+2. designs the D-optimal experiment from Pyomo's start (a local optimum,
+   log10 det 19.29), then from a Latin hypercube of 20 starts (parallel, through
+   the Monte Carlo engine) with bound moves, against the best of 20 uniformly
+   random starts;
 3. reports every criterion (D, A, E, modified E, pseudo-A) from Pyomo's start,
    and a rounded selection of 5 of the 8 informative sampling times;
 4. designs two experiments together against one after the other;
 5. designs robustly over an uncertainty ellipsoid against the local design at
-   the wrong θ, over 200 draws;
+   the wrong θ, over 200 draws (no gain for σ = 0.1 M in the preliminary
+   experiment, a gain for σ = 0.45 M);
 6. maps log10 det over CA(0) × T on the first hold (Pyomo's
    ``compute_FIM_full_factorial`` ranges) as a heatmap;
 7. runs one sequential design (design → run → estimate → redesign).
@@ -87,30 +89,27 @@ print(
     f"{local.solver.iterations} iterations, {seconds:.2f} s CPU with the NLP's construction)"
 )
 print(f"  standard deviations of log A1, log A2, log E1, log E2: {local.standard_deviations}")
+clock = time.perf_counter()
 best = multistart_design(
-    model,
-    template,
-    space,
-    "D",
-    multistart=MultiStartSettings(n_starts=24, seed=3, n_jobs=2),
-    starts=[local.vector],
+    model, template, space, "D", multistart=MultiStartSettings(n_starts=20, n_jobs=2)
 )
 worst, median, top = best.spread
 print(
-    f"  multi-start (Pyomo's start + 24 Latin hypercube points): best {top:.4f}, median "
-    f"{median:.4f}, worst {worst:.4f}; re-seeded starts {int(best.reseeds.sum())}, "
-    f"failed {len(best.failures)}"
+    f"  multi-start (20 Latin hypercube points, 2 processes, {time.perf_counter() - clock:.1f} s "
+    f"wall): best {top:.4f}, median {median:.4f}, worst {worst:.4f}; re-seeded starts "
+    f"{int(best.reseeds.sum())}, failed {len(best.failures)}"
 )
+for move in best.moves:
+    print(f"  bound move {move.variable} → {move.bound}: {move.before:.4f} → {move.after:.4f}")
 print(
     f"  best design: CA(0) = {best.best.point.initial_states['CA']:.2f} M, T = "
     f"{np.round(best.best.point.values.ravel(), 1).tolist()} K"
 )
+layout = space.layout(model, template)
 rng = np.random.default_rng(2024)
 random_values = []
 for _ in range(20):
-    start = space.layout(model, template).lower + rng.uniform(size=9) * np.array(
-        [400.0] * 8 + [4.0]
-    )
+    start = layout.lower + rng.uniform(size=layout.size) * (layout.upper - layout.lower)
     try:
         random_values.append(optimal_design(model, template, space, "D", start=start).value)
     except (NotInformativeError, SolverError) as error:
@@ -120,6 +119,11 @@ check(
     best.best.value >= max(random_values) - 1e-6,
     f"{best.best.value:.4f} vs best of {len(random_values)} random starts "
     f"{max(random_values):.4f} (median {np.median(random_values):.4f})",
+)
+check(
+    "multi-start better than Pyomo's start",
+    best.best.value > local.value + 0.1,
+    f"det ratio {10 ** (best.best.value - local.value):.2f}",
 )
 
 print("3. Every criterion from Pyomo's start")
@@ -174,6 +178,23 @@ check(
     "robust median within 1e-3 of the local median (no gain on this problem)",
     np.median(values["robust"]) >= np.median(values["local"]) - 1e-3,
     f"{np.median(values['robust']):.4f} vs {np.median(values['local']):.4f}",
+)
+print("   a preliminary experiment with σ = 0.45 M: a larger ellipsoid")
+preliminary = BatchExperiment(template.profile, template.sampling_times, 0.2)
+covariance = np.linalg.inv(fisher_information(model, preliminary).information)
+wrong = ellipsoid_samples(model.nominal_theta, covariance, 1, rng=np.random.default_rng(7))[0]
+at_wrong = optimal_design(model, template, space, "D", theta=wrong)
+robust = robust_design(model, template, space, "D", theta=wrong, covariance=covariance)
+draws = ellipsoid_samples(wrong, covariance, 200, rng=np.random.default_rng(8))
+local_values = criterion_at(model, template, space, at_wrong, draws)
+difference = criterion_at(model, template, space, robust, draws) - local_values
+error = difference.std(ddof=1) / np.sqrt(difference.size)
+check(
+    # Paired over the same 200 draws: the mean difference is measured to its standard error.
+    "robust better on average by more than 2 standard errors",
+    difference.mean() > 2 * error,
+    f"mean gain {difference.mean():.4f} ± {error:.4f} decades; worst "
+    f"{(local_values + difference).min():.4f} vs local {local_values.min():.4f}",
 )
 
 print("6. Factorial map of log10 det over CA(0) × T[0] (9 × 9)")
