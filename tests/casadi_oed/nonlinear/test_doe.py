@@ -223,6 +223,28 @@ def test_bound_moves_reach_the_reactor_optimum_few_starts_find(reactor):
     assert result.spread[2] == pytest.approx(result.best.value, abs=1e-6)
 
 
+def test_a_singular_reactor_start_is_reseeded_and_the_result_says_so(reactor):
+    # T constant: A_i and E_i enter only through k_i, the information has rank 2 of 4.
+    constant = np.concatenate([np.full(8, 400.0), [5.0]])
+    singular = np.linalg.eigvalsh(reference_information(constant[:8], 5.0))
+    assert singular[1] < 1e-9 * singular[-1]
+    result = multistart_design(
+        reactor.model,
+        reactor.template,
+        reactor.space,
+        "D",
+        multistart=MultiStartSettings(n_starts=1, bound_moves=0),
+        starts=[constant],
+    )
+    assert result.reseeds[0] >= 1 and result.reseeds[1] == 0 and not result.failures
+    accepted = result.starts[0]
+    assert not np.allclose(accepted, constant)
+    # The re-seeded start is informative on the independent Radau integration.
+    eigenvalues = np.linalg.eigvalsh(reference_information(accepted[:8], accepted[8]))
+    assert eigenvalues[0] > 1e-8 * eigenvalues[-1]
+    assert np.all(np.isfinite(result.values))
+
+
 def test_two_experiments_together_are_at_least_as_informative_as_one_after_the_other(reactor):
     space = DesignSpace(inputs=False, initial_states={"x": (0.0, 5.0)}, duration=(1.0, 6.0))
     model, template = _relaxation_model(), _relaxation_template()
