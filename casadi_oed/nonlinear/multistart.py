@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import qmc
 
-from ..checks import as_float_array, check_fields, count, flag, known_fields
+from ..checks import as_float_array, check_fields, count, flag, known_fields, optional
 from ..errors import InputError, SolverError
 from ..montecarlo import run_monte_carlo
 from .arguments import as_optional
@@ -86,10 +86,11 @@ class MultiStartSettings:
         (serially, in this process, after the starts); 0: none.
     max_moves : int
         Re-solves of the bound moves per local optimum, at most.
-    max_iterations : int
-        Caps :attr:`DoESettings.max_iterations` in every solve: a start that
-        has not converged in this many iterations (the reactor's converge in
-        20-40) is a failed start, not worth IPOPT's default 500.
+    max_iterations : int or None
+        Caps :attr:`DoESettings.max_iterations` in every solve (a start that has
+        not converged by then counts as failed; the reactor's D-optimal starts
+        converge in 20-40 iterations, its E and modified-E designs need
+        hundreds). None: the settings' own limit.
     """
 
     n_starts: int = 20
@@ -101,7 +102,7 @@ class MultiStartSettings:
     screen: int = 0
     bound_moves: int = 3
     max_moves: int = 6
-    max_iterations: int = 200
+    max_iterations: int | None = None
 
     def __post_init__(self) -> None:
         check_fields(
@@ -116,7 +117,7 @@ class MultiStartSettings:
                 "screen": count(0),
                 "bound_moves": count(0),
                 "max_moves": count(1),
-                "max_iterations": count(1),
+                "max_iterations": optional(count(1)),
             },
         )
 
@@ -359,7 +360,9 @@ def multistart_design(
         "settings": dataclasses.replace(
             settings,
             scale_variables=multistart.scale_variables,
-            max_iterations=min(settings.max_iterations, multistart.max_iterations),
+            max_iterations=min(
+                settings.max_iterations, multistart.max_iterations or settings.max_iterations
+            ),
         ),
     }
     nlp = design_problem(model, template, space, criterion, options)
