@@ -12,7 +12,12 @@ import numpy as np
 import pytest
 
 from casadi_oed.cases.reactor import reactor_kinetics, reference_information
-from casadi_oed.errors import InfeasibleDesignError, InputError, NotInformativeError
+from casadi_oed.errors import (
+    InfeasibleDesignError,
+    InputError,
+    NotInformativeError,
+    SolverError,
+)
 from casadi_oed.nonlinear import (
     BatchExperiment,
     DesignPoint,
@@ -243,6 +248,18 @@ def test_a_singular_reactor_start_is_reseeded_and_the_result_says_so(reactor):
     eigenvalues = np.linalg.eigvalsh(reference_information(accepted[:8], accepted[8]))
     assert eigenvalues[0] > 1e-8 * eigenvalues[-1]
     assert np.all(np.isfinite(result.values))
+
+
+def test_a_multistart_whose_every_start_fails_names_each_failure():
+    # One IPOPT iteration converges from no start of the textbook design.
+    with pytest.raises(SolverError, match=r"start 0: IPOPT did not converge; start 1: IPOPT"):
+        multistart_design(
+            MODEL,
+            TEMPLATE,
+            None,
+            "D",
+            multistart=MultiStartSettings(n_starts=2, max_iterations=1, bound_moves=0),
+        )
 
 
 def test_two_experiments_together_are_at_least_as_informative_as_one_after_the_other(reactor):
