@@ -29,7 +29,7 @@ CA(0) ∈ [1, 5] M and T on 8 holds in [300, 700] K). Printed:
   designed rounds after Pyomo's start as preliminary), the fraction of runs whose
   95 % ellipsoid holds θ0 per round, against 0.95 ± 3 binomial standard errors.
 
-    python benchmarks/bench_nonlinear_doe.py                 # ~10 min on 2 cores
+    python benchmarks/bench_nonlinear_doe.py                 # ~15-50 min on 2 shared cores
     python benchmarks/bench_nonlinear_doe.py --quick         # 3 rounds, 1 seed, 20 runs
 """
 
