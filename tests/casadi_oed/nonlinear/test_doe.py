@@ -12,7 +12,12 @@ import numpy as np
 import pytest
 
 from casadi_oed.cases.reactor import reactor_kinetics, reference_information
-from casadi_oed.errors import InfeasibleDesignError, InputError, NotInformativeError
+from casadi_oed.errors import (
+    InfeasibleDesignError,
+    InputError,
+    NotInformativeError,
+    SolverError,
+)
 from casadi_oed.nonlinear import (
     BatchExperiment,
     DesignPoint,
@@ -194,6 +199,67 @@ def test_multistart_best_is_at_least_every_random_start_optimum_and_reports_rese
     assert result.best.value >= max(random_optima) - 1e-6
     worst, median, best = result.spread
     assert worst <= median <= best == pytest.approx(result.best.value, abs=1e-6)
+
+
+def test_bound_moves_reach_the_reactor_optimum_few_starts_find(reactor):
+    """From the local optimum with pulses on holds 1 and 6 (log10 det 19.2009), T[6] put on
+    its lower bound and re-solved reaches the single pulse on hold 1 (19.4314: the best of
+    ~300 starts, reached from 3-5 % of them); the value is checked on the Radau information."""
+    two_pulses = [300.0, 414.3, 300.0, 300.0, 300.0, 300.0, 548.7, 300.0, 5.0]
+    result = multistart_design(
+        reactor.model,
+        reactor.template,
+        reactor.space,
+        "D",
+        multistart=MultiStartSettings(n_starts=1, bound_moves=1, max_moves=2),
+        starts=[two_pulses],
+    )
+    assert result.values[0] == pytest.approx(19.2009, abs=1e-3)
+    moved = [m for m in result.moves if m.before == pytest.approx(result.values[0], abs=1e-9)]
+    assert moved and (moved[0].variable, moved[0].bound) == ("T[6]", "lower")
+    assert result.best.value == pytest.approx(19.4314, abs=1e-3)
+    assert result.best.value >= np.nanmax(result.values) + 0.2
+    temperatures = result.best.point.values.ravel()
+    assert temperatures[1] == pytest.approx(490.0, abs=5.0) and np.all(
+        temperatures[[0, 2, 3]] == 300
+    )
+    expected = reference_information(temperatures, result.best.point.initial_states["CA"])
+    assert result.best.value == pytest.approx(log10_det(expected), abs=1e-6)
+    assert result.spread[2] == pytest.approx(result.best.value, abs=1e-6)
+
+
+def test_a_singular_reactor_start_is_reseeded_and_the_result_says_so(reactor):
+    # T constant: A_i and E_i enter only through k_i, the information has rank 2 of 4.
+    constant = np.concatenate([np.full(8, 400.0), [5.0]])
+    singular = np.linalg.eigvalsh(reference_information(constant[:8], 5.0))
+    assert singular[1] < 1e-9 * singular[-1]
+    result = multistart_design(
+        reactor.model,
+        reactor.template,
+        reactor.space,
+        "D",
+        multistart=MultiStartSettings(n_starts=1, bound_moves=0),
+        starts=[constant],
+    )
+    assert result.reseeds[0] >= 1 and result.reseeds[1] == 0 and not result.failures
+    accepted = result.starts[0]
+    assert not np.allclose(accepted, constant)
+    # The re-seeded start is informative on the independent Radau integration.
+    eigenvalues = np.linalg.eigvalsh(reference_information(accepted[:8], accepted[8]))
+    assert eigenvalues[0] > 1e-8 * eigenvalues[-1]
+    assert np.all(np.isfinite(result.values))
+
+
+def test_a_multistart_whose_every_start_fails_names_each_failure():
+    # One IPOPT iteration converges from no start of the textbook design.
+    with pytest.raises(SolverError, match=r"start 0: IPOPT did not converge; start 1: IPOPT"):
+        multistart_design(
+            MODEL,
+            TEMPLATE,
+            None,
+            "D",
+            multistart=MultiStartSettings(n_starts=2, max_iterations=1, bound_moves=0),
+        )
 
 
 def test_two_experiments_together_are_at_least_as_informative_as_one_after_the_other(reactor):
