@@ -19,30 +19,36 @@ this reads: for all ζ = [y; ξ] with the linear constraint [−Lᴴ, D₀ᴴ, �
 
     ‖E₀ᴴ y + Σ_a R_aᴴ ξ_a‖² − γ² ‖y‖² ≤ 0.
 
-The separation-of-graphs argument replaces the set of ξ by the quadratic
-constraints ξᴴ Π ξ ≥ 0 that every ξ = [1; x] ⊗ v with ‖x‖ ≤ 1 satisfies:
+The separation-of-graphs argument replaces the set of ξ by quadratic constraints
+ξᴴ Π ξ ≥ 0 that every ξ = [1; x] ⊗ v with ‖x‖ ≤ 1 satisfies: the D-multiplier
+Π_D = diag(X, −I_k ⊗ X), X ⪰ 0 (the S-procedure for the ellipsoid), and the
+G-multipliers, Hermitian with zero diagonal blocks and skew-Hermitian off-diagonal
+blocks (ξᴴ Π_G ξ = 0 because x is real). This module uses the subclass in which X
+is diagonal, X = diag(x_s), one scalar per output row s of [A, B], and G acts
+within a row. The parameters of a MIMO ARX model enter one row each, so in the
+unwhitened coordinates D_j has one non-zero row r(j) and only the entries
+w̃_j = δ_j v_r(j) of x ⊗ v reach the loop; with X diagonal the other entries of
+x ⊗ v are eliminated exactly (a Schur complement in the ellipsoid's matrix), which
+leaves, for row s, the projection of U on that row's parameters,
+δ_sᵀ (χ P_ss)⁻¹ δ_s ≤ 1, whitened to ‖x_s‖ ≤ 1. With ζ = [y; v; w̃], the linear
+constraint D(δ)ᴴ v = Lᴴ y written as [−Lᴴ, D₀ᴴ, C_w] ζ = 0 and N a basis of its
+null space, the LMI is
 
-* the D-multiplier Π_D = diag(X, −I_k ⊗ X), X = Xᴴ ⪰ 0 (the S-procedure for
-  the ellipsoid: (1 − ‖x‖²) vᴴ X v ≥ 0);
-* the G-multipliers: a Hermitian Π_G with zero diagonal blocks and skew-Hermitian
-  off-diagonal blocks G_ab (a < b), for which ξᴴ Π_G ξ = Σ x_a x_b vᴴ(G_ab + G_abᴴ)v = 0
-  because x is real.
+    Nᴴ ( 𝒫ᴴ𝒫 − γ² J_yᴴ J_y + Σ_s Φ_sᴴ (x_s diag(1, −I) + i S_s) Φ_s ) N ⪯ 0,   (‡)
 
-With N a basis of the null space of the constraint, the LMI
+x_s ≥ 0, S_s real antisymmetric, Φ_s selecting [v_s; w̃_s]; the least γ is an
+upper bound of sup_U σ_max(T) (Bombois (2013), J.09: separation of graphs with
+Δ = I ⊗ θ, in the form of the full-block S-procedure). For one output row
+(single-input single-output) it is the S-lemma LMI (6.15)–(6.17) and exact; for
+several rows it ignores the correlation between the rows' parameters, which the
+sampled lower bound does not, so the bracket's gap measures that price.
 
-    Nᴴ ( 𝒫ᴴ𝒫 − γ² J_yᴴ J_y + Σ_ab Ξ_aᴴ Π_ab Ξ_b ) N ⪯ 0                    (‡)
-
-(𝒫 = [E₀ᴴ, R₀ᴴ, …, R_kᴴ], J_y and Ξ_a select y and ξ_a) is sufficient for
-sup_U σ_max(T) ≤ γ; the least γ is the upper bound. It is the multiplier LMI of
-Bombois (2013), J.09 (separation of graphs with Δ = I ⊗ θ), in the form of the
-full-block S-procedure; for a single-input single-output structure with the
-ellipsoid it is the S-lemma of (6.15)–(6.17) and is exact.
-
-Robust non-singularity of D over U (the closed-loop characteristic matrix; robust
-stability with a nominally stable loop): ξᴴ(𝒟ᴴ𝒟 − Π)ξ > 0 on the set certifies
-D(x)ᴴ v ≠ 0; scaling the ball by r the structured singular value bound is the
-least μ = 1/r for which Mᴴ X M + Ĝ ⪯ μ² (I_k ⊗ X) holds (M the LFT of D, §6.3
-remarks on MIMO systems), computed here by bisection on μ.
+Robust non-singularity of D over U (with a nominally stable loop: robust
+stability, Bombois (2013) §6.3): on the ball scaled by r = 1/μ the multiplier
+x_s(|v_s|² − μ² ‖w̃_s‖²) is valid, and Σ_s Φ_sᴴ(x_s diag(1, −μ² I) + i S_s)Φ_s ≺ 0
+on the null space of [D₀ᴴ, C_w] certifies D(δ)ᴴ v ≠ 0; the least such μ (by
+bisection) is the structured-singular-value bound, and μ < 1 the sufficient
+condition.
 """
 
 from __future__ import annotations
@@ -53,7 +59,16 @@ import numpy as np
 
 from ..errors import DimensionError, InputError, InputTypeError
 
-__all__ = ["MIMO_TRANSFERS", "affine_arx", "transfer_fraction", "whitened"]
+__all__ = [
+    "MIMO_TRANSFERS",
+    "affine_arx",
+    "centred",
+    "lmi_blocks",
+    "parameter_rows",
+    "row_whitened",
+    "transfer_fraction",
+    "transfer_value",
+]
 
 MIMO_TRANSFERS = ("sensitivity", "complementary_sensitivity", "four_block", "relative_error")
 
@@ -86,11 +101,10 @@ def affine_arx(structure: Any, omega: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.array(stacks_a), np.array(stacks_b)
 
 
-def whitened(stack: np.ndarray, center: np.ndarray, root: np.ndarray) -> np.ndarray:
-    """An affine stack (k + 1, ...) re-expressed around θ̂ in x (θ = θ̂ + W x)."""
+def centred(stack: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """An affine stack (k + 1, ...) re-expressed around θ̂: index 0 the value at θ̂."""
     value = stack[0] + np.tensordot(center, stack[1:], axes=(0, 0))
-    directions = np.tensordot(root.T, stack[1:], axes=(1, 0))
-    return np.concatenate([value[None], directions], axis=0)
+    return np.concatenate([value[None], stack[1:]], axis=0)
 
 
 def transfer_fraction(
@@ -114,8 +128,6 @@ def transfer_fraction(
                 f"the relative model error G⁻¹(G − G₀) needs a square plant, got {p} outputs "
                 f"and {m} inputs"
             )
-        first = np.zeros(a.shape[0])
-        first[0] = 1.0
         d = b
         r = b - np.einsum("kfij,fjl->kfil", a, reference)
         return np.zeros((n_f, p, p), complex), eye_p.astype(complex), d, r
@@ -136,7 +148,7 @@ def transfer_fraction(
 def transfer_value(
     e0: np.ndarray, left: np.ndarray, d: np.ndarray, r: np.ndarray, x: np.ndarray
 ) -> np.ndarray:
-    """σ_max of T at whitened points x (S, K − 1), every frequency: shape (S, F)."""
+    """σ_max of T at parameter offsets δ (S, k) from a centred stack: shape (S, F)."""
     weights = np.concatenate([np.ones((x.shape[0], 1)), x], axis=1)
     d_x = np.einsum("sk,kfij->sfij", weights, d)
     r_x = np.einsum("sk,kfij->sfij", weights, r)
@@ -144,16 +156,52 @@ def transfer_value(
     return np.linalg.svd(t, compute_uv=False)[..., 0]
 
 
+def parameter_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The output row r(j) of [A, B] each parameter enters (one row per parameter)."""
+    size = np.abs(a[1:]).sum(axis=(1, 3)) + np.abs(b[1:]).sum(axis=(1, 3))
+    touched = size > 0
+    if np.any(touched.sum(axis=1) != 1):
+        raise InputError("every parameter must enter exactly one row of [A, B] (MIMO ARX)")
+    return np.argmax(touched, axis=1)
+
+
+def row_whitened(
+    stack: np.ndarray, covariance: np.ndarray, chi2: float, rows: np.ndarray
+) -> np.ndarray:
+    """Directions of a centred affine stack re-expressed in each row's whitened x_s.
+
+    The parameters of row s are ordered as in θ; δ_s = W_s x_s with
+    W_s W_sᵀ = χ P_ss (the projection of U on the row's parameters).
+    """
+    out = [stack[0]]
+    for row in np.unique(rows):
+        index = np.flatnonzero(rows == row)
+        root = np.linalg.cholesky(chi2 * covariance[np.ix_(index, index)])
+        out.extend(np.tensordot(root.T, stack[1 + index], axes=(1, 0)))
+    return np.array(out)
+
+
 def lmi_blocks(
-    e0: np.ndarray, left: np.ndarray, d: np.ndarray, r: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """At one frequency: 𝒫N (n_i, n), J_y N (n_o, n) and Ξ_a N (K, q, n) of (‡)."""
-    n_o, q = left.shape
-    k_plus = d.shape[0]
-    constraint = np.hstack([-left.conj().T] + [d[a].conj().T for a in range(k_plus)])
-    _, _, vh = np.linalg.svd(constraint)
+    e0: np.ndarray, left: np.ndarray, d: np.ndarray, r: np.ndarray, rows: np.ndarray
+) -> tuple[np.ndarray | None, np.ndarray | None, list[np.ndarray]]:
+    """At one frequency: 𝒫N (n_i, n), J_y N (n_o, n) and Φ_s N per row of (‡).
+
+    ``rows`` (k,) is the row of each (row-whitened, row-sorted) direction; with
+    ``e0`` None the blocks of the non-singularity test (ζ = [v; w̃]).
+    """
+    q = d.shape[1]
+    rows = np.asarray(rows)
+    columns = np.array([d[1 + j, rows[j], :].conj() for j in range(rows.size)]).T
+    n_o = 0 if e0 is None else left.shape[0]
+    parts = [d[0].conj().T, columns] if e0 is None else [-left.conj().T, d[0].conj().T, columns]
+    _, _, vh = np.linalg.svd(np.hstack(parts))
     basis = vh[q:].conj().T
-    perf = np.hstack([e0.conj().T] + [r[a].conj().T for a in range(k_plus)]) @ basis
-    select_y = basis[:n_o]
-    xi = basis[n_o:].reshape(k_plus, q, -1)
-    return perf, select_y, xi
+    phis = []
+    for row in range(q):
+        index = [n_o + row] + list(n_o + q + np.flatnonzero(rows == row))
+        phis.append(basis[index])
+    if e0 is None:
+        return None, None, phis
+    perf_w = np.array([r[1 + j, rows[j], :].conj() for j in range(rows.size)]).T
+    perf = np.hstack([e0.conj().T, r[0].conj().T, perf_w]) @ basis
+    return perf, basis[:n_o], phis

@@ -1,0 +1,378 @@
+"""Worst-case σ_max of multivariable loop transfers over D, as a bracket per frequency.
+
+For a MIMO ARX model (A and B affine in θ), a MIMO controller given by its
+frequency response C(e^{jω}) (m × p, u = −C y) and the identified ellipsoid U
+(6.8), :func:`mimo_worst_case` returns, at every frequency,
+
+* ``upper``: the least γ of the multiplier LMI (‡) of
+  :mod:`~casadi_oed.robustness.mimo_lft` (Bombois (2013), J.09: separation of
+  graphs with Δ = I ⊗ θ; a sufficient bound, exact for one output);
+* ``lower``: the largest σ_max(T(θ)) over sampled θ on the boundary of U and the
+  axes of U, improved by a projected gradient ascent on the boundary from the
+  best sample (every value is attained by a θ ∈ U);
+
+so sup_{θ∈U} σ_max(T(e^{jω}, θ)) ∈ [lower, upper]. :func:`mimo_robust_stability`
+gives the structured-singular-value bound μ(ω) of the closed-loop characteristic
+matrix A + BC over U; μ < 1 on the grid with a nominally stable loop is the
+sufficient robust-stability condition (Bombois (2013) §6.3, remarks on MIMO).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..checks import as_float_array, check_fields, count, known_fields
+from ..errors import DimensionError, InputError, InputTypeError
+from ..uncertainty import Ellipsoid
+from .mimo_lft import (
+    MIMO_TRANSFERS,
+    affine_arx,
+    centred,
+    lmi_blocks,
+    parameter_rows,
+    row_whitened,
+    transfer_fraction,
+    transfer_value,
+)
+from .mimo_solve import clarabel_bound, cvxpy_bound, lmi_terms, solve_lmi
+
+__all__ = [
+    "MIMOBracketSettings",
+    "MIMORobustStability",
+    "MIMOWorstCase",
+    "mimo_robust_stability",
+    "mimo_worst_case",
+]
+
+_SOLVERS = ("clarabel", "cvxpy")
+
+
+@known_fields
+@dataclass(frozen=True)
+class MIMOBracketSettings:
+    """Settings of :func:`mimo_worst_case` and :func:`mimo_robust_stability`.
+
+    Parameters
+    ----------
+    samples : int
+        θ on the boundary of U (uniform directions) for the lower bound, ≥ 1.
+    ascent_steps : int
+        Projected gradient steps on the boundary from the best sample (0: none).
+    seed : int
+        Seed of the sampled directions.
+    solver : {"clarabel", "cvxpy"}
+        ``"clarabel"``: the LMI's conic data assembled here, Clarabel called
+        directly; ``"cvxpy"``: one cvxpy Problem per frequency (the reference).
+    bisection_steps : int
+        Bisection steps on μ in :func:`mimo_robust_stability`, ≥ 1.
+    """
+
+    samples: int = 400
+    ascent_steps: int = 30
+    seed: int = 0
+    solver: str = "clarabel"
+    bisection_steps: int = 14
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            {"samples": count(1), "ascent_steps": count(0), "seed": count(0),
+             "bisection_steps": count(1)},
+        )
+        if self.solver not in _SOLVERS:
+            raise InputError(f"solver must be one of {', '.join(_SOLVERS)}, got {self.solver!r}")
+
+
+@dataclass(frozen=True)
+class MIMOWorstCase:
+    """sup_{θ∈U} σ_max(T(e^{jω}, θ)) ∈ [lower, upper] per frequency.
+
+    Attributes
+    ----------
+    omega : numpy.ndarray, shape (F,)
+    lower, upper : numpy.ndarray, shape (F,)
+        The attained (sampled and ascended) and the certified (LMI) bounds.
+    nominal : numpy.ndarray, shape (F,)
+        σ_max(T(θ̂)).
+    theta : numpy.ndarray, shape (F, k)
+        The θ ∈ U attaining ``lower``.
+    transfer : str
+    """
+
+    omega: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    nominal: np.ndarray
+    theta: np.ndarray
+    transfer: str
+
+    @property
+    def gap(self) -> np.ndarray:
+        """Relative gap (upper − lower) / upper per frequency."""
+        return (self.upper - self.lower) / self.upper
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {
+            "omega": self.omega.tolist(),
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+            "nominal": self.nominal.tolist(),
+            "theta": self.theta.tolist(),
+            "transfer": self.transfer,
+        }
+
+
+@dataclass(frozen=True)
+class MIMORobustStability:
+    """The μ bound of A + BC over U per frequency (sufficient: μ < 1 everywhere).
+
+    Attributes
+    ----------
+    omega : numpy.ndarray, shape (F,)
+    mu_upper : numpy.ndarray, shape (F,)
+        An upper bound of the structured singular value (within the bisection
+        tolerance, rounded up).
+    """
+
+    omega: np.ndarray
+    mu_upper: np.ndarray
+
+    @property
+    def certified(self) -> bool:
+        """True when μ < 1 at every grid frequency (the loop must be nominally stable)."""
+        return bool(np.all(self.mu_upper < 1.0))
+
+
+def _checked(structure: Any, ellipsoid: Any, controller: Any, omega: Any) -> tuple[Any, ...]:
+    from ..multivariable import MIMOARX
+
+    if not isinstance(structure, MIMOARX):
+        raise InputTypeError(
+            f"structure must be a MIMOARX (A and B affine in θ), got {type(structure).__name__}"
+        )
+    if not isinstance(ellipsoid, Ellipsoid):
+        raise InputTypeError(f"ellipsoid must be an Ellipsoid, got {type(ellipsoid).__name__}")
+    if ellipsoid.dimension != structure.n_params:
+        raise DimensionError(
+            f"ellipsoid has dimension {ellipsoid.dimension} but the structure has "
+            f"{structure.n_params} parameters"
+        )
+    omega = as_float_array(np.atleast_1d(omega), "omega", ndim=1)
+    if np.any(omega < 0) or np.any(omega > np.pi):
+        raise InputError(f"omega must lie in [0, π] rad/sample, got [{omega.min()}, {omega.max()}]")
+    response = np.asarray(controller)
+    if response.dtype.kind not in "biufc":
+        raise InputTypeError(f"controller must be a complex array (F, m, p), got {response.dtype}")
+    shape = (omega.size, structure.n_inputs, structure.n_outputs)
+    if response.shape != shape:
+        raise DimensionError(
+            f"controller must be the frequency response C(e^(jω)) of shape {shape} "
+            f"(F, m, p), got {response.shape}"
+        )
+    if not np.all(np.isfinite(response)):
+        raise InputError("controller must be finite (no NaN or inf)")
+    return omega, response.astype(complex)
+
+
+def _fraction(structure, ellipsoid, controller, omega, transfer):
+    if transfer not in MIMO_TRANSFERS:
+        raise InputError(f"transfer must be one of {', '.join(MIMO_TRANSFERS)}, got {transfer!r}")
+    center = ellipsoid.center
+    a, b = affine_arx(structure, omega)
+    a, b = centred(a, center), centred(b, center)
+    reference = structure.freqresp(center, omega)[0] if transfer == "relative_error" else None
+    parts = transfer_fraction(transfer, a, b, controller, reference)
+    if np.any(np.abs(np.linalg.det(parts[2][0])) < 1e-12):
+        raise InputError(
+            f"the nominal loop is singular on the unit circle for {transfer} (det D(θ̂) = 0 at "
+            "some ω): choose a stabilising controller"
+        )
+    return parts, parameter_rows(a, b)
+
+
+def _lower(parts, root, settings):
+    """Sampled boundary and axes of U, then projected gradient ascent per frequency."""
+    e0, left, d, r = parts
+    k = root.shape[0]
+    rng = np.random.default_rng(settings.seed)
+    x = rng.standard_normal((settings.samples, k))
+    x = np.vstack([x / np.linalg.norm(x, axis=1, keepdims=True), np.eye(k), -np.eye(k)])
+    values = transfer_value(e0, left, d, r, x @ root.T)
+    best = np.argmax(values, axis=0)
+    point, value = x[best], values[best, np.arange(values.shape[1])]
+    step = np.full(point.shape[0], 0.3)
+    for _ in range(settings.ascent_steps):
+        grad = _gradient(parts, root, point)
+        trial = point + step[:, None] * grad
+        trial /= np.linalg.norm(trial, axis=1, keepdims=True)
+        new = _values_at(parts, root, trial)
+        better = new > value
+        point[better], value[better] = trial[better], new[better]
+        step = np.where(better, step * 1.5, step * 0.5)
+    return value, point
+
+
+def _values_at(parts, root, x):
+    """σ_max at one whitened point per frequency, x (F, k)."""
+    e0, left, d, r = parts
+    delta = x @ root.T
+    d_x = d[0] + np.einsum("fk,kfij->fij", delta, d[1:])
+    r_x = r[0] + np.einsum("fk,kfij->fij", delta, r[1:])
+    t = e0 + left @ np.linalg.solve(d_x, r_x)
+    return np.linalg.svd(t, compute_uv=False)[:, 0]
+
+
+def _gradient(parts, root, x):
+    """∂σ_max/∂x at one point per frequency: Re(uᴴ ∂T v), ∂T = L D⁻¹(R_j − D_j D⁻¹ R)."""
+    e0, left, d, r = parts
+    delta = x @ root.T
+    d_x = d[0] + np.einsum("fk,kfij->fij", delta, d[1:])
+    r_x = r[0] + np.einsum("fk,kfij->fij", delta, r[1:])
+    z = np.linalg.solve(d_x, r_x)
+    u, _, vh = np.linalg.svd(e0 + left @ z)
+    u1, v1 = u[:, :, 0], vh[:, 0, :].conj()
+    lu = np.einsum("fi,fij->fj", u1.conj(), left)
+    wl = np.linalg.solve(np.swapaxes(d_x, 1, 2), lu[:, :, None])[:, :, 0]
+    change = r[1:] - d[1:] @ z[None]
+    grad_theta = np.einsum("fi,kfij,fj->fk", wl, change, v1).real
+    grad = grad_theta @ root
+    # the tangent part only: the boundary of the ball is kept by renormalising.
+    return grad - np.sum(grad * x, axis=1, keepdims=True) * x
+
+
+def mimo_worst_case(
+    structure: Any,
+    ellipsoid: Ellipsoid,
+    controller: Any,
+    omega: Any,
+    *,
+    transfer: str = "four_block",
+    settings: MIMOBracketSettings | None = None,
+) -> MIMOWorstCase:
+    """The bracket [lower, upper] of sup_{θ∈U} σ_max(T(e^{jω}, θ)) per frequency.
+
+    Parameters
+    ----------
+    structure : MIMOARX
+    ellipsoid : Ellipsoid
+        U of (6.8) (e.g. ``estimate.ellipsoid(0.95)``).
+    controller : array_like, complex, shape (F, m, p)
+        C(e^{jω}) on ``omega``, in the loop u = −C y.
+    omega : array_like, shape (F,)
+        Frequencies in [0, π] rad/sample.
+    transfer : {"four_block", "sensitivity", "complementary_sensitivity", "relative_error"}
+        T: [G; I](I + CG)⁻¹[C, I], (I + GC)⁻¹, GC(I + GC)⁻¹ or G⁻¹(G − G(θ̂)).
+    settings : MIMOBracketSettings, optional
+
+    Returns
+    -------
+    MIMOWorstCase
+
+    Raises
+    ------
+    InputError, InputTypeError, DimensionError
+        For inputs outside what is allowed (named in the message).
+    SolverError
+        If an LMI is not solved.
+    """
+    settings = MIMOBracketSettings() if settings is None else settings
+    if not isinstance(settings, MIMOBracketSettings):
+        raise InputTypeError(
+            f"settings must be a MIMOBracketSettings, got {type(settings).__name__}"
+        )
+    omega, controller = _checked(structure, ellipsoid, controller, omega)
+    parts, rows = _fraction(structure, ellipsoid, controller, omega, transfer)
+    covariance = np.linalg.inv(ellipsoid.information)
+    root = np.linalg.cholesky(ellipsoid.chi2 * covariance)
+    lower, point = _lower(parts, root, settings)
+    e0, left, d, r = parts
+    d_w = row_whitened(d, covariance, ellipsoid.chi2, rows)
+    r_w = row_whitened(r, covariance, ellipsoid.chi2, rows)
+    bound = clarabel_bound if settings.solver == "clarabel" else cvxpy_bound
+    sorted_rows = np.sort(rows)
+    upper = np.empty(omega.size)
+    for f in range(omega.size):
+        blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
+        upper[f] = np.sqrt(max(bound(*blocks), 0.0))
+    # the LMI is solved to ~1e-8 relative: never report an upper below an attained value.
+    upper = np.maximum(upper, lower)
+    nominal = transfer_value(e0, left, d, r, np.zeros((1, root.shape[0])))[0]
+    theta = ellipsoid.center + point @ root.T
+    return MIMOWorstCase(omega, lower, upper, nominal, theta, transfer)
+
+
+def mimo_robust_stability(
+    structure: Any,
+    ellipsoid: Ellipsoid,
+    controller: Any,
+    omega: Any,
+    *,
+    settings: MIMOBracketSettings | None = None,
+) -> MIMORobustStability:
+    """The μ upper bound of the characteristic matrix A + BC over U, per frequency.
+
+    μ(ω) < 1 at a frequency certifies det(A + BC)(e^{jω}, θ) ≠ 0 for every θ ∈ U
+    (the multiplier LMI of :mod:`~casadi_oed.robustness.mimo_lft` with the ball
+    scaled by 1/μ, bisection on μ); with a nominally stable loop, μ < 1 at every
+    frequency is sufficient for robust stability (checked on the grid).
+
+    Parameters
+    ----------
+    structure, ellipsoid, controller, omega, settings
+        As for :func:`mimo_worst_case`.
+
+    Returns
+    -------
+    MIMORobustStability
+    """
+    settings = MIMOBracketSettings() if settings is None else settings
+    if not isinstance(settings, MIMOBracketSettings):
+        raise InputTypeError(
+            f"settings must be a MIMOBracketSettings, got {type(settings).__name__}"
+        )
+    omega, controller = _checked(structure, ellipsoid, controller, omega)
+    parts, rows = _fraction(structure, ellipsoid, controller, omega, "sensitivity")
+    covariance = np.linalg.inv(ellipsoid.information)
+    d_w = row_whitened(parts[2], covariance, ellipsoid.chi2, rows)
+    sorted_rows = np.sort(rows)
+    mu = np.empty(omega.size)
+    for f in range(omega.size):
+        _, _, phis = lmi_blocks(None, None, d_w[:, f], None, sorted_rows)
+        mu[f] = _mu_bisection(phis, settings.bisection_steps)
+    return MIMORobustStability(omega, mu)
+
+
+def _mu_bisection(phis: list[np.ndarray], steps: int) -> float:
+    """Least μ with the certificate (rounded up to the bisection bracket)."""
+    n = phis[0].shape[1]
+    zero = np.zeros((n, n), complex)
+    high = 1.0
+    if _certified(phis, high, zero):
+        low = 0.5
+        while _certified(phis, low, zero):
+            high, low = low, 0.5 * low
+            if low < 1e-6:
+                return high
+    else:
+        low, high = high, 2.0 * high
+        while not _certified(phis, high, zero):
+            low, high = high, 2.0 * high
+            if high > 1e6:
+                return float(np.inf)
+    for _ in range(steps):
+        middle = 0.5 * (low + high)
+        if _certified(phis, middle, zero):
+            high = middle
+        else:
+            low = middle
+    return high
+
+
+def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray) -> bool:
+    """Σ_s Φ_sᴴ(x_s diag(1, −μ² I) + i S_s)Φ_s ⪯ s I with Σ x_s = 1 has s* < 0."""
+    terms, n_scales = lmi_terms(phis, scale=mu**2)
+    return solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True) < -1e-9
