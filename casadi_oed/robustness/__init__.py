@@ -4,6 +4,8 @@
   J_WC(ω) of (6.13)–(6.17) per frequency (fast trust-region path by default,
   the cvxpy LMI of :mod:`~casadi_oed.robustness.lmi` as the reference) and
   :func:`validate_controller`;
+- :mod:`~casadi_oed.robustness.mimo` — the multivariable bracket [lower, upper] of
+  the worst-case σ_max over D (multiplier LMI, Bombois (2013) J.09) and the μ bound;
 - :mod:`~casadi_oed.robustness.stability` — robust stability over U;
 - :mod:`~casadi_oed.robustness.taylor` — the Taylor (first-order) measure (6.18);
 - :mod:`~casadi_oed.robustness.trust_region` — the ball-constrained quadratic and
@@ -12,6 +14,14 @@
 All of them work in the whitened coordinates of :meth:`Ellipsoid.whitening`.
 """
 
+from .mimo import (
+    MIMOBracketSettings,
+    MIMORobustStability,
+    MIMOWorstCase,
+    mimo_robust_stability,
+    mimo_worst_case,
+)
+from .mimo_report import MIMOValidationReport, validate_mimo_controller
 from .stability import (
     RobustStability,
     ellipsoid_form,
@@ -30,6 +40,10 @@ from .worst_case import (
 )
 
 __all__ = [
+    "MIMOBracketSettings",
+    "MIMORobustStability",
+    "MIMOValidationReport",
+    "MIMOWorstCase",
     "RobustStability",
     "TaylorWorstCase",
     "ValidationReport",
@@ -38,9 +52,12 @@ __all__ = [
     "ellipsoid_form",
     "is_robustly_stable",
     "measure_ratio",
+    "mimo_robust_stability",
+    "mimo_worst_case",
     "parametric_closed_loop_poles",
     "parametric_closed_loop_polynomial",
     "taylor_worst_case",
     "validate_controller",
+    "validate_mimo_controller",
     "worst_case_performance",
 ]

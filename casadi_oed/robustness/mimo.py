@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import as_float_array, check_fields, count, known_fields
-from ..errors import DimensionError, InputError, InputTypeError
+from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..uncertainty import Ellipsoid
 from .mimo_lft import (
     MIMO_TRANSFERS,
@@ -375,4 +375,9 @@ def _mu_bisection(phis: list[np.ndarray], steps: int) -> float:
 def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray) -> bool:
     """Σ_s Φ_sᴴ(x_s diag(1, −μ² I) + i S_s)Φ_s ⪯ s I with Σ x_s = 1 has s* < 0."""
     terms, n_scales = lmi_terms(phis, scale=mu**2)
-    return solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True) < -1e-9
+    try:
+        value = solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True)
+    except SolverError:
+        # no certificate found is the safe answer: μ is then bounded from above only.
+        return False
+    return value < -1e-9

@@ -12,7 +12,6 @@ import numpy as np
 
 from ..errors import SolverError
 
-VERBOSE = False
 __all__ = ["clarabel_bound", "cvxpy_bound", "lmi_terms", "solve_lmi"]
 
 
@@ -33,7 +32,11 @@ def cvxpy_bound(perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray]) 
     problem = cp.Problem(cp.Minimize(t), [0.5 * (expr + expr.H) << 0])
     problem.solve(solver="CLARABEL")
     if problem.status not in ("optimal", "optimal_inaccurate"):
-        raise SolverError(f"the multiplier LMI was not solved: cvxpy status {problem.status}")
+        raise SolverError(
+            f"the multiplier LMI was not solved: cvxpy status {problem.status}",
+            "cvxpy/Clarabel",
+            str(problem.status),
+        )
     return float(t.value)
 
 
@@ -111,7 +114,7 @@ def solve_lmi(
     cost = np.zeros(n_var)
     cost[0] = 1.0
     settings = clarabel.DefaultSettings()
-    settings.verbose = VERBOSE
+    settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
     settings.max_threads = 1
     settings.chordal_decomposition_enable = False
@@ -123,7 +126,9 @@ def solve_lmi(
     if "DualInfeasible" in status:
         return -np.inf
     if "Solved" not in status:
-        raise SolverError(f"the multiplier LMI was not solved: Clarabel status {status}")
+        raise SolverError(
+            f"the multiplier LMI was not solved: Clarabel status {status}", "Clarabel", status
+        )
     return float(solution.x[0])
 
 
