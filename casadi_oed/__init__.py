@@ -96,13 +96,20 @@ from .plotting import (
 from .prediction import Comparison, compare, fit_percent, predict
 from .residuals import ResidualAnalysis, residual_tests
 from .robustness import (
+    MIMOBracketSettings,
+    MIMORobustStability,
+    MIMOValidationReport,
+    MIMOWorstCase,
     RobustStability,
     TaylorWorstCase,
     ValidationReport,
     WorstCasePerformance,
     is_robustly_stable,
+    mimo_robust_stability,
+    mimo_worst_case,
     taylor_worst_case,
     validate_controller,
+    validate_mimo_controller,
     worst_case_performance,
 )
 from .signals import crest_factor, multisine, prbs, random_binary, random_gaussian
@@ -149,6 +156,10 @@ __all__ = [
     "InputTypeError",
     "LeastCostlyProblem",
     "MASpectrum",
+    "MIMOBracketSettings",
+    "MIMORobustStability",
+    "MIMOValidationReport",
+    "MIMOWorstCase",
     "MatrixMASpectrum",
     "Measure",
     "MonteCarloError",
@@ -200,6 +211,8 @@ __all__ = [
     "is_informative",
     "is_robustly_stable",
     "least_costly_design",
+    "mimo_robust_stability",
+    "mimo_worst_case",
     "minimum_sinusoids",
     "multisine",
     "multisine_channels",
@@ -224,5 +237,6 @@ __all__ = [
     "subspace_identify",
     "taylor_worst_case",
     "validate_controller",
+    "validate_mimo_controller",
     "worst_case_performance",
 ]

@@ -79,8 +79,12 @@ class MIMOBracketSettings:
     def __post_init__(self) -> None:
         check_fields(
             self,
-            {"samples": count(1), "ascent_steps": count(0), "seed": count(0),
-             "bisection_steps": count(1)},
+            {
+                "samples": count(1),
+                "ascent_steps": count(0),
+                "seed": count(0),
+                "bisection_steps": count(1),
+            },
         )
         if self.solver not in _SOLVERS:
             raise InputError(f"solver must be one of {', '.join(_SOLVERS)}, got {self.solver!r}")

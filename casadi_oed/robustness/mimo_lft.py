@@ -82,8 +82,7 @@ def affine_arx(structure: Any, omega: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
     if not isinstance(structure, MIMOARX):
         raise InputTypeError(
-            "structure must be a MIMOARX (A and B affine in θ), got "
-            f"{type(structure).__name__}"
+            f"structure must be a MIMOARX (A and B affine in θ), got {type(structure).__name__}"
         )
     k = structure.n_params
     basis = np.vstack([np.zeros(k), np.eye(k)])
@@ -198,7 +197,7 @@ def lmi_blocks(
     basis = vh[q:].conj().T
     phis = []
     for row in range(q):
-        index = [n_o + row] + list(n_o + q + np.flatnonzero(rows == row))
+        index = [n_o + row, *(n_o + q + np.flatnonzero(rows == row))]
         phis.append(basis[index])
     if e0 is None:
         return None, None, phis

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import check_keys
 from ..criteria import Criterion
 from ..errors import InputError, InputTypeError
 from .mimo import (
@@ -71,7 +72,7 @@ def _verdict(bracket: MIMOWorstCase, bound: np.ndarray) -> str:
 
 
 def _bound_on(value: Any, name: str, size: int) -> np.ndarray:
-    if isinstance(value, bool) or isinstance(value, str):
+    if isinstance(value, bool | str):
         raise InputTypeError(f"bounds[{name!r}] must be a positive number or array, got {value!r}")
     try:
         array = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
@@ -121,15 +122,9 @@ def validate_mimo_controller(
     -------
     MIMOValidationReport
     """
-    if not isinstance(bounds, dict) or not bounds:
-        raise InputTypeError(
-            f"bounds must be a non-empty dict of transfer name to bound, got {bounds!r}"
-        )
-    unknown = [key for key in bounds if key not in MIMO_TRANSFERS]
-    if unknown:
-        raise InputError(
-            f"bounds has unknown transfer(s) {unknown}; allowed: {', '.join(MIMO_TRANSFERS)}"
-        )
+    bounds = check_keys(bounds, "bounds", MIMO_TRANSFERS)
+    if not bounds:
+        raise InputError(f"bounds must name at least one of {', '.join(MIMO_TRANSFERS)}")
     size = np.atleast_1d(np.asarray(omega)).size
     checked = {name: _bound_on(value, name, size) for name, value in bounds.items()}
     brackets = {

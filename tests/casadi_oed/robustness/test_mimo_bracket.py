@@ -87,8 +87,10 @@ def test_two_by_two_bracket_is_ordered_over_thirty_random_cases():
         assert np.all(bracket.lower >= bracket.nominal - 1e-12)
         gaps.extend(bracket.gap)
     gaps = np.array(gaps)
-    print(f"relative gap over 60 frequencies: median {np.median(gaps):.3g}, "
-          f"90% {np.quantile(gaps, 0.9):.3g}, max {gaps.max():.3g}")
+    print(
+        f"relative gap over 60 frequencies: median {np.median(gaps):.3g}, "
+        f"90% {np.quantile(gaps, 0.9):.3g}, max {gaps.max():.3g}"
+    )
     assert gaps.max() < 0.5
 
 
@@ -100,7 +102,11 @@ def test_lower_bound_is_attained_by_its_theta(siso_world):
     omega = np.array([0.2, 1.5])
     controller = np.broadcast_to(0.3 * np.eye(2), (2, 2, 2)).astype(complex)
     bracket = mimo_worst_case(
-        structure, ellipsoid, controller, omega, transfer="sensitivity",
+        structure,
+        ellipsoid,
+        controller,
+        omega,
+        transfer="sensitivity",
         settings=MIMOBracketSettings(samples=50, ascent_steps=5),
     )
     for f in range(omega.size):
