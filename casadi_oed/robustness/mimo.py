@@ -98,7 +98,9 @@ class MIMOWorstCase:
     ----------
     omega : numpy.ndarray, shape (F,)
     lower, upper : numpy.ndarray, shape (F,)
-        The attained (sampled and ascended) and the certified (LMI) bounds.
+        The attained (sampled and ascended) and the certified (LMI) bounds;
+        ``upper`` is the solver's optimum, accurate to about 1e-8 relative, so
+        where the bracket is tight it may lie below ``lower`` by that much.
     nominal : numpy.ndarray, shape (F,)
         σ_max(T(θ̂)).
     theta : numpy.ndarray, shape (F, k)
@@ -302,8 +304,6 @@ def mimo_worst_case(
     for f in range(omega.size):
         blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
         upper[f] = np.sqrt(max(bound(*blocks), 0.0))
-    # the LMI is solved to ~1e-8 relative: never report an upper below an attained value.
-    upper = np.maximum(upper, lower)
     nominal = transfer_value(e0, left, d, r, np.zeros((1, root.shape[0])))[0]
     theta = ellipsoid.center + point @ root.T
     return MIMOWorstCase(omega, lower, upper, nominal, theta, transfer)

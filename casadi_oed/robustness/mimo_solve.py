@@ -113,23 +113,27 @@ def solve_lmi(
         blocks, rhs, cones = [total, *blocks], [np.ones(1), *rhs], [clarabel.ZeroConeT(1), *cones]
     cost = np.zeros(n_var)
     cost[0] = 1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
-    settings.max_threads = 1
-    settings.chordal_decomposition_enable = False
     matrix = sparse.csc_matrix(np.vstack(blocks))
     hessian = sparse.csc_matrix((n_var, n_var))
-    solver = clarabel.DefaultSolver(hessian, cost, matrix, np.concatenate(rhs), cones, settings)
-    solution = solver.solve()
-    status = str(solution.status)
-    if "DualInfeasible" in status:
-        return -np.inf
-    if "Solved" not in status:
-        raise SolverError(
-            f"the multiplier LMI was not solved: Clarabel status {status}", "Clarabel", status
-        )
-    return float(solution.x[0])
+    status = ""
+    # a numerical failure at the tight tolerance is retried once with a looser one.
+    for tolerance in (1e-10, 1e-8):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = tolerance
+        settings.max_threads = 1
+        settings.chordal_decomposition_enable = False
+        settings.direct_solve_method = "faer"
+        solver = clarabel.DefaultSolver(hessian, cost, matrix, np.concatenate(rhs), cones, settings)
+        solution = solver.solve()
+        status = str(solution.status)
+        if "DualInfeasible" in status:
+            return -np.inf
+        if "Solved" in status:
+            return float(solution.x[0])
+    raise SolverError(
+        f"the multiplier LMI was not solved: Clarabel status {status}", "Clarabel", status
+    )
 
 
 def clarabel_bound(perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray]) -> float:
