@@ -69,8 +69,8 @@ def _random_case(rng):
     factor = rng.normal(size=(6, 6))
     covariance = (factor @ factor.T / 6 + np.eye(6)) * 10 ** rng.uniform(-4, -2.5)
     ellipsoid = oed.Ellipsoid.from_covariance(theta, covariance, 0.95)
-    omega = np.array([rng.uniform(0.05, 0.6), rng.uniform(0.8, 2.5)])
-    controller = np.broadcast_to(0.2 * np.eye(2), (2, 2, 2)).astype(complex)
+    omega = np.array([rng.uniform(0.05, 2.5)])
+    controller = np.broadcast_to(0.2 * np.eye(2), (1, 2, 2)).astype(complex)
     return structure, ellipsoid, controller, omega
 
 
@@ -83,16 +83,24 @@ def test_two_by_two_bracket_is_ordered_over_thirty_random_cases():
     """
     rng = np.random.default_rng(20131)
     settings = MIMOBracketSettings(samples=200, ascent_steps=20)
+    transfers = ("four_block", "sensitivity", "complementary_sensitivity")
     gaps = []
-    for _ in range(30):
+    for case in range(30):
         structure, ellipsoid, controller, omega = _random_case(rng)
-        bracket = mimo_worst_case(structure, ellipsoid, controller, omega, settings=settings)
+        bracket = mimo_worst_case(
+            structure,
+            ellipsoid,
+            controller,
+            omega,
+            transfer=transfers[case % 3],
+            settings=settings,
+        )
         # the LMI optimum is accurate to ~1e-8 relative (Clarabel's gap tolerance).
         assert np.all(bracket.upper >= bracket.lower * (1 - 1e-7))
         gaps.extend(bracket.gap)
     gaps = np.array(gaps)
     print(
-        f"relative gap over 60 frequencies: median {np.median(gaps):.3g}, "
+        f"relative gap over 30 cases: median {np.median(gaps):.3g}, "
         f"90% {np.quantile(gaps, 0.9):.3g}, max {gaps.max():.3g}"
     )
     assert gaps.max() < 0.5
