@@ -283,7 +283,7 @@ def mimo_worst_case(
     InputError, InputTypeError, DimensionError
         For inputs outside what is allowed (named in the message).
     SolverError
-        If an LMI is not solved.
+        If an LMI is solved neither by Clarabel directly nor through cvxpy.
     """
     settings = MIMOBracketSettings() if settings is None else settings
     if not isinstance(settings, MIMOBracketSettings):
@@ -303,7 +303,13 @@ def mimo_worst_case(
     upper = np.empty(omega.size)
     for f in range(omega.size):
         blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
-        upper[f] = np.sqrt(max(bound(*blocks), 0.0))
+        try:
+            value = bound(*blocks)
+        except SolverError:
+            # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
+            # same LMI is the fallback; its failure is raised.
+            value = cvxpy_bound(*blocks)
+        upper[f] = np.sqrt(max(value, 0.0))
     nominal = transfer_value(e0, left, d, r, np.zeros((1, root.shape[0])))[0]
     theta = ellipsoid.center + point @ root.T
     return MIMOWorstCase(omega, lower, upper, nominal, theta, transfer)
