@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import casadi_oed as oed
+from casadi_oed.criteria import format_summary
 from casadi_oed.multivariable import MIMOARX, identify_multivariable
 from casadi_oed.plotting import plot_bode_matrix, save_figure
 from casadi_oed.robustness import MIMOBracketSettings, validate_mimo_controller
@@ -132,9 +133,9 @@ def main():
     print(estimate.summary())
     if not nominally_stable(estimate.theta):
         raise SystemExit("the PI controller does not stabilise the identified model")
-    omega = np.geomspace(0.01, np.pi, 40)
+    omega = np.geomspace(0.01, np.pi, 30)
     report = validate(estimate, omega)
-    print(oed.format_summary(report.criteria))
+    print(format_summary(report.criteria))
     for name, bracket in report.brackets.items():
         print(
             f"{name}: peak upper {bracket.upper.max():.4g}, peak lower {bracket.lower.max():.4g}, "
