@@ -34,7 +34,9 @@ has the same four parts:
 * controller — :class:`ProcessMPC` (:mod:`mpc.process_controller`) with its settings
   (:mod:`mpc.process_settings`), the transcriptions :class:`Collocation` and
   :class:`MultipleShooting` (:mod:`mpc.transcription`) and the NLP built once
-  (:mod:`mpc.process_nlp`);
+  (:mod:`mpc.process_nlp`); with a :class:`ScenarioSet` (:mod:`mpc.multistage`) it
+  is the robust multi-stage MPC, and :func:`compare_over_plants`
+  (:mod:`mpc.multistage_study`) judges a bound over plants drawn from U;
 * simulator — :class:`ProcessSimulator` and :func:`run_process_loop`
   (:mod:`mpc.process_simulation`);
 * data — :class:`ProcessLog` (:mod:`mpc.process_log`); graphics —
@@ -68,6 +70,8 @@ from .iterative import MPCLoop, MPCRule, run_iterative_mpc
 from .linear import DiscreteFilter, LinearController, excitation_in_slack, input_bounds_of
 from .log import ClosedLoopLog
 from .mhe import MHESettings, MovingHorizonEstimator
+from .multistage import ScenarioSet
+from .multistage_study import BoundStudy, compare_over_plants, plot_bound_traces
 from .observers import InformationRecorder, Observer, Reidentification, Reidentifier
 from .process_controller import ProcessMPC
 from .process_graphics import plot_process_loop
@@ -93,6 +97,7 @@ from .settings import (
     MPCSolution,
     Pacing,
     PSDFormulation,
+    Sensitivities,
     SolverMethod,
     SolverSettings,
 )
@@ -116,6 +121,7 @@ from .transcription import (
 __all__ = [
     "MPC",
     "ApplicationCost",
+    "BoundStudy",
     "Bounds",
     "ClosedLoopError",
     "ClosedLoopLog",
@@ -169,6 +175,8 @@ __all__ = [
     "Reidentification",
     "Reidentifier",
     "ScenarioMethod",
+    "ScenarioSet",
+    "Sensitivities",
     "ShootingSettings",
     "Simulator",
     "SlackFit",
@@ -177,11 +185,13 @@ __all__ = [
     "StateEstimator",
     "Stealth",
     "Transcription",
+    "compare_over_plants",
     "estimation_model",
     "excitation_in_slack",
     "fit_excitation_to_slack",
     "input_bounds_of",
     "leakage",
+    "plot_bound_traces",
     "plot_closed_loop",
     "plot_estimation",
     "plot_information",
