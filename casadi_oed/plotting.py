@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .checks import as_float_array
-from .errors import DimensionError, InputError
+from .checks import as_float_array, check_keys
+from .errors import DimensionError, InputError, InputTypeError
 from .residuals import ResidualAnalysis
 from .uncertainty import Ellipsoid, UncertaintyRegion
 
@@ -22,6 +22,7 @@ __all__ = [
     "plot_bode_matrix",
     "plot_bode_uncertainty",
     "plot_ellipsoid",
+    "plot_mimo_bracket",
     "plot_nyquist_uncertainty",
     "plot_residual_tests",
     "plot_signals",
@@ -150,6 +151,7 @@ def plot_bode_matrix(
     output_names: Any = None,
     sampling_time: float | None = None,
     axes: Any = None,
+    labels: dict[str, str] | None = None,
 ) -> Any:
     """Bode magnitude matrix of a multivariable model, one panel per channel G_ij.
 
@@ -170,11 +172,18 @@ def plot_bode_matrix(
     sampling_time : float, optional
         Label the axis in Hz instead of rad/sample.
     axes : array of Axes, shape (p, m), optional
+    labels : dict, optional
+        Legend and axis labels replacing the defaults: keys ``"response"``
+        ("model"), ``"band"`` ("uncertainty band"), ``"reference"`` ("true
+        system") and ``"ylabel"`` ("|G| [dB]").
 
     Returns
     -------
     numpy.ndarray of Axes, shape (p, m)
     """
+    text = {"response": "model", "band": "uncertainty band", "reference": "true system"}
+    text["ylabel"] = "|G| [dB]"
+    text.update(check_keys(labels or {}, "labels", tuple(text)))
     omega = as_float_array(omega, "omega")
     values = np.asarray(response)
     if values.ndim != 3 or values.shape[0] != omega.size:
@@ -214,20 +223,89 @@ def plot_bode_matrix(
             if band is not None:
                 ax.fill_between(
                     x, decibel(np.asarray(band[0])[:, i, j]), decibel(np.asarray(band[1])[:, i, j]),
-                    color="C0", alpha=0.25, lw=0, label="uncertainty band",
+                    color="C0", alpha=0.25, lw=0, label=text["band"],
                 )  # fmt: skip
-            ax.semilogx(x, decibel(values[:, i, j]), color="C0", lw=1.8, label="model")
+            ax.semilogx(x, decibel(values[:, i, j]), color="C0", lw=1.8, label=text["response"])
             if reference is not None:
                 ax.semilogx(
                     x, decibel(np.asarray(reference)[:, i, j]), color="k", lw=1.0,
-                    dashes=(4, 3), label="true system",
+                    dashes=(4, 3), label=text["reference"],
                 )  # fmt: skip
             ax.set_title(f"{inputs[j]} → {outputs[i]}", fontsize="medium")
             ax.grid(True, which="both", alpha=0.3)
-        axes[i, 0].set_ylabel("|G| [dB]")
+        axes[i, 0].set_ylabel(text["ylabel"])
     for j in range(m):
         axes[-1, j].set_xlabel("frequency [Hz]" if sampling_time else "ω [rad/sample]")
     axes[0, 0].legend(loc="lower left", fontsize="small")
+    return axes
+
+
+def plot_mimo_bracket(report: Any, *, sampling_time: float | None = None, axes: Any = None) -> Any:
+    """The worst-case brackets of a MIMO validation, one column per loop transfer.
+
+    Top row (a Bode matrix of σ_max, through :func:`plot_bode_matrix`): the
+    nominal σ_max(T(θ̂)) (line), the bracket [lower, upper] of sup_D σ_max
+    (band; the upper bound also drawn thin, since the band is often narrower
+    than the line) and the bound (dashed). Bottom row: the bracket's relative
+    gap (upper − lower)/upper, which says how much the sufficient LMI bound of
+    Bombois (2013), J.09 may overstate the worst case.
+
+    Parameters
+    ----------
+    report : MIMOValidationReport
+        From :func:`casadi_oed.robustness.validate_mimo_controller`.
+    sampling_time : float, optional
+        Label the axis in Hz instead of rad/sample.
+    axes : array of Axes, shape (2, n_transfers), optional
+
+    Returns
+    -------
+    numpy.ndarray of Axes, shape (2, n_transfers)
+    """
+    from .robustness import MIMOValidationReport
+
+    if not isinstance(report, MIMOValidationReport):
+        raise InputTypeError(f"report must be a MIMOValidationReport, got {type(report).__name__}")
+    names = list(report.brackets)
+    brackets = [report.brackets[name] for name in names]
+    omega = brackets[0].omega
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        _, axes = plt.subplots(
+            2, len(names), sharex=True, squeeze=False, layout="constrained",
+            figsize=(4.2 * len(names), 5.2), height_ratios=(2.2, 1.0),
+        )  # fmt: skip
+    axes = np.asarray(axes).reshape(2, len(names))
+
+    def stacked(values: list[np.ndarray]) -> np.ndarray:
+        return np.stack(values, axis=-1)[:, None, :]
+
+    plot_bode_matrix(
+        omega,
+        stacked([b.nominal for b in brackets]),
+        band=(stacked([b.lower for b in brackets]), stacked([b.upper for b in brackets])),
+        reference=stacked([report.bounds[name] for name in names]),
+        input_names=names,
+        output_names=["σ_max"],
+        sampling_time=sampling_time,
+        axes=axes[:1],
+        labels={
+            "response": "nominal σ_max(T(θ̂))",
+            "band": "[lower, upper] of sup over D",
+            "reference": "bound",
+            "ylabel": "σ_max [dB]",
+        },
+    )
+    x = omega / (2 * np.pi * sampling_time) if sampling_time else omega
+    for j, bracket in enumerate(brackets):
+        axes[0, j].set_xlabel("")
+        axes[0, j].semilogx(x, 20 * np.log10(bracket.upper), color="C3", lw=0.8, label="upper")
+        axes[1, j].loglog(x, np.maximum(bracket.gap, 1e-12), color="C3", lw=1.2)
+        axes[1, j].set_xlabel("frequency [Hz]" if sampling_time else "ω [rad/sample]")
+        axes[1, j].grid(True, which="both", alpha=0.3)
+    axes[0, 0].legend(loc="best", fontsize="small")
+    axes[1, 0].set_ylabel("relative gap")
     return axes
 
 

@@ -9,7 +9,7 @@ bound μ(ω) of the characteristic matrix A + BC.
 2. identify a MIMOARX model with its covariance;
 3. validate a decentralised PI controller: brackets of the four-block, the
    sensitivity and the complementary sensitivity against bounds, and μ;
-4. draw the Bode matrix of the brackets.
+4. draw the brackets (σ_max Bode panels with the band, and the relative gap).
 
 ``python examples/mimo_validation.py [OUTPUT]`` writes ``mimo_bracket.png`` to
 OUTPUT (default ./example-output) and prints the criteria.
@@ -22,13 +22,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 import casadi_oed as oed
 from casadi_oed.criteria import format_summary
 from casadi_oed.multivariable import MIMOARX, identify_multivariable
-from casadi_oed.plotting import plot_bode_matrix, save_figure
+from casadi_oed.plotting import plot_mimo_bracket, save_figure
 from casadi_oed.robustness import MIMOBracketSettings, validate_mimo_controller
 
 STRUCTURE = MIMOARX(1, 2, 1, n_outputs=2, n_inputs=2)
@@ -97,34 +96,6 @@ def validate(estimate, omega):
     )
 
 
-def plot_mimo_bracket(report, path):
-    """One panel per transfer: nominal σ_max (line), bracket (band), bound (dashed)."""
-    names = list(report.brackets)
-    omega = report.brackets[names[0]].omega
-
-    def stacked(values):
-        return np.stack(values, axis=-1)[:, None, :]
-
-    nominal = stacked([report.brackets[n].nominal for n in names])
-    band = (
-        stacked([report.brackets[n].lower for n in names]),
-        stacked([report.brackets[n].upper for n in names]),
-    )
-    bound = stacked([report.bounds[n] for n in names])
-    figure, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.6), squeeze=False)
-    plot_bode_matrix(
-        omega,
-        nominal,
-        band=band,
-        reference=bound,
-        input_names=names,
-        output_names=["σ_max"],
-        axes=axes,
-    )
-    figure.suptitle("Worst case over D: nominal (line), [lower, upper] (band), bound (dashed)")
-    return save_figure(figure, path)
-
-
 def main():
     output = Path(sys.argv[1] if len(sys.argv) > 1 else "example-output")
     output.mkdir(parents=True, exist_ok=True)
@@ -141,7 +112,9 @@ def main():
             f"{name}: peak upper {bracket.upper.max():.4g}, peak lower {bracket.lower.max():.4g}, "
             f"median relative gap {np.median(bracket.gap):.3g}"
         )
-    print("figure:", plot_mimo_bracket(report, output / "mimo_bracket.png"))
+    axes = plot_mimo_bracket(report)
+    axes[0, 0].figure.suptitle("Worst case over D of the loop transfers: bracket and bound")
+    print("figure:", save_figure(axes[0, 0].figure, output / "mimo_bracket.png"))
 
 
 if __name__ == "__main__":

@@ -99,8 +99,10 @@ class MIMOWorstCase:
     omega : numpy.ndarray, shape (F,)
     lower, upper : numpy.ndarray, shape (F,)
         The attained (sampled and ascended) and the certified (LMI) bounds;
-        ``upper`` is the solver's optimum, accurate to about 1e-8 relative, so
-        where the bracket is tight it may lie below ``lower`` by that much.
+        ``upper`` is the least γ certified by the solver's multipliers (an
+        eigenvalue computation after the solve), so it is a valid bound up to
+        floating-point round-off whatever the solver's accuracy, and at most
+        about 1e-8 relative above the LMI's optimum when the solve succeeds.
     nominal : numpy.ndarray, shape (F,)
         σ_max(T(θ̂)).
     theta : numpy.ndarray, shape (F, k)
@@ -306,6 +308,8 @@ def mimo_worst_case(
         try:
             value = bound(*blocks)
         except SolverError:
+            if settings.solver == "cvxpy":
+                raise
             # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
             # same LMI is the fallback; its failure is raised.
             value = cvxpy_bound(*blocks)
@@ -390,4 +394,6 @@ def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray) -> bool:
     except SolverError:
         # no certificate found is the safe answer: μ is then bounded from above only.
         return False
+    # value is λ_max of the multipliers' combination (certified by an eigenvalue
+    # computation), so a negative value with a margin above round-off is a proof.
     return value < -1e-9

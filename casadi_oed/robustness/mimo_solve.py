@@ -4,40 +4,98 @@ Two implementations of the same LMI: :func:`cvxpy_bound`, one cvxpy Problem per
 frequency built each time (the straightforward reference), and
 :func:`clarabel_bound`, the conic data assembled with numpy and handed to
 Clarabel directly (no modelling layer between the frequencies).
+
+Whatever the solver reports, the returned bound is **certified a posteriori**:
+the solver's multipliers are kept and the least t with
+constant − t·gain + Σ_c z_c terms_c ⪯ 0 *for those multipliers* is computed by an
+eigenvalue problem (:func:`certified_level`). Any multipliers satisfying the
+multiplier constraints (x_s ≥ 0) give a valid bound, so an inaccurate solve can
+only loosen the bound, never make it fall below the worst case.
 """
 
 from __future__ import annotations
+
+import warnings
+from typing import Any
 
 import numpy as np
 
 from ..errors import SolverError
 
-__all__ = ["clarabel_bound", "cvxpy_bound", "lmi_terms", "solve_lmi"]
+__all__ = ["certified_level", "clarabel_bound", "cvxpy_bound", "lmi_terms", "solve_lmi"]
+
+
+def certified_level(constant: np.ndarray, gain: np.ndarray, combination: np.ndarray) -> float:
+    """The least t with constant + combination − t·gain ⪯ 0 (gain ⪰ 0), +inf if none.
+
+    With gain = V diag(g, 0) Vᴴ split into its range (g > 0) and null space, the
+    matrix M = constant + combination is [[M_rr, M_rn], [M_nr, M_nn]] in those
+    coordinates; a finite t exists iff M_nn ≺ 0, and then
+    t = λ_max(g^{-1/2}(M_rr − M_rn M_nn⁻¹ M_nr)g^{-1/2}) (a Schur complement).
+    """
+    matrix = constant + combination
+    matrix = 0.5 * (matrix + matrix.conj().T)
+    values, vectors = np.linalg.eigh(0.5 * (gain + gain.conj().T))
+    in_range = values > 1e-12 * max(values.max(), 1e-300)
+    rng_v, null_v = vectors[:, in_range], vectors[:, ~in_range]
+    m_rr = rng_v.conj().T @ matrix @ rng_v
+    if null_v.shape[1]:
+        m_nn = null_v.conj().T @ matrix @ null_v
+        if np.linalg.eigvalsh(m_nn).max() >= 0.0:
+            return float(np.inf)
+        m_rn = rng_v.conj().T @ matrix @ null_v
+        m_rr = m_rr - m_rn @ np.linalg.solve(m_nn, m_rn.conj().T)
+    scale = 1.0 / np.sqrt(values[in_range])
+    reduced = scale[:, None] * m_rr * scale[None, :]
+    return float(np.linalg.eigvalsh(0.5 * (reduced + reduced.conj().T)).max())
 
 
 def cvxpy_bound(perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray]) -> float:
-    """γ² of (‡) with a cvxpy Problem built for this frequency (Clarabel)."""
+    """γ² of (‡) with a cvxpy Problem built for this frequency (Clarabel), certified."""
     import cvxpy as cp
 
     t = cp.Variable()
     scales = cp.Variable(len(phis), nonneg=True)
-    expr = perf.conj().T @ perf - t * (select_y.conj().T @ select_y)
-    for row, phi in enumerate(phis):
-        size = phi.shape[0]
-        skew = cp.Variable((size, size))
-        signs = -np.ones(size)
+    skews = [cp.Variable((phi.shape[0], phi.shape[0])) for phi in phis]
+    constant = perf.conj().T @ perf
+    gain = select_y.conj().T @ select_y
+    expr = constant - t * gain
+    for row, (phi, skew) in enumerate(zip(phis, skews, strict=True)):
+        signs = -np.ones(phi.shape[0])
         signs[0] = 1.0
         expr = expr + scales[row] * (phi.conj().T @ np.diag(signs) @ phi)
         expr = expr + phi.conj().T @ (1j * (skew - skew.T)) @ phi
     problem = cp.Problem(cp.Minimize(t), [0.5 * (expr + expr.H) << 0])
-    problem.solve(solver="CLARABEL")
+    try:
+        problem.solve(solver="CLARABEL")
+    except cp.error.SolverError as error:
+        raise SolverError(
+            f"the multiplier LMI was not solved: cvxpy/Clarabel failed ({error})",
+            "cvxpy/Clarabel",
+            "failed",
+        ) from error
     if problem.status not in ("optimal", "optimal_inaccurate"):
         raise SolverError(
             f"the multiplier LMI was not solved: cvxpy status {problem.status}",
             "cvxpy/Clarabel",
             str(problem.status),
         )
-    return float(t.value)
+    combination = np.zeros_like(constant)
+    for row, (phi, skew) in enumerate(zip(phis, skews, strict=True)):
+        signs = -np.ones(phi.shape[0])
+        signs[0] = 1.0
+        weight = max(float(scales.value[row]), 0.0)
+        combination = combination + weight * (phi.conj().T @ (signs[:, None] * phi))
+        combination = combination + phi.conj().T @ (1j * (skew.value - skew.value.T)) @ phi
+    level = certified_level(constant, gain, combination)
+    if not np.isfinite(level):
+        raise SolverError(
+            "the multiplier LMI's cvxpy solution does not certify any bound (its multipliers "
+            "are infeasible on the null space of the gain)",
+            "cvxpy/Clarabel",
+            str(problem.status),
+        )
+    return level
 
 
 def lmi_terms(phis: list[np.ndarray], scale: float = 1.0) -> tuple[np.ndarray, int]:
@@ -77,25 +135,24 @@ def _real_svec(matrices: np.ndarray, index: tuple[np.ndarray, ...]) -> np.ndarra
     return full[..., rows, cols] * scale
 
 
-def solve_lmi(
-    constant: np.ndarray,
-    gain: np.ndarray,
-    terms: np.ndarray,
-    n_scales: int,
-    *,
-    normalise: bool = False,
-) -> float:
-    """min t s.t. constant − t·gain + Σ_c z_c terms_c ⪯ 0, z_1..z_n_scales ≥ 0, by Clarabel.
+def _clarabel_solve(problem: tuple, tolerance: float, equilibrate: bool) -> tuple[str, Any]:
+    """One Clarabel run on the assembled conic data: (status, solution)."""
+    import clarabel
 
-    The LMI enters in its real form (a Hermitian H ⪰ 0 if and only if
-    [[Re H, −Im H], [Im H, Re H]] ⪰ 0); ``normalise`` adds Σ x_s = 1 (the
-    homogeneous non-singularity test). Returns t, −inf when it is unbounded below.
+    hessian, cost, matrix, rhs, cones = problem
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = tolerance
+    settings.max_threads = 1
+    settings.chordal_decomposition_enable = False
+    settings.direct_solve_method = "faer"
+    settings.equilibrate_enable = equilibrate
+    solution = clarabel.DefaultSolver(hessian, cost, matrix, rhs, cones, settings).solve()
+    return str(solution.status), solution
 
-    Raises
-    ------
-    SolverError
-        If Clarabel stops without a solution.
-    """
+
+def _conic_data(constant, gain, terms, n_scales, normalise):
+    """Clarabel's (P, q, A, b, cones) of min t s.t. the LMI in real form, x_s ≥ 0."""
     import clarabel
     from scipy import sparse
 
@@ -114,30 +171,69 @@ def solve_lmi(
     cost = np.zeros(n_var)
     cost[0] = 1.0
     matrix = sparse.csc_matrix(np.vstack(blocks))
-    hessian = sparse.csc_matrix((n_var, n_var))
-    status = ""
-    # a numerical failure at the tight tolerance is retried once with a looser one.
-    for tolerance in (1e-10, 1e-8):
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = settings.tol_gap_rel = tolerance
-        settings.max_threads = 1
-        settings.chordal_decomposition_enable = False
-        settings.direct_solve_method = "faer"
-        solver = clarabel.DefaultSolver(hessian, cost, matrix, np.concatenate(rhs), cones, settings)
-        solution = solver.solve()
-        status = str(solution.status)
-        if "DualInfeasible" in status:
-            return -np.inf
-        if "Solved" in status:
-            return float(solution.x[0])
+    return sparse.csc_matrix((n_var, n_var)), cost, matrix, np.concatenate(rhs), cones
+
+
+def solve_lmi(
+    constant: np.ndarray,
+    gain: np.ndarray,
+    terms: np.ndarray,
+    n_scales: int,
+    *,
+    normalise: bool = False,
+    tolerance: float = 1e-8,
+    agreement: float = 1e-6,
+) -> float:
+    """min t s.t. constant − t·gain + Σ_c z_c terms_c ⪯ 0, z_1..z_n_scales ≥ 0, by Clarabel.
+
+    The LMI enters in its real form (a Hermitian H ⪰ 0 if and only if
+    [[Re H, −Im H], [Im H, Re H]] ⪰ 0); ``normalise`` adds Σ x_s = 1 (the
+    homogeneous non-singularity test). The returned t is the certified level of
+    the solver's multipliers (:func:`certified_level`), so it is a valid bound
+    whatever the solver's accuracy. ``tolerance`` is Clarabel's gap tolerance; a
+    run is accepted when its certified level, its primal t and its dual objective
+    agree to ``agreement`` relative to max(1, |t|) (so γ = √t is tight to about
+    half that); Clarabel without equilibration is tried first (fewer iterations
+    on these small dense LMIs), then with it, and if neither run is accepted the
+    least certified level is returned with a RuntimeWarning (valid, possibly loose).
+
+    Raises
+    ------
+    SolverError
+        If no run gives multipliers that certify a finite level.
+    """
+    data = _conic_data(constant, gain, terms, n_scales, normalise)
+    best, statuses = np.inf, []
+    for equilibrate in (False, True):
+        status, solution = _clarabel_solve(data, tolerance, equilibrate)
+        statuses.append(status)
+        x = np.asarray(solution.x)
+        if x.size != data[1].size or not np.all(np.isfinite(x)):
+            continue
+        weights = x[1:].copy()
+        weights[:n_scales] = np.maximum(weights[:n_scales], 0.0)
+        level = certified_level(constant, gain, np.tensordot(weights, terms, axes=(0, 0)))
+        best = min(best, level)
+        spread = max(abs(level - x[0]), abs(level - solution.obj_val_dual))
+        if status in ("Solved", "AlmostSolved") and spread <= agreement * max(1.0, abs(x[0])):
+            return level
+    if np.isfinite(best):
+        warnings.warn(
+            "the multiplier LMI's solves did not converge to agreement (Clarabel statuses "
+            f"{', '.join(statuses)}): the bound returned is certified but may be loose",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return float(best)
     raise SolverError(
-        f"the multiplier LMI was not solved: Clarabel status {status}", "Clarabel", status
+        f"the multiplier LMI was not solved: Clarabel statuses {', '.join(statuses)}",
+        "Clarabel",
+        statuses[-1],
     )
 
 
 def clarabel_bound(perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray]) -> float:
-    """γ² of (‡), the conic data assembled here and solved by Clarabel directly."""
+    """γ² of (‡), the conic data assembled here and solved by Clarabel directly, certified."""
     terms, n_scales = lmi_terms(phis)
     constant = perf.conj().T @ perf
     gain = select_y.conj().T @ select_y

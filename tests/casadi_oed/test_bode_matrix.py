@@ -86,3 +86,42 @@ CASES = [
 def test_bad_input(world, call, error, words):
     raises_named(world, call, error, words)
     plt.close("all")
+
+
+def test_mimo_bracket_figure_draws_the_bracket_and_its_gap():
+    """Top row: nominal, bound and upper in dB with the [lower, upper] band; bottom: the gap."""
+    from casadi_oed import MIMOValidationReport, MIMOWorstCase, plot_mimo_bracket
+    from casadi_oed.errors import InputTypeError
+    from casadi_oed.robustness import MIMORobustStability
+
+    omega = np.geomspace(0.01, 3.0, 12)
+    nominal = 1.0 + omega
+    lower, upper = 1.1 * nominal, 1.3 * nominal
+    bracket = MIMOWorstCase(omega, lower, upper, nominal, np.zeros((12, 2)), "sensitivity")
+    stability = MIMORobustStability(omega, np.full(12, 0.2))
+    report = MIMOValidationReport(
+        {"sensitivity": bracket}, {"sensitivity": np.full(12, 5.0)}, stability, []
+    )
+    axes = plot_mimo_bracket(report)
+    assert axes.shape == (2, 1)
+    top, bottom = axes[:, 0]
+    nominal_line, bound_line, upper_line = top.get_lines()
+    np.testing.assert_allclose(nominal_line.get_ydata(), 20 * np.log10(nominal))
+    np.testing.assert_allclose(bound_line.get_ydata(), 20 * np.log10(5.0))
+    np.testing.assert_allclose(upper_line.get_ydata(), 20 * np.log10(upper))
+    band = top.collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() == pytest.approx(20 * np.log10(lower.min()))
+    assert band.max() == pytest.approx(20 * np.log10(upper.max()))
+    np.testing.assert_allclose(bottom.get_lines()[0].get_ydata(), (upper - lower) / upper)
+    plt.close("all")
+    with pytest.raises(InputTypeError, match="report must be a MIMOValidationReport"):
+        plot_mimo_bracket({"sensitivity": bracket})
+
+
+def test_bode_matrix_labels_replace_the_defaults_and_typos_are_named(world):
+    omega, response, band = world
+    axes = plot_bode_matrix(omega, response, band=band, labels={"response": "nominal"})
+    assert axes[0, 0].get_lines()[0].get_label() == "nominal"
+    plt.close("all")
+    with pytest.raises(InputError, match="respons"):
+        plot_bode_matrix(omega, response, labels={"respons": "x"})

@@ -49,12 +49,17 @@ def siso_world():
     ],
 )
 def test_one_output_upper_bound_is_the_exact_siso_worst_case(siso_world, transfer, measure):
-    """For one output row the multiplier LMI is the S-lemma LMI (6.17), hence exact."""
+    """For one output row the multiplier LMI is the S-lemma LMI (6.17), hence exact.
+
+    The upper bound is certified a posteriori (never below the exact value beyond
+    round-off) and within 1e-6 of it.
+    """
     region, structure, ellipsoid = siso_world
     exact = worst_case_performance(region, (C_NUM, C_DEN), OMEGA, measure).value
     response = _controller_response(OMEGA)[:, None, None]
     bracket = mimo_worst_case(structure, ellipsoid, response, OMEGA, transfer=transfer)
     np.testing.assert_allclose(bracket.upper, exact, rtol=0, atol=1e-6)
+    assert np.all(bracket.upper >= exact * (1 - 1e-12))
     assert np.all(bracket.lower <= exact + 1e-9)
 
 
@@ -74,7 +79,6 @@ def _random_case(rng):
     return structure, ellipsoid, controller, omega
 
 
-@pytest.mark.slow
 def test_two_by_two_bracket_is_ordered_over_thirty_random_cases():
     """upper ≥ lower (attained) on 30 random 2 × 2 problems; the gap is reported.
 
@@ -95,8 +99,8 @@ def test_two_by_two_bracket_is_ordered_over_thirty_random_cases():
             transfer=transfers[case % 3],
             settings=settings,
         )
-        # the LMI optimum is accurate to ~1e-8 relative (Clarabel's gap tolerance).
-        assert np.all(bracket.upper >= bracket.lower * (1 - 1e-7))
+        # upper is certified by an eigenvalue computation: only round-off may remain.
+        assert np.all(bracket.upper >= bracket.lower * (1 - 1e-12))
         gaps.extend(bracket.gap)
     gaps = np.array(gaps)
     print(
@@ -151,3 +155,19 @@ def test_robust_stability_bound_is_the_exact_siso_margin(siso_world):
     assert stability.certified
     big = oed.Ellipsoid(ellipsoid.center, ellipsoid.information, ellipsoid.chi2 * 100.0)
     assert not mimo_robust_stability(structure, big, response[:, None, None], OMEGA).certified
+
+
+def test_certified_level_is_the_schur_complement_in_closed_form():
+    """M = [[a, b], [b̄, c]], gain = diag(1, 0): least t is a − |b|²/c when c < 0, else none."""
+    from casadi_oed.robustness.mimo_solve import certified_level
+
+    gain = np.diag([1.0, 0.0]).astype(complex)
+    constant = np.array([[0.7, 0.3 + 0.4j], [0.3 - 0.4j, -0.5]])
+    level = certified_level(constant, gain, np.zeros((2, 2), complex))
+    assert level == pytest.approx(0.7 - 0.25 / -0.5, rel=1e-12)
+    matrix = constant - level * gain
+    assert np.linalg.eigvalsh(matrix).max() == pytest.approx(0.0, abs=1e-12)
+    assert certified_level(constant, gain, np.diag([0.0, 0.6]).astype(complex)) == np.inf
+    full = certified_level(constant, np.diag([2.0, 4.0]).astype(complex), 0 * constant)
+    generalised = np.linalg.eigvals(np.linalg.solve(np.diag([2.0, 4.0]), constant)).real.max()
+    assert full == pytest.approx(generalised, rel=1e-12)
