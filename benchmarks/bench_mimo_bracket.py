@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 
@@ -68,6 +69,9 @@ def interleaved(ellipsoid, omega, controller, sample):
 
 
 def main() -> None:
+    # cvxpy's "Solution may be inaccurate" on the reference path: its bound is certified
+    # a posteriori anyway, and the difference of the two bounds is printed.
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frequencies", type=int, default=1000)
     parser.add_argument("--sample", type=int, default=40)

@@ -5,6 +5,9 @@
   solved with cvxpy/Clarabel, checked a posteriori on a denser grid and refined;
 - :mod:`~casadi_oed.design.constraints` — the constraint and cost objects passed in
   (:class:`DesignConstraint` is the base class to extend);
+- :mod:`~casadi_oed.design.mimo` — :func:`mimo_least_costly_design`: the matrix MA
+  spectrum of a multivariable loop validating a controller over U by the
+  multiplier LMI of J.09, bilinear and solved by alternation;
 - :mod:`~casadi_oed.design.duration` — the trade-off with the length N: cost
   versus N, costless identification, the N a given spectrum needs.
 """
@@ -20,6 +23,7 @@ from .constraints import (
     WeightedVarianceConstraint,
 )
 from .duration import DurationStudy, cost_versus_duration, costless_duration, duration_to_match
+from .mimo import MIMODesign, MIMODesignSettings, MIMORequirement, mimo_least_costly_design
 from .problem import Design, LeastCostlyProblem, least_costly_design
 
 __all__ = [
@@ -31,6 +35,9 @@ __all__ = [
     "DurationStudy",
     "ExcitationCost",
     "LeastCostlyProblem",
+    "MIMODesign",
+    "MIMODesignSettings",
+    "MIMORequirement",
     "PowerBound",
     "RobustPerformanceConstraint",
     "WeightedVarianceConstraint",
@@ -38,4 +45,5 @@ __all__ = [
     "costless_duration",
     "duration_to_match",
     "least_costly_design",
+    "mimo_least_costly_design",
 ]
