@@ -147,6 +147,9 @@ class MIMODesign:
         Why the alternation stopped.
     chi2 : float
         χ²_α(k) of U (``Ellipsoid(theta, information, chi2)`` is the designed U).
+    gram : numpy.ndarray, shape (Mm, Mm)
+        Q ⪰ 0 with R_τ = Σ_b Q_{b+τ,b} (Φ_r = L Q Lᴴ): the certificate of Φ_r ⪰ 0
+        on the circle and the filter of :meth:`realize`.
     """
 
     spectrum: MatrixMASpectrum
@@ -154,6 +157,7 @@ class MIMODesign:
     costs: np.ndarray
     stop: str
     chi2: float
+    gram: np.ndarray
 
     @property
     def cost(self) -> float:
@@ -161,18 +165,23 @@ class MIMODesign:
         return float(self.costs[-1])
 
     def realize(self, n_samples: int, rng: np.random.Generator | int | None = None) -> np.ndarray:
-        """A Gaussian realisation r (N, m) of Φ_r (white noise through its spectral factor).
+        """A Gaussian realisation r (N, m) of Φ_r, from the design's Gram matrix Q.
 
-        The least costly Φ_r may be singular on the circle; a floor of 1e-9 · tr R_0
-        on R_0 makes its spectral factor exist (a negligible extra excitation).
+        With Q = V Vᵀ and V_b its block rows (m × Mm), r(t) = Σ_b V_b w(t − b), w
+        unit white noise of dimension Mm, has the spectrum Σ_ab Q_ab e^{−jω(a−b)} = Φ_r
+        exactly, also when Φ_r is singular on the circle (as a least costly Φ_r may be).
         """
-        try:
-            return self.spectrum.realize(n_samples, rng)
-        except (InputError, SolverError):
-            covariances = self.spectrum.covariances.copy()
-            m = covariances.shape[1]
-            covariances[0] += 1e-9 * np.trace(covariances[0]) * np.eye(m)
-            return MatrixMASpectrum(covariances).realize(n_samples, rng)
+        n = as_count(n_samples, "n_samples", 1)
+        generator = np.random.default_rng(rng)
+        values, vectors = np.linalg.eigh(0.5 * (self.gram + self.gram.T))
+        factor = vectors * np.sqrt(np.clip(values, 0.0, None))
+        m = self.spectrum.n_inputs
+        lags = self.gram.shape[0] // m
+        noise = generator.standard_normal((n + lags - 1, self.gram.shape[0]))
+        signal = np.zeros((n, m))
+        for lag in range(lags):
+            signal += noise[lags - 1 - lag : lags - 1 - lag + n] @ factor[lag * m : (lag + 1) * m].T
+        return signal
 
 
 def _information_basis(structure, theta, noise_covariance, n_samples, controller, settings):
@@ -310,7 +319,7 @@ def _least_costly_step(blocks, gamma2, scales, model, settings):
         constraints.append(_lmi(block, level, x, skews, scaled) << 0)
     problem = cp.Problem(cp.Minimize(cp.trace(lags[0])), constraints)
     _solve(problem, "the MIMO least costly step (step B)")
-    return np.array([power * np.asarray(lag.value) for lag in lags])
+    return np.array([power * np.asarray(lag.value) for lag in lags]), power * gram.value
 
 
 def _white_start(blocks, gamma2, scaled, m, n_lags):
@@ -322,7 +331,9 @@ def _white_start(blocks, gamma2, scaled, m, n_lags):
     for _ in range(40):
         levels, scales = _analysis(blocks, scaled(covariances)[0])
         if np.all(levels <= gamma2):
-            return covariances, scales
+            gram = np.zeros((n_lags * m, n_lags * m))
+            gram[:m, :m] = covariances[0]
+            return (covariances, gram), scales
         covariances = 2.0 * covariances
     raise InfeasibleDesignError(
         "no white excitation up to 2^40 times the unit power validates the controller"
@@ -332,24 +343,24 @@ def _white_start(blocks, gamma2, scaled, m, n_lags):
 def _alternate(blocks, gamma2, start, model, settings):
     """Steps B and A in turn from a certified start: (covariances, costs, stop rule)."""
     noise_part, basis, transform, _ = model
-    covariances, scales = start
+    (covariances, gram), scales = start
     costs = [float(np.trace(covariances[0]))]
     stop = f"max_iterations ({settings.max_iterations}) reached"
     for _ in range(settings.max_iterations):
-        candidate = _least_costly_step(blocks, gamma2, scales, model, settings)
+        candidate, candidate_gram = _least_costly_step(blocks, gamma2, scales, model, settings)
         cost = float(np.trace(candidate[0]))
         if cost > costs[-1]:
             # cannot happen in exact arithmetic (the previous spectrum is feasible).
             stop = "no decrease (numerical): the previous spectrum is kept"
             break
-        covariances = candidate
+        covariances, gram = candidate, candidate_gram
         costs.append(cost)
         information = noise_part + np.einsum("tij,tijkl->kl", covariances, basis)
         _, scales = _analysis(blocks, transform.T @ information @ transform)
         if costs[-2] - cost <= settings.rtol * costs[-2]:
             stop = f"relative decrease below rtol ({settings.rtol:g})"
             break
-    return covariances, np.array(costs), stop
+    return (covariances, gram), np.array(costs), stop
 
 
 def _checked(structure, theta, noise_covariance, requirement, settings):
@@ -430,8 +441,9 @@ def mimo_least_costly_design(
         information = noise_part + np.einsum("tij,tijkl->kl", covariances, basis)
         return transform.T @ information @ transform, information
 
-    covariances, scales = _white_start(blocks, gamma2, scaled, m, settings.n_lags)
+    start = _white_start(blocks, gamma2, scaled, m, settings.n_lags)
     model = (noise_part, basis, transform, 1.0)
-    covariances, costs, stop = _alternate(blocks, gamma2, (covariances, scales), model, settings)
+    (covariances, gram), costs, stop = _alternate(blocks, gamma2, start, model, settings)
     covariances[0] = 0.5 * (covariances[0] + covariances[0].T)
-    return MIMODesign(MatrixMASpectrum(covariances), scaled(covariances)[1], costs, stop, chi2)
+    spectrum = MatrixMASpectrum(covariances)
+    return MIMODesign(spectrum, scaled(covariances)[1], costs, stop, chi2, gram)

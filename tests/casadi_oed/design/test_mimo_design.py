@@ -122,3 +122,28 @@ def test_bad_problem_inputs_are_named():
     wrong = MIMORequirement(lambda w: np.zeros((np.size(w), 2, 3)), OMEGA, 1.0)
     with pytest.raises(DimensionError, match=r"\(3, 2, 2\)"):
         mimo_least_costly_design(STRUCTURE, THETA0, NOISE, 500, wrong)
+
+
+def test_realisation_from_a_singular_gram_has_the_ma_covariances():
+    """Q of rank 1 (Φ_r singular on the circle): lags 0 and 1 of r are R_0 and R_1.
+
+    R_0 = V_0V_0ᵀ + V_1V_1ᵀ, R_1 = V_1V_0ᵀ for Q = VVᵀ; with N = 40000 each sample
+    covariance has s.e. below √(2 max|R|²/N) ≈ 0.02; 6 s.e. is a false alarm
+    probability below 1e-7 per entry.
+    """
+    from casadi_oed import MatrixMASpectrum
+    from casadi_oed.design.mimo import MIMODesign, _ma_covariances
+
+    vector = np.array([[1.0], [0.5], [-0.4], [0.8]])
+    gram = vector @ vector.T
+    covariances = np.array(_ma_covariances(gram, 2, 2))
+    design = MIMODesign(
+        MatrixMASpectrum(covariances), np.eye(6), np.array([1.0]), "test", 12.6, gram
+    )
+    n = 40000
+    r = design.realize(n, 7)
+    lag0, lag1 = r.T @ r / n, r[1:].T @ r[:-1] / (n - 1)
+    scale = np.sqrt(2 * np.abs(covariances).max() ** 2 / n)
+    assert np.abs(lag0 - covariances[0]).max() <= 6 * scale
+    assert np.abs(lag1 - covariances[1]).max() <= 6 * scale
+    np.testing.assert_allclose(covariances[1], vector[2:] @ vector[:2].T)
