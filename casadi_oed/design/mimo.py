@@ -123,12 +123,13 @@ class MIMODesignSettings:
         check_fields(
             self, {"n_lags": count(1), "max_iterations": count(1), "quadrature": count(16)}
         )
-        for name, low, high in (("alpha", 0.0, 1.0), ("rtol", 0.0, 1.0), ("margin", -1e-300, 0.5)):
+        for name, allowed in (("alpha", "(0, 1)"), ("rtol", "(0, 1)"), ("margin", "[0, 0.5)")):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise InputTypeError(f"{name} must be a number, got {value!r}")
-            if not low < value < high:
-                raise InputError(f"{name} must lie in ({max(low, 0)}, {high}), got {value!r}")
+                raise InputTypeError(f"{name} must be a number in {allowed}, got {value!r}")
+            inside = 0 <= value < 0.5 if name == "margin" else 0 < value < 1
+            if not inside:
+                raise InputError(f"{name} must lie in {allowed}, got {value!r}")
 
 
 @dataclass(frozen=True)
