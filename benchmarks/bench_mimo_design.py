@@ -121,6 +121,9 @@ def main() -> None:
         f"{rate:.3f} ± {error:.3f} (α = {settings.alpha}; ≥ α − 3 s.e.: "
         f"{rate >= settings.alpha - 3 * error}); coverage of θ0 by U_N {coverage:.3f}"
     )
+    if rate == 1.0:
+        # no failure: the s.e. formula degenerates; the rule of three bounds the failure rate.
+        print(f"  no failed run: failure probability < {3 / args.runs:.3f} (95 %, rule of three)")
 
 
 if __name__ == "__main__":
