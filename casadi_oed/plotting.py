@@ -291,7 +291,7 @@ def plot_mimo_bracket(report: Any, *, sampling_time: float | None = None, axes: 
         sampling_time=sampling_time,
         axes=axes[:1],
         labels={
-            "response": "nominal σ_max(T(θ̂))",
+            "response": r"nominal $\sigma_{\max}(T(\hat{\theta}))$",
             "band": "[lower, upper] of sup over D",
             "reference": "bound",
             "ylabel": "σ_max [dB]",
@@ -301,7 +301,10 @@ def plot_mimo_bracket(report: Any, *, sampling_time: float | None = None, axes: 
     for j, bracket in enumerate(brackets):
         axes[0, j].set_xlabel("")
         axes[0, j].semilogx(x, 20 * np.log10(bracket.upper), color="C3", lw=0.8, label="upper")
-        axes[1, j].loglog(x, np.maximum(bracket.gap, 1e-12), color="C3", lw=1.2)
+        gap = np.maximum(bracket.gap, 1e-12)
+        axes[1, j].loglog(x, gap, color="C3", lw=1.2)
+        # a decade around the range, so a nearly constant gap is not blown up to rounding noise.
+        axes[1, j].set_ylim(gap.min() / 3, gap.max() * 3)
         axes[1, j].set_xlabel("frequency [Hz]" if sampling_time else "ω [rad/sample]")
         axes[1, j].grid(True, which="both", alpha=0.3)
     axes[0, 0].legend(loc="best", fontsize="small")
