@@ -4,6 +4,8 @@
   J_WC(ω) of (6.13)–(6.17) per frequency (fast trust-region path by default,
   the cvxpy LMI of :mod:`~casadi_oed.robustness.lmi` as the reference) and
   :func:`validate_controller`;
+- :mod:`~casadi_oed.robustness.mimo` — the multivariable bracket [lower, upper] of
+  the worst-case σ_max over D (multiplier LMI, Bombois (2013) J.09) and the μ bound;
 - :mod:`~casadi_oed.robustness.stability` — robust stability over U;
 - :mod:`~casadi_oed.robustness.h2` — the worst-case H2 performance (6.14) of a
   deconvolution filter over D: the frequency-wise S-procedure bound (J.13) and,
@@ -25,6 +27,14 @@ from .h2 import (
     h2_performance,
     h2_worst_case,
 )
+from .mimo import (
+    MIMOBracketSettings,
+    MIMORobustStability,
+    MIMOWorstCase,
+    mimo_robust_stability,
+    mimo_worst_case,
+)
+from .mimo_report import MIMOValidationReport, validate_mimo_controller
 from .stability import (
     RobustStability,
     ellipsoid_form,
@@ -47,6 +57,10 @@ __all__ = [
     "Equaliser",
     "FIRWorstCaseH2",
     "H2WorstCase",
+    "MIMOBracketSettings",
+    "MIMORobustStability",
+    "MIMOValidationReport",
+    "MIMOWorstCase",
     "RobustStability",
     "TaylorWorstCase",
     "ValidationReport",
@@ -59,9 +73,12 @@ __all__ = [
     "h2_worst_case",
     "is_robustly_stable",
     "measure_ratio",
+    "mimo_robust_stability",
+    "mimo_worst_case",
     "parametric_closed_loop_poles",
     "parametric_closed_loop_polynomial",
     "taylor_worst_case",
     "validate_controller",
+    "validate_mimo_controller",
     "worst_case_performance",
 ]
