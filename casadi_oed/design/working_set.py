@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import known_fields
 from .robust_performance import RobustPerformanceConstraint
 
 __all__ = [
@@ -84,6 +85,7 @@ def restricted(
     )
 
 
+@known_fields
 @dataclass
 class WorkingMemory:
     """What the last solves leave for the next: per constraint, the last grid and the
