@@ -51,6 +51,7 @@ from tests.casadi_oed.network.examples import (
     DESIGN_VARIANCE,
     design_experiment,
     design_monte_carlo,
+    designed_fits,
 )
 
 HESSIAN = np.array([[2.0, 0.3], [0.3, 1.0]])
@@ -153,26 +154,11 @@ def _predicted_rate(covariance: np.ndarray) -> float:
 
 def _module_errors(design, runs: int) -> np.ndarray:
     """θ̂_G − θ0_G of the module's (b, f) over ``runs`` identifications (periodic r)."""
-    from casadi_oed.network import identify_module, simulate_network
-
-    experiment = design.experiment
-    network, n = experiment.network, experiment.n_samples
-    generator = np.random.default_rng(7)
-    errors = []
-    for _ in range(runs):
-        r = design.excitation(n, generator, periodic=True)
-        data = simulate_network(network, n, excitation=r, rng=generator)
-        fit = identify_module(
-            network,
-            data,
-            experiment.structure,
-            source="w1",
-            target="w2",
-            predictor_inputs=experiment.predictor_inputs,
-        )
-        index = fit.module_parameters
-        errors.append(fit.estimate.theta[index] - experiment.theta[index])
-    return np.array(errors)
+    theta = design.experiment.theta
+    fits = designed_fits(design, runs, seed=7)
+    return np.array(
+        [fit.estimate.theta[fit.module_parameters] - theta[fit.module_parameters] for fit in fits]
+    )
 
 
 def main() -> None:

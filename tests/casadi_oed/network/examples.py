@@ -103,27 +103,30 @@ def design_experiment(n_samples: int = 1000):
     return ModuleExperiment(network, structure, theta, "w1", "w2", DESIGN_INPUTS, n_samples)
 
 
-def design_monte_carlo(design, runs: int, seed: int, *, periodic: bool = True) -> np.ndarray:
-    """Ĝ_21 − G_21 on DESIGN_OMEGA over ``runs`` experiments with the designed excitation.
+def designed_fits(design, runs: int, seed: int, *, periodic: bool = True):
+    """The module fits of ``runs`` experiments with the designed excitation, one by one.
 
     Each run draws its own excitation (``periodic`` as in NetworkDesign.excitation)
     and noise; a run whose iteration stalls raises (none is left out silently).
     """
     experiment = design.experiment
     network, n = experiment.network, experiment.n_samples
-    truth = network.module("w1", "w2").frequency_response(DESIGN_OMEGA)
     generator = np.random.default_rng(seed)
-    errors = []
     for _ in range(runs):
         excitation = design.excitation(n, generator, periodic=periodic)
         data = simulate_network(network, n, excitation=excitation, rng=generator)
-        fit = identify_module(
+        yield identify_module(
             network,
             data,
             experiment.structure,
             source="w1",
             target="w2",
-            predictor_inputs=DESIGN_INPUTS,
+            predictor_inputs=experiment.predictor_inputs,
         )
-        errors.append(fit.frequency_response(DESIGN_OMEGA) - truth)
-    return np.array(errors)
+
+
+def design_monte_carlo(design, runs: int, seed: int, *, periodic: bool = True) -> np.ndarray:
+    """Ĝ_21 − G_21 on DESIGN_OMEGA over ``runs`` experiments (:func:`designed_fits`)."""
+    truth = design.experiment.network.module("w1", "w2").frequency_response(DESIGN_OMEGA)
+    fits = designed_fits(design, runs, seed, periodic=periodic)
+    return np.array([fit.frequency_response(DESIGN_OMEGA) - truth for fit in fits])
