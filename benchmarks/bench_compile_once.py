@@ -78,11 +78,9 @@ from casadi_oed.design import (
     RobustPerformanceConstraint,
     duration,
     least_costly_design,
-    robust_performance,
 )
 from casadi_oed.design.context import DesignContext, SolverState, prepared_terms
 from casadi_oed.design.duration import cost_versus_duration, costless_duration
-from casadi_oed.design.grid import local_peak
 from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem, _representatives
 from casadi_oed.errors import InfeasibleDesignError, SolverError
 from casadi_oed.robustness import worst_case_performance
@@ -96,22 +94,16 @@ LENGTHS = [125, 250, 500, 1000, 2000, 4000]
 
 @contextmanager
 def as_before() -> Iterator[None]:
-    """The checks as they were: one scalar peak search per violated peak
-    (``local_peak``) and a bisection of ``costless_duration`` that evaluates the
-    whole dense grid at every step."""
-    peaks, passes = robust_performance.local_peaks, duration._noise_only_passes
-
-    def scalar_peaks(function: Any, omega: Any, step: float, lower: float, upper: float) -> Any:
-        return np.array([local_peak(function, w, step, lower, upper) for w in omega])
-
-    robust_performance.local_peaks = scalar_peaks
+    """The checks as they were: a bisection of ``costless_duration`` that
+    evaluates the whole dense grid at every step."""
+    passes = duration._noise_only_passes
     duration._noise_only_passes = lambda state, checked, noise, candidates=None: passes(
         state, checked, noise
     )
     try:
         yield
     finally:
-        robust_performance.local_peaks, duration._noise_only_passes = peaks, passes
+        duration._noise_only_passes = passes
 
 
 def rebuilt_design(experiment: Any, constraints: Any, spectrum: Any, cost: Any) -> Any:

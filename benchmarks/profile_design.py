@@ -12,7 +12,7 @@ one compilation is included), and prints the CPU seconds of each part:
   (``apply_parameters``), and the conversion of the data into a Clarabel solver;
 * cutting the unused frequency slots out of the conic data;
 * the a-posteriori check on the dense grid, split into the dense pass and the
-  peak searches between grid points (``local_peaks``, all peaks per call);
+  peak searches between grid points (``local_peak``, one per violated peak);
 * the working sets' exact ratio on the whole grid after each solve, and
   ``costless_duration``'s bisection (the curve only);
 * the quadratures of (6.6) and of the cost (``unit_information_terms``,
@@ -59,7 +59,7 @@ PARTS = [
     ("cvxpy data -> Clarabel solver", "clarabel_conif.py", "new_solver"),
     ("slots cut out of the conic data", "design/compiled.py", "_rows_to_drop"),
     ("dense check (all of it)", "design/robust_performance.py", "check"),
-    ("  of which peak searches", "design/grid.py", "local_peaks"),
+    ("  of which peak searches", "design/grid.py", "local_peak"),
     ("working sets: exact ratio on the grid", "design/working_set.py", "violated"),
     ("costless_duration (its bisection)", "design/duration.py", "costless_duration"),
     ("quadratures of (6.6)", "design/context.py", "unit_information_terms"),

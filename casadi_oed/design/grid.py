@@ -38,19 +38,15 @@ from ..measures import weight_response
 __all__ = [
     "CHECK_DENSITY",
     "FAILING_TOLERANCE",
-    "PEAK_SAMPLES",
     "FrequencyBound",
     "dense_grid",
     "failing_peaks",
     "local_peak",
-    "local_peaks",
 ]
 
 CHECK_DENSITY = 10
 #: A check fails where its ratio exceeds 1 + FAILING_TOLERANCE.
 FAILING_TOLERANCE = 1e-6
-#: Samples per bracket and pass of :func:`local_peaks`.
-PEAK_SAMPLES = 17
 
 
 def _is_system(value: Any) -> bool:
@@ -207,40 +203,6 @@ def local_peak(function: Any, omega: float, step: float, lower: float, upper: fl
         options={"xatol": 1e-6 * step},
     )
     return float(found.x) if -found.fun >= float(function(np.array([omega]))[0]) else omega
-
-
-def local_peaks(
-    function: Any, omega: np.ndarray, step: float, lower: float, upper: float
-) -> np.ndarray:
-    """Maximisers of ``function`` (vectorised over frequencies) within one grid step
-    of each of ``omega``, all located together.
-
-    :func:`local_peak` to the same tolerance (1e-6 of the step), but every
-    bracket is sampled at :data:`PEAK_SAMPLES` points per pass and all brackets
-    share one call of ``function``: about 8 calls for any number of peaks,
-    where a scalar search per peak calls ``function`` about 8 times per peak.
-    Each pass keeps the two sample intervals around the best sample; the best
-    value seen (``omega`` itself included) is returned, as :func:`local_peak`
-    returns ``omega`` unless the search found higher.
-    """
-    omega = np.asarray(omega, dtype=float)
-    if omega.size == 0 or step <= 0:
-        return omega.copy()
-    best_omega, best_value = omega.copy(), np.asarray(function(omega), dtype=float)
-    low, high = np.maximum(lower, omega - step), np.minimum(upper, omega + step)
-    fractions = np.linspace(0.0, 1.0, PEAK_SAMPLES)
-    rows = np.arange(omega.size)
-    while np.max(high - low) > 1e-6 * step:
-        samples = low[:, None] + (high - low)[:, None] * fractions[None, :]
-        values = np.asarray(function(samples.ravel()), dtype=float).reshape(samples.shape)
-        best = np.argmax(values, axis=1)
-        centre = samples[rows, best]
-        higher = values[rows, best] > best_value
-        best_omega = np.where(higher, centre, best_omega)
-        best_value = np.where(higher, values[rows, best], best_value)
-        spacing = (high - low) / (PEAK_SAMPLES - 1)
-        low, high = np.maximum(low, centre - spacing), np.minimum(high, centre + spacing)
-    return best_omega
 
 
 def dense_grid(omega: np.ndarray) -> np.ndarray:

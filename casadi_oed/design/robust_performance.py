@@ -20,7 +20,7 @@ from ..polynomials import controller_response as controller_pair
 from ..uncertainty import Ellipsoid, UncertaintyRegion, chi2_quantile
 from .base import ConstraintCheck, DesignConstraint
 from .compiled import FrequencySlots, assign
-from .grid import FAILING_TOLERANCE, FrequencyBound, dense_grid, failing_peaks, local_peaks
+from .grid import FAILING_TOLERANCE, FrequencyBound, dense_grid, failing_peaks, local_peak
 
 __all__ = ["RobustPerformanceConstraint"]
 
@@ -253,7 +253,11 @@ class RobustPerformanceConstraint(DesignConstraint):
         # Resonant peaks are narrow: locate each violated peak between dense points,
         # so that the refinement adds the maximiser itself and converges in few rounds.
         step = dense[1] - dense[0] if dense.size > 1 else 0.0
-        failing = local_peaks(ratio_at, failing, step, dense[0], dense[-1])
+        # One bounded scalar search per peak: a search batched over the peaks (a
+        # sampled bracket per pass) picks other maximisers where a bracket holds
+        # two, and the refinements built on these checks (the joint diagnosis of
+        # 8.16 among them) then disagree between problems that should agree.
+        failing = np.array([local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in failing])
         index = int(np.argmax(ratio))
         return ConstraintCheck(
             self.name,

@@ -6,7 +6,6 @@ import pytest
 import casadi_oed as oed
 from casadi_oed.design import LeastCostlyProblem
 from casadi_oed.design.constraints import ExcitationCost, RobustPerformanceConstraint
-from casadi_oed.design.grid import local_peak, local_peaks
 from casadi_oed.design.problem import CompiledDesign, _representatives
 from casadi_oed.design.working_set import MIN_GRID, uses_working_set
 from casadi_oed.errors import InfeasibleDesignError
@@ -99,25 +98,3 @@ def test_gamma_below_nominal_is_reported_as_the_full_grid_build_reports_it():
         CompiledDesign(MASpectrum(3), ExcitationCost()).design(experiment, [constraint])
     assert str(working.value) == str(full.value)
     assert f"omega = {omega[33]:.6g}" in str(working.value)
-
-
-def test_local_peaks_locates_the_maximisers_local_peak_locates():
-    centres = np.array([0.31, 1.2345678, 2.5])
-    widths = np.array([1e-3, 3e-3, 2e-2])
-
-    def resonances(omega):
-        omega = np.asarray(omega, dtype=float)
-        return np.max(1.0 / (1.0 + ((omega[:, None] - centres) / widths) ** 2), axis=1)
-
-    step = 0.01
-    starts = centres + np.array([0.004, -0.006, 0.009])  # within one step of each peak
-    together = local_peaks(resonances, starts, step, 0.0, np.pi)
-    one_by_one = [local_peak(resonances, w, step, 0.0, np.pi) for w in starts]
-    # The maximisers are the centres (closed form); both searches stop within 1e-6·step.
-    np.testing.assert_allclose(together, centres, atol=2e-6 * step)
-    np.testing.assert_allclose(one_by_one, centres, atol=2e-6 * step)
-    # A start already at a maximum stays there (the search never returns a lower value).
-    assert local_peaks(resonances, centres[:1], step, 0.0, np.pi)[0] == pytest.approx(
-        centres[0], abs=2e-6 * step
-    )
-    assert local_peaks(resonances, np.zeros(0), step, 0.0, np.pi).size == 0
