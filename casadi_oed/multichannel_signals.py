@@ -29,7 +29,7 @@ from scipy.signal import lfilter
 
 from .checks import as_count, as_float_array
 from .errors import DimensionError, InputError, InputTypeError, SolverError
-from .signals import _TAPS, _generator, _length, _levels, _register_sequence, multisine
+from .signals import _generator, _length, _levels, _prbs_layout, _register_sequence, multisine
 
 __all__ = ["MatrixMASpectrum", "MultisineLayout", "multisine_channels", "prbs_channels"]
 
@@ -74,18 +74,8 @@ def prbs_channels(
     numpy.ndarray, shape (N, m)
     """
     n, m = _length(n_samples), _channel_count(n_inputs)
-    if isinstance(band, bool | np.bool_) or not isinstance(band, int | float | np.number):
-        raise InputTypeError(f"band must be in (0, 1] (fraction of Nyquist), got {band!r}")
-    if not 0.0 < band <= 1.0:
-        raise InputError(f"band must be in (0, 1] (fraction of Nyquist), got {band!r}")
-    hold = max(1, round(1.0 / band))
+    hold, order = _prbs_layout(n, band, order)
     bits_needed = -(-n // hold)
-    if order is None:
-        order = max(2, int(np.ceil(np.log2(bits_needed + 1))))
-    if isinstance(order, bool | np.bool_) or not isinstance(order, int | np.integer):
-        raise InputTypeError(f"order must be an integer in [2, 32], got {order!r}")
-    if order not in _TAPS:
-        raise InputError(f"order must be an integer in [2, 32], got {order!r}")
     period = 2**order - 1
     if period < m:
         raise InputError(

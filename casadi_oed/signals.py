@@ -101,6 +101,25 @@ def _register_sequence(order: int, length: int) -> np.ndarray:
     return bits
 
 
+def _prbs_layout(n: int, band: Any, order: Any) -> tuple[int, int]:
+    """(hold, register order) of an n-sample PRBS with power below ``band`` × Nyquist;
+    the shortest register whose period covers the held bits when ``order`` is None."""
+    if isinstance(band, bool | np.bool_) or not isinstance(band, int | float | np.number):
+        raise InputTypeError(
+            f"band must be in (0, 1] (fraction of Nyquist), got {type(band).__name__} {band!r}"
+        )
+    if not 0.0 < band <= 1.0:
+        raise InputError(f"band must be in (0, 1] (fraction of Nyquist), got {band!r}")
+    hold = max(1, round(1.0 / band))
+    if order is None:
+        order = max(2, int(np.ceil(np.log2(-(-n // hold) + 1))))
+    if isinstance(order, bool | np.bool_) or not isinstance(order, int | np.integer):
+        raise InputTypeError(f"order must be an integer in [2, 32], got {order!r}")
+    if order not in _TAPS:
+        raise InputError(f"order must be an integer in [2, 32], got {order!r}")
+    return hold, int(order)
+
+
 def prbs(
     n_samples: int,
     *,
@@ -128,20 +147,8 @@ def prbs(
     numpy.ndarray, shape (N,)
     """
     n = _length(n_samples)
-    if isinstance(band, bool | np.bool_) or not isinstance(band, int | float | np.number):
-        raise InputTypeError(
-            f"band must be in (0, 1] (fraction of Nyquist), got {type(band).__name__} {band!r}"
-        )
-    if not 0.0 < band <= 1.0:
-        raise InputError(f"band must be in (0, 1] (fraction of Nyquist), got {band!r}")
-    hold = max(1, round(1.0 / band))
+    hold, order = _prbs_layout(n, band, order)
     bits_needed = -(-n // hold)
-    if order is None:
-        order = max(2, int(np.ceil(np.log2(bits_needed + 1))))
-    if isinstance(order, bool | np.bool_) or not isinstance(order, int | np.integer):
-        raise InputTypeError(f"order must be an integer in [2, 32], got {order!r}")
-    if order not in _TAPS:
-        raise InputError(f"order must be an integer in [2, 32], got {order!r}")
     low, high = _levels(levels)
     period = 2**order - 1
     bits = _register_sequence(order, min(bits_needed, period))

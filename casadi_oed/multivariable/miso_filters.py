@@ -21,30 +21,12 @@ import numpy as np
 from scipy.signal import lfilter
 
 from ..initialisation import initial_estimate, stabilise
-from ..structures import ARMAX, ARX, BJ, OE
+from ..structures import ARMAX, ARX, BJ, OE, _fir, _shifted_into
 
 __all__ = ["filter_miso_errors", "miso_initial_theta"]
 
 _LONG_ORDER = 20
 """Order of the long ARX/AR fits behind the starts (as the SISO Hannan–Rissanen start)."""
-
-
-def _fir(numerator: np.ndarray, signal: np.ndarray) -> np.ndarray:
-    """lfilter(numerator, [1], signal) along the last axis, by the convolution lfilter uses."""
-    if signal.ndim == 1:
-        return np.convolve(numerator, signal)[: signal.size]
-    out = np.empty_like(signal)
-    for index in np.ndindex(signal.shape[:-1]):
-        out[index] = np.convolve(numerator, signal[index])[: signal.shape[-1]]
-    return out
-
-
-def _shifted_into(target: np.ndarray, signal: np.ndarray, lag: int) -> None:
-    """target = q^{-lag} signal along the last axis, from rest (no temporary array)."""
-    length = signal.shape[-1]
-    lag = min(lag, length)
-    target[..., :lag] = 0.0
-    target[..., lag:] = signal[..., : length - lag]
 
 
 def _fill(psi: np.ndarray, start: int, count: int, signal: np.ndarray, first: int) -> None:
