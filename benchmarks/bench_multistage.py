@@ -27,6 +27,7 @@ import multiprocessing
 import time
 
 import numpy as np
+from bench_process_mpc import timed_solver  # this folder's sibling script
 
 from mpc.multistage import ScenarioSet
 from mpc.multistage_study import BoundStudy, compare_over_plants
@@ -95,7 +96,7 @@ def dompc_study(steps: int) -> None:
     their_model = dompc_process.cstr_model()
     theirs = dompc_process.cstr_mpc(their_model, robust=True)
     their_plant = dompc_process.simulator(their_model, CSTR.t_step, {"alpha": 1.0, "beta": 1.0})
-    times = dompc_process.timed_solver(theirs)
+    times = timed_solver(theirs)
     x0 = CSTR.x0.reshape(-1, 1)
     theirs.x0, their_plant.x0 = x0, x0
     theirs.set_initial_guess()

@@ -40,6 +40,21 @@ from mpc.process_simulation import ProcessSimulator
 from tests.mpc import dompc_process
 
 
+def timed_solver(controller: Any) -> dict[str, list[float]]:
+    """Wrap ``controller.solve`` (the IPOPT call of ``make_step``): wall and CPU per call."""
+    times: dict[str, list[float]] = {"wall": [], "cpu": []}
+    solve = controller.solve
+
+    def timed() -> None:
+        start, cpu = time.perf_counter(), time.process_time()
+        solve()
+        times["wall"].append(time.perf_counter() - start)
+        times["cpu"].append(time.process_time() - cpu)
+
+    controller.solve = timed
+    return times
+
+
 def _pair(case: str, solver: ProcessSolverSettings) -> tuple[Any, Any, Any, Any, np.ndarray]:
     """Our controller and plant, do-mpc's controller and plant, x0 — of one template."""
     if case == "bioreactor":
@@ -66,7 +81,7 @@ def _pair(case: str, solver: ProcessSolverSettings) -> tuple[Any, Any, Any, Any,
 def _round(case: str, steps: int, solver: ProcessSolverSettings) -> dict[str, Any]:
     ours, plant, theirs, their_plant, start = _pair(case, solver)
     plant.reset(start)
-    times = dompc_process.timed_solver(theirs)
+    times = timed_solver(theirs)
     x0 = start.reshape(-1, 1)
     theirs.x0, their_plant.x0 = x0, x0
     theirs.set_initial_guess()

@@ -8,7 +8,6 @@ the same problem. Used by the tests and by ``benchmarks/bench_process_mpc.py``.
 
 from __future__ import annotations
 
-import time
 import warnings
 from typing import Any
 
@@ -165,30 +164,12 @@ def simulator(model: Any, t_step: float, parameters: dict[str, float]) -> Any:
     return sim
 
 
-def timed_solver(controller: Any) -> dict[str, list[float]]:
-    """Wrap ``controller.solve`` (the IPOPT call of ``make_step``): wall and CPU per call."""
-    times: dict[str, list[float]] = {"wall": [], "cpu": []}
-    solve = controller.solve
-
-    def timed() -> None:
-        start, cpu = time.perf_counter(), time.process_time()
-        solve()
-        times["wall"].append(time.perf_counter() - start)
-        times["cpu"].append(time.process_time() - cpu)
-
-    controller.solve = timed
-    return times
-
-
 def closed_loop(controller: Any, plant: Any, x0: np.ndarray, steps: int) -> dict[str, np.ndarray]:
-    """do-mpc's ``main.py`` loop (state feedback): x (steps, n), u (steps, m), times."""
+    """do-mpc's ``main.py`` loop (state feedback): x (steps, n), u (steps, m), iterations."""
     x0 = np.asarray(x0, dtype=float).reshape(-1, 1)
     controller.x0 = x0
     plant.x0 = x0
     controller.set_initial_guess()
-    times = timed_solver(controller) if not hasattr(controller, "_timed") else controller._timed
-    controller._timed = times
-    first = len(times["wall"])
     states, inputs, iterations = [], [], []
     state = x0
     for _ in range(steps):
@@ -200,8 +181,6 @@ def closed_loop(controller: Any, plant: Any, x0: np.ndarray, steps: int) -> dict
     return {
         "x": np.array(states),
         "u": np.array(inputs),
-        "solve_time": np.array(times["wall"][first:]),
-        "cpu_time": np.array(times["cpu"][first:]),
         "iterations": np.array(iterations),
     }
 
