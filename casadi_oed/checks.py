@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -106,6 +107,13 @@ def as_number(
     string); NaN, inf and values out of range an :class:`InputError`, whose
     message states the range allowed.
     """
+    if type(value) is float and math.isfinite(value):  # the common case, checked cheaply
+        if lower is None and upper is None:
+            return value
+        if (lower is None or value > lower or (value == lower and not lower_open)) and (
+            upper is None or value < upper or (value == upper and not upper_open)
+        ):
+            return value
     allowed = _range_text(lower, upper, lower_open, upper_open)
     wanted = f"finite{' and ' + allowed if allowed else ''} (a real number)"
     if isinstance(value, bool | np.bool_) or not isinstance(

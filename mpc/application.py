@@ -91,14 +91,14 @@ class ApplicationCost:
         controller.theta = theta
         controller.reset()
         plant, z = self._plant, self._plant.initial_state()
-        step = plant.step_function
+        predictor = plant.numeric_predictor(self.theta0)
         outputs = np.empty(self.n_samples)
         padded = np.concatenate([self.reference, np.full(controller.preview, self.reference[-1])])
         y = 0.0
         for t in range(self.n_samples):
             u = controller.step(y, padded[t : t + controller.preview])
-            z = np.asarray(step(z, y, u, self.theta0)[0]).ravel()
-            y = float(step(z, 0.0, 0.0, self.theta0)[1])
+            z = predictor.update(z, y, u)
+            y = predictor.output(z)
             outputs[t] = y
         return outputs
 

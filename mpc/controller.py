@@ -368,9 +368,9 @@ class MPC:
         check_predictor(self.model, theta)
         self._commit()
         self.theta = theta
-        z = self.model.initial_state()
+        z, predictor = self.model.initial_state(), self.model.numeric_predictor(self.theta)
         for y, u in self._history:
-            z = np.asarray(self.model.step_function(z, y, u, self.theta)[0]).ravel()
+            z = predictor.update(z, y, u)
         self._z = z
         if self.information is not None:
             self.information.tracker.set_theta(self.theta)
@@ -382,7 +382,7 @@ class MPC:
         if self._override is not None:
             self._z, self._override = self._override, None
         else:
-            self._z = np.asarray(self.model.step_function(self._z, y, u, self.theta)[0]).ravel()
+            self._z = self.model.numeric_predictor(self.theta).update(self._z, y, u)
         if self.information is not None:
             self.information.tracker.advance(y, u)
         self._history.append((y, u))

@@ -108,7 +108,8 @@ class LinearController:
         """u(t) = sat(C (r(t+1) − y(t))) — the first reference value is the set point."""
         target = float(as_signal(reference, "reference")[0])
         error = target - as_number(y, "y")
-        return float(np.clip(self.filter.step(error), *self.input_bounds))
+        low, high = self.input_bounds
+        return min(max(self.filter.step(error), low), high)
 
     __call__ = step
 
@@ -169,4 +170,4 @@ def excitation_in_slack(
     when u_c is not.
     """
     low, high = input_bounds
-    return float(np.clip(excitation, min(0.0, low - output), max(0.0, high - output)))
+    return min(max(float(excitation), min(0.0, low - output)), max(0.0, high - output))

@@ -40,7 +40,7 @@ class _PredictorPlant:
 
     def __init__(self, model: PredictionModel) -> None:
         self.model, self.theta = model, model.theta
-        self.function = model.step_function
+        self.predictor = model.numeric_predictor()
         self.n_inputs = self.n_outputs = 1
 
     def reset(self) -> None:
@@ -48,10 +48,10 @@ class _PredictorPlant:
         self.input = 0.0
 
     def output(self) -> float:
-        return float(self.function(self.state, 0.0, 0.0, self.theta)[1])
+        return self.predictor.output(self.state)
 
     def advance(self, y: float, u: float) -> None:
-        self.state = np.asarray(self.function(self.state, y, u, self.theta)[0]).ravel()
+        self.state = self.predictor.update(self.state, y, u)
         self.input = u
 
 

@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import subprocess
 import sys
 from typing import Any
@@ -68,6 +69,15 @@ def as_signal(value: Any, name: str) -> np.ndarray:
     InputError, DimensionError
         NaN/inf, or more than one dimension.
     """
+    if type(value) is float and math.isfinite(value):  # the common cases, checked cheaply
+        return np.array([value])
+    if (
+        isinstance(value, np.ndarray)
+        and value.dtype == np.float64
+        and value.ndim == 1
+        and np.isfinite(value).all()
+    ):
+        return value
     if _is_text_or_flag(value):
         raise InputTypeError(
             f"{name} must be a number or an array of numbers, got {type(value).__name__} {value!r}"

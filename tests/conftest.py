@@ -41,12 +41,22 @@ def main_job(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
     )
 
 
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Keep the tests that read the shared main job on one pytest-xdist worker.
+#: Test files whose tests are independent and long: spread over the workers one by one.
+SPREAD_FILES = ("test_examples.py",)
 
-    With ``--dist loadgroup`` a group runs on a single worker, so the session
-    fixture (the whole demo) runs once, not once per worker.
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Keep the tests that share a fixture on one pytest-xdist worker.
+
+    With ``--dist loadgroup`` a group runs on a single worker. The tests that
+    read the shared main job form one group, so the session fixture (the whole
+    demo) runs once, not once per worker; the other tests are grouped by file,
+    so that a module-scoped fixture (a reference closed loop, a Monte Carlo
+    study several tests read) is also computed once — split over two workers,
+    each computed its own copy.
     """
     for item in items:
         if "main_job" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("main_job"))
+        elif item.path.name not in SPREAD_FILES:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

@@ -53,7 +53,14 @@ from ..models import ParametricModel
 from ..polynomials import tf_to_polynomials
 from ..structures import BJ, PolynomialStructure
 
-__all__ = ["LinearModel", "NonlinearModel", "PolynomialModel", "PredictionModel", "as_model"]
+__all__ = [
+    "LinearModel",
+    "NonlinearModel",
+    "NumericPredictor",
+    "PolynomialModel",
+    "PredictionModel",
+    "as_model",
+]
 
 
 class PredictionModel(ParametricModel):
@@ -144,6 +151,20 @@ class PredictionModel(ParametricModel):
             ["z_next", "S_next", "y_hat", "psi"],
         )
 
+    def numeric_predictor(self, theta: Any = None) -> NumericPredictor:
+        """The predictor at a fixed θ (the model's own if None) as numbers.
+
+        The closed-loop simulator and the MPC's state update step it once per
+        sample; it is built once per θ (the last one is kept).
+        """
+        cached = self.__dict__.get("_numeric_predictor")
+        if cached is not None and cached.holds(self.theta if theta is None else theta):
+            return cached
+        theta = self.check_theta(theta)
+        predictor = NumericPredictor(self, theta)
+        self.__dict__["_numeric_predictor"] = predictor
+        return predictor
+
     def check_theta(self, theta: Any, name: str = "theta") -> np.ndarray:
         """θ as a float vector of length :attr:`n_params` (the model's own if None)."""
         if theta is None:
@@ -178,16 +199,73 @@ class PredictionModel(ParametricModel):
         e = np.zeros_like(u) if noise is None else as_float_array(noise, "noise")
         if e.size != u.size:
             raise DimensionError(f"noise has {e.size} samples but u has {u.size}")
-        theta = self.check_theta(theta)
+        predictor = self.numeric_predictor(theta)
         z = self.initial_state() if state is None else self.check_state(state)
         y, y_hat = np.empty_like(u), np.empty_like(u)
-        step = self.step_function
         for t in range(u.size):
-            _, prediction = step(z, 0.0, u[t], theta)
-            y_hat[t] = float(prediction)
+            y_hat[t] = predictor.output(z)
             y[t] = y_hat[t] + e[t]
-            z = np.asarray(step(z, y[t], u[t], theta)[0]).ravel()
+            z = predictor.update(z, y[t], u[t])
         return y, y_hat
+
+
+class NumericPredictor:
+    """A :class:`PredictionModel` at a fixed θ, stepped with numbers.
+
+    ``output(z)`` is ŷ(t | t−1) and ``update(z, y, u)`` is z(t+1). When the
+    predictor is affine in (z, y, u) at this θ — every :class:`LinearModel` and
+    :class:`PolynomialModel`, and a :class:`NonlinearModel` whose maps happen to
+    be affine — it is reduced once to
+
+        z(t+1) = F z + g_y y + g_u u + f_0,      ŷ(t) = h z + h_0,
+
+    read off CasADi's Jacobian of the step (constant, hence exact, for an affine
+    map), and stepped by numpy: a CasADi Function call costs about 0.1 ms, the
+    matrix step a few µs, and closed loops step once per sample. Otherwise the
+    model's :attr:`~PredictionModel.step_function` is called.
+
+    Parameters
+    ----------
+    model : PredictionModel
+    theta : numpy.ndarray
+        θ, already checked against the model.
+    """
+
+    def __init__(self, model: PredictionModel, theta: np.ndarray) -> None:
+        self.theta = np.array(theta, dtype=float)
+        self._step = model.step_function
+        z, y, u, _ = model._symbols()
+        z_next, y_hat = self._step(z, y, u, ca.DM(self.theta))
+        signals, outputs = ca.vertcat(z, y, u), ca.vertcat(z_next, y_hat)
+        jacobian = ca.jacobian(outputs, signals)
+        #: Whether the step is affine in (z, y, u) (then stepped by its matrices).
+        self.affine = not ca.depends_on(jacobian, signals)
+        if self.affine:
+            parts = ca.Function("affine_parts", [signals], [jacobian, outputs])
+            matrix, offset = (np.array(v, dtype=float) for v in parts(np.zeros(signals.numel())))
+            n = model.n_state
+            self._f, self._g_y, self._g_u = matrix[:n, :n], matrix[:n, n], matrix[:n, n + 1]
+            self._f0, self._h, self._h0 = offset[:n, 0], matrix[n, :n], float(offset[n, 0])
+
+    def holds(self, theta: Any) -> bool:
+        """Whether ``theta`` is an array equal to this predictor's θ (so it can be reused)."""
+        return (
+            isinstance(theta, np.ndarray)
+            and theta.shape == self.theta.shape
+            and bool(np.array_equal(theta, self.theta))
+        )
+
+    def output(self, z: np.ndarray) -> float:
+        """ŷ(t | t−1) from the predictor state z(t)."""
+        if self.affine:
+            return float(self._h @ z) + self._h0
+        return float(self._step(z, 0.0, 0.0, self.theta)[1])
+
+    def update(self, z: np.ndarray, y: float, u: float) -> np.ndarray:
+        """z(t+1) from z(t) and the measured y(t) and applied u(t)."""
+        if self.affine:
+            return self._f @ z + (self._g_y * y + self._g_u * u + self._f0)
+        return np.asarray(self._step(z, y, u, self.theta)[0], dtype=float).ravel()
 
 
 class LinearModel(PredictionModel):
