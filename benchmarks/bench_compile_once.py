@@ -82,6 +82,7 @@ from casadi_oed.design import (
 from casadi_oed.design.context import DesignContext, SolverState, prepared_terms
 from casadi_oed.design.duration import cost_versus_duration, costless_duration
 from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem, _representatives
+from casadi_oed.design.robust_performance import PreparedRatio
 from casadi_oed.errors import InfeasibleDesignError, SolverError
 from casadi_oed.robustness import worst_case_performance
 from casadi_oed.uncertainty import Ellipsoid, UncertaintyRegion
@@ -236,23 +237,31 @@ def straightforward(experiment: Any, constraint: Any, spectrum: Any, cost: Any) 
 # -- timing -------------------------------------------------------------------------------
 
 
+class _PerCallWorstCase:
+    """J_WC as computed before the region was prepared once: every evaluation builds
+    the region and calls ``worst_case_performance`` (which checks the inputs, the
+    nominal stability and whitens U again), and starts its iteration cold."""
+
+    def __init__(self, region: UncertaintyRegion, controller: Any, measure: Any) -> None:
+        self.region, self.controller, self.measure = region, controller, measure
+        self.whitening = region.ellipsoid.whitening()
+
+    def evaluate(self, grid: np.ndarray, start: Any = None) -> tuple[Any, np.ndarray]:
+        del start  # no warm start: every evaluation starts afresh
+        region = UncertaintyRegion(self.region.ellipsoid, self.region.structure)
+        result = worst_case_performance(region, self.controller, grid, measure=self.measure)
+        return result, np.zeros((np.size(grid), len(self.region.ellipsoid.center)))
+
+
 def per_call_ratio_function(self: Any, context: Any, information: np.ndarray) -> Any:
     """The check's ω ↦ J_WC(ω)/γ(ω) as the library computed it before it prepared the
-    region once: every evaluation (each step of a peak search) builds the region and
-    calls ``worst_case_performance``, which checks the inputs, the nominal stability
-    and whitens U again."""
+    region once (:class:`_PerCallWorstCase`)."""
     ellipsoid = Ellipsoid(context.theta, information, self.chi2(len(information)))
-
-    def ratio_at(grid: np.ndarray) -> np.ndarray:
-        result = worst_case_performance(
-            UncertaintyRegion(ellipsoid, context.structure),
-            self.controller,
-            grid,
-            measure=self.measure,
-        )
-        return result.value / self._bound().on(grid, lambda at: self.nominal(context, at))
-
-    return ratio_at
+    region = UncertaintyRegion(ellipsoid, context.structure)
+    return PreparedRatio(
+        _PerCallWorstCase(region, self.controller, self.measure),
+        lambda grid: self._bound().on(grid, lambda at: self.nominal(context, at)),
+    )
 
 
 @contextmanager
@@ -458,11 +467,28 @@ def part_checks(experiment: Any, constraints: list[Any], rounds: int) -> None:
         rounds,
     )
     report(results, "before: per call")
-    same = all(
-        repr(a) == repr(b) == repr(r[3])
-        for a, b, r in zip(results["before: per call"][0][1], replay(), recorded, strict=True)
+    gaps = [
+        _check_difference(a, b)
+        for a, b in zip(results["before: per call"][0][1], replay(), strict=True)
+    ]
+    print(f"  {len(recorded)} checks (both designs, every refinement round); same verdicts: "
+          f"{all(g[0] for g in gaps)}; largest relative difference of the worst ratio "
+          f"{max(g[1] for g in gaps):.1e}, of the located peaks {max(g[2] for g in gaps):.1e} "
+          "(the peak searches start their iterations warm: equal to the certified 1e-12, "
+          "peaks located to the search's 1e-6 of a grid step)")  # fmt: skip
+
+
+def _check_difference(first: Any, second: Any) -> tuple[bool, float, float]:
+    """(same passed flag and number of peaks, relative difference of the worst ratio,
+    largest relative difference of the located peaks) of two checks."""
+    same = first.passed == second.passed and first.failing_omega.size == second.failing_omega.size
+    worst = abs(first.ratio / second.ratio - 1.0)
+    peaks = (
+        float(np.max(np.abs(first.failing_omega / second.failing_omega - 1.0), initial=0.0))
+        if same
+        else np.inf
     )
-    print(f"  {len(recorded)} checks (both designs, every refinement round); identical: {same}")
+    return same, worst, peaks
 
 
 def main() -> None:

@@ -37,6 +37,10 @@ class ConstraintCheck:
         The worst frequency of each interval of the dense check grid where the
         constraint fails (empty when it holds).
     details : dict
+    memory : object, optional
+        What a refinement of the constraint may reuse (the robust-performance
+        check's worst-case plants on its dense grid, which start the refined
+        check's iterations); not reported by :meth:`to_dict`.
     """
 
     name: str
@@ -44,6 +48,7 @@ class ConstraintCheck:
     passed: bool
     failing_omega: np.ndarray = field(default_factory=lambda: np.zeros(0))
     details: dict[str, Any] = field(default_factory=dict)
+    memory: Any = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -89,6 +94,12 @@ class DesignConstraint(ABC):
     def add_frequencies(self, omega: np.ndarray) -> DesignConstraint:
         """The same constraint on a grid extended by ``omega`` (gridded constraints only)."""
         return self
+
+    def refined(self, omega: np.ndarray, check: ConstraintCheck) -> DesignConstraint:
+        """:meth:`add_frequencies` for a refinement round after ``check`` (this
+        constraint's check of the round), which the refined constraint may reuse."""
+        del check  # nothing to reuse by default
+        return self.add_frequencies(omega)
 
     def family(self) -> Any:
         """What a compiled problem built with this constraint needs another one to share

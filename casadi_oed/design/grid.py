@@ -189,8 +189,11 @@ def failing_peaks(
     )
 
 
-def local_peak(function: Any, omega: float, step: float, lower: float, upper: float) -> float:
-    """Maximiser of a scalar function of ω within one grid step of ``omega``."""
+def local_peak(
+    function: Any, omega: float, step: float, lower: float, upper: float, value: float | None = None
+) -> float:
+    """Maximiser of a scalar function of ω within one grid step of ``omega``
+    (``value``: the function at ``omega`` when already known)."""
     from scipy.optimize import minimize_scalar
 
     if step <= 0:
@@ -202,7 +205,9 @@ def local_peak(function: Any, omega: float, step: float, lower: float, upper: fl
         method="bounded",
         options={"xatol": 1e-6 * step},
     )
-    return float(found.x) if -found.fun >= float(function(np.array([omega]))[0]) else omega
+    if value is None:
+        value = float(function(np.array([omega]))[0])
+    return float(found.x) if -found.fun >= value else omega
 
 
 def dense_grid(omega: np.ndarray) -> np.ndarray:

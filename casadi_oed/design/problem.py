@@ -563,7 +563,9 @@ class CompiledDesign:
                 return design
             added = _representatives(np.concatenate(failing))
             history.append(added.tolist())
-            constraints = [c.add_frequencies(added) for c in constraints]
+            constraints = [
+                c.refined(added, check) for c, check in zip(constraints, design.checks, strict=True)
+            ]
         design.solver["refinements"] = history
         raise SolverError(
             f"the design still violates {[c.name for c in design.checks if not c.passed]} on "

@@ -200,7 +200,7 @@ class RobustPerformanceConstraint(DesignConstraint):
             assign(parameter, 0.5 * (value + value.T))
         self.slots.active = forms.shape[0]
 
-    def _ratio_function(self, context: Any, information: np.ndarray) -> Any:
+    def _ratio_function(self, context: Any, information: np.ndarray) -> PreparedRatio:
         """ω ↦ J_WC(ω)/γ(ω) for the ellipsoid of ``information``.
 
         The region, its checks and γ's description are prepared once: the check
@@ -222,10 +222,7 @@ class RobustPerformanceConstraint(DesignConstraint):
                 reference.append(self.nominal(context, at))
             return reference[0]
 
-        def ratio_at(grid: np.ndarray) -> np.ndarray:
-            return worst_case(grid).value / bound.on(grid, nominal)
-
-        return ratio_at
+        return PreparedRatio(worst_case, lambda grid: bound.on(grid, nominal))
 
     def holds(self, context: Any, information: np.ndarray) -> bool:
         """``check(context, information).passed`` without locating the violated peaks
@@ -248,8 +245,14 @@ class RobustPerformanceConstraint(DesignConstraint):
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
         dense = dense_grid(self.omega)
         ratio_at = self._ratio_function(context, information)
-        ratio = ratio_at(dense)
-        failing = failing_peaks(dense, ratio)
+        # A refined constraint's check starts its iterations from the worst-case plants
+        # of the round before (same values to 1e-12, fewer steps). Nothing is kept on
+        # the constraint itself: one call gives the same digits every time.
+        memory = self.__dict__.get(_MEMORY)
+        ratio, maximisers = ratio_at.with_maximisers(
+            dense, None if memory is None else ratio_at.start(dense, memory)
+        )
+        peaks = np.searchsorted(dense, failing_peaks(dense, ratio))
         # Resonant peaks are narrow: locate each violated peak between dense points,
         # so that the refinement adds the maximiser itself and converges in few rounds.
         step = dense[1] - dense[0] if dense.size > 1 else 0.0
@@ -257,7 +260,12 @@ class RobustPerformanceConstraint(DesignConstraint):
         # sampled bracket per pass) picks other maximisers where a bracket holds
         # two, and the refinements built on these checks (the joint diagnosis of
         # 8.16 among them) then disagree between problems that should agree.
-        failing = np.array([local_peak(ratio_at, w, step, dense[0], dense[-1]) for w in failing])
+        failing = np.array(
+            [
+                ratio_at.peak(dense[i], (step, dense[0], dense[-1]), ratio[i], maximisers[i])
+                for i in peaks
+            ]
+        )
         index = int(np.argmax(ratio))
         return ConstraintCheck(
             self.name,
@@ -265,7 +273,14 @@ class RobustPerformanceConstraint(DesignConstraint):
             bool(failing.size == 0),
             failing,
             {"worst_omega": float(dense[index]), "grid_points": int(dense.size)},
+            memory=(dense, ratio_at.theta(maximisers)),
         )
+
+    def refined(self, omega: np.ndarray, check: ConstraintCheck) -> RobustPerformanceConstraint:
+        """:meth:`add_frequencies`, remembering the worst-case plants of ``check``."""
+        refined = self.add_frequencies(omega)
+        refined.__dict__[_MEMORY] = check.memory
+        return refined
 
     def add_frequencies(self, omega: np.ndarray) -> RobustPerformanceConstraint:
         grid = np.unique(np.concatenate([self.omega, omega]))
@@ -282,3 +297,71 @@ class RobustPerformanceConstraint(DesignConstraint):
             self.name,
             values_omega,
         )
+
+
+#: Where a refined constraint keeps the worst-case plants of the check before it
+#: (a private attribute: not a field, not part of its fingerprint).
+_MEMORY = "_worst_plants_memory"
+
+
+class PreparedRatio:
+    """ω ↦ J_WC(ω)/γ(ω) over one ellipsoid, prepared once for many evaluations.
+
+    Parameters
+    ----------
+    worst_case : casadi_oed.robustness.WorstCaseFunction
+        J_WC over the region (or any object with its ``evaluate(omega, start)``).
+    bound : callable
+        ω ↦ γ(ω).
+    """
+
+    def __init__(self, worst_case: Any, bound: Any) -> None:
+        self.worst_case, self.bound = worst_case, bound
+
+    def __call__(self, grid: np.ndarray) -> np.ndarray:
+        """J_WC/γ on ``grid``."""
+        return self.with_maximisers(grid)[0]
+
+    def theta(self, maximisers: np.ndarray) -> np.ndarray:
+        """θ of maximisers in whitened coordinates."""
+        return self.worst_case.whitening.theta(maximisers)
+
+    def start(self, grid: np.ndarray, memory: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
+        """Whitened starts on ``grid`` from ``memory`` = (frequencies, worst-case θ) of an
+        earlier check: the θ of the nearest remembered frequency (None if θ differs in size)."""
+        omega, theta = memory
+        whitening = self.worst_case.whitening
+        if theta.shape[1] != whitening.center.size:
+            return None
+        nearest = np.zeros(grid.size, dtype=int)
+        if omega.size > 1:
+            right = np.clip(np.searchsorted(omega, grid), 1, omega.size - 1)
+            nearer_left = grid - omega[right - 1] < omega[right] - grid
+            nearest = np.where(nearer_left, right - 1, right)
+        return np.linalg.solve(whitening.factor, (theta[nearest] - whitening.center).T).T
+
+    def with_maximisers(
+        self, grid: np.ndarray, start: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """J_WC/γ on ``grid`` and the maximisers (whitened coordinates, see
+        :meth:`~casadi_oed.robustness.WorstCaseFunction.evaluate`)."""
+        result, maximisers = self.worst_case.evaluate(grid, start)
+        return result.value / self.bound(grid), maximisers
+
+    def peak(
+        self, omega: float, span: tuple[float, float, float], value: float, start: np.ndarray
+    ) -> float:
+        """The maximiser of J_WC/γ within one grid step of ``omega`` (:func:`local_peak`).
+
+        ``span`` is (grid step, lowest, highest frequency), ``value`` the ratio at
+        ``omega`` and ``start`` its maximiser: every step of the search starts its
+        Dinkelbach iteration from the maximiser of the step before (same values
+        to the iteration's certified 1e-12, in about half the iterations).
+        """
+        memory = [np.atleast_2d(start)]
+
+        def at(grid: np.ndarray) -> np.ndarray:
+            ratio, memory[0] = self.with_maximisers(grid, memory[0])
+            return ratio
+
+        return local_peak(at, omega, *span, value=value)

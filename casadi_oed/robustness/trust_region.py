@@ -137,6 +137,7 @@ def maximize_ratio_on_ball(
     tolerance: float = 1e-12,
     max_iterations: int = 200,
     accept_tolerance: float = 1e-6,
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """max over ‖x‖ ≤ 1 of n(x)/d(x) = x̃ᵀ N x̃ / x̃ᵀ D x̃ (x̃ = [x; 1]), Dinkelbach's iteration.
 
@@ -152,6 +153,10 @@ def maximize_ratio_on_ball(
     longer raises ζ nor lowers the bound): such a problem, or one still open
     after ``max_iterations``, is returned with its bracket when the bracket is
     within ``accept_tolerance`` (relative); only a wider one is a failure.
+    A ``start`` (points of the ball, e.g. the maximisers at nearby frequencies)
+    is one more candidate for the first iterate: the iteration then starts
+    closer to ζ* and needs fewer steps; the answer is the same maximum to
+    ``tolerance``, as from any start.
 
     Parameters
     ----------
@@ -169,6 +174,8 @@ def maximize_ratio_on_ball(
     accept_tolerance : float
         Relative width of the bracket [ζ, upper] accepted when the iteration
         stalls or runs out of iterations (the answer is then ζ to that accuracy).
+    start : numpy.ndarray, shape (n, k), optional
+        A candidate first iterate per problem (rows of norm > 1 are scaled onto the ball).
 
     Returns
     -------
@@ -197,10 +204,14 @@ def maximize_ratio_on_ball(
     x = np.zeros((n, size - 1))
     top, bottom = parts_at(x, everything)
     zeta = top / bottom
-    for sign in (1.0, -1.0):
-        top, bottom = parts_at(sign * direction, everything)
+    candidates = [direction, -direction]
+    if start is not None:
+        lengths = np.linalg.norm(start, axis=1, keepdims=True)
+        candidates.append(start / np.maximum(lengths, 1.0))
+    for candidate in candidates:
+        top, bottom = parts_at(candidate, everything)
         better = top / bottom > zeta
-        x[better], zeta[better] = sign * direction[better], (top / bottom)[better]
+        x[better], zeta[better] = candidate[better], (top / bottom)[better]
     upper = np.full(n, np.inf)
     active = everything  # problems still moving; converged ones are dropped
     for iteration in range(1, max_iterations + 1):

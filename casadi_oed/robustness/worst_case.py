@@ -36,7 +36,7 @@ from ..errors import DimensionError, InputError, InputTypeError
 from ..measures import FourBlock, Measure, QuadraticRatio
 from ..polynomials import polynomial_on_circle, tf_to_polynomials
 from ..structures import PolynomialStructure
-from ..uncertainty import UncertaintyRegion
+from ..uncertainty import UncertaintyRegion, Whitening
 from .stability import (
     RobustStability,
     check_nominal_stability,
@@ -208,8 +208,26 @@ class WorstCaseFunction:
         check_nominal_stability(self.structure, controller, self.ellipsoid.center)
         self._whitening = self.ellipsoid.whitening()
 
+    @property
+    def whitening(self) -> Whitening:
+        """θ = θ̂ + L x, the map of the unit ball onto U (the maximisers' coordinates)."""
+        return self._whitening
+
     def __call__(self, omega: Any) -> WorstCasePerformance:
         """J_WC on ``omega`` (array_like, shape (n,), in [0, π] rad/sample)."""
+        return self.evaluate(omega)[0]
+
+    def evaluate(
+        self, omega: Any, start: np.ndarray | None = None
+    ) -> tuple[WorstCasePerformance, np.ndarray]:
+        """J_WC on ``omega`` and its maximisers in whitened coordinates.
+
+        θ = θ̂ + L x maps U onto the ball ‖x‖ ≤ 1. Passed back as ``start``
+        (shape (n, k)) at nearby frequencies — the steps of a peak search — the
+        maximisers warm-start the exact method's Dinkelbach iteration
+        (:func:`~casadi_oed.robustness.trust_region.maximize_ratio_on_ball`): fewer
+        steps, the same maximum to its certified tolerance (relative 1e-12).
+        """
         U, measure = self.ellipsoid, self.measure
         omega = _checked_omega(omega)
         ratio = _ratio_on(self.structure, U.center, self._controller, omega, measure)
@@ -238,15 +256,17 @@ class WorstCaseFunction:
             )
             if self.method == "exact":
                 floor = _denominator_floor(tuple(piece[bounded] for piece in system))
-                zeta, x_part, zeta_upper = _exact_worst_case(part, floor)
+                first = None if start is None else np.asarray(start, dtype=float)[bounded]
+                zeta, x_part, zeta_upper = _exact_worst_case(part, floor, first)
             else:
                 zeta, x_part, zeta_upper = _lmi_worst_case(part)
             value[bounded] = np.sqrt(zeta)
             upper[bounded] = np.sqrt(zeta_upper)
             x[bounded] = x_part
-        return WorstCasePerformance(
+        result = WorstCasePerformance(
             ratio.omega, value, whitening.theta(x), nominal, self.method, measure, upper
         )
+        return result, x
 
 
 def worst_case_performance(
@@ -305,7 +325,7 @@ def worst_case_performance(
 
 
 def _exact_worst_case(
-    ratio: QuadraticRatio, floor: np.ndarray
+    ratio: QuadraticRatio, floor: np.ndarray, start: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     numerator, denominator = ratio.forms()
 
@@ -313,7 +333,7 @@ def _exact_worst_case(
         part = QuadraticRatio(ratio.omega[index], ratio.numerator[index], ratio.denominator[index])
         return part.squared_parts(x)
 
-    zeta, x, upper, _ = maximize_ratio_on_ball(numerator, denominator, parts_at, floor)
+    zeta, x, upper, _ = maximize_ratio_on_ball(numerator, denominator, parts_at, floor, start=start)
     return zeta, x, upper
 
 
