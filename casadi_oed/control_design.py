@@ -16,12 +16,17 @@ from typing import Any
 
 import control
 import numpy as np
+import numpy.polynomial.polynomial as npoly
 from scipy import optimize
 
 from .checks import as_float_array
 from .errors import InfeasibleDesignError, InputError, InputTypeError
 from .loops import check_grid, closed_loop_poles
-from .polynomials import plant_polynomials, polynomial_on_circle, transfer_function
+from .polynomials import (
+    plant_polynomials,
+    polynomial_on_circle,
+    transfer_function,
+)
 from .structures import PolynomialStructure
 
 __all__ = ["INTEGRATOR", "PID_POLE_RADIUS", "pid_for_model", "tune_pid"]
@@ -89,12 +94,24 @@ def tune_pid(
     a_w = polynomial_on_circle(np.convolve(a_full, den_c), w)
     b_w = polynomial_on_circle(b_full, w)
 
+    # The loop's characteristic polynomial A D_c + z^-nk B r, formed as closed_loop_poles
+    # forms it (D_c padded to the numerator's length, the sum trimmed) but without
+    # re-checking the plant at each of the search's ~10⁴ evaluations.
+    loop_denominator = np.convolve(a_full, np.pad(den_c, (0, 1)))
+    size = max(loop_denominator.size, b_full.size + 2)
+    z = np.exp(-1j * w)  # polynomial_on_circle's points, computed once
+
     def radius(r: np.ndarray) -> float:
-        poles = closed_loop_poles(a, b, nk, (r, den_c))
-        return float(np.abs(poles).max())
+        characteristic = np.zeros(size)  # add_polynomials, without the padding copies
+        characteristic[: loop_denominator.size] += loop_denominator
+        characteristic[: b_full.size + 2] += np.convolve(b_full, r)
+        characteristic = npoly.polytrim(characteristic)
+        if characteristic[0] == 0.0:  # ill-posed loop: closed_loop_poles says why
+            return float(np.abs(closed_loop_poles(a, b, nk, (r, den_c))).max())
+        return float(np.abs(np.roots(characteristic)).max())
 
     def cost(r: np.ndarray) -> float:
-        s_inf = float(np.max(np.abs(a_w / (a_w + b_w * polynomial_on_circle(r, w)))))
+        s_inf = float(np.max(np.abs(a_w / (a_w + b_w * npoly.polyval(z, r)))))
         return s_inf + 100.0 * max(0.0, radius(r) - pole_radius)
 
     x = np.array([0.005, 0.0, 0.0]) if start is None else as_float_array(start, "start")

@@ -129,3 +129,50 @@ def test_model_arguments_are_checked():
         _ = mpc.LinearModel(np.eye(1), [1.0], [1.0]).sensitivity_function
     with pytest.raises(InputTypeError, match="model must be"):
         oed.nonlinear.as_model("a model")
+
+
+def _nonlinear_model():
+    x, u, theta = ca.SX.sym("x", 2), ca.SX.sym("u"), ca.SX.sym("theta", 2)
+    update = ca.Function("f", [x, u, theta], [ca.vertcat(theta[0] * x[0] + ca.tanh(u), x[1])])
+    output = ca.Function("g", [x, theta], [x[1] + theta[1] * x[0] ** 2])
+    return mpc.NonlinearModel(update, output, 2, theta=[0.7, 0.3])
+
+
+@pytest.mark.parametrize("structure, theta", CASES, ids=lambda c: repr(c))
+def test_numeric_predictor_steps_as_the_casadi_step_function(structure, theta):
+    """The matrices read off the Jacobian reproduce the CasADi step at random (z, y, u)."""
+    model = mpc.PolynomialModel(structure, theta)
+    predictor = model.numeric_predictor()
+    assert predictor.affine
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        z, (y, u) = rng.standard_normal(model.n_state), rng.standard_normal(2)
+        z_next, y_hat = (np.asarray(v).ravel() for v in model.step_function(z, y, u, theta))
+        np.testing.assert_allclose(predictor.update(z, y, u), z_next, rtol=1e-13, atol=1e-13)
+        assert predictor.output(z) == pytest.approx(float(y_hat[0]), rel=1e-13, abs=1e-13)
+
+
+def test_numeric_predictor_of_a_nonlinear_model_calls_casadi_and_follows_theta():
+    model = _nonlinear_model()
+    predictor = model.numeric_predictor()
+    assert not predictor.affine  # x0² in the output, tanh(u) in the update
+    z, theta = np.array([0.4, -0.2]), model.theta
+    z_next, y_hat = (np.asarray(v).ravel() for v in model.step_function(z, 0.0, 0.5, theta))
+    np.testing.assert_array_equal(predictor.update(z, 0.0, 0.5), z_next)
+    assert predictor.output(z) == float(y_hat[0])
+    assert model.numeric_predictor() is predictor  # built once per θ
+    other = model.numeric_predictor(theta + 0.1)
+    assert other is not predictor and np.array_equal(other.theta, theta + 0.1)
+    with pytest.raises(DimensionError, match="3 entries|2 entries"):
+        model.numeric_predictor([1.0, 2.0, 3.0])
+
+
+def test_linear_model_predictor_is_its_state_space_matrices():
+    a = np.array([[0.5, 0.1], [0.0, 0.3]])
+    model = mpc.LinearModel(a, [1.0, 0.5], [1.0, -1.0], K=[0.2, 0.1])
+    predictor = model.numeric_predictor()
+    z, y, u = np.array([0.3, -0.7]), 0.9, -0.4
+    innovation = y - model.C @ z
+    expected = a @ z + model.B * u + model.K * innovation  # x̂(t+1) = A x̂ + B u + K (y − C x̂)
+    np.testing.assert_allclose(predictor.update(z, y, u), expected, rtol=1e-14)
+    assert predictor.output(z) == pytest.approx(model.C @ z, rel=1e-14)
