@@ -27,6 +27,7 @@ import numpy as np
 from ..checks import as_float_array, check_fields, count, known_fields
 from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..uncertainty import Ellipsoid
+from .mimo_ipm import one_blas_thread
 from .mimo_lft import (
     MIMO_TRANSFERS,
     affine_arx,
@@ -37,7 +38,14 @@ from .mimo_lft import (
     transfer_fraction,
     transfer_value,
 )
-from .mimo_solve import clarabel_bound, cvxpy_bound, lmi_terms, solve_lmi
+from .mimo_solve import (
+    certified_level,
+    clarabel_bound,
+    cvxpy_bound,
+    lmi_terms,
+    solve_lmi,
+    solve_lmi_multipliers,
+)
 
 __all__ = [
     "MIMOBracketSettings",
@@ -47,7 +55,7 @@ __all__ = [
     "mimo_worst_case",
 ]
 
-_SOLVERS = ("clarabel", "cvxpy")
+_SOLVERS = ("dense", "clarabel", "cvxpy")
 
 
 @known_fields
@@ -63,17 +71,24 @@ class MIMOBracketSettings:
         Projected gradient steps on the boundary from the best sample (0: none).
     seed : int
         Seed of the sampled directions.
-    solver : {"clarabel", "cvxpy"}
-        ``"clarabel"``: the LMI's conic data assembled here, Clarabel called
-        directly; ``"cvxpy"``: one cvxpy Problem per frequency (the reference).
+    solver : {"dense", "clarabel", "cvxpy"}
+        ``"dense"``: the LMI solved by the small dense interior-point method of
+        :mod:`~casadi_oed.robustness.mimo_ipm` on its complex Hermitian form,
+        Clarabel when that run does not converge to agreement; ``"clarabel"``:
+        the LMI's conic data assembled here, Clarabel called directly;
+        ``"cvxpy"``: one cvxpy Problem per frequency (the reference). Every
+        path's bound is certified a posteriori.
     bisection_steps : int
-        Bisection steps on μ in :func:`mimo_robust_stability`, ≥ 1.
+        The resolution of μ in :func:`mimo_robust_stability`, ≥ 1: the level
+        iteration stops when a step lowers the certified μ by less than
+        2^−bisection_steps relative (the resolution of as many bisection steps on a
+        factor-2 bracket).
     """
 
     samples: int = 400
     ascent_steps: int = 30
     seed: int = 0
-    solver: str = "clarabel"
+    solver: str = "dense"
     bisection_steps: int = 14
 
     def __post_init__(self) -> None:
@@ -252,6 +267,26 @@ def _gradient(parts, root, x):
     return grad - np.sum(grad * x, axis=1, keepdims=True) * x
 
 
+def _upper(e0, left, d_w, r_w, sorted_rows, solver):
+    """The certified γ of the multiplier LMI at each frequency."""
+    upper = np.empty(e0.shape[0])
+    for f in range(e0.shape[0]):
+        blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
+        try:
+            if solver == "cvxpy":
+                value = cvxpy_bound(*blocks)
+            else:
+                value = clarabel_bound(*blocks, dense=solver == "dense")
+        except SolverError:
+            if solver == "cvxpy":
+                raise
+            # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
+            # same LMI is the fallback; its failure is raised.
+            value = cvxpy_bound(*blocks)
+        upper[f] = np.sqrt(max(value, 0.0))
+    return upper
+
+
 def mimo_worst_case(
     structure: Any,
     ellipsoid: Ellipsoid,
@@ -300,20 +335,8 @@ def mimo_worst_case(
     e0, left, d, r = parts
     d_w = row_whitened(d, covariance, ellipsoid.chi2, rows)
     r_w = row_whitened(r, covariance, ellipsoid.chi2, rows)
-    bound = clarabel_bound if settings.solver == "clarabel" else cvxpy_bound
-    sorted_rows = np.sort(rows)
-    upper = np.empty(omega.size)
-    for f in range(omega.size):
-        blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
-        try:
-            value = bound(*blocks)
-        except SolverError:
-            if settings.solver == "cvxpy":
-                raise
-            # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
-            # same LMI is the fallback; its failure is raised.
-            value = cvxpy_bound(*blocks)
-        upper[f] = np.sqrt(max(value, 0.0))
+    with one_blas_thread():
+        upper = _upper(e0, left, d_w, r_w, np.sort(rows), settings.solver)
     nominal = transfer_value(e0, left, d, r, np.zeros((1, root.shape[0])))[0]
     theta = ellipsoid.center + point @ root.T
     return MIMOWorstCase(omega, lower, upper, nominal, theta, transfer)
@@ -354,43 +377,120 @@ def mimo_robust_stability(
     d_w = row_whitened(parts[2], covariance, ellipsoid.chi2, rows)
     sorted_rows = np.sort(rows)
     mu = np.empty(omega.size)
-    for f in range(omega.size):
-        _, _, phis = lmi_blocks(None, None, d_w[:, f], None, sorted_rows)
-        mu[f] = _mu_bisection(phis, settings.bisection_steps)
+    resolution = 2.0**-settings.bisection_steps
+    with one_blas_thread():
+        for f in range(omega.size):
+            _, _, phis = lmi_blocks(None, None, d_w[:, f], None, sorted_rows)
+            mu[f] = _mu_level(phis, resolution, settings.solver == "dense")
     return MIMORobustStability(omega, mu)
 
 
-def _mu_bisection(phis: list[np.ndarray], steps: int) -> float:
-    """Least μ with the certificate (rounded up to the bisection bracket)."""
+_MU_MARGIN = 1e-9  # λ_max of the normalised multipliers' combination must be below −margin
+
+
+def _mu_level(phis: list[np.ndarray], resolution: float, dense: bool) -> float:
+    """Least certified μ by the level (Dinkelbach) iteration on t = μ², from t = 1.
+
+    At t_k the LMI min s s.t. Σ_s Φ_sᴴ(x_s diag(1, −t_k I) + i S_s)Φ_s ⪯ s I,
+    Σ x_s = 1 is solved; its multipliers certify every t above
+    t_{k+1} = the least t with P − t Q ⪯ −margin·I (P, Q their combinations of
+    diag(1, 0) and diag(0, I): a generalised eigenvalue), and t_{k+1} < t_k
+    whenever s* < 0. Every t_k after the first is certified exactly as a
+    bisection point is (:func:`_mu_check`); the iteration stops when a step
+    gains less than ``resolution`` relative in μ. Multipliers certifying no
+    finite t (t_k far below μ²'s bound) restart from 4 t_k, as the bisection's
+    doubling does.
+    """
+    base, n_scales = lmi_terms(phis, scale=0.0)
+    growth = base[:n_scales] - lmi_terms(phis, scale=1.0)[0][:n_scales]
+    n = base.shape[1]
+    level, best, best_weights = 1.0, np.inf, None
+    for _ in range(60):
+        terms = base.copy()
+        terms[:n_scales] -= level * growth
+        try:
+            _, weights = solve_lmi_multipliers(
+                np.zeros((n, n), complex), np.eye(n), terms, n_scales, normalise=True, dense=dense
+            )
+        except SolverError:
+            weights = None
+        candidate, weights = _mu_candidate(base, growth, weights, n_scales)
+        if not np.isfinite(candidate):
+            if np.isfinite(best):
+                break
+            level *= 4.0
+            if level > 1e12:
+                return float(np.inf)
+            continue
+        gained = candidate < best * (1.0 - resolution) ** 2
+        if candidate < best:
+            best, best_weights = candidate, weights
+        if not gained or best < 1e-12:
+            break
+        level = best
+    return _mu_check(base, growth, best_weights, n_scales, best)
+
+
+def _mu_candidate(base, growth, weights, n_scales):
+    """The least t certified by multipliers (normalised to Σ x_s = 1), +inf if none."""
+    if weights is None or weights[:n_scales].sum() <= 0.0:
+        return np.inf, None
+    weights = weights / weights[:n_scales].sum()
+    combination = np.einsum("c,cij->ij", weights, base)
+    spread = np.einsum("s,sij->ij", weights[:n_scales], growth)
+    margin = _MU_MARGIN * np.eye(base.shape[1])
+    return certified_level(combination + 2.0 * margin, spread, 0.0 * spread), weights
+
+
+def _mu_check(base, growth, weights, n_scales, level):
+    """√t once the certificate holds at t exactly as the bisection checked it; +inf if not."""
+    if weights is None or not np.isfinite(level):
+        return float(np.inf)
+    for _ in range(5):
+        terms = base.copy()
+        terms[:n_scales] -= level * growth
+        combination = np.einsum("c,cij->ij", weights, terms)
+        if np.linalg.eigvalsh(0.5 * (combination + combination.conj().T)).max() < -_MU_MARGIN:
+            return float(np.sqrt(level))
+        level = level * (1.0 + 1e-9) + 1e-300
+    return float(np.inf)
+
+
+def _mu_bisection(phis: list[np.ndarray], steps: int, dense: bool = True) -> float:
+    """Least μ with the certificate (rounded up to the bisection bracket).
+
+    The reference for :func:`_mu_level` (the tests compare the two): one LMI per
+    bisection point, about 15–20 per frequency against 3–5.
+    """
     n = phis[0].shape[1]
     zero = np.zeros((n, n), complex)
     high = 1.0
-    if _certified(phis, high, zero):
+    if _certified(phis, high, zero, dense):
         low = 0.5
-        while _certified(phis, low, zero):
+        while _certified(phis, low, zero, dense):
             high, low = low, 0.5 * low
             if low < 1e-6:
                 return high
     else:
         low, high = high, 2.0 * high
-        while not _certified(phis, high, zero):
+        while not _certified(phis, high, zero, dense):
             low, high = high, 2.0 * high
             if high > 1e6:
                 return float(np.inf)
     for _ in range(steps):
         middle = 0.5 * (low + high)
-        if _certified(phis, middle, zero):
+        if _certified(phis, middle, zero, dense):
             high = middle
         else:
             low = middle
     return high
 
 
-def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray) -> bool:
+def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray, dense: bool) -> bool:
     """Σ_s Φ_sᴴ(x_s diag(1, −μ² I) + i S_s)Φ_s ⪯ s I with Σ x_s = 1 has s* < 0."""
     terms, n_scales = lmi_terms(phis, scale=mu**2)
     try:
-        value = solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True)
+        value = solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True, dense=dense)
     except SolverError:
         # no certificate found is the safe answer: μ is then bounded from above only.
         return False

@@ -21,8 +21,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import SolverError
+from .mimo_ipm import DenseSDP, dense_sdp
 
-__all__ = ["certified_level", "clarabel_bound", "cvxpy_bound", "lmi_terms", "solve_lmi"]
+__all__ = [
+    "certified_level",
+    "clarabel_bound",
+    "cvxpy_bound",
+    "lmi_terms",
+    "solve_lmi",
+    "solve_lmi_multipliers",
+]
 
 
 def certified_level(constant: np.ndarray, gain: np.ndarray, combination: np.ndarray) -> float:
@@ -174,7 +182,74 @@ def _conic_data(constant, gain, terms, n_scales, normalise):
     return sparse.csc_matrix((n_var, n_var)), cost, matrix, np.concatenate(rhs), cones
 
 
+def _dense_problem(constant, gain, terms, n_scales, normalise):
+    """(‡) as :class:`DenseSDP` in y = (t, z), and the map back: y = offset + basis @ w.
+
+    S = −constant + t·gain − Σ z_c terms_c ⪰ 0, z_s ≥ 0 (s < n_scales), max −t;
+    ``normalise`` eliminates z_0 = 1 − Σ_{s≥1} z_s.
+    """
+    m = 1 + terms.shape[0]
+    a_mats = np.concatenate([-gain[None], terms], axis=0).astype(complex)
+    b = np.zeros(m)
+    b[0] = -1.0
+    g_lp = np.zeros((m, n_scales))
+    g_lp[1 + np.arange(n_scales), np.arange(n_scales)] = -1.0
+    offset, basis = np.zeros(m), np.eye(m)
+    if normalise:
+        offset[1] = 1.0
+        basis = np.delete(basis, 1, axis=1)
+        basis[1, 1:n_scales] = -1.0
+    c_mat = (-constant - np.tensordot(offset, a_mats, axes=(0, 0))).astype(complex)
+    problem = DenseSDP(
+        c_mat,
+        np.tensordot(basis.T, a_mats, axes=(1, 0)),
+        basis.T @ b,
+        -g_lp.T @ offset,
+        basis.T @ g_lp,
+    )
+    return problem, offset, basis
+
+
+def _certified_run(constant, gain, terms, n_scales, x):
+    """The certified level of a run's variables x = (t, z) and its z, +inf if x is unusable."""
+    if x.size != 1 + terms.shape[0] or not np.all(np.isfinite(x)):
+        return np.inf, None
+    weights = x[1:].copy()
+    weights[:n_scales] = np.maximum(weights[:n_scales], 0.0)
+    return certified_level(constant, gain, np.einsum("c,cij->ij", weights, terms)), weights
+
+
+def _runs(constant, gain, terms, n_scales, normalise, tolerance, dense):
+    """Each run's (status, converged, x, dual objective): the dense IPM, then Clarabel."""
+    if dense:
+        problem, offset, basis = _dense_problem(constant, gain, terms, n_scales, normalise)
+        solution = dense_sdp(problem, tolerance=1e-2 * tolerance)
+        x = offset + basis @ solution.y
+        # the primal objective bounds max −t; the offset's share of bᵀy is −offset[0] = 0.
+        yield f"dense {solution.status}", solution.status == "solved", x, -solution.primal_objective
+    data = _conic_data(constant, gain, terms, n_scales, normalise)
+    for equilibrate in (False, True):
+        status, solution = _clarabel_solve(data, tolerance, equilibrate)
+        converged = status in ("Solved", "AlmostSolved")
+        yield status, converged, np.asarray(solution.x), solution.obj_val_dual
+
+
 def solve_lmi(
+    constant: np.ndarray,
+    gain: np.ndarray,
+    terms: np.ndarray,
+    n_scales: int,
+    *,
+    normalise: bool = False,
+    dense: bool = True,
+) -> float:
+    """min t of the LMI, certified: :func:`solve_lmi_multipliers` without the multipliers."""
+    return solve_lmi_multipliers(constant, gain, terms, n_scales, normalise=normalise, dense=dense)[
+        0
+    ]
+
+
+def solve_lmi_multipliers(
     constant: np.ndarray,
     gain: np.ndarray,
     terms: np.ndarray,
@@ -183,58 +258,70 @@ def solve_lmi(
     normalise: bool = False,
     tolerance: float = 1e-8,
     agreement: float = 1e-6,
-) -> float:
-    """min t s.t. constant − t·gain + Σ_c z_c terms_c ⪯ 0, z_1..z_n_scales ≥ 0, by Clarabel.
+    dense: bool = True,
+) -> tuple[float, np.ndarray]:
+    """min t s.t. constant − t·gain + Σ_c z_c terms_c ⪯ 0, z_1..z_n_scales ≥ 0.
 
-    The LMI enters in its real form (a Hermitian H ⪰ 0 if and only if
-    [[Re H, −Im H], [Im H, Re H]] ⪰ 0); ``normalise`` adds Σ x_s = 1 (the
-    homogeneous non-singularity test). The returned t is the certified level of
-    the solver's multipliers (:func:`certified_level`), so it is a valid bound
-    whatever the solver's accuracy. ``tolerance`` is Clarabel's gap tolerance; a
-    run is accepted when its certified level, its primal t and its dual objective
-    agree to ``agreement`` relative to max(1, |t|) (so γ = √t is tight to about
-    half that); Clarabel without equilibration is tried first (fewer iterations
-    on these small dense LMIs), then with it, and if neither run is accepted the
-    least certified level is returned with a RuntimeWarning (valid, possibly loose).
+    ``normalise`` adds Σ x_s = 1 (the homogeneous non-singularity test). The
+    returned t is the certified level of the solver's multipliers
+    (:func:`certified_level`), so it is a valid bound whatever the solver's
+    accuracy. A run is accepted when its certified level, its primal t and its
+    dual objective agree to ``agreement`` relative to max(1, |t|) (so γ = √t is
+    tight to about half that). With ``dense`` the small dense interior-point
+    method of :mod:`~casadi_oed.robustness.mimo_ipm` (complex Hermitian form,
+    a Schur complement of the multipliers per iteration) runs first; then
+    Clarabel on the real form ([[Re H, −Im H], [Im H, Re H]] ⪰ 0 iff H ⪰ 0),
+    ``tolerance`` its gap tolerance, without equilibration (fewer iterations on
+    these small dense LMIs), then with it. If no run is accepted the least
+    certified level is returned with a RuntimeWarning (valid, possibly loose).
+
+    Returns
+    -------
+    level : float
+        The certified t.
+    weights : numpy.ndarray, shape (V,)
+        The multipliers z certifying it (z_s clipped at 0).
 
     Raises
     ------
     SolverError
         If no run gives multipliers that certify a finite level.
     """
-    data = _conic_data(constant, gain, terms, n_scales, normalise)
-    best, statuses = np.inf, []
-    for equilibrate in (False, True):
-        status, solution = _clarabel_solve(data, tolerance, equilibrate)
+    best, best_weights, statuses = np.inf, None, []
+    runs = _runs(constant, gain, terms, n_scales, normalise, tolerance, dense)
+    for status, converged, x, dual_objective in runs:
         statuses.append(status)
-        x = np.asarray(solution.x)
-        if x.size != data[1].size or not np.all(np.isfinite(x)):
+        level, weights = _certified_run(constant, gain, terms, n_scales, x)
+        if not np.isfinite(level):
             continue
-        weights = x[1:].copy()
-        weights[:n_scales] = np.maximum(weights[:n_scales], 0.0)
-        level = certified_level(constant, gain, np.tensordot(weights, terms, axes=(0, 0)))
-        best = min(best, level)
-        spread = max(abs(level - x[0]), abs(level - solution.obj_val_dual))
-        if status in ("Solved", "AlmostSolved") and spread <= agreement * max(1.0, abs(x[0])):
-            return level
+        if level < best:
+            best, best_weights = level, weights
+        spread = max(abs(level - x[0]), abs(level - dual_objective))
+        if converged and spread <= agreement * max(1.0, abs(x[0])):
+            return level, weights
     if np.isfinite(best):
         warnings.warn(
-            "the multiplier LMI's solves did not converge to agreement (Clarabel statuses "
+            "the multiplier LMI's solves did not converge to agreement (statuses "
             f"{', '.join(statuses)}): the bound returned is certified but may be loose",
             RuntimeWarning,
             stacklevel=3,
         )
-        return float(best)
+        return float(best), best_weights
     raise SolverError(
-        f"the multiplier LMI was not solved: Clarabel statuses {', '.join(statuses)}",
+        f"the multiplier LMI was not solved: statuses {', '.join(statuses)}",
         "Clarabel",
         statuses[-1],
     )
 
 
-def clarabel_bound(perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray]) -> float:
-    """γ² of (‡), the conic data assembled here and solved by Clarabel directly, certified."""
+def clarabel_bound(
+    perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray], *, dense: bool = True
+) -> float:
+    """γ² of (‡), the data assembled here, solved by the dense IPM or Clarabel, certified.
+
+    ``dense`` False: Clarabel only (the direct conic path without the dense IPM).
+    """
     terms, n_scales = lmi_terms(phis)
     constant = perf.conj().T @ perf
     gain = select_y.conj().T @ select_y
-    return solve_lmi(constant, gain, terms, n_scales)
+    return solve_lmi(constant, gain, terms, n_scales, dense=dense)
