@@ -1,0 +1,125 @@
+"""The fast paths of the MIMO bracket and μ against the paths they replace.
+
+* the dense interior-point method (``solver="dense"``) against Clarabel on the
+  same multiplier LMI, and against closed forms on small SDPs;
+* μ by the certified level iteration against the bisection on μ (Clarabel
+  only, the previous path), and accepted by the bisection's own certificate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import casadi_oed as oed
+from casadi_oed.multivariable import MIMOARX
+from casadi_oed.robustness import MIMOBracketSettings, mimo_worst_case
+from casadi_oed.robustness.mimo import _certified, _fraction, _mu_bisection, _mu_level
+from casadi_oed.robustness.mimo_ipm import DenseSDP, dense_sdp
+from casadi_oed.robustness.mimo_lft import lmi_blocks, row_whitened
+
+
+def _random_case(rng, n_frequencies=2):
+    """A 2 × 2 MIMO ARX (6 parameters), a decentralised static controller, an ellipsoid."""
+    structure = MIMOARX(1, 1, 1, n_outputs=2, n_inputs=2, diagonal=True)
+    theta = np.empty(6)
+    for row in range(2):
+        theta[3 * row] = rng.uniform(-0.8, 0.2)
+        theta[3 * row + 1 : 3 * row + 3] = rng.normal(size=2) * 0.5
+        theta[3 * row + 1 + row] += 1.0
+    factor = rng.normal(size=(6, 6))
+    covariance = (factor @ factor.T / 6 + np.eye(6)) * 10 ** rng.uniform(-4, -2.5)
+    ellipsoid = oed.Ellipsoid.from_covariance(theta, covariance, 0.95)
+    omega = np.sort(rng.uniform(0.05, 2.5, n_frequencies))
+    controller = np.broadcast_to(0.2 * np.eye(2), (n_frequencies, 2, 2)).astype(complex)
+    return structure, ellipsoid, controller, omega
+
+
+def test_dense_sdp_gives_the_largest_eigenvalue_and_an_active_lp_bound():
+    """max −t s.t. t I − H ⪰ 0 has t = λ_max(H); with t ≥ λ_max + 2 added, t = λ_max + 2."""
+    rng = np.random.default_rng(4)
+    half = rng.normal(size=(6, 6)) + 1j * rng.normal(size=(6, 6))
+    hermitian = 0.5 * (half + half.conj().T)
+    top = np.linalg.eigvalsh(hermitian).max()
+    eye = -np.eye(6, dtype=complex)[None]
+    free = DenseSDP(-hermitian, eye, np.array([-1.0]), np.zeros(0), np.zeros((1, 0)))
+    solution = dense_sdp(free)
+    assert solution.status == "solved"
+    assert solution.y[0] == pytest.approx(top, rel=1e-8)
+    assert solution.primal_objective == pytest.approx(-top, rel=1e-8)
+    floor = top + 2.0
+    bounded = DenseSDP(-hermitian, eye, np.array([-1.0]), np.array([-floor]), -np.ones((1, 1)))
+    solution = dense_sdp(bounded)
+    assert solution.status == "solved"
+    assert solution.y[0] == pytest.approx(floor, rel=1e-8)
+    assert solution.primal_objective == pytest.approx(-floor, rel=1e-8)
+
+
+def test_dense_bracket_upper_equals_clarabels_on_random_two_by_two_cases():
+    """The certified γ of the dense IPM and of Clarabel agree to the acceptance 1e-6.
+
+    Both are certified levels of multipliers accepted when their level, primal t
+    and dual objective agree to 1e-6 relative (in γ² = t), so the two γ differ
+    by at most about 1e-6 relative; neither may fall below the attained lower.
+    """
+    rng = np.random.default_rng(77)
+    transfers = ("four_block", "sensitivity", "complementary_sensitivity")
+    for case in range(6):
+        structure, ellipsoid, controller, omega = _random_case(rng)
+        brackets = [
+            mimo_worst_case(
+                structure,
+                ellipsoid,
+                controller,
+                omega,
+                transfer=transfers[case % 3],
+                settings=MIMOBracketSettings(samples=50, ascent_steps=5, solver=solver),
+            )
+            for solver in ("dense", "clarabel")
+        ]
+        np.testing.assert_allclose(brackets[0].upper, brackets[1].upper, rtol=1e-6)
+        assert np.all(brackets[0].upper >= brackets[0].lower * (1 - 1e-12))
+
+
+def _mu_phis(structure, ellipsoid, controller, omega):
+    parts, rows = _fraction(structure, ellipsoid, controller, omega, "sensitivity")
+    covariance = np.linalg.inv(ellipsoid.information)
+    d_w = row_whitened(parts[2], covariance, ellipsoid.chi2, rows)
+    return [lmi_blocks(None, None, d_w[:, f], None, np.sort(rows))[2] for f in range(omega.size)]
+
+
+@pytest.mark.parametrize("steps", [8, 12])
+def test_mu_level_iteration_equals_the_bisection_within_its_resolution(steps):
+    """Level-iteration μ within 2^−steps (relative) of the Clarabel bisection's μ.
+
+    The bisection returns the upper end of a bracket of relative width 2^−steps
+    around the least certifiable μ, so the two agree to that width; the level
+    iteration's μ is itself accepted by the bisection's certificate test.
+    """
+    rng = np.random.default_rng(31)
+    resolution = 2.0**-steps
+    for _ in range(3):
+        structure, ellipsoid, controller, omega = _random_case(rng, n_frequencies=1)
+        (phis,) = _mu_phis(structure, ellipsoid, controller, omega)
+        level = _mu_level(phis, resolution, dense=True)
+        bisection = _mu_bisection(phis, steps, dense=False)
+        assert np.isfinite(level)
+        assert level == pytest.approx(bisection, rel=resolution)
+        zero = np.zeros((phis[0].shape[1],) * 2, complex)
+        assert _certified(phis, level * (1 + 1e-9), zero, dense=False)
+
+
+def test_mu_level_iteration_converges_to_the_fine_bisection():
+    """At resolution 2^−16 the level iteration and a 16-step bisection agree to 2^−16.
+
+    The coarse run (2^−8) is never below the fine one by more than round-off
+    (each step only lowers μ) and within 2^−8 of it.
+    """
+    rng = np.random.default_rng(8)
+    structure, ellipsoid, controller, omega = _random_case(rng, n_frequencies=1)
+    (phis,) = _mu_phis(structure, ellipsoid, controller, omega)
+    fine = _mu_level(phis, 2.0**-16, dense=True)
+    assert fine == pytest.approx(_mu_bisection(phis, 16, dense=True), rel=2.0**-16)
+    coarse = _mu_level(phis, 2.0**-8, dense=True)
+    assert fine <= coarse * (1 + 1e-12)
+    assert coarse == pytest.approx(fine, rel=2.0**-8)
