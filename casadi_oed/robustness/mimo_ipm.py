@@ -163,8 +163,9 @@ def dense_sdp(problem: DenseSDP, *, tolerance: float = 1e-10, max_iter: int = 60
     Returns
     -------
     DenseSolution
-        ``status`` is ``"solved"`` or ``"max_iter"`` / ``"failed"`` (the last
-        iterate is returned; the caller certifies it or falls back).
+        ``status`` is ``"solved"``, ``"almost"`` (stopped by a singular
+        factorisation within √tolerance of it) or ``"max_iter"`` / ``"failed"``
+        (the last iterate is returned; the caller certifies it or falls back).
     """
     flat = problem.a_mats.reshape(problem.b.size, -1)
     point = _Iterate(problem)
@@ -178,13 +179,17 @@ def dense_sdp(problem: DenseSDP, *, tolerance: float = 1e-10, max_iter: int = 60
             np.linalg.norm(residuals[0]) / b_norm,
             (np.linalg.norm(residuals[1]) + np.linalg.norm(residuals[2])) / c_norm,
         )
-        if infeasible < tolerance and abs(primal - dual) < tolerance * (1.0 + abs(dual)):
+        gap = abs(primal - dual) / (1.0 + abs(dual))
+        if infeasible < tolerance and gap < tolerance:
             return DenseSolution(point.y, float(primal), "solved", iteration)
         mu = (np.vdot(point.x_m, point.s_m).real + point.x_l @ point.s_l) / nu
         try:
             _iterate(problem, flat, point, residuals, mu)
         except np.linalg.LinAlgError:
-            return DenseSolution(point.y, float(primal), "failed", iteration)
+            # near the optimum X or S can become numerically singular before the
+            # tight tolerance is met: a point already accurate to √tolerance is kept.
+            close = max(infeasible, gap) < np.sqrt(tolerance)
+            return DenseSolution(point.y, float(primal), "almost" if close else "failed", iteration)
     primal = np.vdot(problem.c_mat, point.x_m).real + problem.c_lp @ point.x_l
     return DenseSolution(point.y, float(primal), "max_iter", max_iter)
 

@@ -226,7 +226,8 @@ def _runs(constant, gain, terms, n_scales, normalise, tolerance, dense):
         solution = dense_sdp(problem, tolerance=1e-2 * tolerance)
         x = offset + basis @ solution.y
         # the primal objective bounds max −t; the offset's share of bᵀy is −offset[0] = 0.
-        yield f"dense {solution.status}", solution.status == "solved", x, -solution.primal_objective
+        converged = solution.status in ("solved", "almost")
+        yield f"dense {solution.status}", converged, x, -solution.primal_objective
     data = _conic_data(constant, gain, terms, n_scales, normalise)
     for equilibrate in (False, True):
         status, solution = _clarabel_solve(data, tolerance, equilibrate)
