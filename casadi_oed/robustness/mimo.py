@@ -157,8 +157,9 @@ class MIMORobustStability:
     ----------
     omega : numpy.ndarray, shape (F,)
     mu_upper : numpy.ndarray, shape (F,)
-        An upper bound of the structured singular value (within the bisection
-        tolerance, rounded up).
+        An upper bound of the structured singular value, certified by the
+        multipliers of an LMI solve (λ_max of their combination below −1e-9), the
+        level iteration stopped when a step gains less than 2^−bisection_steps.
     """
 
     omega: np.ndarray
@@ -354,7 +355,9 @@ def mimo_robust_stability(
 
     μ(ω) < 1 at a frequency certifies det(A + BC)(e^{jω}, θ) ≠ 0 for every θ ∈ U
     (the multiplier LMI of :mod:`~casadi_oed.robustness.mimo_lft` with the ball
-    scaled by 1/μ, bisection on μ); with a nominally stable loop, μ < 1 at every
+    scaled by 1/μ; the least certified μ by a level iteration on μ², each step's
+    multipliers giving the next μ by a generalised eigenvalue, 3–5 LMIs per
+    frequency where a bisection needs 15–20); with a nominally stable loop, μ < 1 at every
     frequency is sufficient for robust stability (checked on the grid).
 
     Parameters

@@ -46,9 +46,9 @@ sampled lower bound does not, so the bracket's gap measures that price.
 Robust non-singularity of D over U (with a nominally stable loop: robust
 stability, Bombois (2013) §6.3): on the ball scaled by r = 1/μ the multiplier
 x_s(|v_s|² − μ² ‖w̃_s‖²) is valid, and Σ_s Φ_sᴴ(x_s diag(1, −μ² I) + i S_s)Φ_s ≺ 0
-on the null space of [D₀ᴴ, C_w] certifies D(δ)ᴴ v ≠ 0; the least such μ (by
-bisection) is the structured-singular-value bound, and μ < 1 the sufficient
-condition.
+on the null space of [D₀ᴴ, C_w] certifies D(δ)ᴴ v ≠ 0; the least such μ (a
+generalised-eigenvalue problem in μ², solved by a level iteration) is the
+structured-singular-value bound, and μ < 1 the sufficient condition.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
 """The multiplier LMI (‡) of :mod:`~casadi_oed.robustness.mimo_lft`, solved per frequency.
 
-Two implementations of the same LMI: :func:`cvxpy_bound`, one cvxpy Problem per
+Implementations of the same LMI: :func:`cvxpy_bound`, one cvxpy Problem per
 frequency built each time (the straightforward reference), and
-:func:`clarabel_bound`, the conic data assembled with numpy and handed to
-Clarabel directly (no modelling layer between the frequencies).
+:func:`clarabel_bound`, the data assembled with numpy and solved by the small
+dense interior-point method of :mod:`~casadi_oed.robustness.mimo_ipm` on the
+complex Hermitian form, or (its fallback, or with ``dense=False``) handed in
+real form to Clarabel directly (no modelling layer between the frequencies).
 
 Whatever the solver reports, the returned bound is **certified a posteriori**:
 the solver's multipliers are kept and the least t with
