@@ -42,8 +42,10 @@ from .mimo_solve import (
     certified_level,
     clarabel_bound,
     cvxpy_bound,
+    lmi_data,
     lmi_terms,
     solve_lmi,
+    solve_lmi_batch,
     solve_lmi_multipliers,
 )
 
@@ -270,22 +272,29 @@ def _gradient(parts, root, x):
 
 def _upper(e0, left, d_w, r_w, sorted_rows, solver):
     """The certified γ of the multiplier LMI at each frequency."""
-    upper = np.empty(e0.shape[0])
-    for f in range(e0.shape[0]):
-        blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
+    blocks = [
+        lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows) for f in range(e0.shape[0])
+    ]
+    values = np.full(len(blocks), np.inf)
+    if solver == "dense":
+        data = [lmi_data(*block) for block in blocks]
+        stacked = [np.array([item[i] for item in data]) for i in range(3)]
+        values = np.array([value for value, _ in solve_lmi_batch(*stacked, data[0][3])])
+    for f, block in enumerate(blocks):
+        if np.isfinite(values[f]):
+            continue
         try:
             if solver == "cvxpy":
-                value = cvxpy_bound(*blocks)
+                values[f] = cvxpy_bound(*block)
             else:
-                value = clarabel_bound(*blocks, dense=solver == "dense")
+                values[f] = clarabel_bound(*block, dense=False)
         except SolverError:
             if solver == "cvxpy":
                 raise
             # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
             # same LMI is the fallback; its failure is raised.
-            value = cvxpy_bound(*blocks)
-        upper[f] = np.sqrt(max(value, 0.0))
-    return upper
+            values[f] = cvxpy_bound(*block)
+    return np.sqrt(np.maximum(values, 0.0))
 
 
 def mimo_worst_case(
@@ -379,12 +388,10 @@ def mimo_robust_stability(
     covariance = np.linalg.inv(ellipsoid.information)
     d_w = row_whitened(parts[2], covariance, ellipsoid.chi2, rows)
     sorted_rows = np.sort(rows)
-    mu = np.empty(omega.size)
     resolution = 2.0**-settings.bisection_steps
     with one_blas_thread():
-        for f in range(omega.size):
-            _, _, phis = lmi_blocks(None, None, d_w[:, f], None, sorted_rows)
-            mu[f] = _mu_level(phis, resolution, settings.solver == "dense")
+        phis = [lmi_blocks(None, None, d_w[:, f], None, sorted_rows)[2] for f in range(omega.size)]
+        mu = _mu_levels(phis, resolution, settings.solver == "dense")
     return MIMORobustStability(omega, mu)
 
 
@@ -392,7 +399,12 @@ _MU_MARGIN = 1e-9  # λ_max of the normalised multipliers' combination must be b
 
 
 def _mu_level(phis: list[np.ndarray], resolution: float, dense: bool) -> float:
-    """Least certified μ by the level (Dinkelbach) iteration on t = μ², from t = 1.
+    """:func:`_mu_levels` at one frequency."""
+    return _mu_levels([phis], resolution, dense)[0]
+
+
+def _mu_levels(phis: list[list[np.ndarray]], resolution: float, dense: bool) -> np.ndarray:
+    """Least certified μ per frequency by the level (Dinkelbach) iteration on t = μ², from t = 1.
 
     At t_k the LMI min s s.t. Σ_s Φ_sᴴ(x_s diag(1, −t_k I) + i S_s)Φ_s ⪯ s I,
     Σ x_s = 1 is solved; its multipliers certify every t above
@@ -402,36 +414,65 @@ def _mu_level(phis: list[np.ndarray], resolution: float, dense: bool) -> float:
     bisection point is (:func:`_mu_check`); the iteration stops when a step
     gains less than ``resolution`` relative in μ. Multipliers certifying no
     finite t (t_k far below μ²'s bound) restart from 4 t_k, as the bisection's
-    doubling does.
+    doubling does. The frequencies still iterating are solved as one batch
+    (``dense``) or one by one by Clarabel.
     """
-    base, n_scales = lmi_terms(phis, scale=0.0)
-    growth = base[:n_scales] - lmi_terms(phis, scale=1.0)[0][:n_scales]
-    n = base.shape[1]
-    level, best, best_weights = 1.0, np.inf, None
+    pairs = [lmi_terms(one, scale=0.0) for one in phis]
+    n_scales = pairs[0][1]
+    base = np.array([pair[0] for pair in pairs])
+    growth = (
+        base[:, :n_scales] - np.array([lmi_terms(one, scale=1.0)[0] for one in phis])[:, :n_scales]
+    )
+    size, n = len(phis), base.shape[2]
+    level, best = np.ones(size), np.full(size, np.inf)
+    best_weights: list[np.ndarray | None] = [None] * size
+    active = np.arange(size)
     for _ in range(60):
-        terms = base.copy()
-        terms[:n_scales] -= level * growth
+        if active.size == 0:
+            break
+        terms = base[active].copy()
+        terms[:, :n_scales] -= level[active, None, None, None] * growth[active]
+        solved = _mu_solves(terms, n_scales, n, dense)
+        keep = []
+        for f, (_, weights) in zip(active, solved, strict=True):
+            candidate, weights = _mu_candidate(base[f], growth[f], weights, n_scales)
+            if not np.isfinite(candidate):
+                if np.isfinite(best[f]):
+                    continue
+                level[f] *= 4.0
+                if level[f] <= 1e12:
+                    keep.append(f)
+                continue
+            gained = candidate < best[f] * (1.0 - resolution) ** 2
+            if candidate < best[f]:
+                best[f], best_weights[f] = candidate, weights
+            if gained and best[f] >= 1e-12:
+                level[f] = best[f]
+                keep.append(f)
+        active = np.array(keep, dtype=int)
+    return np.array(
+        [_mu_check(base[f], growth[f], best_weights[f], n_scales, best[f]) for f in range(size)]
+    )
+
+
+def _mu_solves(terms, n_scales, n, dense):
+    """(level, multipliers) of the normalised LMI per member; (inf, None) if unsolved."""
+    zeros = np.zeros((terms.shape[0], n, n), complex)
+    eyes = np.broadcast_to(np.eye(n), zeros.shape)
+    if dense:
+        return solve_lmi_batch(zeros, eyes, terms, n_scales, normalise=True)
+    solved = []
+    for term in terms:
         try:
-            _, weights = solve_lmi_multipliers(
-                np.zeros((n, n), complex), np.eye(n), terms, n_scales, normalise=True, dense=dense
+            solved.append(
+                solve_lmi_multipliers(
+                    zeros[0], eyes[0], term, n_scales, normalise=True, dense=False
+                )
             )
         except SolverError:
-            weights = None
-        candidate, weights = _mu_candidate(base, growth, weights, n_scales)
-        if not np.isfinite(candidate):
-            if np.isfinite(best):
-                break
-            level *= 4.0
-            if level > 1e12:
-                return float(np.inf)
-            continue
-        gained = candidate < best * (1.0 - resolution) ** 2
-        if candidate < best:
-            best, best_weights = candidate, weights
-        if not gained or best < 1e-12:
-            break
-        level = best
-    return _mu_check(base, growth, best_weights, n_scales, best)
+            # no certificate found is the safe answer: μ is then bounded from above only.
+            solved.append((np.inf, None))
+    return solved
 
 
 def _mu_candidate(base, growth, weights, n_scales):

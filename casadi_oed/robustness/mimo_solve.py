@@ -23,14 +23,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import SolverError
-from .mimo_ipm import DenseSDP, dense_sdp
+from .mimo_ipm import DenseSDP, dense_sdp, dense_sdp_batch
 
 __all__ = [
     "certified_level",
     "clarabel_bound",
     "cvxpy_bound",
+    "lmi_data",
     "lmi_terms",
     "solve_lmi",
+    "solve_lmi_batch",
     "solve_lmi_multipliers",
 ]
 
@@ -317,6 +319,71 @@ def solve_lmi_multipliers(
     )
 
 
+def solve_lmi_batch(
+    constants: np.ndarray,
+    gains: np.ndarray,
+    terms: np.ndarray,
+    n_scales: int,
+    *,
+    normalise: bool = False,
+    agreement: float = 1e-6,
+) -> list[tuple[float, np.ndarray | None]]:
+    """:func:`solve_lmi_multipliers` (dense) for a batch of LMIs of one shape at once.
+
+    The dense interior-point method runs on the whole batch (one numpy call per
+    operation for all of them); each member is certified and accepted exactly
+    as by :func:`solve_lmi_multipliers`, and a member not accepted is solved
+    again by Clarabel (``dense=False``), the lesser certified level kept. A
+    member that no run certifies gives (inf, None) instead of raising.
+
+    Parameters
+    ----------
+    constants, gains : numpy.ndarray, shape (B, n, n)
+    terms : numpy.ndarray, shape (B, V, n, n)
+    n_scales : int
+    normalise : bool
+    agreement : float
+
+    Returns
+    -------
+    list of (float, numpy.ndarray or None)
+        The certified level and its multipliers per member.
+    """
+    built = [
+        _dense_problem(constant, gain, term, n_scales, normalise)
+        for constant, gain, term in zip(constants, gains, terms, strict=True)
+    ]
+    batch = DenseSDP(
+        *(np.stack([getattr(b[0], name) for b in built]) for name in DenseSDP.__dataclass_fields__)
+    )
+    results = []
+    solutions = dense_sdp_batch(batch, tolerance=1e-10)
+    for member, ((_, offset, basis), solution) in enumerate(zip(built, solutions, strict=True)):
+        x = offset + basis @ solution.y
+        constant, gain, term = constants[member], gains[member], terms[member]
+        level, weights = _certified_run(constant, gain, term, n_scales, x)
+        spread = max(abs(level - x[0]), abs(level + solution.primal_objective))
+        if solution.status in ("solved", "almost") and spread <= agreement * max(1.0, abs(x[0])):
+            results.append((level, weights))
+            continue
+        try:
+            other = solve_lmi_multipliers(
+                constant, gain, term, n_scales, normalise=normalise, dense=False
+            )
+        except SolverError:
+            other = (np.inf, None)
+        results.append(other if other[0] <= level else (level, weights))
+    return results
+
+
+def lmi_data(
+    perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """constant 𝒫ᴴ𝒫, gain J_yᴴJ_y, the terms and the number of x_s of (‡)."""
+    terms, n_scales = lmi_terms(phis)
+    return perf.conj().T @ perf, select_y.conj().T @ select_y, terms, n_scales
+
+
 def clarabel_bound(
     perf: np.ndarray, select_y: np.ndarray, phis: list[np.ndarray], *, dense: bool = True
 ) -> float:
@@ -324,7 +391,5 @@ def clarabel_bound(
 
     ``dense`` False: Clarabel only (the direct conic path without the dense IPM).
     """
-    terms, n_scales = lmi_terms(phis)
-    constant = perf.conj().T @ perf
-    gain = select_y.conj().T @ select_y
+    constant, gain, terms, n_scales = lmi_data(perf, select_y, phis)
     return solve_lmi(constant, gain, terms, n_scales, dense=dense)

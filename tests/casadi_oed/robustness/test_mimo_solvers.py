@@ -14,7 +14,13 @@ import pytest
 import casadi_oed as oed
 from casadi_oed.multivariable import MIMOARX
 from casadi_oed.robustness import MIMOBracketSettings, mimo_worst_case
-from casadi_oed.robustness.mimo import _certified, _fraction, _mu_bisection, _mu_level
+from casadi_oed.robustness.mimo import (
+    _certified,
+    _fraction,
+    _mu_bisection,
+    _mu_level,
+    _mu_levels,
+)
 from casadi_oed.robustness.mimo_ipm import DenseSDP, dense_sdp
 from casadi_oed.robustness.mimo_lft import lmi_blocks, row_whitened
 
@@ -123,3 +129,26 @@ def test_mu_level_iteration_converges_to_the_fine_bisection():
     coarse = _mu_level(phis, 2.0**-8, dense=True)
     assert fine <= coarse * (1 + 1e-12)
     assert coarse == pytest.approx(fine, rel=2.0**-8)
+
+
+def test_batched_bracket_and_mu_equal_the_one_frequency_runs():
+    """All frequencies in one batch give the γ and μ of the frequencies run one at a time.
+
+    The batch performs the same iterations per member, so the certified values
+    agree to round-off (1e-9 relative: the members' linear algebra runs in
+    stacked rather than single calls).
+    """
+    rng = np.random.default_rng(12)
+    structure, ellipsoid, controller, omega = _random_case(rng, n_frequencies=4)
+    settings = MIMOBracketSettings(samples=20, ascent_steps=2)
+    batch = mimo_worst_case(structure, ellipsoid, controller, omega, settings=settings)
+    for f in range(omega.size):
+        one = slice(f, f + 1)
+        single = mimo_worst_case(
+            structure, ellipsoid, controller[one], omega[one], settings=settings
+        )
+        assert single.upper[0] == pytest.approx(batch.upper[f], rel=1e-9)
+    phis = _mu_phis(structure, ellipsoid, controller, omega)
+    together = _mu_levels(phis, 2.0**-10, dense=True)
+    alone = [_mu_level(one, 2.0**-10, dense=True) for one in phis]
+    np.testing.assert_allclose(together, alone, rtol=1e-9)
