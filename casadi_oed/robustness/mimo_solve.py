@@ -25,6 +25,8 @@ import numpy as np
 from ..errors import SolverError
 from .mimo_ipm import DenseSDP, dense_sdp, dense_sdp_batch
 
+_CHUNK = 64  # LMIs per batch of the dense interior-point method
+
 __all__ = [
     "certified_level",
     "clarabel_bound",
@@ -353,11 +355,18 @@ def solve_lmi_batch(
         _dense_problem(constant, gain, term, n_scales, normalise)
         for constant, gain, term in zip(constants, gains, terms, strict=True)
     ]
-    batch = DenseSDP(
-        *(np.stack([getattr(b[0], name) for b in built]) for name in DenseSDP.__dataclass_fields__)
-    )
+    solutions = []
+    # chunks bound the memory of the stacked (B, m, n, n) arrays on long grids.
+    for first in range(0, len(built), _CHUNK):
+        chunk = built[first : first + _CHUNK]
+        batch = DenseSDP(
+            *(
+                np.stack([getattr(b[0], name) for b in chunk])
+                for name in DenseSDP.__dataclass_fields__
+            )
+        )
+        solutions.extend(dense_sdp_batch(batch, tolerance=1e-10))
     results = []
-    solutions = dense_sdp_batch(batch, tolerance=1e-10)
     for member, ((_, offset, basis), solution) in enumerate(zip(built, solutions, strict=True)):
         x = offset + basis @ solution.y
         constant, gain, term = constants[member], gains[member], terms[member]
