@@ -284,12 +284,13 @@ def _upper(e0, left, d_w, r_w, sorted_rows, solver):
         if np.isfinite(values[f]):
             continue
         try:
-            if solver == "cvxpy":
-                values[f] = cvxpy_bound(*block)
-            else:
+            # "dense" reaches here only when the batch's Clarabel retry failed too.
+            if solver == "clarabel":
                 values[f] = clarabel_bound(*block, dense=False)
+            else:
+                values[f] = cvxpy_bound(*block)
         except SolverError:
-            if solver == "cvxpy":
+            if solver != "clarabel":
                 raise
             # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
             # same LMI is the fallback; its failure is raised.
@@ -366,8 +367,9 @@ def mimo_robust_stability(
     (the multiplier LMI of :mod:`~casadi_oed.robustness.mimo_lft` with the ball
     scaled by 1/μ; the least certified μ by a level iteration on μ², each step's
     multipliers giving the next μ by a generalised eigenvalue, 3–5 LMIs per
-    frequency where a bisection needs 15–20); with a nominally stable loop, μ < 1 at every
-    frequency is sufficient for robust stability (checked on the grid).
+    frequency where a bisection needs 15–20); with a nominally stable loop,
+    μ < 1 at every frequency is sufficient for robust stability (checked on the
+    grid).
 
     Parameters
     ----------
