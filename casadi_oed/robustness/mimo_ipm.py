@@ -86,7 +86,8 @@ def _lp_step(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
 
 def _apply(y: np.ndarray, a_mats: np.ndarray) -> np.ndarray:
     """Σ_i y_i A_i per problem: (B, m) and (B, m, n, n) to (B, n, n)."""
-    return np.einsum("bm,bmij->bij", y, a_mats)
+    size, m, n = a_mats.shape[:3]
+    return (y[:, None, :].astype(a_mats.dtype) @ a_mats.reshape(size, m, -1)).reshape(size, n, n)
 
 
 def _vec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
@@ -141,14 +142,16 @@ def _directions(problem, flat, point, residuals):
     schur = schur + (problem.g_lp * ratio[:, None, :]) @ problem.g_lp.swapaxes(1, 2)
     trace = np.trace(schur, axis1=1, axis2=2)
     factor = np.linalg.cholesky(schur + (1e-14 * trace / m)[:, None, None] * np.eye(m))
+    # the Cholesky factor checks that the Schur complement is positive definite (a
+    # failure is the member's singularity); its inverse serves both right-hand sides.
+    lower_inverse = np.linalg.inv(factor)
 
     def solve(target_m: np.ndarray, target_l: np.ndarray) -> tuple[np.ndarray, ...]:
         # dX = target_m − X dS S⁻¹ (symmetrised), dx = target_l − (x/s) ds
         inner = target_m - point.x_m @ r_dm @ s_inv
         rhs = r_p - _vec(flat, inner.reshape(size, -1)).real
         rhs = rhs - _vec(problem.g_lp, target_l - ratio * r_dl)
-        dy = np.linalg.solve(factor.swapaxes(1, 2), np.linalg.solve(factor, rhs[..., None]))
-        dy = dy[..., 0]
+        dy = _vec(lower_inverse.swapaxes(1, 2), _vec(lower_inverse, rhs))
         ds_m = r_dm - _apply(dy, problem.a_mats)
         ds_l = r_dl - _vec(problem.g_lp.swapaxes(1, 2), dy)
         dx_m = _herm(target_m - point.x_m @ ds_m @ s_inv)
