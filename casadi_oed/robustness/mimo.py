@@ -27,6 +27,7 @@ import numpy as np
 from ..checks import as_float_array, check_fields, count, known_fields
 from ..errors import DimensionError, InputError, InputTypeError, SolverError
 from ..uncertainty import Ellipsoid
+from .mimo_ipm import one_blas_thread
 from .mimo_lft import (
     MIMO_TRANSFERS,
     affine_arx,
@@ -37,7 +38,16 @@ from .mimo_lft import (
     transfer_fraction,
     transfer_value,
 )
-from .mimo_solve import clarabel_bound, cvxpy_bound, lmi_terms, solve_lmi
+from .mimo_solve import (
+    certified_level,
+    clarabel_bound,
+    cvxpy_bound,
+    lmi_data,
+    lmi_terms,
+    solve_lmi,
+    solve_lmi_batch,
+    solve_lmi_multipliers,
+)
 
 __all__ = [
     "MIMOBracketSettings",
@@ -47,7 +57,7 @@ __all__ = [
     "mimo_worst_case",
 ]
 
-_SOLVERS = ("clarabel", "cvxpy")
+_SOLVERS = ("dense", "clarabel", "cvxpy")
 
 
 @known_fields
@@ -63,17 +73,24 @@ class MIMOBracketSettings:
         Projected gradient steps on the boundary from the best sample (0: none).
     seed : int
         Seed of the sampled directions.
-    solver : {"clarabel", "cvxpy"}
-        ``"clarabel"``: the LMI's conic data assembled here, Clarabel called
-        directly; ``"cvxpy"``: one cvxpy Problem per frequency (the reference).
+    solver : {"dense", "clarabel", "cvxpy"}
+        ``"dense"``: the LMI solved by the small dense interior-point method of
+        :mod:`~casadi_oed.robustness.mimo_ipm` on its complex Hermitian form,
+        Clarabel when that run does not converge to agreement; ``"clarabel"``:
+        the LMI's conic data assembled here, Clarabel called directly;
+        ``"cvxpy"``: one cvxpy Problem per frequency (the reference). Every
+        path's bound is certified a posteriori.
     bisection_steps : int
-        Bisection steps on μ in :func:`mimo_robust_stability`, ≥ 1.
+        The resolution of μ in :func:`mimo_robust_stability`, ≥ 1: the level
+        iteration stops when a step lowers the certified μ by less than
+        2^−bisection_steps relative (the resolution of as many bisection steps on a
+        factor-2 bracket).
     """
 
     samples: int = 400
     ascent_steps: int = 30
     seed: int = 0
-    solver: str = "clarabel"
+    solver: str = "dense"
     bisection_steps: int = 14
 
     def __post_init__(self) -> None:
@@ -142,8 +159,9 @@ class MIMORobustStability:
     ----------
     omega : numpy.ndarray, shape (F,)
     mu_upper : numpy.ndarray, shape (F,)
-        An upper bound of the structured singular value (within the bisection
-        tolerance, rounded up).
+        An upper bound of the structured singular value, certified by the
+        multipliers of an LMI solve (λ_max of their combination below −1e-9), the
+        level iteration stopped when a step gains less than 2^−bisection_steps.
     """
 
     omega: np.ndarray
@@ -252,6 +270,34 @@ def _gradient(parts, root, x):
     return grad - np.sum(grad * x, axis=1, keepdims=True) * x
 
 
+def _upper(e0, left, d_w, r_w, sorted_rows, solver):
+    """The certified γ of the multiplier LMI at each frequency."""
+    blocks = [
+        lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows) for f in range(e0.shape[0])
+    ]
+    values = np.full(len(blocks), np.inf)
+    if solver == "dense":
+        data = [lmi_data(*block) for block in blocks]
+        stacked = [np.array([item[i] for item in data]) for i in range(3)]
+        values = np.array([value for value, _ in solve_lmi_batch(*stacked, data[0][3])])
+    for f, block in enumerate(blocks):
+        if np.isfinite(values[f]):
+            continue
+        try:
+            # "dense" reaches here only when the batch's Clarabel retry failed too.
+            if solver == "clarabel":
+                values[f] = clarabel_bound(*block, dense=False)
+            else:
+                values[f] = cvxpy_bound(*block)
+        except SolverError:
+            if solver != "clarabel":
+                raise
+            # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
+            # same LMI is the fallback; its failure is raised.
+            values[f] = cvxpy_bound(*block)
+    return np.sqrt(np.maximum(values, 0.0))
+
+
 def mimo_worst_case(
     structure: Any,
     ellipsoid: Ellipsoid,
@@ -300,20 +346,8 @@ def mimo_worst_case(
     e0, left, d, r = parts
     d_w = row_whitened(d, covariance, ellipsoid.chi2, rows)
     r_w = row_whitened(r, covariance, ellipsoid.chi2, rows)
-    bound = clarabel_bound if settings.solver == "clarabel" else cvxpy_bound
-    sorted_rows = np.sort(rows)
-    upper = np.empty(omega.size)
-    for f in range(omega.size):
-        blocks = lmi_blocks(e0[f], left[f], d_w[:, f], r_w[:, f], sorted_rows)
-        try:
-            value = bound(*blocks)
-        except SolverError:
-            if settings.solver == "cvxpy":
-                raise
-            # Clarabel on the raw data failed numerically: cvxpy's scaled copy of the
-            # same LMI is the fallback; its failure is raised.
-            value = cvxpy_bound(*blocks)
-        upper[f] = np.sqrt(max(value, 0.0))
+    with one_blas_thread():
+        upper = _upper(e0, left, d_w, r_w, np.sort(rows), settings.solver)
     nominal = transfer_value(e0, left, d, r, np.zeros((1, root.shape[0])))[0]
     theta = ellipsoid.center + point @ root.T
     return MIMOWorstCase(omega, lower, upper, nominal, theta, transfer)
@@ -331,8 +365,11 @@ def mimo_robust_stability(
 
     μ(ω) < 1 at a frequency certifies det(A + BC)(e^{jω}, θ) ≠ 0 for every θ ∈ U
     (the multiplier LMI of :mod:`~casadi_oed.robustness.mimo_lft` with the ball
-    scaled by 1/μ, bisection on μ); with a nominally stable loop, μ < 1 at every
-    frequency is sufficient for robust stability (checked on the grid).
+    scaled by 1/μ; the least certified μ by a level iteration on μ², each step's
+    multipliers giving the next μ by a generalised eigenvalue, 3–5 LMIs per
+    frequency where a bisection needs 15–20); with a nominally stable loop,
+    μ < 1 at every frequency is sufficient for robust stability (checked on the
+    grid).
 
     Parameters
     ----------
@@ -353,44 +390,153 @@ def mimo_robust_stability(
     covariance = np.linalg.inv(ellipsoid.information)
     d_w = row_whitened(parts[2], covariance, ellipsoid.chi2, rows)
     sorted_rows = np.sort(rows)
-    mu = np.empty(omega.size)
-    for f in range(omega.size):
-        _, _, phis = lmi_blocks(None, None, d_w[:, f], None, sorted_rows)
-        mu[f] = _mu_bisection(phis, settings.bisection_steps)
+    resolution = 2.0**-settings.bisection_steps
+    with one_blas_thread():
+        phis = [lmi_blocks(None, None, d_w[:, f], None, sorted_rows)[2] for f in range(omega.size)]
+        mu = _mu_levels(phis, resolution, settings.solver == "dense")
     return MIMORobustStability(omega, mu)
 
 
-def _mu_bisection(phis: list[np.ndarray], steps: int) -> float:
-    """Least μ with the certificate (rounded up to the bisection bracket)."""
+_MU_MARGIN = 1e-9  # λ_max of the normalised multipliers' combination must be below −margin
+
+
+def _mu_level(phis: list[np.ndarray], resolution: float, dense: bool) -> float:
+    """:func:`_mu_levels` at one frequency."""
+    return _mu_levels([phis], resolution, dense)[0]
+
+
+def _mu_levels(phis: list[list[np.ndarray]], resolution: float, dense: bool) -> np.ndarray:
+    """Least certified μ per frequency by the level (Dinkelbach) iteration on t = μ², from t = 1.
+
+    At t_k the LMI min s s.t. Σ_s Φ_sᴴ(x_s diag(1, −t_k I) + i S_s)Φ_s ⪯ s I,
+    Σ x_s = 1 is solved; its multipliers certify every t above
+    t_{k+1} = the least t with P − t Q ⪯ −margin·I (P, Q their combinations of
+    diag(1, 0) and diag(0, I): a generalised eigenvalue), and t_{k+1} < t_k
+    whenever s* < 0. Every t_k after the first is certified exactly as a
+    bisection point is (:func:`_mu_check`); the iteration stops when a step
+    gains less than ``resolution`` relative in μ. Multipliers certifying no
+    finite t (t_k far below μ²'s bound) restart from 4 t_k, as the bisection's
+    doubling does. The frequencies still iterating are solved as one batch
+    (``dense``) or one by one by Clarabel.
+    """
+    pairs = [lmi_terms(one, scale=0.0) for one in phis]
+    n_scales = pairs[0][1]
+    base = np.array([pair[0] for pair in pairs])
+    growth = (
+        base[:, :n_scales] - np.array([lmi_terms(one, scale=1.0)[0] for one in phis])[:, :n_scales]
+    )
+    size, n = len(phis), base.shape[2]
+    level, best = np.ones(size), np.full(size, np.inf)
+    best_weights: list[np.ndarray | None] = [None] * size
+    active = np.arange(size)
+    for _ in range(60):
+        if active.size == 0:
+            break
+        terms = base[active].copy()
+        terms[:, :n_scales] -= level[active, None, None, None] * growth[active]
+        solved = _mu_solves(terms, n_scales, n, dense)
+        keep = []
+        for f, (_, weights) in zip(active, solved, strict=True):
+            candidate, weights = _mu_candidate(base[f], growth[f], weights, n_scales)
+            if not np.isfinite(candidate):
+                if np.isfinite(best[f]):
+                    continue
+                level[f] *= 4.0
+                if level[f] <= 1e12:
+                    keep.append(f)
+                continue
+            gained = candidate < best[f] * (1.0 - resolution) ** 2
+            if candidate < best[f]:
+                best[f], best_weights[f] = candidate, weights
+            if gained and best[f] >= 1e-12:
+                level[f] = best[f]
+                keep.append(f)
+        active = np.array(keep, dtype=int)
+    return np.array(
+        [_mu_check(base[f], growth[f], best_weights[f], n_scales, best[f]) for f in range(size)]
+    )
+
+
+def _mu_solves(terms, n_scales, n, dense):
+    """(level, multipliers) of the normalised LMI per member; (inf, None) if unsolved."""
+    zeros = np.zeros((terms.shape[0], n, n), complex)
+    eyes = np.broadcast_to(np.eye(n), zeros.shape)
+    if dense:
+        return solve_lmi_batch(zeros, eyes, terms, n_scales, normalise=True)
+    solved = []
+    for term in terms:
+        try:
+            solved.append(
+                solve_lmi_multipliers(
+                    zeros[0], eyes[0], term, n_scales, normalise=True, dense=False
+                )
+            )
+        except SolverError:
+            # no certificate found is the safe answer: μ is then bounded from above only.
+            solved.append((np.inf, None))
+    return solved
+
+
+def _mu_candidate(base, growth, weights, n_scales):
+    """The least t certified by multipliers (normalised to Σ x_s = 1), +inf if none."""
+    if weights is None or weights[:n_scales].sum() <= 0.0:
+        return np.inf, None
+    weights = weights / weights[:n_scales].sum()
+    combination = np.einsum("c,cij->ij", weights, base)
+    spread = np.einsum("s,sij->ij", weights[:n_scales], growth)
+    margin = _MU_MARGIN * np.eye(base.shape[1])
+    return certified_level(combination + 2.0 * margin, spread, 0.0 * spread), weights
+
+
+def _mu_check(base, growth, weights, n_scales, level):
+    """√t once the certificate holds at t exactly as the bisection checked it; +inf if not."""
+    if weights is None or not np.isfinite(level):
+        return float(np.inf)
+    for _ in range(5):
+        terms = base.copy()
+        terms[:n_scales] -= level * growth
+        combination = np.einsum("c,cij->ij", weights, terms)
+        if np.linalg.eigvalsh(0.5 * (combination + combination.conj().T)).max() < -_MU_MARGIN:
+            return float(np.sqrt(level))
+        level = level * (1.0 + 1e-9) + 1e-300
+    return float(np.inf)
+
+
+def _mu_bisection(phis: list[np.ndarray], steps: int, dense: bool = True) -> float:
+    """Least μ with the certificate (rounded up to the bisection bracket).
+
+    The reference for :func:`_mu_level` (the tests compare the two): one LMI per
+    bisection point, about 15–20 per frequency against 3–5.
+    """
     n = phis[0].shape[1]
     zero = np.zeros((n, n), complex)
     high = 1.0
-    if _certified(phis, high, zero):
+    if _certified(phis, high, zero, dense):
         low = 0.5
-        while _certified(phis, low, zero):
+        while _certified(phis, low, zero, dense):
             high, low = low, 0.5 * low
             if low < 1e-6:
                 return high
     else:
         low, high = high, 2.0 * high
-        while not _certified(phis, high, zero):
+        while not _certified(phis, high, zero, dense):
             low, high = high, 2.0 * high
             if high > 1e6:
                 return float(np.inf)
     for _ in range(steps):
         middle = 0.5 * (low + high)
-        if _certified(phis, middle, zero):
+        if _certified(phis, middle, zero, dense):
             high = middle
         else:
             low = middle
     return high
 
 
-def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray) -> bool:
+def _certified(phis: list[np.ndarray], mu: float, zero: np.ndarray, dense: bool) -> bool:
     """Σ_s Φ_sᴴ(x_s diag(1, −μ² I) + i S_s)Φ_s ⪯ s I with Σ x_s = 1 has s* < 0."""
     terms, n_scales = lmi_terms(phis, scale=mu**2)
     try:
-        value = solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True)
+        value = solve_lmi(zero, np.eye(zero.shape[0]), terms, n_scales, normalise=True, dense=dense)
     except SolverError:
         # no certificate found is the safe answer: μ is then bounded from above only.
         return False
