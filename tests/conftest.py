@@ -1,14 +1,25 @@
-"""Shared test configuration: headless plotting, and the main job run once for the session."""
+"""Shared test configuration: headless plotting, one BLAS thread per worker, the main job run
+once for the session, and the tests that share a fixture kept on one worker."""
 
 import contextlib
 import io
 import json
+import os
 from types import SimpleNamespace
 
 import matplotlib
 import pytest
+from threadpoolctl import threadpool_limits
 
 matplotlib.use("Agg")
+
+# The pytest-xdist workers share the machine's cores (one worker per core): one BLAS
+# thread each, in this process and in the examples, builds and Monte Carlo workers it
+# starts. Several BLAS threads per worker contend for the cores, and the many small
+# matrix products of the tests then run several times slower.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+BLAS_LIMIT = threadpool_limits(limits=1, user_api="blas")
 
 #: The main job as the tests run it: ``casadi-oed demo --samples 1500 --seed 3 --quick``.
 MAIN_JOB_ARGUMENTS = ("--samples", "1500", "--seed", "3", "--quick")

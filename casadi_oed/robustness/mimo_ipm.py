@@ -25,13 +25,11 @@ multipliers a posteriori and fall back to Clarabel when the run does not agree.
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import glob
-import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 __all__ = ["DenseSDP", "DenseSolution", "dense_sdp", "dense_sdp_batch", "one_blas_thread"]
 
@@ -313,25 +311,11 @@ def dense_sdp(problem: DenseSDP, *, tolerance: float = 1e-10, max_iter: int = 60
 
 @contextlib.contextmanager
 def one_blas_thread() -> Iterator[None]:
-    """Run the block with one OpenBLAS thread (numpy's bundled library), then restore.
+    """Run the block with one BLAS thread (threadpoolctl), then restore the count.
 
     The per-frequency LMIs make thousands of BLAS calls on matrices of order
-    ~16; on a loaded machine OpenBLAS threads contend for the cores and each such
-    call is several times slower than single-threaded. Without numpy's bundled
-    OpenBLAS (another BLAS) the block runs unchanged.
+    ~16; on a loaded machine BLAS threads contend for the cores and each such
+    call is several times slower than single-threaded.
     """
-    folder = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
-    library = None
-    for path in sorted(glob.glob(os.path.join(folder, "libscipy_openblas*.so"))):
-        library = ctypes.CDLL(path)
-    setter = getattr(library, "scipy_openblas_set_num_threads64_", None)
-    getter = getattr(library, "scipy_openblas_get_num_threads64_", None)
-    if setter is None or getter is None:
+    with threadpool_limits(limits=1, user_api="blas"):
         yield
-        return
-    previous = getter()
-    setter(1)
-    try:
-        yield
-    finally:
-        setter(previous)

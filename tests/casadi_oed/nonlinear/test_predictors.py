@@ -163,7 +163,7 @@ def test_numeric_predictor_of_a_nonlinear_model_calls_casadi_and_follows_theta()
     assert model.numeric_predictor() is predictor  # built once per θ
     other = model.numeric_predictor(theta + 0.1)
     assert other is not predictor and np.array_equal(other.theta, theta + 0.1)
-    with pytest.raises(DimensionError, match="3 entries|2 entries"):
+    with pytest.raises(DimensionError, match="must have 2 entries"):
         model.numeric_predictor([1.0, 2.0, 3.0])
 
 

@@ -155,29 +155,27 @@ def test_batched_bracket_and_mu_equal_the_one_frequency_runs():
 
 
 def test_one_blas_thread_sets_one_thread_inside_and_restores_the_count():
-    """Inside the block OpenBLAS has one thread; after it (also after an error) the old count.
+    """Inside the block BLAS has one thread; after it (also after an error) the old count.
 
     The count is set to 2 first, so that the restore is seen even where the
     environment already asks for one thread.
     """
-    import ctypes
-    import glob
-    import os
+    from threadpoolctl import threadpool_info, threadpool_limits
 
     from casadi_oed.robustness.mimo_ipm import one_blas_thread
 
-    folder = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
-    library = ctypes.CDLL(sorted(glob.glob(os.path.join(folder, "libscipy_openblas*.so")))[-1])
-    getter = library.scipy_openblas_get_num_threads64_
-    setter = library.scipy_openblas_set_num_threads64_
-    original = getter()
-    setter(2)
-    try:
+    def counts():
+        return {
+            p["filepath"]: p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"
+        }
+
+    # (A BLAS built single-threaded stays at 1 under any limit.)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = counts()
+        assert 2 in before.values()
         with one_blas_thread():
-            assert getter() == 1
-        assert getter() == 2
+            assert set(counts().values()) == {1}
+        assert counts() == before
         with pytest.raises(ValueError, match="inside"), one_blas_thread():
             raise ValueError("inside")
-        assert getter() == 2
-    finally:
-        setter(original)
+        assert counts() == before
