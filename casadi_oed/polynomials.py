@@ -125,8 +125,12 @@ def tf_to_polynomials(system: Any, name: str = "system") -> tuple[np.ndarray, np
 
 def add_polynomials(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Sum of two polynomials in z⁻¹ (ascending) of possibly different lengths."""
-    size = max(x.size, y.size)
-    return np.pad(x, (0, size - x.size)) + np.pad(y, (0, size - y.size))
+    # 0 + x_i + y_i term by term, as the padded sum computes it, without np.pad's copies
+    # (this runs inside the design searches' inner loops).
+    out = np.zeros(max(x.size, y.size), dtype=np.result_type(x, y))
+    out[: x.size] += x
+    out[: y.size] += y
+    return out
 
 
 def shift(signal: np.ndarray, lag: int) -> np.ndarray:

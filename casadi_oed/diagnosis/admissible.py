@@ -182,8 +182,16 @@ class AdmissibleSet:
             )
         tilde = np.concatenate([rows, np.ones((rows.shape[0], 1))], axis=1)
         ratio = self._ratio
-        top = (np.abs(np.einsum("nmj,sj->snm", ratio.numerator, tilde)) ** 2).sum(axis=-1)
-        bottom = np.abs(np.einsum("nj,sj->sn", ratio.denominator, tilde)) ** 2
+        # Many plants at once (the Monte Carlo and the sampled admissible sets) go through
+        # BLAS (matmul); one plant through einsum, which is quicker for a single row.
+        if tilde.shape[0] > 4:
+            forms = np.moveaxis(ratio.numerator @ tilde.T, -1, 0)
+            denominator = (ratio.denominator @ tilde.T).T
+        else:
+            forms = np.einsum("nmj,sj->snm", ratio.numerator, tilde)
+            denominator = np.einsum("nj,sj->sn", ratio.denominator, tilde)
+        top = (np.abs(forms) ** 2).sum(axis=-1)
+        bottom = np.abs(denominator) ** 2
         with np.errstate(divide="ignore", invalid="ignore"):
             value = np.where(bottom > 0, np.sqrt(top / bottom), np.inf)
         return value[0] if single else value
