@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
@@ -138,26 +139,127 @@ class DesignResult:
     status: str
 
 
-def _filter_function(n_steps: int) -> ca.Function:
-    """y = B/F u over n_steps samples (observer canonical form), b and f as inputs."""
-    x = ca.SX.sym("x", ORDER)
+def _filter_bank(n_steps: int, n_models: int) -> ca.Function:
+    """y_i = B_i/F_i u for the ``n_models`` direct models and y_c = B_c/F_c u_d, at once.
+
+    One ``mapaccum`` over n_steps samples of a step that advances every filter
+    (observer canonical form, b and f as inputs): CasADi differentiates one
+    accumulated map instead of ``n_models + 1`` of them, which makes the exact
+    Hessian of (10.4) about half as expensive. Inputs: the stacked states
+    (ORDER × (n_models + 1), column-major), u and u_d of the sample, b and f
+    stacked the same way (the cross-talk model last); outputs the next states and
+    the n_models + 1 filter outputs of the sample.
+    """
+    k = n_models + 1
+    x = ca.SX.sym("x", ORDER, k)
     u = ca.SX.sym("u")
-    b = ca.SX.sym("b", ORDER)
-    f = ca.SX.sym("f", ORDER)
-    y = x[0]
-    shifted = ca.vertcat(x[1:], 0)
-    step = ca.Function("filter_step", [x, u, b, f], [shifted - f * y + b * u, y])
-    return step.mapaccum("filter", n_steps, [0], [0])
+    u_delayed = ca.SX.sym("u_delayed")
+    b = ca.SX.sym("b", ORDER, k)
+    f = ca.SX.sym("f", ORDER, k)
+    y = x[0, :]
+    shifted = ca.vertcat(x[1:, :], ca.SX.zeros(1, k))
+    inputs = ca.horzcat(ca.repmat(u, 1, n_models), u_delayed)
+    x_next = shifted - f * ca.repmat(y, ORDER, 1) + b * ca.repmat(inputs, ORDER, 1)
+    step = ca.Function(
+        "filter_bank_step",
+        [ca.vec(x), u, u_delayed, ca.vec(b), ca.vec(f)],
+        [ca.vec(x_next), y.T],
+    )
+    return step.mapaccum("filter_bank", n_steps, [0], [0])
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """The built NLP (10.4): IPOPT, the cost function and the constraint bounds."""
+
+    solver: ca.Function
+    costs: ca.Function
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+
+
+def _costs_expression(n_models: int, zeta: ca.MX, delay: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """J_i of (10.4) for every grid model (normalised) and the parameter vector they use."""
+    n_steps = round(HORIZON_US / SAMPLING_TIME_US)
+    time = ca.DM(SAMPLING_TIME_US * np.arange(n_steps))
+    b = ca.MX.sym("b", ORDER, n_models)
+    f = ca.MX.sym("f", ORDER, n_models)
+    b_cross = ca.MX.sym("b_cross", ORDER)
+    f_cross = ca.MX.sym("f_cross", ORDER)
+    reference = ca.MX.sym("reference", n_steps)
+    weight = ca.MX.sym("weight")
+    u = pulse_signal(zeta, time)
+    u_delayed = pulse_signal(zeta, time, delay)
+    outputs = _filter_bank(n_steps, n_models)(
+        ca.DM.zeros(ORDER * (n_models + 1)),
+        u.T,
+        u_delayed.T,
+        ca.vec(ca.horzcat(b, b_cross)),
+        ca.vec(ca.horzcat(f, f_cross)),
+    )[1]
+    cross = 2 * outputs[n_models, :].T
+    scale = ca.sumsqr(reference)
+    costs = []
+    for i in range(n_models):
+        direct = outputs[i, :].T
+        j_siso = ca.sumsqr(reference - direct)
+        j_wc = ca.sumsqr(reference - direct - cross)
+        costs.append((j_siso + weight * j_wc) / scale)
+    parameters = ca.vertcat(ca.vec(b), ca.vec(f), b_cross, f_cross, reference, weight)
+    return ca.vertcat(*costs), parameters
+
+
+@lru_cache(maxsize=8)
+def _build(n_models: int, bounds: PulseBounds, max_iterations: int) -> _Problem:
+    """The NLP (10.4), built once per process for each (n_models, bounds, max_iterations).
+
+    Building it (CasADi's exact Hessian, IPOPT) costs seconds; every later
+    :class:`PulseDesign` of the same size re-solves it with new numbers.
+    """
+    zeta = ca.MX.sym("zeta", 9)
+    delay = ca.MX.sym("delay")
+    level = ca.MX.sym("s")
+    costs, parameters = _costs_expression(n_models, zeta, delay)
+    slew = []
+    for time_index, volt_index in ((0, 3), (2, 3), (5, 8), (7, 8)):
+        rate_limit = bounds.max_slew_rate * zeta[time_index]
+        slew += [zeta[volt_index] - rate_limit, -zeta[volt_index] - rate_limit]
+    length = zeta[0] + zeta[1] + zeta[2] + zeta[4] + zeta[5] + zeta[6] + zeta[7]
+    constraints = ca.vertcat(costs - level, *slew, length)
+    nlp = {"x": ca.vertcat(zeta, delay, level), "f": level, "g": constraints, "p": parameters}
+    options = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "ipopt.sb": "yes",
+        "ipopt.hessian_approximation": HESSIAN,
+        "ipopt.max_iter": int(max_iterations),
+        "ipopt.tol": 1e-8,
+    }
+    n_g = constraints.numel()
+    ubg = np.zeros(n_g)
+    ubg[-1] = bounds.max_length
+    return _Problem(
+        solver=ca.nlpsol("pulse_design", "ipopt", nlp, options),
+        costs=ca.Function("costs", [zeta, delay, parameters], [costs]),
+        lbg=-np.inf * np.ones(n_g),
+        ubg=ubg,
+        lbx=np.concatenate([bounds.lower, [0.0, 0.0]]),
+        ubx=np.concatenate([bounds.upper, [bounds.max_delay, np.inf]]),
+    )
 
 
 class PulseDesign:
-    """The NLP (10.4) for ``n_models`` grid models, built once.
+    """The NLP (10.4) for ``n_models`` grid models, built once per process.
 
     Parameters
     ----------
     n_models : int
         Number of G_d in the grid of D_DoD (1: nominal design).
     bounds : PulseBounds, optional
+    max_iterations : int
+        IPOPT's iteration limit.
     """
 
     def __init__(
@@ -167,52 +269,10 @@ class PulseDesign:
         self.bounds = as_optional(bounds, "bounds", PulseBounds, PulseBounds)
         max_iterations = as_count(max_iterations, "max_iterations", 1)
         self.n_steps = round(HORIZON_US / SAMPLING_TIME_US)
-        time = ca.DM(SAMPLING_TIME_US * np.arange(self.n_steps))
-        filt = _filter_function(self.n_steps)
-        zeta = ca.MX.sym("zeta", 9)
-        delay = ca.MX.sym("delay")
-        level = ca.MX.sym("s")
-        b = ca.MX.sym("b", ORDER, self.n_models)
-        f = ca.MX.sym("f", ORDER, self.n_models)
-        b_cross = ca.MX.sym("b_cross", ORDER)
-        f_cross = ca.MX.sym("f_cross", ORDER)
-        reference = ca.MX.sym("reference", self.n_steps)
-        weight = ca.MX.sym("weight")
-        u = pulse_signal(zeta, time)
-        u_delayed = pulse_signal(zeta, time, delay)
-        cross = 2 * filt(ca.DM.zeros(ORDER), u_delayed.T, b_cross, f_cross)[1].T
-        scale = ca.sumsqr(reference)
-        costs = []
-        for i in range(self.n_models):
-            direct = filt(ca.DM.zeros(ORDER), u.T, b[:, i], f[:, i])[1].T
-            j_siso = ca.sumsqr(reference - direct)
-            j_wc = ca.sumsqr(reference - direct - cross)
-            costs.append((j_siso + weight * j_wc) / scale)
-        costs = ca.vertcat(*costs)
-        slew = []
-        for time_index, volt_index in ((0, 3), (2, 3), (5, 8), (7, 8)):
-            rate_limit = self.bounds.max_slew_rate * zeta[time_index]
-            slew += [zeta[volt_index] - rate_limit, -zeta[volt_index] - rate_limit]
-        length = zeta[0] + zeta[1] + zeta[2] + zeta[4] + zeta[5] + zeta[6] + zeta[7]
-        constraints = ca.vertcat(costs - level, *slew, length)
-        parameters = ca.vertcat(ca.vec(b), ca.vec(f), b_cross, f_cross, reference, weight)
-        self._costs = ca.Function("costs", [zeta, delay, parameters], [costs])
-        nlp = {"x": ca.vertcat(zeta, delay, level), "f": level, "g": constraints, "p": parameters}
-        options = {
-            "ipopt.print_level": 0,
-            "print_time": False,
-            "ipopt.sb": "yes",
-            "ipopt.hessian_approximation": HESSIAN,
-            "ipopt.max_iter": int(max_iterations),
-            "ipopt.tol": 1e-8,
-        }
-        self._solver = ca.nlpsol("pulse_design", "ipopt", nlp, options)
-        n_g = constraints.numel()
-        self._lbg = -np.inf * np.ones(n_g)
-        self._ubg = np.zeros(n_g)
-        self._ubg[-1] = self.bounds.max_length
-        self._lbx = np.concatenate([self.bounds.lower, [0.0, 0.0]])
-        self._ubx = np.concatenate([self.bounds.upper, [self.bounds.max_delay, np.inf]])
+        problem = _build(self.n_models, self.bounds, int(max_iterations))
+        self._solver, self._costs = problem.solver, problem.costs
+        self._lbg, self._ubg = problem.lbg, problem.ubg
+        self._lbx, self._ubx = problem.lbx, problem.ubx
 
     def _parameters(
         self, models: list, cross: tuple, reference: np.ndarray, weight: float

@@ -44,6 +44,7 @@ from casadi_oed.checks import as_count, as_float_array, as_number, check_keys
 from casadi_oed.errors import InputError, InputTypeError, NotInformativeError, SolverError
 from casadi_oed.nonlinear.arguments import as_instance
 
+from ._blas import one_blas_thread
 from .model_set import ModelSet, Resonance, first_resonance
 from .pulse import STANDARD_PULSE, check_zeta, pulse_length, pulse_train
 from .simulator import SAMPLING_TIME_US, Printhead
@@ -391,6 +392,15 @@ def identify_at(
     ``noise_std``, …); a misspelt one is an error naming the closest.
     """
     check_keys(experiment, "experiment", _EXPERIMENT_KEYWORDS)
+    # Small dense solves only: one BLAS thread gives the same numbers without the
+    # threads' contention on busy cores (inkjet._blas).
+    with one_blas_thread():
+        return _identify_at(head, dod_frequency, rng, experiment)
+
+
+def _identify_at(
+    head: Printhead, dod_frequency: float, rng: np.random.Generator, experiment: dict[str, Any]
+) -> ChannelModels:
     direct, cross, refill = periodic_experiment(head, dod_frequency, rng, **experiment)
     identified, fast = [], []
     for data in (direct, cross):
