@@ -1,0 +1,78 @@
+"""The fast paths of the inkjet study against the plain ones they replace."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.linalg import svd
+
+from inkjet import design
+from inkjet._blas import _controls, one_blas_thread
+from inkjet.design import PulseDesign, reference_output
+from inkjet.pulse import STANDARD_PULSE, PulseBounds
+
+
+def _two_resonances():
+    """Two lightly damped order-6 G_d (first mode near 72 kHz, Ts = 0.1 µs) and a G_c."""
+    models = []
+    for frequency, damping, gain in ((72.0e3, 0.11, 1.0), (73.0e3, 0.10, 0.9), (75.0e3, 0.2, 0.1)):
+        poles = []
+        for scale, zeta in ((1.0, damping), (2.7, 0.15), (4.1, 0.3)):
+            s = 2 * np.pi * frequency * scale * (-zeta + 1j * np.sqrt(1 - zeta**2))
+            poles += [np.exp(s * 1e-7), np.exp(np.conj(s) * 1e-7)]
+        f = np.real(np.poly(poles))
+        b = np.r_[0.0, gain * f.sum() * np.array([0.3, 0.25, 0.2, 0.15, 0.06, 0.04])]
+        models.append((b, f))
+    return models[:2], models[2]
+
+
+def test_structured_hessian_equals_casadi_forward_over_reverse():
+    """``hess_lag`` of (10.4), written by its structure, against CasADi's own AD Hessian.
+
+    Both are exact; they differ by rounding only. The filters' poles sit near
+    z = 1 (10 MHz sampling), so their observer canonical form cancels ≈ 8 digits:
+    the two orderings agree to ≈ 1e-8 of the largest entry (measured 2e-8 on the
+    printhead's models); 1e-6 is that with a margin, far below any real error
+    (a missing term changes entries by O(1) of the largest).
+    """
+    grid, cross = _two_resonances()
+    symbols, nlp, _ = design._nlp(2, PulseBounds())
+    structured = design._lagrangian_hessian(symbols, nlp)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nlp["g"].numel())
+    lagrangian = lam_f * nlp["f"] + ca.dot(lam_g, nlp["g"])
+    automatic = ca.Function(
+        "automatic",
+        [nlp["x"], nlp["p"], lam_f, lam_g],
+        [ca.triu(ca.hessian(lagrangian, nlp["x"])[0])],
+    )
+    reference = reference_output(*grid[0], part_a_end=12.6, taper=1.0)
+    parameters = PulseDesign(2)._parameters(grid, cross, reference, 0.7)
+    rng = np.random.default_rng(0)
+    for delay in (0.0, 4.0, 9.5):
+        x = np.r_[STANDARD_PULSE + rng.uniform(0.0, 0.5, 9), delay, 1.0]
+        multipliers = np.r_[rng.uniform(0.1, 1.0, 2), rng.uniform(0.0, 1.0, 9)]
+        ours = np.array(structured(x, parameters, 1.0, multipliers))
+        theirs = np.array(automatic(x, parameters, 1.0, multipliers))
+        assert np.abs(theirs).max() > 1e-3
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6 * np.abs(theirs).max())
+
+
+def test_designs_of_one_size_share_one_built_problem():
+    first, second = PulseDesign(1), PulseDesign(1)
+    assert first._solver is second._solver
+    assert PulseDesign(1, max_iterations=2)._solver is not first._solver
+
+
+def test_one_blas_thread_gives_the_same_factorisation_and_restores_the_count():
+    controls = _controls()
+    before = [getter() for _, getter in controls]
+    matrix = np.random.default_rng(2).standard_normal((1875, 12))
+    threaded = svd(matrix, full_matrices=False)[1]
+    with one_blas_thread():
+        assert all(getter() == 1 for _, getter in controls)
+        single = svd(matrix, full_matrices=False)[1]
+    assert [getter() for _, getter in controls] == before
+    # Singular values of a well-conditioned matrix: the same to rounding either way.
+    np.testing.assert_allclose(single, threaded, rtol=1e-12)
+    with pytest.raises(ZeroDivisionError), one_blas_thread():
+        raise ZeroDivisionError
+    assert [getter() for _, getter in controls] == before
