@@ -247,7 +247,66 @@ def _reversed(signal: ca.MX) -> ca.MX:
     return signal[list(range(signal.numel() - 1, -1, -1))]
 
 
-def _hessian_of_costs(symbols: _Symbols, multipliers: ca.MX) -> ca.MX:
+@dataclass(frozen=True)
+class _Sensitivities:
+    """Residuals of (10.4) and their Jacobians over (ζ, t_a), as MX expressions.
+
+    ``errors[i]`` is e_i = y_ref − G_i u(ζ), ``errors_wc[i]`` e'_i = e_i − 2 G_c u(ζ, t_a),
+    ``direct_jacobians[i]`` D_i = G_i ∂u/∂(ζ, t_a) and ``cross_jacobian`` C = 2 G_c ∂u_d/∂(ζ, t_a)
+    (n_steps × 10 each); ``u`` and ``u_delayed`` the pulse and its delayed copy.
+    """
+
+    variables: ca.MX
+    u: ca.MX
+    u_delayed: ca.MX
+    errors: list[ca.MX]
+    errors_wc: list[ca.MX]
+    direct_jacobians: list[ca.MX]
+    cross_jacobian: ca.MX
+
+    @classmethod
+    def of(cls, symbols: _Symbols) -> _Sensitivities:
+        """One pass of the filter bank over the pulse and its Jacobian columns."""
+        n_models, reference = symbols.b.shape[1], symbols.reference
+        time = ca.DM(SAMPLING_TIME_US * np.arange(reference.numel()))
+        variables = ca.vertcat(symbols.zeta, symbols.delay)
+        u = pulse_signal(symbols.zeta, time)
+        u_delayed = pulse_signal(symbols.zeta, time, symbols.delay)
+        outputs = symbols.filtered(
+            ca.horzcat(u, ca.jacobian(u, variables)),
+            ca.horzcat(u_delayed, ca.jacobian(u_delayed, variables)),
+        )
+        width = variables.numel() + 1
+        cross = 2 * outputs[n_models * width, :].T
+        errors = [reference - outputs[i * width, :].T for i in range(n_models)]
+        return cls(
+            variables,
+            u,
+            u_delayed,
+            errors,
+            [error - cross for error in errors],
+            [outputs[i * width + 1 : (i + 1) * width, :].T for i in range(n_models)],
+            2 * outputs[n_models * width + 1 :, :].T,
+        )
+
+
+def _cost_gradients(symbols: _Symbols, sensitivities: _Sensitivities) -> ca.MX:
+    """Rows ∇J_iᵀ over (ζ, t_a): −2 (D_iᵀ e_i + λ (D_i + C)ᵀ e'_i) / ‖y_ref‖²."""
+    rows = []
+    for error, error_wc, direct in zip(
+        sensitivities.errors,
+        sensitivities.errors_wc,
+        sensitivities.direct_jacobians,
+        strict=True,
+    ):
+        both = direct + sensitivities.cross_jacobian
+        rows.append((ca.mtimes(direct.T, error) + symbols.weight * ca.mtimes(both.T, error_wc)).T)
+    return -2 * ca.vertcat(*rows) / ca.sumsqr(symbols.reference)
+
+
+def _hessian_of_costs(
+    symbols: _Symbols, sensitivities: _Sensitivities, multipliers: ca.MX
+) -> ca.MX:
     """Σ_i λ_i ∇²J_i over (ζ, t_a): the exact Hessian of (10.4)'s Lagrangian, by its structure.
 
     With y_i = G_i u(ζ), c = 2 G_c u(ζ, t_a), e_i = y_ref − y_i, e'_i = e_i − c and
@@ -259,30 +318,17 @@ def _hessian_of_costs(symbols: _Symbols, multipliers: ca.MX) -> ca.MX:
 
     G_iᵀ the adjoint filter (the filter run backwards in time, G_i being lower
     triangular Toeplitz). It equals CasADi's own forward-over-reverse Hessian
-    (tests/inkjet/test_inkjet.py checks both) at a small fraction of its cost:
+    (tests/inkjet/test_shortcuts.py checks both) at a small fraction of its cost:
     AD through the filters' ``mapaccum`` is what made each IPOPT iteration slow.
     """
     n_models, reference, weight = symbols.b.shape[1], symbols.reference, symbols.weight
-    time = ca.DM(SAMPLING_TIME_US * np.arange(reference.numel()))
-    variables = ca.vertcat(symbols.zeta, symbols.delay)
-    u = pulse_signal(symbols.zeta, time)
-    u_delayed = pulse_signal(symbols.zeta, time, symbols.delay)
-    outputs = symbols.filtered(
-        ca.horzcat(u, ca.jacobian(u, variables)),
-        ca.horzcat(u_delayed, ca.jacobian(u_delayed, variables)),
-    )
-    width = variables.numel() + 1
-    cross = 2 * outputs[n_models * width, :].T
-    cross_jacobian = 2 * outputs[n_models * width + 1 :, :].T
     gauss_newton, adjoint_inputs, weighted_cross = 0, [], 0
     for i in range(n_models):
-        direct = outputs[i * width, :].T
-        direct_jacobian = outputs[i * width + 1 : (i + 1) * width, :].T
-        error = reference - direct
-        error_wc = error - cross
-        both = direct_jacobian + cross_jacobian
+        direct = sensitivities.direct_jacobians[i]
+        error, error_wc = sensitivities.errors[i], sensitivities.errors_wc[i]
+        both = direct + sensitivities.cross_jacobian
         gauss_newton += multipliers[i] * (
-            ca.mtimes(direct_jacobian.T, direct_jacobian) + weight * ca.mtimes(both.T, both)
+            ca.mtimes(direct.T, direct) + weight * ca.mtimes(both.T, both)
         )
         adjoint_inputs.append(_reversed(multipliers[i] * (error + weight * error_wc)))
         weighted_cross += multipliers[i] * error_wc
@@ -292,10 +338,11 @@ def _hessian_of_costs(symbols: _Symbols, multipliers: ca.MX) -> ca.MX:
     alpha = sum(_reversed(adjoints[i, :].T) for i in range(n_models))
     beta = 2 * weight * _reversed(adjoints[n_models, :].T)
     a, c = ca.MX.sym("a", reference.numel()), ca.MX.sym("c", reference.numel())
+    variables = sensitivities.variables
     curvature = ca.Function(
         "pulse_curvature",
         [symbols.zeta, symbols.delay, a, c],
-        [ca.hessian(ca.dot(a, u) + ca.dot(c, u_delayed), variables)[0]],
+        [ca.hessian(ca.dot(a, sensitivities.u) + ca.dot(c, sensitivities.u_delayed), variables)[0]],
     )
     second_order = curvature(symbols.zeta, symbols.delay, alpha, beta)
     return 2 * (gauss_newton - second_order) / ca.sumsqr(reference)
@@ -318,18 +365,23 @@ def _nlp(n_models: int, bounds: PulseBounds) -> tuple[_Symbols, dict[str, ca.MX]
     symbols = _Symbols.make(n_models, round(HORIZON_US / SAMPLING_TIME_US))
     zeta, level = symbols.zeta, symbols.level
     costs = _costs_expression(symbols)
+    nlp = {
+        "x": ca.vertcat(zeta, symbols.delay, level),
+        "f": level,
+        "g": ca.vertcat(costs - level, _linear_constraints(zeta, bounds)),
+        "p": symbols.parameters,
+    }
+    return symbols, nlp, costs
+
+
+def _linear_constraints(zeta: ca.MX, bounds: PulseBounds) -> ca.MX:
+    """The slew rates (± V over each flank, <= 0) and the pulse length (<= max_length)."""
     slew = []
     for time_index, volt_index in ((0, 3), (2, 3), (5, 8), (7, 8)):
         rate_limit = bounds.max_slew_rate * zeta[time_index]
         slew += [zeta[volt_index] - rate_limit, -zeta[volt_index] - rate_limit]
     length = zeta[0] + zeta[1] + zeta[2] + zeta[4] + zeta[5] + zeta[6] + zeta[7]
-    nlp = {
-        "x": ca.vertcat(zeta, symbols.delay, level),
-        "f": level,
-        "g": ca.vertcat(costs - level, *slew, length),
-        "p": symbols.parameters,
-    }
-    return symbols, nlp, costs
+    return ca.vertcat(*slew, length)
 
 
 def _lagrangian_hessian(symbols: _Symbols, nlp: dict[str, ca.MX]) -> ca.Function:
@@ -340,7 +392,7 @@ def _lagrangian_hessian(symbols: _Symbols, nlp: dict[str, ca.MX]) -> ca.Function
     """
     n_models = symbols.b.shape[1]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nlp["g"].numel())
-    block = _hessian_of_costs(symbols, lam_g[:n_models])
+    block = _hessian_of_costs(symbols, _Sensitivities.of(symbols), lam_g[:n_models])
     hessian = ca.diagcat(block, ca.MX(1, 1))
     return ca.Function(
         "nlp_hess_l",
@@ -351,13 +403,42 @@ def _lagrangian_hessian(symbols: _Symbols, nlp: dict[str, ca.MX]) -> ca.Function
     )
 
 
+def _constraint_jacobian(
+    symbols: _Symbols, nlp: dict[str, ca.MX], bounds: PulseBounds
+) -> ca.Function:
+    """IPOPT's ``jac_g``: g and its Jacobian, the cost rows from :func:`_cost_gradients`.
+
+    g's cost rows J_i − s are evaluated from the same filter pass; the slew and
+    length rows are linear and CasADi differentiates them (built apart from g:
+    differentiating a slice of g would differentiate the costs too).
+    """
+    n_models = symbols.b.shape[1]
+    sensitivities = _Sensitivities.of(symbols)
+    scale = ca.sumsqr(symbols.reference)
+    costs = ca.vertcat(
+        *(
+            (ca.sumsqr(error) + symbols.weight * ca.sumsqr(error_wc)) / scale
+            for error, error_wc in zip(sensitivities.errors, sensitivities.errors_wc, strict=True)
+        )
+    )
+    linear = _linear_constraints(symbols.zeta, bounds)
+    g = ca.vertcat(costs - symbols.level, linear)
+    jacobian = ca.vertcat(
+        ca.horzcat(_cost_gradients(symbols, sensitivities), -ca.DM.ones(n_models, 1)),
+        ca.jacobian(linear, nlp["x"]),
+    )
+    return ca.Function(
+        "nlp_jac_g", [nlp["x"], nlp["p"]], [g, jacobian], ["x", "p"], ["g", "jac_g_x"]
+    )
+
+
 @lru_cache(maxsize=8)
 def _build(n_models: int, bounds: PulseBounds, max_iterations: int) -> _Problem:
     """The NLP (10.4), built once per process for each (n_models, bounds, max_iterations).
 
     Building it costs seconds; every later :class:`PulseDesign` of the same
-    size re-solves it with new numbers. The exact Hessian is
-    :func:`_lagrangian_hessian`.
+    size re-solves it with new numbers. The exact Hessian and the constraint
+    Jacobian are :func:`_lagrangian_hessian` and :func:`_constraint_jacobian`.
     """
     symbols, nlp, costs = _nlp(n_models, bounds)
     options = {
@@ -368,6 +449,7 @@ def _build(n_models: int, bounds: PulseBounds, max_iterations: int) -> _Problem:
         "ipopt.max_iter": int(max_iterations),
         "ipopt.tol": 1e-8,
         "hess_lag": _lagrangian_hessian(symbols, nlp),
+        "jac_g": _constraint_jacobian(symbols, nlp, bounds),
     }
     n_g = nlp["g"].numel()
     ubg = np.zeros(n_g)

@@ -56,6 +56,34 @@ def test_structured_hessian_equals_casadi_forward_over_reverse():
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6 * np.abs(theirs).max())
 
 
+def test_structured_constraint_jacobian_equals_casadi_ad():
+    """``jac_g`` of (10.4) (g and its Jacobian) against CasADi's AD of the same g.
+
+    Rounding only, as for the Hessian: 1e-8 of the largest entry (the same
+    cancellation in the filters, one derivative less).
+    """
+    grid, cross = _two_resonances()
+    symbols, nlp, _ = design._nlp(2, PulseBounds())
+    structured = design._constraint_jacobian(symbols, nlp, PulseBounds())
+    automatic = ca.Function(
+        "automatic", [nlp["x"], nlp["p"]], [nlp["g"], ca.jacobian(nlp["g"], nlp["x"])]
+    )
+    reference = reference_output(*grid[0], part_a_end=12.6, taper=1.0)
+    parameters = PulseDesign(2)._parameters(grid, cross, reference, 0.7)
+    rng = np.random.default_rng(1)
+    for delay in (0.0, 6.0):
+        x = np.r_[STANDARD_PULSE + rng.uniform(0.0, 0.5, 9), delay, 0.3]
+        (g_ours, jac_ours), (g_theirs, jac_theirs) = (
+            [np.array(out) for out in function(x, parameters)]
+            for function in (structured, automatic)
+        )
+        np.testing.assert_allclose(g_ours, g_theirs, rtol=1e-12, atol=1e-12)
+        assert np.abs(jac_theirs[:2, :10]).max() > 1e-3
+        np.testing.assert_allclose(
+            jac_ours, jac_theirs, rtol=0, atol=1e-8 * np.abs(jac_theirs).max()
+        )
+
+
 def test_designs_of_one_size_share_one_built_problem():
     first, second = PulseDesign(1), PulseDesign(1)
     assert first._solver is second._solver
