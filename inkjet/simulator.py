@@ -440,18 +440,8 @@ class Printhead:
         if x.size != self.n_states:
             raise DimensionError(f"x0 must have {self.n_states} entries, got {x.size}")
         n = u.shape[1]
-        padded = np.zeros((self.n_channels, -(-n // _CHUNK) * _CHUNK))
-        padded[:, :n] = u
-        outputs = []
-        final = x
-        for start in range(0, padded.shape[1], _CHUNK):
-            states, out = self._chunk(x, padded[:, start : start + _CHUNK], p)
-            states = np.asarray(states)
-            outputs.append(np.asarray(out))
-            if start <= n - 1 < start + _CHUNK:
-                final = states[:, n - 1 - start]
-            x = states[:, -1]
-        out = np.hstack(outputs)[:, :n].reshape(self.n_channels, 4, n)
+        out, final = self._run_chunks(x, u, p)
+        out = out[:, :n].reshape(self.n_channels, 4, n)
         return Simulation(
             time=SAMPLING_TIME_US * np.arange(n),
             u=u,
@@ -461,6 +451,39 @@ class Printhead:
             refill=out[:, 3, :],
             final_state=final,
         )
+
+    def _run_chunks(self, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple:
+        """Outputs (4 · n_channels rows, u's length padded to chunks) and the state x_N.
+
+        The chunk function is called through a CasADi ``FunctionBuffer`` that reads
+        and writes numpy arrays in place: a call through DM arguments and results
+        costs about as much again as the RK4 steps themselves (conversion of the
+        500 states and outputs per chunk); the numbers are the same.
+        """
+        n = u.shape[1]
+        n_chunks = -(-n // _CHUNK)
+        # Column-major (CasADi) n_rows × _CHUNK arrays are C-order _CHUNK × n_rows ones.
+        padded = np.zeros((n_chunks * _CHUNK, self.n_channels))
+        padded[:n] = u.T
+        state = np.array(x, dtype=float)
+        parameters = np.ascontiguousarray(np.broadcast_to(p, (_CHUNK, p.size)))
+        states = np.empty((_CHUNK, self.n_states))
+        outputs = np.empty((n_chunks, _CHUNK, 4 * self.n_channels))
+        buffer, evaluate = self._chunk.buffer()
+        buffer.set_arg(0, memoryview(state))
+        buffer.set_arg(2, memoryview(parameters))
+        buffer.set_res(0, memoryview(states))
+        final = state.copy()
+        for index in range(n_chunks):
+            start = index * _CHUNK
+            block = padded[start : start + _CHUNK]
+            buffer.set_arg(1, memoryview(block))
+            buffer.set_res(1, memoryview(outputs[index]))
+            evaluate()
+            if start <= n - 1 < start + _CHUNK:
+                final = states[n - 1 - start].copy()
+            state[:] = states[-1]
+        return outputs.reshape(n_chunks * _CHUNK, -1).T, final
 
     # ----------------------------------------------------------- linearisation
     def linearise(

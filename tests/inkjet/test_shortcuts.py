@@ -8,7 +8,8 @@ from scipy.linalg import svd
 from inkjet import design
 from inkjet._blas import _controls, one_blas_thread
 from inkjet.design import PulseDesign, reference_output
-from inkjet.pulse import STANDARD_PULSE, PulseBounds
+from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_train
+from inkjet.simulator import HeadParameters, Printhead
 
 
 def _two_resonances():
@@ -104,3 +105,30 @@ def test_one_blas_thread_gives_the_same_factorisation_and_restores_the_count():
     with pytest.raises(ZeroDivisionError), one_blas_thread():
         raise ZeroDivisionError
     assert [getter() for _, getter in controls] == before
+
+
+def test_buffered_chunks_equal_the_step_function_called_sample_by_sample():
+    """Printhead.simulate (mapaccum chunks through a FunctionBuffer) against ``step`` per sample.
+
+    The same SX instructions in the same order, so the same numbers to the last
+    bit; 1234 samples cover two full chunks and a padded third.
+    """
+    head = Printhead(HeadParameters(), 3)
+    rng = np.random.default_rng(4)
+    u = np.zeros((3, 1234))
+    u[1] = pulse_train(STANDARD_PULSE, [0.0, 60.0], 1234)
+    u[0] = rng.uniform(0.0, 5.0, 1234)
+    x0 = head.rest_state(np.array([0.0, 12.0, 3.0]))
+    simulation = head.simulate(u, x0=x0)
+    x, outputs = x0, []
+    for t in range(u.shape[1]):
+        x_next, out = head.step(x, u[:, t], head.parameters.vector())
+        outputs.append(np.asarray(out).ravel())
+        x = np.asarray(x_next).ravel()
+    outputs = np.array(outputs).T.reshape(3, 4, -1)
+    np.testing.assert_array_equal(simulation.y, outputs[:, 0])
+    np.testing.assert_array_equal(simulation.velocity, outputs[:, 1])
+    np.testing.assert_array_equal(simulation.drop_flux, outputs[:, 2])
+    np.testing.assert_array_equal(simulation.refill, outputs[:, 3])
+    np.testing.assert_array_equal(simulation.final_state, x)
+    assert np.nanmax(simulation.velocity[1]) > HeadParameters().capillary_speed
