@@ -9,7 +9,8 @@ data exists).
   its physical bounds;
 - :mod:`inkjet.identification` — identification of G_d and G_c over the DoD range
   (10.2); :mod:`inkjet.model_set` — their first resonances and the model set D_DoD;
-- :mod:`inkjet.design` — robust and nominal pulse design by IPOPT (10.4);
+- :mod:`inkjet.design` — robust and nominal pulse design by IPOPT (10.4), its NLP
+  and derivatives in :mod:`inkjet.design_problem`;
 - :mod:`inkjet.evaluation`, :mod:`inkjet.plots` — DoD curves, printed bitmap,
   figures;
 - :mod:`inkjet.study` — the chapter as named steps with typed results (its

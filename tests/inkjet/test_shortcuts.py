@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.linalg import svd
 
-from inkjet import design
+from inkjet import design_problem as design
 from inkjet._blas import _controls, one_blas_thread
 from inkjet.design import PulseDesign, reference_output
 from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_train
