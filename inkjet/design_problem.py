@@ -30,6 +30,7 @@ HESSIAN = "exact"
 stalls on (10.4)."""
 
 
+@lru_cache(maxsize=16)
 def _filter_bank(n_steps: int, n_filters: int, n_columns: int = 1) -> ca.Function:
     """Filters B_j/F_j, each applied to ``n_columns`` signals, over n_steps samples at once.
 
