@@ -7,9 +7,11 @@ min over ζ, t_a of max over G_d in a grid of D_DoD of J_siso + λ J_wc, with
 
 K = 100 µs (1000 samples at 10 MHz), written as min s subject to
 J_i(ζ, t_a) ≤ s for every grid model i, the box, slew-rate and length bounds of
-:class:`inkjet.pulse.PulseBounds`. Costs are divided by ‖y_ref‖². The NLP is
-built once per number of grid models: the models (b, f of each G_d, G_c),
-y_ref and λ are parameters, so new grids and weights re-solve the same NLP.
+:class:`inkjet.pulse.PulseBounds`. Costs are divided by ‖y_ref‖². The NLP
+(:mod:`inkjet.design_problem`, with its exact derivatives written by structure)
+is built once per process and number of grid models: the models (b, f of each
+G_d, G_c), y_ref and λ are parameters, so new grids and weights re-solve the
+same NLP.
 
 y_ref (Fig. 10.8) is the standard pulse's response on the nominal model, kept
 up to the jetting instant (part A) and zero after it (part B): Bombois (2013)'s hard
@@ -31,13 +33,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from casadi_oed.checks import as_count, as_float_array, as_number
 from casadi_oed.errors import DimensionError, InputError, SolverError
 from casadi_oed.nonlinear.arguments import as_optional
 
+from .design_problem import HORIZON_US, ORDER, _build
 from .identification import simulate_model
 from .pulse import STANDARD_PULSE, PulseBounds, check_zeta, pulse_signal
 from .simulator import SAMPLING_TIME_US
@@ -50,11 +52,6 @@ __all__ = [
     "PulseDesign",
     "reference_output",
 ]
-
-HORIZON_US = 100.0
-ORDER = 6
-HESSIAN = "exact"
-"""IPOPT with the exact Hessian (CasADi AD): 10–30 iterations; L-BFGS stalls on (10.4)."""
 
 
 SEED_JETTING_INSTANT_US = 15.0
@@ -138,26 +135,16 @@ class DesignResult:
     status: str
 
 
-def _filter_function(n_steps: int) -> ca.Function:
-    """y = B/F u over n_steps samples (observer canonical form), b and f as inputs."""
-    x = ca.SX.sym("x", ORDER)
-    u = ca.SX.sym("u")
-    b = ca.SX.sym("b", ORDER)
-    f = ca.SX.sym("f", ORDER)
-    y = x[0]
-    shifted = ca.vertcat(x[1:], 0)
-    step = ca.Function("filter_step", [x, u, b, f], [shifted - f * y + b * u, y])
-    return step.mapaccum("filter", n_steps, [0], [0])
-
-
 class PulseDesign:
-    """The NLP (10.4) for ``n_models`` grid models, built once.
+    """The NLP (10.4) for ``n_models`` grid models, built once per process.
 
     Parameters
     ----------
     n_models : int
         Number of G_d in the grid of D_DoD (1: nominal design).
     bounds : PulseBounds, optional
+    max_iterations : int
+        IPOPT's iteration limit.
     """
 
     def __init__(
@@ -167,52 +154,10 @@ class PulseDesign:
         self.bounds = as_optional(bounds, "bounds", PulseBounds, PulseBounds)
         max_iterations = as_count(max_iterations, "max_iterations", 1)
         self.n_steps = round(HORIZON_US / SAMPLING_TIME_US)
-        time = ca.DM(SAMPLING_TIME_US * np.arange(self.n_steps))
-        filt = _filter_function(self.n_steps)
-        zeta = ca.MX.sym("zeta", 9)
-        delay = ca.MX.sym("delay")
-        level = ca.MX.sym("s")
-        b = ca.MX.sym("b", ORDER, self.n_models)
-        f = ca.MX.sym("f", ORDER, self.n_models)
-        b_cross = ca.MX.sym("b_cross", ORDER)
-        f_cross = ca.MX.sym("f_cross", ORDER)
-        reference = ca.MX.sym("reference", self.n_steps)
-        weight = ca.MX.sym("weight")
-        u = pulse_signal(zeta, time)
-        u_delayed = pulse_signal(zeta, time, delay)
-        cross = 2 * filt(ca.DM.zeros(ORDER), u_delayed.T, b_cross, f_cross)[1].T
-        scale = ca.sumsqr(reference)
-        costs = []
-        for i in range(self.n_models):
-            direct = filt(ca.DM.zeros(ORDER), u.T, b[:, i], f[:, i])[1].T
-            j_siso = ca.sumsqr(reference - direct)
-            j_wc = ca.sumsqr(reference - direct - cross)
-            costs.append((j_siso + weight * j_wc) / scale)
-        costs = ca.vertcat(*costs)
-        slew = []
-        for time_index, volt_index in ((0, 3), (2, 3), (5, 8), (7, 8)):
-            rate_limit = self.bounds.max_slew_rate * zeta[time_index]
-            slew += [zeta[volt_index] - rate_limit, -zeta[volt_index] - rate_limit]
-        length = zeta[0] + zeta[1] + zeta[2] + zeta[4] + zeta[5] + zeta[6] + zeta[7]
-        constraints = ca.vertcat(costs - level, *slew, length)
-        parameters = ca.vertcat(ca.vec(b), ca.vec(f), b_cross, f_cross, reference, weight)
-        self._costs = ca.Function("costs", [zeta, delay, parameters], [costs])
-        nlp = {"x": ca.vertcat(zeta, delay, level), "f": level, "g": constraints, "p": parameters}
-        options = {
-            "ipopt.print_level": 0,
-            "print_time": False,
-            "ipopt.sb": "yes",
-            "ipopt.hessian_approximation": HESSIAN,
-            "ipopt.max_iter": int(max_iterations),
-            "ipopt.tol": 1e-8,
-        }
-        self._solver = ca.nlpsol("pulse_design", "ipopt", nlp, options)
-        n_g = constraints.numel()
-        self._lbg = -np.inf * np.ones(n_g)
-        self._ubg = np.zeros(n_g)
-        self._ubg[-1] = self.bounds.max_length
-        self._lbx = np.concatenate([self.bounds.lower, [0.0, 0.0]])
-        self._ubx = np.concatenate([self.bounds.upper, [self.bounds.max_delay, np.inf]])
+        problem = _build(self.n_models, self.bounds, int(max_iterations))
+        self._solver, self._costs = problem.solver, problem.costs
+        self._lbg, self._ubg = problem.lbg, problem.ubg
+        self._lbx, self._ubx = problem.lbx, problem.ubx
 
     def _parameters(
         self, models: list, cross: tuple, reference: np.ndarray, weight: float
