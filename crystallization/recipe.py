@@ -22,12 +22,19 @@ in the batch, after the solute is spent, the rate hardly matters).
 
 The NLP is built once per model with θ as an NLP *parameter*: batch-to-batch
 learning (:mod:`crystallization.batches`) re-solves it at every new estimate.
-Derivatives come through CasADi's sensitivities of the restarted step
-integrators (:meth:`~casadi_oed.nonlinear.ODEModel.symbolic_samples`).
+Derivatives come through CasADi's sensitivities of the integrators. The
+integrator restarts only at the recipe's knots, where the cooling rate jumps,
+with the path samples inside an interval as its output times; consecutive
+intervals with the same sample pattern share one integrator chained by
+``mapaccum`` (:func:`knot_trajectory`). Restarting at every sample as well
+(:meth:`~casadi_oed.nonlinear.ODEModel.symbolic_samples`) gives the same
+outputs to the integration tolerance at about twice the cost of the
+constraint Jacobian.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,7 +54,14 @@ from casadi_oed.nonlinear.arguments import as_instance, as_optional
 
 from .model import C6_DURATION, C6_TEMPERATURES
 
-__all__ = ["Recipe", "RecipeOptimizer", "RecipeSettings", "cooling_profile", "recipe_quality"]
+__all__ = [
+    "Recipe",
+    "RecipeOptimizer",
+    "RecipeSettings",
+    "cooling_profile",
+    "knot_trajectory",
+    "recipe_quality",
+]
 
 #: Where the path constraints and the quality are evaluated: every 60 s.
 PATH_INTERVAL = 60.0
@@ -120,6 +134,105 @@ def cooling_profile(rates: Any, settings: RecipeSettings | None = None) -> Piece
 
 def _path_times() -> np.ndarray:
     return np.arange(PATH_INTERVAL, C6_DURATION + 1e-9, PATH_INTERVAL)
+
+
+def _interval_integrator(model: ODEModel, fractions: np.ndarray) -> ca.Function:
+    """(z, p = (θ, T_a, T_b, h)) ↦ (z(b), z at ``fractions``) over one linear-input interval.
+
+    Scaled states z = x/σ in normalised time τ ∈ [0, 1] (the scaling of the
+    model's own integrators); ``fractions`` are the output times in τ, the
+    last one 1.
+    """
+    n_x, n_u = model.n_states, model.n_inputs
+    z, theta = ca.SX.sym("z", n_x), ca.SX.sym("theta", model.n_params)
+    start, end = ca.SX.sym("u_start", n_u), ca.SX.sym("u_end", n_u)
+    length, tau = ca.SX.sym("h"), ca.SX.sym("tau")
+    scale = ca.DM(model.state_scale)
+    rhs = model.base_functions["rhs"](
+        scale * z, start + tau * (end - start), model.parameter_function(theta)
+    )
+    dae = {
+        "x": z,
+        "t": tau,
+        "p": ca.vertcat(theta, start, end, length),
+        "ode": length * rhs / scale,
+    }
+    integrator = ca.integrator(
+        f"{model.name}_recipe_interval",
+        model.settings.method,
+        dae,
+        0.0,
+        fractions.tolist(),
+        model.settings.options(),
+    )
+    state = ca.MX.sym("state", n_x)
+    parameters = ca.MX.sym("p", integrator.numel_in("p"))
+    block = integrator(x0=state, p=parameters)["xf"]
+    return ca.Function(f"{model.name}_recipe_step", [state, parameters], [block[:, -1], block])
+
+
+def knot_trajectory(model: ODEModel, knots: Any, times: Any) -> ca.Function:
+    """Function (z0, θ, T) ↦ scaled states at ``times`` of a piecewise linear input.
+
+    T (knots × n_u) are the input's values at ``knots``; the integrator restarts
+    only at the knots (where the slope jumps), with the samples inside each
+    interval as output times, and intervals with the same sample pattern are
+    chained by one ``mapaccum``. Built once per knots and times; CasADi
+    differentiates it with respect to T, θ and z0.
+
+    Parameters
+    ----------
+    model : ODEModel
+    knots : array_like
+        Strictly increasing knot times.
+    times : array_like
+        Sampling times in (knots[0], knots[-1]].
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``z0`` (n_x), ``theta`` (k), ``T`` (knots × n_u); output ``Z``
+        (n_x × samples).
+    """
+    knots = as_float_array(knots, "knots")
+    times = as_float_array(times, "times")
+    if np.any(np.diff(knots) <= 0) or times.min() <= knots[0] or times.max() > knots[-1]:
+        raise InputError(
+            f"knots must increase and times lie in (knots[0], knots[-1]], got knots {knots}, "
+            f"times in [{times.min():g}, {times.max():g}]"
+        )
+    n_x, n_u = model.n_states, model.n_inputs
+    initial, theta = ca.MX.sym("z0", n_x), ca.MX.sym("theta", model.n_params)
+    values = ca.MX.sym("T", knots.size, n_u)
+    intervals = []
+    for index, (left, right) in enumerate(itertools.pairwise(knots)):
+        inside = times[(times > left) & (times <= right)]
+        fractions = np.union1d(np.round((inside - left) / (right - left), 12), [1.0])
+        # Which output columns are samples (the interval's end need not be one).
+        picked = np.isin(np.round(left + fractions * (right - left), 9), np.round(times, 9))
+        intervals.append((index, right - left, fractions, picked))
+    state, blocks = initial, []
+    for _, group in itertools.groupby(intervals, key=lambda item: item[2].tobytes()):
+        group = list(group)
+        step = _interval_integrator(model, group[0][2])
+        firsts = [item[0] for item in group]
+        columns = ca.vertcat(
+            ca.repmat(theta, 1, len(group)),
+            values[firsts, :].T,
+            values[[i + 1 for i in firsts], :].T,
+            ca.DM([item[1] for item in group]).T,
+        )
+        _, states = step.mapaccum(len(group))(state, columns)
+        picked = np.concatenate([item[3] for item in group])
+        blocks.append(states[:, [int(i) for i in np.flatnonzero(picked)]])
+        state = states[:, -1]
+    return ca.Function(
+        f"{model.name}_knot_trajectory",
+        [initial, theta, values],
+        [ca.horzcat(*blocks)],
+        ["z0", "theta", "T"],
+        ["Z"],
+    )
 
 
 def recipe_quality(
@@ -232,8 +345,7 @@ class RecipeOptimizer:
         theta = ca.MX.sym("theta", model.n_params)
         steps = ca.DM(np.diff(s.knots) / 60.0) * rates
         temperatures = max(C6_TEMPERATURES) + ca.vertcat(0, ca.cumsum(steps))
-        template = cooling_profile(np.full(s.n_intervals, -0.5), s)
-        outputs, _ = model.symbolic_samples(template, _path_times(), theta, temperatures)
+        outputs = self._path_outputs(theta, temperatures)
         names = list(model.output_names)
         size = outputs[names.index("L10"), -1]
         nucleated = outputs[names.index("nucleated_fraction"), -1]
@@ -268,6 +380,36 @@ class RecipeOptimizer:
             },
         )
         self._evaluate = ca.Function("recipe_terms", [rates, theta], [quality, size, nucleated])
+        self._outputs = ca.Function("recipe_outputs", [rates, theta], [outputs])
+
+    def _path_outputs(self, theta: ca.MX, temperatures: ca.MX) -> ca.MX:
+        """Outputs (n_y × path samples) of the knot-restarted trajectory (see the module)."""
+        model, times = self.model, _path_times()
+        knots = self.settings.knots
+        z0, _ = model.initial_function(theta)
+        states = knot_trajectory(model, knots, times)(z0, theta, temperatures)
+        template = PiecewiseLinear(knots, np.zeros(knots.size))
+        inputs = (ca.DM(template.weights_at(times)) @ temperatures).T
+        no_sensitivities = ca.MX.zeros(model.n_states * model.n_params, times.size)
+        outputs, _ = model.output_function.map(times.size)(states, no_sensitivities, inputs, theta)
+        return outputs
+
+    def path_outputs(self, rates: Any, theta: Any = None) -> np.ndarray:
+        """The NLP's outputs at the path samples (every 60 s), one row per sample.
+
+        Parameters
+        ----------
+        rates : array_like
+            Cooling rates (K/min), one per interval.
+        theta : array_like, optional
+            The model's θ (nominal by default).
+        """
+        rates = as_float_array(rates, "rates", ndim=None).ravel()
+        if rates.size != self.settings.n_intervals:
+            raise DimensionError(
+                f"rates must hold {self.settings.n_intervals} cooling rates, got {rates.size}"
+            )
+        return np.asarray(self._outputs(rates, self.model.check_theta(theta))).T
 
     def solve(self, theta: Any = None, start: Any = None) -> Recipe:
         """The optimal recipe for the model at θ (nominal by default).

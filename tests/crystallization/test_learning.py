@@ -1,5 +1,6 @@
 """The C6 recipe, the true plant, batch-to-batch learning, ILC and NMPC."""
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.stats import chi2
@@ -25,7 +26,13 @@ from crystallization.estimation import C6_NOISE_VARIANCE
 from crystallization.ilc import SupersaturationILC, tracking_error
 from crystallization.model import metastable_limit, solubility
 from crystallization.plant import TruePlant, learning_model, nominal_prior
-from crystallization.recipe import RecipeOptimizer, RecipeSettings, cooling_profile, recipe_quality
+from crystallization.recipe import (
+    RecipeOptimizer,
+    RecipeSettings,
+    cooling_profile,
+    knot_trajectory,
+    recipe_quality,
+)
 
 TIMES = np.arange(60.0, 1800.1, 60.0)
 
@@ -86,6 +93,38 @@ def test_recipe_is_feasible_and_locally_optimal(model, nominal_recipe):
         quality, value = penalised(trial)
         if quality["metastable_margin"] >= 0 and quality["min_supersaturation"] >= 0.005:
             assert value <= best + 1e-6
+
+
+def test_recipe_nlp_trajectory_matches_the_sample_restarted_one():
+    """The recipe NLP restarts its integrator at the knots only; two other paths agree.
+
+    At 1e-13 tolerances the integration error is far below 1e-10: the knot-restarted
+    outputs equal one CVODES call with the input as a piecewise linear control, and
+    their derivatives with respect to the knot temperatures equal those of the
+    trajectory restarted at every sample (:meth:`ODEModel.symbolic_samples`).
+    """
+    tight = learning_model().with_settings(IntegratorSettings(abstol=1e-13, reltol=1e-13))
+    rates = 0.7 * np.array([-0.2, -0.4, -0.5, -0.6, -0.8, -0.9, -1.0, -1.2, -1.4, -1.5])
+    theta = tight.nominal_theta
+    knots = RecipeSettings().knots
+    outputs = RecipeOptimizer(tight).path_outputs(rates, theta)
+    plain = tight.simulate(cooling_profile(rates), TIMES).outputs
+    # Each output relative to its largest value along the batch.
+    scale = np.abs(plain).max(axis=0)
+    np.testing.assert_allclose(outputs / scale, plain / scale, rtol=0, atol=1e-10)
+    temperatures = ca.MX.sym("T", knots.size)
+    z0, _ = tight.initial_function(theta)
+    states = knot_trajectory(tight, knots, TIMES)(z0, theta, temperatures)
+    concentration = states[8, :] * tight.state_scale[8]  # C, g/g
+    restarted, _ = tight.symbolic_samples(cooling_profile(rates), TIMES, theta, temperatures)
+    values = cooling_profile(rates).values
+    new, old = (
+        np.asarray(ca.Function("dC_dT", [temperatures], [ca.jacobian(c, temperatures)])(values))
+        for c in (concentration, restarted[0, :])
+    )
+    np.testing.assert_allclose(new, old, rtol=0, atol=1e-9 * np.abs(old).max())
+    with pytest.raises(InputError, match="times lie in"):
+        knot_trajectory(tight, knots, [0.0, 60.0])
 
 
 def test_recipe_errors_name_the_problem(model):
