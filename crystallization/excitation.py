@@ -22,7 +22,7 @@ kinetics on noisy batches.
 
 from __future__ import annotations
 
-import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -186,10 +186,13 @@ def admissible_level_sequences(
 ) -> np.ndarray:
     """The level sequences recipe + (one level per hold) that keep S ≥ S_min.
 
-    Every one of the mⁿ sequences (m levels, n holds of the recipe) is
-    simulated; one is admissible when it integrates and S ≥
+    One of the mⁿ sequences (m levels, n holds of the recipe) is admissible
+    when it stays within the input bounds, integrates, and keeps S ≥
     ``min_supersaturation`` at every minute (the path constraint of the least
-    costly design).
+    costly design). The sequences are simulated as a tree of their prefixes:
+    the integrator restarts at every hold (as :meth:`ODEModel.simulate` does
+    for a piecewise constant input), so the sequences that share their first
+    holds share those integrations, and a prefix that fails ends its subtree.
 
     Returns
     -------
@@ -201,18 +204,65 @@ def admissible_level_sequences(
     if levels.size < 2 or not np.all(np.isfinite(levels)):
         raise InputError(f"levels must hold at least 2 finite values, got {levels}")
     times = np.arange(1.0, recipe.times[-1] + 1e-9, 1.0)
-    row = list(model.output_names).index("S")
-    admissible = []
-    for sequence in itertools.product(levels, repeat=recipe.values.shape[0]):
-        profile = recipe.with_values(recipe.values + np.array(sequence)[:, None])
-        try:
-            supersaturation = model.simulate(profile, times).outputs[:, row]
-        except (IntegrationError, InputError):
-            # Blown up (the |S| kinetics past saturation) or outside the input bounds.
-            continue
-        if supersaturation.min() >= min_supersaturation:
-            admissible.append(sequence)
+    holds = [
+        _hold_supersaturation(model, recipe, index, times) for index in range(len(recipe.values))
+    ]
+    lower, upper = model.input_bounds
+    admissible: list[tuple[float, ...]] = []
+
+    def extend(prefix: tuple[float, ...], state: np.ndarray) -> None:
+        if len(prefix) == len(holds):
+            admissible.append(prefix)
+            return
+        for level in levels:
+            value = recipe.values[len(prefix)] + level
+            if np.any((value < lower) | (value > upper)):
+                continue  # outside the input bounds (simulate's InputError)
+            reached = holds[len(prefix)](state, value)
+            if reached is not None and reached[1].min(initial=np.inf) >= min_supersaturation:
+                extend((*prefix, float(level)), reached[0])
+
+    extend((), np.asarray(model.initial_function(model.nominal_theta)[0]).ravel())
     return np.array(admissible, dtype=float).reshape(-1, recipe.values.shape[0])
+
+
+def _hold_supersaturation(
+    model: ODEModel, recipe: PiecewiseConstant, index: int, times: np.ndarray
+) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray] | None]:
+    """(z at the hold's start, its value) ↦ (z at its end, S at the samples inside), or None.
+
+    The model's own integrator of the hold (:meth:`ODEModel.trajectory_function`
+    on the one-hold profile, samples in (start, end] as output times) at the
+    nominal θ; None when it fails or does not stay finite (the |S| kinetics
+    past saturation blow up), without locating the failure as simulate does.
+    """
+    piece = recipe.piece(index, index + 1)
+    inside = times[(times > piece.times[0]) & (times <= piece.times[-1])]
+    grid = np.union1d(piece.times, inside)
+    positions = np.searchsorted(grid, inside)
+    trajectory = model.trajectory_function(piece, grid)
+    theta = model.nominal_theta
+    outputs = model.output_function.map(max(inside.size, 1))
+    no_sensitivities = np.zeros((model.n_states * model.n_params, max(inside.size, 1)))
+    row = list(model.output_names).index("S")
+    steps = grid.size - 1
+
+    def step(state: np.ndarray, value: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        held = np.tile(np.reshape(value, (-1, 1)), (1, steps))
+        try:
+            columns = np.asarray(trajectory(state, theta, held, held))
+        except RuntimeError:
+            return None
+        if not np.all(np.isfinite(columns)):
+            return None
+        if inside.size == 0:
+            return columns[:, -1], np.zeros(0)
+        sampled = np.column_stack([state, columns])[:, positions]
+        inputs = np.tile(np.reshape(value, (-1, 1)), (1, inside.size))
+        y = np.asarray(outputs(sampled, no_sensitivities, inputs, theta)[0])
+        return columns[:, -1], y[row]
+
+    return step
 
 
 def admissible_sequences(

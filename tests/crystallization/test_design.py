@@ -7,12 +7,14 @@ import pytest
 
 from casadi_oed.errors import InfeasibleDesignError, InputError
 from casadi_oed.nonlinear import (
+    IntegrationError,
     IntegratorSettings,
     PiecewiseConstant,
     fisher_information,
 )
 from crystallization import c6b_model, excitation_study
 from crystallization.excitation import (
+    admissible_level_sequences,
     admissible_sequences,
     multilevel_excitation,
     multilevel_monte_carlo,
@@ -66,6 +68,19 @@ def test_admissible_sequences_counts_against_the_recipe_by_hand():
         profile = recipe.with_values(RECIPE + np.array(signs))
         count += int(model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5)
     assert admissible_sequences(model, recipe, (-1.0, 1.0)) == (count, 64)
+    # ±2 K, where some sequences blow up: the same set as model.simulate's, failures rejected.
+    by_simulation = []
+    for signs in itertools.product((-2.0, 2.0), repeat=6):
+        try:
+            trajectory = model.simulate(recipe.with_values(RECIPE + np.array(signs)), MINUTES)
+        except (IntegrationError, InputError):
+            continue
+        if trajectory.outputs[:, 3].min() >= 0.5:
+            by_simulation.append(signs)
+    np.testing.assert_array_equal(
+        admissible_level_sequences(model, recipe, (-2.0, 2.0)), np.array(by_simulation)
+    )
+    assert 0 < len(by_simulation) < 64
     with pytest.raises(InputError, match="at least 2 finite"):
         admissible_sequences(model, recipe, (1.0,))
 
