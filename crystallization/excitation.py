@@ -38,6 +38,7 @@ from casadi_oed.errors import (
     SolverError,
 )
 from casadi_oed.nonlinear import (
+    BatchExperiment,
     BatchMultilevelDesign,
     Estimator,
     ExperimentDesign,
@@ -53,13 +54,13 @@ from casadi_oed.nonlinear import (
     fisher_information,
     least_costly_experiment,
     scaled_to_requirement,
-    simulate_batch,
 )
 from casadi_oed.nonlinear.arguments import as_instance
 
 from .estimation import c6b_experiment
 
 __all__ = [
+    "CleanBatch",
     "ExcitationStudy",
     "MultilevelComparison",
     "MultilevelExcitation",
@@ -403,6 +404,36 @@ class MultilevelComparison:
         return float(np.sqrt(2 * self.designed_estimates.shape[1] / (runs - 1)))
 
 
+class CleanBatch:
+    """The noise-free measurements of one experiment at θ, simulated once, noised per draw.
+
+    :meth:`noisy` is :func:`~casadi_oed.nonlinear.simulate_batch`'s measurements
+    (the same draws of ``rng``) without simulating the model again: a Monte
+    Carlo that draws the same candidate many times integrates it once.
+
+    Parameters
+    ----------
+    model : ODEModel
+    experiment : BatchExperiment
+    theta : array_like, optional
+        θ of the model (nominal by default).
+    """
+
+    def __init__(self, model: ODEModel, experiment: BatchExperiment, theta: Any = None) -> None:
+        as_instance(model, "model", ODEModel)
+        as_instance(experiment, "experiment", BatchExperiment)
+        indices, variance = experiment.measured(model)
+        trajectory = model.simulate(experiment.profile, experiment.sampling_times, theta)
+        self.clean = trajectory.outputs[:, indices]
+        self.deviation = np.sqrt(variance)[None, :]
+
+    def noisy(self, rng: np.random.Generator) -> np.ndarray:
+        """Clean measurements plus one draw of the Gaussian noise (rows: samples)."""
+        if not isinstance(rng, np.random.Generator):
+            raise InputTypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        return self.clean + rng.standard_normal(self.clean.shape) * self.deviation
+
+
 def multilevel_monte_carlo(
     model: ODEModel,
     excitation: MultilevelExcitation,
@@ -428,6 +459,7 @@ def multilevel_monte_carlo(
     design = excitation.design
     truth = model.check_theta(theta)
     estimators: dict[int, Estimator] = {}
+    batches: dict[int, CleanBatch] = {}
     failures = 0
 
     def refits(uniform: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -438,9 +470,10 @@ def multilevel_monte_carlo(
             experiment = design.experiments[index]
             if index not in estimators:
                 estimators[index] = Estimator(model, [experiment])
-            batch = simulate_batch(model, experiment, truth, rng=rng)
+                batches[index] = CleanBatch(model, experiment, truth)
+            measurements = batches[index].noisy(rng)
             try:
-                fit = estimators[index].fit([batch.measurements], theta_init=truth)
+                fit = estimators[index].fit([measurements], theta_init=truth)
             except (SolverError, NotInformativeError):
                 # A refit IPOPT does not finish is left out and counted, not retried.
                 failures += 1

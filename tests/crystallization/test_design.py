@@ -5,15 +5,18 @@ import itertools
 import numpy as np
 import pytest
 
-from casadi_oed.errors import InfeasibleDesignError, InputError
+from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError
 from casadi_oed.nonlinear import (
     IntegrationError,
     IntegratorSettings,
     PiecewiseConstant,
     fisher_information,
+    simulate_batch,
 )
 from crystallization import c6b_model, excitation_study
+from crystallization.estimation import c6b_experiment
 from crystallization.excitation import (
+    CleanBatch,
     admissible_level_sequences,
     admissible_sequences,
     multilevel_excitation,
@@ -127,6 +130,22 @@ def test_multilevel_excitation_beats_the_random_sequence_in_monte_carlo():
     assert abs(log_det["random"] - log_det["random predicted"]) < 3 * error
     # ... and the predicted reduction is itself a reduction.
     assert log_det["designed predicted"] < log_det["random predicted"]
+
+
+def test_clean_batch_draws_the_measurements_of_simulate_batch():
+    # The Monte Carlo's shortcut (one simulation per candidate) against simulate_batch:
+    # the same seed gives the same measurements, draw after draw.
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    experiment = c6b_experiment(PiecewiseConstant(EDGES, RECIPE + 1.0))
+    truth = model.theta_from({"k2": 1.9, "a": 0.52, "b": 7.0})
+    clean = CleanBatch(model, experiment, truth)
+    ours, theirs = np.random.default_rng(7), np.random.default_rng(7)
+    for _ in range(3):
+        np.testing.assert_array_equal(
+            clean.noisy(ours), simulate_batch(model, experiment, truth, rng=theirs).measurements
+        )
+    with pytest.raises(InputTypeError, match="rng"):
+        clean.noisy(7)
 
 
 def test_multilevel_excitation_names_the_path_constraint_when_nothing_is_admissible():
