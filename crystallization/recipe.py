@@ -351,8 +351,14 @@ class RecipeOptimizer:
         nucleated = outputs[names.index("nucleated_fraction"), -1]
         quality = size - s.nucleation_penalty * nucleated
         smoothing = s.smoothing * ca.sumsqr(ca.diff(rates))
-        # Scaled to O(1): one unit of the objective is 10 µm of J.
-        objective = -(quality - smoothing) / 10.0
+        # Scaled to O(1): one unit of the objective is 10 µm of J. J/10 is lifted
+        # into a variable q with the equality J/10 − q = 0 among the constraints:
+        # the objective's gradient is then free, and J's gradient is one more row
+        # of the constraint Jacobian, whose forward sensitivities (one direction
+        # per rate) are computed anyway; a separate objective gradient would cost
+        # another (adjoint) pass through the integrators at every iteration.
+        lifted = ca.MX.sym("quality_over_10")
+        objective = -(lifted - smoothing / 10.0)
         # Rows named for the error messages; margins in units of 1e-3 g/g.
         self._groups = [
             ("metastable zone C <= Cm(T)", outputs[names.index("metastable_margin"), :].T / 1e-3),
@@ -362,12 +368,12 @@ class RecipeOptimizer:
             ),
             (f"temperature T >= {min(C6_TEMPERATURES)} K", temperatures - min(C6_TEMPERATURES)),
         ]
-        constraints = ca.vertcat(*[g for _, g in self._groups])
+        constraints = ca.vertcat(*[g for _, g in self._groups], quality / 10.0 - lifted)
         self._sizes = [int(g.numel()) for _, g in self._groups]
         self._solver = ca.nlpsol(
             f"{model.name}_recipe",
             "ipopt",
-            {"x": rates, "p": theta, "f": objective, "g": constraints},
+            {"x": ca.vertcat(rates, lifted), "p": theta, "f": objective, "g": constraints},
             {
                 "ipopt.print_level": 0,
                 "print_time": False,
@@ -436,17 +442,17 @@ class RecipeOptimizer:
         start = np.clip(as_float_array(start, "start", ndim=None).ravel(), -s.max_cooling_rate, 0.0)
         if start.size != s.n_intervals:
             raise InputError(f"start must hold {s.n_intervals} cooling rates, got {start.size}")
-        lower = np.concatenate(
-            [np.zeros(self._sizes[0] + self._sizes[1]), np.zeros(self._sizes[2])]
-        )
+        # Inequalities g >= 0, then the lifted objective's equality.
+        inequalities = sum(self._sizes)
         try:
+            lifted = float(self._evaluate(start, theta)[0]) / 10.0
             result = self._solver(
-                x0=start,
+                x0=np.append(start, lifted),
                 p=theta,
-                lbx=np.full(s.n_intervals, -s.max_cooling_rate),
-                ubx=np.zeros(s.n_intervals),
-                lbg=lower,
-                ubg=np.full(lower.size, np.inf),
+                lbx=np.append(np.full(s.n_intervals, -s.max_cooling_rate), -np.inf),
+                ubx=np.append(np.zeros(s.n_intervals), np.inf),
+                lbg=np.zeros(inequalities + 1),
+                ubg=np.append(np.full(inequalities, np.inf), 0.0),
             )
         except RuntimeError as error:
             raise SolverError(
@@ -456,7 +462,7 @@ class RecipeOptimizer:
             ) from error
         stats = self._solver.stats()
         status = str(stats["return_status"])
-        rates = np.clip(np.asarray(result["x"]).ravel(), -s.max_cooling_rate, 0.0)
+        rates = np.clip(np.asarray(result["x"]).ravel()[:-1], -s.max_cooling_rate, 0.0)
         values = np.asarray(result["g"]).ravel()
         worst, violation, offset = "none", 0.0, 0
         for (name, _), size in zip(self._groups, self._sizes, strict=True):

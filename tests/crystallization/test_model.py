@@ -22,6 +22,7 @@ from crystallization import (
     c6b_model,
     estimate_kinetics,
 )
+from crystallization.excitation import CleanBatch
 from crystallization.model import C6_CRYSTAL_DENSITY, C6_SHAPE_FACTOR
 
 TIGHT = IntegratorSettings(abstol=1e-12, reltol=1e-12)
@@ -125,11 +126,12 @@ def test_c6b_monte_carlo_matches_the_information():
     experiment = BatchExperiment(c6b_hold_profile(), MINUTES, C6B_NOISE, MEASURED)
     information = fisher_information(model, experiment).information
     estimator = Estimator(model, [experiment])
+    # simulate_batch's measurements, the model integrated once (test_design checks the draws).
+    clean = CleanBatch(model, experiment)
     rng = np.random.default_rng(31)
     errors = []
     for _ in range(runs):
-        batch = simulate_batch(model, experiment, rng=rng)
-        errors.append(estimator.fit([batch.measurements]).theta - model.nominal_theta)
+        errors.append(estimator.fit([clean.noisy(rng)]).theta - model.nominal_theta)
     errors = np.array(errors)
     root = np.linalg.cholesky(np.linalg.inv(information))
     whitened = np.linalg.solve(root, errors.T).T
