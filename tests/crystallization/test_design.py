@@ -71,19 +71,34 @@ def test_admissible_sequences_counts_against_the_recipe_by_hand():
         profile = recipe.with_values(RECIPE + np.array(signs))
         count += int(model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5)
     assert admissible_sequences(model, recipe, (-1.0, 1.0)) == (count, 64)
-    # ±2 K, where some sequences blow up: the same set as model.simulate's, failures rejected.
-    by_simulation = []
+    # ±2 K against model.simulate: an admissible sequence keeps S >= 0.5 over the batch,
+    # a rejected one leaves it on a prefix of its holds (simulated alone: the
+    # integrator restarts at every hold, so the prefix's S is the sequence's).
+    admissible = admissible_level_sequences(model, recipe, (-2.0, 2.0))
+    chosen = {tuple(row) for row in admissible}
     for signs in itertools.product((-2.0, 2.0), repeat=6):
-        try:
-            trajectory = model.simulate(recipe.with_values(RECIPE + np.array(signs)), MINUTES)
-        except (IntegrationError, InputError):
+        if signs in chosen:
+            profile = recipe.with_values(RECIPE + np.array(signs))
+            assert model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5
             continue
-        if trajectory.outputs[:, 3].min() >= 0.5:
-            by_simulation.append(signs)
-    np.testing.assert_array_equal(
-        admissible_level_sequences(model, recipe, (-2.0, 2.0)), np.array(by_simulation)
+        for holds in range(1, 7):
+            prefix = PiecewiseConstant(EDGES[: holds + 1], (RECIPE + np.array(signs))[:holds])
+            if model.simulate(prefix, MINUTES[: 5 * holds]).outputs[:, 3].min() < 0.5:
+                break
+        else:
+            raise AssertionError(f"{signs} keeps S >= 0.5 but was rejected")
+    assert 0 < len(chosen) < 64
+    # Without the path constraint only the integration failures are rejected: the 56
+    # that integrate (8 of the 64 blow up in their last holds), one failure checked.
+    integrable = admissible_level_sequences(model, recipe, (-2.0, 2.0), min_supersaturation=-np.inf)
+    assert integrable.shape == (56, 6)
+    failing = next(
+        signs
+        for signs in itertools.product((-2.0, 2.0), repeat=6)
+        if signs not in {tuple(row) for row in integrable}
     )
-    assert 0 < len(by_simulation) < 64
+    with pytest.raises(IntegrationError):
+        model.simulate(recipe.with_values(RECIPE + np.array(failing)), MINUTES)
     with pytest.raises(InputError, match="at least 2 finite"):
         admissible_sequences(model, recipe, (1.0,))
 
