@@ -5,14 +5,19 @@ import itertools
 import numpy as np
 import pytest
 
-from casadi_oed.errors import InfeasibleDesignError, InputError
+from casadi_oed.errors import InfeasibleDesignError, InputError, InputTypeError
 from casadi_oed.nonlinear import (
+    IntegrationError,
     IntegratorSettings,
     PiecewiseConstant,
     fisher_information,
+    simulate_batch,
 )
 from crystallization import c6b_model, excitation_study
+from crystallization.estimation import c6b_experiment
 from crystallization.excitation import (
+    CleanBatch,
+    admissible_level_sequences,
     admissible_sequences,
     multilevel_excitation,
     multilevel_monte_carlo,
@@ -66,6 +71,34 @@ def test_admissible_sequences_counts_against_the_recipe_by_hand():
         profile = recipe.with_values(RECIPE + np.array(signs))
         count += int(model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5)
     assert admissible_sequences(model, recipe, (-1.0, 1.0)) == (count, 64)
+    # ±2 K against model.simulate: an admissible sequence keeps S >= 0.5 over the batch,
+    # a rejected one leaves it on a prefix of its holds (simulated alone: the
+    # integrator restarts at every hold, so the prefix's S is the sequence's).
+    admissible = admissible_level_sequences(model, recipe, (-2.0, 2.0))
+    chosen = {tuple(row) for row in admissible}
+    for signs in itertools.product((-2.0, 2.0), repeat=6):
+        if signs in chosen:
+            profile = recipe.with_values(RECIPE + np.array(signs))
+            assert model.simulate(profile, MINUTES).outputs[:, 3].min() >= 0.5
+            continue
+        for holds in range(1, 7):
+            prefix = PiecewiseConstant(EDGES[: holds + 1], (RECIPE + np.array(signs))[:holds])
+            if model.simulate(prefix, MINUTES[: 5 * holds]).outputs[:, 3].min() < 0.5:
+                break
+        else:
+            raise AssertionError(f"{signs} keeps S >= 0.5 but was rejected")
+    assert 0 < len(chosen) < 64
+    # Without the path constraint only the integration failures are rejected: the 56
+    # that integrate (8 of the 64 blow up in their last holds), one failure checked.
+    integrable = admissible_level_sequences(model, recipe, (-2.0, 2.0), min_supersaturation=-np.inf)
+    assert integrable.shape == (56, 6)
+    failing = next(
+        signs
+        for signs in itertools.product((-2.0, 2.0), repeat=6)
+        if signs not in {tuple(row) for row in integrable}
+    )
+    with pytest.raises(IntegrationError):
+        model.simulate(recipe.with_values(RECIPE + np.array(failing)), MINUTES)
     with pytest.raises(InputError, match="at least 2 finite"):
         admissible_sequences(model, recipe, (1.0,))
 
@@ -112,6 +145,22 @@ def test_multilevel_excitation_beats_the_random_sequence_in_monte_carlo():
     assert abs(log_det["random"] - log_det["random predicted"]) < 3 * error
     # ... and the predicted reduction is itself a reduction.
     assert log_det["designed predicted"] < log_det["random predicted"]
+
+
+def test_clean_batch_draws_the_measurements_of_simulate_batch():
+    # The Monte Carlo's shortcut (one simulation per candidate) against simulate_batch:
+    # the same seed gives the same measurements, draw after draw.
+    model = c6b_model(fixed=["ka", "kb", "kc", "kd", "k1", "kg"])
+    experiment = c6b_experiment(PiecewiseConstant(EDGES, RECIPE + 1.0))
+    truth = model.theta_from({"k2": 1.9, "a": 0.52, "b": 7.0})
+    clean = CleanBatch(model, experiment, truth)
+    ours, theirs = np.random.default_rng(7), np.random.default_rng(7)
+    for _ in range(3):
+        np.testing.assert_array_equal(
+            clean.noisy(ours), simulate_batch(model, experiment, truth, rng=theirs).measurements
+        )
+    with pytest.raises(InputTypeError, match="rng"):
+        clean.noisy(7)
 
 
 def test_multilevel_excitation_names_the_path_constraint_when_nothing_is_admissible():
