@@ -40,8 +40,8 @@ import casadi_oed as oed
 from casadi_oed.multivariable import MIMOARX
 from casadi_oed.robustness import MIMOBracketSettings, mimo_worst_case
 from casadi_oed.robustness.mimo import _fraction, _mu_bisection, _mu_level
-from casadi_oed.robustness.mimo_ipm import one_blas_thread
 from casadi_oed.robustness.mimo_lft import lmi_blocks, row_whitened
+from casadi_oed.threads import one_blas_thread
 
 STRUCTURE = MIMOARX(1, 2, 1, n_outputs=2, n_inputs=2)
 THETA = np.array([-0.6, 0.1, 1.0, 0.5, 0.2, 0.1, 0.05, -0.5, 0.3, 0.1, 0.8, 0.4])

@@ -43,8 +43,8 @@ import casadi_oed as oed
 from casadi_oed.checks import as_count, as_float_array, as_number, check_keys
 from casadi_oed.errors import InputError, InputTypeError, NotInformativeError, SolverError
 from casadi_oed.nonlinear.arguments import as_instance
+from casadi_oed.threads import one_blas_thread
 
-from ._blas import one_blas_thread
 from .model_set import ModelSet, Resonance, first_resonance
 from .pulse import STANDARD_PULSE, check_zeta, pulse_length, pulse_train
 from .simulator import SAMPLING_TIME_US, Printhead
@@ -393,7 +393,7 @@ def identify_at(
     """
     check_keys(experiment, "experiment", _EXPERIMENT_KEYWORDS)
     # Small dense solves only: one BLAS thread gives the same numbers without the
-    # threads' contention on busy cores (inkjet._blas).
+    # threads' contention on busy cores (casadi_oed.threads).
     with one_blas_thread():
         return _identify_at(head, dod_frequency, rng, experiment)
 

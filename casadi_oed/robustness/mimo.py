@@ -26,8 +26,8 @@ import numpy as np
 
 from ..checks import as_float_array, check_fields, count, known_fields
 from ..errors import DimensionError, InputError, InputTypeError, SolverError
+from ..threads import one_blas_thread
 from ..uncertainty import Ellipsoid
-from .mimo_ipm import one_blas_thread
 from .mimo_lft import (
     MIMO_TRANSFERS,
     affine_arx,

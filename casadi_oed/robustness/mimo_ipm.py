@@ -24,14 +24,11 @@ multipliers a posteriori and fall back to Clarabel when the run does not agree.
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
-__all__ = ["DenseSDP", "DenseSolution", "dense_sdp", "dense_sdp_batch", "one_blas_thread"]
+__all__ = ["DenseSDP", "DenseSolution", "dense_sdp", "dense_sdp_batch"]
 
 _STEP = 0.98  # fraction of the way to the boundary of the cones
 
@@ -307,15 +304,3 @@ def dense_sdp(problem: DenseSDP, *, tolerance: float = 1e-10, max_iter: int = 60
     """Solve one dense SDP (arrays without the batch axis): :func:`dense_sdp_batch` of one."""
     batch = DenseSDP(*(getattr(problem, name)[None] for name in DenseSDP.__dataclass_fields__))
     return dense_sdp_batch(batch, tolerance=tolerance, max_iter=max_iter)[0]
-
-
-@contextlib.contextmanager
-def one_blas_thread() -> Iterator[None]:
-    """Run the block with one BLAS thread (threadpoolctl), then restore the count.
-
-    The per-frequency LMIs make thousands of BLAS calls on matrices of order
-    ~16; on a loaded machine BLAS threads contend for the cores and each such
-    call is several times slower than single-threaded.
-    """
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield

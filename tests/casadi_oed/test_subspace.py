@@ -7,10 +7,7 @@ estimate and its covariance, Bombois (2013) (6.7).
 
 from __future__ import annotations
 
-import ctypes
-import glob
-import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -75,29 +72,6 @@ def noisy_data(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.nd
     u = rng.standard_normal((n_samples, 2))
     e = rng.multivariate_normal(np.zeros(2), LAMBDA0, size=n_samples)
     return u, simulate_true(u, e), e
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread() -> Iterator[None]:
-    """Run this module with one OpenBLAS thread, then restore the count.
-
-    The Monte Carlo below makes hundreds of small QR and least-squares calls;
-    on a loaded machine OpenBLAS threads contend for the cores and each call is
-    tens of times slower than single-threaded.
-    """
-    library = None
-    folder = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
-    for path in glob.glob(os.path.join(folder, "libscipy_openblas*.so")):
-        library = ctypes.CDLL(path)
-    setter = getattr(library, "scipy_openblas_set_num_threads64_", None)
-    getter = getattr(library, "scipy_openblas_get_num_threads64_", None)
-    if setter is None or getter is None:
-        yield
-        return
-    previous = getter()
-    setter(1)
-    yield
-    setter(previous)
 
 
 def test_noise_free_data_give_the_true_frequency_response_and_order():

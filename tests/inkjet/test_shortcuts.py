@@ -2,11 +2,10 @@
 
 import casadi as ca
 import numpy as np
-import pytest
 from scipy.linalg import svd
 
+from casadi_oed.threads import one_blas_thread
 from inkjet import design_problem as design
-from inkjet._blas import _controls, one_blas_thread
 from inkjet.design import PulseDesign, reference_output
 from inkjet.pulse import STANDARD_PULSE, PulseBounds, pulse_train
 from inkjet.simulator import HeadParameters, Printhead
@@ -91,20 +90,14 @@ def test_designs_of_one_size_share_one_built_problem():
     assert PulseDesign(1, max_iterations=2)._solver is not first._solver
 
 
-def test_one_blas_thread_gives_the_same_factorisation_and_restores_the_count():
-    controls = _controls()
-    before = [getter() for _, getter in controls]
+def test_one_blas_thread_gives_the_same_factorisation():
+    """The identification's SVDs with one BLAS thread equal the threaded ones to rounding."""
     matrix = np.random.default_rng(2).standard_normal((1875, 12))
     threaded = svd(matrix, full_matrices=False)[1]
     with one_blas_thread():
-        assert all(getter() == 1 for _, getter in controls)
         single = svd(matrix, full_matrices=False)[1]
-    assert [getter() for _, getter in controls] == before
     # Singular values of a well-conditioned matrix: the same to rounding either way.
     np.testing.assert_allclose(single, threaded, rtol=1e-12)
-    with pytest.raises(ZeroDivisionError), one_blas_thread():
-        raise ZeroDivisionError
-    assert [getter() for _, getter in controls] == before
 
 
 def test_buffered_chunks_equal_the_step_function_called_sample_by_sample():

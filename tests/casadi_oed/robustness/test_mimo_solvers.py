@@ -162,7 +162,7 @@ def test_one_blas_thread_sets_one_thread_inside_and_restores_the_count():
     """
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from casadi_oed.robustness.mimo_ipm import one_blas_thread
+    from casadi_oed.threads import one_blas_thread
 
     def counts():
         return {
