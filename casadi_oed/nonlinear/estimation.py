@@ -39,6 +39,7 @@ from .arguments import as_optional
 from .fisher import BatchExperiment, check_identifiable, fisher_information
 from .integration import IntegratorSettings
 from .ode import ODEModel
+from .space import settings_variant
 
 __all__ = ["Batch", "EstimationSettings", "Estimator", "batch_list", "estimate", "simulate_batch"]
 
@@ -170,8 +171,9 @@ class Estimator:
         self.model = model
         self.experiments = experiments
         self.settings = as_optional(settings, "settings", EstimationSettings, EstimationSettings)
-        self._model = model.with_settings(self.settings.integrator)
+        self._model = settings_variant(model, self.settings.integrator)
         self._measured = [experiment.measured(model) for experiment in experiments]
+        self._initial: dict[tuple[bytes, ...], Any] = {}
         self.n_data = sum(
             e.sampling_times.size * m[0].size
             for e, m in zip(experiments, self._measured, strict=True)
@@ -291,6 +293,26 @@ class Estimator:
                 state = node
         return ca.horzcat(*outputs), nodes, gaps
 
+    def _initial_information(self, theta_init: np.ndarray, prior: Prior | None) -> Any:
+        """The (identifiable) information at θ_init with the prior, which sets the scaling.
+
+        Computed once per θ_init and prior: a Monte Carlo of fits from one start
+        re-uses it (the same numbers; a start that is not identifiable raises each time).
+        """
+        key = (theta_init.tobytes(),)
+        if prior is not None:
+            key += (np.asarray(prior.theta).tobytes(), np.asarray(prior.information).tobytes())
+        if key not in self._initial:
+            model = self._model
+            initial = fisher_information(model, self.experiments, theta_init, prior)
+            check_identifiable(
+                initial, model.parameter_names, self.settings.identifiability_tolerance, theta_init
+            )
+            if len(self._initial) >= 8:  # sequential rounds move θ_init: keep the cache small
+                self._initial.pop(next(iter(self._initial)))
+            self._initial[key] = initial
+        return self._initial[key]
+
     def fit(
         self,
         measurements: Sequence[Any],
@@ -346,9 +368,8 @@ class Estimator:
         if prior is not None and not isinstance(prior, Prior):
             raise InputTypeError(f"prior must be a Prior or an Estimate, got {type(prior)}")
         theta_init = model.check_theta(theta_init, "theta_init")
-        initial = fisher_information(model, self.experiments, theta_init, prior)
+        initial = self._initial_information(theta_init, prior)
         tolerance = self.settings.identifiability_tolerance
-        check_identifiable(initial, model.parameter_names, tolerance, theta_init)
         scale = 1.0 / np.sqrt(np.diag(initial.information))
         prior_theta = np.zeros(k) if prior is None else prior.theta
         prior_root = np.zeros((k, k))

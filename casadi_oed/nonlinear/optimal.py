@@ -29,7 +29,7 @@ from .fisher import BatchExperiment, weighted_sensitivities
 from .integration import IntegratorSettings
 from .ode import ODEModel
 from .optimality import DesignCriterion, LeastCost, as_criterion
-from .space import DesignLayout, DesignPoint, DesignSpace
+from .space import DesignLayout, DesignPoint, DesignSpace, settings_variant
 
 __all__ = ["checked_information", "checked_result", "design_problem", "optimal_design"]
 
@@ -48,11 +48,7 @@ def checked_information(
 
 def checking_model(model: ODEModel, settings: IntegratorSettings) -> ODEModel:
     """``model`` with the check's integrator, built once per model and settings."""
-    key = ("checking model", settings)
-    cache = model._function_cache
-    if key not in cache:
-        cache[key] = model.with_settings(settings)
-    return cache[key]
+    return settings_variant(model, settings)
 
 
 def rounded(point: DesignPoint, budget: int) -> DesignPoint:

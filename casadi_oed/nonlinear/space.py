@@ -36,6 +36,7 @@ from ..checks import as_count, as_flag, as_float_array, as_number, check_keys, k
 from ..errors import DimensionError, InputError, InputTypeError
 from .arguments import as_instance
 from .fisher import BatchExperiment
+from .integration import IntegratorSettings
 from .ode import ODEModel, ODEOptions
 
 __all__ = [
@@ -361,7 +362,7 @@ def with_initial_state(model: ODEModel, values: Mapping[str, float]) -> ODEModel
     for label, value in values.items():
         entries[model.state_names.index(label)] = ca.SX(value)
     initial = ca.Function("initial_state", [p], [ca.vertcat(*entries)], ["p"], ["x0"])
-    return ODEModel(
+    designed = ODEModel(
         base["rhs"],
         base["output"],
         initial,
@@ -375,3 +376,40 @@ def with_initial_state(model: ODEModel, values: Mapping[str, float]) -> ODEModel
         settings=model.settings,
         options=ODEOptions(model.state_scale, model.input_bounds, model.name),
     )
+    _share_integrators(model, designed, values)
+    return designed
+
+
+def settings_variant(model: ODEModel, settings: IntegratorSettings) -> ODEModel:
+    """``model.with_settings(settings)``, made once per model and settings.
+
+    The variant keeps its compiled integrators: an estimator or a design check built
+    again and again on the same model (a Monte Carlo study) reuses them.
+    """
+    key = ("checking model", settings)
+    cache = model._function_cache
+    if key not in cache:
+        cache[key] = model.with_settings(settings)
+    return cache[key]
+
+
+#: Cache entries of an ODEModel that take the initial state as an input (the integrators of
+#: :mod:`~casadi_oed.nonlinear.trajectories`): the same for every x(t0).
+_STATE_FREE = ("step", "trajectory", "hold_step", "hold")
+
+
+def _share_integrators(model: ODEModel, designed: ODEModel, values: Mapping[str, float]) -> None:
+    """Give ``designed`` (``model`` with another x(t0)) the integrators ``model`` compiled.
+
+    Their dynamics, parameters, scaling and settings are the same: a loop that designs
+    an initial state per round or per run (a sequential design, a coverage study)
+    would otherwise compile every integrator again for each design. The models of
+    other integrator settings already made from ``model`` are carried over the same way.
+    """
+    source, target = model._function_cache, designed._function_cache
+    for key, function in source.items():
+        if key[0] in _STATE_FREE:
+            target[key] = function
+    for key, variant in list(source.items()):
+        if key[0] == "checking model":
+            target[key] = with_initial_state(variant, values)
