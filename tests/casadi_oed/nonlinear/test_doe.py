@@ -361,3 +361,54 @@ def test_named_errors_for_infeasible_bounds_and_a_variable_that_does_not_enter()
     space = DesignSpace(sampling=SampleSelection(budget=3))
     with pytest.raises(InputError, match=r"\['w\[0\]'\] do not enter the information"):
         optimal_design(MODEL, template, space, "D")
+
+
+def test_a_designed_initial_state_reuses_the_integrators_and_matches_a_fresh_model():
+    """with_initial_state hands its model's compiled integrators (and its models of other
+    integrator settings) to the designed model; their information equals a model built
+    from scratch with that initial state (the integrators do not depend on x(t0)), and
+    the closed form of the relaxation dx/dt = −k x + b: ∂x/∂k = −t (x0 − b/k) e^(−kt)
+    − (b/k²)(1 − e^(−kt)), ∂x/∂b = (1 − e^(−kt))/k."""
+    model, template = _relaxation_model(), _relaxation_template()
+    fisher_information(model, template)  # compiles the model's integrators
+    check = optimal_design(model, template, DesignSpace(inputs=False, initial_states={"x": (0, 5)}))
+    designed = with_initial_state(model, {"x": 3.0})
+    integrators = [key for key in model._function_cache if key[0] in ("step", "hold")]
+    assert integrators
+    assert all(designed._function_cache[k] is model._function_cache[k] for k in integrators)
+    # The design information depends on x(t0) (it is not a design variable here): not shared.
+    assert not any(key[0] == "design_information" for key in designed._function_cache)
+    fresh = ODEModel(
+        lambda x, u, p: [-p[0] * x[0] + p[1]],
+        lambda x, u, p: [x[0]],
+        [3.0],
+        states=["x"],
+        inputs=["u"],
+        parameters=["k", "b"],
+        outputs=["y"],
+        nominal={"k": 0.5, "b": 1.0},
+        options=ODEOptions(name="relaxation"),
+    )
+    np.testing.assert_allclose(
+        fisher_information(designed, template).information,
+        fisher_information(fresh, template).information,
+        rtol=1e-12,
+    )
+    k, b, t = 0.5, 1.0, template.sampling_times
+    decay = np.exp(-k * t)
+    rows = np.column_stack(
+        [-t * (3.0 - b / k) * decay - b / k**2 * (1 - decay), (1 - decay) / k]
+    ) / np.sqrt(template.noise_variance[0])
+    np.testing.assert_allclose(
+        fisher_information(designed, template).information, rows.T @ rows, rtol=1e-7
+    )
+    # The check's model of the designed state (carried over from the parent's) is that
+    # state's model with the check's integrator, not the parent's initial state.
+    settings = DoESettings().check_settings
+    variant = designed._function_cache[("checking model", settings)]
+    np.testing.assert_allclose(
+        fisher_information(variant, template).information,
+        fisher_information(fresh.with_settings(settings), template).information,
+        rtol=1e-12,
+    )
+    assert check.value > log10_det(fisher_information(model, template).information)

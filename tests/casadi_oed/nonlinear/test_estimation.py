@@ -5,7 +5,7 @@ import pytest
 from scipy.stats import chi2
 
 from casadi_oed.errors import InputTypeError, NotInformativeError, SolverError
-from casadi_oed.identification import Estimate
+from casadi_oed.identification import Estimate, Prior
 from casadi_oed.nonlinear import (
     Batch,
     BatchExperiment,
@@ -174,3 +174,26 @@ def test_monte_carlo_covariance_and_coverage_match_the_information():
     # The reported covariance is the information at θ̂, close to the true one.
     reported = fisher_information(model, experiment, model.nominal_theta + errors[0]).covariance
     np.testing.assert_allclose(reported, covariance, rtol=0.2)
+
+
+def test_fits_reusing_the_start_information_equal_fits_of_fresh_estimators():
+    """An Estimator computes the information at θ_init (its scaling) once per θ_init
+    and prior: later fits return what a fresh Estimator returns, bit for bit, and a
+    start where θ is not identifiable is refused on every call."""
+    model = decay()
+    experiment = BatchExperiment(HOLD, TIMES, noise_variance=0.05**2)
+    reused = Estimator(model, [experiment])
+    rng = np.random.default_rng(5)
+    batches = [simulate_batch(model, experiment, rng=rng) for _ in range(3)]
+    first = reused.fit([batches[0].measurements])
+    prior = Prior(first.theta, first.information)
+    for batch in batches:
+        for options in ({}, {"theta_init": [1.8, 0.35]}, {"prior": prior}):
+            again = reused.fit([batch.measurements], **options)
+            fresh = Estimator(model, [experiment]).fit([batch.measurements], **options)
+            np.testing.assert_array_equal(again.theta, fresh.theta)
+            np.testing.assert_array_equal(again.covariance, fresh.covariance)
+    # With A = 0 the output is identically zero: k does not enter, refused each time.
+    for _ in range(2):
+        with pytest.raises(NotInformativeError):
+            reused.fit([batches[0].measurements], theta_init=[0.0, 0.3])
