@@ -331,9 +331,12 @@ class DesignNLP:
         rng = np.random.default_rng(0)
         lower, upper = self.layout.lower, self.layout.upper
         inside = lower + rng.uniform(0.2, 0.8, lower.size) * (upper - lower)
-        norms = 0.0
-        for point in (self.blocks(vector)[0], inside):
-            norms = norms + np.linalg.norm(jacobian(point), axis=0)
+        # The interior point is the same for every start of this layout and θ: its
+        # Jacobian is computed once (designs from many starts re-check only the start).
+        inner = ("entering inside", id(self.function), inside.tobytes(), theta.tobytes())
+        if inner not in cache:
+            cache[inner] = np.linalg.norm(jacobian(inside), axis=0)
+        norms = np.linalg.norm(jacobian(self.blocks(vector)[0]), axis=0) + cache[inner]
         dead = [self.layout.names[i] for i in np.flatnonzero(norms <= 1e-14 * norms.max())]
         if dead:
             raise InputError(

@@ -8,6 +8,7 @@ on textbook models small enough for a test (the same code paths).
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -412,3 +413,33 @@ def test_a_designed_initial_state_reuses_the_integrators_and_matches_a_fresh_mod
         rtol=1e-12,
     )
     assert check.value > log10_det(fisher_information(model, template).information)
+
+
+def test_the_entering_check_reuses_its_interior_jacobian_and_still_names_a_dead_variable():
+    """check_entering sums the Jacobian norms of dM/dz at the start and at a fixed
+    interior point; the interior one is computed once per layout and θ. The cached
+    norms equal a fresh Jacobian's, and a variable that does not enter (the weight of
+    a sample at t = 0 of a zero initial state) is refused from every start."""
+    from casadi_oed.nonlinear.optimal import design_problem
+
+    template = BatchExperiment(TEMPLATE.profile, np.concatenate([[0.0], TIMES]), 1e-2)
+    space = DesignSpace(sampling=SampleSelection(budget=3))
+    nlp = design_problem(MODEL, template, space, "D", {})
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        start = nlp.layout.lower + rng.uniform(size=nlp.layout.size) * (
+            nlp.layout.upper - nlp.layout.lower
+        )
+        with pytest.raises(InputError, match=r"\['w\[0\]'\] do not enter the information"):
+            nlp.check_entering(start)
+    (cached,) = [v for k, v in MODEL._function_cache.items() if k[0] == "entering inside"]
+    inside = nlp.layout.lower + np.random.default_rng(0).uniform(0.2, 0.8, nlp.layout.size) * (
+        nlp.layout.upper - nlp.layout.lower
+    )
+    z = ca.MX.sym("z", nlp.layout.size)
+    fresh = ca.Function("j", [z], [ca.jacobian(ca.vec(nlp.function(z, nlp.thetas[0])), z)])
+    np.testing.assert_allclose(
+        cached, np.linalg.norm(np.asarray(fresh(inside)), axis=0), rtol=1e-12, atol=0
+    )
+    dead = nlp.layout.names.index("w[0]")
+    assert cached[dead] == 0 and np.all(np.delete(cached, dead) > 0)
