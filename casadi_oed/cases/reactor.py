@@ -141,36 +141,22 @@ def reference_information(
     temperatures = np.asarray(temperatures, dtype=float).ravel()
     values = np.array([84.79, 371.72, 7.78, 15.05])
 
-    def rates(temperature: float) -> tuple[np.ndarray, np.ndarray]:
-        # k_i and ∂k_i/∂(log A_i, log E_i): k_i and −1000 E_i/(R T) · k_i.
-        factor = -1000.0 * values[2:] / (GAS_CONSTANT * temperature)
-        k = values[:2] * np.exp(factor)
-        return k, factor * k
-
-    def rhs(_: float, state: np.ndarray, temperature: float) -> np.ndarray:
-        x, sens = state[:3], state[3:].reshape(3, 4)
-        (k1, k2), (d1, d2) = rates(temperature)
-        jacobian = np.array([[-k1, 0.0, 0.0], [k1, -k2, 0.0], [0.0, k2, 0.0]])
-        direct = np.zeros((3, 4))
-        direct[:, 0] = np.array([-1.0, 1.0, 0.0]) * k1 * x[0]
-        direct[:, 2] = np.array([-1.0, 1.0, 0.0]) * d1 * x[0]
-        direct[:, 1] = np.array([0.0, -1.0, 1.0]) * k2 * x[1]
-        direct[:, 3] = np.array([0.0, -1.0, 1.0]) * d2 * x[1]
-        return np.concatenate([jacobian @ x, (jacobian @ sens + direct).ravel()])
-
     state = np.concatenate([[initial_concentration, 0.0, 0.0], np.zeros(12)])
     information = np.zeros((4, 4))
     for index, (start, stop) in enumerate(itertools.pairwise(edges)):
         inside = times[(times > start) & (times <= stop)]
+        # On a hold the states and sensitivities obey a linear ODE with a constant
+        # matrix: Radau gets it as its exact Jacobian (no finite differences).
+        matrix = _hold_matrix(temperatures[index], values)
         solution = solve_ivp(
-            rhs,
+            lambda _, y, a=matrix: a @ y,
             (start, stop),
             state,
             method="Radau",
             t_eval=np.union1d(inside, [stop]),
             rtol=tolerance,
             atol=1e-3 * tolerance,
-            args=(temperatures[index],),
+            jac=matrix,
         )
         for column, t in enumerate(solution.t):
             if t in inside:
@@ -178,3 +164,30 @@ def reference_information(
                 information += sens.T @ sens / noise_variance
         state = solution.y[:, -1]
     return information
+
+
+def _hold_matrix(temperature: float, values: np.ndarray) -> np.ndarray:
+    """d/dt (x, vec S) = A (x, vec S) at constant T, written out by hand (S row-major 3 × 4).
+
+    x' = J x with J = [[−k1, 0, 0], [k1, −k2, 0], [0, k2, 0]]; S' = J S + ∂(J x)/∂θ,
+    whose columns are linear in x: ∂k_i/∂log A_i = k_i, ∂k_i/∂log E_i = −1000 E_i/(R T) k_i.
+    """
+    factor = -1000.0 * values[2:] / (GAS_CONSTANT * temperature)
+    k1, k2 = values[:2] * np.exp(factor)
+    d1, d2 = factor * np.array([k1, k2])
+    jacobian = np.array([[-k1, 0.0, 0.0], [k1, -k2, 0.0], [0.0, k2, 0.0]])
+    matrix = np.zeros((15, 15))
+    matrix[:3, :3] = jacobian
+    rows = 3 + 4 * np.arange(3)  # S[i, j] sits at 3 + 4 i + j
+    for j in range(4):
+        matrix[np.ix_(rows + j, rows + j)] = jacobian
+    first, second = np.array([-1.0, 1.0, 0.0]), np.array([0.0, -1.0, 1.0])
+    # (column of S, rate derivative, the state it multiplies, the stoichiometry)
+    for j, rate, state, stoichiometry in (
+        (0, k1, 0, first),
+        (2, d1, 0, first),
+        (1, k2, 1, second),
+        (3, d2, 1, second),
+    ):
+        matrix[rows + j, state] += stoichiometry * rate
+    return matrix

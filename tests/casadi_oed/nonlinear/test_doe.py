@@ -443,3 +443,26 @@ def test_the_entering_check_reuses_its_interior_jacobian_and_still_names_a_dead_
     )
     dead = nlp.layout.names.index("w[0]")
     assert cached[dead] == 0 and np.all(np.delete(cached, dead) > 0)
+
+
+def test_the_reference_hold_matrix_is_the_hand_written_sensitivity_system():
+    """reference_information hands Radau the reactor's (x, vec S) system as one matrix
+    per hold; it equals the right-hand side written term by term (x' = J x,
+    S' = J S + ∂(J x)/∂θ with ∂k/∂log A = k, ∂k/∂log E = −1000 E/(R T) k)."""
+    from casadi_oed.cases.reactor import GAS_CONSTANT, _hold_matrix
+
+    values = np.array([84.79, 371.72, 7.78, 15.05])
+    rng = np.random.default_rng(9)
+    for temperature in (300.0, 523.0, 700.0):
+        factor = -1000.0 * values[2:] / (GAS_CONSTANT * temperature)
+        (k1, k2), (d1, d2) = values[:2] * np.exp(factor), factor * values[:2] * np.exp(factor)
+        y = rng.standard_normal(15)
+        x, sens = y[:3], y[3:].reshape(3, 4)
+        jacobian = np.array([[-k1, 0.0, 0.0], [k1, -k2, 0.0], [0.0, k2, 0.0]])
+        direct = np.zeros((3, 4))
+        direct[:, 0] = np.array([-1.0, 1.0, 0.0]) * k1 * x[0]
+        direct[:, 2] = np.array([-1.0, 1.0, 0.0]) * d1 * x[0]
+        direct[:, 1] = np.array([0.0, -1.0, 1.0]) * k2 * x[1]
+        direct[:, 3] = np.array([0.0, -1.0, 1.0]) * d2 * x[1]
+        expected = np.concatenate([jacobian @ x, (jacobian @ sens + direct).ravel()])
+        np.testing.assert_allclose(_hold_matrix(temperature, values) @ y, expected, rtol=1e-13)
