@@ -4,6 +4,10 @@ The problem is :func:`casadi_oed.cases.reactor.reactor_kinetics` (A → B → C,
 θ = log A1, log A2, log E1, log E2; CA, CB, CC at 9 times, σ = 0.01 M; design
 CA(0) ∈ [1, 5] M and T on 8 holds in [300, 700] K). Printed:
 
+* **shortcuts**: CPU time of 20 estimator fits from one start re-using the start's
+  information against recomputing it per fit, and of the information of 5 designed
+  initial states re-using the model's integrators against compiling them per state,
+  and of running and estimating 2 designed initial states (a sequential round's tail);
 * **CPU time** (``time.process_time``, medians over interleaved rounds, each
   round building the model afresh so that the integrators are compiled inside
   the timing, as Pyomo builds its model inside ``run_doe``): (a) the D-optimal
@@ -31,12 +35,14 @@ CA(0) ∈ [1, 5] M and T on 8 holds in [300, 700] K). Printed:
 
     python benchmarks/bench_nonlinear_doe.py                 # ~15-50 min on 2 shared cores
     python benchmarks/bench_nonlinear_doe.py --quick         # 3 rounds, 1 seed, 20 runs
+    python benchmarks/bench_nonlinear_doe.py --shortcuts     # only the shortcut ratios
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import numpy as np
 
@@ -44,15 +50,19 @@ from casadi_oed.cases.reactor import reactor_kinetics
 from casadi_oed.errors import NotInformativeError, SolverError
 from casadi_oed.nonlinear import (
     BatchExperiment,
+    Estimator,
     MultiStartSettings,
     criterion_at,
     ellipsoid_samples,
+    estimate,
     factorial_map,
     fisher_information,
     multistart_design,
     optimal_design,
     robust_design,
     sequential_coverage,
+    simulate_batch,
+    with_initial_state,
 )
 
 PYOMO_RUN_DOE = (5.1, 5.4)
@@ -200,6 +210,62 @@ def coverage(n_runs: int) -> None:
     )
 
 
+def _interleaved(paths: dict[str, Any], rounds: int) -> dict[str, float]:
+    """Median CPU seconds of each path, the paths alternating within every round."""
+    times: dict[str, list[float]] = {name: [] for name in paths}
+    for _ in range(rounds):
+        for name, path in paths.items():
+            clock = time.process_time()
+            path()
+            times[name].append(time.process_time() - clock)
+    return {name: float(np.median(values)) for name, values in times.items()}
+
+
+def shortcuts(rounds: int) -> None:
+    """What the compile-once shortcuts save, against the path without them (same numbers)."""
+    case = reactor_kinetics()
+    model, template = case.model, case.template
+    estimator = Estimator(model, [template])
+    rng = np.random.default_rng(3)
+    data = [simulate_batch(model, template, rng=rng).measurements for _ in range(20)]
+
+    def fits(fresh: bool) -> None:
+        for measurements in data:
+            if fresh:  # the information at θ_init recomputed for every fit
+                estimator._initial.clear()
+            estimator.fit([measurements])
+
+    fisher_information(model, template)  # the parent model's integrators compiled once
+
+    def designed_states(fresh: bool) -> None:
+        for concentration in np.linspace(1.0, 5.0, 5):
+            designed = with_initial_state(model, {"CA": concentration})
+            if fresh:  # a designed model compiling its own integrators
+                designed._function_cache.clear()
+            fisher_information(designed, template)
+
+    def designed_estimates(fresh: bool) -> None:
+        for concentration in (2.0, 4.0):  # a sequential round: run, then estimate
+            designed = with_initial_state(model, {"CA": concentration})
+            if fresh:
+                designed._function_cache.clear()
+            batch = simulate_batch(designed, template, rng=np.random.default_rng(1))
+            estimate(designed, batch)
+
+    for label, path in (
+        ("20 estimator fits from one start", fits),
+        ("5 designed CA(0): information", designed_states),
+        ("2 designed CA(0): run and estimate", designed_estimates),
+    ):
+        median = _interleaved(
+            {"shortcut": lambda p=path: p(False), "fresh": lambda p=path: p(True)}, rounds
+        )
+        print(
+            f"{label:>34}: {median['shortcut']:.3f} s CPU vs {median['fresh']:.3f} s without "
+            f"the shortcut ({median['fresh'] / median['shortcut']:.2f}x), median of {rounds}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -207,9 +273,13 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=20)
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--shortcuts", action="store_true", help="only the shortcut ratios")
     arguments = parser.parse_args()
     if arguments.quick:
         arguments.rounds, arguments.seeds, arguments.runs = 3, 1, 20
+    shortcuts(arguments.rounds)
+    if arguments.shortcuts:
+        return
     timings(arguments.rounds)
     global_starts(arguments.starts, arguments.seeds)
     for variance in (1e-2, 1e-1, 0.2):
