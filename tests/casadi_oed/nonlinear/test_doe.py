@@ -432,7 +432,11 @@ def test_the_entering_check_reuses_its_interior_jacobian_and_still_names_a_dead_
         )
         with pytest.raises(InputError, match=r"\['w\[0\]'\] do not enter the information"):
             nlp.check_entering(start)
-    (cached,) = [v for k, v in MODEL._function_cache.items() if k[0] == "entering inside"]
+    (cached,) = [
+        value
+        for key, value in MODEL._function_cache.items()
+        if key[:2] == ("entering inside", id(nlp.function))
+    ]
     inside = nlp.layout.lower + np.random.default_rng(0).uniform(0.2, 0.8, nlp.layout.size) * (
         nlp.layout.upper - nlp.layout.lower
     )
