@@ -8,6 +8,7 @@ on textbook models small enough for a test (the same code paths).
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -361,3 +362,111 @@ def test_named_errors_for_infeasible_bounds_and_a_variable_that_does_not_enter()
     space = DesignSpace(sampling=SampleSelection(budget=3))
     with pytest.raises(InputError, match=r"\['w\[0\]'\] do not enter the information"):
         optimal_design(MODEL, template, space, "D")
+
+
+def test_a_designed_initial_state_reuses_the_integrators_and_matches_a_fresh_model():
+    """with_initial_state hands its model's compiled integrators (and its models of other
+    integrator settings) to the designed model; their information equals a model built
+    from scratch with that initial state (the integrators do not depend on x(t0)), and
+    the closed form of the relaxation dx/dt = −k x + b: ∂x/∂k = −t (x0 − b/k) e^(−kt)
+    − (b/k²)(1 − e^(−kt)), ∂x/∂b = (1 − e^(−kt))/k."""
+    model, template = _relaxation_model(), _relaxation_template()
+    fisher_information(model, template)  # compiles the model's integrators
+    check = optimal_design(model, template, DesignSpace(inputs=False, initial_states={"x": (0, 5)}))
+    designed = with_initial_state(model, {"x": 3.0})
+    integrators = [key for key in model._function_cache if key[0] in ("step", "hold")]
+    assert integrators
+    assert all(designed._function_cache[k] is model._function_cache[k] for k in integrators)
+    # The design information depends on x(t0) (it is not a design variable here): not shared.
+    assert not any(key[0] == "design_information" for key in designed._function_cache)
+    fresh = ODEModel(
+        lambda x, u, p: [-p[0] * x[0] + p[1]],
+        lambda x, u, p: [x[0]],
+        [3.0],
+        states=["x"],
+        inputs=["u"],
+        parameters=["k", "b"],
+        outputs=["y"],
+        nominal={"k": 0.5, "b": 1.0},
+        options=ODEOptions(name="relaxation"),
+    )
+    np.testing.assert_allclose(
+        fisher_information(designed, template).information,
+        fisher_information(fresh, template).information,
+        rtol=1e-12,
+    )
+    k, b, t = 0.5, 1.0, template.sampling_times
+    decay = np.exp(-k * t)
+    rows = np.column_stack(
+        [-t * (3.0 - b / k) * decay - b / k**2 * (1 - decay), (1 - decay) / k]
+    ) / np.sqrt(template.noise_variance[0])
+    np.testing.assert_allclose(
+        fisher_information(designed, template).information, rows.T @ rows, rtol=1e-7
+    )
+    # The check's model of the designed state (carried over from the parent's) is that
+    # state's model with the check's integrator, not the parent's initial state.
+    settings = DoESettings().check_settings
+    variant = designed._function_cache[("checking model", settings)]
+    np.testing.assert_allclose(
+        fisher_information(variant, template).information,
+        fisher_information(fresh.with_settings(settings), template).information,
+        rtol=1e-12,
+    )
+    assert check.value > log10_det(fisher_information(model, template).information)
+
+
+def test_the_entering_check_reuses_its_interior_jacobian_and_still_names_a_dead_variable():
+    """check_entering sums the Jacobian norms of dM/dz at the start and at a fixed
+    interior point; the interior one is computed once per layout and θ. The cached
+    norms equal a fresh Jacobian's, and a variable that does not enter (the weight of
+    a sample at t = 0 of a zero initial state) is refused from every start."""
+    from casadi_oed.nonlinear.optimal import design_problem
+
+    template = BatchExperiment(TEMPLATE.profile, np.concatenate([[0.0], TIMES]), 1e-2)
+    space = DesignSpace(sampling=SampleSelection(budget=3))
+    nlp = design_problem(MODEL, template, space, "D", {})
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        start = nlp.layout.lower + rng.uniform(size=nlp.layout.size) * (
+            nlp.layout.upper - nlp.layout.lower
+        )
+        with pytest.raises(InputError, match=r"\['w\[0\]'\] do not enter the information"):
+            nlp.check_entering(start)
+    (cached,) = [
+        value
+        for key, value in MODEL._function_cache.items()
+        if key[:2] == ("entering inside", id(nlp.function))
+    ]
+    inside = nlp.layout.lower + np.random.default_rng(0).uniform(0.2, 0.8, nlp.layout.size) * (
+        nlp.layout.upper - nlp.layout.lower
+    )
+    z = ca.MX.sym("z", nlp.layout.size)
+    fresh = ca.Function("j", [z], [ca.jacobian(ca.vec(nlp.function(z, nlp.thetas[0])), z)])
+    np.testing.assert_allclose(
+        cached, np.linalg.norm(np.asarray(fresh(inside)), axis=0), rtol=1e-12, atol=0
+    )
+    dead = nlp.layout.names.index("w[0]")
+    assert cached[dead] == 0 and np.all(np.delete(cached, dead) > 0)
+
+
+def test_the_reference_hold_matrix_is_the_hand_written_sensitivity_system():
+    """reference_information hands Radau the reactor's (x, vec S) system as one matrix
+    per hold; it equals the right-hand side written term by term (x' = J x,
+    S' = J S + ∂(J x)/∂θ with ∂k/∂log A = k, ∂k/∂log E = −1000 E/(R T) k)."""
+    from casadi_oed.cases.reactor import GAS_CONSTANT, _hold_matrix
+
+    values = np.array([84.79, 371.72, 7.78, 15.05])
+    rng = np.random.default_rng(9)
+    for temperature in (300.0, 523.0, 700.0):
+        factor = -1000.0 * values[2:] / (GAS_CONSTANT * temperature)
+        (k1, k2), (d1, d2) = values[:2] * np.exp(factor), factor * values[:2] * np.exp(factor)
+        y = rng.standard_normal(15)
+        x, sens = y[:3], y[3:].reshape(3, 4)
+        jacobian = np.array([[-k1, 0.0, 0.0], [k1, -k2, 0.0], [0.0, k2, 0.0]])
+        direct = np.zeros((3, 4))
+        direct[:, 0] = np.array([-1.0, 1.0, 0.0]) * k1 * x[0]
+        direct[:, 2] = np.array([-1.0, 1.0, 0.0]) * d1 * x[0]
+        direct[:, 1] = np.array([0.0, -1.0, 1.0]) * k2 * x[1]
+        direct[:, 3] = np.array([0.0, -1.0, 1.0]) * d2 * x[1]
+        expected = np.concatenate([jacobian @ x, (jacobian @ sens + direct).ravel()])
+        np.testing.assert_allclose(_hold_matrix(temperature, values) @ y, expected, rtol=1e-13)
