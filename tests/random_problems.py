@@ -282,3 +282,23 @@ def loop_response(case: Case, theta: Any, omega: np.ndarray) -> np.ndarray:
     g, _ = case.structure.freqresp(theta, omega)
     c = np.asarray(control.frequency_response(case.controller, omega).complex).ravel()
     return 1.0 + g * c
+
+
+def random_mimo_case(rng: np.random.Generator, n_frequencies: int = 1) -> tuple[Any, ...]:
+    """A 2 × 2 MIMO ARX (6 parameters), a small-gain decentralised static controller and an
+    ellipsoid: (structure, ellipsoid, controller responses (F, 2, 2), sorted frequencies)."""
+    from casadi_oed.multivariable import MIMOARX
+    from casadi_oed.uncertainty import Ellipsoid
+
+    structure = MIMOARX(1, 1, 1, n_outputs=2, n_inputs=2, diagonal=True)
+    theta = np.empty(6)
+    for row in range(2):
+        theta[3 * row] = rng.uniform(-0.8, 0.2)
+        theta[3 * row + 1 : 3 * row + 3] = rng.normal(size=2) * 0.5
+        theta[3 * row + 1 + row] += 1.0
+    factor = rng.normal(size=(6, 6))
+    covariance = (factor @ factor.T / 6 + np.eye(6)) * 10 ** rng.uniform(-4, -2.5)
+    ellipsoid = Ellipsoid.from_covariance(theta, covariance, 0.95)
+    omega = np.sort(rng.uniform(0.05, 2.5, n_frequencies))
+    controller = np.broadcast_to(0.2 * np.eye(2), (n_frequencies, 2, 2)).astype(complex)
+    return structure, ellipsoid, controller, omega

@@ -315,11 +315,11 @@ def test_factorial_map_matches_independent_informations_and_draws(tmp_path, reac
     assert (tmp_path / name).stat().st_size > 1000
 
 
-def _relaxation_model() -> ODEModel:
+def _relaxation_model(initial_state: float = 1.0) -> ODEModel:
     return ODEModel(
         lambda x, u, p: [-p[0] * x[0] + p[1]],
         lambda x, u, p: [x[0]],
-        [1.0],
+        [initial_state],
         states=["x"],
         inputs=["u"],
         parameters=["k", "b"],
@@ -379,17 +379,7 @@ def test_a_designed_initial_state_reuses_the_integrators_and_matches_a_fresh_mod
     assert all(designed._function_cache[k] is model._function_cache[k] for k in integrators)
     # The design information depends on x(t0) (it is not a design variable here): not shared.
     assert not any(key[0] == "design_information" for key in designed._function_cache)
-    fresh = ODEModel(
-        lambda x, u, p: [-p[0] * x[0] + p[1]],
-        lambda x, u, p: [x[0]],
-        [3.0],
-        states=["x"],
-        inputs=["u"],
-        parameters=["k", "b"],
-        outputs=["y"],
-        nominal={"k": 0.5, "b": 1.0},
-        options=ODEOptions(name="relaxation"),
-    )
+    fresh = _relaxation_model(3.0)
     np.testing.assert_allclose(
         fisher_information(designed, template).information,
         fisher_information(fresh, template).information,

@@ -19,6 +19,7 @@ from casadi_oed.robustness import (
     mimo_worst_case,
     worst_case_performance,
 )
+from tests.random_problems import random_mimo_case
 
 C_NUM, C_DEN = [0.5, -0.2], [1.0, -1.0]
 OMEGA = np.array([0.05, 0.3, 1.0, 2.5])
@@ -63,22 +64,6 @@ def test_one_output_upper_bound_is_the_exact_siso_worst_case(siso_world, transfe
     assert np.all(bracket.lower <= exact + 1e-9)
 
 
-def _random_case(rng):
-    """A 2 × 2 MIMO ARX (6 parameters), a small-gain decentralised controller, an ellipsoid."""
-    structure = MIMOARX(1, 1, 1, n_outputs=2, n_inputs=2, diagonal=True)
-    theta = np.empty(6)
-    for row in range(2):
-        theta[3 * row] = rng.uniform(-0.8, 0.2)
-        theta[3 * row + 1 : 3 * row + 3] = rng.normal(size=2) * 0.5
-        theta[3 * row + 1 + row] += 1.0
-    factor = rng.normal(size=(6, 6))
-    covariance = (factor @ factor.T / 6 + np.eye(6)) * 10 ** rng.uniform(-4, -2.5)
-    ellipsoid = oed.Ellipsoid.from_covariance(theta, covariance, 0.95)
-    omega = np.array([rng.uniform(0.05, 2.5)])
-    controller = np.broadcast_to(0.2 * np.eye(2), (1, 2, 2)).astype(complex)
-    return structure, ellipsoid, controller, omega
-
-
 def test_two_by_two_bracket_is_ordered_over_thirty_random_cases():
     """upper ≥ lower (attained) on 30 random 2 × 2 problems; the gap is reported.
 
@@ -90,7 +75,7 @@ def test_two_by_two_bracket_is_ordered_over_thirty_random_cases():
     transfers = ("four_block", "sensitivity", "complementary_sensitivity")
     gaps = []
     for case in range(30):
-        structure, ellipsoid, controller, omega = _random_case(rng)
+        structure, ellipsoid, controller, omega = random_mimo_case(rng)
         bracket = mimo_worst_case(
             structure,
             ellipsoid,

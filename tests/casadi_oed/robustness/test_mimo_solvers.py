@@ -11,8 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import casadi_oed as oed
-from casadi_oed.multivariable import MIMOARX
 from casadi_oed.robustness import MIMOBracketSettings, mimo_worst_case
 from casadi_oed.robustness.mimo import (
     _certified,
@@ -23,22 +21,7 @@ from casadi_oed.robustness.mimo import (
 )
 from casadi_oed.robustness.mimo_ipm import DenseSDP, dense_sdp
 from casadi_oed.robustness.mimo_lft import lmi_blocks, row_whitened
-
-
-def _random_case(rng, n_frequencies=2):
-    """A 2 × 2 MIMO ARX (6 parameters), a decentralised static controller, an ellipsoid."""
-    structure = MIMOARX(1, 1, 1, n_outputs=2, n_inputs=2, diagonal=True)
-    theta = np.empty(6)
-    for row in range(2):
-        theta[3 * row] = rng.uniform(-0.8, 0.2)
-        theta[3 * row + 1 : 3 * row + 3] = rng.normal(size=2) * 0.5
-        theta[3 * row + 1 + row] += 1.0
-    factor = rng.normal(size=(6, 6))
-    covariance = (factor @ factor.T / 6 + np.eye(6)) * 10 ** rng.uniform(-4, -2.5)
-    ellipsoid = oed.Ellipsoid.from_covariance(theta, covariance, 0.95)
-    omega = np.sort(rng.uniform(0.05, 2.5, n_frequencies))
-    controller = np.broadcast_to(0.2 * np.eye(2), (n_frequencies, 2, 2)).astype(complex)
-    return structure, ellipsoid, controller, omega
+from tests.random_problems import random_mimo_case
 
 
 def test_dense_sdp_gives_the_largest_eigenvalue_and_an_active_lp_bound():
@@ -71,7 +54,7 @@ def test_dense_bracket_upper_equals_clarabels_on_random_two_by_two_cases():
     rng = np.random.default_rng(77)
     transfers = ("four_block", "sensitivity", "complementary_sensitivity")
     for case in range(6):
-        structure, ellipsoid, controller, omega = _random_case(rng)
+        structure, ellipsoid, controller, omega = random_mimo_case(rng, n_frequencies=2)
         brackets = [
             mimo_worst_case(
                 structure,
@@ -105,7 +88,7 @@ def test_mu_level_iteration_equals_the_bisection_within_its_resolution(steps):
     rng = np.random.default_rng(31)
     resolution = 2.0**-steps
     for _ in range(3):
-        structure, ellipsoid, controller, omega = _random_case(rng, n_frequencies=1)
+        structure, ellipsoid, controller, omega = random_mimo_case(rng, n_frequencies=1)
         (phis,) = _mu_phis(structure, ellipsoid, controller, omega)
         level = _mu_level(phis, resolution, dense=True)
         bisection = _mu_bisection(phis, steps, dense=False)
@@ -122,7 +105,7 @@ def test_mu_level_iteration_converges_to_the_fine_bisection():
     (each step only lowers μ) and within 2^−8 of it.
     """
     rng = np.random.default_rng(8)
-    structure, ellipsoid, controller, omega = _random_case(rng, n_frequencies=1)
+    structure, ellipsoid, controller, omega = random_mimo_case(rng, n_frequencies=1)
     (phis,) = _mu_phis(structure, ellipsoid, controller, omega)
     fine = _mu_level(phis, 2.0**-16, dense=True)
     assert fine == pytest.approx(_mu_bisection(phis, 16, dense=True), rel=2.0**-16)
@@ -139,7 +122,7 @@ def test_batched_bracket_and_mu_equal_the_one_frequency_runs():
     stacked rather than single calls).
     """
     rng = np.random.default_rng(12)
-    structure, ellipsoid, controller, omega = _random_case(rng, n_frequencies=4)
+    structure, ellipsoid, controller, omega = random_mimo_case(rng, n_frequencies=4)
     settings = MIMOBracketSettings(samples=20, ascent_steps=2)
     batch = mimo_worst_case(structure, ellipsoid, controller, omega, settings=settings)
     for f in range(omega.size):
