@@ -30,6 +30,10 @@ HESSIAN = "exact"
 stalls on (10.4)."""
 
 
+#: Nothing public: :class:`inkjet.design.PulseDesign` builds and solves these problems.
+__all__: list[str] = []
+
+
 @lru_cache(maxsize=16)
 def _filter_bank(n_steps: int, n_filters: int, n_columns: int = 1) -> ca.Function:
     """Filters B_j/F_j, each applied to ``n_columns`` signals, over n_steps samples at once.

@@ -71,3 +71,14 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.xdist_group("main_job"))
         elif item.path.name not in SPREAD_FILES:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    # The workers take the groups in collection order: the main job (the longest group)
+    # and the long tests first, so that the short ones fill the end of both workers.
+    items.sort(key=_start_order)
+
+
+def _start_order(item: pytest.Item) -> int:
+    if "main_job" in getattr(item, "fixturenames", ()):
+        return 0
+    if item.get_closest_marker("slow") is not None or item.path.name in SPREAD_FILES:
+        return 1
+    return 2
