@@ -71,8 +71,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.xdist_group("main_job"))
         elif item.path.name not in SPREAD_FILES:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
-    # The workers take the groups in collection order: the main job (the longest group)
-    # and the long tests first, so that the short ones fill the end of both workers.
+    # xdist takes the largest groups first and, among groups of one size, the first
+    # collected: the main job and the long single tests (the examples) come first.
     items.sort(key=_start_order)
 
 
