@@ -107,13 +107,8 @@ def as_number(
     string); NaN, inf and values out of range an :class:`InputError`, whose
     message states the range allowed.
     """
-    if type(value) is float and math.isfinite(value):  # the common case, checked cheaply
-        if lower is None and upper is None:
-            return value
-        if (lower is None or value > lower or (value == lower and not lower_open)) and (
-            upper is None or value < upper or (value == upper and not upper_open)
-        ):
-            return value
+    if type(value) is float and lower is None and upper is None and math.isfinite(value):
+        return value  # the per-sample case of the closed loops, checked cheaply
     allowed = _range_text(lower, upper, lower_open, upper_open)
     wanted = f"finite{' and ' + allowed if allowed else ''} (a real number)"
     if isinstance(value, bool | np.bool_) or not isinstance(

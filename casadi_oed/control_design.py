@@ -23,6 +23,7 @@ from .checks import as_float_array
 from .errors import InfeasibleDesignError, InputError, InputTypeError
 from .loops import check_grid, closed_loop_poles
 from .polynomials import (
+    add_polynomials,
     plant_polynomials,
     polynomial_on_circle,
     transfer_function,
@@ -98,14 +99,10 @@ def tune_pid(
     # forms it (D_c padded to the numerator's length, the sum trimmed) but without
     # re-checking the plant at each of the search's ~10⁴ evaluations.
     loop_denominator = np.convolve(a_full, np.pad(den_c, (0, 1)))
-    size = max(loop_denominator.size, b_full.size + 2)
     z = np.exp(-1j * w)  # polynomial_on_circle's points, computed once
 
     def radius(r: np.ndarray) -> float:
-        characteristic = np.zeros(size)  # add_polynomials, without the padding copies
-        characteristic[: loop_denominator.size] += loop_denominator
-        characteristic[: b_full.size + 2] += np.convolve(b_full, r)
-        characteristic = npoly.polytrim(characteristic)
+        characteristic = npoly.polytrim(add_polynomials(loop_denominator, np.convolve(b_full, r)))
         if characteristic[0] == 0.0:  # ill-posed loop: closed_loop_poles says why
             return float(np.abs(closed_loop_poles(a, b, nk, (r, den_c))).max())
         return float(np.abs(np.roots(characteristic)).max())

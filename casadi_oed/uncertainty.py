@@ -104,6 +104,10 @@ class Whitening:
         """θ of the whitened coordinates ``x`` (shape (k,) or (p, k))."""
         return self.center + x @ self.factor.T
 
+    def coordinates(self, theta: np.ndarray) -> np.ndarray:
+        """The whitened coordinates x of ``theta`` (shape (p, k)): the inverse of :meth:`theta`."""
+        return np.linalg.solve(self.factor, (theta - self.center).T).T
+
 
 @known_fields
 @dataclass(frozen=True)

@@ -338,7 +338,7 @@ class PreparedRatio:
             right = np.clip(np.searchsorted(omega, grid), 1, omega.size - 1)
             nearer_left = grid - omega[right - 1] < omega[right] - grid
             nearest = np.where(nearer_left, right - 1, right)
-        return np.linalg.solve(whitening.factor, (theta[nearest] - whitening.center).T).T
+        return whitening.coordinates(theta[nearest])
 
     def with_maximisers(
         self, grid: np.ndarray, start: np.ndarray | None = None

@@ -24,6 +24,7 @@ multipliers a posteriori and fall back to Clarabel when the run does not agree.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -226,13 +227,11 @@ def _advance(problem, flat, point, tolerance, statuses):
     whole = live.size == done.size
     part = problem if whole else _part(problem, live)
     sub = point if whole else point.take(live)
-    try:
+    with contextlib.suppress(np.linalg.LinAlgError):
         _iterate(part, flat[live], sub, tuple(r[live] for r in residuals), mu[live])
         if not whole:
             point.put(live, sub)
         return live, primal
-    except np.linalg.LinAlgError:
-        pass
     # one problem of the batch turned numerically singular: step each on its own.
     for index in live:
         one = np.array([index])
