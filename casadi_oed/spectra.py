@@ -73,6 +73,15 @@ class Spectrum(ABC):
     ) -> np.ndarray:
         """A signal r(t), t = 0..N−1, with this spectrum."""
 
+    def nonnegative(self, coefficients: Any) -> np.ndarray:
+        """c with an interior-point solver's positivity residual removed: Φ_r ≥ 0 exactly.
+
+        The default, for coefficients that are powers (lines, white noise), sets
+        negative entries to zero. Raising Φ_r never lowers the information (6.6),
+        so constraints that held still hold; the cost rises by the residual.
+        """
+        return np.clip(self._check(coefficients), 0.0, None)
+
     def power(self, coefficients: Any) -> float:
         """(1/2π)∫ Φ_r dω, the power (variance) of r."""
         return float(self.linear_map(lambda omega: np.ones_like(omega)) @ self._check(coefficients))
@@ -144,6 +153,34 @@ class MASpectrum(Spectrum):
         """Φ_r(ω) = c_0 + 2 Σ c_m cos(mω)."""
         omega = as_float_array(np.atleast_1d(omega), "omega")
         return self._basis(omega) @ self._check(coefficients)
+
+    def minimum(self, coefficients: Any) -> float:
+        """min over ω of Φ_r(ω), at the roots of Φ_r'(ω) (exact up to rounding).
+
+        Φ_r'(ω) = 0 ⇔ Σ_m m c(|m|) z^m = 0 on z = e^{jω}; Φ_r is evaluated at the
+        angle of every root, at 0 and π and on a grid, so a root moved off the
+        circle by rounding still gives its critical point to second order.
+        """
+        c = self._check(coefficients)
+        lags = np.arange(1, self.M)
+        derivative = np.concatenate([(lags * c[1:])[::-1], [0.0], -lags * c[1:]])
+        nonzero = np.flatnonzero(derivative)
+        angles = [np.linspace(0.0, np.pi, 16 * self.M + 1)]
+        if nonzero.size:
+            trimmed = derivative[nonzero[0] : nonzero[-1] + 1]
+            angles.append(np.abs(np.angle(np.roots(trimmed))))
+        return float(self.values(c, np.concatenate(angles)).min())
+
+    def nonnegative(self, coefficients: Any) -> np.ndarray:
+        """c with c_0 raised by the deficit −min Φ_r, if any: Φ_r ≥ 0 exactly.
+
+        The Gram-matrix constraint makes Φ_r ≥ 0 only to the solver's tolerance;
+        raising the constant term lifts Φ_r uniformly, which never lowers the
+        information (6.6), so constraints that held still hold.
+        """
+        c = self._check(coefficients).copy()
+        c[0] += max(0.0, -self.minimum(c))
+        return c
 
     def spectral_factor(self, coefficients: Any) -> np.ndarray:
         """Minimum-phase FIR L(z⁻¹) of order M−1 with |L(e^{jω})|² = Φ_r(ω).

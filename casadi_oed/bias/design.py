@@ -353,18 +353,19 @@ def _check_design(
     problem: _Problem, coefficients: np.ndarray, theta: np.ndarray, rounds: int
 ) -> BiasAwareDesign:
     """The independent a-posteriori evaluation of a solved design (no refinement)."""
-    values = DesignedSpectrum(problem.spectrum, coefficients)(np.linspace(0, np.pi, 4097))
-    if values.min() < -1e-4 * max(values.max(), 1e-300):
+    lowest = problem.spectrum.minimum(coefficients)
+    peak = float(problem.spectrum.values(coefficients, np.linspace(0, np.pi, 257)).max())
+    if lowest < -1e-4 * max(peak, 1e-300):
         raise SolverError(
-            f"the designed MA spectrum is negative ({values.min():.3g}) between grid points; "
+            f"the designed MA spectrum is negative ({lowest:.3g}) between grid points; "
             "raise settings.grid_points",
             solver="ipopt",
             status="negative_spectrum",
         )
-    # IPOPT meets the positivity constraints to its tolerance only: lifting the
-    # spectrum by the (tiny) deficit makes it a valid spectrum at a negligible cost.
-    coefficients = coefficients.copy()
-    coefficients[0] += max(0.0, -values.min()) + 1e-9 * values.max()
+    # IPOPT meets the positivity constraints to its tolerance only, and on a grid:
+    # lifting the spectrum by the (tiny) deficit makes it a valid spectrum at a
+    # negligible cost.
+    coefficients = problem.spectrum.nonnegative(coefficients)
     designed = DesignedSpectrum(problem.spectrum, coefficients)
     model = asymptotic_model(
         problem.structure,

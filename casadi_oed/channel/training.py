@@ -36,6 +36,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..checks import as_float_array, check_fields, count, known_fields, number, optional
+from ..design.solvers import nonnegative_solution
 from ..errors import InputError, InputTypeError, SolverError
 from ..experiment import Plant, simulate
 from ..identification import identify
@@ -253,7 +254,7 @@ def _solve_training(basis: np.ndarray, root: np.ndarray, spectrum: MASpectrum) -
             statuses.append(f"{solver}: {error}")
             continue
         if problem.status == cp.OPTIMAL:
-            return np.asarray(unit.value, dtype=float)
+            return nonnegative_solution(spectrum, unit.value, solver)[0]
         statuses.append(f"{solver}: {problem.status}")
     raise SolverError(
         "the training-sequence SDP was not solved: " + "; ".join(statuses),

@@ -42,7 +42,9 @@ class Design:
     checks : list of ConstraintCheck
         A-posteriori verification of every constraint on a grid 10× denser.
     solver : dict
-        Solver name, status, time, and the refinement history.
+        Solver name, status, time, ``positivity_lift`` (how much the solver's
+        residual negativity of Φ_r was raised, see :meth:`Spectrum.nonnegative`)
+        and the refinement history.
     """
 
     structure: PolynomialStructure

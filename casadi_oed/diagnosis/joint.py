@@ -35,7 +35,7 @@ from ..checks import as_float_array, check_fields, count, known_fields, optional
 from ..design import ExcitationCost, RobustPerformanceConstraint
 from ..design.constraints import SEED_RADIUS_FACTOR, ConstraintCheck, DesignConstraint
 from ..design.problem import DesignContext, SolverState, information_terms
-from ..design.solvers import ACCEPTED, solve_with_clarabel
+from ..design.solvers import ACCEPTED, nonnegative_solution, solve_with_clarabel
 from ..errors import InfeasibleDesignError, InputError, InputTypeError, SolverError
 from ..experiment import Experiment
 from ..polynomials import tf_to_polynomials
@@ -239,8 +239,14 @@ class _Problem:
                 solver="CLARABEL",
                 status=status,
             )
-        det = np.asarray(fixed_diagnosis if fixed_diagnosis is not None else c_det.value, float)
-        ident = np.zeros(n) if self.stage == "diagnosis" else np.asarray(c_id.value, float)
+        if fixed_diagnosis is not None:
+            det = np.asarray(fixed_diagnosis, float)
+        else:
+            det = nonnegative_solution(spectrum, c_det.value, "CLARABEL")[0]
+        if self.stage == "diagnosis":
+            ident = np.zeros(n)
+        else:
+            ident = nonnegative_solution(spectrum, c_id.value, "CLARABEL")[0]
         informations = {
             "h0": h0.raw_information(det),
             "h1": h1.raw_information(det),

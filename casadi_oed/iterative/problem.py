@@ -45,7 +45,7 @@ import numpy as np
 from ..checks import as_float_array, check_positive_definite, known_fields
 from ..design import ExcitationCost
 from ..design.problem import DesignContext, information_terms
-from ..design.solvers import ACCEPTED, solve_with_clarabel
+from ..design.solvers import ACCEPTED, nonnegative_solution, solve_with_clarabel
 from ..errors import (
     DimensionError,
     InfeasibleDesignError,
@@ -478,7 +478,10 @@ def _plan(
     """The solved problem in the units of the data, P_i⁻¹ recomputed (9.2)."""
     scaled, n, levels = problem.scaled, problem.n, problem.levels
     spectrum = settings.spectrum
-    values = [scaled.kappa * np.asarray(c.value, float) for c in problem.coefficients]
+    values = [
+        scaled.kappa * nonnegative_solution(spectrum, c.value, "CLARABEL")[0]
+        for c in problem.coefficients
+    ]
     values += [np.zeros(spectrum.n_coefficients)] * (n - problem.excited)
     gammas = scaled.gamma_1 * np.asarray(problem.gamma.value, float)
     gammas = np.concatenate([gammas, np.full(n - levels, gammas[-1])])

@@ -43,7 +43,7 @@ import numpy as np
 from ..checks import as_count, as_flag, known_fields
 from ..design.base import ConstraintCheck
 from ..design.context import reference_coefficients
-from ..design.solvers import ACCEPTED, solve_with_clarabel
+from ..design.solvers import ACCEPTED, nonnegative_solution, solve_with_clarabel
 from ..errors import (
     InfeasibleDesignError,
     InputError,
@@ -266,7 +266,11 @@ def _solve_once(
             solver="CLARABEL",
             status=status,
         )
-    return [np.asarray(v.value, dtype=float) for v in variables], status
+    solved = [
+        nonnegative_solution(c.spectrum, v.value, "CLARABEL")[0]
+        for c, v in zip(channels, variables, strict=True)
+    ]
+    return solved, status
 
 
 def _solve(

@@ -96,3 +96,68 @@ def test_bad_spectra():
     with pytest.raises(InputError, match="3 entries"):
         MASpectrum(3).values([1.0, 0.0], [0.0])
     assert WhiteSpectrum().n_coefficients == 1
+
+
+def test_ma_minimum_agrees_with_a_closed_form_and_a_refined_grid():
+    from scipy.optimize import minimize_scalar
+
+    # MA(1): Φ = c0 + 2 c1 cos ω has its minimum c0 − 2|c1| at ω = π (c1 > 0) or 0.
+    assert MASpectrum(2).minimum([1.0, 0.3]) == pytest.approx(0.4, abs=1e-14)
+    assert MASpectrum(2).minimum([1.0, -0.3]) == pytest.approx(0.4, abs=1e-14)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        spectrum = MASpectrum(int(rng.integers(3, 21)))
+        c = rng.normal(size=spectrum.M)
+        omega = np.linspace(0.0, np.pi, 20001)
+        values = spectrum.values(c, omega)
+        # An independent path: every local minimum of the grid polished by a bounded
+        # scalar search between its neighbours.
+        interior = np.flatnonzero((values[1:-1] <= values[:-2]) & (values[1:-1] <= values[2:])) + 1
+        polished = min(
+            values[0],
+            values[-1],
+            *(
+                minimize_scalar(
+                    lambda w, s=spectrum, c=c: s.values(c, w)[0],
+                    bounds=(omega[i - 1], omega[i + 1]),
+                    method="bounded",
+                    options={"xatol": 1e-12},
+                ).fun
+                for i in interior
+            ),
+        )
+        assert spectrum.minimum(c) == pytest.approx(polished, abs=1e-10 * np.abs(c).sum())
+
+
+def test_nonnegative_lifts_only_the_constant_term_by_the_deficit():
+    # A spectrum touching zero at ω = 2 (|1 − 0.9 e^{−2j}|²·…) pushed below it by 1e-9.
+    factor = np.array([1.0, -2 * np.cos(2.0), 1.0])
+    c = autocorrelation(factor)
+    c[0] -= 1e-9
+    spectrum = MASpectrum(3)
+    assert spectrum.minimum(c) == pytest.approx(-1e-9, abs=1e-14)
+    lifted = spectrum.nonnegative(c)
+    np.testing.assert_array_equal(lifted[1:], c[1:])
+    assert lifted[0] - c[0] == pytest.approx(1e-9, abs=1e-14)
+    assert spectrum.values(lifted, np.linspace(0, np.pi, 100001)).min() >= -1e-15
+    # A spectrum that is nonnegative is returned unchanged; lines and white noise clip.
+    np.testing.assert_array_equal(spectrum.nonnegative(autocorrelation(np.ones(3))), [3, 2, 1])
+    lines = MultisineSpectrum([0.5, 1.0])
+    np.testing.assert_array_equal(lines.nonnegative([-1e-12, 2.0]), [0.0, 2.0])
+    np.testing.assert_array_equal(WhiteSpectrum().nonnegative([-1e-12]), [0.0])
+
+
+def test_a_design_solution_negative_beyond_the_tolerance_is_a_solver_error():
+    from casadi_oed.design.solvers import LIFT_TOLERANCE, nonnegative_solution
+    from casadi_oed.errors import SolverError
+
+    spectrum = MASpectrum(3)
+    touching = autocorrelation(np.array([1.0, -2 * np.cos(2.0), 1.0]))
+    residual = touching - np.array([0.5 * LIFT_TOLERANCE, 0.0, 0.0])
+    coefficients, lift = nonnegative_solution(spectrum, residual, "CLARABEL")
+    assert lift == pytest.approx(0.5 * LIFT_TOLERANCE, rel=1e-6)
+    assert spectrum.minimum(coefficients) >= -1e-15
+    with pytest.raises(SolverError, match="CLARABEL returned a spectrum that is negative"):
+        nonnegative_solution(
+            spectrum, touching - [2 * LIFT_TOLERANCE * touching.max(), 0, 0], "CLARABEL"
+        )

@@ -95,7 +95,9 @@ def test_mu_level_iteration_equals_the_bisection_within_its_resolution(steps):
         assert np.isfinite(level)
         assert level == pytest.approx(bisection, rel=resolution)
         zero = np.zeros((phis[0].shape[1],) * 2, complex)
-        assert _certified(phis, level * (1 + 1e-9), zero, dense=False)
+        # Clarabel decides feasibility to its tolerance (1e-8): 1e-7 above the level
+        # μ is the closest a boundary point is decidable, far inside 2^−steps.
+        assert _certified(phis, level * (1 + 1e-7), zero, dense=False)
 
 
 def test_mu_level_iteration_converges_to_the_fine_bisection():
