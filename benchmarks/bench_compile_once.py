@@ -81,7 +81,8 @@ from casadi_oed.design import (
 )
 from casadi_oed.design.context import DesignContext, SolverState, prepared_terms
 from casadi_oed.design.duration import cost_versus_duration, costless_duration
-from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem, _representatives
+from casadi_oed.design.grid import representatives
+from casadi_oed.design.problem import CompiledDesign, LeastCostlyProblem
 from casadi_oed.design.robust_performance import PreparedRatio
 from casadi_oed.errors import InfeasibleDesignError, SolverError
 from casadi_oed.robustness import worst_case_performance
@@ -123,7 +124,7 @@ def _rebuilt_design(experiment: Any, constraints: Any, spectrum: Any, cost: Any)
         if not failing:
             design.solver["refinements"] = history
             return design
-        added = _representatives(np.concatenate(failing))
+        added = representatives(np.concatenate(failing))
         history.append(added.tolist())
         constraints = [c.add_frequencies(added) for c in constraints]
     raise SolverError("refinement did not converge", solver="refinement", status="not_converged")

@@ -39,8 +39,10 @@ class ConstraintCheck:
     details : dict
     memory : object, optional
         What a refinement of the constraint may reuse (the robust-performance
-        check's worst-case plants on its dense grid, which start the refined
-        check's iterations); not reported by :meth:`to_dict`.
+        check's :class:`~casadi_oed.design.robust_performance.CheckMemory`: its
+        worst-case plants on its dense grid, which start the refined check's
+        iterations, and the failing points it adds beside the peaks); not
+        reported by :meth:`to_dict`.
     """
 
     name: str

@@ -1,8 +1,10 @@
 """Frequency grids of the design constraints: bounds and weights between grid points.
 
 A constraint is imposed on the user's grid and checked on a grid
-:data:`CHECK_DENSITY` times denser; violated peaks are located between dense
-points and added to the grid (refinement). Wherever the check or the
+:data:`CHECK_DENSITY` times denser (the same dense grid for every refinement of
+it); violated peaks are located between dense points and added to the grid
+(refinement), for a robust-performance constraint with failing dense points
+beside them. Wherever the check or the
 refinement looks, a bound γ(ω) or a weight W(ω) must have a value
 (:class:`FrequencyBound`):
 
@@ -38,10 +40,13 @@ from ..measures import weight_response
 __all__ = [
     "CHECK_DENSITY",
     "FAILING_TOLERANCE",
+    "MAX_PEAKS",
     "FrequencyBound",
+    "added_frequencies",
     "dense_grid",
     "failing_peaks",
     "local_peak",
+    "representatives",
 ]
 
 CHECK_DENSITY = 10
@@ -215,3 +220,26 @@ def dense_grid(omega: np.ndarray) -> np.ndarray:
     if omega.size == 1:
         return omega.copy()
     return np.linspace(omega.min(), omega.max(), CHECK_DENSITY * omega.size)
+
+
+#: At most this many failing frequencies join the grids in one refinement round.
+MAX_PEAKS = 20
+
+
+def representatives(omega: np.ndarray) -> np.ndarray:
+    """Failing dense-grid frequencies, thinned to at most :data:`MAX_PEAKS` spread over
+    their range: the frequencies one refinement round adds to every constraint."""
+    omega = np.unique(omega)
+    if omega.size <= MAX_PEAKS:
+        return omega
+    return omega[np.linspace(0, omega.size - 1, MAX_PEAKS).round().astype(int)]
+
+
+def added_frequencies(before: list[Any], after: list[Any], peaks: np.ndarray) -> np.ndarray:
+    """Every frequency a refinement round added: the peaks and what constraints added
+    beside them (:func:`~casadi_oed.design.robust_performance.beside_peaks`)."""
+    grids = [
+        np.setdiff1d(getattr(new, "omega", ()), getattr(old, "omega", ()))
+        for old, new in zip(before, after, strict=True)
+    ]
+    return np.unique(np.concatenate([peaks, *grids]))

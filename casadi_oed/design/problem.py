@@ -53,8 +53,9 @@ from .context import (
     reference_coefficients,
     unit_information_terms,
 )
+from .grid import added_frequencies, representatives
 from .result import Design
-from .solvers import ACCEPTED
+from .solvers import ACCEPTED, nonnegative_solution
 from .working_set import WorkingMemory, solve_on_working_sets, uses_working_set
 
 __all__ = [
@@ -318,7 +319,9 @@ class LeastCostlyProblem:
                 solver=solver,
                 status=str(status),
             )
-        coefficients = np.asarray(self._coefficients.value, dtype=float)
+        coefficients, lift = nonnegative_solution(
+            context.spectrum, self._coefficients.value, solver
+        )
         noise_part, basis = self._information
         information = noise_part + np.tensordot(coefficients, basis, axes=1)
         information = 0.5 * (information + information.T)
@@ -335,7 +338,12 @@ class LeastCostlyProblem:
             cost=float(self._cost_linear @ coefficients),
             information=information,
             checks=checks,
-            solver={"solver": solver, "status": status, "solve_time": elapsed},
+            solver={
+                "solver": solver,
+                "status": status,
+                "solve_time": elapsed,
+                "positivity_lift": lift,
+            },
         )
 
     def _solve_with_fallback(self) -> tuple[str, str]:
@@ -435,7 +443,8 @@ def least_costly_design(
     Returns
     -------
     Design
-        ``design.solver["refinements"]`` lists the frequencies added per round.
+        ``design.solver["refinements"]`` lists the frequencies added per round
+        (the located peaks and the failing points beside them).
 
     Raises
     ------
@@ -451,8 +460,10 @@ def least_costly_design(
 
 
 #: Frequency slots a compiled problem keeps beyond its grid for refinement: one
-#: round adds at most 20 (:func:`_representatives`).
-SPARE_FREQUENCIES = 20
+#: round adds at most :data:`~casadi_oed.design.grid.MAX_PEAKS` peaks and, for a robust-performance
+#: constraint, at most 20 failing points beside them
+#: (:data:`~casadi_oed.design.robust_performance.MAX_BESIDE`).
+SPARE_FREQUENCIES = 40
 #: How many compiled problems :meth:`CompiledDesign.shared` keeps (least recently used dropped).
 SHARED_PROBLEMS = 4
 _SHARED: dict[Any, CompiledDesign] = {}
@@ -561,11 +572,12 @@ class CompiledDesign:
             if not failing:
                 design.solver["refinements"] = history
                 return design
-            added = _representatives(np.concatenate(failing))
-            history.append(added.tolist())
-            constraints = [
+            added = representatives(np.concatenate(failing))
+            refined = [
                 c.refined(added, check) for c, check in zip(constraints, design.checks, strict=True)
             ]
+            history.append(added_frequencies(constraints, refined, added).tolist())
+            constraints = refined
         design.solver["refinements"] = history
         raise SolverError(
             f"the design still violates {[c.name for c in design.checks if not c.passed]} on "
@@ -573,11 +585,3 @@ class CompiledDesign:
             solver="refinement",
             status="not_converged",
         )
-
-
-def _representatives(omega: np.ndarray) -> np.ndarray:
-    """Failing dense-grid frequencies, thinned to at most ~20 spread over their range."""
-    omega = np.unique(omega)
-    if omega.size <= 20:
-        return omega
-    return omega[np.linspace(0, omega.size - 1, 20).round().astype(int)]

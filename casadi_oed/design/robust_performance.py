@@ -22,7 +22,7 @@ from .base import ConstraintCheck, DesignConstraint
 from .compiled import FrequencySlots, assign
 from .grid import FAILING_TOLERANCE, FrequencyBound, dense_grid, failing_peaks, local_peak
 
-__all__ = ["RobustPerformanceConstraint"]
+__all__ = ["MAX_BESIDE", "CheckMemory", "RobustPerformanceConstraint", "beside_peaks"]
 
 
 @dataclass
@@ -227,30 +227,41 @@ class RobustPerformanceConstraint(DesignConstraint):
     def holds(self, context: Any, information: np.ndarray) -> bool:
         """``check(context, information).passed`` without locating the violated peaks
         (it fails exactly when a point of the dense grid does)."""
-        ratio = self._ratio_function(context, information)(dense_grid(self.omega))
-        return bool(failing_peaks(dense_grid(self.omega), ratio).size == 0)
+        dense = self.check_grid()
+        ratio = self._ratio_function(context, information)(dense)
+        return bool(failing_peaks(dense, ratio).size == 0)
 
     def dense_failures(
         self, context: Any, information: np.ndarray, candidates: np.ndarray | None = None
     ) -> np.ndarray:
         """Indices of the dense check grid where J_WC/γ > 1 + 1e-6 (the check fails
         exactly when there is one), looking only at ``candidates`` when given."""
-        dense = dense_grid(self.omega)
+        dense = self.check_grid()
         at = np.arange(dense.size) if candidates is None else np.asarray(candidates, dtype=int)
         if at.size == 0:
             return at
         ratio = self._ratio_function(context, information)(dense[at])
         return at[ratio > 1.0 + FAILING_TOLERANCE]
 
+    def check_grid(self) -> np.ndarray:
+        """The dense grid of the a-posteriori check: :data:`CHECK_DENSITY` times the
+        user's grid, the same for every refinement of it (a grid that grew with the
+        refined ``omega`` moved its points every round, and each round's check then
+        found new failing points beside the peaks the round before had fixed)."""
+        points = self.__dict__.get(_CHECK_POINTS)
+        if points is None or self.omega.size == 1:
+            return dense_grid(self.omega)
+        return np.linspace(self.omega.min(), self.omega.max(), points)
+
     def check(self, context: Any, information: np.ndarray) -> ConstraintCheck:
-        dense = dense_grid(self.omega)
+        dense = self.check_grid()
         ratio_at = self._ratio_function(context, information)
         # A refined constraint's check starts its iterations from the worst-case plants
         # of the round before (same values to 1e-12, fewer steps). Nothing is kept on
         # the constraint itself: one call gives the same digits every time.
         memory = self.__dict__.get(_MEMORY)
         ratio, maximisers = ratio_at.with_maximisers(
-            dense, None if memory is None else ratio_at.start(dense, memory)
+            dense, None if memory is None else ratio_at.start(dense, memory.grid, memory.theta)
         )
         peaks = np.searchsorted(dense, failing_peaks(dense, ratio))
         # Resonant peaks are narrow: locate each violated peak between dense points,
@@ -273,13 +284,20 @@ class RobustPerformanceConstraint(DesignConstraint):
             bool(failing.size == 0),
             failing,
             {"worst_omega": float(dense[index]), "grid_points": int(dense.size)},
-            memory=(dense, ratio_at.theta(maximisers)),
+            memory=CheckMemory(
+                dense, ratio_at.theta(maximisers), beside_peaks(dense, ratio, failing)
+            ),
         )
 
     def refined(self, omega: np.ndarray, check: ConstraintCheck) -> RobustPerformanceConstraint:
-        """:meth:`add_frequencies`, remembering the worst-case plants of ``check``."""
-        refined = self.add_frequencies(omega)
-        refined.__dict__[_MEMORY] = check.memory
+        """:meth:`add_frequencies` of ``omega`` and of the failing dense points of
+        ``check`` beside its peaks (:func:`beside_peaks`), remembering its worst-case
+        plants."""
+        memory = check.memory
+        beside = memory.beside if isinstance(memory, CheckMemory) else np.zeros(0)
+        refined = self.add_frequencies(np.concatenate([omega, beside]))
+        refined.__dict__[_MEMORY] = memory
+        refined.__dict__[_CHECK_POINTS] = self.check_grid().size
         return refined
 
     def add_frequencies(self, omega: np.ndarray) -> RobustPerformanceConstraint:
@@ -304,6 +322,52 @@ class RobustPerformanceConstraint(DesignConstraint):
 _MEMORY = "_worst_plants_memory"
 
 
+@dataclass(frozen=True)
+class CheckMemory:
+    """What a robust-performance check leaves for the refinement after it: its dense
+    ``grid``, the worst-case ``theta`` there (one row per frequency) and the failing
+    dense points the refinement adds ``beside`` the peaks."""
+
+    grid: np.ndarray
+    theta: np.ndarray
+    beside: np.ndarray
+
+
+def beside_peaks(dense: np.ndarray, ratio: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """Failing points of the check grid ``dense`` (ratio > 1 + FAILING_TOLERANCE) that
+    a refinement adds with the located ``peaks``: every other one, none within 1.5
+    grid steps of a peak or of each other.
+
+    With the peak alone the next design holds at the peak and its maximum moves a
+    few grid steps aside, still failing (the demo's design took four refinement
+    rounds so); fixing the failing points of the interval too converges in one or
+    two. At most :data:`MAX_BESIDE` are added, spread over them. Spacing them keeps
+    the refined problem free of nearly duplicate LMIs.
+    """
+    failing = dense[ratio > 1.0 + FAILING_TOLERANCE]
+    if failing.size == 0 or dense.size < 2:
+        return np.zeros(0)
+    spacing = 1.5 * (dense[1] - dense[0])
+    if peaks.size:
+        failing = failing[np.min(np.abs(failing[:, None] - peaks[None, :]), axis=1) >= spacing]
+    chosen: list[float] = []
+    for omega in failing:  # ascending: the last one chosen is the nearest
+        if not chosen or omega - chosen[-1] >= spacing:
+            chosen.append(float(omega))
+    beside = np.array(chosen)
+    if beside.size > MAX_BESIDE:  # a whole band failing: spread over it, as peaks are
+        beside = beside[np.linspace(0, beside.size - 1, MAX_BESIDE).round().astype(int)]
+    return beside
+
+
+#: At most this many failing points join a refinement beside its peaks.
+MAX_BESIDE = 20
+
+
+#: Where a refined constraint keeps the size of the check grid of the user's grid.
+_CHECK_POINTS = "_check_grid_points"
+
+
 class PreparedRatio:
     """ω ↦ J_WC(ω)/γ(ω) over one ellipsoid, prepared once for many evaluations.
 
@@ -326,10 +390,10 @@ class PreparedRatio:
         """θ of maximisers in whitened coordinates."""
         return self.worst_case.whitening.theta(maximisers)
 
-    def start(self, grid: np.ndarray, memory: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
-        """Whitened starts on ``grid`` from ``memory`` = (frequencies, worst-case θ) of an
-        earlier check: the θ of the nearest remembered frequency (None if θ differs in size)."""
-        omega, theta = memory
+    def start(self, grid: np.ndarray, omega: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
+        """Whitened starts on ``grid`` from the worst-case ``theta`` (one row per
+        frequency of ``omega``) of an earlier check: the θ of the nearest remembered
+        frequency (None if θ differs in size)."""
         whitening = self.worst_case.whitening
         if theta.shape[1] != whitening.center.size:
             return None

@@ -12,7 +12,8 @@ from casadi_oed.design.constraints import (
     WeightedVarianceConstraint,
 )
 from casadi_oed.design.duration import cost_versus_duration
-from casadi_oed.design.problem import CompiledDesign, _representatives
+from casadi_oed.design.grid import representatives
+from casadi_oed.design.problem import CompiledDesign
 from casadi_oed.measures import ComplementarySensitivity
 from casadi_oed.spectra import MASpectrum
 from tests.reference_problems import C2_STRUCTURE, C2_THETA, c3_constraint
@@ -38,7 +39,7 @@ def rebuilt(experiment, constraints, spectrum, cost):
         failing = [c.failing_omega for c in design.checks if not c.passed]
         if not failing:
             return design
-        added = _representatives(np.concatenate(failing))
+        added = representatives(np.concatenate(failing))
         constraints = [c.add_frequencies(added) for c in constraints]
     raise AssertionError("no convergence")
 

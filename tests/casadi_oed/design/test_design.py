@@ -140,6 +140,44 @@ def test_refinement_fixes_a_design_solved_on_a_too_coarse_grid():
     assert design.cost > once.cost
 
 
+def test_refined_constraint_is_checked_on_the_grid_of_the_users_frequencies():
+    # The check grid is CHECK_DENSITY times the user's grid, whatever refinement adds:
+    # a grid that grew with the refined omega moved its points every round.
+    from casadi_oed.design.grid import CHECK_DENSITY
+
+    coarse = np.array([0.05, 1.5, 3.0])
+    constraint = RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, 1.2, coarse)
+    design = LeastCostlyProblem(
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [constraint], MASpectrum(3),
+        ExcitationCost(),
+    ).solve()  # fmt: skip
+    refined = constraint.refined(np.array([0.8, 0.81]), design.checks[0])
+    twice = refined.refined(np.array([2.2]), design.checks[0])
+    expected = np.linspace(0.05, 3.0, CHECK_DENSITY * coarse.size)
+    for grown in (refined, twice):
+        np.testing.assert_array_equal(grown.check_grid(), expected)
+    assert twice.omega.size >= 6 and np.all(np.isin([0.8, 0.81, 2.2], twice.omega))
+
+
+def test_failing_points_beside_a_peak_are_spaced_and_all_fail():
+    from casadi_oed.design.grid import FAILING_TOLERANCE
+    from casadi_oed.design.robust_performance import MAX_BESIDE, beside_peaks
+
+    dense = np.linspace(0.0, 1.0, 101)
+    ratio = 1.0 + 0.05 - 4.0 * (dense - 0.5) ** 2  # fails on |ω - 0.5| < 0.112
+    peak = np.array([0.5012])
+    beside = beside_peaks(dense, ratio, peak)
+    step = dense[1] - dense[0]
+    assert beside.size >= 5
+    assert np.all(np.interp(beside, dense, ratio) > 1.0 + FAILING_TOLERANCE)
+    everything = np.sort(np.concatenate([beside, peak]))
+    assert np.min(np.diff(everything)) >= 1.5 * step - 1e-12
+    assert beside_peaks(dense, ratio - 0.1, np.zeros(0)).size == 0
+    flat = np.full(dense.size, 2.0)  # the whole band fails: spread, at most MAX_BESIDE
+    spread = beside_peaks(dense, flat, np.zeros(0))
+    assert spread.size == MAX_BESIDE and spread.min() == 0.0 and spread.max() >= 0.98
+
+
 def test_weighted_variance_and_power_bound_hold_after_design():
     omega = np.linspace(0.01, np.pi, 30)
     structure, theta = oed.OE(2, 2), np.array([1.0, 0.5, -1.5, 0.7])

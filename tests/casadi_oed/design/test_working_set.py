@@ -6,7 +6,8 @@ import pytest
 import casadi_oed as oed
 from casadi_oed.design import LeastCostlyProblem
 from casadi_oed.design.constraints import ExcitationCost, RobustPerformanceConstraint
-from casadi_oed.design.problem import CompiledDesign, _representatives
+from casadi_oed.design.grid import representatives
+from casadi_oed.design.problem import CompiledDesign
 from casadi_oed.design.working_set import MIN_GRID, uses_working_set
 from casadi_oed.errors import InfeasibleDesignError
 from casadi_oed.measures import ComplementarySensitivity
@@ -28,7 +29,7 @@ def full_grid_design(experiment, constraints, spectrum, cost):
         failing = [c.failing_omega for c in design.checks if not c.passed]
         if not failing:
             return design, history
-        added = _representatives(np.concatenate(failing))
+        added = representatives(np.concatenate(failing))
         history.append(added)
         constraints = [c.add_frequencies(added) for c in constraints]
     raise AssertionError("no convergence")
