@@ -5,6 +5,7 @@ import contextlib
 import io
 import json
 import os
+from pathlib import Path
 from types import SimpleNamespace
 
 import matplotlib
@@ -54,31 +55,69 @@ def main_job(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
 
 #: Test files whose tests are independent and long: spread over the workers one by one.
 SPREAD_FILES = ("test_examples.py",)
+#: Seconds each work unit (an xdist group, or an ungrouped test) took in a recorded run:
+#: the order in which the workers are given them. Refresh with
+#: ``CASADI_OED_RECORD_DURATIONS=tests/durations.json python -m pytest``.
+DURATIONS_FILE = Path(__file__).with_name("durations.json")
+#: Seconds assumed for a work unit the file does not know (a new test).
+UNKNOWN_DURATION = 1.0
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Keep the tests that share a fixture on one pytest-xdist worker.
+    """Keep the tests that share a fixture on one pytest-xdist worker, longest units first.
 
     With ``--dist loadgroup`` a group runs on a single worker. The tests that
     read the shared main job form one group, so the session fixture (the whole
     demo) runs once, not once per worker; the other tests are grouped by file,
     so that a module-scoped fixture (a reference closed loop, a Monte Carlo
     study several tests read) is also computed once — split over two workers,
-    each computed its own copy.
+    each computed its own copy. The examples are units of their own.
+
+    The workers take the units in collection order (``--no-loadscope-reorder``:
+    xdist's own order, by number of tests, started the longest example and the
+    main job after 400 s of a 615 s run and left one worker idle for the last
+    40 s). The units are put longest first by their recorded durations, the
+    longest-processing-time rule.
     """
     for item in items:
-        if "main_job" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("main_job"))
-        elif item.path.name not in SPREAD_FILES:
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
-    # xdist takes the largest groups first and, among groups of one size, the first
-    # collected: the main job and the long single tests (the examples) come first.
-    items.sort(key=_start_order)
+        item.add_marker(pytest.mark.xdist_group(_unit(item)))
+    durations = _recorded_durations()
+    position = {id(item): index for index, item in enumerate(items)}
+    items.sort(key=lambda item: (-durations.get(_unit(item), UNKNOWN_DURATION), position[id(item)]))
 
 
-def _start_order(item: pytest.Item) -> int:
+def _unit(item: pytest.Item) -> str:
+    """The work unit of a test: its xdist group, or the test itself."""
     if "main_job" in getattr(item, "fixturenames", ()):
-        return 0
-    if item.get_closest_marker("slow") is not None or item.path.name in SPREAD_FILES:
-        return 1
-    return 2
+        return "main_job"
+    if item.path.name in SPREAD_FILES:
+        return item.nodeid
+    return item.nodeid.split("::")[0]
+
+
+def _recorded_durations() -> dict[str, float]:
+    if not DURATIONS_FILE.is_file():
+        return {}
+    return {str(k): float(v) for k, v in json.loads(DURATIONS_FILE.read_text()).items()}
+
+
+_MEASURED: dict[str, float] = {}
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    # Reports carry their user properties to the controlling process, not their items.
+    item.user_properties.append(("work_unit", _unit(item)))
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    unit = dict(report.user_properties).get("work_unit")
+    if unit is not None:
+        _MEASURED[unit] = _MEASURED.get(unit, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    target = os.environ.get("CASADI_OED_RECORD_DURATIONS")
+    if target and _MEASURED and not hasattr(session.config, "workerinput"):
+        ordered = dict(sorted(_MEASURED.items(), key=lambda pair: -pair[1]))
+        rounded = {unit: round(seconds, 1) for unit, seconds in ordered.items()}
+        Path(target).write_text(json.dumps(rounded, indent=1) + "\n")

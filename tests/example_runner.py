@@ -5,7 +5,7 @@ its own, ``__name__ == "__main__"``, ``sys.argv`` and ``sys.path[0]`` as the
 interpreter sets them, its output and exit code kept. The process is forked
 from a multiprocessing *forkserver* that has imported numpy, CasADi, cvxpy,
 python-control, matplotlib and the packages once: importing them took about
-3.5 s of every one of the 18 examples' run, some 60 s of the suite's two cores.
+3.5 s of every example's run (the 18 examples' tests took 226 s before, 197 s after).
 The server itself is single-threaded (one BLAS thread, nothing else started),
 so forking it is safe; each example still starts from the state a fresh
 import leaves, nothing of another example or of the test process.
