@@ -41,6 +41,7 @@ from casadi_oed.errors import NotInformativeError, SolverError
 from casadi_oed.nonlinear import (
     BatchExperiment,
     DesignSpace,
+    DoESettings,
     IntegratorSettings,
     MultiStartSettings,
     SampleSelection,
@@ -108,10 +109,15 @@ print(
 layout = space.layout(model, template)
 rng = np.random.default_rng(2024)
 random_values = []
+# The baseline's starts that converge take 18-191 iterations; the two that do not
+# would run to the default 500 (12 s each), so the baseline stops them at 250.
+baseline = DoESettings(max_iterations=250)
 for _ in range(20):
     start = layout.lower + rng.uniform(size=layout.size) * (layout.upper - layout.lower)
     try:
-        random_values.append(optimal_design(model, template, space, "D", start=start).value)
+        random_values.append(
+            optimal_design(model, template, space, "D", start=start, settings=baseline).value
+        )
     except (NotInformativeError, SolverError) as error:
         print(f"  a random start failed: {type(error).__name__}")
 check(

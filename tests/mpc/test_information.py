@@ -340,7 +340,7 @@ def test_c5_monte_carlo_whole_identified_ellipsoid_inside_with_twice_the_radius(
     assert int(np.sum(~log.success)) == 0
     runs = 100
     result = run_monte_carlo(
-        partial(c5_trial, u=log.u, problem=problem), runs, seed=5, n_jobs=2, progress=False
+        partial(c5_trial, u=log.u, problem=problem), runs, seed=5, n_jobs=1, progress=False
     )
     contained = result.stack("ellipsoid_contained").mean()
     alpha = problem.alpha
