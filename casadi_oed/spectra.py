@@ -164,12 +164,10 @@ class MASpectrum(Spectrum):
         c = self._check(coefficients)
         lags = np.arange(1, self.M)
         derivative = np.concatenate([(lags * c[1:])[::-1], [0.0], -lags * c[1:]])
-        nonzero = np.flatnonzero(derivative)
-        angles = [np.linspace(0.0, np.pi, 16 * self.M + 1)]
-        if nonzero.size:
-            trimmed = derivative[nonzero[0] : nonzero[-1] + 1]
-            angles.append(np.abs(np.angle(np.roots(trimmed))))
-        return float(self.values(c, np.concatenate(angles)).min())
+        # np.roots drops leading zeros; trailing ones add roots at z = 0 (angle 0).
+        roots = np.roots(derivative)
+        grid = np.linspace(0.0, np.pi, 16 * self.M + 1)
+        return float(self.values(c, np.concatenate([grid, np.abs(np.angle(roots))])).min())
 
     def nonnegative(self, coefficients: Any) -> np.ndarray:
         """c with c_0 raised by the deficit −min Φ_r, if any: Φ_r ≥ 0 exactly.

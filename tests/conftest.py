@@ -79,11 +79,13 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     40 s). The units are put longest first by their recorded durations, the
     longest-processing-time rule.
     """
-    for item in items:
-        item.add_marker(pytest.mark.xdist_group(_unit(item)))
     durations = _recorded_durations()
-    position = {id(item): index for index, item in enumerate(items)}
-    items.sort(key=lambda item: (-durations.get(_unit(item), UNKNOWN_DURATION), position[id(item)]))
+    expected = {}
+    for item in items:
+        unit = _unit(item)
+        item.add_marker(pytest.mark.xdist_group(unit))
+        expected[id(item)] = durations.get(unit, UNKNOWN_DURATION)
+    items.sort(key=lambda item: -expected[id(item)])  # stable: collection order within a unit
 
 
 def _unit(item: pytest.Item) -> str:
