@@ -8,8 +8,8 @@ here first, in-process), N = 500, the cost β_y = β_u = 1, one
 ``RobustPerformanceConstraint`` (|S| ≤ 1.1 max|S(θ̂)| on 100 log-spaced
 frequencies), ``MASpectrum(20)`` (the shaped design) and ``WhiteSpectrum()``.
 
-Three comparisons, each in interleaved rounds (A, B, A, B, ...) in this one
-process, CPU time (``time.process_time``), medians and their ratio:
+Four comparisons, each in interleaved rounds (A, B, A, B, ...) in this one
+process, CPU time (``time.process_time``) and wall time, medians and their ratio:
 
 1. **refined design against a straightforward grid solve**: ``least_costly_design``
    end to end (solve, dense a-posteriori check, refinement until the check
@@ -26,7 +26,9 @@ process, CPU time (``time.process_time``), medians and their ratio:
    compiled once;
 3. **the design step** of the main job (``design_step`` of the demo, figures
    included) with the library's functions against the same step with the
-   rebuild-every-solve functions put in their place.
+   rebuild-every-solve functions put in their place;
+4. **the a-posteriori checks** of the two refined designs, replayed: the
+   worst-case region prepared once per check against one built per evaluation.
 
 How "before" is obtained
 ------------------------
@@ -38,12 +40,23 @@ on the current grid and solves it with ``cvxpy.Problem.solve``, as before.
 Its ``duration_to_match`` and ``cost_versus_duration`` are the library's loops
 with that function inside, and the checks are as they were (:func:`as_before`):
 one scalar peak search per violated peak, and a ``costless_duration`` whose
-bisection evaluates the whole dense grid at every step. Both paths must give the same designs:
-the relative cost differences, the refinement rounds with the frequencies they
-added, and the N found are printed. The library solves the demo's 100-frequency
-grid on a working set of its LMIs (:mod:`casadi_oed.design.working_set`), the
-reference on the whole grid: the same optimum, so the costs agree to the
-solver's tolerances (about 1e-8 relative), not to the last digit.
+bisection evaluates the whole dense grid at every step. Both paths must give designs
+that pass the same check at nearly the same cost: the relative cost differences,
+the refinement rounds with the frequencies they added, the N found, and J_WC/γ on
+200 001 frequencies (:func:`finest_ratio`) are printed. The library solves the
+demo's 100-frequency grid on a working set of its LMIs
+(:mod:`casadi_oed.design.working_set`), the reference on the whole grid, and the
+library's refinement adds more frequencies per round (the failing points beside
+each peak and the two bracketing it) than the reference's (the peaks): the costs
+agree to the tolerance of the check (about 1e-6 relative), not to the last digit.
+
+BLAS threads
+------------
+Every path runs with one BLAS thread (``--blas-threads`` to change it), as the
+test suite does. Clarabel's PSD cones call the BLAS that scipy loads; with
+OpenBLAS's default threads the MA(20) Gram cone's small factorisations keep a
+second thread spinning, which doubles the CPU time of every solve without
+changing its wall time, on both sides of every comparison.
 
 How to run
 ----------
@@ -69,6 +82,7 @@ from typing import Any
 
 import cvxpy as cp
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from casadi_oed import Experiment, MASpectrum, WhiteSpectrum
 from casadi_oed.demo import validation_design as step
@@ -276,15 +290,16 @@ def per_call_checks() -> Iterator[None]:
         RobustPerformanceConstraint._ratio_function = library
 
 
-def cpu(function: Callable[[], Any]) -> tuple[float, Any]:
-    """CPU seconds of ``function()`` and its value."""
-    start = time.process_time()
+def cpu(function: Callable[[], Any]) -> tuple[float, Any, float]:
+    """CPU seconds of ``function()``, its value and its wall-clock seconds."""
+    start, wall = time.process_time(), time.perf_counter()
     value = function()
-    return time.process_time() - start, value
+    return time.process_time() - start, value, time.perf_counter() - wall
 
 
 def interleaved(runs: dict[str, Callable[[], Any]], rounds: int) -> dict[str, list[Any]]:
-    """Each run once per round, in turn; per run the list of (seconds, value)."""
+    """Each run once per round, in turn; per run the list of (CPU seconds, value, wall
+    seconds)."""
     results: dict[str, list[Any]] = {name: [] for name in runs}
     for index in range(rounds):
         for name, run in runs.items():
@@ -294,12 +309,18 @@ def interleaved(runs: dict[str, Callable[[], Any]], rounds: int) -> dict[str, li
 
 
 def report(results: dict[str, list[Any]], reference: str) -> None:
-    """Medians and the ratio of each to ``reference``."""
-    base = statistics.median(seconds for seconds, _ in results[reference])
-    for name, values in results.items():
-        median = statistics.median(seconds for seconds, _ in values)
+    """Medians of CPU and wall time and the ratios of each to ``reference``."""
+
+    def medians(name: str) -> tuple[float, float]:
+        values = results[name]
+        return statistics.median(v[0] for v in values), statistics.median(v[2] for v in values)
+
+    base = medians(reference)
+    for name in results:
+        median, wall = medians(name)
         print(
-            f"  {name:42s} median {median:8.2f} s CPU   {reference} / this = {base / median:5.2f}x"
+            f"  {name:42s} median {median:8.2f} s CPU   {reference} / this = "
+            f"{base[0] / median:5.2f}x   (wall {wall:.2f} s, {base[1] / wall:5.2f}x)"
         )
 
 
@@ -365,6 +386,24 @@ def part_refined(experiment: Any, constraints: list[Any], rounds: int) -> None:
     for name, found in (("after", design), ("before", before)):
         added = [np.round(r, 5).tolist() for r in found.solver["refinements"]]
         print(f"  frequencies added per round, {name}: {added}")
+        worst, at = finest_ratio(experiment, constraints[0], spectrum, found)
+        print(f"  {name}: J_WC/γ on the check grid {found.checks[0].ratio:.8f}, on "
+              f"{FINE_POINTS} points {worst:.8f} (at ω = {at:.5f})")  # fmt: skip
+
+
+#: The independent look at a design: J_WC/γ on this many equally spaced frequencies.
+FINE_POINTS = 200_001
+
+
+def finest_ratio(
+    experiment: Any, constraint: Any, spectrum: Any, design: Any
+) -> tuple[float, float]:
+    """The largest J_WC/γ of ``design`` over :data:`FINE_POINTS` frequencies spanning
+    the constraint's grid (200 times the check grid), and where it is."""
+    context = DesignContext.from_experiment(experiment, spectrum)
+    fine = np.linspace(constraint.omega.min(), constraint.omega.max(), FINE_POINTS)
+    ratio = constraint._ratio_function(context, design.information)(fine)
+    return float(ratio.max()), float(fine[np.argmax(ratio)])
 
 
 def part_curve(experiment: Any, constraints: list[Any], rounds: int) -> None:
@@ -500,8 +539,17 @@ def main() -> None:
     parser.add_argument(
         "--parts", type=int, nargs="+", default=[1, 2, 3, 4], help="which parts to run"
     )
+    parser.add_argument(
+        "--blas-threads", type=int, default=1, help="BLAS threads of every path (default 1)"
+    )
     arguments = parser.parse_args()
     parts = set(arguments.parts) - ({3} if arguments.quick else set())
+    print(f"BLAS threads: {arguments.blas_threads}")
+    with threadpool_limits(limits=arguments.blas_threads, user_api="blas"):
+        _run(parts, arguments)
+
+
+def _run(parts: set[int], arguments: argparse.Namespace) -> None:
     with tempfile.TemporaryDirectory() as folder:
         run = _landau_run(Path(folder))
         experiment, constraints = _problem(run)

@@ -55,3 +55,20 @@ def c3_constraint(
     return oed.RobustPerformanceConstraint(
         oed.ComplementarySensitivity(), 1.0, bound, omega, radius_factor=oed.SEED_RADIUS_FACTOR
     )
+
+
+def notched_constraint() -> oed.RobustPerformanceConstraint:
+    """|T(θ)| ≤ γ on three frequencies, γ = |T(θ0)|·(1.05 − 0.03 e^{−((ω−0.8)/0.1)²}) (C = 1).
+
+    The notch at ω = 0.8 lies between the grid points, so the design solved on
+    the grid alone fails the dense check there and refinement is needed. (A
+    smooth requirement such as 1.05|T0| would not do: γ is exact between grid
+    points, so it holds in between and the check finds nothing to add.)
+    """
+
+    def notched(omega: np.ndarray) -> np.ndarray:
+        g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
+        return np.abs(g / (1 + g)) * (1.05 - 0.03 * np.exp(-(((omega - 0.8) / 0.1) ** 2)))
+
+    coarse = np.array([0.05, 1.5, 3.0])
+    return oed.RobustPerformanceConstraint(oed.ComplementarySensitivity(), 1.0, notched, coarse)

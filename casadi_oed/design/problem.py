@@ -53,8 +53,9 @@ from .context import (
     reference_coefficients,
     unit_information_terms,
 )
-from .grid import added_frequencies, representatives
+from .grid import MAX_PEAKS, added_frequencies, representatives
 from .result import Design
+from .robust_performance import MAX_BESIDE
 from .solvers import ACCEPTED, nonnegative_solution
 from .working_set import WorkingMemory, solve_on_working_sets, uses_working_set
 
@@ -460,10 +461,11 @@ def least_costly_design(
 
 
 #: Frequency slots a compiled problem keeps beyond its grid for refinement: one
-#: round adds at most :data:`~casadi_oed.design.grid.MAX_PEAKS` peaks and, for a robust-performance
-#: constraint, at most 20 failing points beside them
-#: (:data:`~casadi_oed.design.robust_performance.MAX_BESIDE`).
-SPARE_FREQUENCIES = 40
+#: round adds at most :data:`~casadi_oed.design.grid.MAX_PEAKS` peaks and, for a
+#: robust-performance constraint, two frequencies bracketing each
+#: (:func:`~casadi_oed.design.robust_performance.bracketing`) and at most
+#: :data:`~casadi_oed.design.robust_performance.MAX_BESIDE` failing points beside them.
+SPARE_FREQUENCIES = 3 * MAX_PEAKS + MAX_BESIDE
 #: How many compiled problems :meth:`CompiledDesign.shared` keeps (least recently used dropped).
 SHARED_PROBLEMS = 4
 _SHARED: dict[Any, CompiledDesign] = {}

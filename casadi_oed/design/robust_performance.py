@@ -22,7 +22,13 @@ from .base import ConstraintCheck, DesignConstraint
 from .compiled import FrequencySlots, assign
 from .grid import FAILING_TOLERANCE, FrequencyBound, dense_grid, failing_peaks, local_peak
 
-__all__ = ["MAX_BESIDE", "CheckMemory", "RobustPerformanceConstraint", "beside_peaks"]
+__all__ = [
+    "MAX_BESIDE",
+    "CheckMemory",
+    "RobustPerformanceConstraint",
+    "beside_peaks",
+    "bracketing",
+]
 
 
 @dataclass
@@ -290,14 +296,17 @@ class RobustPerformanceConstraint(DesignConstraint):
         )
 
     def refined(self, omega: np.ndarray, check: ConstraintCheck) -> RobustPerformanceConstraint:
-        """:meth:`add_frequencies` of ``omega`` and of the failing dense points of
-        ``check`` beside its peaks (:func:`beside_peaks`), remembering its worst-case
-        plants."""
+        """:meth:`add_frequencies` of ``omega``, of the frequencies bracketing the peaks
+        of ``check`` among them (:func:`bracketing`) and of the failing dense points
+        beside them (:func:`beside_peaks`), remembering its worst-case plants."""
         memory = check.memory
         beside = memory.beside if isinstance(memory, CheckMemory) else np.zeros(0)
-        refined = self.add_frequencies(np.concatenate([omega, beside]))
+        dense = self.check_grid()
+        peaks = np.asarray(omega, dtype=float)
+        peaks = peaks[np.isin(peaks, check.failing_omega)]
+        refined = self.add_frequencies(np.concatenate([omega, bracketing(peaks, dense), beside]))
         refined.__dict__[_MEMORY] = memory
-        refined.__dict__[_CHECK_POINTS] = self.check_grid().size
+        refined.__dict__[_CHECK_POINTS] = dense.size
         return refined
 
     def add_frequencies(self, omega: np.ndarray) -> RobustPerformanceConstraint:
@@ -362,6 +371,25 @@ def beside_peaks(dense: np.ndarray, ratio: np.ndarray, peaks: np.ndarray) -> np.
 
 #: At most this many failing points join a refinement beside its peaks.
 MAX_BESIDE = 20
+
+
+def bracketing(peaks: np.ndarray, dense: np.ndarray) -> np.ndarray:
+    """ω* ± ½ step of the check grid ``dense`` around every located peak ω*
+    (within the grid's range).
+
+    The LMI at ω* alone holds the ratio there, but the next design's maximum
+    moves to the shoulder of the peak, a fraction of a step aside, and still
+    fails the check: the demo's N = 500 design needed a third solve for 0.67744
+    beside the peak at 0.67846 (step 0.0031). The two LMIs half a step either
+    side hold the shoulders too, and that design passes after one refinement
+    (two solves instead of three). The failing points :func:`beside_peaks` adds
+    keep 1.5 steps from the peaks, so at least one step from these: no two added
+    LMIs nearly coincide.
+    """
+    if peaks.size == 0 or dense.size < 2:
+        return np.zeros(0)
+    half = 0.5 * (dense[1] - dense[0])
+    return np.clip(np.concatenate([peaks - half, peaks + half]), dense[0], dense[-1])
 
 
 #: Where a refined constraint keeps the size of the check grid of the user's grid.

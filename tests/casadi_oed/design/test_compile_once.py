@@ -8,30 +8,18 @@ from casadi_oed.design import LeastCostlyProblem, least_costly_design
 from casadi_oed.design.constraints import (
     ExcitationCost,
     PowerBound,
-    RobustPerformanceConstraint,
     WeightedVarianceConstraint,
 )
 from casadi_oed.design.duration import cost_versus_duration
 from casadi_oed.design.grid import representatives
 from casadi_oed.design.problem import CompiledDesign
-from casadi_oed.measures import ComplementarySensitivity
 from casadi_oed.spectra import MASpectrum
-from tests.reference_problems import C2_STRUCTURE, C2_THETA, c3_constraint
-
-
-def notched_constraint():
-    """A bound the grid alone misses (a notch between grid points): refinement needed."""
-    coarse = np.array([0.05, 1.5, 3.0])
-
-    def notched(omega):
-        g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
-        return np.abs(g / (1 + g)) * (1.05 - 0.03 * np.exp(-(((omega - 0.8) / 0.1) ** 2)))
-
-    return RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, notched, coarse)
+from tests.reference_problems import C2_STRUCTURE, C2_THETA, c3_constraint, notched_constraint
 
 
 def rebuilt(experiment, constraints, spectrum, cost):
-    """Refinement by a fresh build on the current grid every round (no slots)."""
+    """Refinement by a fresh build on the current grid every round (no slots), the
+    grids refined as the library refines them."""
     for _ in range(11):
         design = LeastCostlyProblem(
             experiment, constraints, spectrum, cost, spare_frequencies=0
@@ -40,7 +28,9 @@ def rebuilt(experiment, constraints, spectrum, cost):
         if not failing:
             return design
         added = representatives(np.concatenate(failing))
-        constraints = [c.add_frequencies(added) for c in constraints]
+        constraints = [
+            c.refined(added, check) for c, check in zip(constraints, design.checks, strict=True)
+        ]
     raise AssertionError("no convergence")
 
 
@@ -133,7 +123,7 @@ def test_weighted_variance_slots_match_a_fresh_build():
 def test_refinement_beyond_the_spare_slots_rebuilds(monkeypatch):
     from casadi_oed.design import problem
 
-    monkeypatch.setattr(problem, "SPARE_FREQUENCIES", 1)
+    monkeypatch.setattr(problem, "SPARE_FREQUENCIES", 3)  # one peak and its brackets
     experiment = oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500)
     compiled = CompiledDesign(MASpectrum(3), ExcitationCost())
     many = notched_constraint().add_frequencies(np.linspace(0.2, 2.8, 10))

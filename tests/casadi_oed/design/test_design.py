@@ -14,12 +14,13 @@ from casadi_oed.design.constraints import (
     RobustPerformanceConstraint,
     WeightedVarianceConstraint,
 )
+from casadi_oed.design.context import DesignContext
 from casadi_oed.errors import InfeasibleDesignError, NotInformativeError, SolverError
 from casadi_oed.information import information_matrix
 from casadi_oed.measures import ComplementarySensitivity
 from casadi_oed.robustness import worst_case_performance
 from casadi_oed.spectra import MASpectrum, MultisineSpectrum, WhiteSpectrum
-from tests.reference_problems import C2_STRUCTURE, C2_THETA, c3_constraint
+from tests.reference_problems import C2_STRUCTURE, C2_THETA, c3_constraint, notched_constraint
 
 
 @pytest.mark.parametrize("lags", [1, 2, 5, 10])
@@ -114,18 +115,10 @@ def test_designed_information_matches_6_6_for_the_realised_spectrum():
 
 
 def test_refinement_fixes_a_design_solved_on_a_too_coarse_grid():
-    # On three frequencies the bound holds there but not in between; the dense
-    # check finds the violations and the loop adds them until the check passes.
-    # The requirement has a notch at ω = 0.8 that the coarse grid misses. (A smooth
-    # requirement such as 1.05|T0| would not do: γ is exact between grid points, so it
-    # holds in between and the check finds nothing to add.)
-    coarse = np.array([0.05, 1.5, 3.0])
-
-    def notched(omega):
-        g, _ = C2_STRUCTURE.freqresp(C2_THETA, omega)
-        return np.abs(g / (1 + g)) * (1.05 - 0.03 * np.exp(-(((omega - 0.8) / 0.1) ** 2)))
-
-    constraint = RobustPerformanceConstraint(ComplementarySensitivity(), 1.0, notched, coarse)
+    # On three frequencies the bound holds there but not in between (a notch at
+    # ω = 0.8); the dense check finds the violations and the loop adds them until the
+    # check passes.
+    constraint = notched_constraint()
     once = LeastCostlyProblem(
         oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500),
         [constraint],
@@ -176,6 +169,44 @@ def test_failing_points_beside_a_peak_are_spaced_and_all_fail():
     flat = np.full(dense.size, 2.0)  # the whole band fails: spread, at most MAX_BESIDE
     spread = beside_peaks(dense, flat, np.zeros(0))
     assert spread.size == MAX_BESIDE and spread.min() == 0.0 and spread.max() >= 0.98
+
+
+def test_refinement_brackets_each_located_peak_by_half_a_check_step():
+    from casadi_oed.design.robust_performance import bracketing
+
+    dense = np.linspace(0.0, 1.0, 11)
+    found = bracketing(np.array([0.52, 0.98]), dense)
+    np.testing.assert_allclose(found, [0.47, 0.93, 0.57, 1.0])  # clipped to the grid
+    assert bracketing(np.zeros(0), dense).size == 0
+    constraint = notched_constraint()
+    once = LeastCostlyProblem(
+        oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500), [constraint], MASpectrum(3),
+        ExcitationCost(),
+    ).solve()  # fmt: skip
+    check = once.checks[0]
+    refined = constraint.refined(check.failing_omega, check)
+    half = 0.5 * np.diff(constraint.check_grid()[:2])
+    for peak in check.failing_omega:
+        for omega in (peak - half, peak, peak + half):
+            assert np.isclose(refined.omega, omega, rtol=0, atol=1e-12).any()
+
+
+def test_refined_design_holds_between_the_check_points():
+    # The independent look: J_WC/γ of the refined design on a grid 100 times the check
+    # grid. The check admits 1 + 1e-6 at its points, step h apart; a function with
+    # |r''| ≤ K exceeds its value at the nearer point by at most K (h/2)² / 2
+    # between them (Taylor at the maximum, where r' = 0).
+    constraint = notched_constraint()
+    experiment = oed.Experiment(C2_STRUCTURE, C2_THETA, 0.1, 500)
+    design = least_costly_design(experiment, [constraint], spectrum=MASpectrum(3))
+    context = DesignContext.from_experiment(experiment, MASpectrum(3))
+    check = constraint.check_grid()
+    fine = np.linspace(check[0], check[-1], 100 * (check.size - 1) + 1)
+    ratio = constraint._ratio_function(context, design.information)(fine)
+    curvature = np.max(np.abs(np.diff(ratio, 2))) / (fine[1] - fine[0]) ** 2
+    step = check[1] - check[0]
+    assert design.passed and np.all(ratio[::100] <= 1.0 + 1e-6)
+    assert ratio.max() <= 1.0 + 1e-6 + curvature * (step / 2) ** 2 / 2
 
 
 def test_weighted_variance_and_power_bound_hold_after_design():
