@@ -54,7 +54,11 @@ def test_the_linearisation_is_exact_at_its_point_with_a_second_order_error():
     np.testing.assert_allclose(linear(u0, parameters), exact(u0, p), rtol=1e-14)
     direction = np.array([1.0, -2.0, 0.5])
     errors = [
-        float(np.abs(linear(u0 + h * direction, parameters) - exact(u0 + h * direction, p)).max())
+        float(
+            np.abs(
+                (linear(u0 + h * direction, parameters) - exact(u0 + h * direction, p)).full()
+            ).max()
+        )
         for h in (1e-2, 5e-3)
     ]
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.05)  # O(h²): the slope is exact
