@@ -33,7 +33,9 @@ The constraint is imposed with γ(1 − ``margin``) so that the a-posteriori bra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from collections import Counter
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -44,6 +46,7 @@ from ..multichannel_signals import MatrixMASpectrum
 from ..multivariable import MIMOARX, multivariable_information
 from ..robustness.mimo_lft import MIMO_TRANSFERS, affine_arx, centred, transfer_fraction
 from ..uncertainty import chi2_quantile
+from .solvers import ACCEPTED
 
 __all__ = ["MIMODesign", "MIMODesignSettings", "MIMORequirement", "mimo_least_costly_design"]
 
@@ -151,6 +154,11 @@ class MIMODesign:
     gram : numpy.ndarray, shape (Mm, Mm)
         Q ⪰ 0 with R_τ = Σ_b Q_{b+τ,b} (Φ_r = L Q Lᴴ): the certificate of Φ_r ⪰ 0
         on the circle and the filter of :meth:`realize`.
+    solver : dict
+        ``"solves"``: how many SDPs the white start and the alternation solved;
+        ``"statuses"``: how many ended with each "solver: status" (an
+        "optimal_inaccurate" is accepted, as in :func:`least_costly_design`, and
+        counted here rather than warned about).
     """
 
     spectrum: MatrixMASpectrum
@@ -159,6 +167,7 @@ class MIMODesign:
     stop: str
     chi2: float
     gram: np.ndarray
+    solver: dict[str, Any] = field(default_factory=dict)
 
     @property
     def cost(self) -> float:
@@ -253,23 +262,27 @@ def _lmi(block, gamma2, scales, skews, scaled_information):
     return 0.5 * (expr + expr.H)
 
 
-def _solve(problem: Any, what: str) -> None:
-    """Clarabel first; SCS (tight) only when Clarabel fails numerically; a failure raises."""
+def _solve(problem: Any, what: str, log: list[str]) -> None:
+    """Clarabel first; SCS (tight) only when Clarabel fails numerically; a failure raises.
+    The accepted "solver: status" is appended to ``log``."""
     import cvxpy as cp
 
     status = "failed"
     for solver, options in (("CLARABEL", {}), ("SCS", {"eps": 1e-9, "max_iters": 50_000})):
         try:
-            problem.solve(solver=solver, **options)
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+                problem.solve(solver=solver, **options)
         except cp.error.SolverError:
             continue
         status = str(problem.status)
-        if status in ("optimal", "optimal_inaccurate"):
+        if status in ACCEPTED:
+            log.append(f"{solver}: {status}")
             return
     raise SolverError(f"{what} was not solved: status {status}", "cvxpy/Clarabel+SCS", status)
 
 
-def _analysis(blocks, scaled_information):
+def _analysis(blocks, scaled_information, log):
     """Step A: per frequency, the least γ² and its x_s (scaled_information fixed)."""
     import cvxpy as cp
 
@@ -280,7 +293,7 @@ def _analysis(blocks, scaled_information):
         x = cp.Variable(q, nonneg=True)
         skews = [cp.Variable((k + 1, k + 1)) for _ in range(q)]
         problem = cp.Problem(cp.Minimize(t), [_lmi(block, t, x, skews, scaled_information) << 0])
-        _solve(problem, "the MIMO analysis LMI (step A)")
+        _solve(problem, "the MIMO analysis LMI (step A)", log)
         levels.append(float(t.value))
         scales.append(np.maximum(x.value, 0.0))
     return np.array(levels), scales
@@ -297,7 +310,7 @@ def _ma_covariances(gram: Any, n_lags: int, m: int) -> list[Any]:
     ]
 
 
-def _least_costly_step(blocks, gamma2, scales, model, settings):
+def _least_costly_step(blocks, gamma2, scales, model, settings, log):
     """Step B: min tr R_0 over Q ⪰ 0 and the S_s, with the x_s fixed."""
     import cvxpy as cp
 
@@ -319,18 +332,18 @@ def _least_costly_step(blocks, gamma2, scales, model, settings):
         skews = [cp.Variable((k + 1, k + 1)) for _ in x]
         constraints.append(_lmi(block, level, x, skews, scaled) << 0)
     problem = cp.Problem(cp.Minimize(cp.trace(lags[0])), constraints)
-    _solve(problem, "the MIMO least costly step (step B)")
+    _solve(problem, "the MIMO least costly step (step B)", log)
     return np.array([power * np.asarray(lag.value) for lag in lags]), power * gram.value
 
 
-def _white_start(blocks, gamma2, scaled, m, n_lags):
+def _white_start(blocks, gamma2, scaled, m, n_lags, log):
     """The least power of two of white excitation σ² I that step A certifies, and its x_s."""
     from ..errors import InfeasibleDesignError
 
     covariances = np.zeros((n_lags, m, m))
     covariances[0] = np.eye(m)
     for _ in range(40):
-        levels, scales = _analysis(blocks, scaled(covariances)[0])
+        levels, scales = _analysis(blocks, scaled(covariances)[0], log)
         if np.all(levels <= gamma2):
             gram = np.zeros((n_lags * m, n_lags * m))
             gram[:m, :m] = covariances[0]
@@ -341,14 +354,14 @@ def _white_start(blocks, gamma2, scaled, m, n_lags):
     )
 
 
-def _alternate(blocks, gamma2, start, model, settings):
+def _alternate(blocks, gamma2, start, model, settings, log):
     """Steps B and A in turn from a certified start: (covariances, costs, stop rule)."""
     noise_part, basis, transform, _ = model
     (covariances, gram), scales = start
     costs = [float(np.trace(covariances[0]))]
     stop = f"max_iterations ({settings.max_iterations}) reached"
     for _ in range(settings.max_iterations):
-        candidate, candidate_gram = _least_costly_step(blocks, gamma2, scales, model, settings)
+        candidate, candidate_gram = _least_costly_step(blocks, gamma2, scales, model, settings, log)
         cost = float(np.trace(candidate[0]))
         if cost > costs[-1]:
             # cannot happen in exact arithmetic (the previous spectrum is feasible).
@@ -357,7 +370,7 @@ def _alternate(blocks, gamma2, start, model, settings):
         covariances, gram = candidate, candidate_gram
         costs.append(cost)
         information = noise_part + np.einsum("tij,tijkl->kl", covariances, basis)
-        _, scales = _analysis(blocks, transform.T @ information @ transform)
+        _, scales = _analysis(blocks, transform.T @ information @ transform, log)
         if costs[-2] - cost <= settings.rtol * costs[-2]:
             stop = f"relative decrease below rtol ({settings.rtol:g})"
             break
@@ -442,9 +455,11 @@ def mimo_least_costly_design(
         information = noise_part + np.einsum("tij,tijkl->kl", covariances, basis)
         return transform.T @ information @ transform, information
 
-    start = _white_start(blocks, gamma2, scaled, m, settings.n_lags)
+    log: list[str] = []
+    start = _white_start(blocks, gamma2, scaled, m, settings.n_lags, log)
     model = (noise_part, basis, transform, 1.0)
-    (covariances, gram), costs, stop = _alternate(blocks, gamma2, start, model, settings)
+    (covariances, gram), costs, stop = _alternate(blocks, gamma2, start, model, settings, log)
     covariances[0] = 0.5 * (covariances[0] + covariances[0].T)
     spectrum = MatrixMASpectrum(covariances)
-    return MIMODesign(spectrum, scaled(covariances)[1], costs, stop, chi2, gram)
+    solver = {"solves": len(log), "statuses": dict(Counter(log))}
+    return MIMODesign(spectrum, scaled(covariances)[1], costs, stop, chi2, gram, solver)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -29,10 +31,31 @@ def _bound(omega):
 
 
 @pytest.fixture(scope="module")
-def design():
+def run():
+    """The design and the warnings its call raised."""
     requirement = MIMORequirement(_controller, OMEGA, _bound(OMEGA))
     settings = MIMODesignSettings(n_lags=1, max_iterations=2)
-    return mimo_least_costly_design(STRUCTURE, THETA0, NOISE, 500, requirement, settings)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        design = mimo_least_costly_design(STRUCTURE, THETA0, NOISE, 500, requirement, settings)
+    return design, caught
+
+
+@pytest.fixture(scope="module")
+def design(run):
+    return run[0]
+
+
+def test_every_sdp_is_recorded_and_none_warns(run):
+    # White start: one A step per power of two tried (3 frequencies each); then per
+    # iteration one B step and 3 A steps.
+    design, caught = run
+    statuses = design.solver["statuses"]
+    assert sum(statuses.values()) == design.solver["solves"]
+    iterations = design.costs.size - 1
+    assert design.solver["solves"] >= OMEGA.size + iterations * (1 + OMEGA.size)
+    assert all(key.split(": ")[1] in ("optimal", "optimal_inaccurate") for key in statuses)
+    assert not [w for w in caught if "inaccurate" in str(w.message)]
 
 
 def test_cost_sequence_is_non_increasing_and_below_the_white_start(design):
