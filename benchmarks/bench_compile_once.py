@@ -543,6 +543,11 @@ def main() -> None:
         "--blas-threads", type=int, default=1, help="BLAS threads of every path (default 1)"
     )
     arguments = parser.parse_args()
+    if arguments.blas_threads < 1 or arguments.rounds < 1:
+        parser.error("--blas-threads and --rounds must be at least 1")
+    unknown = set(arguments.parts) - {1, 2, 3, 4}
+    if unknown:
+        parser.error(f"--parts are 1, 2, 3 and 4, got {sorted(unknown)}")
     parts = set(arguments.parts) - ({3} if arguments.quick else set())
     print(f"BLAS threads: {arguments.blas_threads}")
     with threadpool_limits(limits=arguments.blas_threads, user_api="blas"):
