@@ -32,7 +32,7 @@ def test_an_example_runs_in_a_fresh_process_and_its_failure_is_seen(tmp_path):
     script.write_text(
         "import sys\n"
         "import casadi_oed\n"
-        "assert __name__ == '__main__' and sys.argv[1] == sys.argv[1]\n"
+        "assert __name__ == '__main__'\n"
         "print('argv', sys.argv[1], 'marker', getattr(casadi_oed, '_probe_marker', None))\n"
         "casadi_oed._probe_marker = 'set'\n"
         "if len(sys.argv) > 1 and sys.argv[1].endswith('fail'):\n"

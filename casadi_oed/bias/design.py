@@ -353,19 +353,20 @@ def _check_design(
     problem: _Problem, coefficients: np.ndarray, theta: np.ndarray, rounds: int
 ) -> BiasAwareDesign:
     """The independent a-posteriori evaluation of a solved design (no refinement)."""
-    lowest = problem.spectrum.minimum(coefficients)
+    # IPOPT meets the positivity constraints to its tolerance only, and on a grid:
+    # lifting the spectrum by the (tiny) deficit makes it a valid spectrum at a
+    # negligible cost. A large deficit is a grid too coarse, not a tolerance.
+    lifted = problem.spectrum.nonnegative(coefficients)
+    deficit = float(lifted[0] - coefficients[0])  # −min Φ_r where Φ_r dips below 0
     peak = float(problem.spectrum.values(coefficients, np.linspace(0, np.pi, 257)).max())
-    if lowest < -1e-4 * max(peak, 1e-300):
+    if deficit > 1e-4 * max(peak, 1e-300):
         raise SolverError(
-            f"the designed MA spectrum is negative ({lowest:.3g}) between grid points; "
+            f"the designed MA spectrum is negative ({-deficit:.3g}) between grid points; "
             "raise settings.grid_points",
             solver="ipopt",
             status="negative_spectrum",
         )
-    # IPOPT meets the positivity constraints to its tolerance only, and on a grid:
-    # lifting the spectrum by the (tiny) deficit makes it a valid spectrum at a
-    # negligible cost.
-    coefficients = problem.spectrum.nonnegative(coefficients)
+    coefficients = lifted
     designed = DesignedSpectrum(problem.spectrum, coefficients)
     model = asymptotic_model(
         problem.structure,
